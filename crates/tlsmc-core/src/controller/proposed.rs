@@ -1,0 +1,272 @@
+//! The proposed two-level gain-learning nonlinear sliding mode controller (eqs. (3)–(17), SPEC §4).
+#![allow(non_snake_case)]
+
+use nalgebra::SVector;
+
+use super::{all_finite, non_negative, per_joint, positive, project, Controller, Measurement, Reference, SampleState, Telemetry};
+use crate::error::{invalid, Result};
+use crate::math::{sat, sgn, Exponents};
+
+/// Parameters of [`Proposed`]. `Default` is the paper's Table 2 (joint values per
+/// [`per_joint`](super::per_joint)), the exponents of SPEC §1, `Ts = 1 ms` and a 200 N·m limit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProposedParams<const N: usize> {
+    /// Nominal inertia `M̄` of the TDE, eq. (8) (diagonal).
+    pub m_bar: SVector<f64, N>,
+    /// Nominal sliding gain `k̄0`, eq. (15).
+    pub k0_bar: SVector<f64, N>,
+    /// Nominal driving gain `k̄1`.
+    pub k1_bar: SVector<f64, N>,
+    /// Nominal robust gain `k̄2`.
+    pub k2_bar: SVector<f64, N>,
+    /// Leakage rates `η0, η1, η2` of eqs. (16) and (14).
+    pub eta0: SVector<f64, N>,
+    pub eta1: SVector<f64, N>,
+    pub eta2: SVector<f64, N>,
+    /// Excitation rates `Ξs` (eq. 14), `Ξe`, `Ξ0` (eq. 16).
+    pub xi_s: SVector<f64, N>,
+    pub xi_e: SVector<f64, N>,
+    pub xi_0: SVector<f64, N>,
+    /// Exponents `p1/q1` of the manifold (4) and `p2/q2` of the learning laws (14).
+    pub p1: u32,
+    pub q1: u32,
+    pub p2: u32,
+    pub q2: u32,
+    /// Sample time `Ts` (s).
+    pub ts: f64,
+    /// Output limit per joint (N·m).
+    pub tau_max: SVector<f64, N>,
+    /// Boundary layer `φ`: replaces `sgn(s)` by `sat(s/φ)`. `None` (the paper) keeps `sgn`.
+    pub boundary_layer: Option<SVector<f64, N>>,
+    /// Projection bounds `|ǩ0|, |ǩ1|, |ǩ2| ≤ max`. `None` (the paper) leaves a gain unbounded.
+    pub k0_var_max: Option<SVector<f64, N>>,
+    pub k1_var_max: Option<SVector<f64, N>>,
+    pub k2_var_max: Option<SVector<f64, N>>,
+}
+
+impl<const N: usize> Default for ProposedParams<N> {
+    fn default() -> Self {
+        Self {
+            m_bar: per_joint(&[0.01]),
+            k0_bar: per_joint(&[5.0]),
+            k1_bar: per_joint(&[30.0]),
+            k2_bar: per_joint(&[5.0]),
+            eta0: per_joint(&[0.02]),
+            eta1: per_joint(&[5.0]),
+            eta2: per_joint(&[35.0]),
+            xi_s: per_joint(&[1500.0, 500.0]),
+            xi_e: per_joint(&[5.0]),
+            xi_0: per_joint(&[0.5]),
+            p1: 5,
+            q1: 3,
+            p2: 1,
+            q2: 3,
+            ts: 1e-3,
+            tau_max: per_joint(&[200.0]),
+            boundary_layer: None,
+            k0_var_max: None,
+            k1_var_max: None,
+            k2_var_max: None,
+        }
+    }
+}
+
+/// The proposed controller. Build it with [`Proposed::new`]; step it once per sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Proposed<const N: usize> {
+    p: ProposedParams<N>,
+    x: Exponents,
+    sample: SampleState<N>,
+    /// The variation gains `ǩ0, ǩ1, ǩ2`.
+    k0_var: SVector<f64, N>,
+    k1_var: SVector<f64, N>,
+    k2_var: SVector<f64, N>,
+    last: Telemetry<N>,
+}
+
+/// The per-joint intermediate quantities of one step, exposed for tests of eq. (17).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct JointLaw {
+    pub s: f64,
+    pub K0: f64,
+    pub dk0_var: f64,
+    pub tau_mod: f64,
+    pub tau: f64,
+}
+
+impl<const N: usize> Proposed<N> {
+    /// Validates `p` (SPEC §1 exponent rules, positive `M̄`, `k̄0`, `Ts`, limits, non-negative
+    /// gains and rates) and builds a controller at rest.
+    pub fn new(p: ProposedParams<N>) -> Result<Self> {
+        let x = Exponents::new(p.p1, p.q1, p.p2, p.q2)?;
+        positive("m_bar", &p.m_bar)?;
+        positive("k0_bar", &p.k0_bar)?;
+        for (name, v) in [
+            ("k1_bar", &p.k1_bar),
+            ("k2_bar", &p.k2_bar),
+            ("eta0", &p.eta0),
+            ("eta1", &p.eta1),
+            ("eta2", &p.eta2),
+            ("xi_s", &p.xi_s),
+            ("xi_e", &p.xi_e),
+            ("xi_0", &p.xi_0),
+        ] {
+            non_negative(name, v)?;
+        }
+        if let Some(phi) = &p.boundary_layer {
+            positive("boundary_layer", phi)?;
+        }
+        for (name, b) in [
+            ("k0_var_max", &p.k0_var_max),
+            ("k1_var_max", &p.k1_var_max),
+            ("k2_var_max", &p.k2_var_max),
+        ] {
+            if let Some(b) = b {
+                non_negative(name, b)?;
+            }
+        }
+        let sample = SampleState::new(p.ts, p.tau_max)?;
+        if sample.ts * max_entry(&p.eta2.sup(&p.eta1).sup(&p.eta0)) >= 1.0 {
+            return Err(invalid(
+                "ts",
+                None,
+                p.ts,
+                "must satisfy Ts·η < 1 for every leakage rate η (explicit Euler keeps its sign)",
+            ));
+        }
+        Ok(Self {
+            p,
+            x,
+            sample,
+            k0_var: SVector::zeros(),
+            k1_var: SVector::zeros(),
+            k2_var: SVector::zeros(),
+            last: Telemetry::default(),
+        })
+    }
+
+    pub fn params(&self) -> &ProposedParams<N> {
+        &self.p
+    }
+
+    /// The variation gains `(ǩ0, ǩ1, ǩ2)` as they stand now.
+    pub fn variation_gains(&self) -> [SVector<f64, N>; 3] {
+        [self.k0_var, self.k1_var, self.k2_var]
+    }
+
+    /// `sgn(s)`, or `sat(s/φ)` inside a boundary layer.
+    #[inline]
+    fn switch(&self, i: usize, s: f64) -> f64 {
+        match &self.p.boundary_layer {
+            Some(phi) => sat(s / phi[i]),
+            None => sgn(s),
+        }
+    }
+
+    /// Eqs. (4), (8), (15)–(17), (6), (10), (11) for joint `i`, before the output limit.
+    #[inline]
+    pub(crate) fn joint_law(&self, i: usize, e: f64, e_dot: f64, accel_prev: f64, theta_d_ddot: f64) -> JointLaw {
+        let p = &self.p;
+        let k0v = self.k0_var[i];
+        let K0 = p.k0_bar[i] + k0v * k0v; // (15)
+        let K1 = p.k1_bar[i] + self.k1_var[i];
+        let K2 = p.k2_bar[i] + self.k2_var[i];
+        let e_r1 = self.x.r1.sig(e);
+        let e_pow = self.x.r1_minus_1.abs_pow(e); // |e|^(r1−1)
+        let s = e_dot + K0 * (e + e_r1); // (4)
+        let v_hat = accel_prev - self.sample.tau_prev[i] / p.m_bar[i]; // (8)
+        let dk0_var = -p.eta0[i] * k0v + p.xi_e[i] * e_pow - p.xi_0[i] * s.abs(); // (16)
+        let dK0 = 2.0 * k0v * dk0_var;
+        let sw = self.switch(i, s);
+        let tau_mod = -v_hat + theta_d_ddot
+            - K0 * (1.0 + self.x.r1.value() * e_pow) * e_dot
+            - dK0 * (e + e_r1)
+            - (e * K0 - e * e * k0v * p.xi_0[i] * sw) * self.x.one_minus_r2.abs_pow(s); // (17)
+        let tau_dri = -K1 * s; // (10)
+        let tau_rob = -K2 * sw; // (11)
+        JointLaw {
+            s,
+            K0,
+            dk0_var,
+            tau_mod,
+            tau: p.m_bar[i] * (tau_mod + tau_dri + tau_rob), // (6)
+        }
+    }
+}
+
+fn max_entry<const N: usize>(v: &SVector<f64, N>) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
+
+impl<const N: usize> Controller<N> for Proposed<N> {
+    fn name(&self) -> &'static str {
+        "Proposed"
+    }
+
+    fn step(&mut self, t: f64, y: &Measurement<N>, r: &Reference<N>) -> Result<SVector<f64, N>> {
+        self.sample.check_inputs(t, y, r)?;
+        let accel_prev = self.sample.accel_prev(&y.theta_dot);
+        let p = &self.p;
+        let ts = self.sample.ts;
+        let mut tau = SVector::<f64, N>::zeros();
+        let mut s = SVector::<f64, N>::zeros();
+        let mut k0_bar_plus = SVector::<f64, N>::zeros();
+        let (mut k0v, mut k1v, mut k2v) = (self.k0_var, self.k1_var, self.k2_var);
+        for i in 0..N {
+            let e = y.theta[i] - r.theta[i]; // (3)
+            let e_dot = y.theta_dot[i] - r.theta_dot[i];
+            let law = self.joint_law(i, e, e_dot, accel_prev[i], r.theta_ddot[i]);
+            tau[i] = law.tau;
+            s[i] = law.s;
+            k0_bar_plus[i] = law.K0;
+            // Explicit Euler over Ts after the torque (SPEC §4), eqs. (16) and (14).
+            let abs_s = law.s.abs();
+            k0v[i] += ts * law.dk0_var;
+            k1v[i] += ts * (-p.eta1[i] * k1v[i] + p.xi_s[i] * self.x.one_plus_r2.abs_pow(abs_s));
+            k2v[i] += ts * (-p.eta2[i] * k2v[i] + p.xi_s[i] * self.x.r2.abs_pow(abs_s));
+        }
+        let tau = self.sample.limit(&tau, t)?;
+        let k0v = project(k0v, p.k0_var_max.as_ref());
+        let k1v = project(k1v, p.k1_var_max.as_ref());
+        let k2v = project(k2v, p.k2_var_max.as_ref());
+        all_finite(t, &[("k0_var", &k0v), ("k1_var", &k1v), ("k2_var", &k2v), ("s", &s)])?;
+        self.last = Telemetry {
+            s,
+            tde: accel_prev - self.sample.tau_prev.component_div(&p.m_bar),
+            gains: [k0_bar_plus, p.k1_bar + self.k1_var, p.k2_bar + self.k2_var],
+        };
+        self.k0_var = k0v;
+        self.k1_var = k1v;
+        self.k2_var = k2v;
+        self.sample.commit(t, &y.theta_dot, &tau);
+        Ok(tau)
+    }
+
+    fn set_applied_torque(&mut self, tau: &SVector<f64, N>) {
+        self.sample.tau_prev = *tau;
+    }
+
+    fn reset(&mut self) {
+        self.sample.reset();
+        self.k0_var = SVector::zeros();
+        self.k1_var = SVector::zeros();
+        self.k2_var = SVector::zeros();
+        self.last = Telemetry::default();
+    }
+
+    fn telemetry(&self) -> Telemetry<N> {
+        self.last
+    }
+
+    fn gain_names(&self) -> &'static [&'static str] {
+        &["K0", "K1", "K2"]
+    }
+
+    fn sample_time(&self) -> f64 {
+        self.sample.ts
+    }
+
+    fn torque_limit(&self) -> SVector<f64, N> {
+        self.sample.tau_max
+    }
+}

@@ -1,0 +1,32 @@
+//! tlsmc-core: the two-level gain-learning nonlinear sliding mode controller of robot
+//! manipulators (SPEC §4), the RLTDE, MLTDE and PPPD controllers it is compared with (SPEC §5),
+//! the plants it was tested on (SPEC §2–3) and the sampled-data simulation (SPEC §6–7).
+//!
+//! Everything is generic over the number of joints `N` and built on fixed-size nalgebra vectors,
+//! so a controller step and a plant step never touch the heap.
+
+pub mod controller;
+pub mod disturbance;
+pub mod error;
+pub mod math;
+pub mod plant;
+pub mod reference;
+pub mod scenario;
+pub mod sensor;
+pub mod sim;
+
+pub use controller::{
+    Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
+};
+pub use error::{Error, Result};
+pub use plant::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
+pub use scenario::{AnyController, ControllerKind, ControllerSet, Scenario};
+pub use sim::{metrics, simulate, Metrics, Record, SimConfig};
+
+/// The paper's 2-DOF simulation cases.
+pub type TwoLinkProposed = Proposed<2>;
+pub type TwoLinkRltde = Rltde<2>;
+pub type TwoLinkMltde = Mltde<2>;
+pub type TwoLinkPppd = Pppd<2>;
+/// The paper's joint-1 experiment cases.
+pub type JointOneProposed = Proposed<1>;

@@ -1,0 +1,331 @@
+//! Plants: the 2-DOF arm of Appendix C (SPEC §2), the joint-1 target (SPEC §3), and the RK4
+//! integrator the sampled-data simulation and the virtual target share.
+#![allow(non_snake_case)]
+
+use nalgebra::{Matrix2, SVector, Vector1, Vector2};
+
+use crate::error::{invalid, Result};
+
+/// A rigid-body plant with `N` joints: `M(θ)θ̈ + h(θ, θ̇) + τ_d = τ`, solved for `θ̈`.
+///
+/// Implement it for your own arm to run any controller of this crate against it.
+pub trait Plant<const N: usize> {
+    /// Joint acceleration for position `theta`, velocity `theta_dot`, applied torque `tau` and
+    /// disturbance torque `tau_d` (which enters on the left of eq. (1), i.e. opposes `tau`).
+    fn acceleration(
+        &self,
+        theta: &SVector<f64, N>,
+        theta_dot: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+        tau_d: &SVector<f64, N>,
+    ) -> SVector<f64, N>;
+}
+
+/// Joint positions and velocities.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State<const N: usize> {
+    pub theta: SVector<f64, N>,
+    pub theta_dot: SVector<f64, N>,
+}
+
+impl<const N: usize> State<N> {
+    pub fn new(theta: SVector<f64, N>, theta_dot: SVector<f64, N>) -> Self {
+        Self { theta, theta_dot }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.theta.iter().chain(self.theta_dot.iter()).all(|v| v.is_finite())
+    }
+}
+
+/// One classical RK4 step of length `h` from time `t`, with `tau` held (zero-order hold) and the
+/// disturbance `tau_d(t)` evaluated at each stage time.
+pub fn rk4_step<const N: usize, P, D>(plant: &P, x: &State<N>, tau: &SVector<f64, N>, tau_d: &mut D, t: f64, h: f64) -> State<N>
+where
+    P: Plant<N> + ?Sized,
+    D: FnMut(f64) -> SVector<f64, N>,
+{
+    let f = |theta: &SVector<f64, N>, theta_dot: &SVector<f64, N>, d: &SVector<f64, N>| plant.acceleration(theta, theta_dot, tau, d);
+    let d0 = tau_d(t);
+    let d_mid = tau_d(t + 0.5 * h);
+    let d1 = tau_d(t + h);
+
+    let k1v = x.theta_dot;
+    let k1a = f(&x.theta, &x.theta_dot, &d0);
+    let k2v = x.theta_dot + k1a * (0.5 * h);
+    let k2a = f(&(x.theta + k1v * (0.5 * h)), &k2v, &d_mid);
+    let k3v = x.theta_dot + k2a * (0.5 * h);
+    let k3a = f(&(x.theta + k2v * (0.5 * h)), &k3v, &d_mid);
+    let k4v = x.theta_dot + k3a * h;
+    let k4a = f(&(x.theta + k3v * h), &k4v, &d1);
+
+    State {
+        theta: x.theta + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0),
+        theta_dot: x.theta_dot + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * (h / 6.0),
+    }
+}
+
+/// Checks a physical parameter is finite and strictly positive.
+fn positive(name: &'static str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(name, None, v, "must be finite and > 0"))
+    }
+}
+
+/// Checks a physical parameter is finite and non-negative.
+fn non_negative(name: &'static str, v: f64) -> Result<f64> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(name, None, v, "must be finite and ≥ 0"))
+    }
+}
+
+/// Parameters of the 2-DOF arm; `Default` is the paper's Table 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoLinkParams {
+    /// Link lengths (m).
+    pub l1: f64,
+    pub l2: f64,
+    /// Link masses (kg).
+    pub m1: f64,
+    pub m2: f64,
+    /// Viscous friction coefficients (N·m·s/rad).
+    pub a1: f64,
+    pub a2: f64,
+    /// Gravitational acceleration (m/s²).
+    pub g: f64,
+}
+
+impl Default for TwoLinkParams {
+    fn default() -> Self {
+        Self {
+            l1: 0.2,
+            l2: 0.1,
+            m1: 10.0,
+            m2: 5.0,
+            a1: 50.0,
+            a2: 50.0,
+            g: 9.81,
+        }
+    }
+}
+
+/// The 2-DOF arm of Appendix C, eq. (25).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoLink {
+    p: TwoLinkParams,
+}
+
+impl TwoLink {
+    pub fn new(p: TwoLinkParams) -> Result<Self> {
+        positive("l1", p.l1)?;
+        positive("l2", p.l2)?;
+        positive("m1", p.m1)?;
+        positive("m2", p.m2)?;
+        non_negative("a1", p.a1)?;
+        non_negative("a2", p.a2)?;
+        non_negative("g", p.g)?;
+        Ok(Self { p })
+    }
+
+    pub fn params(&self) -> &TwoLinkParams {
+        &self.p
+    }
+
+    /// The mass matrix `M(θ)` of eq. (25).
+    pub fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64> {
+        let TwoLinkParams { l1, l2, m1, m2, .. } = self.p;
+        let c2 = theta[1].cos();
+        let m22 = m2 * l2 * l2;
+        let m12 = m22 + l1 * l2 * m2 * c2;
+        let m11 = m22 + 2.0 * l1 * l2 * m2 * c2 + (m1 + m2) * l1 * l1;
+        Matrix2::new(m11, m12, m12, m22)
+    }
+
+    /// `C(θ,θ̇)θ̇ + g(θ) + f(θ̇)` of eq. (25).
+    pub fn bias(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Vector2<f64> {
+        let TwoLinkParams { l1, l2, m1, m2, a1, a2, g } = self.p;
+        let s2 = theta[1].sin();
+        let c1 = theta[0].cos();
+        let c12 = (theta[0] + theta[1]).cos();
+        let (w1, w2) = (theta_dot[0], theta_dot[1]);
+        let h = m2 * l1 * l2 * s2;
+        let coriolis = Vector2::new(-h * w2 * (w2 + 2.0 * w1), h * w1 * w1);
+        let gravity = Vector2::new(m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12);
+        let friction = Vector2::new(a1 * w1, a2 * w2);
+        coriolis + gravity + friction
+    }
+}
+
+impl Default for TwoLink {
+    fn default() -> Self {
+        Self {
+            p: TwoLinkParams::default(),
+        }
+    }
+}
+
+impl Plant<2> for TwoLink {
+    fn acceleration(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>, tau: &Vector2<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
+        let M = self.mass_matrix(theta);
+        let rhs = tau - tau_d - self.bias(theta, theta_dot);
+        // Closed-form 2×2 solve: M is symmetric positive definite (det = m2 l2² l1² (m1 + m2 s2²) > 0).
+        let det = M[(0, 0)] * M[(1, 1)] - M[(0, 1)] * M[(1, 0)];
+        Vector2::new(
+            (M[(1, 1)] * rhs[0] - M[(0, 1)] * rhs[1]) / det,
+            (M[(0, 0)] * rhs[1] - M[(1, 0)] * rhs[0]) / det,
+        )
+    }
+}
+
+/// Parameters of the joint-1 target; `Default` is SPEC §3.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointOneParams {
+    /// Inertia (kg·m²).
+    pub j: f64,
+    /// Viscous friction (N·m·s/rad).
+    pub b: f64,
+    /// Coulomb friction level (N·m).
+    pub fc: f64,
+    /// Velocity scale of the smoothed Coulomb friction `Fc·tanh(θ̇/ω_c)` (rad/s).
+    pub omega_c: f64,
+}
+
+impl Default for JointOneParams {
+    fn default() -> Self {
+        Self {
+            j: 0.1,
+            b: 1.0,
+            fc: 2.0,
+            omega_c: 0.01,
+        }
+    }
+}
+
+/// The virtual joint-1 target of SPEC §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointOne {
+    p: JointOneParams,
+}
+
+impl JointOne {
+    pub fn new(p: JointOneParams) -> Result<Self> {
+        positive("j", p.j)?;
+        non_negative("b", p.b)?;
+        non_negative("fc", p.fc)?;
+        positive("omega_c", p.omega_c)?;
+        Ok(Self { p })
+    }
+
+    pub fn params(&self) -> &JointOneParams {
+        &self.p
+    }
+}
+
+impl Default for JointOne {
+    fn default() -> Self {
+        Self {
+            p: JointOneParams::default(),
+        }
+    }
+}
+
+impl Plant<1> for JointOne {
+    fn acceleration(&self, _theta: &Vector1<f64>, theta_dot: &Vector1<f64>, tau: &Vector1<f64>, tau_d: &Vector1<f64>) -> Vector1<f64> {
+        let JointOneParams { j, b, fc, omega_c } = self.p;
+        let w = theta_dot[0];
+        Vector1::new((tau[0] - tau_d[0] - b * w - fc * (w / omega_c).tanh()) / j)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix2;
+
+    #[test]
+    fn two_link_matches_the_appendix_by_hand() {
+        let arm = TwoLink::default();
+        let theta = Vector2::new(0.3, -0.7);
+        let w = Vector2::new(0.5, -1.2);
+        let tau = Vector2::new(10.0, -3.0);
+        let d = Vector2::new(1.0, 2.0);
+        // Hand expansion of eq. (25) with Table 1.
+        let (l1, l2, m1, m2, g) = (0.2, 0.1, 10.0, 5.0, 9.81);
+        let c2 = (-0.7_f64).cos();
+        let s2 = (-0.7_f64).sin();
+        let m11 = m2 * l2 * l2 + 2.0 * l1 * l2 * m2 * c2 + (m1 + m2) * l1 * l1;
+        let m12 = m2 * l2 * l2 + l1 * l2 * m2 * c2;
+        let m22 = m2 * l2 * l2;
+        let c = [-m2 * l1 * l2 * s2 * (-1.2) * (-1.2 + 2.0 * 0.5), m2 * l1 * l2 * s2 * 0.25];
+        let gr = [
+            m2 * l2 * g * (0.3_f64 - 0.7).cos() + (m1 + m2) * l1 * g * 0.3_f64.cos(),
+            m2 * l2 * g * (0.3_f64 - 0.7).cos(),
+        ];
+        let fr = [50.0 * 0.5, 50.0 * -1.2];
+        let rhs = Vector2::new(10.0 - 1.0 - c[0] - gr[0] - fr[0], -3.0 - 2.0 - c[1] - gr[1] - fr[1]);
+        let want = Matrix2::new(m11, m12, m12, m22).try_inverse().unwrap() * rhs;
+        let got = arm.acceleration(&theta, &w, &tau, &d);
+        assert!((got - want).norm() < 1e-9 * want.norm(), "{got} vs {want}");
+    }
+
+    #[test]
+    fn joint_one_balances_friction_and_torque() {
+        let p = JointOne::default();
+        // At rest with τ = 0 nothing moves; with θ̇ = 1 rad/s, τ = b + Fc·tanh(100) holds speed.
+        assert_eq!(
+            p.acceleration(&Vector1::new(0.0), &Vector1::new(0.0), &Vector1::new(0.0), &Vector1::new(0.0))[0],
+            0.0
+        );
+        let hold = 1.0 + 2.0 * 100.0_f64.tanh();
+        let a = p.acceleration(
+            &Vector1::new(3.0),
+            &Vector1::new(1.0),
+            &Vector1::new(hold + 0.5),
+            &Vector1::new(0.5),
+        );
+        assert!(a[0].abs() < 1e-12);
+        let a = p.acceleration(&Vector1::new(0.0), &Vector1::new(0.0), &Vector1::new(1.0), &Vector1::new(0.0));
+        assert!((a[0] - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_on_a_known_solution() {
+        // J θ̈ + b θ̇ = τ with Fc = 0: θ̇(t) = τ/b (1 − e^{−bt/J}) from rest.
+        let p = JointOne::new(JointOneParams {
+            fc: 0.0,
+            ..JointOneParams::default()
+        })
+        .unwrap();
+        let exact = 2.0 * (1.0 - (-10.0_f64 * 0.1).exp());
+        let err = |n: usize| {
+            let h = 0.1 / n as f64;
+            let mut x = State::new(Vector1::new(0.0), Vector1::new(0.0));
+            for k in 0..n {
+                x = rk4_step(&p, &x, &Vector1::new(2.0), &mut |_| Vector1::new(0.0), k as f64 * h, h);
+            }
+            (x.theta_dot[0] - exact).abs()
+        };
+        let ratio = err(10) / err(20);
+        assert!(ratio > 14.0 && ratio < 18.0, "halving h should cut the error ~16×, got {ratio}");
+    }
+
+    #[test]
+    fn bad_plant_parameters_are_named() {
+        let e = TwoLink::new(TwoLinkParams {
+            m2: -1.0,
+            ..TwoLinkParams::default()
+        })
+        .unwrap_err();
+        assert_eq!(e.to_string(), "parameter `m2` = -1: must be finite and > 0");
+        let e = JointOne::new(JointOneParams {
+            b: f64::NAN,
+            ..JointOneParams::default()
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("`b` = NaN"));
+    }
+}

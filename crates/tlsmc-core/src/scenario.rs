@@ -1,0 +1,264 @@
+//! The scenarios of SPEC §7 as ready constructors, each with the four controllers' parameters
+//! it runs them with, and [`AnyController`] to pick one by name.
+
+use core::f64::consts::PI;
+
+use nalgebra::{SVector, Vector1, Vector2};
+
+use crate::controller::{
+    Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
+};
+use crate::disturbance::{Pulse, PulseTrain};
+use crate::error::Result;
+use crate::plant::{JointOne, Plant, State, TwoLink};
+use crate::reference::Sinusoid;
+use crate::sensor::{SensorModel, PAPER_ENCODER_PPR};
+use crate::sim::{simulate_with_progress, Record, SimConfig};
+
+/// The four controllers of the paper, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    Proposed,
+    Rltde,
+    Mltde,
+    Pppd,
+}
+
+impl ControllerKind {
+    /// In the order of the paper's Table 3.
+    pub const ALL: [ControllerKind; 4] = [Self::Rltde, Self::Pppd, Self::Mltde, Self::Proposed];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Proposed => "Proposed",
+            Self::Rltde => "RLTDE",
+            Self::Mltde => "MLTDE",
+            Self::Pppd => "PPPD",
+        }
+    }
+
+    /// Parses a name case-insensitively ("proposed", "RLTDE", …).
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(name))
+    }
+}
+
+/// The parameters of all four controllers for one scenario.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerSet<const N: usize> {
+    pub proposed: ProposedParams<N>,
+    pub rltde: RltdeParams<N>,
+    pub mltde: MltdeParams<N>,
+    pub pppd: PppdParams<N>,
+}
+
+impl<const N: usize> Default for ControllerSet<N> {
+    /// Table 2 for every controller.
+    fn default() -> Self {
+        Self {
+            proposed: ProposedParams::default(),
+            rltde: RltdeParams::default(),
+            mltde: MltdeParams::default(),
+            pppd: PppdParams::default(),
+        }
+    }
+}
+
+impl<const N: usize> ControllerSet<N> {
+    /// Sets the sample time and output limit of all four.
+    pub fn with_loop(mut self, ts: f64, tau_max: SVector<f64, N>) -> Self {
+        self.proposed.ts = ts;
+        self.rltde.ts = ts;
+        self.mltde.ts = ts;
+        self.pppd.ts = ts;
+        self.proposed.tau_max = tau_max;
+        self.rltde.tau_max = tau_max;
+        self.mltde.tau_max = tau_max;
+        self.pppd.tau_max = tau_max;
+        self
+    }
+
+    pub fn build(&self, kind: ControllerKind) -> Result<AnyController<N>> {
+        Ok(match kind {
+            ControllerKind::Proposed => AnyController::Proposed(Proposed::new(self.proposed)?),
+            ControllerKind::Rltde => AnyController::Rltde(Rltde::new(self.rltde)?),
+            ControllerKind::Mltde => AnyController::Mltde(Mltde::new(self.mltde)?),
+            ControllerKind::Pppd => AnyController::Pppd(Pppd::new(self.pppd)?),
+        })
+    }
+}
+
+/// One of the four controllers, dispatched by `match` (no allocation, no vtable).
+#[derive(Clone, Debug, PartialEq)]
+pub enum AnyController<const N: usize> {
+    Proposed(Proposed<N>),
+    Rltde(Rltde<N>),
+    Mltde(Mltde<N>),
+    Pppd(Pppd<N>),
+}
+
+macro_rules! dispatch {
+    ($self:expr, $c:ident => $body:expr) => {
+        match $self {
+            AnyController::Proposed($c) => $body,
+            AnyController::Rltde($c) => $body,
+            AnyController::Mltde($c) => $body,
+            AnyController::Pppd($c) => $body,
+        }
+    };
+}
+
+impl<const N: usize> Controller<N> for AnyController<N> {
+    fn name(&self) -> &'static str {
+        dispatch!(self, c => c.name())
+    }
+    fn step(&mut self, t: f64, y: &Measurement<N>, r: &Reference<N>) -> Result<SVector<f64, N>> {
+        dispatch!(self, c => c.step(t, y, r))
+    }
+    fn set_applied_torque(&mut self, tau: &SVector<f64, N>) {
+        dispatch!(self, c => c.set_applied_torque(tau));
+    }
+    fn reset(&mut self) {
+        dispatch!(self, c => c.reset());
+    }
+    fn telemetry(&self) -> Telemetry<N> {
+        dispatch!(self, c => c.telemetry())
+    }
+    fn gain_names(&self) -> &'static [&'static str] {
+        dispatch!(self, c => c.gain_names())
+    }
+    fn sample_time(&self) -> f64 {
+        dispatch!(self, c => c.sample_time())
+    }
+    fn torque_limit(&self) -> SVector<f64, N> {
+        dispatch!(self, c => c.torque_limit())
+    }
+}
+
+/// A complete closed-loop experiment: plant, reference, disturbance, loop and controllers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario<const N: usize, P> {
+    pub name: String,
+    pub plant: P,
+    pub reference: Sinusoid<N>,
+    pub disturbance: PulseTrain<N>,
+    pub config: SimConfig<N>,
+    pub controllers: ControllerSet<N>,
+}
+
+impl<const N: usize, P: Plant<N>> Scenario<N, P> {
+    /// Runs one controller through the scenario.
+    pub fn run(&self, kind: ControllerKind) -> Result<Record<N>> {
+        self.run_with_progress(kind, &mut |_, _| true)
+    }
+
+    pub fn run_with_progress(&self, kind: ControllerKind, progress: &mut dyn FnMut(usize, usize) -> bool) -> Result<Record<N>> {
+        let mut c = self.controllers.build(kind)?;
+        simulate_with_progress(&self.plant, &mut c, &self.reference, &self.disturbance, &self.config, progress)
+    }
+}
+
+/// Sample time of every SPEC scenario (s).
+pub const TS: f64 = 1e-3;
+/// RK4 substeps per sample in every SPEC scenario.
+pub const SUBSTEPS: u32 = 5;
+
+/// `sim1`: the 2-DOF arm tracking `[0.6 sin(0.5πt), 0.5 cos(0.5πt)]` from `[0.1, 0.4]`, 10 s.
+pub fn sim1() -> Scenario<2, TwoLink> {
+    let tau_max = Vector2::new(200.0, 200.0);
+    Scenario {
+        name: "sim1".into(),
+        plant: TwoLink::default(),
+        reference: Sinusoid {
+            amplitude: Vector2::new(0.6, 0.5),
+            omega: Vector2::new(0.5 * PI, 0.5 * PI),
+            phase: Vector2::new(0.0, 0.5 * PI),
+            offset: Vector2::zeros(),
+        },
+        disturbance: PulseTrain::none(),
+        config: SimConfig {
+            ts: TS,
+            substeps: SUBSTEPS,
+            duration: 10.0,
+            tau_max,
+            initial: State::new(Vector2::new(0.1, 0.4), Vector2::zeros()),
+            sensor: SensorModel::Ideal,
+        },
+        controllers: ControllerSet::default().with_loop(TS, tau_max),
+    }
+}
+
+/// `sim2`: `sim1` with `τ_d2 = 100 N·m` for `6.0 ≤ t < 6.2 s`.
+pub fn sim2() -> Scenario<2, TwoLink> {
+    let pulse = Pulse {
+        joint: 1,
+        start: 6.0,
+        width: 0.2,
+        amplitude: 100.0,
+    };
+    Scenario {
+        name: "sim2".into(),
+        disturbance: PulseTrain::new(vec![pulse]).expect("sim2's pulse is valid"),
+        ..sim1()
+    }
+}
+
+/// Controller parameters for the joint-1 target **[reading]**: the paper gives none.
+///
+/// Every controller keeps its Table 2 joint-1 values except where the plant forces a change:
+/// - the TDE inertia `M̄ = 0.02` for the three TDE controllers (SPEC §7: `0 < M̄ < 2J`, and
+///   the same nominal inertia for all three keeps the comparison fair);
+/// - the output limit of the target, 30 N·m.
+pub fn joint1_controllers() -> ControllerSet<1> {
+    let mut set = ControllerSet::<1>::default().with_loop(TS, Vector1::new(JOINT1_TAU_MAX));
+    set.proposed.m_bar = Vector1::new(0.02);
+    set.rltde.m_bar = Vector1::new(0.02);
+    set.mltde.m_bar_min = Vector1::new(0.02);
+    set
+}
+
+/// Torque limit of the joint-1 target (SPEC §3), N·m.
+pub const JOINT1_TAU_MAX: f64 = 30.0;
+/// Velocity filter of the joint-1 scenarios (SPEC §7), Hz.
+pub const JOINT1_CUTOFF_HZ: f64 = 50.0;
+
+/// `experiment`: the joint-1 target with a 5760 ppr encoder tracking `30° sin(0.3πt)`, 10 s.
+pub fn experiment() -> Scenario<1, JointOne> {
+    Scenario {
+        name: "experiment".into(),
+        plant: JointOne::default(),
+        reference: Sinusoid {
+            amplitude: Vector1::new(30f64.to_radians()),
+            omega: Vector1::new(0.3 * PI),
+            phase: Vector1::zeros(),
+            offset: Vector1::zeros(),
+        },
+        disturbance: PulseTrain::none(),
+        config: SimConfig {
+            ts: TS,
+            substeps: SUBSTEPS,
+            duration: 10.0,
+            tau_max: Vector1::new(JOINT1_TAU_MAX),
+            initial: State::new(Vector1::zeros(), Vector1::zeros()),
+            sensor: SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ),
+        },
+        controllers: joint1_controllers(),
+    }
+}
+
+/// Rate, amplitude and width range of the `long-run` disturbance pulses (SPEC §7).
+pub const LONG_RUN_RATE: f64 = 0.2;
+pub const LONG_RUN_AMPLITUDE: f64 = 10.0;
+pub const LONG_RUN_WIDTH: (f64, f64) = (0.05, 0.5);
+
+/// `long-run`: `experiment` for `duration` s with seeded random disturbance pulses.
+pub fn long_run(duration: f64, seed: u64) -> Result<Scenario<1, JointOne>> {
+    let disturbance = PulseTrain::poisson(0, LONG_RUN_RATE, LONG_RUN_AMPLITUDE, LONG_RUN_WIDTH, duration, seed)?;
+    let base = experiment();
+    Ok(Scenario {
+        name: "long-run".into(),
+        disturbance,
+        config: SimConfig { duration, ..base.config },
+        ..base
+    })
+}
