@@ -1,0 +1,572 @@
+//! The frame: its byte layout, `encode` and the `decode` that never panics (docs/protocol.md).
+
+use core::fmt;
+
+use crate::crc::crc32;
+
+/// First four bytes of every frame.
+pub const MAGIC: [u8; 4] = *b"TLSM";
+/// Protocol version this crate speaks.
+pub const VERSION: u8 = 1;
+/// Joints a frame can carry (a 6-DOF arm).
+pub const MAX_JOINTS: usize = 6;
+/// Bytes before the payload.
+pub const HEADER_LEN: usize = 28;
+/// Payload bytes: three `f64` per joint slot.
+pub const PAYLOAD_LEN: usize = 3 * 8 * MAX_JOINTS;
+/// Offset of the CRC, which covers every byte before it.
+pub const CRC_OFFSET: usize = HEADER_LEN + PAYLOAD_LEN;
+/// Every frame is exactly this long.
+pub const FRAME_LEN: usize = CRC_OFFSET + 4;
+
+const OFF_VERSION: usize = 4;
+const OFF_KIND: usize = 5;
+const OFF_JOINTS: usize = 6;
+const OFF_FLAGS: usize = 7;
+const OFF_SEQ: usize = 8;
+const OFF_ACK: usize = 12;
+const OFF_ACK_DELAY: usize = 16;
+const OFF_TIMESTAMP: usize = 20;
+const OFF_A: usize = HEADER_LEN;
+const OFF_B: usize = HEADER_LEN + 8 * MAX_JOINTS;
+const OFF_C: usize = HEADER_LEN + 16 * MAX_JOINTS;
+/// A command's watchdog timeout sits where a state's velocities start.
+const OFF_WATCHDOG: usize = OFF_B;
+
+/// What a frame is: a target's state or a controller's command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Kind {
+    State = 1,
+    Command = 2,
+}
+
+/// Status bits of a state frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Status(u8);
+
+impl Status {
+    /// The watchdog has tripped: torque is ramping to, or held at, zero until a valid command arrives.
+    pub const WATCHDOG: Self = Self(0x01);
+    /// The commanded torque was clamped to the target's limit during the last period.
+    pub const TORQUE_LIMITED: Self = Self(0x02);
+    /// No valid command has been received since the target started.
+    pub const NO_COMMAND: Self = Self(0x04);
+    /// At least one received frame was dropped (invalid, stale or from another peer) since the previous state.
+    pub const DROPPED: Self = Self(0x08);
+    /// Every bit this version defines.
+    pub const ALL: Self = Self(0x0F);
+
+    pub const fn empty() -> Self {
+        Self(0)
+    }
+
+    /// The flags of `bits`, or `None` if it sets a bit this version does not define.
+    pub const fn from_bits(bits: u8) -> Option<Self> {
+        if bits & !Self::ALL.0 == 0 {
+            Some(Self(bits))
+        } else {
+            None
+        }
+    }
+
+    pub const fn bits(self) -> u8 {
+        self.0
+    }
+
+    pub const fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    pub fn insert(&mut self, other: Self) {
+        self.0 |= other.0;
+    }
+
+    pub fn remove(&mut self, other: Self) {
+        self.0 &= !other.0;
+    }
+
+    pub fn set(&mut self, other: Self, on: bool) {
+        if on {
+            self.insert(other);
+        } else {
+            self.remove(other);
+        }
+    }
+}
+
+/// What a target reports every period. Entries past `Frame::joints` are zero on the wire.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StatePayload {
+    /// Joint positions (rad), as the encoder reads them.
+    pub theta: [f64; MAX_JOINTS],
+    /// Joint velocities (rad/s) as the target estimates them (the reference loop ignores them and
+    /// differentiates `theta` itself, as SPEC §6 does).
+    pub theta_dot: [f64; MAX_JOINTS],
+    /// Torque actually applied over the last period (N·m), after limit and watchdog.
+    pub tau: [f64; MAX_JOINTS],
+    pub status: Status,
+}
+
+/// What a controller sends every period.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CommandPayload {
+    /// Joint torques (N·m).
+    pub tau: [f64; MAX_JOINTS],
+    /// How long the target may hold this command without a newer valid one (µs); 0: the target's default.
+    pub watchdog_us: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Payload {
+    State(StatePayload),
+    Command(CommandPayload),
+}
+
+impl Payload {
+    pub fn kind(&self) -> Kind {
+        match self {
+            Self::State(_) => Kind::State,
+            Self::Command(_) => Kind::Command,
+        }
+    }
+}
+
+/// One decoded frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    /// The sender's sequence number, +1 per frame it sends (wrapping).
+    pub seq: u32,
+    /// The last valid `seq` the sender received from its peer (0: none yet).
+    pub ack: u32,
+    /// Time between the sender receiving frame `ack` and sending this one (µs), so the peer can
+    /// take it out of the round trip it measures.
+    pub ack_delay_us: u32,
+    /// The sender's monotonic clock when it sent this frame (µs).
+    pub timestamp_us: u64,
+    /// Joints in use, `1..=MAX_JOINTS`.
+    pub joints: u8,
+    pub payload: Payload,
+}
+
+/// Which float of a payload an error is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    Theta,
+    ThetaDot,
+    Tau,
+}
+
+impl Field {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Theta => "theta",
+            Self::ThetaDot => "theta_dot",
+            Self::Tau => "tau",
+        }
+    }
+}
+
+/// Why bytes are not a frame. Each variant is a separate counter in the target and the loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DecodeError {
+    /// Not exactly [`FRAME_LEN`] bytes.
+    Length { len: usize },
+    /// The first four bytes are not [`MAGIC`].
+    Magic { found: [u8; 4] },
+    /// The CRC stored in the frame is not the CRC of the bytes before it.
+    Crc { stored: u32, computed: u32 },
+    /// A protocol version other than [`VERSION`].
+    Version { found: u8 },
+    /// A message type other than State (1) or Command (2).
+    Kind { found: u8 },
+    /// A joint count outside `1..=MAX_JOINTS`.
+    Joints { found: u8 },
+    /// A flag bit this version does not define (any bit at all in a command).
+    Flags { found: u8 },
+    /// A used joint's value is NaN or infinite.
+    NonFinite { field: Field, joint: u8 },
+    /// A byte that must be zero (unused joint slot, a command's unused tail) is not.
+    Padding { offset: usize },
+}
+
+impl DecodeError {
+    /// A short, stable name for counters and logs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Length { .. } => "length",
+            Self::Magic { .. } => "magic",
+            Self::Crc { .. } => "crc",
+            Self::Version { .. } => "version",
+            Self::Kind { .. } => "kind",
+            Self::Joints { .. } => "joints",
+            Self::Flags { .. } => "flags",
+            Self::NonFinite { .. } => "non_finite",
+            Self::Padding { .. } => "padding",
+        }
+    }
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Length { len } => write!(f, "frame is {len} bytes, must be exactly {FRAME_LEN}"),
+            Self::Magic { found } => write!(f, "bad magic {found:02x?}, expected {MAGIC:02x?} (\"TLSM\")"),
+            Self::Crc { stored, computed } => write!(f, "bad CRC: frame says {stored:#010x}, bytes give {computed:#010x}"),
+            Self::Version { found } => write!(f, "protocol version {found}, this side speaks {VERSION}"),
+            Self::Kind { found } => write!(f, "message type {found}, must be 1 (state) or 2 (command)"),
+            Self::Joints { found } => write!(f, "joint count {found}, must be 1..={MAX_JOINTS}"),
+            Self::Flags { found } => write!(f, "flags {found:#04x} set bits this version does not define"),
+            Self::NonFinite { field, joint } => write!(f, "{}[{joint}] is not a finite number", field.name()),
+            Self::Padding { offset } => write!(f, "byte {offset} must be zero (unused slot) but is not"),
+        }
+    }
+}
+
+/// Why a frame cannot be sent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EncodeError {
+    /// A joint count outside `1..=MAX_JOINTS`.
+    Joints { found: u8 },
+    /// A used joint's value is NaN or infinite.
+    NonFinite { field: Field, joint: u8 },
+}
+
+impl fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Joints { found } => write!(f, "joint count {found}, must be 1..={MAX_JOINTS}"),
+            Self::NonFinite { field, joint } => write!(f, "{}[{joint}] is not a finite number", field.name()),
+        }
+    }
+}
+
+fn put_u32(b: &mut [u8; FRAME_LEN], at: usize, v: u32) {
+    b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+}
+
+fn get_u32(b: &[u8; FRAME_LEN], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+fn get_u64(b: &[u8; FRAME_LEN], at: usize) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[at..at + 8]);
+    u64::from_le_bytes(a)
+}
+
+fn check_finite(field: Field, v: &[f64; MAX_JOINTS], n: usize) -> Result<(), EncodeError> {
+    match v[..n].iter().position(|x| !x.is_finite()) {
+        Some(j) => Err(EncodeError::NonFinite { field, joint: j as u8 }),
+        None => Ok(()),
+    }
+}
+
+fn put_joints(b: &mut [u8; FRAME_LEN], at: usize, v: &[f64; MAX_JOINTS], n: usize) {
+    for (j, x) in v[..n].iter().enumerate() {
+        b[at + 8 * j..at + 8 * j + 8].copy_from_slice(&x.to_le_bytes());
+    }
+}
+
+/// Writes `frame` into `out`. Values of joints past `frame.joints` are not sent (zeros on the wire).
+/// Refuses a joint count out of range or a non-finite value, so nothing decode would reject leaves.
+pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) -> Result<(), EncodeError> {
+    let n = usize::from(frame.joints);
+    if !(1..=MAX_JOINTS).contains(&n) {
+        return Err(EncodeError::Joints { found: frame.joints });
+    }
+    *out = [0u8; FRAME_LEN];
+    out[..4].copy_from_slice(&MAGIC);
+    out[OFF_VERSION] = VERSION;
+    out[OFF_KIND] = frame.payload.kind() as u8;
+    out[OFF_JOINTS] = frame.joints;
+    put_u32(out, OFF_SEQ, frame.seq);
+    put_u32(out, OFF_ACK, frame.ack);
+    put_u32(out, OFF_ACK_DELAY, frame.ack_delay_us);
+    out[OFF_TIMESTAMP..OFF_TIMESTAMP + 8].copy_from_slice(&frame.timestamp_us.to_le_bytes());
+    match &frame.payload {
+        Payload::State(s) => {
+            check_finite(Field::Theta, &s.theta, n)?;
+            check_finite(Field::ThetaDot, &s.theta_dot, n)?;
+            check_finite(Field::Tau, &s.tau, n)?;
+            out[OFF_FLAGS] = s.status.bits();
+            put_joints(out, OFF_A, &s.theta, n);
+            put_joints(out, OFF_B, &s.theta_dot, n);
+            put_joints(out, OFF_C, &s.tau, n);
+        }
+        Payload::Command(c) => {
+            check_finite(Field::Tau, &c.tau, n)?;
+            put_joints(out, OFF_A, &c.tau, n);
+            put_u32(out, OFF_WATCHDOG, c.watchdog_us);
+        }
+    }
+    let crc = crc32(&out[..CRC_OFFSET]);
+    put_u32(out, CRC_OFFSET, crc);
+    Ok(())
+}
+
+fn get_joints(b: &[u8; FRAME_LEN], at: usize, n: usize, field: Field) -> Result<[f64; MAX_JOINTS], DecodeError> {
+    let mut v = [0.0; MAX_JOINTS];
+    for (j, x) in v[..n].iter_mut().enumerate() {
+        *x = f64::from_bits(get_u64(b, at + 8 * j));
+        if !x.is_finite() {
+            return Err(DecodeError::NonFinite { field, joint: j as u8 });
+        }
+    }
+    zeros(b, at + 8 * n, at + 8 * MAX_JOINTS)?;
+    Ok(v)
+}
+
+fn zeros(b: &[u8; FRAME_LEN], from: usize, to: usize) -> Result<(), DecodeError> {
+    match b[from..to].iter().position(|&x| x != 0) {
+        Some(i) => Err(DecodeError::Padding { offset: from + i }),
+        None => Ok(()),
+    }
+}
+
+/// Decodes one frame. Never panics: any byte string that is not a valid frame of this version is a
+/// [`DecodeError`]. Checks, in order: length, magic, CRC, version, type, joint count, flags, values, padding.
+pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
+    let b: &[u8; FRAME_LEN] = bytes.try_into().map_err(|_| DecodeError::Length { len: bytes.len() })?;
+    if b[..4] != MAGIC {
+        return Err(DecodeError::Magic {
+            found: [b[0], b[1], b[2], b[3]],
+        });
+    }
+    let stored = get_u32(b, CRC_OFFSET);
+    let computed = crc32(&b[..CRC_OFFSET]);
+    if stored != computed {
+        return Err(DecodeError::Crc { stored, computed });
+    }
+    if b[OFF_VERSION] != VERSION {
+        return Err(DecodeError::Version { found: b[OFF_VERSION] });
+    }
+    let kind = match b[OFF_KIND] {
+        1 => Kind::State,
+        2 => Kind::Command,
+        found => return Err(DecodeError::Kind { found }),
+    };
+    let joints = b[OFF_JOINTS];
+    let n = usize::from(joints);
+    if !(1..=MAX_JOINTS).contains(&n) {
+        return Err(DecodeError::Joints { found: joints });
+    }
+    let flags = b[OFF_FLAGS];
+    let payload = match kind {
+        Kind::State => {
+            let status = Status::from_bits(flags).ok_or(DecodeError::Flags { found: flags })?;
+            Payload::State(StatePayload {
+                theta: get_joints(b, OFF_A, n, Field::Theta)?,
+                theta_dot: get_joints(b, OFF_B, n, Field::ThetaDot)?,
+                tau: get_joints(b, OFF_C, n, Field::Tau)?,
+                status,
+            })
+        }
+        Kind::Command => {
+            if flags != 0 {
+                return Err(DecodeError::Flags { found: flags });
+            }
+            let tau = get_joints(b, OFF_A, n, Field::Tau)?;
+            let watchdog_us = get_u32(b, OFF_WATCHDOG);
+            zeros(b, OFF_WATCHDOG + 4, CRC_OFFSET)?;
+            Payload::Command(CommandPayload { tau, watchdog_us })
+        }
+    };
+    Ok(Frame {
+        seq: get_u32(b, OFF_SEQ),
+        ack: get_u32(b, OFF_ACK),
+        ack_delay_us: get_u32(b, OFF_ACK_DELAY),
+        timestamp_us: get_u64(b, OFF_TIMESTAMP),
+        joints,
+        payload,
+    })
+}
+
+/// Recomputes and stores the CRC of an encoded frame (for tools and tests that edit bytes on purpose).
+pub fn reseal(bytes: &mut [u8; FRAME_LEN]) {
+    let crc = crc32(&bytes[..CRC_OFFSET]);
+    put_u32(bytes, CRC_OFFSET, crc);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> Frame {
+        Frame {
+            seq: 7,
+            ack: 6,
+            ack_delay_us: 120,
+            timestamp_us: 1_234_567_890_123,
+            joints: 1,
+            payload: Payload::State(StatePayload {
+                theta: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+                theta_dot: [-1.25, 0.0, 0.0, 0.0, 0.0, 0.0],
+                tau: [3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                status: Status::TORQUE_LIMITED,
+            }),
+        }
+    }
+
+    fn command() -> Frame {
+        Frame {
+            seq: 1,
+            ack: 0,
+            ack_delay_us: 0,
+            timestamp_us: 5,
+            joints: 6,
+            payload: Payload::Command(CommandPayload {
+                tau: [1.0, -2.0, 3.0, -4.0, 5.0, -6.0],
+                watchdog_us: 3000,
+            }),
+        }
+    }
+
+    fn bytes(f: &Frame) -> [u8; FRAME_LEN] {
+        let mut b = [0u8; FRAME_LEN];
+        encode(f, &mut b).unwrap();
+        b
+    }
+
+    #[test]
+    fn layout_is_the_documented_one() {
+        assert_eq!(FRAME_LEN, 176);
+        let b = bytes(&state());
+        assert_eq!(&b[..4], b"TLSM");
+        assert_eq!(b[4..8], [1, 1, 1, 0x02]);
+        assert_eq!(b[8..12], 7u32.to_le_bytes());
+        assert_eq!(b[12..16], 6u32.to_le_bytes());
+        assert_eq!(b[16..20], 120u32.to_le_bytes());
+        assert_eq!(b[20..28], 1_234_567_890_123u64.to_le_bytes());
+        assert_eq!(b[28..36], 0.5f64.to_le_bytes());
+        assert_eq!(b[76..84], (-1.25f64).to_le_bytes());
+        assert_eq!(b[124..132], 3.0f64.to_le_bytes());
+        assert_eq!(b[172..176], crc32(&b[..172]).to_le_bytes());
+        let c = bytes(&command());
+        assert_eq!(c[5], 2);
+        assert_eq!(c[68..76], (-6.0f64).to_le_bytes());
+        assert_eq!(c[76..80], 3000u32.to_le_bytes());
+        assert!(c[80..172].iter().all(|&x| x == 0));
+    }
+
+    #[test]
+    fn round_trips() {
+        for f in [state(), command()] {
+            assert_eq!(decode(&bytes(&f)), Ok(f));
+        }
+    }
+
+    #[test]
+    fn each_fault_has_its_own_error() {
+        let good = bytes(&state());
+        assert_eq!(decode(&good[..175]), Err(DecodeError::Length { len: 175 }));
+        assert_eq!(decode(&[]), Err(DecodeError::Length { len: 0 }));
+        let mut long = [0u8; FRAME_LEN + 1];
+        long[..FRAME_LEN].copy_from_slice(&good);
+        assert_eq!(decode(&long), Err(DecodeError::Length { len: 177 }));
+
+        let mut b = good;
+        b[0] = b'X';
+        assert!(matches!(decode(&b), Err(DecodeError::Magic { found }) if found == *b"XLSM"));
+
+        let mut b = good;
+        b[30] ^= 0x40;
+        assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
+        let mut b = good;
+        b[175] ^= 1;
+        assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
+
+        let edit = |at: usize, v: u8| {
+            let mut b = good;
+            b[at] = v;
+            reseal(&mut b);
+            decode(&b)
+        };
+        assert_eq!(edit(4, 2), Err(DecodeError::Version { found: 2 }));
+        assert_eq!(edit(5, 3), Err(DecodeError::Kind { found: 3 }));
+        assert_eq!(edit(5, 0), Err(DecodeError::Kind { found: 0 }));
+        assert_eq!(edit(6, 0), Err(DecodeError::Joints { found: 0 }));
+        assert_eq!(edit(6, 7), Err(DecodeError::Joints { found: 7 }));
+        assert_eq!(edit(7, 0x10), Err(DecodeError::Flags { found: 0x10 }));
+        assert_eq!(edit(36, 1), Err(DecodeError::Padding { offset: 36 }));
+
+        let mut b = good;
+        b[28..36].copy_from_slice(&f64::NAN.to_le_bytes());
+        reseal(&mut b);
+        assert_eq!(
+            decode(&b),
+            Err(DecodeError::NonFinite {
+                field: Field::Theta,
+                joint: 0
+            })
+        );
+        let mut b = good;
+        b[124..132].copy_from_slice(&f64::NEG_INFINITY.to_le_bytes());
+        reseal(&mut b);
+        assert_eq!(
+            decode(&b),
+            Err(DecodeError::NonFinite {
+                field: Field::Tau,
+                joint: 0
+            })
+        );
+
+        let c = bytes(&command());
+        let mut b = c;
+        b[7] = 1;
+        reseal(&mut b);
+        assert_eq!(decode(&b), Err(DecodeError::Flags { found: 1 }));
+        let mut b = c;
+        b[171] = 9;
+        reseal(&mut b);
+        assert_eq!(decode(&b), Err(DecodeError::Padding { offset: 171 }));
+    }
+
+    #[test]
+    fn encode_refuses_what_decode_would_reject() {
+        let mut out = [0u8; FRAME_LEN];
+        let mut f = command();
+        f.joints = 0;
+        assert_eq!(encode(&f, &mut out), Err(EncodeError::Joints { found: 0 }));
+        f.joints = 7;
+        assert_eq!(encode(&f, &mut out), Err(EncodeError::Joints { found: 7 }));
+        let mut f = command();
+        if let Payload::Command(c) = &mut f.payload {
+            c.tau[4] = f64::INFINITY;
+        }
+        assert_eq!(
+            encode(&f, &mut out),
+            Err(EncodeError::NonFinite {
+                field: Field::Tau,
+                joint: 4
+            })
+        );
+        // A non-finite value in an unused slot is simply not sent.
+        let mut f = state();
+        if let Payload::State(s) = &mut f.payload {
+            s.theta[3] = f64::NAN;
+        }
+        encode(&f, &mut out).unwrap();
+        let back = decode(&out).unwrap();
+        assert_eq!(back, state());
+    }
+
+    #[test]
+    fn errors_read_well() {
+        extern crate std;
+        use std::string::ToString;
+        assert_eq!(DecodeError::Length { len: 3 }.to_string(), "frame is 3 bytes, must be exactly 176");
+        assert_eq!(
+            DecodeError::NonFinite {
+                field: Field::ThetaDot,
+                joint: 2
+            }
+            .to_string(),
+            "theta_dot[2] is not a finite number"
+        );
+        assert_eq!(
+            DecodeError::Version { found: 9 }.to_string(),
+            "protocol version 9, this side speaks 1"
+        );
+    }
+}

@@ -1,0 +1,17 @@
+//! tlsmc-wire: the one frame every tlsmc peer speaks (target, Rust loop, Python bridge).
+//!
+//! A frame is [`FRAME_LEN`] bytes, little-endian, CRC-32 protected; its layout and the meaning of
+//! each field are in `docs/protocol.md`. [`encode`] writes one, [`decode`] reads one and never
+//! panics, [`StreamDecoder`] finds frames in a byte stream. `no_std`, no allocation, no dependencies.
+#![no_std]
+
+mod crc;
+mod frame;
+mod stream;
+
+pub use crc::crc32;
+pub use frame::{
+    decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, CRC_OFFSET,
+    FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, VERSION,
+};
+pub use stream::StreamDecoder;
