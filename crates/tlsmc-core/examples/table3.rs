@@ -8,7 +8,7 @@ fn show<const N: usize, P: Plant<N>>(s: &Scenario<N, P>) {
     for kind in ControllerKind::ALL {
         match s.run(kind).and_then(|r| r.metrics((5.0, 8.0)).map(|m| (r, m))) {
             Ok((r, m)) => {
-                let tau_peak = r.tau.iter().map(|v| v.amax()).fold(0.0, f64::max);
+                let tau_peak = r.tau.iter().map(nalgebra::Matrix::amax).fold(0.0, f64::max);
                 println!(
                     "{:<10} {:<8} MA {:>10.4?} RMS {:>10.4?} peak|tau| {:>7.1}",
                     s.name,

@@ -39,6 +39,13 @@ impl<const N: usize> PulseTrain<N> {
         Self::default()
     }
 
+    /// Pulses already known valid and sorted by start (the built-in scenarios').
+    pub(crate) fn from_sorted_valid(pulses: Vec<Pulse>) -> Self {
+        debug_assert!(Self::new(pulses.clone()).is_ok_and(|t| t.pulses == pulses));
+        let max_width = pulses.iter().map(|p| p.width).fold(0.0, f64::max);
+        Self { pulses, max_width }
+    }
+
     pub fn new(mut pulses: Vec<Pulse>) -> Result<Self> {
         for p in &pulses {
             if p.joint >= N {

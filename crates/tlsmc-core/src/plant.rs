@@ -113,8 +113,8 @@ impl Default for TwoLinkParams {
     }
 }
 
-/// The 2-DOF arm of Appendix C, eq. (25).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The 2-DOF arm of Appendix C, eq. (25). `Default` has Table 1's parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TwoLink {
     p: TwoLinkParams,
 }
@@ -137,20 +137,20 @@ impl TwoLink {
 
     /// The mass matrix `M(θ)` of eq. (25).
     pub fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64> {
-        let TwoLinkParams { l1, l2, m1, m2, .. } = self.p;
-        let c2 = theta[1].cos();
-        let m22 = m2 * l2 * l2;
-        let m12 = m22 + l1 * l2 * m2 * c2;
-        let m11 = m22 + 2.0 * l1 * l2 * m2 * c2 + (m1 + m2) * l1 * l1;
-        Matrix2::new(m11, m12, m12, m22)
+        self.mass_matrix_from_trig(theta[1].cos())
     }
 
     /// `C(θ,θ̇)θ̇ + g(θ) + f(θ̇)` of eq. (25).
     pub fn bias(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Vector2<f64> {
+        let (s1, c1) = theta[0].sin_cos();
+        let (s2, c2) = theta[1].sin_cos();
+        self.bias_from_trig(c1, c1 * c2 - s1 * s2, s2, theta_dot)
+    }
+
+    /// `bias` given `cos θ1`, `cos(θ1+θ2)` and `sin θ2`, so the plant step takes two `sin_cos`.
+    #[inline]
+    fn bias_from_trig(&self, c1: f64, c12: f64, s2: f64, theta_dot: &Vector2<f64>) -> Vector2<f64> {
         let TwoLinkParams { l1, l2, m1, m2, a1, a2, g } = self.p;
-        let s2 = theta[1].sin();
-        let c1 = theta[0].cos();
-        let c12 = (theta[0] + theta[1]).cos();
         let (w1, w2) = (theta_dot[0], theta_dot[1]);
         let h = m2 * l1 * l2 * s2;
         let coriolis = Vector2::new(-h * w2 * (w2 + 2.0 * w1), h * w1 * w1);
@@ -158,20 +158,24 @@ impl TwoLink {
         let friction = Vector2::new(a1 * w1, a2 * w2);
         coriolis + gravity + friction
     }
-}
 
-impl Default for TwoLink {
-    fn default() -> Self {
-        Self {
-            p: TwoLinkParams::default(),
-        }
+    /// `M(θ)` given `cos θ2`.
+    #[inline]
+    fn mass_matrix_from_trig(&self, c2: f64) -> Matrix2<f64> {
+        let TwoLinkParams { l1, l2, m1, m2, .. } = self.p;
+        let m22 = m2 * l2 * l2;
+        let m12 = m22 + l1 * l2 * m2 * c2;
+        let m11 = m22 + 2.0 * l1 * l2 * m2 * c2 + (m1 + m2) * l1 * l1;
+        Matrix2::new(m11, m12, m12, m22)
     }
 }
 
 impl Plant<2> for TwoLink {
     fn acceleration(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>, tau: &Vector2<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
-        let M = self.mass_matrix(theta);
-        let rhs = tau - tau_d - self.bias(theta, theta_dot);
+        let (s1, c1) = theta[0].sin_cos();
+        let (s2, c2) = theta[1].sin_cos();
+        let M = self.mass_matrix_from_trig(c2);
+        let rhs = tau - tau_d - self.bias_from_trig(c1, c1 * c2 - s1 * s2, s2, theta_dot);
         // Closed-form 2×2 solve: M is symmetric positive definite (det = m2 l2² l1² (m1 + m2 s2²) > 0).
         let det = M[(0, 0)] * M[(1, 1)] - M[(0, 1)] * M[(1, 0)];
         Vector2::new(
@@ -206,7 +210,7 @@ impl Default for JointOneParams {
 }
 
 /// The virtual joint-1 target of SPEC §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointOne {
     p: JointOneParams,
 }
@@ -222,14 +226,6 @@ impl JointOne {
 
     pub fn params(&self) -> &JointOneParams {
         &self.p
-    }
-}
-
-impl Default for JointOne {
-    fn default() -> Self {
-        Self {
-            p: JointOneParams::default(),
-        }
     }
 }
 

@@ -66,6 +66,7 @@ impl<const N: usize> Default for ControllerSet<N> {
 
 impl<const N: usize> ControllerSet<N> {
     /// Sets the sample time and output limit of all four.
+    #[must_use]
     pub fn with_loop(mut self, ts: f64, tau_max: SVector<f64, N>) -> Self {
         self.proposed.ts = ts;
         self.rltde.ts = ts;
@@ -190,15 +191,14 @@ pub fn sim1() -> Scenario<2, TwoLink> {
 
 /// `sim2`: `sim1` with `τ_d2 = 100 N·m` for `6.0 ≤ t < 6.2 s`.
 pub fn sim2() -> Scenario<2, TwoLink> {
-    let pulse = Pulse {
-        joint: 1,
-        start: 6.0,
-        width: 0.2,
-        amplitude: 100.0,
-    };
     Scenario {
         name: "sim2".into(),
-        disturbance: PulseTrain::new(vec![pulse]).expect("sim2's pulse is valid"),
+        disturbance: PulseTrain::from_sorted_valid(vec![Pulse {
+            joint: 1,
+            start: 6.0,
+            width: 0.2,
+            amplitude: 100.0,
+        }]),
         ..sim1()
     }
 }

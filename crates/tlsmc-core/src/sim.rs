@@ -267,7 +267,7 @@ mod tests {
 
     #[test]
     fn metrics_by_hand() {
-        let t: Vec<f64> = (0..10).map(|k| f64::from(k)).collect();
+        let t: Vec<f64> = (0..10).map(f64::from).collect();
         let e: Vec<Vector2<f64>> = (0..10)
             .map(|k| Vector2::new(f64::from(k).to_radians(), if k % 2 == 0 { 1f64 } else { -1f64 }.to_radians()))
             .collect();

@@ -77,6 +77,8 @@ pub struct Proposed<const N: usize> {
     p: ProposedParams<N>,
     x: Exponents,
     sample: SampleState<N>,
+    /// `1/M̄`, so the step multiplies instead of dividing.
+    inv_m_bar: SVector<f64, N>,
     /// The variation gains `ǩ0, ǩ1, ǩ2`.
     k0_var: SVector<f64, N>,
     k1_var: SVector<f64, N>,
@@ -89,7 +91,10 @@ pub struct Proposed<const N: usize> {
 pub(crate) struct JointLaw {
     pub s: f64,
     pub K0: f64,
+    pub v_hat: f64,
     pub dk0_var: f64,
+    pub dk1_var: f64,
+    pub dk2_var: f64,
     pub tau_mod: f64,
     pub tau: f64,
 }
@@ -135,6 +140,7 @@ impl<const N: usize> Proposed<N> {
             ));
         }
         Ok(Self {
+            inv_m_bar: p.m_bar.map(f64::recip),
             p,
             x,
             sample,
@@ -167,27 +173,34 @@ impl<const N: usize> Proposed<N> {
     #[inline]
     pub(crate) fn joint_law(&self, i: usize, e: f64, e_dot: f64, accel_prev: f64, theta_d_ddot: f64) -> JointLaw {
         let p = &self.p;
+        let x = &self.x;
         let k0v = self.k0_var[i];
         let K0 = p.k0_bar[i] + k0v * k0v; // (15)
         let K1 = p.k1_bar[i] + self.k1_var[i];
         let K2 = p.k2_bar[i] + self.k2_var[i];
-        let e_r1 = self.x.r1.sig(e);
-        let e_pow = self.x.r1_minus_1.abs_pow(e); // |e|^(r1−1)
+        let root_e = x.root1.of(e);
+        let e_r1 = sgn(e) * x.r1.from_root(root_e); // sig(e, r1)
+        let e_pow = x.r1_minus_1.from_root(root_e); // |e|^(r1−1)
         let s = e_dot + K0 * (e + e_r1); // (4)
-        let v_hat = accel_prev - self.sample.tau_prev[i] / p.m_bar[i]; // (8)
+        let root_s = x.root2.of(s);
+        let v_hat = accel_prev - self.sample.tau_prev[i] * self.inv_m_bar[i]; // (8)
         let dk0_var = -p.eta0[i] * k0v + p.xi_e[i] * e_pow - p.xi_0[i] * s.abs(); // (16)
         let dK0 = 2.0 * k0v * dk0_var;
         let sw = self.switch(i, s);
         let tau_mod = -v_hat + theta_d_ddot
-            - K0 * (1.0 + self.x.r1.value() * e_pow) * e_dot
+            - K0 * (1.0 + x.r1.value() * e_pow) * e_dot
             - dK0 * (e + e_r1)
-            - (e * K0 - e * e * k0v * p.xi_0[i] * sw) * self.x.one_minus_r2.abs_pow(s); // (17)
+            - (e * K0 - e * e * k0v * p.xi_0[i] * sw) * x.one_minus_r2.from_root(root_s); // (17)
         let tau_dri = -K1 * s; // (10)
         let tau_rob = -K2 * sw; // (11)
         JointLaw {
             s,
             K0,
+            v_hat,
             dk0_var,
+            // (14)
+            dk1_var: -p.eta1[i] * self.k1_var[i] + p.xi_s[i] * x.one_plus_r2.from_root(root_s),
+            dk2_var: -p.eta2[i] * self.k2_var[i] + p.xi_s[i] * x.r2.from_root(root_s),
             tau_mod,
             tau: p.m_bar[i] * (tau_mod + tau_dri + tau_rob), // (6)
         }
@@ -206,35 +219,32 @@ impl<const N: usize> Controller<N> for Proposed<N> {
     fn step(&mut self, t: f64, y: &Measurement<N>, r: &Reference<N>) -> Result<SVector<f64, N>> {
         self.sample.check_inputs(t, y, r)?;
         let accel_prev = self.sample.accel_prev(&y.theta_dot);
-        let p = &self.p;
         let ts = self.sample.ts;
         let mut tau = SVector::<f64, N>::zeros();
-        let mut s = SVector::<f64, N>::zeros();
-        let mut k0_bar_plus = SVector::<f64, N>::zeros();
+        let mut next = Telemetry::default();
         let (mut k0v, mut k1v, mut k2v) = (self.k0_var, self.k1_var, self.k2_var);
         for i in 0..N {
             let e = y.theta[i] - r.theta[i]; // (3)
             let e_dot = y.theta_dot[i] - r.theta_dot[i];
             let law = self.joint_law(i, e, e_dot, accel_prev[i], r.theta_ddot[i]);
             tau[i] = law.tau;
-            s[i] = law.s;
-            k0_bar_plus[i] = law.K0;
+            next.s[i] = law.s;
+            next.tde[i] = law.v_hat;
+            next.gains[0][i] = law.K0;
             // Explicit Euler over Ts after the torque (SPEC §4), eqs. (16) and (14).
-            let abs_s = law.s.abs();
             k0v[i] += ts * law.dk0_var;
-            k1v[i] += ts * (-p.eta1[i] * k1v[i] + p.xi_s[i] * self.x.one_plus_r2.abs_pow(abs_s));
-            k2v[i] += ts * (-p.eta2[i] * k2v[i] + p.xi_s[i] * self.x.r2.abs_pow(abs_s));
+            k1v[i] += ts * law.dk1_var;
+            k2v[i] += ts * law.dk2_var;
         }
+        let p = &self.p;
         let tau = self.sample.limit(&tau, t)?;
         let k0v = project(k0v, p.k0_var_max.as_ref());
         let k1v = project(k1v, p.k1_var_max.as_ref());
         let k2v = project(k2v, p.k2_var_max.as_ref());
-        all_finite(t, &[("k0_var", &k0v), ("k1_var", &k1v), ("k2_var", &k2v), ("s", &s)])?;
-        self.last = Telemetry {
-            s,
-            tde: accel_prev - self.sample.tau_prev.component_div(&p.m_bar),
-            gains: [k0_bar_plus, p.k1_bar + self.k1_var, p.k2_bar + self.k2_var],
-        };
+        all_finite(t, &[("k0_var", &k0v), ("k1_var", &k1v), ("k2_var", &k2v), ("s", &next.s)])?;
+        next.gains[1] = p.k1_bar + self.k1_var;
+        next.gains[2] = p.k2_bar + self.k2_var;
+        self.last = next;
         self.k0_var = k0v;
         self.k1_var = k1v;
         self.k2_var = k2v;
@@ -268,5 +278,67 @@ impl<const N: usize> Controller<N> for Proposed<N> {
 
     fn torque_limit(&self) -> SVector<f64, N> {
         self.sample.tau_max
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector1;
+
+    /// Eq. (17) as the paper writes it out (its lines 2–4), with `x^(a/b)` the odd real root.
+    fn tau_mod_written_out(c: &Proposed<1>, e: f64, e_dot: f64, v_hat: f64, theta_d_ddot: f64, s: f64) -> f64 {
+        let p = &c.p;
+        let (eta0, xi_e, xi_0) = (p.eta0[0], p.xi_e[0], p.xi_0[0]);
+        let (p1, q1, p2, q2) = (f64::from(p.p1), f64::from(p.q1), f64::from(p.p2), f64::from(p.q2));
+        let odd_root = |x: f64, r: f64| if x == 0.0 { 0.0 } else { x.signum() * x.abs().powf(r) };
+        let k0v = c.k0_var[0];
+        let K0 = p.k0_bar[0] + k0v * k0v;
+        let sgn_s = if s > 0.0 {
+            1.0
+        } else if s < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        -v_hat + theta_d_ddot - K0 * (1.0 + p1 / q1 * e.abs().powf((p1 - q1) / q1)) * e_dot + 2.0 * k0v * (eta0 * k0v + xi_0 * s.abs()) * e
+            - 2.0 * k0v * ((xi_e - eta0 * k0v - xi_0 * s.abs()) * odd_root(e, p1 / q1) + xi_e * odd_root(e, (2.0 * p1 - q1) / q1))
+            - (e * K0 - e * e * k0v * xi_0 * sgn_s) * s.abs().powf((q2 - p2) / q2)
+    }
+
+    #[test]
+    fn written_out_eq17_equals_the_compact_form() {
+        let mut c = Proposed::<1>::new(ProposedParams::default()).unwrap();
+        c.sample.tau_prev = Vector1::new(0.3);
+        for &k0v in &[0.0, 0.7, -1.3, 2.9] {
+            c.k0_var[0] = k0v;
+            for &e in &[-0.4, -1e-3, 0.0, 2e-4, 0.25, 1.7] {
+                for &e_dot in &[-2.0, 0.0, 0.6] {
+                    let (accel_prev, theta_d_ddot) = (1.5, -0.8);
+                    let law = c.joint_law(0, e, e_dot, accel_prev, theta_d_ddot);
+                    let v_hat = accel_prev - 0.3 / c.p.m_bar[0];
+                    let want = tau_mod_written_out(&c, e, e_dot, v_hat, theta_d_ddot, law.s);
+                    let tol = 1e-12 * (1.0 + want.abs());
+                    assert!(
+                        (law.tau_mod - want).abs() <= tol,
+                        "k0v={k0v} e={e} e_dot={e_dot}: {} vs {want}",
+                        law.tau_mod
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn on_the_manifold_with_zero_error_only_tde_and_feedforward_remain() {
+        // e = 0 and ė = 0 give s = 0 and sgn(0) = 0: τ = M̄(−v̂ + θ̈_d), whatever ǩ0 is.
+        let mut c = Proposed::<1>::new(ProposedParams::default()).unwrap();
+        c.k0_var[0] = 1.1;
+        c.sample.tau_prev = Vector1::new(0.05);
+        let law = c.joint_law(0, 0.0, 0.0, 2.0, 3.0);
+        assert_eq!(law.s, 0.0);
+        assert!((law.tau - 0.01 * (-(2.0 - 0.05 / 0.01) + 3.0)).abs() < 1e-15);
+        // ... and the sliding-gain law (16) leaks only: dǩ0 = −η0 ǩ0.
+        assert!((law.dk0_var - (-0.02 * 1.1)).abs() < 1e-15);
     }
 }

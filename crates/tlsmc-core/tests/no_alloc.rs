@@ -1,0 +1,118 @@
+//! Proves the hot paths never touch the heap: a counting global allocator watches 10,000 steps
+//! of each controller and of the plant integration. A positive control shows it counts.
+#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use nalgebra::{SVector, Vector1, Vector2};
+use tlsmc_core::plant::rk4_step;
+use tlsmc_core::reference::Trajectory;
+use tlsmc_core::scenario::{experiment, sim1, sim2, ControllerKind};
+use tlsmc_core::{Controller, Measurement, Plant, State};
+
+struct Counting;
+
+thread_local! {
+    // Per thread, so tests running in parallel do not see each other's allocations.
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+#[test]
+fn the_counter_counts() {
+    let n = allocations_during(|| {
+        let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
+        drop(v);
+        let b = std::hint::black_box(Box::new([0u8; 64]));
+        drop(b);
+    });
+    assert_eq!(n, 2);
+}
+
+fn steps_without_allocation<const N: usize, P: Plant<N>>(s: &tlsmc_core::Scenario<N, P>) {
+    for kind in ControllerKind::ALL {
+        let mut c = s.controllers.build(kind).unwrap();
+        let mut x = s.config.initial;
+        let h = s.config.ts / f64::from(s.config.substeps);
+        let n = allocations_during(|| {
+            for k in 0..10_000u32 {
+                let t = f64::from(k) * s.config.ts;
+                let y = Measurement {
+                    theta: x.theta,
+                    theta_dot: x.theta_dot,
+                };
+                let tau = c.step(t, &y, &s.reference.at(t)).unwrap();
+                std::hint::black_box(c.telemetry());
+                for j in 0..s.config.substeps {
+                    x = rk4_step(
+                        &s.plant,
+                        &x,
+                        &tau,
+                        &mut |t| tlsmc_core::disturbance::Disturbance::at(&s.disturbance, t),
+                        t + f64::from(j) * h,
+                        h,
+                    );
+                }
+            }
+        });
+        assert_eq!(n, 0, "{} on {}: {n} allocations in 10,000 steps", kind.name(), s.name);
+        assert!(x.is_finite());
+    }
+}
+
+#[test]
+fn controller_steps_and_plant_integration_do_not_allocate() {
+    steps_without_allocation(&sim1());
+    steps_without_allocation(&sim2());
+    steps_without_allocation(&experiment());
+}
+
+#[test]
+fn the_plant_step_alone_does_not_allocate() {
+    let arm = tlsmc_core::TwoLink::default();
+    let mut x = State::new(Vector2::new(0.1, 0.4), Vector2::zeros());
+    let j1 = tlsmc_core::JointOne::default();
+    let mut y = State::new(Vector1::zeros(), Vector1::zeros());
+    let n = allocations_during(|| {
+        for k in 0..10_000 {
+            let t = f64::from(k) * 2e-4;
+            x = rk4_step(&arm, &x, &Vector2::new(5.0, 1.0), &mut |_| SVector::zeros(), t, 2e-4);
+            y = rk4_step(&j1, &y, &Vector1::new(3.0), &mut |_| SVector::zeros(), t, 2e-4);
+        }
+    });
+    assert_eq!(n, 0);
+    assert!(x.is_finite() && y.is_finite());
+}
+
+#[test]
+fn a_whole_simulation_allocates_only_its_record() {
+    let s = sim1();
+    // The record is 13 columns (+ one per gain) reserved up front, nothing per sample.
+    let n = allocations_during(|| {
+        std::hint::black_box(s.run(ControllerKind::Proposed).unwrap());
+    });
+    assert!(n <= 20, "{n} allocations for a 10,000-sample run");
+}
