@@ -1,0 +1,265 @@
+//! The Python exceptions of `tlsmc._tlsmc` and the one conversion from the core's error to them.
+//!
+//! Each exception subclasses both `TlsmcError` and the built-in that means the same thing
+//! (`ValueError` for a bad value, `ArithmeticError` for a run that blew up), so callers can catch
+//! either. PyO3's `create_exception!` takes a single base, so the classes are made with
+//! `type(name, bases, namespace)` when the module is first imported.
+
+use pyo3::exceptions::{PyArithmeticError, PyException, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+use tlsmc_core::error::Joint;
+use tlsmc_core::Error;
+
+/// One exception class of the module: its name, its doc, and its bases besides `TlsmcError`.
+struct Spec {
+    name: &'static str,
+    doc: &'static str,
+}
+
+const TLSMC_ERROR: Spec = Spec {
+    name: "TlsmcError",
+    doc: "Base class of every error tlsmc raises.",
+};
+const PARAMETER_ERROR: Spec = Spec {
+    name: "ParameterError",
+    doc: "A parameter broke its rule (or has the wrong number of joints); the message names it, its value and the rule.",
+};
+const INPUT_ERROR: Spec = Spec {
+    name: "InputError",
+    doc: "A step was given a non-finite or wrongly sized measurement or reference, or a time before the previous step's.",
+};
+const NUMERICAL_ERROR: Spec = Spec {
+    name: "NumericalError",
+    doc: "A step's torque or adapted gain came out not finite; the step was refused and the controller kept its state.",
+};
+const DIVERGED_ERROR: Spec = Spec {
+    name: "DivergedError",
+    doc: "The simulated plant state left the finite numbers: the closed loop diverged.",
+};
+const SCENARIO_ERROR: Spec = Spec {
+    name: "ScenarioError",
+    doc: "A scenario file or table is malformed; the message names the file, the key and the rule.",
+};
+
+static TLSMC: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static PARAMETER: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static INPUT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static NUMERICAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static DIVERGED: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static SCENARIO: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+fn make_type<'py>(py: Python<'py>, spec: &Spec, bases: &Bound<'py, PyTuple>) -> PyResult<Py<PyType>> {
+    let ns = PyDict::new(py);
+    ns.set_item("__module__", "tlsmc._tlsmc")?;
+    ns.set_item("__doc__", spec.doc)?;
+    let ty = py.import("builtins")?.getattr("type")?.call1((spec.name, bases, ns))?;
+    Ok(ty.cast_into::<PyType>()?.unbind())
+}
+
+fn get<'py>(
+    py: Python<'py>,
+    cell: &'static PyOnceLock<Py<PyType>>,
+    spec: &Spec,
+    builtin: Option<Bound<'py, PyType>>,
+) -> PyResult<Bound<'py, PyType>> {
+    let ty = cell.get_or_try_init(py, || {
+        let base = tlsmc_error(py)?;
+        let bases = match builtin {
+            Some(b) => PyTuple::new(py, [base.into_any(), b.into_any()])?,
+            None => PyTuple::new(py, [base.into_any()])?,
+        };
+        make_type(py, spec, &bases)
+    })?;
+    Ok(ty.bind(py).clone())
+}
+
+pub fn tlsmc_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    let ty = TLSMC.get_or_try_init(py, || {
+        let bases = PyTuple::new(py, [py.get_type::<PyException>()])?;
+        make_type(py, &TLSMC_ERROR, &bases)
+    })?;
+    Ok(ty.bind(py).clone())
+}
+
+pub fn parameter_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &PARAMETER, &PARAMETER_ERROR, Some(py.get_type::<PyValueError>()))
+}
+
+pub fn input_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &INPUT, &INPUT_ERROR, Some(py.get_type::<PyValueError>()))
+}
+
+pub fn numerical_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &NUMERICAL, &NUMERICAL_ERROR, Some(py.get_type::<PyArithmeticError>()))
+}
+
+pub fn diverged_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &DIVERGED, &DIVERGED_ERROR, Some(py.get_type::<PyArithmeticError>()))
+}
+
+pub fn scenario_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &SCENARIO, &SCENARIO_ERROR, Some(py.get_type::<PyValueError>()))
+}
+
+/// Adds every exception class to the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add(TLSMC_ERROR.name, tlsmc_error(py)?)?;
+    m.add(PARAMETER_ERROR.name, parameter_error(py)?)?;
+    m.add(INPUT_ERROR.name, input_error(py)?)?;
+    m.add(NUMERICAL_ERROR.name, numerical_error(py)?)?;
+    m.add(DIVERGED_ERROR.name, diverged_error(py)?)?;
+    m.add(SCENARIO_ERROR.name, scenario_error(py)?)?;
+    Ok(())
+}
+
+/// Attributes a caller can read off an exception instead of parsing its message.
+#[derive(Default)]
+struct Details<'a> {
+    parameter: Option<&'a str>,
+    joint: Option<usize>,
+    value: Option<f64>,
+    rule: Option<&'static str>,
+    t: Option<f64>,
+}
+
+/// Builds an instance of `ty` with `message` and the detail attributes set.
+fn raise(ty: PyResult<Bound<'_, PyType>>, message: String, d: &Details<'_>) -> PyErr {
+    let build = || -> PyResult<PyErr> {
+        let exc = ty?.call1((message,))?;
+        exc.setattr("parameter", d.parameter)?;
+        exc.setattr("joint", d.joint)?;
+        exc.setattr("value", d.value)?;
+        exc.setattr("rule", d.rule)?;
+        exc.setattr("t", d.t)?;
+        Ok(PyErr::from_value(exc))
+    };
+    build().unwrap_or_else(|e| e)
+}
+
+/// The core's error as it crosses into Python. A newtype because the orphan rule forbids
+/// `impl From<tlsmc_core::Error> for PyErr` outside both crates; `?` on a core result turns
+/// into a `PyErr` through it (see [`CoreResult`]).
+#[derive(Debug)]
+pub struct CoreError(pub Error);
+
+impl From<Error> for CoreError {
+    fn from(e: Error) -> Self {
+        Self(e)
+    }
+}
+
+impl From<CoreError> for PyErr {
+    fn from(CoreError(e): CoreError) -> Self {
+        Python::attach(|py| {
+            let message = e.to_string();
+            let joint = |j: Joint| j.0;
+            match e {
+                Error::InvalidParameter {
+                    name,
+                    joint: j,
+                    value,
+                    rule,
+                } => raise(
+                    parameter_error(py),
+                    message,
+                    &Details {
+                        parameter: Some(name),
+                        joint: joint(j),
+                        value: Some(value),
+                        rule: Some(rule),
+                        t: None,
+                    },
+                ),
+                Error::NonFiniteInput { name, joint: j, value, t } => raise(
+                    input_error(py),
+                    message,
+                    &Details {
+                        parameter: Some(name),
+                        joint: joint(j),
+                        value: Some(value),
+                        rule: Some("must be finite"),
+                        t: Some(t),
+                    },
+                ),
+                Error::TimeWentBackwards { t, .. } => raise(
+                    input_error(py),
+                    message,
+                    &Details {
+                        parameter: Some("t"),
+                        value: Some(t),
+                        rule: Some("must be finite and not before the previous step's t"),
+                        t: Some(t),
+                        ..Details::default()
+                    },
+                ),
+                Error::NonFiniteOutput { name, joint: j, t } => raise(
+                    numerical_error(py),
+                    message,
+                    &Details {
+                        parameter: Some(name),
+                        joint: joint(j),
+                        t: Some(t),
+                        ..Details::default()
+                    },
+                ),
+                Error::Diverged { name, joint: j, t } => raise(
+                    diverged_error(py),
+                    message,
+                    &Details {
+                        parameter: Some(name),
+                        joint: joint(j),
+                        t: Some(t),
+                        ..Details::default()
+                    },
+                ),
+                // The core's enum is non-exhaustive: a variant added later still arrives as a
+                // TlsmcError with the core's message.
+                _ => raise(tlsmc_error(py), message, &Details::default()),
+            }
+        })
+    }
+}
+
+/// `.py()?` on a core result: the error converted through [`CoreError`].
+pub trait CoreResult<T> {
+    fn py(self) -> PyResult<T>;
+}
+
+impl<T> CoreResult<T> for Result<T, Error> {
+    #[inline]
+    fn py(self) -> PyResult<T> {
+        self.map_err(|e| CoreError(e).into())
+    }
+}
+
+/// A bad parameter found by the bindings themselves (a length, a joint count).
+pub fn parameter(name: &str, message: impl Into<String>) -> PyErr {
+    Python::attach(|py| {
+        let d = Details {
+            parameter: Some(name),
+            ..Details::default()
+        };
+        raise(parameter_error(py), message.into(), &d)
+    })
+}
+
+/// A bad step input found by the bindings themselves (a length).
+pub fn input(name: &str, message: impl Into<String>) -> PyErr {
+    Python::attach(|py| {
+        let d = Details {
+            parameter: Some(name),
+            ..Details::default()
+        };
+        raise(input_error(py), message.into(), &d)
+    })
+}
+
+/// A value of the wrong Python type for `name`.
+pub fn wrong_type(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
+    let got = got.get_type().name().map_or_else(|_| "?".to_owned(), |n| n.to_string());
+    PyTypeError::new_err(format!("parameter `{name}`: expected {expected}, got {got}"))
+}

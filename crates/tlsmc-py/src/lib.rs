@@ -1,0 +1,35 @@
+//! `tlsmc._tlsmc`: the Python face of tlsmc-core. Conversion code only; every law, plant and
+//! simulation step is the core's. One file per area: controllers, plants, signals (reference,
+//! disturbance, sensor), scenario (runs and records), errors.
+
+mod controllers;
+mod convert;
+mod errors;
+mod plants;
+mod scenario;
+mod signals;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+mod _tlsmc {
+    use pyo3::prelude::*;
+
+    #[pymodule_export]
+    use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
+    #[pymodule_export]
+    use crate::plants::{PyJointOne, PyTwoLink};
+    #[pymodule_export]
+    use crate::scenario::{experiment, long_run, sim1, sim2, PyRecord, PyScenario};
+    #[pymodule_export]
+    use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        crate::errors::register(m)?;
+        m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
+        m.add("SIGNALS", crate::scenario::SIGNALS.to_vec())?;
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,240 @@
+//! The two plants as Python classes: the 2-DOF arm of Table 1 and the joint-1 target, each with
+//! its acceleration and the same RK4 step the whole-run simulation uses.
+
+use nalgebra::SVector;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use tlsmc_core::disturbance::Disturbance;
+use tlsmc_core::plant::rk4_step;
+use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
+
+use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Param};
+use crate::errors::{self, CoreResult};
+use crate::signals::{DynPulseTrain, PyPulseTrain};
+
+/// Sets the `f64` fields of a plain (joint-count free) parameter struct from keywords.
+macro_rules! plain_table {
+    ($class:literal, $p:expr, $kwargs:expr, [$($field:ident),*]) => {{
+        const NAMES: &[&str] = &[$(stringify!($field)),*];
+        for (key, value) in $kwargs {
+            match key.as_str() {
+                $(stringify!($field) => $p.$field = <f64 as Param<1>>::from_py(stringify!($field), value)?,)*
+                other => return Err(unknown_keyword($class, other, NAMES)),
+            }
+        }
+    }};
+}
+
+macro_rules! plain_dict {
+    ($py:expr, $p:expr, [$($field:ident),*]) => {{
+        let d = PyDict::new($py);
+        $(d.set_item(stringify!($field), $p.$field)?;)*
+        Ok(d)
+    }};
+}
+
+/// `substeps` RK4 steps of length `h` from `t` with `tau` held, as the simulation does between
+/// two samples; the disturbance (if any) is evaluated at every stage.
+#[allow(clippy::too_many_arguments)]
+fn integrate<'py, const N: usize, P: Plant<N>>(
+    py: Python<'py>,
+    plant: &P,
+    theta: &Bound<'py, PyAny>,
+    theta_dot: &Bound<'py, PyAny>,
+    tau: &Bound<'py, PyAny>,
+    t: f64,
+    h: f64,
+    substeps: u32,
+    disturbance: Option<&tlsmc_core::disturbance::PulseTrain<N>>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let mut x = State::new(input_vec::<N>("theta", theta)?, input_vec::<N>("theta_dot", theta_dot)?);
+    let tau: SVector<f64, N> = input_vec("tau", tau)?;
+    for (name, v) in [("theta", &x.theta), ("theta_dot", &x.theta_dot), ("tau", &tau)] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(errors::input(name, format!("input `{name}[{i}]` = {}: must be finite", v[i])));
+        }
+    }
+    if !(h.is_finite() && h > 0.0) {
+        return Err(errors::parameter("h", format!("parameter `h` = {h}: must be finite and > 0")));
+    }
+    if !t.is_finite() {
+        return Err(errors::input("t", format!("input `t` = {t}: must be finite")));
+    }
+    let mut tau_d = |s: f64| disturbance.map_or_else(SVector::zeros, |d| d.at(s));
+    for j in 0..substeps {
+        x = rk4_step(plant, &x, &tau, &mut tau_d, t + f64::from(j) * h, h);
+    }
+    Ok((array(py, &x.theta), array(py, &x.theta_dot)))
+}
+
+fn zero_or<const N: usize>(name: &'static str, v: Option<&Bound<'_, PyAny>>) -> PyResult<SVector<f64, N>> {
+    v.map_or_else(|| Ok(SVector::zeros()), |v| input_vec(name, v))
+}
+
+/// The 2-DOF arm of the paper's Appendix C; keyword parameters default to Table 1.
+#[pyclass(module = "tlsmc._tlsmc", name = "TwoLink", frozen)]
+#[derive(Clone, Debug)]
+pub struct PyTwoLink {
+    pub inner: TwoLink,
+}
+
+#[pymethods]
+impl PyTwoLink {
+    #[new]
+    #[pyo3(signature = (**params))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let kwargs = kwargs_list(params)?;
+        let mut p = TwoLinkParams::default();
+        plain_table!("TwoLink", p, &kwargs, [l1, l2, m1, m2, a1, a2, g]);
+        Ok(Self {
+            inner: TwoLink::new(p).py()?,
+        })
+    }
+
+    #[getter]
+    fn joints(&self) -> usize {
+        2
+    }
+
+    /// The parameters as keyword arguments of this class.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.params();
+        plain_dict!(py, p, [l1, l2, m1, m2, a1, a2, g])
+    }
+
+    /// Joint acceleration for the given state, applied torque and disturbance torque.
+    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
+    fn acceleration<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        tau_d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let a = self.inner.acceleration(
+            &input_vec("theta", theta)?,
+            &input_vec("theta_dot", theta_dot)?,
+            &input_vec("tau", tau)?,
+            &zero_or("tau_d", tau_d)?,
+        );
+        Ok(array(py, &a))
+    }
+
+    /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
+    /// `(theta, theta_dot)` after them.
+    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        t: f64,
+        h: f64,
+        substeps: u32,
+        disturbance: Option<PyRef<'py, PyPulseTrain>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let d = match disturbance.as_deref().map(|d| &d.inner) {
+            None => None,
+            Some(DynPulseTrain::J2(d)) => Some(d),
+            Some(other) => return Err(disturbance_mismatch(other.joints(), 2)),
+        };
+        integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.inner.params();
+        format!(
+            "TwoLink(l1={}, l2={}, m1={}, m2={}, a1={}, a2={}, g={})",
+            p.l1, p.l2, p.m1, p.m2, p.a1, p.a2, p.g
+        )
+    }
+}
+
+fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
+    errors::parameter(
+        "disturbance",
+        format!("parameter `disturbance` has {got} joints: must match the plant's {want}"),
+    )
+}
+
+/// The virtual joint-1 target of SPEC §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
+#[pyclass(module = "tlsmc._tlsmc", name = "JointOne", frozen)]
+#[derive(Clone, Debug)]
+pub struct PyJointOne {
+    pub inner: JointOne,
+}
+
+#[pymethods]
+impl PyJointOne {
+    #[new]
+    #[pyo3(signature = (**params))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let kwargs = kwargs_list(params)?;
+        let mut p = JointOneParams::default();
+        plain_table!("JointOne", p, &kwargs, [j, b, fc, omega_c]);
+        Ok(Self {
+            inner: JointOne::new(p).py()?,
+        })
+    }
+
+    #[getter]
+    fn joints(&self) -> usize {
+        1
+    }
+
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.params();
+        plain_dict!(py, p, [j, b, fc, omega_c])
+    }
+
+    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
+    fn acceleration<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        tau_d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let a = self.inner.acceleration(
+            &input_vec("theta", theta)?,
+            &input_vec("theta_dot", theta_dot)?,
+            &input_vec("tau", tau)?,
+            &zero_or("tau_d", tau_d)?,
+        );
+        Ok(array(py, &a))
+    }
+
+    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        t: f64,
+        h: f64,
+        substeps: u32,
+        disturbance: Option<PyRef<'py, PyPulseTrain>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let d = match disturbance.as_deref().map(|d| &d.inner) {
+            None => None,
+            Some(DynPulseTrain::J1(d)) => Some(d),
+            Some(other) => return Err(disturbance_mismatch(other.joints(), 1)),
+        };
+        integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.inner.params();
+        format!("JointOne(j={}, b={}, fc={}, omega_c={})", p.j, p.b, p.fc, p.omega_c)
+    }
+}

@@ -1,0 +1,535 @@
+//! Whole runs: `Scenario` (plant, reference, disturbance, loop, the four controllers' parameters),
+//! the built-in scenarios of SPEC §7, and `Record`, every signal of a run as NumPy arrays.
+
+use nalgebra::SVector;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use tlsmc_core::disturbance::PulseTrain;
+use tlsmc_core::reference::Sinusoid;
+use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
+use tlsmc_core::sensor::SensorModel;
+use tlsmc_core::sim::{Record, SimConfig};
+use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
+
+use crate::controllers::{store_in_set, wrap, DynController, PyController};
+use crate::convert::{array, dispatch, joints_enum, param_vec, Pick};
+use crate::errors::{self, CoreResult};
+use crate::plants::{PyJointOne, PyTwoLink};
+use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
+
+/// A scenario of either plant (the plant fixes the joint count).
+#[derive(Clone, Debug)]
+pub enum DynScenario {
+    TwoLink(Scenario<2, TwoLink>),
+    JointOne(Scenario<1, JointOne>),
+}
+
+macro_rules! on_scenario {
+    ($e:expr, $s:ident => $body:expr) => {
+        match $e {
+            DynScenario::TwoLink($s) => $body,
+            DynScenario::JointOne($s) => $body,
+        }
+    };
+}
+
+joints_enum!(
+    /// A run's record with 1 to 6 joints.
+    DynRecord,
+    Record
+);
+
+fn parse_kind(name: &str) -> PyResult<ControllerKind> {
+    ControllerKind::parse(name).ok_or_else(|| {
+        errors::parameter(
+            "controller",
+            format!("parameter `controller` = {name:?}: must be one of Proposed, RLTDE, MLTDE, PPPD"),
+        )
+    })
+}
+
+/// The Python callback and the first error it (or Ctrl-C) raised during a detached run.
+struct Progress<'a> {
+    callback: Option<&'a Py<PyAny>>,
+    error: Option<PyErr>,
+}
+
+impl Progress<'_> {
+    /// Called every 1000 samples with the interpreter detached: attaches briefly to check for
+    /// Ctrl-C and to call the callback. Returning `false` stops the run.
+    fn tick(&mut self, done: usize, total: usize) -> bool {
+        Python::attach(|py| {
+            let result = py.check_signals().and_then(|()| match self.callback {
+                Some(cb) => cb.call1(py, (done, total)).map(drop),
+                None => Ok(()),
+            });
+            match result {
+                Ok(()) => true,
+                Err(e) => {
+                    self.error = Some(e);
+                    false
+                }
+            }
+        })
+    }
+}
+
+fn run_n<const N: usize, P: Plant<N> + Sync>(
+    py: Python<'_>,
+    s: &Scenario<N, P>,
+    kind: ControllerKind,
+    callback: Option<&Py<PyAny>>,
+) -> PyResult<Record<N>>
+where
+    Record<N>: Send,
+{
+    let mut progress = Progress { callback, error: None };
+    let record = py.detach(|| s.run_with_progress(kind, &mut |done, total| progress.tick(done, total)));
+    if let Some(e) = progress.error {
+        return Err(e);
+    }
+    record.py()
+}
+
+/// A closed-loop experiment: plant, reference, disturbance, sensor, loop timing, and the
+/// parameters of all four controllers. Build one, or take a built-in (`sim1()`, …).
+#[pyclass(module = "tlsmc._tlsmc", name = "Scenario", frozen)]
+#[derive(Clone, Debug)]
+pub struct PyScenario {
+    pub inner: DynScenario,
+}
+
+/// Builds a scenario of `N` joints from already validated parts.
+#[allow(clippy::too_many_arguments)]
+fn assemble<const N: usize, P: Plant<N>>(
+    name: String,
+    plant: P,
+    reference: &PySinusoid,
+    disturbance: Option<&PyPulseTrain>,
+    loop_: (f64, u32, f64),
+    tau_max: &Bound<'_, PyAny>,
+    theta0: &Bound<'_, PyAny>,
+    theta_dot0: Option<&Bound<'_, PyAny>>,
+    sensor: SensorModel,
+    controllers: &[Option<PyRef<'_, PyController>>],
+) -> PyResult<Scenario<N, P>>
+where
+    DynSinusoid: Pick<Sinusoid<N>>,
+    DynPulseTrain: Pick<PulseTrain<N>>,
+    DynController: Pick<AnyController<N>>,
+{
+    let (ts, substeps, duration) = loop_;
+    let reference = *reference
+        .inner
+        .pick()
+        .ok_or_else(|| mismatch("reference", reference.inner.joints(), N))?;
+    let disturbance = match disturbance {
+        None => PulseTrain::none(),
+        Some(d) => d.inner.pick().ok_or_else(|| mismatch("disturbance", d.inner.joints(), N))?.clone(),
+    };
+    let tau_max: SVector<f64, N> = param_vec("tau_max", tau_max)?;
+    let initial = State::new(
+        param_vec("theta0", theta0)?,
+        theta_dot0.map_or_else(|| Ok(SVector::zeros()), |v| param_vec("theta_dot0", v))?,
+    );
+    let config = SimConfig {
+        ts,
+        substeps,
+        duration,
+        tau_max,
+        initial,
+        sensor,
+    };
+    config.validate().py()?;
+    let mut set = ControllerSet::<N>::default().with_loop(ts, tau_max);
+    for c in controllers.iter().flatten() {
+        let name = c.inner.kind().name();
+        let inner = c.inner.pick().ok_or_else(|| mismatch(name, c.inner.joints(), N))?;
+        store_in_set(&mut set, inner);
+    }
+    Ok(Scenario {
+        name,
+        plant,
+        reference,
+        disturbance,
+        config,
+        controllers: set,
+    })
+}
+
+fn mismatch(name: &str, got: usize, want: usize) -> PyErr {
+    errors::parameter(name, format!("parameter `{name}` has {got} joints: must match the plant's {want}"))
+}
+
+/// Checks a controller object sits in the slot of its own kind.
+fn slot<'py>(name: &str, kind: ControllerKind, c: Option<PyRef<'py, PyController>>) -> PyResult<Option<PyRef<'py, PyController>>> {
+    match c {
+        Some(c) if c.inner.kind() != kind => Err(PyTypeError::new_err(format!(
+            "parameter `{name}`: expected a {} controller, got {}",
+            kind.name(),
+            c.inner.kind().name()
+        ))),
+        c => Ok(c),
+    }
+}
+
+fn new_sensor<const N: usize>(c: &SimConfig<N>) -> PyResult<tlsmc_core::sensor::Sensor<N>> {
+    tlsmc_core::sensor::Sensor::new(c.sensor, c.ts).py()
+}
+
+fn sensor_of(model: SensorModel) -> (Option<f64>, f64) {
+    match model {
+        SensorModel::Ideal => (None, f64::INFINITY),
+        SensorModel::Encoder { quantum, cutoff_hz } => (Some(quantum), cutoff_hz),
+    }
+}
+
+#[pymethods]
+impl PyScenario {
+    /// Assembles a scenario. The plant fixes the joint count; every other per-joint value must
+    /// match it. Controllers not given run with Table 2 parameters at this loop's `ts` and
+    /// `tau_max`; a given one runs as built.
+    #[new]
+    #[pyo3(signature = (
+        name, plant, reference, *, theta0, theta_dot0 = None, disturbance = None, ts = 1e-3,
+        substeps = 5, duration, tau_max, quantum = None, cutoff_hz = f64::INFINITY,
+        proposed = None, rltde = None, mltde = None, pppd = None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        name: String,
+        plant: &Bound<'_, PyAny>,
+        reference: PyRef<'_, PySinusoid>,
+        theta0: &Bound<'_, PyAny>,
+        theta_dot0: Option<&Bound<'_, PyAny>>,
+        disturbance: Option<PyRef<'_, PyPulseTrain>>,
+        ts: f64,
+        substeps: u32,
+        duration: f64,
+        tau_max: &Bound<'_, PyAny>,
+        quantum: Option<f64>,
+        cutoff_hz: f64,
+        proposed: Option<PyRef<'_, PyController>>,
+        rltde: Option<PyRef<'_, PyController>>,
+        mltde: Option<PyRef<'_, PyController>>,
+        pppd: Option<PyRef<'_, PyController>>,
+    ) -> PyResult<Self> {
+        const MAX_NAME: usize = 200;
+        if name.chars().count() > MAX_NAME {
+            return Err(errors::parameter(
+                "name",
+                format!("parameter `name` is too long: at most {MAX_NAME} characters"),
+            ));
+        }
+        let sensor = sensor_model(quantum, cutoff_hz)?;
+        let controllers = [
+            slot("proposed", ControllerKind::Proposed, proposed)?,
+            slot("rltde", ControllerKind::Rltde, rltde)?,
+            slot("mltde", ControllerKind::Mltde, mltde)?,
+            slot("pppd", ControllerKind::Pppd, pppd)?,
+        ];
+        let d = disturbance.as_deref();
+        let loop_ = (ts, substeps, duration);
+        let inner = if let Ok(p) = plant.cast::<PyTwoLink>() {
+            let p = p.get().inner;
+            DynScenario::TwoLink(assemble(
+                name,
+                p,
+                &reference,
+                d,
+                loop_,
+                tau_max,
+                theta0,
+                theta_dot0,
+                sensor,
+                &controllers,
+            )?)
+        } else if let Ok(p) = plant.cast::<PyJointOne>() {
+            let p = p.get().inner;
+            DynScenario::JointOne(assemble(
+                name,
+                p,
+                &reference,
+                d,
+                loop_,
+                tau_max,
+                theta0,
+                theta_dot0,
+                sensor,
+                &controllers,
+            )?)
+        } else {
+            return Err(errors::wrong_type("plant", "a TwoLink or a JointOne", plant));
+        };
+        Ok(Self { inner })
+    }
+
+    /// Runs one controller ("Proposed", "RLTDE", "MLTDE" or "PPPD", any case) through the
+    /// scenario in Rust with the interpreter released. `progress(done, total)` is called every
+    /// 1000 samples; Ctrl-C stops the run with `KeyboardInterrupt`.
+    #[pyo3(signature = (controller, progress = None))]
+    fn run(&self, py: Python<'_>, controller: &str, progress: Option<Py<PyAny>>) -> PyResult<PyRecord> {
+        let kind = parse_kind(controller)?;
+        let cb = progress.as_ref();
+        let inner: DynRecord = on_scenario!(&self.inner, s => run_n(py, s, kind, cb)?.into());
+        Ok(PyRecord { inner })
+    }
+
+    /// A fresh controller of `kind` with this scenario's parameters.
+    fn controller(&self, py: Python<'_>, kind: &str) -> PyResult<Py<PyAny>> {
+        let kind = parse_kind(kind)?;
+        let inner: DynController = on_scenario!(&self.inner, s => s.controllers.build(kind).py()?.into());
+        wrap(py, inner)
+    }
+
+    /// A fresh sensor of this scenario (for a loop driven from Python).
+    fn sensor(&self) -> PyResult<PySensor> {
+        let inner: DynSensor = on_scenario!(&self.inner, s => new_sensor(&s.config)?.into());
+        Ok(PySensor { inner })
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        on_scenario!(&self.inner, s => s.name.clone())
+    }
+
+    #[getter]
+    fn joints(&self) -> usize {
+        match self.inner {
+            DynScenario::TwoLink(_) => 2,
+            DynScenario::JointOne(_) => 1,
+        }
+    }
+
+    /// The plant: a `TwoLink` or a `JointOne`.
+    #[getter]
+    fn plant(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        Ok(match &self.inner {
+            DynScenario::TwoLink(s) => Py::new(py, PyTwoLink { inner: s.plant })?.into_any(),
+            DynScenario::JointOne(s) => Py::new(py, PyJointOne { inner: s.plant })?.into_any(),
+        })
+    }
+
+    #[getter]
+    fn reference(&self) -> PySinusoid {
+        PySinusoid {
+            inner: on_scenario!(&self.inner, s => s.reference.into()),
+        }
+    }
+
+    #[getter]
+    fn disturbance(&self) -> PyPulseTrain {
+        PyPulseTrain {
+            inner: on_scenario!(&self.inner, s => s.disturbance.clone().into()),
+        }
+    }
+
+    #[getter]
+    fn ts(&self) -> f64 {
+        on_scenario!(&self.inner, s => s.config.ts)
+    }
+
+    #[getter]
+    fn substeps(&self) -> u32 {
+        on_scenario!(&self.inner, s => s.config.substeps)
+    }
+
+    #[getter]
+    fn duration(&self) -> f64 {
+        on_scenario!(&self.inner, s => s.config.duration)
+    }
+
+    /// Number of samples a run records.
+    #[getter]
+    fn samples(&self) -> usize {
+        on_scenario!(&self.inner, s => s.config.samples())
+    }
+
+    #[getter]
+    fn tau_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        on_scenario!(&self.inner, s => array(py, &s.config.tau_max))
+    }
+
+    #[getter]
+    fn theta0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        on_scenario!(&self.inner, s => array(py, &s.config.initial.theta))
+    }
+
+    #[getter]
+    fn theta_dot0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        on_scenario!(&self.inner, s => array(py, &s.config.initial.theta_dot))
+    }
+
+    /// Encoder resolution (rad), `None` for ideal sensors.
+    #[getter]
+    fn quantum(&self) -> Option<f64> {
+        sensor_of(on_scenario!(&self.inner, s => s.config.sensor)).0
+    }
+
+    #[getter]
+    fn cutoff_hz(&self) -> f64 {
+        sensor_of(on_scenario!(&self.inner, s => s.config.sensor)).1
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<Scenario {:?}: {} joints, {} s>", self.name(), self.joints(), self.duration())
+    }
+}
+
+/// Every sample of one run: arrays of shape `(samples, joints)` (`t`: `(samples,)`).
+#[pyclass(module = "tlsmc._tlsmc", name = "Record", frozen)]
+pub struct PyRecord {
+    pub inner: DynRecord,
+}
+
+fn column<'py, const N: usize>(py: Python<'py>, rows: &[SVector<f64, N>]) -> Bound<'py, PyArray2<f64>> {
+    let mut flat = Vec::with_capacity(rows.len() * N);
+    for r in rows {
+        flat.extend_from_slice(r.as_slice());
+    }
+    Array2::from_shape_vec((rows.len(), N), flat)
+        .expect("rows × N values fill a rows × N array")
+        .into_pyarray(py)
+}
+
+fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let rows = match name {
+        "t" => return Ok(PyArray1::from_slice(py, &r.t).into_any()),
+        "theta" => &r.theta,
+        "theta_dot" => &r.theta_dot,
+        "theta_measured" => &r.theta_measured,
+        "theta_dot_measured" => &r.theta_dot_measured,
+        "theta_d" => &r.theta_d,
+        "e" => &r.e,
+        "tau" => &r.tau,
+        "tau_d" => &r.tau_d,
+        "s" => &r.s,
+        "tde" => &r.tde,
+        other => {
+            return match r.gain_names.iter().position(|g| *g == other) {
+                Some(i) => Ok(column(py, &r.gains[i]).into_any()),
+                None => Err(errors::parameter(
+                    "signal",
+                    format!(
+                        "parameter `signal` = {other:?}: must be one of {}, or a gain name ({})",
+                        SIGNALS.join(", "),
+                        r.gain_names.join(", ")
+                    ),
+                )),
+            };
+        }
+    };
+    Ok(column(py, rows).into_any())
+}
+
+/// The recorded signals besides the gains, in order.
+pub const SIGNALS: &[&str] = &[
+    "t",
+    "theta",
+    "theta_dot",
+    "theta_measured",
+    "theta_dot_measured",
+    "theta_d",
+    "e",
+    "tau",
+    "tau_d",
+    "s",
+    "tde",
+];
+
+fn metrics_dict<'py, const N: usize>(py: Python<'py>, r: &Record<N>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
+    let m = r.metrics(window).py()?;
+    let d = PyDict::new(py);
+    d.set_item("ma_deg", array(py, &m.ma_deg))?;
+    d.set_item("rms_deg", array(py, &m.rms_deg))?;
+    d.set_item("samples", m.samples)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PyRecord {
+    /// The controller that ran.
+    #[getter]
+    fn controller(&self) -> &'static str {
+        dispatch!(DynRecord, &self.inner, r => r.controller)
+    }
+
+    #[getter]
+    fn gain_names(&self) -> Vec<&'static str> {
+        dispatch!(DynRecord, &self.inner, r => r.gain_names.to_vec())
+    }
+
+    #[getter]
+    fn joints(&self) -> usize {
+        self.inner.joints()
+    }
+
+    /// Names accepted by `signal`, gains last.
+    #[getter]
+    fn signal_names(&self) -> Vec<&'static str> {
+        let mut names = SIGNALS.to_vec();
+        names.extend(self.gain_names());
+        names
+    }
+
+    /// One recorded signal (or gain) by name, as a new array.
+    fn signal<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        dispatch!(DynRecord, &self.inner, r => signal(py, r, name))
+    }
+
+    /// Table 3's MA and RMS of the tracking error over `lo ≤ t ≤ hi`, in degrees.
+    #[pyo3(signature = (window = (5.0, 8.0)))]
+    fn metrics<'py>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
+        dispatch!(DynRecord, &self.inner, r => metrics_dict(py, r, window))
+    }
+
+    fn __len__(&self) -> usize {
+        dispatch!(DynRecord, &self.inner, r => r.len())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<Record of {}: {} samples, {} joints>",
+            self.controller(),
+            self.__len__(),
+            self.joints()
+        )
+    }
+}
+
+/// `sim1`: the 2-DOF arm tracking `[0.6 sin(0.5πt), 0.5 cos(0.5πt)]` from `[0.1, 0.4]`, 10 s.
+#[pyfunction]
+pub fn sim1() -> PyScenario {
+    PyScenario {
+        inner: DynScenario::TwoLink(core_scenario::sim1()),
+    }
+}
+
+/// `sim2`: `sim1` with `τ_d2 = 100 N·m` for `6.0 ≤ t < 6.2 s`.
+#[pyfunction]
+pub fn sim2() -> PyScenario {
+    PyScenario {
+        inner: DynScenario::TwoLink(core_scenario::sim2()),
+    }
+}
+
+/// `experiment`: the joint-1 target with a 5760 ppr encoder tracking `30° sin(0.3πt)`, 10 s.
+#[pyfunction]
+pub fn experiment() -> PyScenario {
+    PyScenario {
+        inner: DynScenario::JointOne(core_scenario::experiment()),
+    }
+}
+
+/// `long-run`: `experiment` for `duration` s with seeded random disturbance pulses.
+#[pyfunction]
+#[pyo3(signature = (duration = 600.0, seed = 0))]
+pub fn long_run(duration: f64, seed: u64) -> PyResult<PyScenario> {
+    Ok(PyScenario {
+        inner: DynScenario::JointOne(core_scenario::long_run(duration, seed).py()?),
+    })
+}

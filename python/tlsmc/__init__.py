@@ -1,0 +1,5 @@
+"""tlsmc: the two-level gain-learning nonlinear sliding mode controller."""
+
+from tlsmc._tlsmc import __version__
+
+__all__ = ["__version__"]
