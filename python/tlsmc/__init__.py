@@ -1,5 +1,63 @@
-"""tlsmc: the two-level gain-learning nonlinear sliding mode controller."""
+"""tlsmc: the two-level gain-learning nonlinear sliding mode controller of robot manipulators.
 
-from tlsmc._tlsmc import __version__
+The controllers, plants and simulation live in Rust (``tlsmc._tlsmc``); this package adds
+scenarios and scenario files, run results, figures and the ``tlsmc`` command.
 
-__all__ = ["__version__"]
+>>> import tlsmc
+>>> result = tlsmc.builtin("sim1").run("Proposed")
+>>> result.metrics().ma_deg.shape
+(2,)
+"""
+
+from tlsmc._tlsmc import (
+    MAX_JOINTS,
+    MLTDE,
+    PPPD,
+    RLTDE,
+    Controller,
+    DivergedError,
+    InputError,
+    JointOne,
+    NumericalError,
+    ParameterError,
+    Proposed,
+    PulseTrain,
+    Record,
+    ScenarioError,
+    Sensor,
+    Sinusoid,
+    TlsmcError,
+    TwoLink,
+    __version__,
+)
+from tlsmc.result import Metrics, Result
+from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, load
+
+__all__ = [
+    "BUILTIN",
+    "CONTROLLERS",
+    "MAX_JOINTS",
+    "MLTDE",
+    "PPPD",
+    "RLTDE",
+    "Controller",
+    "DivergedError",
+    "InputError",
+    "JointOne",
+    "Metrics",
+    "NumericalError",
+    "ParameterError",
+    "Proposed",
+    "PulseTrain",
+    "Record",
+    "Result",
+    "Scenario",
+    "ScenarioError",
+    "Sensor",
+    "Sinusoid",
+    "TlsmcError",
+    "TwoLink",
+    "__version__",
+    "builtin",
+    "load",
+]

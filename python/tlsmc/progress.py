@@ -1,0 +1,91 @@
+"""A tiny progress bar on stderr, for anything that runs longer than a few seconds."""
+
+from __future__ import annotations
+
+import sys
+import time
+from types import TracebackType
+from typing import TextIO
+
+__all__ = ["ProgressBar"]
+
+
+class ProgressBar:
+    """A one-line progress bar.
+
+    On a terminal the line is redrawn in place (at most every ``min_interval`` seconds); on
+    anything else (a log file, a pipe, a test's captured stderr) it prints one line when it
+    starts and one when it ends, so logs stay readable.
+
+    Parameters
+    ----------
+    total : int
+        The count that means done.
+    label : str
+        What is being done, printed before the bar.
+    stream : TextIO, optional
+        Where to draw; ``sys.stderr`` by default.
+    min_interval : float
+        Seconds between redraws on a terminal.
+    """
+
+    width = 30
+
+    def __init__(self, total: int, label: str, *, stream: TextIO | None = None, min_interval: float = 0.1) -> None:
+        if total < 0:
+            raise ValueError(f"parameter `total` = {total}: must be >= 0")
+        self.total = total
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.min_interval = min_interval
+        self.done = 0
+        self._start = time.perf_counter()
+        self._last_draw = -float("inf")
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._closed = False
+        if not self._tty:
+            self.stream.write(f"{label}: started ({total} steps)\n")
+            self.stream.flush()
+
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close(failed=exc_type is not None)
+
+    def update(self, done: int, note: str = "") -> None:
+        """Sets how much is done (clamped to ``total``) and redraws if it is time to."""
+        self.done = max(0, min(done, self.total))
+        now = time.perf_counter()
+        if self._tty and (now - self._last_draw >= self.min_interval or self.done == self.total):
+            self._last_draw = now
+            self._draw(note)
+
+    def advance(self, steps: int = 1, note: str = "") -> None:
+        """Adds ``steps`` to what is done."""
+        self.update(self.done + steps, note)
+
+    def _draw(self, note: str) -> None:
+        frac = self.done / self.total if self.total else 1.0
+        filled = int(round(frac * self.width))
+        bar = "#" * filled + "-" * (self.width - filled)
+        elapsed = time.perf_counter() - self._start
+        text = f"\r{self.label} [{bar}] {100 * frac:5.1f}% {elapsed:6.1f}s {note}"
+        self.stream.write(text[:160].ljust(80))
+        self.stream.flush()
+
+    def close(self, *, failed: bool = False) -> None:
+        """Ends the line; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        elapsed = time.perf_counter() - self._start
+        status = "stopped" if failed else "done"
+        if self._tty:
+            self._draw(status)
+            self.stream.write("\n")
+        else:
+            self.stream.write(f"{self.label}: {status} ({self.done}/{self.total}) in {elapsed:.1f} s\n")
+        self.stream.flush()

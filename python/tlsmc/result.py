@@ -1,0 +1,142 @@
+"""The result of one run: every recorded signal as a NumPy array, Table 3 metrics, saving."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tlsmc import _tlsmc
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["Metrics", "Result"]
+
+FloatArray = NDArray[np.float64]
+
+#: Per-joint signals of a run, in the order they are saved (``t`` comes first, gains last).
+SIGNALS: tuple[str, ...] = tuple(n for n in _tlsmc.SIGNALS if n != "t")
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Table 3's statistics of the tracking error over a time window, per joint, in degrees."""
+
+    ma_deg: FloatArray
+    """Maximum absolute error."""
+    rms_deg: FloatArray
+    """Root-mean-square error."""
+    samples: int
+    """Samples inside the window."""
+    window: tuple[float, float]
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """``{"ma_deg": [...], "rms_deg": [...]}`` with plain floats (for JSON)."""
+        return {"ma_deg": [float(v) for v in self.ma_deg], "rms_deg": [float(v) for v in self.rms_deg]}
+
+
+class Result:
+    """Every sample of one run of one controller through one scenario.
+
+    Arrays have shape ``(samples, joints)``; ``t`` has shape ``(samples,)``. Row ``k`` is time
+    ``t[k] = k * ts``. ``theta``/``theta_dot`` are the true plant state, ``theta_measured`` and
+    ``theta_dot_measured`` what the controller saw, ``e = theta - theta_d``, ``tau`` the torque
+    applied over ``[t, t + ts)``, ``tau_d`` the disturbance, ``s`` the sliding variable (PPPD:
+    its transformed error), ``tde`` the time-delay estimate, and ``gains`` the adapted gains by
+    name.
+    """
+
+    t: FloatArray
+    theta: FloatArray
+    theta_dot: FloatArray
+    theta_measured: FloatArray
+    theta_dot_measured: FloatArray
+    theta_d: FloatArray
+    e: FloatArray
+    tau: FloatArray
+    tau_d: FloatArray
+    s: FloatArray
+    tde: FloatArray
+
+    def __init__(self, record: _tlsmc.Record, scenario: str) -> None:
+        self._record = record
+        self.scenario = scenario
+        self.controller: str = record.controller
+        self.joints: int = record.joints
+        self.gain_names: tuple[str, ...] = tuple(record.gain_names)
+        self.t = np.asarray(record.signal("t"))
+        for name in SIGNALS:
+            setattr(self, name, np.asarray(record.signal(name)))
+        self.gains: dict[str, FloatArray] = {g: np.asarray(record.signal(g)) for g in self.gain_names}
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __repr__(self) -> str:
+        return f"<Result {self.scenario}/{self.controller}: {len(self)} samples, {self.joints} joints>"
+
+    def signal(self, name: str) -> FloatArray:
+        """One signal or gain by name (``"e"``, ``"tau"``, ``"K0"``, …)."""
+        if name == "t":
+            return self.t
+        if name in SIGNALS:
+            value: FloatArray = getattr(self, name)
+            return value
+        if name in self.gains:
+            return self.gains[name]
+        raise _tlsmc.ParameterError(
+            f"parameter `name` = {name!r}: must be t, one of {', '.join(SIGNALS)}, or a gain ({', '.join(self.gain_names)})"
+        )
+
+    def signals(self) -> dict[str, FloatArray]:
+        """All signals by name, gains included."""
+        out = {"t": self.t}
+        out.update({n: getattr(self, n) for n in SIGNALS})
+        out.update(self.gains)
+        return out
+
+    def metrics(self, window: tuple[float, float] = (5.0, 8.0)) -> Metrics:
+        """MA and RMS of the tracking error over ``window[0] <= t <= window[1]``, in degrees.
+
+        Raises
+        ------
+        ParameterError
+            If the window is not finite, is reversed, or holds no samples.
+        """
+        lo, hi = (float(window[0]), float(window[1]))
+        m = self._record.metrics((lo, hi))
+        return Metrics(ma_deg=m["ma_deg"], rms_deg=m["rms_deg"], samples=int(m["samples"]), window=(lo, hi))
+
+    def plot(self, **kwargs: Any) -> Figure:
+        """The standard four-panel figure (tracking, error, torque, gains); see
+        :func:`tlsmc.plotting.plot_result` for the keywords."""
+        from tlsmc.plotting import plot_result
+
+        return plot_result(self, **kwargs)
+
+    def _columns(self) -> tuple[list[str], FloatArray]:
+        names = ["t"]
+        cols = [self.t[:, None]]
+        for n, arr in [(n, getattr(self, n)) for n in SIGNALS] + list(self.gains.items()):
+            names += [f"{n}_{j + 1}" for j in range(self.joints)]
+            cols.append(arr)
+        return names, np.hstack(cols)
+
+    def save_csv(self, path: str | os.PathLike[str]) -> None:
+        """One row per sample, one column per signal and joint (``theta_1``, ``K0_2``, …)."""
+        names, data = self._columns()
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    def save_npz(self, path: str | os.PathLike[str]) -> None:
+        """Every signal under its name (gains as ``gain_<name>``), plus ``scenario`` and
+        ``controller``."""
+        arrays: dict[str, Any] = {"t": self.t}
+        arrays.update({n: getattr(self, n) for n in SIGNALS})
+        arrays.update({f"gain_{g}": v for g, v in self.gains.items()})
+        arrays["scenario"] = np.array(self.scenario)
+        arrays["controller"] = np.array(self.controller)
+        np.savez_compressed(path, **arrays)

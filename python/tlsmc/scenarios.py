@@ -1,0 +1,578 @@
+"""Scenarios: the built-in ones of SPEC §7 and TOML scenario files, and running them.
+
+A scenario file is plain data, read with :mod:`tomllib`; nothing in it is executed. Every key
+is checked: unknown keys are refused, and an error names the file, the key and the rule. Sizes
+are capped (file size, samples, substeps, pulses, exponents) so a hostile file cannot ask for
+unbounded memory or time. The layout (see ``Scenario.to_toml`` for a full example)::
+
+    name = "my-run"
+    controllers = ["Proposed", "RLTDE"]      # which ones `tlsmc run` runs (default: all four)
+
+    [plant]
+    model = "two-link"                       # or "joint-one"; then the model's parameters
+    [loop]
+    ts = 0.001                               # also every controller's sample time
+    substeps = 5
+    duration = 10.0
+    tau_max = [200.0, 200.0]                 # also every controller's output limit
+    [initial]
+    theta = [0.1, 0.4]
+    theta_dot = [0.0, 0.0]
+    [reference]                              # amplitude * sin(omega t + phase) + offset
+    amplitude = [0.6, 0.5]
+    omega = [1.5707963267948966, 1.5707963267948966]
+    [sensor]
+    model = "encoder"                        # or "ideal"
+    ppr = 5760                               # or quantum = <rad>
+    cutoff_hz = 50.0
+    [disturbance]
+    pulses = [{ joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 }]   # joint is 0-based
+    [disturbance.poisson]                    # optional: seeded random pulses, added to `pulses`
+    joint = 0
+    rate = 0.2
+    amplitude = 10.0
+    width = [0.05, 0.5]
+    seed = 0
+    [controller.proposed]                    # also rltde, mltde, pppd; absent keys: Table 2
+    m_bar = 0.01
+
+Per-joint values are one number (every joint) or one per joint.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from tlsmc import _tlsmc
+from tlsmc._tlsmc import ParameterError, ScenarioError
+from tlsmc._toml import dumps
+from tlsmc.progress import ProgressBar
+from tlsmc.result import Result
+
+__all__ = [
+    "BUILTIN",
+    "CONTROLLERS",
+    "Scenario",
+    "builtin",
+    "load",
+]
+
+#: The four controllers, in the order of the paper's Table 3.
+CONTROLLERS: tuple[str, ...] = ("RLTDE", "PPPD", "MLTDE", "Proposed")
+#: Names of the built-in scenarios.
+BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run")
+
+_CONTROLLER_CLASSES: dict[str, type[_tlsmc.Controller]] = {
+    "proposed": _tlsmc.Proposed,
+    "rltde": _tlsmc.RLTDE,
+    "mltde": _tlsmc.MLTDE,
+    "pppd": _tlsmc.PPPD,
+}
+_CANONICAL = {c.lower(): c for c in CONTROLLERS}
+_PLANTS: dict[str, tuple[type[_tlsmc.TwoLink] | type[_tlsmc.JointOne], int]] = {
+    "two-link": (_tlsmc.TwoLink, 2),
+    "joint-one": (_tlsmc.JointOne, 1),
+}
+
+MAX_FILE_BYTES = 1 << 20
+"""Largest scenario file read (bytes)."""
+MAX_SAMPLES = 10_000_000
+"""Most samples one run may record (``duration / ts``): 10⁴ s at 1 ms, ~1 GB of record."""
+MAX_SUBSTEPS = 1000
+MAX_PULSES = 100_000
+MAX_EXPONENT = 999
+"""Largest exponent numerator or denominator (``p1, q1, p2, q2``) a file may set."""
+MAX_NAME = 200
+AUTO_PROGRESS_SAMPLES = 2_000_000
+"""Runs at least this long show a progress bar unless told otherwise (a few seconds)."""
+
+ProgressArg = bool | Callable[[int, int], object] | None
+
+
+class _Reader:
+    """Checks one scenario document, naming the source and the dotted key in every error."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, rule: str, value: Any = ...) -> NoReturn:
+        shown = "" if value is ... else f" = {_show(value)}"
+        raise ScenarioError(f"{self.source}: `{key}`{shown}: {rule}")
+
+    def table(self, parent: Mapping[str, Any], key: str, path: str, allowed: Iterable[str], *, required: bool) -> dict[str, Any]:
+        full = f"{path}.{key}" if path else key
+        if key not in parent:
+            if required:
+                self.fail(full, "this table is required")
+            return {}
+        value = parent[key]
+        if not isinstance(value, dict):
+            self.fail(full, "must be a table", value)
+        self.known(value, full, allowed)
+        return value
+
+    def known(self, t: Mapping[str, Any], path: str, allowed: Iterable[str]) -> None:
+        allowed = list(allowed)
+        for k in t:
+            if k not in allowed:
+                where = f"{path}.{k}" if path else k
+                self.fail(where, f"unknown key (allowed here: {', '.join(allowed)})")
+
+    def number(
+        self, t: Mapping[str, Any], key: str, path: str, *, default: float | None = None, lo: float | None = None,
+        hi: float | None = None, positive: bool = False,
+    ) -> float:
+        full = f"{path}.{key}"
+        if key not in t:
+            if default is None:
+                self.fail(full, "is required")
+            return default
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            self.fail(full, "must be a number", v)
+        x = float(v)
+        if math.isnan(x):
+            self.fail(full, "must not be NaN", v)
+        if positive and not x > 0:
+            self.fail(full, "must be > 0", v)
+        if lo is not None and x < lo:
+            self.fail(full, f"must be >= {lo}", v)
+        if hi is not None and x > hi:
+            self.fail(full, f"must be <= {hi}", v)
+        return x
+
+    def integer(self, t: Mapping[str, Any], key: str, path: str, *, default: int | None, lo: int, hi: int) -> int:
+        full = f"{path}.{key}"
+        if key not in t:
+            if default is None:
+                self.fail(full, "is required")
+            return default
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            self.fail(full, "must be an integer", v)
+        if not lo <= v <= hi:
+            self.fail(full, f"must be an integer in {lo}..={hi}", v)
+        return v
+
+    def vector(self, t: Mapping[str, Any], key: str, path: str, n: int, *, default: float | list[float] | None) -> float | list[float]:
+        full = f"{path}.{key}"
+        if key not in t:
+            if default is None:
+                self.fail(full, "is required")
+            return default
+        v = t[key]
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return float(v)
+        if not isinstance(v, list):
+            self.fail(full, f"must be a number or a list of {n} numbers (one per joint)", v)
+        if len(v) != n:
+            self.fail(full, f"has {len(v)} values: must be one number or {n} (one per joint)")
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, int | float):
+                self.fail(f"{full}[{i}]", "must be a number", x)
+        return [float(x) for x in v]
+
+
+def _show(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _tolist(a: Any) -> list[float]:
+    return [float(x) for x in np.asarray(a, dtype=float).ravel()]
+
+
+def _param_kinds(cls: type[_tlsmc.Controller]) -> dict[str, str]:
+    """Which keyword of a controller class is per-joint, an integer, or a plain number."""
+    kinds: dict[str, str] = {}
+    for name, value in cls(joints=1).params.items():
+        if isinstance(value, np.ndarray) or value is None:
+            kinds[name] = "vector"
+        elif isinstance(value, int):
+            kinds[name] = "integer"
+        else:
+            kinds[name] = "number"
+    return kinds
+
+
+class Scenario:
+    """A closed-loop experiment ready to run: plant, reference, disturbance, sensor, loop and
+    the four controllers' parameters.
+
+    Make one with :func:`builtin` (``"sim1"``, ``"sim2"``, ``"experiment"``, ``"long-run"``),
+    :func:`load` (a TOML file), :meth:`from_dict`, or from a :class:`tlsmc._tlsmc.Scenario`.
+
+    Parameters
+    ----------
+    raw : tlsmc._tlsmc.Scenario
+        The scenario as the core holds it.
+    controllers : iterable of str
+        The controllers :meth:`run_all` runs (default all four, in Table 3's order).
+    """
+
+    def __init__(self, raw: _tlsmc.Scenario, *, controllers: Iterable[str] = CONTROLLERS) -> None:
+        if not isinstance(raw, _tlsmc.Scenario):
+            raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.Scenario, got {type(raw).__name__}")
+        self.raw = raw
+        names = []
+        for c in controllers:
+            canon = _CANONICAL.get(str(c).lower())
+            if canon is None:
+                raise ParameterError(f"parameter `controllers` entry {c!r}: must be one of {', '.join(CONTROLLERS)}")
+            if canon not in names:
+                names.append(canon)
+        if not names:
+            raise ParameterError("parameter `controllers`: must name at least one controller")
+        self.controllers: tuple[str, ...] = tuple(names)
+
+    def __repr__(self) -> str:
+        return f"<Scenario {self.name!r}: {self.joints} joints, {self.duration} s, controllers {', '.join(self.controllers)}>"
+
+    @property
+    def name(self) -> str:
+        return self.raw.name
+
+    @property
+    def joints(self) -> int:
+        return self.raw.joints
+
+    @property
+    def duration(self) -> float:
+        return self.raw.duration
+
+    @property
+    def ts(self) -> float:
+        return self.raw.ts
+
+    @property
+    def samples(self) -> int:
+        return self.raw.samples
+
+    def controller(self, kind: str) -> _tlsmc.Controller:
+        """A fresh controller of ``kind`` with this scenario's parameters (for a Python loop)."""
+        return self.raw.controller(kind)
+
+    def run(self, controller: str = "Proposed", *, progress: ProgressArg = None) -> Result:
+        """Runs one controller through the whole scenario in Rust (interpreter released).
+
+        Parameters
+        ----------
+        controller : str
+            ``"Proposed"``, ``"RLTDE"``, ``"MLTDE"`` or ``"PPPD"`` (any case).
+        progress : bool or callable, optional
+            ``True``: a progress bar on stderr; ``False``: none; a callable is called as
+            ``progress(done, total)`` every 1000 samples; ``None`` (default): a bar only for runs
+            of at least ``AUTO_PROGRESS_SAMPLES`` samples.
+
+        Raises
+        ------
+        DivergedError
+            If the closed loop diverged.
+        KeyboardInterrupt
+            On Ctrl-C (checked every 1000 samples).
+        """
+        show = progress if isinstance(progress, bool) else progress is None and self.samples >= AUTO_PROGRESS_SAMPLES
+        if callable(progress) and not isinstance(progress, bool):
+            return Result(self.raw.run(controller, progress), self.name)
+        if show:
+            with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
+                record = self.raw.run(controller, lambda done, _total: bar.update(done))
+                bar.update(len(record))
+            return Result(record, self.name)
+        return Result(self.raw.run(controller), self.name)
+
+    def run_all(self, controllers: Iterable[str] | None = None, *, progress: ProgressArg = None) -> dict[str, Result]:
+        """Runs each controller (default: this scenario's list) and returns the results by name."""
+        names = Scenario(self.raw, controllers=controllers).controllers if controllers is not None else self.controllers
+        return {c: self.run(c, progress=progress) for c in names}
+
+    # --- files -------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as the plain data of a scenario file (every value explicit)."""
+        raw = self.raw
+        plant = raw.plant
+        model = "two-link" if isinstance(plant, _tlsmc.TwoLink) else "joint-one"
+        ref = raw.reference
+        sensor: dict[str, Any]
+        if raw.quantum is None:
+            sensor = {"model": "ideal"}
+        else:
+            sensor = {"model": "encoder", "quantum": raw.quantum, "cutoff_hz": raw.cutoff_hz}
+        tau_max = _tolist(raw.tau_max)
+        controllers: dict[str, Any] = {}
+        for key in _CONTROLLER_CLASSES:
+            params = raw.controller(key).params
+            table: dict[str, Any] = {}
+            for name, value in params.items():
+                if value is None:
+                    continue
+                if name == "ts" and value == raw.ts:
+                    continue
+                if name == "tau_max" and _tolist(value) == tau_max:
+                    continue
+                table[name] = _tolist(value) if isinstance(value, np.ndarray) else value
+            controllers[key] = table
+        return {
+            "name": raw.name,
+            "controllers": list(self.controllers),
+            "plant": {"model": model, **{k: float(v) for k, v in plant.params.items()}},
+            "loop": {"ts": raw.ts, "substeps": raw.substeps, "duration": raw.duration, "tau_max": tau_max},
+            "initial": {"theta": _tolist(raw.theta0), "theta_dot": _tolist(raw.theta_dot0)},
+            "reference": {
+                "amplitude": _tolist(ref.amplitude),
+                "omega": _tolist(ref.omega),
+                "phase": _tolist(ref.phase),
+                "offset": _tolist(ref.offset),
+            },
+            "sensor": sensor,
+            "disturbance": {
+                "pulses": [
+                    {"joint": j, "start": s, "width": w, "amplitude": a} for (j, s, w, a) in raw.disturbance.pulses
+                ]
+            },
+            "controller": controllers,
+        }
+
+    def to_toml(self) -> str:
+        """The scenario as the text of a TOML scenario file; :func:`load` reads it back to a
+        scenario that runs identically."""
+        return dumps(self.to_dict(), header=f"tlsmc scenario {self.name!r} (pulse joints are 0-based; angles in rad)")
+
+    def save_toml(self, path: str | os.PathLike[str]) -> None:
+        Path(path).write_text(self.to_toml(), encoding="utf-8")
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
+        """Reads a TOML scenario file. Raises :class:`ScenarioError` naming the file, the key and
+        the rule for anything wrong in it."""
+        p = Path(path)
+        source = str(p)
+        try:
+            with p.open("rb") as f:
+                data = f.read(MAX_FILE_BYTES + 1)
+        except OSError as e:
+            raise ScenarioError(f"{source}: cannot read: {e.strerror or e}") from e
+        if len(data) > MAX_FILE_BYTES:
+            raise ScenarioError(f"{source}: file is larger than {MAX_FILE_BYTES} bytes")
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise ScenarioError(f"{source}: not UTF-8 text ({e.reason} at byte {e.start})") from e
+        return cls.from_toml_string(text, source=source)
+
+    @classmethod
+    def from_toml_string(cls, text: str, *, source: str = "<string>") -> Scenario:
+        if len(text) > MAX_FILE_BYTES:
+            raise ScenarioError(f"{source}: text is longer than {MAX_FILE_BYTES} characters")
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"{source}: not valid TOML: {e}") from e
+        return cls.from_dict(doc, source=source)
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
+        """Builds a scenario from the plain data of a scenario file (see the module doc)."""
+        r = _Reader(source)
+        if not isinstance(doc, Mapping):
+            r.fail("(top level)", "must be a table")
+        r.known(doc, "", ["name", "controllers", "plant", "loop", "initial", "reference", "sensor", "disturbance", "controller"])
+
+        name = doc.get("name", Path(source).stem if source.endswith(".toml") else "scenario")
+        if not isinstance(name, str) or not 0 < len(name) <= MAX_NAME:
+            r.fail("name", f"must be a string of 1 to {MAX_NAME} characters", name)
+
+        controllers = doc.get("controllers", list(CONTROLLERS))
+        if not isinstance(controllers, list) or not controllers:
+            r.fail("controllers", f"must be a non-empty list of names ({', '.join(CONTROLLERS)})", controllers)
+        for i, c in enumerate(controllers):
+            if not isinstance(c, str) or c.lower() not in _CANONICAL:
+                r.fail(f"controllers[{i}]", f"must be one of {', '.join(CONTROLLERS)}", c)
+
+        # Plant: fixes the joint count.
+        plant_t = doc.get("plant")
+        if not isinstance(plant_t, dict):
+            r.fail("plant", "this table is required (with model = \"two-link\" or \"joint-one\")")
+        model = plant_t.get("model")
+        if model not in _PLANTS:
+            r.fail("plant.model", f"must be one of {', '.join(_PLANTS)}", model)
+        plant_cls, n = _PLANTS[model]
+        plant_keys = list(plant_cls().params)
+        r.known(plant_t, "plant", ["model", *plant_keys])
+        plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
+        plant = _build(r, "plant", lambda: plant_cls(**plant_kw))
+
+        loop_t = r.table(doc, "loop", "", ["ts", "substeps", "duration", "tau_max"], required=True)
+        ts = r.number(loop_t, "ts", "loop", default=1e-3, positive=True, hi=1.0)
+        substeps = r.integer(loop_t, "substeps", "loop", default=5, lo=1, hi=MAX_SUBSTEPS)
+        duration = r.number(loop_t, "duration", "loop", positive=True)
+        if duration / ts > MAX_SAMPLES:
+            r.fail("loop.duration", f"duration / ts = {duration / ts:.3g} samples: must be at most {MAX_SAMPLES}", duration)
+        tau_max = r.vector(loop_t, "tau_max", "loop", n, default=None)
+
+        init_t = r.table(doc, "initial", "", ["theta", "theta_dot"], required=False)
+        theta0 = r.vector(init_t, "theta", "initial", n, default=0.0)
+        theta_dot0 = r.vector(init_t, "theta_dot", "initial", n, default=0.0)
+
+        ref_t = r.table(doc, "reference", "", ["amplitude", "omega", "phase", "offset"], required=True)
+        ref_kw = {k: r.vector(ref_t, k, "reference", n, default=0.0) for k in ("amplitude", "omega", "phase", "offset")}
+        reference = _build(r, "reference", lambda: _tlsmc.Sinusoid(joints=n, **ref_kw))
+
+        sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz"], required=False)
+        sensor_model = sens_t.get("model", "ideal")
+        quantum: float | None = None
+        cutoff_hz = math.inf
+        if sensor_model == "ideal":
+            r.known(sens_t, "sensor", ["model"])
+        elif sensor_model == "encoder":
+            if ("quantum" in sens_t) == ("ppr" in sens_t):
+                r.fail("sensor", "an encoder needs exactly one of `quantum` (rad) or `ppr` (pulses per revolution)")
+            if "ppr" in sens_t:
+                quantum = 2 * math.pi / r.number(sens_t, "ppr", "sensor", positive=True, hi=1e12)
+            else:
+                quantum = r.number(sens_t, "quantum", "sensor", positive=True, hi=1e3)
+            cutoff_hz = r.number(sens_t, "cutoff_hz", "sensor", default=math.inf, positive=True)
+        else:
+            r.fail("sensor.model", "must be \"ideal\" or \"encoder\"", sensor_model)
+
+        dist_t = r.table(doc, "disturbance", "", ["pulses", "poisson"], required=False)
+        pulses = _read_pulses(r, dist_t, n)
+        if "poisson" in dist_t:
+            pulses += _read_poisson(r, dist_t, n, duration)
+        if len(pulses) > MAX_PULSES:
+            r.fail("disturbance", f"has {len(pulses)} pulses: must be at most {MAX_PULSES}")
+        disturbance = _build(r, "disturbance", lambda: _tlsmc.PulseTrain(pulses, joints=n))
+
+        ctrl_t = r.table(doc, "controller", "", list(_CONTROLLER_CLASSES), required=False)
+        built: dict[str, _tlsmc.Controller] = {}
+        for key, ccls in _CONTROLLER_CLASSES.items():
+            if key not in ctrl_t:
+                continue
+            path = f"controller.{key}"
+            table = ctrl_t[key]
+            if not isinstance(table, dict):
+                r.fail(path, "must be a table", table)
+            kinds = _param_kinds(ccls)
+            r.known(table, path, kinds)
+            kw: dict[str, Any] = {"ts": ts, "tau_max": tau_max}
+            for pname, kind in kinds.items():
+                if pname not in table:
+                    continue
+                if kind == "vector":
+                    kw[pname] = r.vector(table, pname, path, n, default=None)
+                elif kind == "integer":
+                    kw[pname] = r.integer(table, pname, path, default=None, lo=1, hi=MAX_EXPONENT)
+                else:
+                    kw[pname] = r.number(table, pname, path)
+            built[key] = _build(r, path, lambda ccls=ccls, kw=kw: ccls(joints=n, **kw))
+
+        raw = _build(
+            r,
+            "loop",
+            lambda: _tlsmc.Scenario(
+                name,
+                plant,
+                reference,
+                theta0=theta0,
+                theta_dot0=theta_dot0,
+                disturbance=disturbance,
+                ts=ts,
+                substeps=substeps,
+                duration=duration,
+                tau_max=tau_max,
+                quantum=quantum,
+                cutoff_hz=cutoff_hz,
+                **built,
+            ),
+        )
+        return cls(raw, controllers=controllers)
+
+
+def _build(r: _Reader, table: str, make: Callable[[], Any]) -> Any:
+    """Calls a binding constructor, turning its error into one that names the file and table."""
+    try:
+        return make()
+    except (ParameterError, ValueError, TypeError) as e:
+        raise ScenarioError(f"{r.source}: [{table}]: {e}") from e
+
+
+def _read_pulses(r: _Reader, dist_t: Mapping[str, Any], n: int) -> list[tuple[int, float, float, float]]:
+    raw = dist_t.get("pulses", [])
+    if not isinstance(raw, list):
+        r.fail("disturbance.pulses", "must be a list of tables {joint, start, width, amplitude}", raw)
+    if len(raw) > MAX_PULSES:
+        r.fail("disturbance.pulses", f"has {len(raw)} entries: must be at most {MAX_PULSES}")
+    out = []
+    for i, p in enumerate(raw):
+        path = f"disturbance.pulses[{i}]"
+        if not isinstance(p, dict):
+            r.fail(path, "must be a table {joint, start, width, amplitude}", p)
+        r.known(p, path, ["joint", "start", "width", "amplitude"])
+        joint = r.integer(p, "joint", path, default=None, lo=0, hi=n - 1)
+        out.append((joint, r.number(p, "start", path, lo=0.0), r.number(p, "width", path, positive=True),
+                    r.number(p, "amplitude", path)))
+    return out
+
+
+def _read_poisson(r: _Reader, dist_t: Mapping[str, Any], n: int, duration: float) -> list[tuple[int, float, float, float]]:
+    path = "disturbance.poisson"
+    t = r.table(dist_t, "poisson", "disturbance", ["joint", "rate", "amplitude", "width", "seed", "duration"], required=True)
+    joint = r.integer(t, "joint", path, default=0, lo=0, hi=n - 1)
+    rate = r.number(t, "rate", path, positive=True)
+    amplitude = r.number(t, "amplitude", path, lo=0.0)
+    width = t.get("width")
+    if not (isinstance(width, list) and len(width) == 2
+            and all(isinstance(w, int | float) and not isinstance(w, bool) for w in width)):
+        r.fail(f"{path}.width", "must be [min, max] in seconds", width)
+    seed = r.integer(t, "seed", path, default=0, lo=0, hi=2**64 - 1)
+    span = r.number(t, "duration", path, default=duration, positive=True)
+    if rate * span > MAX_PULSES / 2:
+        r.fail(f"{path}.rate", f"rate × duration = {rate * span:.3g} expected pulses: must be at most {MAX_PULSES // 2}", rate)
+    train = _build(
+        r,
+        path,
+        lambda: _tlsmc.PulseTrain.poisson(
+            joint=joint, rate=rate, amplitude=amplitude, width=(float(width[0]), float(width[1])), duration=span,
+            seed=seed, joints=n,
+        ),
+    )
+    return list(train.pulses)
+
+
+def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scenario:
+    """A built-in scenario of SPEC §7 as the core builds it.
+
+    Parameters
+    ----------
+    name : str
+        ``"sim1"``, ``"sim2"``, ``"experiment"`` or ``"long-run"`` (``long_run`` also works).
+    duration : float, optional
+        Only for ``long-run``: its length in seconds (default 600).
+    seed : int
+        Only for ``long-run``: the seed of its random disturbance pulses.
+    """
+    key = name.replace("_", "-").lower()
+    if key != "long-run" and (duration is not None or seed != 0):
+        raise ParameterError(f"parameters `duration` and `seed` apply only to long-run, not {name!r}")
+    if key == "sim1":
+        return Scenario(_tlsmc.sim1())
+    if key == "sim2":
+        return Scenario(_tlsmc.sim2())
+    if key == "experiment":
+        return Scenario(_tlsmc.experiment())
+    if key == "long-run":
+        return Scenario(_tlsmc.long_run(600.0 if duration is None else float(duration), seed))
+    raise ParameterError(f"parameter `name` = {name!r}: must be one of {', '.join(BUILTIN)}")
+
+
+def load(path: str | os.PathLike[str]) -> Scenario:
+    """Reads a TOML scenario file (see :meth:`Scenario.from_toml`)."""
+    return Scenario.from_toml(path)
