@@ -19,6 +19,16 @@ pub trait Plant<const N: usize> {
         tau: &SVector<f64, N>,
         tau_d: &SVector<f64, N>,
     ) -> SVector<f64, N>;
+
+    /// One RK4 step (see [`rk4_step`]). Override it to share work between the four stages, as
+    /// [`TwoLink`] does with its trigonometry; the result must be the same RK4 step.
+    fn rk4<D>(&self, x: &State<N>, tau: &SVector<f64, N>, tau_d: &mut D, t: f64, h: f64) -> State<N>
+    where
+        Self: Sized,
+        D: FnMut(f64) -> SVector<f64, N>,
+    {
+        rk4_stages(x, tau_d, t, h, |_, theta, theta_dot, d| self.acceleration(theta, theta_dot, tau, d))
+    }
 }
 
 /// Joint positions and velocities.
@@ -42,27 +52,55 @@ impl<const N: usize> State<N> {
 /// disturbance `tau_d(t)` evaluated at each stage time.
 pub fn rk4_step<const N: usize, P, D>(plant: &P, x: &State<N>, tau: &SVector<f64, N>, tau_d: &mut D, t: f64, h: f64) -> State<N>
 where
-    P: Plant<N> + ?Sized,
+    P: Plant<N>,
     D: FnMut(f64) -> SVector<f64, N>,
 {
-    let f = |theta: &SVector<f64, N>, theta_dot: &SVector<f64, N>, d: &SVector<f64, N>| plant.acceleration(theta, theta_dot, tau, d);
+    plant.rk4(x, tau, tau_d, t, h)
+}
+
+/// The RK4 stages. `accel(δθ, θ, θ̇, τ_d)` is called at `θ = x.θ + δθ` for the four stages, so a
+/// plant can reuse what it computed at `x.θ`.
+#[inline]
+pub fn rk4_stages<const N: usize, D, F>(x: &State<N>, tau_d: &mut D, t: f64, h: f64, mut accel: F) -> State<N>
+where
+    D: FnMut(f64) -> SVector<f64, N>,
+    F: FnMut(&SVector<f64, N>, &SVector<f64, N>, &SVector<f64, N>, &SVector<f64, N>) -> SVector<f64, N>,
+{
     let d0 = tau_d(t);
     let d_mid = tau_d(t + 0.5 * h);
     let d1 = tau_d(t + h);
+    let mut stage =
+        |delta: SVector<f64, N>, theta_dot: &SVector<f64, N>, d: &SVector<f64, N>| accel(&delta, &(x.theta + delta), theta_dot, d);
 
     let k1v = x.theta_dot;
-    let k1a = f(&x.theta, &x.theta_dot, &d0);
+    let k1a = stage(SVector::zeros(), &x.theta_dot, &d0);
     let k2v = x.theta_dot + k1a * (0.5 * h);
-    let k2a = f(&(x.theta + k1v * (0.5 * h)), &k2v, &d_mid);
+    let k2a = stage(k1v * (0.5 * h), &k2v, &d_mid);
     let k3v = x.theta_dot + k2a * (0.5 * h);
-    let k3a = f(&(x.theta + k2v * (0.5 * h)), &k3v, &d_mid);
+    let k3a = stage(k2v * (0.5 * h), &k3v, &d_mid);
     let k4v = x.theta_dot + k3a * h;
-    let k4a = f(&(x.theta + k3v * h), &k4v, &d1);
+    let k4a = stage(k3v * h, &k4v, &d1);
 
     State {
         theta: x.theta + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0),
         theta_dot: x.theta_dot + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * (h / 6.0),
     }
+}
+
+/// `(sin(θ + δ), cos(θ + δ))` from `(sin θ, cos θ)`: angle addition with short Taylor series
+/// for a small `δ` (truncation below 1e-17 for |δ| ≤ 0.01 rad, i.e. up to 50 rad/s at the
+/// scenarios' 0.2 ms substep), a fresh `sin_cos` otherwise.
+#[inline]
+fn sin_cos_shifted(theta: f64, sin: f64, cos: f64, delta: f64) -> (f64, f64) {
+    if delta.abs() > 0.01 {
+        return (theta + delta).sin_cos();
+    }
+    // The reciprocals are constants, so no division is left on the stage's critical path.
+    let d2 = delta * delta;
+    let sin_d = delta * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0)));
+    // cos δ − 1, kept apart so the sums below do not lose the small terms.
+    let cos_d_m1 = -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
+    (sin + (sin * cos_d_m1 + cos * sin_d), cos + (cos * cos_d_m1 - sin * sin_d))
 }
 
 /// Checks a physical parameter is finite and strictly positive.
@@ -170,18 +208,46 @@ impl TwoLink {
     }
 }
 
-impl Plant<2> for TwoLink {
-    fn acceleration(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>, tau: &Vector2<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
-        let (s1, c1) = theta[0].sin_cos();
-        let (s2, c2) = theta[1].sin_cos();
+impl TwoLink {
+    /// `θ̈` given `sin, cos` of both joint angles.
+    #[inline]
+    fn acceleration_from_trig(
+        &self,
+        (s1, c1): (f64, f64),
+        (s2, c2): (f64, f64),
+        theta_dot: &Vector2<f64>,
+        tau: &Vector2<f64>,
+        tau_d: &Vector2<f64>,
+    ) -> Vector2<f64> {
         let M = self.mass_matrix_from_trig(c2);
         let rhs = tau - tau_d - self.bias_from_trig(c1, c1 * c2 - s1 * s2, s2, theta_dot);
         // Closed-form 2×2 solve: M is symmetric positive definite (det = m2 l2² l1² (m1 + m2 s2²) > 0).
-        let det = M[(0, 0)] * M[(1, 1)] - M[(0, 1)] * M[(1, 0)];
+        let inv_det = 1.0 / (M[(0, 0)] * M[(1, 1)] - M[(0, 1)] * M[(1, 0)]);
         Vector2::new(
-            (M[(1, 1)] * rhs[0] - M[(0, 1)] * rhs[1]) / det,
-            (M[(0, 0)] * rhs[1] - M[(1, 0)] * rhs[0]) / det,
+            (M[(1, 1)] * rhs[0] - M[(0, 1)] * rhs[1]) * inv_det,
+            (M[(0, 0)] * rhs[1] - M[(1, 0)] * rhs[0]) * inv_det,
         )
+    }
+}
+
+impl Plant<2> for TwoLink {
+    fn acceleration(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>, tau: &Vector2<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
+        self.acceleration_from_trig(theta[0].sin_cos(), theta[1].sin_cos(), theta_dot, tau, tau_d)
+    }
+
+    /// RK4 with the trigonometry of the stages by angle addition from the step's start: two
+    /// `sin_cos` per step instead of eight, most of a 2-DOF step's cost.
+    fn rk4<D>(&self, x: &State<2>, tau: &Vector2<f64>, tau_d: &mut D, t: f64, h: f64) -> State<2>
+    where
+        D: FnMut(f64) -> Vector2<f64>,
+    {
+        let (th1, th2) = (x.theta[0], x.theta[1]);
+        let ((s1, c1), (s2, c2)) = (th1.sin_cos(), th2.sin_cos());
+        rk4_stages(x, tau_d, t, h, |delta, _, theta_dot, d| {
+            let j1 = sin_cos_shifted(th1, s1, c1, delta[0]);
+            let j2 = sin_cos_shifted(th2, s2, c2, delta[1]);
+            self.acceleration_from_trig(j1, j2, theta_dot, tau, d)
+        })
     }
 }
 
@@ -266,6 +332,36 @@ mod tests {
         let want = Matrix2::new(m11, m12, m12, m22).try_inverse().unwrap() * rhs;
         let got = arm.acceleration(&theta, &w, &tau, &d);
         assert!((got - want).norm() < 1e-9 * want.norm(), "{got} vs {want}");
+    }
+
+    #[test]
+    fn shifted_sin_cos_matches_libm() {
+        for &theta in &[-3.0, -0.4, 0.0, 0.7, 2.9, 40.0] {
+            let (s, c) = f64::sin_cos(theta);
+            for &delta in &[-0.08, -0.01, -1e-3, -1e-9, 0.0, 3e-7, 2e-4, 0.00999, 0.2] {
+                let (gs, gc) = sin_cos_shifted(theta, s, c, delta);
+                let (ws, wc) = (theta + delta).sin_cos();
+                assert!(
+                    (gs - ws).abs() < 4e-16 * (1.0 + theta.abs()) && (gc - wc).abs() < 4e-16 * (1.0 + theta.abs()),
+                    "θ={theta} δ={delta}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn two_link_rk4_override_is_the_generic_rk4_step() {
+        let arm = TwoLink::default();
+        let x = State::new(Vector2::new(0.3, -1.2), Vector2::new(2.0, -3.5));
+        let tau = Vector2::new(40.0, -7.0);
+        for h in [2e-4, 1e-2, 0.1] {
+            let fast = arm.rk4(&x, &tau, &mut |t| Vector2::new(t, 0.5), 1.0, h);
+            let plain = rk4_stages(&x, &mut |t| Vector2::new(t, 0.5), 1.0, h, |_, th, w, d| {
+                arm.acceleration(th, w, &tau, d)
+            });
+            let diff = (fast.theta - plain.theta).amax().max((fast.theta_dot - plain.theta_dot).amax());
+            assert!(diff < 1e-12, "h={h}: {diff}");
+        }
     }
 
     #[test]

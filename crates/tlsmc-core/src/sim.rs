@@ -132,7 +132,7 @@ pub fn simulate<const N: usize, P, C, R, D>(
     config: &SimConfig<N>,
 ) -> Result<Record<N>>
 where
-    P: Plant<N> + ?Sized,
+    P: Plant<N>,
     C: Controller<N> + ?Sized,
     R: Trajectory<N> + ?Sized,
     D: Disturbance<N> + ?Sized,
@@ -151,7 +151,7 @@ pub fn simulate_with_progress<const N: usize, P, C, R, D>(
     progress: &mut dyn FnMut(usize, usize) -> bool,
 ) -> Result<Record<N>>
 where
-    P: Plant<N> + ?Sized,
+    P: Plant<N>,
     C: Controller<N> + ?Sized,
     R: Trajectory<N> + ?Sized,
     D: Disturbance<N> + ?Sized,
