@@ -262,3 +262,19 @@ pub fn long_run(duration: f64, seed: u64) -> Result<Scenario<1, JointOne>> {
         ..base
     })
 }
+
+/// Bounds of the `long-run-bounded` option: `|ǩ0| ≤ 1`, `|ǩ1| ≤ 15`, `|ǩ2| ≤ 15`. Chosen below
+/// the peaks the paper's unbounded law reaches in `long-run` (about 1.5, 25 and 23.5 over
+/// 3600 s, seed 0) so that the projection is really active.
+pub const LONG_RUN_GAIN_BOUNDS: [f64; 3] = [1.0, 15.0, 15.0];
+
+/// `long-run` with the proposed controller's gain bounds ([`LONG_RUN_GAIN_BOUNDS`]) switched on.
+pub fn long_run_bounded(duration: f64, seed: u64) -> Result<Scenario<1, JointOne>> {
+    let mut s = long_run(duration, seed)?;
+    s.name = "long-run-bounded".into();
+    let [b0, b1, b2] = LONG_RUN_GAIN_BOUNDS;
+    s.controllers.proposed.k0_var_max = Some(Vector1::new(b0));
+    s.controllers.proposed.k1_var_max = Some(Vector1::new(b1));
+    s.controllers.proposed.k2_var_max = Some(Vector1::new(b2));
+    Ok(s)
+}

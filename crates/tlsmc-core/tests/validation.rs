@@ -176,3 +176,43 @@ fn kinds_parse_by_name() {
     assert_eq!(ControllerKind::parse("pppd"), Some(ControllerKind::Pppd));
     assert_eq!(ControllerKind::parse("pid"), None);
 }
+
+#[test]
+fn a_runaway_unbounded_gain_is_refused_not_turned_into_nan_and_bounds_prevent_it() {
+    // Far outside any plausible motion the paper's law (16) runs away: ǩ0 → −∞, K0 = k̄0 + ǩ0².
+    let y = Measurement {
+        theta: Vector1::new(1e3),
+        theta_dot: Vector1::new(1e4),
+    };
+    let r = Reference {
+        theta: Vector1::new(0.0),
+        theta_dot: Vector1::new(0.0),
+        theta_ddot: Vector1::new(0.0),
+    };
+    let mut c = Proposed::<1>::new(ProposedParams::default()).unwrap();
+    let mut refused_at = None;
+    for k in 0..1000 {
+        let before = c.clone();
+        match c.step(f64::from(k) * 1e-3, &y, &r) {
+            Ok(tau) => assert!(tau[0].is_finite() && tau[0].abs() <= 200.0),
+            Err(e) => {
+                assert!(matches!(e, Error::NonFiniteOutput { .. }), "{e}");
+                assert!(e.to_string().contains("came out not finite; the step was refused"), "{e}");
+                assert_eq!(c, before);
+                refused_at = Some(k);
+                break;
+            }
+        }
+    }
+    assert!(refused_at.is_some(), "the unbounded law should overflow here");
+    let mut bounded = Proposed::<1>::new(ProposedParams {
+        k0_var_max: Some(Vector1::new(10.0)),
+        k1_var_max: Some(Vector1::new(1e3)),
+        k2_var_max: Some(Vector1::new(1e3)),
+        ..ProposedParams::default()
+    })
+    .unwrap();
+    for k in 0..1000 {
+        assert!(bounded.step(f64::from(k) * 1e-3, &y, &r).unwrap()[0].is_finite());
+    }
+}
