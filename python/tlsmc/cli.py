@@ -32,8 +32,13 @@ def _add_reproduce(sub: SubParsers) -> None:
         "controller; prints Table 3 beside the paper's values; writes DIR/table3.json and PNG figures.",
     )
     p.add_argument("--out", default="tlsmc-out", metavar="DIR", help="output folder (default: tlsmc-out/)")
-    p.add_argument("--long-run-seconds", type=float, default=120.0, metavar="S",
-                   help="length of the long run of Figs. 14-15 (default: 120)")
+    p.add_argument(
+        "--long-run-seconds",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="length of the long run of Figs. 14-15 (default: 120)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(handler=_reproduce)
 
@@ -56,10 +61,19 @@ def _add_run(sub: SubParsers) -> None:
     )
     p.add_argument("file", metavar="FILE.toml", help="scenario file (see `tlsmc export sim1` for an example)")
     p.add_argument("--out", default="tlsmc-out", metavar="DIR", help="output folder (default: tlsmc-out/)")
-    p.add_argument("--controller", action="append", metavar="NAME",
-                   help="run only this controller (repeatable; default: the file's list)")
-    p.add_argument("--window", nargs=2, type=float, metavar=("LO", "HI"),
-                   help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s)")
+    p.add_argument(
+        "--controller",
+        action="append",
+        metavar="NAME",
+        help="run only this controller (repeatable; default: the file's list)",
+    )
+    p.add_argument(
+        "--window",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s)",
+    )
     p.add_argument("--csv", action="store_true", help="also write NAME_CONTROLLER.csv")
     p.set_defaults(handler=_run)
 
@@ -89,7 +103,9 @@ def _run(args: argparse.Namespace) -> int:
         if args.csv:
             r.save_csv(stem.with_suffix(".csv"))
         r.plot().savefig(stem.with_suffix(".png"), dpi=100)
-    plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(out / f"{sc.name}_errors.png", dpi=100)
+    plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(
+        out / f"{sc.name}_errors.png", dpi=100
+    )
     (out / "metrics.json").write_text(json.dumps({sc.name: metrics}, indent=2) + "\n", encoding="utf-8")
     print(f"wrote results to {out}/")
     return 0

@@ -88,7 +88,10 @@ def plot_references(result: Result, *, title: str = "Reference signals") -> Figu
 
 
 def plot_errors(
-    results: Results, *, transient: tuple[float, float] = (0.0, 2.0), steady: tuple[float, float] = (5.0, 8.0),
+    results: Results,
+    *,
+    transient: tuple[float, float] = (0.0, 2.0),
+    steady: tuple[float, float] = (5.0, 8.0),
     title: str = "Control errors",
 ) -> Figure:
     """Tracking errors of several controllers: (a) the transient window, (b) the steady window

@@ -69,7 +69,7 @@ class ProgressBar:
 
     def _draw(self, note: str) -> None:
         frac = self.done / self.total if self.total else 1.0
-        filled = int(round(frac * self.width))
+        filled = round(frac * self.width)
         bar = "#" * filled + "-" * (self.width - filled)
         elapsed = time.perf_counter() - self._start
         text = f"\r{self.label} [{bar}] {100 * frac:5.1f}% {elapsed:6.1f}s {note}"

@@ -19,7 +19,7 @@ from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
 from tlsmc.scenarios import CONTROLLERS, builtin
 
-__all__ = ["PAPER_TABLE3", "FIGURES", "Reproduction", "format_table", "reproduce"]
+__all__ = ["FIGURES", "PAPER_TABLE3", "Reproduction", "format_table", "reproduce"]
 
 #: The paper's Table 3 (SPEC §8): degrees over 5–8 s, per run, controller and joint.
 PAPER_TABLE3: dict[str, dict[str, dict[str, list[float]]]] = {
@@ -82,32 +82,70 @@ def _fig_builders() -> list[tuple[str, str, FigureBuilder]]:
 
     sim1_learners = ("RLTDE", "MLTDE", "Proposed")
     return [
-        ("fig03_sim1_references.png", "Fig. 3",
-         lambda r: p.plot_references(first(r, "sim1"), title="Fig. 3 — sim1 references")),
-        ("fig04_sim1_errors.png", "Fig. 4",
-         lambda r: p.plot_errors(res(r, "sim1"), title="Fig. 4 — sim1 control errors")),
-        ("fig05_sim1_gains.png", "Fig. 5",
-         lambda r: p.plot_gains(learners(r, "sim1", sim1_learners), title="Fig. 5 — sim1 gain learning")),
-        ("fig06_sim2_disturbance.png", "Fig. 6",
-         lambda r: p.plot_disturbance(first(r, "sim2"), title="Fig. 6 — sim2 disturbance on joint 2")),
-        ("fig07_sim2_errors.png", "Fig. 7",
-         lambda r: p.plot_errors(res(r, "sim2"), steady=(5.5, 8.0),
-                                 title="Fig. 7 — sim2 control errors (disturbance at 6.0–6.2 s)")),
-        ("fig08_sim2_gains.png", "Fig. 8",
-         lambda r: p.plot_gains(learners(r, "sim2", sim1_learners), title="Fig. 8 — sim2 gain variation")),
-        ("fig09_sim2_torques.png", "Fig. 9",
-         lambda r: p.plot_torques(res(r, "sim2"), title="Fig. 9 — sim2 control torques")),
-        ("fig11_experiment_errors.png", "Fig. 11",
-         lambda r: p.plot_errors(res(r, "experiment"), title="Fig. 11 — experiment (joint-1 target) control errors")),
-        ("fig12_experiment_gains.png", "Fig. 12",
-         lambda r: p.plot_gains(learners(r, "experiment", ("RLTDE", "Proposed")),
-                                title="Fig. 12 — experiment gain learning")),
-        ("fig13_experiment_torques.png", "Fig. 13",
-         lambda r: p.plot_torques(res(r, "experiment"), title="Fig. 13 — experiment control torques")),
-        ("fig14_long_run_error.png", "Fig. 14",
-         lambda r: p.plot_long_run_error(_long(r), title="Fig. 14 — long-run control error")),
-        ("fig15_long_run_gains.png", "Fig. 15",
-         lambda r: p.plot_long_run_gains(_long(r), title="Fig. 15 — long-run gains")),
+        (
+            "fig03_sim1_references.png",
+            "Fig. 3",
+            lambda r: p.plot_references(first(r, "sim1"), title="Fig. 3 — sim1 references"),
+        ),
+        (
+            "fig04_sim1_errors.png",
+            "Fig. 4",
+            lambda r: p.plot_errors(res(r, "sim1"), title="Fig. 4 — sim1 control errors"),
+        ),
+        (
+            "fig05_sim1_gains.png",
+            "Fig. 5",
+            lambda r: p.plot_gains(learners(r, "sim1", sim1_learners), title="Fig. 5 — sim1 gain learning"),
+        ),
+        (
+            "fig06_sim2_disturbance.png",
+            "Fig. 6",
+            lambda r: p.plot_disturbance(first(r, "sim2"), title="Fig. 6 — sim2 disturbance on joint 2"),
+        ),
+        (
+            "fig07_sim2_errors.png",
+            "Fig. 7",
+            lambda r: p.plot_errors(
+                res(r, "sim2"), steady=(5.5, 8.0), title="Fig. 7 — sim2 control errors (disturbance at 6.0–6.2 s)"
+            ),
+        ),
+        (
+            "fig08_sim2_gains.png",
+            "Fig. 8",
+            lambda r: p.plot_gains(learners(r, "sim2", sim1_learners), title="Fig. 8 — sim2 gain variation"),
+        ),
+        (
+            "fig09_sim2_torques.png",
+            "Fig. 9",
+            lambda r: p.plot_torques(res(r, "sim2"), title="Fig. 9 — sim2 control torques"),
+        ),
+        (
+            "fig11_experiment_errors.png",
+            "Fig. 11",
+            lambda r: p.plot_errors(res(r, "experiment"), title="Fig. 11 — experiment (joint-1 target) control errors"),
+        ),
+        (
+            "fig12_experiment_gains.png",
+            "Fig. 12",
+            lambda r: p.plot_gains(
+                learners(r, "experiment", ("RLTDE", "Proposed")), title="Fig. 12 — experiment gain learning"
+            ),
+        ),
+        (
+            "fig13_experiment_torques.png",
+            "Fig. 13",
+            lambda r: p.plot_torques(res(r, "experiment"), title="Fig. 13 — experiment control torques"),
+        ),
+        (
+            "fig14_long_run_error.png",
+            "Fig. 14",
+            lambda r: p.plot_long_run_error(_long(r), title="Fig. 14 — long-run control error"),
+        ),
+        (
+            "fig15_long_run_gains.png",
+            "Fig. 15",
+            lambda r: p.plot_long_run_gains(_long(r), title="Fig. 15 — long-run gains"),
+        ),
     ]
 
 
@@ -135,8 +173,12 @@ FIGURES: tuple[tuple[str, str], ...] = (
 
 
 def reproduce(
-    out: str | os.PathLike[str] = "tlsmc-out", *, long_run_seconds: float = LONG_RUN_SECONDS, figures: bool = True,
-    stream: TextIO | None = None, progress: bool = True,
+    out: str | os.PathLike[str] = "tlsmc-out",
+    *,
+    long_run_seconds: float = LONG_RUN_SECONDS,
+    figures: bool = True,
+    stream: TextIO | None = None,
+    progress: bool = True,
 ) -> Reproduction:
     """Runs sim1, sim2 and experiment with all four controllers and a long run of the proposed
     controller; prints Table 3 beside the paper's; writes ``table3.json`` and the figures.
@@ -213,7 +255,9 @@ def _ranks(values: dict[str, float]) -> dict[str, int]:
     return {c: i + 1 for i, c in enumerate(order)}
 
 
-def format_table(ours: dict[str, dict[str, Any]], paper: dict[str, dict[str, dict[str, list[float]]]] = PAPER_TABLE3) -> str:
+def format_table(
+    ours: dict[str, dict[str, Any]], paper: dict[str, dict[str, dict[str, list[float]]]] = PAPER_TABLE3
+) -> str:
     """Table 3 as text: per run, controller and column, the paper's value and ours with each
     one's rank among the four (1 = smallest error); ``=`` marks a column cell whose rank agrees.
     After each run, how many columns agree on the whole ranking and on the best controller."""

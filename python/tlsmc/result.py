@@ -88,8 +88,9 @@ class Result:
             return value
         if name in self.gains:
             return self.gains[name]
+        gains = ", ".join(self.gain_names)
         raise _tlsmc.ParameterError(
-            f"parameter `name` = {name!r}: must be t, one of {', '.join(SIGNALS)}, or a gain ({', '.join(self.gain_names)})"
+            f"parameter `name` = {name!r}: must be t, one of {', '.join(SIGNALS)}, or a gain ({gains})"
         )
 
     def signals(self) -> dict[str, FloatArray]:

@@ -41,14 +41,15 @@ Per-joint values are one number (every joint) or one per joint.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
-import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
+import tomllib
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, ScenarioError
@@ -69,7 +70,8 @@ CONTROLLERS: tuple[str, ...] = ("RLTDE", "PPPD", "MLTDE", "Proposed")
 #: Names of the built-in scenarios.
 BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run")
 
-_CONTROLLER_CLASSES: dict[str, type[_tlsmc.Controller]] = {
+_ControllerClass = type[_tlsmc.Proposed] | type[_tlsmc.RLTDE] | type[_tlsmc.MLTDE] | type[_tlsmc.PPPD]
+_CONTROLLER_CLASSES: dict[str, _ControllerClass] = {
     "proposed": _tlsmc.Proposed,
     "rltde": _tlsmc.RLTDE,
     "mltde": _tlsmc.MLTDE,
@@ -106,7 +108,9 @@ class _Reader:
         shown = "" if value is ... else f" = {_show(value)}"
         raise ScenarioError(f"{self.source}: `{key}`{shown}: {rule}")
 
-    def table(self, parent: Mapping[str, Any], key: str, path: str, allowed: Iterable[str], *, required: bool) -> dict[str, Any]:
+    def table(
+        self, parent: Mapping[str, Any], key: str, path: str, allowed: Iterable[str], *, required: bool
+    ) -> dict[str, Any]:
         full = f"{path}.{key}" if path else key
         if key not in parent:
             if required:
@@ -126,8 +130,15 @@ class _Reader:
                 self.fail(where, f"unknown key (allowed here: {', '.join(allowed)})")
 
     def number(
-        self, t: Mapping[str, Any], key: str, path: str, *, default: float | None = None, lo: float | None = None,
-        hi: float | None = None, positive: bool = False,
+        self,
+        t: Mapping[str, Any],
+        key: str,
+        path: str,
+        *,
+        default: float | None = None,
+        lo: float | None = None,
+        hi: float | None = None,
+        positive: bool = False,
     ) -> float:
         full = f"{path}.{key}"
         if key not in t:
@@ -161,7 +172,9 @@ class _Reader:
             self.fail(full, f"must be an integer in {lo}..={hi}", v)
         return v
 
-    def vector(self, t: Mapping[str, Any], key: str, path: str, n: int, *, default: float | list[float] | None) -> float | list[float]:
+    def vector(
+        self, t: Mapping[str, Any], key: str, path: str, n: int, *, default: float | list[float] | None
+    ) -> float | list[float]:
         full = f"{path}.{key}"
         if key not in t:
             if default is None:
@@ -189,7 +202,7 @@ def _tolist(a: Any) -> list[float]:
     return [float(x) for x in np.asarray(a, dtype=float).ravel()]
 
 
-def _param_kinds(cls: type[_tlsmc.Controller]) -> dict[str, str]:
+def _param_kinds(cls: _ControllerClass) -> dict[str, str]:
     """Which keyword of a controller class is per-joint, an integer, or a plain number."""
     kinds: dict[str, str] = {}
     for name, value in cls(joints=1).params.items():
@@ -233,7 +246,8 @@ class Scenario:
         self.controllers: tuple[str, ...] = tuple(names)
 
     def __repr__(self) -> str:
-        return f"<Scenario {self.name!r}: {self.joints} joints, {self.duration} s, controllers {', '.join(self.controllers)}>"
+        names = ", ".join(self.controllers)
+        return f"<Scenario {self.name!r}: {self.joints} joints, {self.duration} s, controllers {names}>"
 
     @property
     def name(self) -> str:
@@ -376,6 +390,8 @@ class Scenario:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"{source}: not valid TOML: {e}") from e
+        except RecursionError as e:
+            raise ScenarioError(f"{source}: arrays or tables nested too deeply to read") from e
         return cls.from_dict(doc, source=source)
 
     @classmethod
@@ -384,7 +400,11 @@ class Scenario:
         r = _Reader(source)
         if not isinstance(doc, Mapping):
             r.fail("(top level)", "must be a table")
-        r.known(doc, "", ["name", "controllers", "plant", "loop", "initial", "reference", "sensor", "disturbance", "controller"])
+        r.known(
+            doc,
+            "",
+            ["name", "controllers", "plant", "loop", "initial", "reference", "sensor", "disturbance", "controller"],
+        )
 
         name = doc.get("name", Path(source).stem if source.endswith(".toml") else "scenario")
         if not isinstance(name, str) or not 0 < len(name) <= MAX_NAME:
@@ -400,7 +420,7 @@ class Scenario:
         # Plant: fixes the joint count.
         plant_t = doc.get("plant")
         if not isinstance(plant_t, dict):
-            r.fail("plant", "this table is required (with model = \"two-link\" or \"joint-one\")")
+            r.fail("plant", 'this table is required (with model = "two-link" or "joint-one")')
         model = plant_t.get("model")
         if model not in _PLANTS:
             r.fail("plant.model", f"must be one of {', '.join(_PLANTS)}", model)
@@ -415,7 +435,9 @@ class Scenario:
         substeps = r.integer(loop_t, "substeps", "loop", default=5, lo=1, hi=MAX_SUBSTEPS)
         duration = r.number(loop_t, "duration", "loop", positive=True)
         if duration / ts > MAX_SAMPLES:
-            r.fail("loop.duration", f"duration / ts = {duration / ts:.3g} samples: must be at most {MAX_SAMPLES}", duration)
+            r.fail(
+                "loop.duration", f"duration / ts = {duration / ts:.3g} samples: must be at most {MAX_SAMPLES}", duration
+            )
         tau_max = r.vector(loop_t, "tau_max", "loop", n, default=None)
 
         init_t = r.table(doc, "initial", "", ["theta", "theta_dot"], required=False)
@@ -441,7 +463,7 @@ class Scenario:
                 quantum = r.number(sens_t, "quantum", "sensor", positive=True, hi=1e3)
             cutoff_hz = r.number(sens_t, "cutoff_hz", "sensor", default=math.inf, positive=True)
         else:
-            r.fail("sensor.model", "must be \"ideal\" or \"encoder\"", sensor_model)
+            r.fail("sensor.model", 'must be "ideal" or "encoder"', sensor_model)
 
         dist_t = r.table(doc, "disturbance", "", ["pulses", "poisson"], required=False)
         pulses = _read_pulses(r, dist_t, n)
@@ -472,7 +494,7 @@ class Scenario:
                     kw[pname] = r.integer(table, pname, path, default=None, lo=1, hi=MAX_EXPONENT)
                 else:
                     kw[pname] = r.number(table, pname, path)
-            built[key] = _build(r, path, lambda ccls=ccls, kw=kw: ccls(joints=n, **kw))
+            built[key] = _build(r, path, functools.partial(ccls, joints=n, **kw))
 
         raw = _build(
             r,
@@ -517,31 +539,53 @@ def _read_pulses(r: _Reader, dist_t: Mapping[str, Any], n: int) -> list[tuple[in
             r.fail(path, "must be a table {joint, start, width, amplitude}", p)
         r.known(p, path, ["joint", "start", "width", "amplitude"])
         joint = r.integer(p, "joint", path, default=None, lo=0, hi=n - 1)
-        out.append((joint, r.number(p, "start", path, lo=0.0), r.number(p, "width", path, positive=True),
-                    r.number(p, "amplitude", path)))
+        out.append(
+            (
+                joint,
+                r.number(p, "start", path, lo=0.0),
+                r.number(p, "width", path, positive=True),
+                r.number(p, "amplitude", path),
+            )
+        )
     return out
 
 
-def _read_poisson(r: _Reader, dist_t: Mapping[str, Any], n: int, duration: float) -> list[tuple[int, float, float, float]]:
+def _read_poisson(
+    r: _Reader, dist_t: Mapping[str, Any], n: int, duration: float
+) -> list[tuple[int, float, float, float]]:
     path = "disturbance.poisson"
-    t = r.table(dist_t, "poisson", "disturbance", ["joint", "rate", "amplitude", "width", "seed", "duration"], required=True)
+    t = r.table(
+        dist_t, "poisson", "disturbance", ["joint", "rate", "amplitude", "width", "seed", "duration"], required=True
+    )
     joint = r.integer(t, "joint", path, default=0, lo=0, hi=n - 1)
     rate = r.number(t, "rate", path, positive=True)
     amplitude = r.number(t, "amplitude", path, lo=0.0)
     width = t.get("width")
-    if not (isinstance(width, list) and len(width) == 2
-            and all(isinstance(w, int | float) and not isinstance(w, bool) for w in width)):
+    if not (
+        isinstance(width, list)
+        and len(width) == 2
+        and all(isinstance(w, int | float) and not isinstance(w, bool) for w in width)
+    ):
         r.fail(f"{path}.width", "must be [min, max] in seconds", width)
     seed = r.integer(t, "seed", path, default=0, lo=0, hi=2**64 - 1)
     span = r.number(t, "duration", path, default=duration, positive=True)
     if rate * span > MAX_PULSES / 2:
-        r.fail(f"{path}.rate", f"rate × duration = {rate * span:.3g} expected pulses: must be at most {MAX_PULSES // 2}", rate)
+        r.fail(
+            f"{path}.rate",
+            f"rate × duration = {rate * span:.3g} pulses expected: must be at most {MAX_PULSES // 2}",
+            rate,
+        )
     train = _build(
         r,
         path,
         lambda: _tlsmc.PulseTrain.poisson(
-            joint=joint, rate=rate, amplitude=amplitude, width=(float(width[0]), float(width[1])), duration=span,
-            seed=seed, joints=n,
+            joint=joint,
+            rate=rate,
+            amplitude=amplitude,
+            width=(float(width[0]), float(width[1])),
+            duration=span,
+            seed=seed,
+            joints=n,
         ),
     )
     return list(train.pulses)

@@ -1,0 +1,355 @@
+# Hand-written stubs of the Rust extension (crates/tlsmc-py); checked by `python -m mypy.stubtest tlsmc._tlsmc`.
+from collections.abc import Callable, Sequence
+from typing import Any, Final, final
+
+import numpy as np
+from numpy.typing import NDArray
+from typing_extensions import disjoint_base
+
+_Array = NDArray[np.float64]
+_PerJoint = float | Sequence[float] | NDArray[Any]
+_Vector = Sequence[float] | NDArray[Any] | float
+
+__all__ = [
+    "MAX_JOINTS",
+    "MLTDE",
+    "PPPD",
+    "RLTDE",
+    "SIGNALS",
+    "Controller",
+    "DivergedError",
+    "InputError",
+    "JointOne",
+    "NumericalError",
+    "ParameterError",
+    "Proposed",
+    "PulseTrain",
+    "Record",
+    "Scenario",
+    "ScenarioError",
+    "Sensor",
+    "Sinusoid",
+    "TlsmcError",
+    "TwoLink",
+    "__version__",
+    "experiment",
+    "long_run",
+    "sim1",
+    "sim2",
+]
+
+__version__: Final[str]
+MAX_JOINTS: Final[int]
+SIGNALS: Final[list[str]]
+
+class TlsmcError(Exception):
+    parameter: str | None
+    joint: int | None
+    value: float | None
+    rule: str | None
+    t: float | None
+
+class ParameterError(TlsmcError, ValueError): ...
+class InputError(TlsmcError, ValueError): ...
+class NumericalError(TlsmcError, ArithmeticError): ...
+class DivergedError(TlsmcError, ArithmeticError): ...
+class ScenarioError(TlsmcError, ValueError): ...
+
+@disjoint_base
+class Controller:
+    def step(
+        self,
+        t: float,
+        theta: _Vector,
+        theta_dot: _Vector,
+        theta_d: _Vector,
+        theta_d_dot: _Vector,
+        theta_d_ddot: _Vector,
+    ) -> _Array: ...
+    def reset(self) -> None: ...
+    def set_applied_torque(self, tau: _Vector) -> None: ...
+    @property
+    def s(self) -> _Array: ...
+    @property
+    def tde(self) -> _Array: ...
+    @property
+    def gains(self) -> dict[str, _Array]: ...
+    @property
+    def telemetry(self) -> dict[str, Any]: ...
+    @property
+    def gain_names(self) -> list[str]: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def ts(self) -> float: ...
+    @property
+    def tau_max(self) -> _Array: ...
+    @property
+    def params(self) -> dict[str, Any]: ...
+
+@final
+class Proposed(Controller):
+    parameter_names: list[str]
+    def __new__(
+        cls,
+        *,
+        joints: int | None = None,
+        m_bar: _PerJoint = ...,
+        k0_bar: _PerJoint = ...,
+        k1_bar: _PerJoint = ...,
+        k2_bar: _PerJoint = ...,
+        eta0: _PerJoint = ...,
+        eta1: _PerJoint = ...,
+        eta2: _PerJoint = ...,
+        xi_s: _PerJoint = ...,
+        xi_e: _PerJoint = ...,
+        xi_0: _PerJoint = ...,
+        p1: int = ...,
+        q1: int = ...,
+        p2: int = ...,
+        q2: int = ...,
+        ts: float = ...,
+        tau_max: _PerJoint = ...,
+        boundary_layer: _PerJoint | None = ...,
+        k0_var_max: _PerJoint | None = ...,
+        k1_var_max: _PerJoint | None = ...,
+        k2_var_max: _PerJoint | None = ...,
+    ) -> Proposed: ...
+
+@final
+class RLTDE(Controller):
+    parameter_names: list[str]
+    def __new__(
+        cls,
+        *,
+        joints: int | None = None,
+        m_bar: _PerJoint = ...,
+        kc0: _PerJoint = ...,
+        kc1: _PerJoint = ...,
+        kc2_init: _PerJoint = ...,
+        chi: float = ...,
+        phi: _PerJoint = ...,
+        alpha: _PerJoint = ...,
+        ts: float = ...,
+        tau_max: _PerJoint = ...,
+        kc2_max: _PerJoint | None = ...,
+    ) -> RLTDE: ...
+
+@final
+class MLTDE(Controller):
+    parameter_names: list[str]
+    def __new__(
+        cls,
+        *,
+        joints: int | None = None,
+        m_bar_min: _PerJoint = ...,
+        k0: _PerJoint = ...,
+        alpha: _PerJoint = ...,
+        delta: _PerJoint = ...,
+        ts: float = ...,
+        tau_max: _PerJoint = ...,
+        m_bar_max: _PerJoint | None = ...,
+    ) -> MLTDE: ...
+
+@final
+class PPPD(Controller):
+    parameter_names: list[str]
+    def __new__(
+        cls,
+        *,
+        joints: int | None = None,
+        rho0: _PerJoint = ...,
+        rho_inf: _PerJoint = ...,
+        gamma: float = ...,
+        kappa: float = ...,
+        kv: _PerJoint = ...,
+        kp: _PerJoint = ...,
+        k_eps: _PerJoint = ...,
+        ts: float = ...,
+        tau_max: _PerJoint = ...,
+    ) -> PPPD: ...
+
+@final
+class TwoLink:
+    def __new__(
+        cls,
+        *,
+        l1: float = ...,
+        l2: float = ...,
+        m1: float = ...,
+        m2: float = ...,
+        a1: float = ...,
+        a2: float = ...,
+        g: float = ...,
+    ) -> TwoLink: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def params(self) -> dict[str, float]: ...
+    def acceleration(
+        self, theta: _Vector, theta_dot: _Vector, tau: _Vector, tau_d: _Vector | None = None
+    ) -> _Array: ...
+    def step(
+        self,
+        theta: _Vector,
+        theta_dot: _Vector,
+        tau: _Vector,
+        t: float,
+        h: float,
+        substeps: int = 1,
+        disturbance: PulseTrain | None = None,
+    ) -> tuple[_Array, _Array]: ...
+
+@final
+class JointOne:
+    def __new__(cls, *, j: float = ..., b: float = ..., fc: float = ..., omega_c: float = ...) -> JointOne: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def params(self) -> dict[str, float]: ...
+    def acceleration(
+        self, theta: _Vector, theta_dot: _Vector, tau: _Vector, tau_d: _Vector | None = None
+    ) -> _Array: ...
+    def step(
+        self,
+        theta: _Vector,
+        theta_dot: _Vector,
+        tau: _Vector,
+        t: float,
+        h: float,
+        substeps: int = 1,
+        disturbance: PulseTrain | None = None,
+    ) -> tuple[_Array, _Array]: ...
+
+@final
+class Sinusoid:
+    def __new__(
+        cls,
+        amplitude: _PerJoint,
+        omega: _PerJoint,
+        phase: _PerJoint | None = None,
+        offset: _PerJoint | None = None,
+        *,
+        joints: int | None = None,
+    ) -> Sinusoid: ...
+    def at(self, t: float) -> tuple[_Array, _Array, _Array]: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def amplitude(self) -> _Array: ...
+    @property
+    def omega(self) -> _Array: ...
+    @property
+    def phase(self) -> _Array: ...
+    @property
+    def offset(self) -> _Array: ...
+
+@final
+class PulseTrain:
+    def __new__(cls, pulses: Sequence[tuple[int, float, float, float]] = ..., *, joints: int) -> PulseTrain: ...
+    @staticmethod
+    def poisson(
+        *,
+        joint: int,
+        rate: float,
+        amplitude: float,
+        width: tuple[float, float],
+        duration: float,
+        seed: int = 0,
+        joints: int,
+    ) -> PulseTrain: ...
+    def at(self, t: float) -> _Array: ...
+    @property
+    def pulses(self) -> list[tuple[int, float, float, float]]: ...
+    @property
+    def joints(self) -> int: ...
+    def __len__(self) -> int: ...
+
+@final
+class Sensor:
+    def __new__(
+        cls, quantum: float | None = None, cutoff_hz: float = ..., *, ts: float = 1e-3, joints: int
+    ) -> Sensor: ...
+    def measure(self, theta: _Vector, theta_dot: _Vector) -> tuple[_Array, _Array]: ...
+    def reset(self) -> None: ...
+    @property
+    def quantum(self) -> float | None: ...
+    @property
+    def cutoff_hz(self) -> float: ...
+    @property
+    def joints(self) -> int: ...
+
+@final
+class Record:
+    @property
+    def controller(self) -> str: ...
+    @property
+    def gain_names(self) -> list[str]: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def signal_names(self) -> list[str]: ...
+    def signal(self, name: str) -> _Array: ...
+    def metrics(self, window: tuple[float, float] = ...) -> dict[str, Any]: ...
+    def __len__(self) -> int: ...
+
+@final
+class Scenario:
+    def __new__(
+        cls,
+        name: str,
+        plant: TwoLink | JointOne,
+        reference: Sinusoid,
+        *,
+        theta0: _PerJoint,
+        theta_dot0: _PerJoint | None = None,
+        disturbance: PulseTrain | None = None,
+        ts: float = 1e-3,
+        substeps: int = 5,
+        duration: float,
+        tau_max: _PerJoint,
+        quantum: float | None = None,
+        cutoff_hz: float = ...,
+        proposed: Controller | None = None,
+        rltde: Controller | None = None,
+        mltde: Controller | None = None,
+        pppd: Controller | None = None,
+    ) -> Scenario: ...
+    def run(self, controller: str, progress: Callable[[int, int], object] | None = None) -> Record: ...
+    def controller(self, kind: str) -> Controller: ...
+    def sensor(self) -> Sensor: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def plant(self) -> TwoLink | JointOne: ...
+    @property
+    def reference(self) -> Sinusoid: ...
+    @property
+    def disturbance(self) -> PulseTrain: ...
+    @property
+    def ts(self) -> float: ...
+    @property
+    def substeps(self) -> int: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def tau_max(self) -> _Array: ...
+    @property
+    def theta0(self) -> _Array: ...
+    @property
+    def theta_dot0(self) -> _Array: ...
+    @property
+    def quantum(self) -> float | None: ...
+    @property
+    def cutoff_hz(self) -> float: ...
+
+def sim1() -> Scenario: ...
+def sim2() -> Scenario: ...
+def experiment() -> Scenario: ...
+def long_run(duration: float = 600.0, seed: int = 0) -> Scenario: ...
