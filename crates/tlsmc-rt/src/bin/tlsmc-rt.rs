@@ -1,0 +1,124 @@
+//! `tlsmc-rt`: runs one of the four controllers at 1 kHz against a joint-1 target over UDP or a
+//! serial line, logs every step, and writes a JSON report (stdout and `--report`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use tlsmc_core::scenario::ControllerKind;
+use tlsmc_rt::cli::{emit_json, open_link, Args};
+use tlsmc_rt::control::{run_loop, spawn_logger, ExitReason, LoopConfig, LOG_WIDTH};
+use tlsmc_rt::ring::ring;
+use tlsmc_rt::rtsys::{make_realtime, stop_flag};
+
+const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:PORT] | --serial /dev/pts/N [--baud 921600])
+       [--controller proposed|rltde|mltde|pppd] [--duration 10] [--log samples.csv] [--report report.json]
+       [--phase-us 150] [--spin-us 100] [--stale-periods 10] [--watchdog-us 3000] [--startup-timeout 5]
+       [--no-rt] [--priority 80]
+exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target";
+
+const FLAGS: &[&str] = &[
+    "udp",
+    "bind",
+    "serial",
+    "baud",
+    "controller",
+    "duration",
+    "log",
+    "report",
+    "phase-us",
+    "spin-us",
+    "stale-periods",
+    "watchdog-us",
+    "startup-timeout",
+    "no-rt",
+    "priority",
+    "help",
+];
+
+fn run() -> Result<ExitCode, String> {
+    let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
+    if args.has("help") {
+        println!("{USAGE}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    args.only(FLAGS)?;
+    let mut cfg = LoopConfig::default();
+    if let Some(name) = args.str("controller") {
+        cfg.kind =
+            ControllerKind::parse(name).ok_or_else(|| format!("--controller {name}: must be one of proposed, rltde, mltde, pppd"))?;
+    }
+    if let Some(d) = args.get::<f64>("duration", "must be a number of seconds > 0", |d| {
+        d.is_finite() && *d > 0.0 && *d < 1e7
+    })? {
+        cfg.duration = d;
+    }
+    let us =
+        |name: &str, lo: u64, hi: u64| args.get::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
+    if let Some(v) = us("phase-us", 0, 900)? {
+        cfg.phase_ns = v * 1000;
+    }
+    if let Some(v) = us("spin-us", 0, 1000)? {
+        cfg.spin_ns = v * 1000;
+    }
+    if let Some(v) = args.get::<u32>("watchdog-us", "must be an integer in 1000..=1000000 µs", |v| {
+        (1000..=1_000_000).contains(v)
+    })? {
+        cfg.watchdog_us = v;
+    }
+    if let Some(v) = args.get::<u32>("stale-periods", "must be an integer ≥ 1", |v| *v >= 1)? {
+        cfg.stale_periods = v;
+    }
+    if let Some(s) = args.get::<f64>("startup-timeout", "must be a number of seconds > 0", |s| s.is_finite() && *s > 0.0)? {
+        cfg.startup_timeout_ns = (s * 1e9) as u64;
+    }
+    let priority = args
+        .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
+        .unwrap_or(80);
+    let report_path = args.str("report").map(PathBuf::from);
+    let log_path = args.str("log").map(PathBuf::from);
+
+    let mut link = open_link(&args, "bind", "udp")?;
+    let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
+    // A ring of 4 s of rows at 1 kHz; the logger drains it every 5 ms.
+    let (mut tx, rx) = ring::<LOG_WIDTH>(4096);
+    let logger = spawn_logger(rx, log_path.as_deref()).map_err(|e| e.to_string())?;
+    eprintln!("tlsmc-rt: {} on {} for {} s", cfg.kind.name(), link.describe(), cfg.duration);
+    // Only this thread goes real-time; the logger keeps normal priority.
+    let rt = if args.has("no-rt") {
+        serde_json::json!("not requested (--no-rt)")
+    } else {
+        make_realtime(priority, "tlsmc-rt").to_json()
+    };
+    let result = run_loop(&cfg, link.as_mut(), &stop, &mut tx, rt);
+    drop(tx);
+    let rows = match logger.join() {
+        Ok(Ok(n)) => Some(n),
+        Ok(Err(e)) => {
+            eprintln!("tlsmc-rt: sample log failed: {e}");
+            None
+        }
+        Err(_) => None,
+    };
+    let report = result?;
+    emit_json(&report.to_json(rows), report_path.as_ref())?;
+    Ok(match report.exit_reason {
+        ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
+        ExitReason::StaleTarget => {
+            eprintln!(
+                "tlsmc-rt: the target went stale (no state for {} periods); zero torque sent",
+                cfg.stale_periods
+            );
+            ExitCode::from(3)
+        }
+    })
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("tlsmc-rt: {e}\n{USAGE}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,69 @@
+//! `tlsmc-target`: the virtual joint-1 target (SPEC §3) in real time over UDP or a serial line.
+//! Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use tlsmc_rt::cli::{emit_json, open_link, Args};
+use tlsmc_rt::rtsys::{make_realtime, stop_flag};
+use tlsmc_rt::target::{run_target, TargetConfig};
+
+const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600])
+       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--json PATH] [--no-rt] [--priority 80]";
+
+const FLAGS: &[&str] = &[
+    "udp",
+    "peer",
+    "serial",
+    "baud",
+    "duration",
+    "watchdog-periods",
+    "ramp-ms",
+    "json",
+    "no-rt",
+    "priority",
+    "help",
+];
+
+fn run() -> Result<(), String> {
+    let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
+    if args.has("help") {
+        println!("{USAGE}");
+        return Ok(());
+    }
+    args.only(FLAGS)?;
+    let mut cfg = TargetConfig {
+        duration: args.get::<f64>("duration", "must be a number of seconds > 0", |d| d.is_finite() && *d > 0.0)?,
+        ..TargetConfig::default()
+    };
+    if let Some(n) = args.get::<u32>("watchdog-periods", "must be an integer ≥ 1", |n| *n >= 1)? {
+        cfg.watchdog_periods = n;
+    }
+    if let Some(ms) = args.get::<f64>("ramp-ms", "must be a number of milliseconds ≥ 0", |m| m.is_finite() && *m >= 0.0)? {
+        cfg.ramp_ns = (ms * 1e6) as u64;
+    }
+    let priority = args
+        .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
+        .unwrap_or(80);
+    let json = args.str("json").map(PathBuf::from);
+    let mut link = open_link(&args, "udp", "peer")?;
+    let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
+    eprintln!("tlsmc-target: {} ready", link.describe());
+    let rt = if args.has("no-rt") {
+        serde_json::json!("not requested (--no-rt)")
+    } else {
+        make_realtime(priority, "tlsmc-target").to_json()
+    };
+    let report = run_target(&cfg, link.as_mut(), &stop, rt);
+    emit_json(&report.to_json(), json.as_ref())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tlsmc-target: {e}\n{USAGE}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,153 @@
+//! Command-line plumbing the two binaries share: flag parsing with errors that name the flag, the
+//! transport choice, and writing a JSON report.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use crate::transport::{baud, Serial, Transport, Udp};
+
+/// Parsed flags: `--name value` pairs and bare `--name` switches, in order.
+pub struct Args {
+    items: Vec<(String, Option<String>)>,
+}
+
+impl Args {
+    /// Splits `argv` (without the program name). `switches` take no value.
+    pub fn parse(argv: impl IntoIterator<Item = String>, switches: &[&str]) -> Result<Self, String> {
+        let mut items = Vec::new();
+        let mut it = argv.into_iter();
+        while let Some(a) = it.next() {
+            let Some(name) = a.strip_prefix("--") else {
+                return Err(format!("unexpected argument `{a}` (flags start with --)"));
+            };
+            let (name, inline) = match name.split_once('=') {
+                Some((n, v)) => (n.to_string(), Some(v.to_string())),
+                None => (name.to_string(), None),
+            };
+            if switches.contains(&name.as_str()) {
+                if inline.is_some() {
+                    return Err(format!("--{name} takes no value"));
+                }
+                items.push((name, None));
+            } else {
+                let v = match inline {
+                    Some(v) => v,
+                    None => it.next().ok_or_else(|| format!("--{name} needs a value"))?,
+                };
+                items.push((name, Some(v)));
+            }
+        }
+        Ok(Self { items })
+    }
+
+    /// Rejects any flag not in `known`.
+    pub fn only(&self, known: &[&str]) -> Result<(), String> {
+        match self.items.iter().find(|(n, _)| !known.contains(&n.as_str())) {
+            Some((n, _)) => Err(format!(
+                "unknown flag --{n} (known: {})",
+                known.iter().map(|k| format!("--{k}")).collect::<Vec<_>>().join(", ")
+            )),
+            None => Ok(()),
+        }
+    }
+
+    pub fn has(&self, name: &str) -> bool {
+        self.items.iter().any(|(n, _)| n == name)
+    }
+
+    pub fn str(&self, name: &str) -> Option<&str> {
+        self.items.iter().rev().find(|(n, _)| n == name).and_then(|(_, v)| v.as_deref())
+    }
+
+    /// The value of `--name` parsed as `T`, or `None` if absent; an error naming the flag if unparsable or outside `ok`.
+    pub fn get<T: FromStr>(&self, name: &str, rule: &str, ok: impl Fn(&T) -> bool) -> Result<Option<T>, String> {
+        match self.str(name) {
+            None => Ok(None),
+            Some(s) => match s.parse::<T>() {
+                Ok(v) if ok(&v) => Ok(Some(v)),
+                _ => Err(format!("--{name} {s}: {rule}")),
+            },
+        }
+    }
+}
+
+/// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
+/// names) or `--serial PATH [--baud N]`.
+pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str) -> Result<Box<dyn Transport>, String> {
+    match (args.str("udp"), args.str("serial")) {
+        (Some(_), Some(_)) => Err("give one of --udp or --serial, not both".into()),
+        (None, None) => Err("give --udp ADDR or --serial PATH".into()),
+        (Some(_), None) => {
+            let local: SocketAddr = args
+                .str(udp_local)
+                .unwrap_or("127.0.0.1:0")
+                .parse()
+                .map_err(|_| format!("--{udp_local} {}: not an IP:PORT address", args.str(udp_local).unwrap_or("")))?;
+            let peer_s = args
+                .str(udp_peer)
+                .ok_or_else(|| format!("--{udp_peer} ADDR is required with --udp"))?;
+            let peer: SocketAddr = peer_s
+                .parse()
+                .map_err(|_| format!("--{udp_peer} {peer_s}: not an IP:PORT address"))?;
+            let u = Udp::bind(local, peer).map_err(|e| format!("cannot bind UDP {local}: {e}"))?;
+            Ok(Box::new(u))
+        }
+        (None, Some(path)) => {
+            let rate = args
+                .get::<u32>("baud", "must be a standard rate such as 115200 or 921600", |r| baud(*r).is_some())?
+                .unwrap_or(921_600);
+            let b = baud(rate).ok_or_else(|| format!("--baud {rate}: not a supported rate"))?;
+            let s = Serial::open(Path::new(path), b).map_err(|e| e.to_string())?;
+            Ok(Box::new(s))
+        }
+    }
+}
+
+/// Prints `v` on stdout and, if asked, writes it to `path` too.
+pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| e.to_string())?;
+    println!("{text}");
+    if let Some(p) = path {
+        std::fs::write(p, format!("{text}\n")).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &[&str]) -> Result<Args, String> {
+        Args::parse(s.iter().map(|x| (*x).to_string()), &["no-rt"])
+    }
+
+    #[test]
+    fn flags_values_and_errors() {
+        let a = args(&["--udp", "127.0.0.1:5", "--duration=2.5", "--no-rt"]).unwrap();
+        assert!(a.has("no-rt"));
+        assert_eq!(a.str("udp"), Some("127.0.0.1:5"));
+        assert_eq!(a.get::<f64>("duration", "must be > 0", |d| *d > 0.0).unwrap(), Some(2.5));
+        assert!(a.only(&["udp", "duration", "no-rt"]).is_ok());
+        assert_eq!(a.only(&["udp"]).unwrap_err().split(' ').nth(2), Some("--duration"));
+        let a = args(&["--duration", "-1"]).unwrap();
+        assert_eq!(
+            a.get::<f64>("duration", "must be > 0", |d| *d > 0.0).unwrap_err(),
+            "--duration -1: must be > 0"
+        );
+        assert_eq!(args(&["--duration"]).err().unwrap(), "--duration needs a value");
+        assert!(args(&["stray"]).err().unwrap().contains("unexpected argument `stray`"));
+        let a = args(&["--udp", "127.0.0.1:5"]).unwrap();
+        assert_eq!(open_link(&a, "bind", "peer").err().unwrap(), "--peer ADDR is required with --udp");
+        let a = args(&["--udp", "x", "--peer", "nonsense"]).unwrap();
+        assert!(open_link(&a, "bind", "peer")
+            .err()
+            .unwrap()
+            .contains("--peer nonsense: not an IP:PORT"));
+        let a = args(&["--serial", "/nonexistent/tty"]).unwrap();
+        assert!(open_link(&a, "bind", "peer")
+            .err()
+            .unwrap()
+            .contains("cannot open serial device /nonexistent/tty"));
+    }
+}

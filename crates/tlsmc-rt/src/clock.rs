@@ -1,0 +1,97 @@
+//! The monotonic clock every peer stamps frames with, and absolute-deadline waits:
+//! `clock_nanosleep(TIMER_ABSTIME)` to just before the deadline, then a spin to it.
+
+use nix::sys::time::TimeSpec;
+use nix::time::{clock_gettime, clock_nanosleep, ClockId, ClockNanosleepFlags};
+
+/// Nanoseconds on `CLOCK_MONOTONIC`.
+pub fn now_ns() -> u64 {
+    if let Ok(ts) = clock_gettime(ClockId::CLOCK_MONOTONIC) {
+        (ts.tv_sec() as u64) * 1_000_000_000 + ts.tv_nsec() as u64
+    } else {
+        // CLOCK_MONOTONIC cannot fail on Linux; should it ever, fall back to std's monotonic clock.
+        use std::sync::OnceLock;
+        use std::time::Instant;
+        static EPOCH: OnceLock<Instant> = OnceLock::new();
+        EPOCH.get_or_init(Instant::now).elapsed().as_nanos() as u64
+    }
+}
+
+fn timespec(ns: u64) -> TimeSpec {
+    let secs = libc::time_t::try_from(ns / 1_000_000_000).unwrap_or(libc::time_t::MAX);
+    let nanos = libc::c_long::try_from(ns % 1_000_000_000).unwrap_or(0);
+    TimeSpec::new(secs, nanos)
+}
+
+/// Sleeps until `deadline_ns` on `CLOCK_MONOTONIC` (returns at once if it has passed).
+pub fn sleep_until(deadline_ns: u64) {
+    let req = timespec(deadline_ns);
+    while now_ns() < deadline_ns {
+        if clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &req).is_ok() {
+            break;
+        }
+        // EINTR: a signal arrived; go back to sleep (the caller checks its stop flag after waking).
+    }
+}
+
+/// Waits for `deadline_ns`: sleeps to `spin_ns` before it, then spins. Returns the wake time.
+pub fn wait_until(deadline_ns: u64, spin_ns: u64) -> u64 {
+    if now_ns() + spin_ns < deadline_ns {
+        sleep_until(deadline_ns - spin_ns);
+    }
+    loop {
+        let t = now_ns();
+        if t >= deadline_ns {
+            return t;
+        }
+        std::hint::spin_loop();
+    }
+}
+
+/// Nanoseconds to `TimeSpec` for `ppoll`.
+pub(crate) fn timespec_of(ns: u64) -> TimeSpec {
+    timespec(ns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waits_reach_their_deadline_and_not_much_more() {
+        let start = now_ns();
+        let mut worst = 0;
+        for k in 1..=20u64 {
+            let d = start + k * 1_000_000;
+            let woke = wait_until(d, 100_000);
+            assert!(woke >= d);
+            worst = worst.max(woke - d);
+        }
+        // Generous: a shared 2-core box; this only proves the wait is absolute, not late by periods.
+        assert!(worst < 5_000_000, "woke {worst} ns late");
+        assert!(now_ns() - start >= 20_000_000);
+    }
+}
+
+/// How far sequence number `new` is ahead of `old`, modulo 2³² (negative: behind).
+pub fn seq_delta(new: u32, old: u32) -> i64 {
+    let d = new.wrapping_sub(old);
+    if d < 0x8000_0000 {
+        i64::from(d)
+    } else {
+        i64::from(d) - (1i64 << 32)
+    }
+}
+
+#[cfg(test)]
+mod seq_tests {
+    #[test]
+    fn sequence_numbers_wrap() {
+        use super::seq_delta;
+        assert_eq!(seq_delta(5, 3), 2);
+        assert_eq!(seq_delta(3, 5), -2);
+        assert_eq!(seq_delta(1, u32::MAX), 2);
+        assert_eq!(seq_delta(u32::MAX, 1), -2);
+        assert_eq!(seq_delta(7, 7), 0);
+    }
+}

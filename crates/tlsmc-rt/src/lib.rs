@@ -1,0 +1,12 @@
+//! tlsmc-rt: transports (UDP, serial), the virtual joint-1 target and the 1 kHz controller loop
+//! that drive a joint over the tlsmc wire protocol (docs/protocol.md).
+
+pub mod cli;
+pub mod clock;
+pub mod control;
+pub mod counters;
+pub mod ring;
+pub mod rtsys;
+pub mod stats;
+pub mod target;
+pub mod transport;

@@ -1,0 +1,149 @@
+//! What a real-time process asks of the OS: locked memory, SCHED_FIFO, no timer slack, signal
+//! flags; and an allocation counter that proves the loop does not allocate after start-up.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// What [`make_realtime`] obtained, for the report.
+#[derive(Clone, Debug)]
+pub struct RtStatus {
+    pub mlockall: Result<(), String>,
+    pub sched_fifo: Result<i32, String>,
+    pub timerslack: Result<(), String>,
+}
+
+/// Locks memory, switches the calling thread to SCHED_FIFO at `priority` and sets its timer slack
+/// to 1 ns, each when permitted; prints a clear warning to stderr for each that is refused.
+pub fn make_realtime(priority: i32, who: &str) -> RtStatus {
+    use nix::sys::mman::{mlockall, MlockAllFlags};
+    let mlock = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(|e| e.to_string());
+    if let Err(e) = &mlock {
+        eprintln!("{who}: warning: mlockall refused ({e}); page faults may add latency");
+    }
+    let fifo = set_fifo(priority);
+    if let Err(e) = &fifo {
+        eprintln!("{who}: warning: SCHED_FIFO priority {priority} refused ({e}); running at normal priority, expect more jitter");
+    }
+    let slack = nix::sys::prctl::set_timerslack(1).map_err(|e| e.to_string());
+    if let Err(e) = &slack {
+        eprintln!("{who}: warning: cannot set timer slack ({e})");
+    }
+    RtStatus {
+        mlockall: mlock,
+        sched_fifo: fifo,
+        timerslack: slack,
+    }
+}
+
+impl RtStatus {
+    pub fn to_json(&self) -> serde_json::Value {
+        let r = |v: &Result<(), String>| match v {
+            Ok(()) => serde_json::json!("ok"),
+            Err(e) => serde_json::json!(format!("refused: {e}")),
+        };
+        serde_json::json!({
+            "mlockall": r(&self.mlockall),
+            "sched_fifo": match &self.sched_fifo { Ok(p) => serde_json::json!(format!("ok, priority {p}")), Err(e) => serde_json::json!(format!("refused: {e}")) },
+            "timerslack_1ns": r(&self.timerslack),
+        })
+    }
+}
+
+#[allow(unsafe_code)]
+fn set_fifo(priority: i32) -> Result<i32, String> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: sched_setscheduler reads `param` only; pid 0 is the calling thread.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &raw const param) };
+    if rc == 0 {
+        Ok(priority)
+    } else {
+        Err(std::io::Error::last_os_error().to_string())
+    }
+}
+
+/// A flag set by SIGINT or SIGTERM.
+pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGINT, flag.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, flag.clone())?;
+    Ok(flag)
+}
+
+pub fn stopped(flag: &AtomicBool) -> bool {
+    flag.load(Ordering::Relaxed)
+}
+
+/// Allocation counting for the threads that arm it (the real-time loop after start-up).
+pub mod alloc_count {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    /// The process allocator: `System`, counting allocations made while the calling thread is armed.
+    pub struct Counting;
+
+    static COUNT: AtomicU64 = AtomicU64::new(0);
+
+    thread_local! {
+        static ARMED: Cell<bool> = const { Cell::new(false) };
+    }
+
+    fn note() {
+        if ARMED.try_with(Cell::get).unwrap_or(false) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    #[allow(unsafe_code)]
+    // SAFETY: every call is forwarded unchanged to `System`; counting touches only an atomic and a
+    // const-initialised thread-local (no allocation, no re-entry).
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            note();
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+            note();
+            unsafe { System.alloc_zeroed(layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            note();
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { System.dealloc(ptr, layout) }
+        }
+    }
+
+    /// Starts or stops counting this thread's allocations.
+    pub fn arm(on: bool) {
+        ARMED.with(|a| a.set(on));
+    }
+
+    /// Allocations counted so far, over all armed periods of all threads.
+    pub fn count() -> u64 {
+        COUNT.load(Ordering::Relaxed)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
+
+#[cfg(test)]
+mod tests {
+    use super::alloc_count;
+
+    #[test]
+    fn the_counter_sees_an_allocation_and_ignores_unarmed_threads() {
+        // Positive control: an armed thread's allocation is counted.
+        let before = alloc_count::count();
+        alloc_count::arm(true);
+        let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
+        alloc_count::arm(false);
+        drop(v);
+        assert!(alloc_count::count() > before);
+        let mid = alloc_count::count();
+        let _w: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
+        assert_eq!(alloc_count::count(), mid);
+    }
+}

@@ -1,0 +1,365 @@
+//! The virtual joint-1 target (SPEC §3) in real time: integrates `JointOne` at 1 kHz with RK4
+//! substeps, sends its encoder position every period, applies each command from the first substep
+//! after it arrived, and guards itself with a watchdog that ramps torque to zero.
+
+use std::sync::atomic::AtomicBool;
+
+use nalgebra::Vector1;
+use tlsmc_core::plant::{rk4_step, JointOne, State};
+use tlsmc_core::scenario::{JOINT1_TAU_MAX, SUBSTEPS, TS};
+use tlsmc_core::sensor::PAPER_ENCODER_PPR;
+use tlsmc_wire::{encode, Frame, Payload, StatePayload, Status, FRAME_LEN};
+
+use crate::clock::{now_ns, wait_until};
+use crate::counters::DropCounters;
+use crate::rtsys::stopped;
+use crate::stats::Histogram;
+use crate::transport::{Event, Transport};
+
+/// How the target runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TargetConfig {
+    /// Period (ns).
+    pub period_ns: u64,
+    /// RK4 substeps per period.
+    pub substeps: u32,
+    /// Torque limit (N·m).
+    pub tau_max: f64,
+    /// Encoder quantum (rad).
+    pub quantum: f64,
+    /// Watchdog timeout when a command asks for none (`watchdog_us = 0`), in periods.
+    pub watchdog_periods: u32,
+    /// Longest watchdog timeout a command may ask for (µs).
+    pub watchdog_max_us: u32,
+    /// Time for the watchdog ramp from the tripped torque to zero (ns).
+    pub ramp_ns: u64,
+    /// Stop after this long (s); `None`: until SIGINT/SIGTERM.
+    pub duration: Option<f64>,
+    /// Spin this long before each tick instead of sleeping (ns).
+    pub spin_ns: u64,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        Self {
+            period_ns: (TS * 1e9).round() as u64,
+            substeps: SUBSTEPS,
+            tau_max: JOINT1_TAU_MAX,
+            quantum: 2.0 * core::f64::consts::PI / PAPER_ENCODER_PPR,
+            watchdog_periods: 3,
+            watchdog_max_us: 1_000_000,
+            ramp_ns: 2_000_000,
+            duration: None,
+            spin_ns: 50_000,
+        }
+    }
+}
+
+/// The most substeps a period may have (the per-substep command table is fixed-size).
+pub const MAX_SUBSTEPS: usize = 50;
+
+/// What the target counted; printed as JSON on exit.
+#[derive(Clone, Debug)]
+pub struct TargetReport {
+    pub link: String,
+    pub ticks: u64,
+    pub states_sent: u64,
+    pub states_not_sent: u64,
+    pub commands_applied: u64,
+    pub drops: DropCounters,
+    pub watchdog_trips: u64,
+    /// Longest time from the last valid command to torque at zero, over all trips (µs).
+    pub zero_torque_after_us_max: Option<f64>,
+    pub late_ticks: u64,
+    pub tick_late_us: Histogram,
+    /// Transport round trip seen from the target: command arrival − state send − loop's ack delay (µs).
+    pub rtt_us: Histogram,
+    /// State send to arrival of the command computed from it (µs): what the actuator waits.
+    pub response_us: Histogram,
+    pub io_errors: u64,
+    pub last_io_error: Option<String>,
+    pub final_theta: f64,
+    pub final_theta_dot: f64,
+    pub final_tau: f64,
+    pub watchdog_tripped_at_exit: bool,
+    pub rt: serde_json::Value,
+}
+
+impl TargetReport {
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "role": "target",
+            "link": self.link,
+            "ticks": self.ticks,
+            "states_sent": self.states_sent,
+            "states_not_sent": self.states_not_sent,
+            "commands_applied": self.commands_applied,
+            "dropped": self.drops.to_json(),
+            "watchdog_trips": self.watchdog_trips,
+            "zero_torque_after_us_max": self.zero_torque_after_us_max,
+            "late_ticks": self.late_ticks,
+            "tick_late_us": self.tick_late_us.summary(),
+            "round_trip_us": self.rtt_us.summary(),
+            "response_us": self.response_us.summary(),
+            "io_errors": self.io_errors,
+            "last_io_error": self.last_io_error,
+            "final": {
+                "theta": self.final_theta,
+                "theta_dot": self.final_theta_dot,
+                "tau": self.final_tau,
+                "watchdog_tripped": self.watchdog_tripped_at_exit,
+            },
+            "realtime": self.rt,
+        })
+    }
+}
+
+/// A command as it arrived.
+#[derive(Clone, Copy, Debug)]
+struct Arrived {
+    tau: f64,
+    at_ns: u64,
+    timeout_ns: u64,
+}
+
+/// Runs the target until `stop` is set or the duration has passed.
+#[allow(clippy::too_many_lines)]
+pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBool, rt: serde_json::Value) -> TargetReport {
+    let plant = JointOne::default();
+    let substeps = (cfg.substeps as usize).clamp(1, MAX_SUBSTEPS);
+    let h_ns = cfg.period_ns / substeps as u64;
+    let h = cfg.period_ns as f64 * 1e-9 / substeps as f64;
+    let default_timeout_ns = u64::from(cfg.watchdog_periods) * cfg.period_ns;
+    let mut rep = TargetReport {
+        link: link.describe(),
+        ticks: 0,
+        states_sent: 0,
+        states_not_sent: 0,
+        commands_applied: 0,
+        drops: DropCounters::default(),
+        watchdog_trips: 0,
+        zero_torque_after_us_max: None,
+        late_ticks: 0,
+        tick_late_us: Histogram::new(20_000),
+        rtt_us: Histogram::new(20_000),
+        response_us: Histogram::new(20_000),
+        io_errors: 0,
+        last_io_error: None,
+        final_theta: 0.0,
+        final_theta_dot: 0.0,
+        final_tau: 0.0,
+        watchdog_tripped_at_exit: false,
+        rt,
+    };
+    let mut x = State::new(Vector1::new(0.0), Vector1::new(0.0));
+    // Commands by the substep index they take effect at; index `substeps` is the next period's 0.
+    let mut pending: [Option<Arrived>; MAX_SUBSTEPS + 1] = [None; MAX_SUBSTEPS + 1];
+    let mut current: Option<Arrived> = None;
+    let mut applied = 0.0f64;
+    let mut tripped = false;
+    let mut ramp_step = 0.0f64;
+    let mut zero_noted = true;
+    let mut last_cmd_seq: u32 = 0;
+    let mut last_cmd_at: u64 = 0;
+    let mut any_cmd = false;
+    let mut dropped_since_state = false;
+    // Send times of recent states, by seq, for round trips.
+    let mut sent_at = [0u64; 256];
+    let mut seq: u32 = 0;
+    let mut buf = [0u8; FRAME_LEN];
+    let t0 = now_ns() + cfg.period_ns;
+    let ticks_limit = cfg.duration.map(|d| (d / (cfg.period_ns as f64 * 1e-9)).round() as u64);
+    let mut tick_start = t0 - cfg.period_ns;
+
+    loop {
+        let tick = t0 + rep.ticks * cfg.period_ns;
+        // Receive until the tick, noting arrival times: block until just before it, then spin
+        // with non-blocking receives so a command arriving at the last moment is stamped exactly.
+        let spin_from = tick.saturating_sub(cfg.spin_ns);
+        loop {
+            let now = now_ns();
+            if now >= tick {
+                break;
+            }
+            let wait = if now < spin_from { Some(spin_from) } else { None };
+            match link.recv(wait) {
+                Ok(Some(ev)) => match ev {
+                    Event::Frame { frame, at_ns } => match frame.payload {
+                        Payload::Command(c) if frame.joints == 1 => {
+                            // Only a newer command counts (wrapping comparison of seq).
+                            if any_cmd && crate::clock::seq_delta(frame.seq, last_cmd_seq) <= 0 {
+                                rep.drops.stale += 1;
+                                dropped_since_state = true;
+                                continue;
+                            }
+                            let timeout_ns = if c.watchdog_us == 0 {
+                                default_timeout_ns
+                            } else {
+                                u64::from(c.watchdog_us.min(cfg.watchdog_max_us)) * 1000
+                            };
+                            let a = Arrived {
+                                tau: c.tau[0],
+                                at_ns,
+                                timeout_ns,
+                            };
+                            let idx = if at_ns <= tick_start {
+                                0
+                            } else {
+                                (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
+                            };
+                            pending[idx] = Some(a);
+                            any_cmd = true;
+                            last_cmd_seq = frame.seq;
+                            last_cmd_at = at_ns;
+                            rep.commands_applied += 1;
+                            if frame.ack != 0 {
+                                let sent = sent_at[(frame.ack % 256) as usize];
+                                if sent != 0 && sent <= at_ns {
+                                    let resp = (at_ns - sent) as f64 / 1000.0;
+                                    rep.response_us.record(resp);
+                                    rep.rtt_us.record(resp - f64::from(frame.ack_delay_us));
+                                }
+                            }
+                        }
+                        Payload::Command(_) => {
+                            rep.drops.joints_mismatch += 1;
+                            dropped_since_state = true;
+                        }
+                        Payload::State(_) => {
+                            rep.drops.wrong_kind += 1;
+                            dropped_since_state = true;
+                        }
+                    },
+                    Event::Invalid(e) => {
+                        rep.drops.count(&e);
+                        dropped_since_state = true;
+                    }
+                    Event::WrongPeer(_) => {
+                        rep.drops.wrong_peer += 1;
+                        dropped_since_state = true;
+                    }
+                },
+                Ok(None) => {
+                    if wait.is_none() {
+                        std::hint::spin_loop();
+                    }
+                }
+                Err(e) => {
+                    rep.io_errors += 1;
+                    rep.last_io_error = Some(e.to_string());
+                    // A dead line must not become a busy loop: wait out this period.
+                    crate::clock::sleep_until(spin_from.max(now));
+                    break;
+                }
+            }
+        }
+        let woke = wait_until(tick, 0);
+        let late_us = (woke - tick) as f64 / 1000.0;
+        rep.tick_late_us.record(late_us);
+        if woke - tick > cfg.period_ns / 2 {
+            rep.late_ticks += 1;
+        }
+
+        // Integrate the period that just ended, substep by substep.
+        let mut limited = false;
+        for (j, slot) in pending.iter_mut().take(substeps).enumerate() {
+            if let Some(a) = slot.take() {
+                current = Some(a);
+                if tripped {
+                    tripped = false;
+                }
+            }
+            let sub_start = tick_start + j as u64 * h_ns;
+            if let Some(a) = current {
+                if !tripped && sub_start > a.at_ns && sub_start - a.at_ns > a.timeout_ns {
+                    tripped = true;
+                    rep.watchdog_trips += 1;
+                    ramp_step = applied.abs() * h_ns as f64 / cfg.ramp_ns.max(1) as f64;
+                    zero_noted = false;
+                }
+                if tripped {
+                    applied = if applied.abs() <= ramp_step {
+                        0.0
+                    } else {
+                        applied - ramp_step * applied.signum()
+                    };
+                    if applied == 0.0 && !zero_noted {
+                        zero_noted = true;
+                        let after = (sub_start + h_ns).saturating_sub(a.at_ns) as f64 / 1000.0;
+                        rep.zero_torque_after_us_max = Some(rep.zero_torque_after_us_max.map_or(after, |m: f64| m.max(after)));
+                    }
+                } else {
+                    let clamped = a.tau.clamp(-cfg.tau_max, cfg.tau_max);
+                    limited |= clamped != a.tau;
+                    applied = clamped;
+                }
+            }
+            let t = (rep.ticks as f64) * cfg.period_ns as f64 * 1e-9 + j as f64 * h;
+            x = rk4_step(&plant, &x, &Vector1::new(applied), &mut |_| Vector1::new(0.0), t, h);
+        }
+        // Commands that arrived in the last substep act from the next period's start.
+        pending[0] = pending[substeps].take();
+        if !x.is_finite() {
+            // Cannot happen with |τ| ≤ τ_max and this plant; if it does, stop rather than send garbage.
+            rep.last_io_error = Some("plant state became non-finite".into());
+            break;
+        }
+        tick_start = tick;
+        rep.ticks += 1;
+
+        // Send the state at this tick.
+        seq = seq.wrapping_add(1);
+        if seq == 0 {
+            seq = 1;
+        }
+        let theta_q = (x.theta[0] / cfg.quantum).round() * cfg.quantum;
+        let mut status = Status::empty();
+        status.set(Status::WATCHDOG, tripped);
+        status.set(Status::TORQUE_LIMITED, limited);
+        status.set(Status::NO_COMMAND, !any_cmd);
+        status.set(Status::DROPPED, dropped_since_state);
+        let mut p = StatePayload {
+            status,
+            ..StatePayload::default()
+        };
+        p.theta[0] = theta_q;
+        p.theta_dot[0] = x.theta_dot[0];
+        p.tau[0] = applied;
+        let now = now_ns();
+        let frame = Frame {
+            seq,
+            ack: last_cmd_seq,
+            ack_delay_us: if any_cmd {
+                ((now.saturating_sub(last_cmd_at)) / 1000).min(u64::from(u32::MAX)) as u32
+            } else {
+                0
+            },
+            timestamp_us: now / 1000,
+            joints: 1,
+            payload: Payload::State(p),
+        };
+        if encode(&frame, &mut buf).is_ok() {
+            sent_at[(seq % 256) as usize] = now;
+            match link.send(&buf) {
+                Ok(true) => rep.states_sent += 1,
+                Ok(false) => rep.states_not_sent += 1,
+                Err(e) => {
+                    rep.states_not_sent += 1;
+                    rep.io_errors += 1;
+                    rep.last_io_error = Some(e.to_string());
+                }
+            }
+        }
+        dropped_since_state = false;
+
+        if stopped(stop) || ticks_limit.is_some_and(|n| rep.ticks >= n) {
+            break;
+        }
+    }
+    rep.final_theta = x.theta[0];
+    rep.final_theta_dot = x.theta_dot[0];
+    rep.final_tau = applied;
+    rep.watchdog_tripped_at_exit = tripped;
+    rep.drops.serial_skipped_bytes = link.skipped_bytes();
+    rep
+}

@@ -1,0 +1,370 @@
+//! Closed-loop runs of the real binaries: the 10 s `experiment` over UDP and over a pty pair
+//! against the offline simulation, and each fault of issue 4 detected and counted.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{free_addr, json, offline, read_log, s, serial_guard, sigint, spawn, tmp, wait, Fault, Proxy, PtyCable, LOOP, TARGET};
+use serde_json::Value;
+use tlsmc_core::ControllerKind;
+
+fn n(v: &Value, path: &str) -> f64 {
+    let mut cur = v;
+    for k in path.split('.') {
+        cur = &cur[k];
+    }
+    cur.as_f64().unwrap_or_else(|| panic!("{path} missing or not a number in {v:#}"))
+}
+
+/// Checks a clean 10 s experiment run: every sample there and logged, tracking within 2× offline.
+fn check_clean_run(rep: &Value, target: &Value, log: &std::path::PathBuf, kind: ControllerKind) {
+    assert_eq!(rep["exit_reason"], "duration", "{rep:#}");
+    assert_eq!(n(rep, "steps"), 10_000.0);
+    assert_eq!(n(rep, "log.rows_pushed"), 10_000.0);
+    assert_eq!(n(rep, "log.rows_dropped"), 0.0);
+    assert_eq!(n(rep, "log.rows_written"), 10_000.0);
+    assert_eq!(n(rep, "allocations_in_loop"), 0.0, "the loop allocated after start-up");
+    assert_eq!(n(rep, "dropped.total"), 0.0, "{rep:#}");
+    assert_eq!(n(target, "dropped.total"), 0.0, "{target:#}");
+    assert_eq!(n(rep, "zero_commands_attempted"), 3.0);
+
+    // No sample missing: 10 000 rows, one per target state, consecutive sequence numbers.
+    let (header, rows) = read_log(log);
+    assert_eq!(header.len(), tlsmc_rt::control::LOG_COLUMNS.len());
+    assert_eq!(rows.len(), 10_000);
+    let seqs: Vec<u64> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
+    let lost = n(rep, "states_lost") as u64;
+    assert_eq!(seqs.last().unwrap() - seqs[0], 9_999 + lost);
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]));
+    // A loopback link at 1 kHz loses nothing; allow a stray one on a loaded machine, but it must be counted.
+    assert!(lost <= 2, "{lost} states lost on a clean link");
+    let t_last: f64 = rows.last().unwrap()[0].parse().unwrap();
+    assert!((t_last - (9.999 + lost as f64 * 1e-3)).abs() < 1e-9);
+
+    let ((ma_true, rms_true), (ma_meas, rms_meas)) = offline(kind);
+    let (ma, rms) = (n(rep, "tracking.ma_deg"), n(rep, "tracking.rms_deg"));
+    eprintln!(
+        "{}: real time MA {ma:.4} RMS {rms:.4} deg; offline (encoder basis) MA {ma_meas:.4} RMS {rms_meas:.4}, (true) MA {ma_true:.4} RMS {rms_true:.4}",
+        kind.name()
+    );
+    assert_eq!(n(rep, "tracking.samples"), 3001.0);
+    assert!(
+        ma <= 2.0 * ma_meas && rms <= 2.0 * rms_meas,
+        "tracking MA {ma} RMS {rms} vs offline {ma_meas} {rms_meas}"
+    );
+    // And not suspiciously better than the simulation of the same loop either.
+    assert!(
+        ma >= 0.5 * ma_meas && rms >= 0.5 * rms_meas,
+        "tracking MA {ma} RMS {rms} vs offline {ma_meas} {rms_meas}"
+    );
+}
+
+#[test]
+fn udp_experiment_10s_tracks_like_the_offline_simulation() {
+    let _g = serial_guard();
+    let (t_addr, l_addr) = (free_addr(), free_addr());
+    let target = spawn(TARGET, &[s("--udp"), s(t_addr), s("--peer"), s(l_addr), s("--duration"), s(60)]);
+    let log = tmp("udp-clean.csv");
+    let lp = spawn(
+        LOOP,
+        &[
+            s("--udp"),
+            s(t_addr),
+            s("--bind"),
+            s(l_addr),
+            s("--controller"),
+            s("proposed"),
+            s("--duration"),
+            s(10),
+            s("--log"),
+            log.display().to_string(),
+        ],
+    );
+    let out = wait(lp, Duration::from_secs(30));
+    common::sigterm(&target);
+    let tout = wait(target, Duration::from_secs(10));
+    assert!(out.status.success(), "loop failed: {}", String::from_utf8_lossy(&out.stderr));
+    check_clean_run(&json(&out), &json(&tout), &log, ControllerKind::Proposed);
+}
+
+#[test]
+fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
+    let _g = serial_guard();
+    let cable = PtyCable::start(vec![], vec![]);
+    let target = spawn(
+        TARGET,
+        &[s("--serial"), cable.target_tty.display().to_string(), s("--duration"), s(60)],
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    let log = tmp("serial-clean.csv");
+    let lp = spawn(
+        LOOP,
+        &[
+            s("--serial"),
+            cable.loop_tty.display().to_string(),
+            s("--controller"),
+            s("mltde"),
+            s("--duration"),
+            s(10),
+            s("--log"),
+            log.display().to_string(),
+        ],
+    );
+    let out = wait(lp, Duration::from_secs(30));
+    common::sigterm(&target);
+    let tout = wait(target, Duration::from_secs(10));
+    let (up, _down) = cable.finish();
+    assert!(out.status.success(), "loop failed: {}", String::from_utf8_lossy(&out.stderr));
+    let rep = json(&out);
+    assert!(rep["link"].as_str().unwrap().starts_with("serial "));
+    check_clean_run(&rep, &json(&tout), &log, ControllerKind::Mltde);
+    assert_eq!(up.last_tau, Some(0.0), "the last command on the line must be zero torque");
+}
+
+#[test]
+fn udp_faults_are_detected_and_counted() {
+    let _g = serial_guard();
+    let (t_addr, l_addr) = (free_addr(), free_addr());
+    // States (target → loop): every 10th dropped, one CRC corrupted, one re-versioned, one copy from a stranger.
+    let to_loop = vec![
+        Fault::DropEvery(10),
+        Fault::CorruptCrc { at: 305 },
+        Fault::WrongVersion { at: 405 },
+        Fault::Foreign { at: 605 },
+    ];
+    // Commands (loop → target): a burst of 5 dropped (longer than the 3-period watchdog), the same three faults.
+    let to_target = vec![
+        Fault::DropBurst { at: 1000, len: 5 },
+        Fault::CorruptCrc { at: 505 },
+        Fault::WrongVersion { at: 705 },
+        Fault::Foreign { at: 905 },
+    ];
+    let proxy = Proxy::start(l_addr, t_addr, to_loop, to_target);
+    let target = spawn(
+        TARGET,
+        &[s("--udp"), s(t_addr), s("--peer"), s(proxy.target_side), s("--duration"), s(60)],
+    );
+    let log = tmp("udp-faults.csv");
+    let lp = spawn(
+        LOOP,
+        &[
+            s("--udp"),
+            s(proxy.loop_side),
+            s("--bind"),
+            s(l_addr),
+            s("--controller"),
+            s("rltde"),
+            s("--duration"),
+            s(2.5),
+            s("--log"),
+            log.display().to_string(),
+        ],
+    );
+    let out = wait(lp, Duration::from_secs(20));
+    // Let the target's watchdog see the end too, then stop it.
+    std::thread::sleep(Duration::from_millis(50));
+    common::sigterm(&target);
+    let tout = wait(target, Duration::from_secs(10));
+    let (up, down) = proxy.finish();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep = json(&out);
+    let tgt = json(&tout);
+
+    // The loop: every dropped state is a gap it counted; each bad frame in its own counter.
+    assert!(down.dropped >= 240, "{down:?}");
+    // Exactly the spoiled states between the loop's first and last step are its lost states.
+    let (_, rows) = read_log(&log);
+    let seqs: Vec<u32> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
+    let (first, last) = (seqs[0], *seqs.last().unwrap());
+    let spoiled_inside = down.spoiled.iter().filter(|&&q| q > first && q < last).count();
+    assert!(spoiled_inside >= 240);
+    assert_eq!(n(&rep, "states_lost"), spoiled_inside as f64, "{down:?}");
+    assert_eq!(
+        seqs.len() + spoiled_inside,
+        (last - first + 1) as usize,
+        "a row is missing from the log"
+    );
+    for q in &down.spoiled {
+        assert!(!seqs.contains(q), "spoiled state {q} was used");
+    }
+    assert_eq!(n(&rep, "dropped.crc"), 1.0, "{rep:#}");
+    assert_eq!(n(&rep, "dropped.version"), 1.0);
+    assert_eq!(n(&rep, "dropped.wrong_peer"), 1.0);
+    assert_eq!(n(&rep, "steps"), 2500.0);
+
+    // The target: the same three faults, never applied.
+    assert_eq!(n(&tgt, "dropped.crc"), 1.0, "{tgt:#}");
+    assert_eq!(n(&tgt, "dropped.version"), 1.0);
+    assert_eq!(n(&tgt, "dropped.wrong_peer"), 1.0);
+    assert_eq!(up.dropped, 5);
+    // The burst outlasts the 3 ms watchdog: a trip mid-run, one more when the loop stops.
+    assert!(n(&tgt, "watchdog_trips") >= 2.0, "{tgt:#}");
+    assert!(n(&rep, "watchdog_trips") >= 1.0, "the loop must see the WATCHDOG flag: {rep:#}");
+    // Zero torque within watchdog (3 ms) + ramp (2 ms) + one period for the tick it falls in.
+    assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
+    assert_eq!(n(&tgt, "final.tau"), 0.0);
+    // The loop kept control through it all: its worst error stays near the offline run's over the same 2.5 s.
+    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
+    let off_max = rec
+        .t
+        .iter()
+        .zip(&rec.e)
+        .filter(|(t, _)| **t <= 2.5)
+        .map(|(_, e)| e[0].to_degrees().abs())
+        .fold(0.0, f64::max);
+    let rt_max = rows.iter().map(|r| r[6].parse::<f64>().unwrap().abs()).fold(0.0, f64::max);
+    eprintln!("faults: worst |e| {rt_max:.3} deg, offline {off_max:.3} deg");
+    assert!(rt_max < 2.0 * off_max + 0.2, "worst error {rt_max} deg vs offline {off_max} deg");
+}
+
+#[test]
+fn serial_corruption_and_a_torn_frame_resynchronise() {
+    let _g = serial_guard();
+    let to_loop = vec![Fault::CorruptCrc { at: 300 }, Fault::Tear { at: 600 }];
+    let to_target = vec![Fault::CorruptCrc { at: 500 }, Fault::WrongVersion { at: 700 }];
+    let cable = PtyCable::start(to_loop, to_target);
+    let target = spawn(
+        TARGET,
+        &[s("--serial"), cable.target_tty.display().to_string(), s("--duration"), s(60)],
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    let lp = spawn(
+        LOOP,
+        &[s("--serial"), cable.loop_tty.display().to_string(), s("--duration"), s(1.5)],
+    );
+    let out = wait(lp, Duration::from_secs(20));
+    common::sigterm(&target);
+    let tout = wait(target, Duration::from_secs(10));
+    let (up, down) = cable.finish();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (rep, tgt) = (json(&out), json(&tout));
+    assert_eq!((down.corrupted, down.torn, up.corrupted, up.reversioned), (1, 1, 1, 1));
+    assert_eq!(down.spoiled.len(), 2);
+    // The corrupted state fails its CRC; the torn one plus the start of the next make one failed
+    // candidate; the decoder then finds the next frame's magic inside it. Two gaps.
+    assert!(n(&rep, "dropped.crc") >= 2.0, "{rep:#}");
+    assert!(n(&rep, "dropped.serial_skipped_bytes") > 0.0);
+    assert!(n(&rep, "states_lost") >= 2.0, "{rep:#}");
+    assert_eq!(n(&tgt, "dropped.crc"), 1.0, "{tgt:#}");
+    assert_eq!(n(&tgt, "dropped.version"), 1.0);
+    assert_eq!(n(&rep, "steps"), 1500.0);
+}
+
+#[test]
+fn killing_the_target_makes_the_loop_command_zero_and_report() {
+    let _g = serial_guard();
+    let (t_addr, l_addr) = (free_addr(), free_addr());
+    let proxy = Proxy::start(l_addr, t_addr, vec![], vec![]);
+    let mut target = spawn(
+        TARGET,
+        &[s("--udp"), s(t_addr), s("--peer"), s(proxy.target_side), s("--duration"), s(60)],
+    );
+    let lp = spawn(
+        LOOP,
+        &[s("--udp"), s(proxy.loop_side), s("--bind"), s(l_addr), s("--duration"), s(10)],
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    target.kill().unwrap();
+    let _ = target.wait();
+    let out = wait(lp, Duration::from_secs(10));
+    let (up, _) = proxy.finish();
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "stale target exits 3: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rep = json(&out);
+    assert_eq!(rep["exit_reason"], "stale_target");
+    assert!(n(&rep, "steps") > 300.0 && n(&rep, "steps") < 2000.0, "{rep:#}");
+    assert!(n(&rep, "cycles_without_state") >= 10.0);
+    assert_eq!(n(&rep, "zero_commands_attempted"), 3.0);
+    assert_eq!(up.last_tau, Some(0.0), "the last command sent must be zero torque");
+}
+
+#[test]
+fn killing_the_loop_trips_the_target_watchdog_to_zero_torque() {
+    let _g = serial_guard();
+    let (t_addr, l_addr) = (free_addr(), free_addr());
+    let target = spawn(TARGET, &[s("--udp"), s(t_addr), s("--peer"), s(l_addr), s("--duration"), s(2)]);
+    let mut lp = spawn(
+        LOOP,
+        &[
+            s("--udp"),
+            s(t_addr),
+            s("--bind"),
+            s(l_addr),
+            s("--controller"),
+            s("pppd"),
+            s("--duration"),
+            s(10),
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(900));
+    lp.kill().unwrap();
+    let _ = lp.wait();
+    let tout = wait(target, Duration::from_secs(10));
+    let tgt = json(&tout);
+    assert!(n(&tgt, "commands_applied") > 300.0, "{tgt:#}");
+    assert!(n(&tgt, "watchdog_trips") >= 1.0, "{tgt:#}");
+    assert_eq!(tgt["final"]["watchdog_tripped"], true);
+    assert_eq!(n(&tgt, "final.tau"), 0.0);
+    assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
+}
+
+#[test]
+fn sigint_stops_the_loop_with_zero_torque_and_a_report() {
+    let _g = serial_guard();
+    let (t_addr, l_addr) = (free_addr(), free_addr());
+    let proxy = Proxy::start(l_addr, t_addr, vec![], vec![]);
+    let target = spawn(
+        TARGET,
+        &[s("--udp"), s(t_addr), s("--peer"), s(proxy.target_side), s("--duration"), s(60)],
+    );
+    let lp = spawn(
+        LOOP,
+        &[s("--udp"), s(proxy.loop_side), s("--bind"), s(l_addr), s("--duration"), s(10)],
+    );
+    std::thread::sleep(Duration::from_millis(800));
+    sigint(&lp);
+    let out = wait(lp, Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(20));
+    common::sigterm(&target);
+    let tout = wait(target, Duration::from_secs(10));
+    let (up, _) = proxy.finish();
+    assert!(out.status.success());
+    let rep = json(&out);
+    assert_eq!(rep["exit_reason"], "signal");
+    assert!(n(&rep, "steps") > 300.0 && n(&rep, "steps") < 5000.0);
+    assert_eq!(n(&rep, "zero_commands_sent"), 3.0);
+    assert_eq!(up.last_tau, Some(0.0));
+    let tgt = json(&tout);
+    assert_eq!(n(&tgt, "final.tau"), 0.0);
+}
+
+#[test]
+fn bad_usage_is_named() {
+    let out = std::process::Command::new(LOOP)
+        .args(["--udp", "127.0.0.1:1", "--controller", "pid"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of proposed, rltde, mltde, pppd"));
+    let out = std::process::Command::new(TARGET).args(["--udp", "127.0.0.1:0"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--peer ADDR is required with --udp"));
+    let out = std::process::Command::new(LOOP)
+        .args(["--udp", &free_addr().to_string(), "--startup-timeout", "0.2", "--no-rt"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no valid state from the target"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = std::process::Command::new(TARGET).args(["--serial", "/dev/null"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/null is not a terminal device"));
+}
