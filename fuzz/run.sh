@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Runs every fuzz target for a bounded time (seconds per target, default 30) against the corpus
+# kept in fuzz/corpus/. New inputs go to a scratch folder, so a CI run leaves the tree as it was;
+# a crash fails the run and leaves its input in the scratch folder (printed by libFuzzer).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SECONDS_PER_TARGET=${1:-30}
+PY=${PYTHON:-python3}
+scratch=$(mktemp -d)
+
+echo "== fuzz: scenario-file reader (atheris), ${SECONDS_PER_TARGET} s"
+"$PY" -m pip install --quiet --disable-pip-version-check "atheris>=2.3"
+mkdir -p "$scratch/scenario_toml"
+"$PY" fuzz/python/fuzz_scenario_toml.py "$scratch/scenario_toml" fuzz/corpus/scenario_toml \
+    -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -print_final_stats=1 2>&1 | tail -n 12
