@@ -36,7 +36,11 @@ def proposed_step_numpy(p: dict, state: dict, e: np.ndarray, e_dot: np.ndarray, 
     dK0 = 2 * k0v * dk0v
     sw = np.sign(s)
     tau_mod = (
-        -v_hat + tdd - K0 * (1 + r1 * e_pow) * e_dot - dK0 * (e + sig) - (e * K0 - e**2 * k0v * p["xi_0"] * sw) * np.abs(s) ** (1 - r2)
+        -v_hat
+        + tdd
+        - K0 * (1 + r1 * e_pow) * e_dot
+        - dK0 * (e + sig)
+        - (e * K0 - e**2 * k0v * p["xi_0"] * sw) * np.abs(s) ** (1 - r2)
     )
     tau = p["m_bar"] * (tau_mod - K1 * s - K2 * sw)
     tau = np.clip(tau, -p["tau_max"], p["tau_max"])
@@ -161,7 +165,10 @@ def test_step_matches_spec_section_4_written_in_numpy():
         theta, theta_dot = rng.normal(0, 0.3, 2), rng.normal(0, 0.5, 2)
         td, tdd, tddd = rng.normal(0, 0.3, 2), rng.normal(0, 0.3, 2), rng.normal(0, 1, 2)
         acc = zeros(2) if theta_dot_prev is None else (theta_dot - theta_dot_prev) / 1e-3
-        k_used = {g: p[f"{g.lower()}_bar"] + (state["k0v"] ** 2 if g == "K0" else state[f"{g.lower()}v"]) for g in ("K0", "K1", "K2")}
+        k_used = {
+            g: p[f"{g.lower()}_bar"] + (state["k0v"] ** 2 if g == "K0" else state[f"{g.lower()}v"])
+            for g in ("K0", "K1", "K2")
+        }
         want, s, state = proposed_step_numpy(p, state, theta - td, theta_dot - tdd, acc, tddd)
         got = c.step(t, theta, theta_dot, td, tdd, tddd)
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
@@ -198,7 +205,9 @@ def test_step_input_errors():
     with pytest.raises(ParameterError, match="parameter `m_bar` is a 2-D array"):
         Proposed(m_bar=np.zeros((2, 2)))
     c.step(1.0, z, z, z, z, z)
-    with pytest.raises(InputError, match=r"input `t` = 0.5 s: must be finite and not before the previous step's t = 1 s"):
+    with pytest.raises(
+        InputError, match=r"input `t` = 0.5 s: must be finite and not before the previous step's t = 1 s"
+    ):
         c.step(0.5, z, z, z, z, z)
     # A refused step leaves the controller as it was: the same next step gives the same torque.
     d = Proposed()

@@ -31,7 +31,9 @@ def test_two_link_is_table_1_and_matches_spec():
     rng = np.random.default_rng(0)
     for _ in range(20):
         th, w, tau, d = (rng.normal(size=2) for _ in range(4))
-        np.testing.assert_allclose(arm.acceleration(th, w, tau, d), two_link_accel(arm.params, th, w, tau, d), rtol=1e-10)
+        np.testing.assert_allclose(
+            arm.acceleration(th, w, tau, d), two_link_accel(arm.params, th, w, tau, d), rtol=1e-10
+        )
     light = TwoLink(m2=1.0, g=0.0)
     assert light.params["m2"] == 1.0
     np.testing.assert_allclose(light.acceleration([0, 0], [0, 0], [0, 0]), [0.0, 0.0])

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 import pytest
-from conftest import python_loop
 
 import tlsmc
+from conftest import python_loop
 from tlsmc import DivergedError, ParameterError, PulseTrain, Sinusoid, TwoLink, _tlsmc
 
 
@@ -45,7 +45,18 @@ def test_a_run_records_every_signal(sim1):
     assert isinstance(r, tlsmc.Result)
     assert len(r) == 10_000
     assert r.t.shape == (10_000,)
-    for name in ("theta", "theta_dot", "theta_measured", "theta_dot_measured", "theta_d", "e", "tau", "tau_d", "s", "tde"):
+    for name in (
+        "theta",
+        "theta_dot",
+        "theta_measured",
+        "theta_dot_measured",
+        "theta_d",
+        "e",
+        "tau",
+        "tau_d",
+        "s",
+        "tde",
+    ):
         assert getattr(r, name).shape == (10_000, 2), name
     assert list(r.gains) == ["K0", "K1", "K2"]
     np.testing.assert_allclose(r.e, r.theta - r.theta_d, atol=0)
@@ -97,19 +108,22 @@ def test_a_scenario_built_from_parts():
     with pytest.raises(ParameterError, match="`reference` has 1 joints: must match the plant's 2"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0, joints=1), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`Proposed` has 3 joints"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0,
-                        proposed=tlsmc.Proposed(joints=3))
+        _tlsmc.Scenario(
+            "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, proposed=tlsmc.Proposed(joints=3)
+        )
     with pytest.raises(TypeError, match="parameter `rltde`: expected a RLTDE controller, got Proposed"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0,
-                        rltde=tlsmc.Proposed())
+        _tlsmc.Scenario(
+            "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, rltde=tlsmc.Proposed()
+        )
     with pytest.raises(TypeError, match="parameter `plant`: expected a TwoLink or a JointOne"):
         _tlsmc.Scenario("x", "arm", Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`duration` = 1000000000000: must give at most 100 million samples"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1e12, tau_max=1.0)
     with pytest.raises(ParameterError, match="`substeps` = 0"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, substeps=0)
-    mismatched = _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0,
-                                 proposed=tlsmc.Proposed(ts=2e-3))
+    mismatched = _tlsmc.Scenario(
+        "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, proposed=tlsmc.Proposed(ts=2e-3)
+    )
     with pytest.raises(ParameterError, match="controller sample time must equal"):
         mismatched.run("Proposed")
 
@@ -117,16 +131,28 @@ def test_a_scenario_built_from_parts():
 def test_a_diverging_run_raises_diverged_error():
     # An absurd gain with no real torque limit throws the arm out of the finite numbers.
     sc = _tlsmc.Scenario(
-        "unstable", TwoLink(), Sinusoid(0.5, 1.0), theta0=0.0, duration=5.0, tau_max=1e300,
+        "unstable",
+        TwoLink(),
+        Sinusoid(0.5, 1.0),
+        theta0=0.0,
+        duration=5.0,
+        tau_max=1e300,
         pppd=tlsmc.PPPD(kp=1e300, tau_max=1e300),
     )
-    with pytest.raises(DivergedError, match=r"simulation diverged at t = 0.002 s: plant state `theta\[0\]` is not finite") as info:
+    with pytest.raises(
+        DivergedError, match=r"simulation diverged at t = 0.002 s: plant state `theta\[0\]` is not finite"
+    ) as info:
         sc.run("PPPD")
     assert isinstance(info.value, ArithmeticError)
     assert (info.value.parameter, info.value.joint, info.value.t) == ("theta", 0, 0.002)
     # A law that overflows is refused at the step, naming the state that blew up.
     sc = _tlsmc.Scenario(
-        "overflow", tlsmc.JointOne(), Sinusoid(0.5, 1.0, joints=1), theta0=0.0, duration=5.0, tau_max=1e300,
+        "overflow",
+        tlsmc.JointOne(),
+        Sinusoid(0.5, 1.0, joints=1),
+        theta0=0.0,
+        duration=5.0,
+        tau_max=1e300,
         proposed=tlsmc.Proposed(joints=1, m_bar=50.0, tau_max=1e300),
     )
     with pytest.raises(tlsmc.NumericalError, match=r"`k0_var\[0\]` came out not finite; the step was refused"):

@@ -56,7 +56,8 @@ k1_bar = [20.0]
     )
     sc = tlsmc.load(path)
     assert sc.controllers == ("Proposed", "PPPD")
-    assert sc.joints == 1 and sc.samples == 2000
+    assert sc.joints == 1
+    assert sc.samples == 2000
     assert sc.raw.plant.params["j"] == 0.2
     assert sc.raw.quantum == pytest.approx(2 * np.pi / 4096)
     assert len(sc.raw.disturbance) > 1
@@ -86,26 +87,38 @@ omega = 1.0
         ('colour = "red"', r"`colour`: unknown key \(allowed here: name, controllers, plant"),
         ("[initial]\ntheta = [0.1, 0.2, 0.3]", r"`initial.theta`: has 3 values: must be one number or 2"),
         ("[initial]\ntheta = [0.1, true]", r"`initial.theta\[1\]` = True: must be a number"),
-        ("[initial]\ntheta = \"up\"", r"`initial.theta` = 'up': must be a number or a list of 2 numbers"),
+        ('[initial]\ntheta = "up"', r"`initial.theta` = 'up': must be a number or a list of 2 numbers"),
         ("[initial]\nthetta = 0.0", r"`initial.thetta`: unknown key \(allowed here: theta, theta_dot\)"),
-        ("[controller.proposed]\nm_bar = -1.0", r"\[controller.proposed\]: parameter `m_bar\[0\]` = -1: must be finite and > 0"),
+        (
+            "[controller.proposed]\nm_bar = -1.0",
+            r"\[controller.proposed\]: parameter `m_bar\[0\]` = -1: must be finite and > 0",
+        ),
         ("[controller.proposed]\nmbar = 0.01", r"`controller.proposed.mbar`: unknown key"),
         ("[controller.lqr]\nk = 1", r"`controller.lqr`: unknown key \(allowed here: proposed, rltde, mltde, pppd\)"),
         ("[controller.proposed]\np1 = 1000001", r"`controller.proposed.p1` = 1000001: must be an integer in 1..=999"),
         ("[controller.proposed]\np1 = 5.0", r"`controller.proposed.p1` = 5.0: must be an integer"),
-        ("[sensor]\nmodel = \"camera\"", r"`sensor.model` = 'camera': must be \"ideal\" or \"encoder\""),
-        ("[sensor]\nmodel = \"encoder\"", r"`sensor`: an encoder needs exactly one of `quantum`"),
-        ("[sensor]\nmodel = \"ideal\"\ncutoff_hz = 5.0", r"`sensor.cutoff_hz`: unknown key"),
-        ("[disturbance]\npulses = [{ joint = 2, start = 0.0, width = 1.0, amplitude = 1.0 }]",
-         r"`disturbance.pulses\[0\].joint` = 2: must be an integer in 0..=1"),
-        ("[disturbance]\npulses = [{ joint = 0, start = 0.0, width = 1.0 }]",
-         r"`disturbance.pulses\[0\].amplitude`: is required"),
-        ("[disturbance.poisson]\nrate = 1e12\namplitude = 1.0\nwidth = [0.1, 0.2]",
-         r"`disturbance.poisson.rate` = 1000000000000.0: rate × duration"),
-        ("[disturbance.poisson]\nrate = 1.0\namplitude = 1.0\nwidth = 0.1", r"`disturbance.poisson.width` = 0.1: must be \[min, max\]"),
+        ('[sensor]\nmodel = "camera"', r"`sensor.model` = 'camera': must be \"ideal\" or \"encoder\""),
+        ('[sensor]\nmodel = "encoder"', r"`sensor`: an encoder needs exactly one of `quantum`"),
+        ('[sensor]\nmodel = "ideal"\ncutoff_hz = 5.0', r"`sensor.cutoff_hz`: unknown key"),
+        (
+            "[disturbance]\npulses = [{ joint = 2, start = 0.0, width = 1.0, amplitude = 1.0 }]",
+            r"`disturbance.pulses\[0\].joint` = 2: must be an integer in 0..=1",
+        ),
+        (
+            "[disturbance]\npulses = [{ joint = 0, start = 0.0, width = 1.0 }]",
+            r"`disturbance.pulses\[0\].amplitude`: is required",
+        ),
+        (
+            "[disturbance.poisson]\nrate = 1e12\namplitude = 1.0\nwidth = [0.1, 0.2]",
+            r"`disturbance.poisson.rate` = 1000000000000.0: rate × duration",
+        ),
+        (
+            "[disturbance.poisson]\nrate = 1.0\namplitude = 1.0\nwidth = 0.1",
+            r"`disturbance.poisson.width` = 0.1: must be \[min, max\]",
+        ),
         ("controllers = []", r"`controllers` = \[\]: must be a non-empty list"),
-        ("controllers = [\"LQR\"]", r"`controllers\[0\]` = 'LQR': must be one of RLTDE, PPPD, MLTDE, Proposed"),
-        ("name = \"" + "x" * 300 + "\"", r"`name` = 'x+\.\.\.: must be a string of 1 to 200 characters"),
+        ('controllers = ["LQR"]', r"`controllers\[0\]` = 'LQR': must be one of RLTDE, PPPD, MLTDE, Proposed"),
+        ('name = "' + "x" * 300 + '"', r"`name` = 'x+\.\.\.: must be a string of 1 to 200 characters"),
     ],
 )
 def test_bad_files_name_the_file_key_and_rule(tmp_path, extra, pattern):
@@ -123,12 +136,21 @@ def test_bad_files_name_the_file_key_and_rule(tmp_path, extra, pattern):
 @pytest.mark.parametrize(
     ("text", "pattern"),
     [
-        ("[loop]\nduration = 1.0\ntau_max = 1.0\n[reference]\namplitude=1\nomega=1", r"`plant`: this table is required"),
-        ("[plant]\nmodel = \"scara\"", r"`plant.model` = 'scara': must be one of two-link, joint-one"),
-        ("[plant]\nmodel = \"two-link\"\nm9 = 1.0", r"`plant.m9`: unknown key"),
-        ("[plant]\nmodel = \"two-link\"\nm2 = -5.0\n", r"\[plant\]: parameter `m2` = -5: must be finite and > 0"),
-        (BASE.replace("duration = 1.0", "duration = 1e9"), r"`loop.duration` = 1000000000.0: duration / ts = 1e\+12 samples"),
-        (BASE.replace("duration = 1.0", "duration = 1.0\nsubsteps = 100000"), r"`loop.substeps` = 100000: must be an integer in 1..=1000"),
+        (
+            "[loop]\nduration = 1.0\ntau_max = 1.0\n[reference]\namplitude=1\nomega=1",
+            r"`plant`: this table is required",
+        ),
+        ('[plant]\nmodel = "scara"', r"`plant.model` = 'scara': must be one of two-link, joint-one"),
+        ('[plant]\nmodel = "two-link"\nm9 = 1.0', r"`plant.m9`: unknown key"),
+        ('[plant]\nmodel = "two-link"\nm2 = -5.0\n', r"\[plant\]: parameter `m2` = -5: must be finite and > 0"),
+        (
+            BASE.replace("duration = 1.0", "duration = 1e9"),
+            r"`loop.duration` = 1000000000.0: duration / ts = 1e\+12 samples",
+        ),
+        (
+            BASE.replace("duration = 1.0", "duration = 1.0\nsubsteps = 100000"),
+            r"`loop.substeps` = 100000: must be an integer in 1..=1000",
+        ),
         (BASE.replace("duration = 1.0", "duration = nan"), r"`loop.duration` = nan: must not be NaN"),
         (BASE.replace("duration = 1.0", "duration = inf"), r"`loop.duration` = inf: duration / ts"),
         (BASE.replace("tau_max = 200.0\n", ""), r"`loop.tau_max`: is required"),

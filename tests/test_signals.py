@@ -73,8 +73,9 @@ def test_encoder_sensor_quantises_and_filters():
     s.reset()
     assert s.measure([2.6 * q], [9.0])[1][0] == 0.0
     ideal = Sensor(joints=2)
-    assert ideal.quantum is None and ideal.cutoff_hz == math.inf
-    th, v = ideal.measure([0.1, 0.2], [0.3, 0.4])
+    assert ideal.quantum is None
+    assert ideal.cutoff_hz == math.inf
+    _th, v = ideal.measure([0.1, 0.2], [0.3, 0.4])
     np.testing.assert_array_equal(v, [0.3, 0.4])
     with pytest.raises(ParameterError, match="`quantum` = 0"):
         Sensor(0.0, joints=1)

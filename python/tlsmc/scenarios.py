@@ -44,12 +44,12 @@ from __future__ import annotations
 import functools
 import math
 import os
+import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
-import tomllib
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, ScenarioError

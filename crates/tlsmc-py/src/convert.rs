@@ -15,6 +15,9 @@ pub const MAX_JOINTS: usize = 6;
 macro_rules! joints_enum {
     ($(#[$m:meta])* $name:ident, $core:ident) => {
         $(#[$m])*
+        // One value per Python object, never moved in a loop: boxing the six-joint variant would
+        // only add an indirection to every step.
+        #[allow(clippy::large_enum_variant)]
         #[derive(Clone, Debug)]
         pub enum $name {
             J1($core<1>),
@@ -145,9 +148,19 @@ pub fn joint_len(obj: &Bound<'_, PyAny>) -> Option<usize> {
     }
 }
 
+/// Why a value is not a list of numbers.
+enum NotValues {
+    /// Not a sequence of numbers at all.
+    Type,
+    /// An array of this many dimensions (not 1).
+    Ndim(usize),
+    /// Reading it raised.
+    Py(PyErr),
+}
+
 /// The values of a sequence or 1-D array of numbers, by the fast path for contiguous float64
-/// arrays. `Err(None)` means `obj` is not a sequence of numbers at all.
-fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, Option<PyErr>> {
+/// arrays. Stops reading past `MAX_JOINTS + 1` values (the length is wrong by then anyway).
+fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
     if let Ok(a) = obj.cast::<PyArray1<f64>>() {
         if let Ok(ro) = a.try_readonly() {
             if let Ok(s) = ro.as_slice() {
@@ -156,18 +169,18 @@ fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, Option<PyErr>> {
         }
     }
     if obj.is_instance_of::<PyString>() || number(obj).is_some() {
-        return Err(None);
+        return Err(NotValues::Type);
     }
     if let Ok(a) = obj.cast::<numpy::PyUntypedArray>() {
         if a.ndim() != 1 {
-            return Err(None);
+            return Err(NotValues::Ndim(a.ndim()));
         }
     }
-    let iter = obj.try_iter().map_err(|_| None)?;
+    let iter = obj.try_iter().map_err(|_| NotValues::Type)?;
     let mut out = Vec::new();
     for item in iter {
-        let item = item.map_err(Some)?;
-        out.push(number(&item).ok_or(None)?);
+        let item = item.map_err(NotValues::Py)?;
+        out.push(number(&item).ok_or(NotValues::Type)?);
         if out.len() > MAX_JOINTS {
             break;
         }
@@ -189,8 +202,12 @@ pub fn param_vec<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult
                 count(&v)
             ),
         )),
-        Err(Some(e)) => Err(e),
-        Err(None) => Err(errors::wrong_type(name, "a number or a sequence of numbers", obj)),
+        Err(NotValues::Ndim(d)) => Err(errors::parameter(
+            name,
+            format!("parameter `{name}` is a {d}-D array: must be one number or a 1-D array with one value per joint ({N})"),
+        )),
+        Err(NotValues::Py(e)) => Err(e),
+        Err(NotValues::Type) => Err(errors::wrong_type(name, "a number or a sequence of numbers", obj)),
     }
 }
 
@@ -235,10 +252,17 @@ fn input_vec_slow<const N: usize>(name: &'static str, obj: &Bound<'_, PyAny>) ->
             name,
             format!("input `{name}` has {} values: must have one per joint ({N})", count(&v)),
         )),
-        Err(Some(e)) => Err(e),
-        Err(None) => Err(errors::wrong_type(name, "a sequence of numbers", obj)),
+        Err(NotValues::Ndim(d)) => Err(errors::input(
+            name,
+            format!("input `{name}` is a {d}-D array: must be 1-D with one value per joint ({N})"),
+        )),
+        Err(NotValues::Py(e)) => Err(e),
+        Err(NotValues::Type) => Err(errors::wrong_type_input(name, "a sequence of numbers", obj)),
     }
 }
+
+/// Two per-joint arrays (a state `(theta, theta_dot)`) returned to Python.
+pub type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// A per-joint vector out to Python, as a 1-D float64 array.
 #[inline]
@@ -264,11 +288,14 @@ pub fn infer_joints(joints: Option<usize>, args: &[(&str, Option<&Bound<'_, PyAn
             Some(_) => {}
         }
     }
-    let n = seen.map_or(default, |(_, n)| n);
-    if (1..=MAX_JOINTS).contains(&n) {
-        Ok(n)
-    } else {
-        Err(bad_joint_count(n))
+    match seen {
+        None => Ok(default),
+        Some((_, n)) if (1..=MAX_JOINTS).contains(&n) => Ok(n),
+        Some((name, n)) if name == "joints" => Err(bad_joint_count(n)),
+        Some((name, n)) => Err(errors::parameter(
+            &name,
+            format!("parameter `{name}` has {n} values: one per joint, and there are 1 to {MAX_JOINTS} joints"),
+        )),
     }
 }
 

@@ -263,3 +263,9 @@ pub fn wrong_type(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
     let got = got.get_type().name().map_or_else(|_| "?".to_owned(), |n| n.to_string());
     PyTypeError::new_err(format!("parameter `{name}`: expected {expected}, got {got}"))
 }
+
+/// A step input of the wrong Python type.
+pub fn wrong_type_input(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
+    let got = got.get_type().name().map_or_else(|_| "?".to_owned(), |n| n.to_string());
+    PyTypeError::new_err(format!("input `{name}`: expected {expected}, got {got}"))
+}

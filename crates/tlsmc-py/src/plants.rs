@@ -10,7 +10,7 @@ use tlsmc_core::disturbance::Disturbance;
 use tlsmc_core::plant::rk4_step;
 use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 
-use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Param};
+use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param};
 use crate::errors::{self, CoreResult};
 use crate::signals::{DynPulseTrain, PyPulseTrain};
 
@@ -48,7 +48,7 @@ fn integrate<'py, const N: usize, P: Plant<N>>(
     h: f64,
     substeps: u32,
     disturbance: Option<&tlsmc_core::disturbance::PulseTrain<N>>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Pair<'py>> {
     let mut x = State::new(input_vec::<N>("theta", theta)?, input_vec::<N>("theta_dot", theta_dot)?);
     let tau: SVector<f64, N> = input_vec("tau", tau)?;
     for (name, v) in [("theta", &x.theta), ("theta_dot", &x.theta_dot), ("tau", &tau)] {
@@ -94,6 +94,7 @@ impl PyTwoLink {
     }
 
     #[getter]
+    #[allow(clippy::unused_self)]
     fn joints(&self) -> usize {
         2
     }
@@ -137,9 +138,9 @@ impl PyTwoLink {
         t: f64,
         h: f64,
         substeps: u32,
-        disturbance: Option<PyRef<'py, PyPulseTrain>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        let d = match disturbance.as_deref().map(|d| &d.inner) {
+        disturbance: Option<&Bound<'py, PyPulseTrain>>,
+    ) -> PyResult<Pair<'py>> {
+        let d = match disturbance.map(|d| &d.get().inner) {
             None => None,
             Some(DynPulseTrain::J2(d)) => Some(d),
             Some(other) => return Err(disturbance_mismatch(other.joints(), 2)),
@@ -184,6 +185,7 @@ impl PyJointOne {
     }
 
     #[getter]
+    #[allow(clippy::unused_self)]
     fn joints(&self) -> usize {
         1
     }
@@ -223,9 +225,9 @@ impl PyJointOne {
         t: f64,
         h: f64,
         substeps: u32,
-        disturbance: Option<PyRef<'py, PyPulseTrain>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        let d = match disturbance.as_deref().map(|d| &d.inner) {
+        disturbance: Option<&Bound<'py, PyPulseTrain>>,
+    ) -> PyResult<Pair<'py>> {
+        let d = match disturbance.map(|d| &d.get().inner) {
             None => None,
             Some(DynPulseTrain::J1(d)) => Some(d),
             Some(other) => return Err(disturbance_mismatch(other.joints(), 1)),

@@ -22,6 +22,7 @@ use crate::plants::{PyJointOne, PyTwoLink};
 use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
 
 /// A scenario of either plant (the plant fixes the joint count).
+#[allow(clippy::large_enum_variant)] // one per Python object; never moved in a loop
 #[derive(Clone, Debug)]
 pub enum DynScenario {
     TwoLink(Scenario<2, TwoLink>),
@@ -203,10 +204,10 @@ impl PyScenario {
     fn new(
         name: String,
         plant: &Bound<'_, PyAny>,
-        reference: PyRef<'_, PySinusoid>,
+        reference: &Bound<'_, PySinusoid>,
         theta0: &Bound<'_, PyAny>,
         theta_dot0: Option<&Bound<'_, PyAny>>,
-        disturbance: Option<PyRef<'_, PyPulseTrain>>,
+        disturbance: Option<&Bound<'_, PyPulseTrain>>,
         ts: f64,
         substeps: u32,
         duration: f64,
@@ -232,14 +233,15 @@ impl PyScenario {
             slot("mltde", ControllerKind::Mltde, mltde)?,
             slot("pppd", ControllerKind::Pppd, pppd)?,
         ];
-        let d = disturbance.as_deref();
+        let d = disturbance.map(Bound::get);
+        let reference = reference.get();
         let loop_ = (ts, substeps, duration);
         let inner = if let Ok(p) = plant.cast::<PyTwoLink>() {
             let p = p.get().inner;
             DynScenario::TwoLink(assemble(
                 name,
                 p,
-                &reference,
+                reference,
                 d,
                 loop_,
                 tau_max,
@@ -253,7 +255,7 @@ impl PyScenario {
             DynScenario::JointOne(assemble(
                 name,
                 p,
-                &reference,
+                reference,
                 d,
                 loop_,
                 tau_max,
@@ -272,8 +274,9 @@ impl PyScenario {
     /// scenario in Rust with the interpreter released. `progress(done, total)` is called every
     /// 1000 samples; Ctrl-C stops the run with `KeyboardInterrupt`.
     #[pyo3(signature = (controller, progress = None))]
-    fn run(&self, py: Python<'_>, controller: &str, progress: Option<Py<PyAny>>) -> PyResult<PyRecord> {
+    fn run(&self, py: Python<'_>, controller: &str, progress: Option<&Bound<'_, PyAny>>) -> PyResult<PyRecord> {
         let kind = parse_kind(controller)?;
+        let progress = progress.map(|p| p.clone().unbind());
         let cb = progress.as_ref();
         let inner: DynRecord = on_scenario!(&self.inner, s => run_n(py, s, kind, cb)?.into());
         Ok(PyRecord { inner })

@@ -9,7 +9,7 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::sensor::{Sensor, SensorModel};
 use tlsmc_core::State;
 
-use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joints_enum, param_vec};
+use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joints_enum, param_vec, Pair};
 use crate::errors::{self, CoreResult};
 
 joints_enum!(DynSinusoid, Sinusoid);
@@ -235,7 +235,7 @@ fn measure<'py, const N: usize>(
     s: &mut Sensor<N>,
     theta: &Bound<'py, PyAny>,
     theta_dot: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Pair<'py>> {
     let x: State<N> = State::new(input_vec("theta", theta)?, input_vec("theta_dot", theta_dot)?);
     let m = s.measure(&x);
     Ok((array(py, &m.theta), array(py, &m.theta_dot)))
@@ -259,12 +259,7 @@ impl PySensor {
     }
 
     /// `(theta, theta_dot)` as the controller sees the true state at this sample.
-    fn measure<'py>(
-        &mut self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-        theta_dot: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn measure<'py>(&mut self, py: Python<'py>, theta: &Bound<'py, PyAny>, theta_dot: &Bound<'py, PyAny>) -> PyResult<Pair<'py>> {
         dispatch!(DynSensor, &mut self.inner, s => measure(py, s, theta, theta_dot))
     }
 

@@ -1,0 +1,99 @@
+"""The Result object (tlsmc.result): arrays, metrics, saving, plotting; and the progress bar."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+import tlsmc
+from tlsmc import ParameterError
+from tlsmc.progress import ProgressBar
+
+
+@pytest.fixture(scope="module")
+def result() -> tlsmc.Result:
+    return tlsmc.builtin("sim2").run("Proposed")
+
+
+def test_signal_lookup(result):
+    np.testing.assert_array_equal(result.signal("K1"), result.gains["K1"])
+    np.testing.assert_array_equal(result.signal("tau_d"), result.tau_d)
+    assert set(result.signals()) == {"t", *tlsmc.result.SIGNALS, "K0", "K1", "K2"}
+    with pytest.raises(ParameterError, match="`name` = 'torque'"):
+        result.signal("torque")
+    assert repr(result) == "<Result sim2/Proposed: 10000 samples, 2 joints>"
+
+
+def test_metrics(result):
+    m = result.metrics((6.0, 6.5))
+    assert m.window == (6.0, 6.5)
+    assert m.samples == 501
+    d = m.to_dict()
+    assert json.loads(json.dumps(d)) == d
+    assert all(isinstance(v, float) for v in d["ma_deg"])
+    with pytest.raises(ParameterError, match="window"):
+        result.metrics((8.0, 5.0))
+    with pytest.raises(ParameterError, match="window"):
+        result.metrics((float("nan"), 5.0))
+
+
+def test_save_npz(result, tmp_path):
+    path = tmp_path / "r.npz"
+    result.save_npz(path)
+    with np.load(path) as f:
+        assert str(f["scenario"]) == "sim2"
+        assert str(f["controller"]) == "Proposed"
+        np.testing.assert_array_equal(f["e"], result.e)
+        np.testing.assert_array_equal(f["gain_K2"], result.gains["K2"])
+        np.testing.assert_array_equal(f["t"], result.t)
+
+
+def test_save_csv(result, tmp_path):
+    path = tmp_path / "r.csv"
+    result.save_csv(path)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t", "theta_1", "theta_2"]
+    assert header[-2:] == ["K2_1", "K2_2"]
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (10_000, len(header))
+    np.testing.assert_array_equal(data[:, header.index("tau_2")], result.tau[:, 1])  # %.17g is exact
+    np.testing.assert_array_equal(data[:, 0], result.t)
+
+
+def test_plot_returns_the_figure(result, tmp_path):
+    fig = result.plot()
+    assert isinstance(fig, Figure)
+    assert len(fig.axes) == 8  # 4 panels × 2 joints
+    path = tmp_path / "r.png"
+    fig.savefig(path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_progress_bar_on_a_terminal_redraws_in_place():
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    out = Tty()
+    with ProgressBar(10, "work", stream=out, min_interval=0.0) as bar:
+        for _ in range(10):
+            bar.advance()
+    text = out.getvalue()
+    assert text.count("\r") >= 10
+    assert "100.0%" in text
+    assert text.endswith("\n")
+    plain = io.StringIO()
+    bar = ProgressBar(5, "job", stream=plain)
+    bar.advance(2)
+    bar.__exit__(KeyboardInterrupt, KeyboardInterrupt(), None)
+    bar.close()  # idempotent
+    lines = plain.getvalue().splitlines()
+    assert lines[0] == "job: started (5 steps)"
+    assert len(lines) == 2
+    assert lines[1].startswith("job: stopped (2/5)")
+    with pytest.raises(ValueError, match="total"):
+        ProgressBar(-1, "x", stream=plain)
