@@ -116,6 +116,8 @@ omega = 1.0
             "[disturbance.poisson]\nrate = 1.0\namplitude = 1.0\nwidth = 0.1",
             r"`disturbance.poisson.width` = 0.1: must be \[min, max\]",
         ),
+        ("[initial]\ntheta = " + "9" * 400, r"`initial.theta` = 9+\.\.\.: is too large for a floating-point number"),
+        ("[controller.rltde]\nchi = -" + "9" * 400, r"`controller.rltde.chi` = -9+\.\.\.: is too large"),
         ("controllers = []", r"`controllers` = \[\]: must be a non-empty list"),
         ('controllers = ["LQR"]', r"`controllers\[0\]` = 'LQR': must be one of RLTDE, PPPD, MLTDE, Proposed"),
         ('name = "' + "x" * 300 + '"', r"`name` = 'x+\.\.\.: must be a string of 1 to 200 characters"),
@@ -156,6 +158,7 @@ def test_bad_files_name_the_file_key_and_rule(tmp_path, extra, pattern):
         (BASE.replace("tau_max = 200.0\n", ""), r"`loop.tau_max`: is required"),
         ("plant = 5", r"`plant`: this table is required"),
         ("[plant\nmodel=1", r"not valid TOML"),
+        ("x = " + "9" * 5000, r"not valid TOML: Exceeds the limit"),
     ],
 )
 def test_more_bad_files(tmp_path, text, pattern):

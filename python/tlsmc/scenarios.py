@@ -148,7 +148,7 @@ class _Reader:
         v = t[key]
         if isinstance(v, bool) or not isinstance(v, int | float):
             self.fail(full, "must be a number", v)
-        x = float(v)
+        x = self.to_float(full, v)
         if math.isnan(x):
             self.fail(full, "must not be NaN", v)
         if positive and not x > 0:
@@ -182,7 +182,7 @@ class _Reader:
             return default
         v = t[key]
         if isinstance(v, int | float) and not isinstance(v, bool):
-            return float(v)
+            return self.to_float(full, v)
         if not isinstance(v, list):
             self.fail(full, f"must be a number or a list of {n} numbers (one per joint)", v)
         if len(v) != n:
@@ -190,7 +190,14 @@ class _Reader:
         for i, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, int | float):
                 self.fail(f"{full}[{i}]", "must be a number", x)
-        return [float(x) for x in v]
+        return [self.to_float(f"{full}[{i}]", x) for i, x in enumerate(v)]
+
+    def to_float(self, key: str, v: int | float) -> float:
+        """A TOML number as a float; an integer too large for one is refused, not overflowed."""
+        try:
+            return float(v)
+        except OverflowError:
+            self.fail(key, "is too large for a floating-point number", v)
 
 
 def _show(v: Any) -> str:
@@ -388,7 +395,7 @@ class Scenario:
             raise ScenarioError(f"{source}: text is longer than {MAX_FILE_BYTES} characters")
         try:
             doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
+        except ValueError as e:  # TOMLDecodeError, or an integer too long to convert
             raise ScenarioError(f"{source}: not valid TOML: {e}") from e
         except RecursionError as e:
             raise ScenarioError(f"{source}: arrays or tables nested too deeply to read") from e
@@ -582,7 +589,7 @@ def _read_poisson(
             joint=joint,
             rate=rate,
             amplitude=amplitude,
-            width=(float(width[0]), float(width[1])),
+            width=(r.to_float(f"{path}.width[0]", width[0]), r.to_float(f"{path}.width[1]", width[1])),
             duration=span,
             seed=seed,
             joints=n,
