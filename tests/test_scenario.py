@@ -32,6 +32,10 @@ def test_builtins_are_the_core_scenarios():
     assert lr.duration == 30.0
     assert len(lr.raw.disturbance) > 0
     assert tlsmc.builtin("long_run", duration=30.0, seed=3).raw.disturbance.pulses == lr.raw.disturbance.pulses
+    assert tlsmc.sim2().to_dict() == s2.to_dict()
+    assert tlsmc.experiment().to_dict() == ex.to_dict()
+    assert tlsmc.long_run(30.0, 3).to_dict() == lr.to_dict()
+    assert tlsmc.sim1().name == "sim1"
     with pytest.raises(ParameterError, match="must be one of sim1, sim2, experiment, long-run"):
         tlsmc.builtin("sim3")
     with pytest.raises(ParameterError, match="apply only to long-run"):

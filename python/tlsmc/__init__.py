@@ -4,7 +4,7 @@ The controllers, plants and simulation live in Rust (``tlsmc._tlsmc``); this pac
 scenarios and scenario files, run results, figures and the ``tlsmc`` command.
 
 >>> import tlsmc
->>> result = tlsmc.builtin("sim1").run("Proposed")
+>>> result = tlsmc.sim1().run("Proposed")
 >>> result.metrics().ma_deg.shape
 (2,)
 """
@@ -31,7 +31,7 @@ from tlsmc._tlsmc import (
     __version__,
 )
 from tlsmc.result import Metrics, Result
-from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, load
+from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, experiment, load, long_run, sim1, sim2
 
 __all__ = [
     "BUILTIN",
@@ -59,5 +59,9 @@ __all__ = [
     "TwoLink",
     "__version__",
     "builtin",
+    "experiment",
     "load",
+    "long_run",
+    "sim1",
+    "sim2",
 ]

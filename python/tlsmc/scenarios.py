@@ -62,7 +62,11 @@ __all__ = [
     "CONTROLLERS",
     "Scenario",
     "builtin",
+    "experiment",
     "load",
+    "long_run",
+    "sim1",
+    "sim2",
 ]
 
 #: The four controllers, in the order of the paper's Table 3.
@@ -622,6 +626,26 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
     if key == "long-run":
         return Scenario(_tlsmc.long_run(600.0 if duration is None else float(duration), seed))
     raise ParameterError(f"parameter `name` = {name!r}: must be one of {', '.join(BUILTIN)}")
+
+
+def sim1() -> Scenario:
+    """``builtin("sim1")``: the 2-DOF arm tracking two sinusoids, 10 s."""
+    return builtin("sim1")
+
+
+def sim2() -> Scenario:
+    """``builtin("sim2")``: sim1 with a 100 N·m pulse on joint 2 at 6.0–6.2 s."""
+    return builtin("sim2")
+
+
+def experiment() -> Scenario:
+    """``builtin("experiment")``: the joint-1 target with a 5760 ppr encoder, 10 s."""
+    return builtin("experiment")
+
+
+def long_run(duration: float = 600.0, seed: int = 0) -> Scenario:
+    """``builtin("long-run")``: the experiment with seeded random disturbance pulses."""
+    return builtin("long-run", duration=duration, seed=seed)
 
 
 def load(path: str | os.PathLike[str]) -> Scenario:

@@ -389,14 +389,13 @@ pub struct PyRecord {
     pub inner: DynRecord,
 }
 
-fn column<'py, const N: usize>(py: Python<'py>, rows: &[SVector<f64, N>]) -> Bound<'py, PyArray2<f64>> {
+fn column<'py, const N: usize>(py: Python<'py>, rows: &[SVector<f64, N>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let mut flat = Vec::with_capacity(rows.len() * N);
     for r in rows {
         flat.extend_from_slice(r.as_slice());
     }
-    Array2::from_shape_vec((rows.len(), N), flat)
-        .expect("rows × N values fill a rows × N array")
-        .into_pyarray(py)
+    let a = Array2::from_shape_vec((rows.len(), N), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
 }
 
 fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -414,7 +413,7 @@ fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> Py
         "tde" => &r.tde,
         other => {
             return match r.gain_names.iter().position(|g| *g == other) {
-                Some(i) => Ok(column(py, &r.gains[i]).into_any()),
+                Some(i) => Ok(column(py, &r.gains[i])?.into_any()),
                 None => Err(errors::parameter(
                     "signal",
                     format!(
@@ -426,7 +425,7 @@ fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> Py
             };
         }
     };
-    Ok(column(py, rows).into_any())
+    Ok(column(py, rows)?.into_any())
 }
 
 /// The recorded signals besides the gains, in order.
