@@ -178,6 +178,14 @@ def test_progress_callback_and_its_errors(sim1):
         sim1.raw.run("Proposed", stop)
 
 
+def test_the_scenario_wrapper_passes_a_callback_through(sim1, capsys):
+    seen = []
+    r = sim1.run("MLTDE", progress=lambda done, total: seen.append(done))
+    assert len(r) == 10_000
+    assert seen == list(range(1000, 10_001, 1000))
+    assert capsys.readouterr().err == ""
+
+
 def test_progress_bar_goes_to_stderr(sim1, capsys):
     sim1.run("RLTDE", progress=True)
     err = capsys.readouterr().err

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import tlsmc
-from tlsmc import ScenarioError
+from tlsmc import ScenarioError, _tlsmc
 from tlsmc.scenarios import MAX_FILE_BYTES, Scenario
 
 
@@ -198,3 +200,38 @@ def test_toml_text_is_plain_data():
 
     doc = tomllib.loads(text)
     assert doc["loop"] == {"ts": 0.001, "substeps": 5, "duration": 10.0, "tau_max": [200.0, 200.0]}
+
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+positive = st.floats(min_value=1e-6, max_value=1e3, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    amplitude=st.lists(finite, min_size=2, max_size=2),
+    omega=positive,
+    theta0=st.lists(finite, min_size=2, max_size=2),
+    m2=positive,
+    k1_bar=st.floats(min_value=0.0, max_value=1e4),
+    boundary=st.one_of(st.none(), positive),
+    pulses=st.lists(st.tuples(st.integers(0, 1), st.floats(0.0, 5.0), positive, finite), max_size=5),
+    encoder=st.one_of(st.none(), st.tuples(positive, st.one_of(positive, st.just(float("inf"))))),
+)
+def test_any_valid_scenario_survives_the_round_trip(amplitude, omega, theta0, m2, k1_bar, boundary, pulses, encoder):
+    quantum, cutoff = encoder if encoder else (None, float("inf"))
+    raw = _tlsmc.Scenario(
+        "prop",
+        _tlsmc.TwoLink(m2=m2),
+        _tlsmc.Sinusoid(amplitude, omega),
+        theta0=theta0,
+        duration=1.0,
+        tau_max=100.0,
+        disturbance=_tlsmc.PulseTrain(pulses, joints=2),
+        quantum=quantum,
+        cutoff_hz=cutoff,
+        proposed=tlsmc.Proposed(k1_bar=k1_bar, boundary_layer=boundary, tau_max=100.0),
+    )
+    sc = Scenario(raw)
+    back = Scenario.from_toml_string(sc.to_toml())
+    assert back.to_dict() == sc.to_dict()
+    assert back.to_toml() == sc.to_toml()
