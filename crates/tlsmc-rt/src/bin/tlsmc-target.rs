@@ -9,7 +9,7 @@ use tlsmc_rt::rtsys::{make_realtime, stop_flag};
 use tlsmc_rt::target::{run_target, TargetConfig};
 
 const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600])
-       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--json PATH] [--no-rt] [--priority 80]";
+       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--json PATH] [--no-rt] [--priority 80]";
 
 const FLAGS: &[&str] = &[
     "udp",
@@ -19,6 +19,7 @@ const FLAGS: &[&str] = &[
     "duration",
     "watchdog-periods",
     "ramp-ms",
+    "spin-us",
     "json",
     "no-rt",
     "priority",
@@ -41,6 +42,9 @@ fn run() -> Result<(), String> {
     }
     if let Some(ms) = args.get::<f64>("ramp-ms", "must be a number of milliseconds ≥ 0", |m| m.is_finite() && *m >= 0.0)? {
         cfg.ramp_ns = (ms * 1e6) as u64;
+    }
+    if let Some(us) = args.get::<u64>("spin-us", "must be an integer in 0..=1000 µs", |v| *v <= 1000)? {
+        cfg.spin_ns = us * 1000;
     }
     let priority = args
         .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
