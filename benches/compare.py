@@ -10,6 +10,11 @@ and the ratios. Goals: ≤ 1.5 µs per step call; the Rust sim1 ≥ 1000× faste
 The NumPy loop's result is also compared with the Rust run, so the two do the same work.
 
 Run: python benches/compare.py [--quick]
+
+Measured (2-core shared machine, Python 3.11.7, NumPy 2.4.6, release build of the extension):
+  2026-12-13  step call 0.64 µs (NumPy step 26.9 µs, 42×); sim1 Rust 5.6 ms, NumPy loop 2.71 s,
+              482× (goal 1000× not met: the core spends ~560 ns per sample, half of it in the
+              2-DOF plant's RK4 stages); NumPy loop and Rust agree to 6.9e-5 rad in e.
 """
 
 from __future__ import annotations
