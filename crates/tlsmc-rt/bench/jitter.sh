@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Jitter benchmark (not a test): the release tlsmc-rt loop against tlsmc-target on loopback UDP for
-# DURATION s (default 60) with CONTROLLER (default proposed); prints the machine, the load and the
-# loop's and target's timing figures. Usage: crates/tlsmc-rt/bench/jitter.sh [DURATION] [CONTROLLER] [extra tlsmc-rt flags]
+# Jitter benchmark (not a test): the release tlsmc-rt loop against tlsmc-target on loopback UDP
+# (LINK=udp, default) or on a pseudo-terminal the target creates (LINK=serial) for DURATION s
+# (default 60) with CONTROLLER (default proposed); prints the machine, the load and the loop's and
+# target's timing figures.
+# Usage: [LINK=serial] crates/tlsmc-rt/bench/jitter.sh [DURATION] [CONTROLLER] [extra tlsmc-rt flags]
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 DURATION=${1:-60}
@@ -11,12 +13,20 @@ cargo build --release -q -p tlsmc-rt
 BIN=${CARGO_TARGET_DIR:-target}/release
 OUT=$(mktemp -d)
 port() { python3 -c 'import socket; s=socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
-TP=$(port); LP=$(port)
-"$BIN/tlsmc-target" --udp 127.0.0.1:$TP --peer 127.0.0.1:$LP >"$OUT/target.json" 2>"$OUT/target.err" &
-TPID=$!
-sleep 0.3
+if [ "${LINK:-udp}" = serial ]; then
+    "$BIN/tlsmc-target" --serial pty >"$OUT/target.json" 2>"$OUT/target.err" &
+    TPID=$!
+    sleep 0.3
+    LINKARGS=(--serial "$(sed -n 's/^serial-pty: //p' "$OUT/target.err")")
+else
+    TP=$(port); LP=$(port)
+    "$BIN/tlsmc-target" --udp 127.0.0.1:$TP --peer 127.0.0.1:$LP >"$OUT/target.json" 2>"$OUT/target.err" &
+    TPID=$!
+    sleep 0.3
+    LINKARGS=(--udp 127.0.0.1:$TP --bind 127.0.0.1:$LP)
+fi
 echo "date: $(date -u +%Y-%m-%dT%H:%MZ)  nproc: $(nproc)  uname -r: $(uname -r)  load before: $(cut -d' ' -f1-3 /proc/loadavg)"
-"$BIN/tlsmc-rt" --udp 127.0.0.1:$TP --bind 127.0.0.1:$LP --controller "$CONTROLLER" --duration "$DURATION" \
+"$BIN/tlsmc-rt" "${LINKARGS[@]}" --controller "$CONTROLLER" --duration "$DURATION" \
     --log "$OUT/samples.csv" --report "$OUT/loop.json" "$@" >/dev/null 2>"$OUT/loop.err" || true
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 kill -TERM $TPID; wait $TPID || true

@@ -74,7 +74,8 @@ impl Args {
 
 /// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
 /// names) or `--serial PATH [--baud N]`.
-pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str) -> Result<Box<dyn Transport>, String> {
+/// `--serial pty` (where `allow_pty`) creates a pseudo-terminal and prints `serial-pty: PATH` on stderr.
+pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) -> Result<Box<dyn Transport>, String> {
     match (args.str("udp"), args.str("serial")) {
         (Some(_), Some(_)) => Err("give one of --udp or --serial, not both".into()),
         (None, None) => Err("give --udp ADDR or --serial PATH".into()),
@@ -92,6 +93,12 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str) -> Result<Box<dyn
                 .map_err(|_| format!("--{udp_peer} {peer_s}: not an IP:PORT address"))?;
             let u = Udp::bind(local, peer).map_err(|e| format!("cannot bind UDP {local}: {e}"))?;
             Ok(Box::new(u))
+        }
+        (None, Some("pty")) if allow_pty => {
+            let (s, name) = Serial::open_pty().map_err(|e| format!("cannot create a pseudo-terminal: {e}"))?;
+            // Machine-readable for scripts: the device path a peer must open.
+            eprintln!("serial-pty: {}", name.display());
+            Ok(Box::new(s))
         }
         (None, Some(path)) => {
             let rate = args
@@ -138,14 +145,17 @@ mod tests {
         assert_eq!(args(&["--duration"]).err().unwrap(), "--duration needs a value");
         assert!(args(&["stray"]).err().unwrap().contains("unexpected argument `stray`"));
         let a = args(&["--udp", "127.0.0.1:5"]).unwrap();
-        assert_eq!(open_link(&a, "bind", "peer").err().unwrap(), "--peer ADDR is required with --udp");
+        assert_eq!(
+            open_link(&a, "bind", "peer", false).err().unwrap(),
+            "--peer ADDR is required with --udp"
+        );
         let a = args(&["--udp", "x", "--peer", "nonsense"]).unwrap();
-        assert!(open_link(&a, "bind", "peer")
+        assert!(open_link(&a, "bind", "peer", false)
             .err()
             .unwrap()
             .contains("--peer nonsense: not an IP:PORT"));
         let a = args(&["--serial", "/nonexistent/tty"]).unwrap();
-        assert!(open_link(&a, "bind", "peer")
+        assert!(open_link(&a, "bind", "peer", false)
             .err()
             .unwrap()
             .contains("cannot open serial device /nonexistent/tty"));

@@ -136,6 +136,8 @@ impl Transport for Udp {
 pub struct Serial {
     file: File,
     path: String,
+    /// For a pty this side created: the far end, held open so the line survives a peer that reopens it.
+    _slave: Option<std::os::fd::OwnedFd>,
     decoder: StreamDecoder,
     rbuf: [u8; 4 * FRAME_LEN],
     rpos: usize,
@@ -160,11 +162,39 @@ impl Serial {
         Ok(Self {
             file,
             path: path.display().to_string(),
+            _slave: None,
             decoder: StreamDecoder::new(),
             rbuf: [0; 4 * FRAME_LEN],
             rpos: 0,
             rlen: 0,
         })
+    }
+}
+
+impl Serial {
+    /// Creates a pseudo-terminal pair and speaks on its master side: a virtual serial device whose
+    /// path (returned) a peer opens as it would a real one.
+    pub fn open_pty() -> io::Result<(Self, std::path::PathBuf)> {
+        use nix::fcntl::{fcntl, FcntlArg, OFlag};
+        let pty = nix::pty::openpty(None, None).map_err(io::Error::other)?;
+        let name = nix::unistd::ttyname(&pty.slave).map_err(io::Error::other)?;
+        let mut t = termios::tcgetattr(&pty.slave).map_err(io::Error::other)?;
+        termios::cfmakeraw(&mut t);
+        termios::tcsetattr(&pty.slave, SetArg::TCSANOW, &t).map_err(io::Error::other)?;
+        let flags = OFlag::from_bits_truncate(fcntl(pty.master.as_fd(), FcntlArg::F_GETFL).map_err(io::Error::other)?);
+        fcntl(pty.master.as_fd(), FcntlArg::F_SETFL(flags | OFlag::O_NONBLOCK)).map_err(io::Error::other)?;
+        Ok((
+            Self {
+                file: File::from(pty.master),
+                path: format!("pty {}", name.display()),
+                _slave: Some(pty.slave),
+                decoder: StreamDecoder::new(),
+                rbuf: [0; 4 * FRAME_LEN],
+                rpos: 0,
+                rlen: 0,
+            },
+            name,
+        ))
     }
 }
 
@@ -298,6 +328,23 @@ mod tests {
         let t = now_ns();
         assert_eq!(b.recv(Some(t + 2_000_000)).unwrap(), None);
         assert!(now_ns() - t >= 2_000_000);
+    }
+
+    #[test]
+    fn a_pty_the_target_creates_is_a_serial_device_for_its_peer() {
+        let (mut own, path) = Serial::open_pty().unwrap();
+        let mut peer = Serial::open(&path, BaudRate::B921600).unwrap();
+        assert!(peer.send(&cmd(9)).unwrap());
+        let deadline = now_ns() + 1_000_000_000;
+        match own.recv(Some(deadline)).unwrap() {
+            Some(Event::Frame { frame, .. }) => assert_eq!(frame.seq, 9),
+            other => panic!("expected the frame, got {other:?}"),
+        }
+        assert!(own.send(&cmd(10)).unwrap());
+        match peer.recv(Some(deadline)).unwrap() {
+            Some(Event::Frame { frame, .. }) => assert_eq!(frame.seq, 10),
+            other => panic!("expected the frame, got {other:?}"),
+        }
     }
 
     #[test]

@@ -77,7 +77,7 @@ fn run() -> Result<ExitCode, String> {
     let report_path = args.str("report").map(PathBuf::from);
     let log_path = args.str("log").map(PathBuf::from);
 
-    let mut link = open_link(&args, "bind", "udp")?;
+    let mut link = open_link(&args, "bind", "udp", false)?;
     let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
     // A ring of 4 s of rows at 1 kHz; the logger drains it every 5 ms.
     let (mut tx, rx) = ring::<LOG_WIDTH>(4096);

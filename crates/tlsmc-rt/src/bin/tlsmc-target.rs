@@ -1,5 +1,6 @@
 //! `tlsmc-target`: the virtual joint-1 target (SPEC §3) in real time over UDP or a serial line.
-//! Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`).
+//! Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`). `--serial pty` creates a
+//! pseudo-terminal and prints `serial-pty: /dev/pts/N` on stderr: the device a controller opens.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,7 +9,7 @@ use tlsmc_rt::cli::{emit_json, open_link, Args};
 use tlsmc_rt::rtsys::{make_realtime, stop_flag};
 use tlsmc_rt::target::{run_target, TargetConfig};
 
-const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600])
+const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600] | --serial pty)
        [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--json PATH] [--no-rt] [--priority 80]";
 
 const FLAGS: &[&str] = &[
@@ -50,7 +51,7 @@ fn run() -> Result<(), String> {
         .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
         .unwrap_or(80);
     let json = args.str("json").map(PathBuf::from);
-    let mut link = open_link(&args, "udp", "peer")?;
+    let mut link = open_link(&args, "udp", "peer", true)?;
     let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
     eprintln!("tlsmc-target: {} ready", link.describe());
     let rt = if args.has("no-rt") {
