@@ -13,7 +13,7 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 use tlsmc_core::error::Joint;
 use tlsmc_core::Error;
 
-/// One exception class of the module: its name, its doc, and its bases besides `TlsmcError`.
+/// One exception class of the module: its name and its doc (its second base is passed to `get`).
 struct Spec {
     name: &'static str,
     doc: &'static str,
@@ -63,14 +63,10 @@ fn get<'py>(
     py: Python<'py>,
     cell: &'static PyOnceLock<Py<PyType>>,
     spec: &Spec,
-    builtin: Option<Bound<'py, PyType>>,
+    builtin: Bound<'py, PyType>,
 ) -> PyResult<Bound<'py, PyType>> {
     let ty = cell.get_or_try_init(py, || {
-        let base = tlsmc_error(py)?;
-        let bases = match builtin {
-            Some(b) => PyTuple::new(py, [base.into_any(), b.into_any()])?,
-            None => PyTuple::new(py, [base.into_any()])?,
-        };
+        let bases = PyTuple::new(py, [tlsmc_error(py)?, builtin])?;
         make_type(py, spec, &bases)
     })?;
     Ok(ty.bind(py).clone())
@@ -85,23 +81,23 @@ pub fn tlsmc_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
 }
 
 pub fn parameter_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &PARAMETER, &PARAMETER_ERROR, Some(py.get_type::<PyValueError>()))
+    get(py, &PARAMETER, &PARAMETER_ERROR, py.get_type::<PyValueError>())
 }
 
 pub fn input_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &INPUT, &INPUT_ERROR, Some(py.get_type::<PyValueError>()))
+    get(py, &INPUT, &INPUT_ERROR, py.get_type::<PyValueError>())
 }
 
 pub fn numerical_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &NUMERICAL, &NUMERICAL_ERROR, Some(py.get_type::<PyArithmeticError>()))
+    get(py, &NUMERICAL, &NUMERICAL_ERROR, py.get_type::<PyArithmeticError>())
 }
 
 pub fn diverged_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &DIVERGED, &DIVERGED_ERROR, Some(py.get_type::<PyArithmeticError>()))
+    get(py, &DIVERGED, &DIVERGED_ERROR, py.get_type::<PyArithmeticError>())
 }
 
 pub fn scenario_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &SCENARIO, &SCENARIO_ERROR, Some(py.get_type::<PyValueError>()))
+    get(py, &SCENARIO, &SCENARIO_ERROR, py.get_type::<PyValueError>())
 }
 
 /// Adds every exception class to the module.
