@@ -80,7 +80,9 @@ def test_export_then_run(tmp_path, capsys):
     assert (
         main(["run", str(toml), "--out", str(out), "--controller", "proposed", "--controller", "RLTDE", "--csv"]) == 0
     )
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
+    assert "tlsmc run sim2: done (3/3)" in captured.err
     assert "sim2: 2 joints, 10.0 s" in text
     assert "Proposed" in text
     assert "RLTDE" in text

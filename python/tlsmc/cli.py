@@ -83,29 +83,35 @@ def _run(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     from tlsmc.plotting import plot_errors
-    from tlsmc.scenarios import load
+    from tlsmc.progress import ProgressBar
+    from tlsmc.scenarios import Scenario, load
 
     sc = load(args.file)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
-    names = args.controller or list(sc.controllers)
-    results = sc.run_all(names)
+    names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
+    results = {}
     metrics: dict[str, Any] = {}
     print(f"{sc.name}: {sc.joints} joints, {sc.duration} s; MA / RMS error (deg) over {window[0]}-{window[1]} s")
-    for c, r in results.items():
-        m = r.metrics(window)
-        metrics[c] = m.to_dict()
-        cells = "  ".join(f"J{j + 1} {m.ma_deg[j]:.4f} / {m.rms_deg[j]:.4f}" for j in range(r.joints))
-        print(f"  {c:<9} {cells}")
-        stem = out / f"{sc.name}_{c}"
-        r.save_npz(stem.with_suffix(".npz"))
-        if args.csv:
-            r.save_csv(stem.with_suffix(".csv"))
-        r.plot().savefig(stem.with_suffix(".png"), dpi=100)
-    plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(
-        out / f"{sc.name}_errors.png", dpi=100
-    )
+    with ProgressBar(len(names) + 1, f"tlsmc run {sc.name}") as bar:
+        for c in names:
+            r = sc.run(c)
+            results[c] = r
+            m = r.metrics(window)
+            metrics[c] = m.to_dict()
+            cells = "  ".join(f"J{j + 1} {m.ma_deg[j]:.4f} / {m.rms_deg[j]:.4f}" for j in range(r.joints))
+            print(f"  {c:<9} {cells}")
+            stem = out / f"{sc.name}_{c}"
+            r.save_npz(stem.with_suffix(".npz"))
+            if args.csv:
+                r.save_csv(stem.with_suffix(".csv"))
+            r.plot().savefig(stem.with_suffix(".png"), dpi=100)
+            bar.advance(note=c)
+        plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(
+            out / f"{sc.name}_errors.png", dpi=100
+        )
+        bar.advance(note="errors figure")
     (out / "metrics.json").write_text(json.dumps({sc.name: metrics}, indent=2) + "\n", encoding="utf-8")
     print(f"wrote results to {out}/")
     return 0
