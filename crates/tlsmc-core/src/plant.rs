@@ -29,6 +29,20 @@ pub trait Plant<const N: usize> {
     {
         rk4_stages(x, tau_d, t, h, |_, theta, theta_dot, d| self.acceleration(theta, theta_dot, tau, d))
     }
+
+    /// `substeps` RK4 steps of length `h` from time `t`: one zero-order-hold interval of the
+    /// simulation. Override it to carry work from one substep to the next.
+    fn advance<D>(&self, x: &State<N>, tau: &SVector<f64, N>, tau_d: &mut D, t: f64, h: f64, substeps: u32) -> State<N>
+    where
+        Self: Sized,
+        D: FnMut(f64) -> SVector<f64, N>,
+    {
+        let mut x = *x;
+        for j in 0..substeps {
+            x = self.rk4(&x, tau, tau_d, t + f64::from(j) * h, h);
+        }
+        x
+    }
 }
 
 /// Joint positions and velocities.
@@ -241,8 +255,36 @@ impl Plant<2> for TwoLink {
     where
         D: FnMut(f64) -> Vector2<f64>,
     {
+        self.rk4_from_trig(x, [x.theta[0].sin_cos(), x.theta[1].sin_cos()], tau, tau_d, t, h)
+    }
+
+    /// The substeps of one interval, each starting from the trigonometry the previous one ended
+    /// with (angle addition again): two `sin_cos` per interval instead of two per substep.
+    fn advance<D>(&self, x: &State<2>, tau: &Vector2<f64>, tau_d: &mut D, t: f64, h: f64, substeps: u32) -> State<2>
+    where
+        D: FnMut(f64) -> Vector2<f64>,
+    {
+        let mut x = *x;
+        let mut trig = [x.theta[0].sin_cos(), x.theta[1].sin_cos()];
+        for j in 0..substeps {
+            let next = self.rk4_from_trig(&x, trig, tau, tau_d, t + f64::from(j) * h, h);
+            trig = core::array::from_fn(|i| sin_cos_shifted(x.theta[i], trig[i].0, trig[i].1, next.theta[i] - x.theta[i]));
+            x = next;
+        }
+        x
+    }
+}
+
+impl TwoLink {
+    /// RK4 with the stages' trigonometry by angle addition from `trig = [(sin θ_i, cos θ_i)]` at
+    /// the step's start: most of a 2-DOF step's cost is `sin_cos`.
+    #[inline]
+    fn rk4_from_trig<D>(&self, x: &State<2>, trig: [(f64, f64); 2], tau: &Vector2<f64>, tau_d: &mut D, t: f64, h: f64) -> State<2>
+    where
+        D: FnMut(f64) -> Vector2<f64>,
+    {
+        let [(s1, c1), (s2, c2)] = trig;
         let (th1, th2) = (x.theta[0], x.theta[1]);
-        let ((s1, c1), (s2, c2)) = (th1.sin_cos(), th2.sin_cos());
         rk4_stages(x, tau_d, t, h, |delta, _, theta_dot, d| {
             let j1 = sin_cos_shifted(th1, s1, c1, delta[0]);
             let j2 = sin_cos_shifted(th2, s2, c2, delta[1]);
@@ -362,6 +404,20 @@ mod tests {
             let diff = (fast.theta - plain.theta).amax().max((fast.theta_dot - plain.theta_dot).amax());
             assert!(diff < 1e-12, "h={h}: {diff}");
         }
+        // advance() carries the trigonometry across substeps; it must equal substeps × rk4_stages.
+        let mut plain = x;
+        for j in 0..5 {
+            plain = rk4_stages(
+                &plain,
+                &mut |t| Vector2::new(t, 0.5),
+                1.0 + f64::from(j) * 2e-4,
+                2e-4,
+                |_, th, w, d| arm.acceleration(th, w, &tau, d),
+            );
+        }
+        let fast = arm.advance(&x, &tau, &mut |t| Vector2::new(t, 0.5), 1.0, 2e-4, 5);
+        let diff = (fast.theta - plain.theta).amax().max((fast.theta_dot - plain.theta_dot).amax());
+        assert!(diff < 1e-12, "advance: {diff}");
     }
 
     #[test]

@@ -6,7 +6,7 @@ use nalgebra::SVector;
 use crate::controller::{Controller, MAX_GAINS};
 use crate::disturbance::Disturbance;
 use crate::error::{invalid, Error, Joint, Result};
-use crate::plant::{rk4_step, Plant, State};
+use crate::plant::{Plant, State};
 use crate::reference::Trajectory;
 use crate::sensor::{Sensor, SensorModel};
 
@@ -196,9 +196,7 @@ where
         for (col, g) in rec.gains.iter_mut().zip(tel.gains.iter()) {
             col.push(*g);
         }
-        for j in 0..config.substeps {
-            x = rk4_step(plant, &x, &tau, &mut tau_d, t + f64::from(j) * h, h);
-        }
+        x = plant.advance(&x, &tau, &mut tau_d, t, h, config.substeps);
         if !x.is_finite() {
             let (name, v) = if x.theta.iter().all(|v| v.is_finite()) {
                 ("theta_dot", &x.theta_dot)
