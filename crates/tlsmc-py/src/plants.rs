@@ -7,7 +7,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use tlsmc_core::disturbance::Disturbance;
-use tlsmc_core::plant::rk4_step;
 use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 
 use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param};
@@ -63,9 +62,8 @@ fn integrate<'py, const N: usize, P: Plant<N>>(
         return Err(errors::input("t", format!("input `t` = {t}: must be finite")));
     }
     let mut tau_d = |s: f64| disturbance.map_or_else(SVector::zeros, |d| d.at(s));
-    for j in 0..substeps {
-        x = rk4_step(plant, &x, &tau, &mut tau_d, t + f64::from(j) * h, h);
-    }
+    // The same call the simulator makes for one sample, so a Python loop matches a whole run.
+    x = plant.advance(&x, &tau, &mut tau_d, t, h, substeps);
     Ok((array(py, &x.theta), array(py, &x.theta_dot)))
 }
 
