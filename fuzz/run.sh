@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for a bounded time (seconds per target, default 30) against the corpus
-# kept in fuzz/corpus/. New inputs go to a scratch folder, so a CI run leaves the tree as it was;
+# kept in the repo: the scenario-file reader (fuzz/corpus/) and the wire decoder
+# (crates/tlsmc-wire/fuzz/corpus/). New inputs go to a scratch folder, so a CI run leaves the tree as it was;
 # a crash fails the run and leaves its input in the scratch folder (printed by libFuzzer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,3 +14,11 @@ echo "== fuzz: scenario-file reader (atheris), ${SECONDS_PER_TARGET} s"
 mkdir -p "$scratch/scenario_toml"
 "$PY" fuzz/python/fuzz_scenario_toml.py "$scratch/scenario_toml" fuzz/corpus/scenario_toml \
     -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -print_final_stats=1 2>&1 | tail -n 12
+
+echo "== fuzz: wire-frame decoder (cargo-fuzz), ${SECONDS_PER_TARGET} s per target"
+if ! bash crates/tlsmc-wire/fuzz/run.sh "$SECONDS_PER_TARGET" >"$scratch/wire.log" 2>&1; then
+    tail -n 40 "$scratch/wire.log"
+    echo "wire-decoder fuzzing failed (full log: $scratch/wire.log)"
+    exit 1
+fi
+grep -E "^Done [0-9]+ runs|fuzzing done" "$scratch/wire.log"
