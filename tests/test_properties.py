@@ -1,0 +1,64 @@
+"""Property tests from Python (issue 5), mirroring crates/tlsmc-core/tests/properties.rs: over
+sequences of finite measurements and references in a wide plausible range (±10 rad, ±100 rad/s,
+±10³ rad/s²) every controller's torque is finite and within its limit and every adapted gain is
+finite; with gain bounds set, the proposed controller's gains stay inside them."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tlsmc import MLTDE, PPPD, RLTDE, Proposed
+
+CLASSES = [Proposed, RLTDE, MLTDE, PPPD]
+
+
+def sample(p: float = 10.0, v: float = 100.0, a: float = 1e3) -> st.SearchStrategy[np.ndarray]:
+    """(θ, θ̇, θ_d, θ̇_d, θ̈_d) for two joints as a 5×2 array."""
+    pos = st.floats(-p, p)
+    vel = st.floats(-v, v)
+    acc = st.floats(-a, a)
+
+    def row(s: st.SearchStrategy[float]) -> st.SearchStrategy[list[float]]:
+        return st.tuples(s, s).map(list)
+
+    return st.tuples(row(pos), row(vel), row(pos), row(vel), row(acc)).map(np.array)
+
+
+sequences = st.lists(sample(), min_size=1, max_size=40)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seq=sequences)
+def test_torque_finite_and_limited_and_gains_finite(seq: list[np.ndarray]) -> None:
+    for cls in CLASSES:
+        c = cls()
+        for k, v in enumerate(seq):
+            tau = c.step(k * 1e-3, *v)
+            assert np.all(np.isfinite(tau)), (cls.__name__, k, tau)
+            assert np.all(np.abs(tau) <= 200.0), (cls.__name__, k, tau)
+            for name, g in c.gains.items():
+                assert np.all(np.isfinite(g)), (cls.__name__, k, name, g)
+            assert np.all(np.isfinite(c.s))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seq=st.lists(sample(1e3, 1e4, 1e6), min_size=1, max_size=40),
+    b0=st.floats(0.0, 3.0),
+    b1=st.floats(0.0, 50.0),
+    b2=st.floats(0.0, 50.0),
+)
+def test_bounded_gains_stay_inside_their_bounds_at_any_range(
+    seq: list[np.ndarray], b0: float, b1: float, b2: float
+) -> None:
+    c = Proposed(k0_var_max=b0, k1_var_max=b1, k2_var_max=b2)
+    for k, v in enumerate(seq):
+        tau = c.step(k * 1e-3, *v)
+        assert np.all(np.isfinite(tau))
+        g = c.gains
+        # Each step reports the gains it used: K0 = k̄0 + ǩ0², K1 = k̄1 + ǩ1, K2 = k̄2 + ǩ2.
+        assert np.all(g["K0"] <= 5.0 + b0 * b0 + 1e-12)
+        assert np.all(g["K1"] <= 30.0 + b1 + 1e-12)
+        assert np.all(g["K2"] <= 5.0 + b2 + 1e-12)
