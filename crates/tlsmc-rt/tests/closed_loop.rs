@@ -79,6 +79,9 @@ fn udp_experiment_10s_tracks_like_the_offline_simulation() {
             s(10),
             s("--log"),
             log.display().to_string(),
+            // A shared VM can stall a process for >10 ms now and then; the stale-target exit has its own test.
+            s("--stale-periods"),
+            s(100),
         ],
     );
     let out = wait(lp, Duration::from_secs(30));
@@ -109,6 +112,9 @@ fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
             s(10),
             s("--log"),
             log.display().to_string(),
+            // A shared VM can stall a process for >10 ms now and then; the stale-target exit has its own test.
+            s("--stale-periods"),
+            s(100),
         ],
     );
     let out = wait(lp, Duration::from_secs(30));
