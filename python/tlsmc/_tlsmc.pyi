@@ -11,13 +11,21 @@ _PerJoint = float | Sequence[float] | NDArray[Any]
 _Vector = Sequence[float] | NDArray[Any] | float
 
 __all__ = [
+    "FRAME_LEN",
     "MAX_JOINTS",
     "MLTDE",
     "PPPD",
+    "PROTOCOL_VERSION",
     "RLTDE",
     "SIGNALS",
+    "STATUS_DROPPED",
+    "STATUS_NO_COMMAND",
+    "STATUS_TORQUE_LIMITED",
+    "STATUS_WATCHDOG",
     "Controller",
     "DivergedError",
+    "Frame",
+    "FrameError",
     "InputError",
     "JointOne",
     "NumericalError",
@@ -29,11 +37,19 @@ __all__ = [
     "ScenarioError",
     "Sensor",
     "Sinusoid",
+    "StreamDecoder",
+    "Target",
     "TlsmcError",
     "TwoLink",
     "__version__",
+    "crc32",
+    "decode",
+    "encode_command",
+    "encode_state",
     "experiment",
     "long_run",
+    "make_realtime",
+    "reseal",
     "sim1",
     "sim2",
 ]
@@ -41,6 +57,12 @@ __all__ = [
 __version__: Final[str]
 MAX_JOINTS: Final[int]
 SIGNALS: Final[list[str]]
+FRAME_LEN: Final[int]
+PROTOCOL_VERSION: Final[int]
+STATUS_WATCHDOG: Final[int]
+STATUS_TORQUE_LIMITED: Final[int]
+STATUS_NO_COMMAND: Final[int]
+STATUS_DROPPED: Final[int]
 
 class TlsmcError(Exception):
     parameter: str | None
@@ -54,6 +76,9 @@ class InputError(TlsmcError, ValueError): ...
 class NumericalError(TlsmcError, ArithmeticError): ...
 class DivergedError(TlsmcError, ArithmeticError): ...
 class ScenarioError(TlsmcError, ValueError): ...
+
+class FrameError(TlsmcError, ValueError):
+    reason: str
 
 @disjoint_base
 class Controller:
@@ -273,6 +298,7 @@ class Sensor:
         cls, quantum: float | None = None, cutoff_hz: float = ..., *, ts: float = 1e-3, joints: int
     ) -> Sensor: ...
     def measure(self, theta: _Vector, theta_dot: _Vector) -> tuple[_Array, _Array]: ...
+    def from_position(self, theta: _Vector) -> tuple[_Array, _Array]: ...
     def reset(self) -> None: ...
     @property
     def quantum(self) -> float | None: ...
@@ -353,3 +379,95 @@ def sim1() -> Scenario: ...
 def sim2() -> Scenario: ...
 def experiment() -> Scenario: ...
 def long_run(duration: float = 600.0, seed: int = 0) -> Scenario: ...
+
+# --- the wire codec (crates/tlsmc-wire, docs/protocol.md) ---------------------------------------
+
+def encode_state(
+    *,
+    seq: int,
+    theta: Sequence[float],
+    theta_dot: Sequence[float],
+    tau: Sequence[float],
+    status: int = 0,
+    ack: int = 0,
+    ack_delay_us: int = 0,
+    timestamp_us: int = 0,
+) -> bytes: ...
+def encode_command(
+    *,
+    seq: int,
+    tau: Sequence[float],
+    watchdog_us: int = 0,
+    ack: int = 0,
+    ack_delay_us: int = 0,
+    timestamp_us: int = 0,
+) -> bytes: ...
+def decode(data: bytes) -> Frame: ...
+def reseal(data: bytes) -> bytes: ...
+def crc32(data: bytes) -> int: ...
+@final
+class Frame:
+    @property
+    def kind(self) -> str: ...
+    @property
+    def seq(self) -> int: ...
+    @property
+    def ack(self) -> int: ...
+    @property
+    def ack_delay_us(self) -> int: ...
+    @property
+    def timestamp_us(self) -> int: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def theta(self) -> tuple[float, ...] | None: ...
+    @property
+    def theta_dot(self) -> tuple[float, ...] | None: ...
+    @property
+    def tau(self) -> tuple[float, ...]: ...
+    @property
+    def status(self) -> int | None: ...
+    @property
+    def watchdog_us(self) -> int | None: ...
+    def to_bytes(self) -> bytes: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    __hash__: None  # type: ignore[assignment]
+
+@final
+class StreamDecoder:
+    def __new__(cls) -> StreamDecoder: ...
+    def feed(self, data: bytes) -> list[Frame | FrameError]: ...
+    @property
+    def skipped_bytes(self) -> int: ...
+    @property
+    def buffered(self) -> int: ...
+    def clear(self) -> None: ...
+
+# --- real time (crates/tlsmc-rt) --------------------------------------------------------------
+
+@final
+class Target:
+    def __new__(
+        cls,
+        *,
+        udp: str | None = None,
+        peer: str | None = None,
+        serial: str | None = None,
+        baud_rate: int = 921600,
+        duration: float | None = None,
+        watchdog_periods: int = 3,
+        ramp_ms: float = 2.0,
+        spin_us: int = 50,
+        realtime: bool = True,
+        priority: int = 80,
+    ) -> Target: ...
+    def run(self) -> dict[str, Any]: ...
+    def stop(self) -> None: ...
+    @property
+    def report(self) -> dict[str, Any] | None: ...
+    @property
+    def link(self) -> str: ...
+    @property
+    def pty_path(self) -> str | None: ...
+
+def make_realtime(priority: int = 80, who: str = "tlsmc") -> dict[str, Any]: ...

@@ -43,6 +43,11 @@ const SCENARIO_ERROR: Spec = Spec {
     name: "ScenarioError",
     doc: "A scenario file or table is malformed; the message names the file, the key and the rule.",
 };
+const FRAME_ERROR: Spec = Spec {
+    name: "FrameError",
+    doc: "Bytes are not a valid wire frame, or values cannot be sent as one; `reason` names the check \
+          that failed (length, magic, crc, version, kind, joints, flags, non_finite, padding).",
+};
 
 static TLSMC: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static PARAMETER: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -50,6 +55,7 @@ static INPUT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static NUMERICAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static DIVERGED: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SCENARIO: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static FRAME: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn make_type<'py>(py: Python<'py>, spec: &Spec, bases: &Bound<'py, PyTuple>) -> PyResult<Py<PyType>> {
     let ns = PyDict::new(py);
@@ -100,6 +106,10 @@ pub fn scenario_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
     get(py, &SCENARIO, &SCENARIO_ERROR, py.get_type::<PyValueError>())
 }
 
+pub fn frame_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &FRAME, &FRAME_ERROR, py.get_type::<PyValueError>())
+}
+
 /// Adds every exception class to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -109,6 +119,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(NUMERICAL_ERROR.name, numerical_error(py)?)?;
     m.add(DIVERGED_ERROR.name, diverged_error(py)?)?;
     m.add(SCENARIO_ERROR.name, scenario_error(py)?)?;
+    m.add(FRAME_ERROR.name, frame_error(py)?)?;
     Ok(())
 }
 
@@ -264,4 +275,15 @@ pub fn wrong_type(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
 pub fn wrong_type_input(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
     let got = got.get_type().name().map_or_else(|_| "?".to_owned(), |n| n.to_string());
     PyTypeError::new_err(format!("input `{name}`: expected {expected}, got {got}"))
+}
+
+/// A frame that failed a check of the wire codec (or values it cannot encode): a `FrameError`
+/// whose `reason` is the check's stable name (the drop counter it lands in) and whose message is
+/// the codec's own.
+pub fn frame(py: Python<'_>, reason: &'static str, message: String) -> PyErr {
+    let err = raise(frame_error(py), message, &Details::default());
+    if let Err(e) = err.value(py).setattr("reason", reason) {
+        return e;
+    }
+    err
 }

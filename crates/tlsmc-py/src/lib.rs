@@ -1,13 +1,16 @@
 //! `tlsmc._tlsmc`: the Python face of tlsmc-core. Conversion code only; every law, plant and
 //! simulation step is the core's. One file per area: controllers, plants, signals (reference,
-//! disturbance, sensor), scenario (runs and records), errors.
+//! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
+//! target of tlsmc-rt), errors.
 
 mod controllers;
 mod convert;
 mod errors;
 mod plants;
+mod rt;
 mod scenario;
 mod signals;
+mod wire;
 
 use pyo3::prelude::*;
 
@@ -20,9 +23,13 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::plants::{PyJointOne, PyTwoLink};
     #[pymodule_export]
+    use crate::rt::{make_realtime, PyTarget};
+    #[pymodule_export]
     use crate::scenario::{experiment, long_run, sim1, sim2, PyRecord, PyScenario};
     #[pymodule_export]
     use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
+    #[pymodule_export]
+    use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyStreamDecoder};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -30,6 +37,11 @@ mod _tlsmc {
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
         m.add("SIGNALS", crate::scenario::SIGNALS.to_vec())?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
+        m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
+        for (name, bit) in crate::wire::STATUS_BITS {
+            m.add(name, bit)?;
+        }
         Ok(())
     }
 }

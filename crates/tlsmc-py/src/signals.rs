@@ -241,6 +241,11 @@ fn measure<'py, const N: usize>(
     Ok((array(py, &m.theta), array(py, &m.theta_dot)))
 }
 
+fn from_position<'py, const N: usize>(py: Python<'py>, s: &mut Sensor<N>, theta: &Bound<'py, PyAny>) -> PyResult<Pair<'py>> {
+    let m = s.from_position(&input_vec("theta", theta)?);
+    Ok((array(py, &m.theta), array(py, &m.theta_dot)))
+}
+
 impl PySensor {
     pub fn model(&self) -> SensorModel {
         dispatch!(DynSensor, &self.inner, s => s.model())
@@ -261,6 +266,13 @@ impl PySensor {
     /// `(theta, theta_dot)` as the controller sees the true state at this sample.
     fn measure<'py>(&mut self, py: Python<'py>, theta: &Bound<'py, PyAny>, theta_dot: &Bound<'py, PyAny>) -> PyResult<Pair<'py>> {
         dispatch!(DynSensor, &mut self.inner, s => measure(py, s, theta, theta_dot))
+    }
+
+    /// `(theta, theta_dot)` from a position an encoder already read (a real-time loop's input):
+    /// the velocity is the difference quotient through the low-pass; `theta` is used as given.
+    #[pyo3(name = "from_position")]
+    fn position<'py>(&mut self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Pair<'py>> {
+        dispatch!(DynSensor, &mut self.inner, s => from_position(py, s, theta))
     }
 
     /// Forgets the previous sample.

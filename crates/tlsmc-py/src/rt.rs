@@ -1,0 +1,235 @@
+//! Real time for Python: tlsmc-rt's virtual joint-1 target (`run_target`) run from the wheel with
+//! the interpreter released and stoppable by Ctrl-C, and the OS real-time requests a loop makes.
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::Duration;
+
+use pyo3::exceptions::{PyOSError, PyRuntimeError};
+use pyo3::prelude::*;
+
+use tlsmc_rt::target::{run_target, TargetConfig};
+use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
+
+use crate::errors;
+
+/// The link a target speaks on; `Send`, so it can move to the target's thread.
+type Link = Box<dyn Transport + Send>;
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn json_to_py(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> {
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+}
+
+fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
+    s.parse()
+        .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
+}
+
+/// The virtual joint-1 target (SPEC §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
+/// frame every period, commands applied from the first substep after they arrive, and a watchdog
+/// that ramps torque to zero when commands stop. Runs in its own thread; `run` blocks (with the
+/// interpreter released) until `duration`, `stop()` or Ctrl-C.
+///
+/// Give `udp` (the address to bind) and `peer` (the only address commands are accepted from), or
+/// `serial` (a tty path, or `"pty"` to create a pseudo-terminal whose path is `pty_path`).
+#[pyclass(module = "tlsmc._tlsmc", name = "Target", frozen)]
+pub struct PyTarget {
+    cfg: TargetConfig,
+    link: Mutex<Option<Link>>,
+    describe: String,
+    pty_path: Option<String>,
+    stop: Arc<AtomicBool>,
+    priority: Option<i32>,
+    report: Mutex<Option<Py<PyAny>>>,
+}
+
+#[pymethods]
+impl PyTarget {
+    #[new]
+    #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = 921_600, duration = None,
+        watchdog_periods = 3, ramp_ms = 2.0, spin_us = 50, realtime = true, priority = 80))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        udp: Option<&str>,
+        peer: Option<&str>,
+        serial: Option<&str>,
+        baud_rate: u32,
+        duration: Option<f64>,
+        watchdog_periods: u32,
+        ramp_ms: f64,
+        spin_us: u64,
+        realtime: bool,
+        priority: i32,
+    ) -> PyResult<Self> {
+        if let Some(d) = duration {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(errors::parameter(
+                    "duration",
+                    format!("parameter `duration` = {d}: must be a number of seconds > 0"),
+                ));
+            }
+        }
+        if watchdog_periods == 0 {
+            return Err(errors::parameter(
+                "watchdog_periods",
+                "parameter `watchdog_periods` = 0: must be an integer >= 1",
+            ));
+        }
+        if !(ramp_ms.is_finite() && ramp_ms >= 0.0) {
+            return Err(errors::parameter(
+                "ramp_ms",
+                format!("parameter `ramp_ms` = {ramp_ms}: must be a number of ms >= 0"),
+            ));
+        }
+        if spin_us > 1000 {
+            return Err(errors::parameter(
+                "spin_us",
+                format!("parameter `spin_us` = {spin_us}: must be in 0..=1000"),
+            ));
+        }
+        if !(1..=99).contains(&priority) {
+            return Err(errors::parameter(
+                "priority",
+                format!("parameter `priority` = {priority}: must be in 1..=99"),
+            ));
+        }
+        let cfg = TargetConfig {
+            duration,
+            watchdog_periods,
+            ramp_ns: (ramp_ms * 1e6) as u64,
+            spin_ns: spin_us * 1000,
+            ..TargetConfig::default()
+        };
+        let mut pty_path = None;
+        let link: Link = match (udp, serial) {
+            (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
+            (None, None) => return Err(errors::parameter("udp", "give `udp` (with `peer`) or `serial`")),
+            (Some(local), None) => {
+                let local = address("udp", local)?;
+                let peer = address(
+                    "peer",
+                    peer.ok_or_else(|| errors::parameter("peer", "parameter `peer` is required with `udp`"))?,
+                )?;
+                Box::new(Udp::bind(local, peer).map_err(|e| PyOSError::new_err(format!("cannot bind UDP {local}: {e}")))?)
+            }
+            (None, Some("pty")) => {
+                let (s, name) = Serial::open_pty().map_err(|e| PyOSError::new_err(format!("cannot create a pseudo-terminal: {e}")))?;
+                pty_path = Some(name.display().to_string());
+                Box::new(s)
+            }
+            (None, Some(path)) => {
+                let b = baud(baud_rate).ok_or_else(|| {
+                    errors::parameter(
+                        "baud_rate",
+                        format!("parameter `baud_rate` = {baud_rate}: not a supported rate (e.g. 115200, 921600, 2000000)"),
+                    )
+                })?;
+                Box::new(Serial::open(Path::new(path), b).map_err(|e| PyOSError::new_err(e.to_string()))?)
+            }
+        };
+        let describe = link.describe();
+        Ok(Self {
+            cfg,
+            link: Mutex::new(Some(link)),
+            describe,
+            pty_path,
+            stop: Arc::new(AtomicBool::new(false)),
+            priority: realtime.then_some(priority),
+            report: Mutex::new(None),
+        })
+    }
+
+    /// Runs until `duration`, `stop()` or Ctrl-C and returns the target's counters (the JSON report
+    /// of `tlsmc-target` as a dict). On Ctrl-C the target is stopped first, its report stored in
+    /// `report`, and then `KeyboardInterrupt` raised.
+    fn run(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let Some(mut link) = lock(&self.link).take() else {
+            return Err(PyRuntimeError::new_err("this target is already running"));
+        };
+        let (cfg, stop, priority) = (self.cfg, Arc::clone(&self.stop), self.priority);
+        let handle = std::thread::Builder::new()
+            .name("tlsmc-target".into())
+            .spawn(move || {
+                let rt = match priority {
+                    Some(p) => tlsmc_rt::rtsys::make_realtime(p, "tlsmc target").to_json(),
+                    None => "not requested (realtime=False)".into(),
+                };
+                let rep = run_target(&cfg, link.as_mut(), &stop, rt);
+                (link, rep.to_json().to_string())
+            })
+            .map_err(|e| PyOSError::new_err(format!("cannot start the target thread: {e}")))?;
+        let mut interrupted = None;
+        loop {
+            if handle.is_finished() {
+                break;
+            }
+            py.detach(|| std::thread::sleep(Duration::from_millis(10)));
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    self.stop.store(true, Ordering::Relaxed);
+                    interrupted = Some(e);
+                }
+            }
+        }
+        let (link, text) = py
+            .detach(|| handle.join())
+            .map_err(|_| PyRuntimeError::new_err("the target thread panicked"))?;
+        *lock(&self.link) = Some(link);
+        let report = json_to_py(py, &text)?;
+        *lock(&self.report) = Some(report.clone_ref(py));
+        match interrupted {
+            Some(e) => Err(e),
+            None => Ok(report),
+        }
+    }
+
+    /// Asks a running target to stop (from another thread); it stops within a period. A stopped
+    /// target stays stopped: a later `run` returns after one period.
+    fn stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+
+    /// The counters of the last run, or `None` before one has ended.
+    #[getter]
+    fn report(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        lock(&self.report).as_ref().map(|r| r.clone_ref(py))
+    }
+
+    /// E.g. `"udp 127.0.0.1:9000 <-> 127.0.0.1:9001"`.
+    #[getter]
+    fn link(&self) -> &str {
+        &self.describe
+    }
+
+    /// The path of the pseudo-terminal this target created (`serial="pty"`), else `None`.
+    #[getter]
+    fn pty_path(&self) -> Option<&str> {
+        self.pty_path.as_deref()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<Target {}>", self.describe)
+    }
+}
+
+/// Locks memory, switches the calling thread to SCHED_FIFO at `priority` and sets its timer slack
+/// to 1 ns, each when permitted (a warning on stderr naming `who` for each refusal). Returns what
+/// was obtained, as the `realtime` entry of a report.
+#[pyfunction]
+#[pyo3(signature = (priority = 80, who = "tlsmc"))]
+pub fn make_realtime(py: Python<'_>, priority: i32, who: &str) -> PyResult<Py<PyAny>> {
+    if !(1..=99).contains(&priority) {
+        return Err(errors::parameter(
+            "priority",
+            format!("parameter `priority` = {priority}: must be in 1..=99"),
+        ));
+    }
+    let text = tlsmc_rt::rtsys::make_realtime(priority, who).to_json().to_string();
+    json_to_py(py, &text)
+}

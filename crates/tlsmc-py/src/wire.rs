@@ -1,0 +1,340 @@
+//! The wire codec (crates/tlsmc-wire, docs/protocol.md) for Python: frames to and from `bytes`,
+//! the serial stream decoder, and `FrameError` for every check that fails. No codec logic here.
+
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyTuple};
+
+use tlsmc_wire::{CommandPayload, DecodeError, EncodeError, Frame, Payload, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
+
+use crate::errors;
+
+/// Bytes in every frame.
+pub const FRAME_BYTES: usize = FRAME_LEN;
+/// The protocol version this build speaks.
+pub const PROTOCOL_VERSION: u8 = tlsmc_wire::VERSION;
+/// Status bits of a state frame, by name.
+pub const STATUS_BITS: [(&str, u8); 4] = [
+    ("STATUS_WATCHDOG", Status::WATCHDOG.bits()),
+    ("STATUS_TORQUE_LIMITED", Status::TORQUE_LIMITED.bits()),
+    ("STATUS_NO_COMMAND", Status::NO_COMMAND.bits()),
+    ("STATUS_DROPPED", Status::DROPPED.bits()),
+];
+
+fn decode_error(py: Python<'_>, e: &DecodeError) -> PyErr {
+    errors::frame(py, e.name(), e.to_string())
+}
+
+fn encode_error(py: Python<'_>, e: EncodeError) -> PyErr {
+    let reason = match e {
+        EncodeError::Joints { .. } => "joints",
+        EncodeError::NonFinite { .. } => "non_finite",
+    };
+    errors::frame(py, reason, e.to_string())
+}
+
+/// One value per joint in use, as the codec's fixed array; the joint count must be `1..=6`.
+fn slots(py: Python<'_>, name: &str, v: &[f64]) -> PyResult<[f64; MAX_JOINTS]> {
+    if v.is_empty() || v.len() > MAX_JOINTS {
+        return Err(errors::frame(
+            py,
+            "joints",
+            format!("`{name}` has {} values: a frame carries 1..={MAX_JOINTS} joints", v.len()),
+        ));
+    }
+    let mut a = [0.0; MAX_JOINTS];
+    a[..v.len()].copy_from_slice(v);
+    Ok(a)
+}
+
+fn to_bytes<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyBytes>> {
+    let mut buf = [0u8; FRAME_LEN];
+    tlsmc_wire::encode(f, &mut buf).map_err(|e| encode_error(py, e))?;
+    Ok(PyBytes::new(py, &buf))
+}
+
+/// A State frame (target → controller) as bytes: positions, velocities and applied torques, one
+/// per joint (1 to 6, the same count for all three), and the status bits.
+#[pyfunction]
+#[pyo3(signature = (*, seq, theta, theta_dot, tau, status = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0))]
+// PyO3 extracts a Python sequence into an owned Vec; the function only reads it.
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
+pub fn encode_state(
+    py: Python<'_>,
+    seq: u32,
+    theta: Vec<f64>,
+    theta_dot: Vec<f64>,
+    tau: Vec<f64>,
+    status: u8,
+    ack: u32,
+    ack_delay_us: u32,
+    timestamp_us: u64,
+) -> PyResult<Bound<'_, PyBytes>> {
+    let n = theta.len();
+    if theta_dot.len() != n || tau.len() != n {
+        return Err(errors::frame(
+            py,
+            "joints",
+            format!(
+                "`theta`, `theta_dot` and `tau` have {}, {} and {} values: must be one per joint, the same count",
+                n,
+                theta_dot.len(),
+                tau.len()
+            ),
+        ));
+    }
+    let status = Status::from_bits(status).ok_or_else(|| {
+        errors::frame(
+            py,
+            "flags",
+            format!("`status` = {status:#04x} sets bits this protocol version does not define (known: 0x0f)"),
+        )
+    })?;
+    let f = Frame {
+        seq,
+        ack,
+        ack_delay_us,
+        timestamp_us,
+        joints: n as u8,
+        payload: Payload::State(StatePayload {
+            theta: slots(py, "theta", &theta)?,
+            theta_dot: slots(py, "theta_dot", &theta_dot)?,
+            tau: slots(py, "tau", &tau)?,
+            status,
+        }),
+    };
+    to_bytes(py, &f)
+}
+
+/// A Command frame (controller → target) as bytes: one torque per joint (1 to 6) and how long the
+/// target may act on it without a newer one (`watchdog_us`; 0: the target's default).
+#[pyfunction]
+#[pyo3(signature = (*, seq, tau, watchdog_us = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0))]
+#[allow(clippy::needless_pass_by_value)]
+pub fn encode_command(
+    py: Python<'_>,
+    seq: u32,
+    tau: Vec<f64>,
+    watchdog_us: u32,
+    ack: u32,
+    ack_delay_us: u32,
+    timestamp_us: u64,
+) -> PyResult<Bound<'_, PyBytes>> {
+    let f = Frame {
+        seq,
+        ack,
+        ack_delay_us,
+        timestamp_us,
+        joints: tau.len().min(255) as u8,
+        payload: Payload::Command(CommandPayload {
+            tau: slots(py, "tau", &tau)?,
+            watchdog_us,
+        }),
+    };
+    to_bytes(py, &f)
+}
+
+/// Decodes one frame. Anything that is not a valid frame of this protocol version raises
+/// `FrameError` (checks in order: length, magic, crc, version, kind, joints, flags, non_finite,
+/// padding) and nothing else.
+#[pyfunction]
+pub fn decode(py: Python<'_>, data: &[u8]) -> PyResult<PyFrame> {
+    tlsmc_wire::decode(data)
+        .map(|inner| PyFrame { inner })
+        .map_err(|e| decode_error(py, &e))
+}
+
+/// The same bytes with the CRC recomputed (for tools and tests that edit frames on purpose).
+#[pyfunction]
+pub fn reseal<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+    let mut b: [u8; FRAME_LEN] = data
+        .try_into()
+        .map_err(|_| decode_error(py, &DecodeError::Length { len: data.len() }))?;
+    tlsmc_wire::reseal(&mut b);
+    Ok(PyBytes::new(py, &b))
+}
+
+/// CRC-32/IEEE (zlib's) of `data`, as the frame's last four bytes hold it for bytes 0..172.
+#[pyfunction]
+pub fn crc32(data: &[u8]) -> u32 {
+    tlsmc_wire::crc32(data)
+}
+
+/// One decoded frame (read-only). `kind` is `"state"` or `"command"`; per-joint values are tuples
+/// of `joints` floats; fields the other kind has are `None`.
+#[pyclass(module = "tlsmc._tlsmc", name = "Frame", frozen, eq)]
+#[derive(Clone, Debug, PartialEq)]
+pub struct PyFrame {
+    pub inner: Frame,
+}
+
+fn used<'py>(py: Python<'py>, v: &[f64; MAX_JOINTS], n: u8) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, &v[..usize::from(n).min(MAX_JOINTS)])
+}
+
+#[pymethods]
+impl PyFrame {
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.inner.payload {
+            Payload::State(_) => "state",
+            Payload::Command(_) => "command",
+        }
+    }
+
+    /// The sender's sequence number.
+    #[getter]
+    fn seq(&self) -> u32 {
+        self.inner.seq
+    }
+
+    /// The last sequence number the sender accepted from its peer (0: none yet).
+    #[getter]
+    fn ack(&self) -> u32 {
+        self.inner.ack
+    }
+
+    /// µs between the sender accepting frame `ack` and sending this one.
+    #[getter]
+    fn ack_delay_us(&self) -> u32 {
+        self.inner.ack_delay_us
+    }
+
+    /// The sender's monotonic clock at sending (µs).
+    #[getter]
+    fn timestamp_us(&self) -> u64 {
+        self.inner.timestamp_us
+    }
+
+    #[getter]
+    fn joints(&self) -> u8 {
+        self.inner.joints
+    }
+
+    /// State: encoder positions (rad). Command: `None`.
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        match &self.inner.payload {
+            Payload::State(s) => used(py, &s.theta, self.inner.joints).map(Some),
+            Payload::Command(_) => Ok(None),
+        }
+    }
+
+    /// State: the target's velocities (rad/s). Command: `None`.
+    #[getter]
+    fn theta_dot<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        match &self.inner.payload {
+            Payload::State(s) => used(py, &s.theta_dot, self.inner.joints).map(Some),
+            Payload::Command(_) => Ok(None),
+        }
+    }
+
+    /// State: torques applied over the last period. Command: torques commanded (N·m).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        match &self.inner.payload {
+            Payload::State(s) => used(py, &s.tau, self.inner.joints),
+            Payload::Command(c) => used(py, &c.tau, self.inner.joints),
+        }
+    }
+
+    /// State: status bits (`STATUS_*`). Command: `None`.
+    #[getter]
+    fn status(&self) -> Option<u8> {
+        match &self.inner.payload {
+            Payload::State(s) => Some(s.status.bits()),
+            Payload::Command(_) => None,
+        }
+    }
+
+    /// Command: the watchdog timeout it asks for (µs; 0: the target's default). State: `None`.
+    #[getter]
+    fn watchdog_us(&self) -> Option<u32> {
+        match &self.inner.payload {
+            Payload::State(_) => None,
+            Payload::Command(c) => Some(c.watchdog_us),
+        }
+    }
+
+    /// The frame encoded again (identical to the bytes it was decoded from).
+    fn to_bytes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        to_bytes(py, &self.inner)
+    }
+
+    fn __repr__(&self) -> String {
+        let f = &self.inner;
+        let n = usize::from(f.joints).min(MAX_JOINTS);
+        match &f.payload {
+            Payload::State(s) => format!(
+                "<Frame state seq={} ack={} joints={} theta={:?} status={:#04x}>",
+                f.seq,
+                f.ack,
+                f.joints,
+                &s.theta[..n],
+                s.status.bits()
+            ),
+            Payload::Command(c) => format!(
+                "<Frame command seq={} ack={} joints={} tau={:?} watchdog_us={}>",
+                f.seq,
+                f.ack,
+                f.joints,
+                &c.tau[..n],
+                c.watchdog_us
+            ),
+        }
+    }
+}
+
+/// Finds frames in a byte stream (a serial line): feed it whatever bytes arrived; it resynchronises
+/// by itself after noise, a lost byte or a start mid-frame (tlsmc-wire's `StreamDecoder`).
+#[pyclass(module = "tlsmc._tlsmc", name = "StreamDecoder")]
+#[derive(Clone, Debug, Default)]
+pub struct PyStreamDecoder {
+    inner: tlsmc_wire::StreamDecoder,
+}
+
+#[pymethods]
+impl PyStreamDecoder {
+    #[new]
+    fn new() -> Self {
+        Self::default()
+    }
+
+    /// Feeds bytes; returns, in order, each frame that completed and, for each candidate that
+    /// started with the magic but failed a check, a `FrameError` instance (returned, not raised).
+    fn feed(&mut self, py: Python<'_>, data: &[u8]) -> PyResult<Vec<Py<PyAny>>> {
+        let mut results = Vec::new();
+        self.inner.push_slice(data, |r| results.push(r));
+        results
+            .into_iter()
+            .map(|r| match r {
+                Ok(inner) => Ok(Py::new(py, PyFrame { inner })?.into_any()),
+                Err(e) => Ok(decode_error(py, &e).into_value(py).into_any()),
+            })
+            .collect()
+    }
+
+    /// Bytes discarded while looking for a frame start, since creation.
+    #[getter]
+    fn skipped_bytes(&self) -> u64 {
+        self.inner.skipped_bytes()
+    }
+
+    /// Bytes held towards the next frame.
+    #[getter]
+    fn buffered(&self) -> usize {
+        self.inner.buffered()
+    }
+
+    /// Forgets a partial frame (the skipped-byte count is kept).
+    fn clear(&mut self) {
+        self.inner.clear();
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<StreamDecoder: {} bytes buffered, {} skipped>",
+            self.inner.buffered(),
+            self.inner.skipped_bytes()
+        )
+    }
+}
