@@ -1,9 +1,9 @@
-"""The `tlsmc` command: `reproduce`, `run FILE.toml`, `export NAME`.
+"""The `tlsmc` command: `reproduce`, `run FILE.toml`, `export NAME`, `target`, `bridge`.
 
 Subcommands register themselves through :data:`SUBCOMMANDS`: each entry adds its parser to
 the sub-parser set and sets ``handler`` (a function of the parsed arguments returning the exit
-code). The real-time `target` and `bridge` subcommands are meant to be added the same way,
-from their own module, by appending to :data:`SUBCOMMANDS` here.
+code). The real-time `target` and `bridge` subcommands come from their own modules
+(:mod:`tlsmc.target`, :mod:`tlsmc.bridge`) and are appended to :data:`SUBCOMMANDS` here.
 """
 
 from __future__ import annotations
@@ -142,9 +142,20 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
-#: Subcommand registrars, in the order `tlsmc --help` lists them. The real-time engineer's
-#: `target` and `bridge` subcommands go here (e.g. ``SUBCOMMANDS.append(add_target)``).
-SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_export]
+def _add_target(sub: SubParsers) -> None:
+    from tlsmc.target import add_target
+
+    add_target(sub)
+
+
+def _add_bridge(sub: SubParsers) -> None:
+    from tlsmc.bridge import add_bridge
+
+    add_bridge(sub)
+
+
+#: Subcommand registrars, in the order `tlsmc --help` lists them.
+SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_export, _add_target, _add_bridge]
 
 
 def build_parser() -> argparse.ArgumentParser:
