@@ -123,19 +123,19 @@ def test_errors_exit_2_naming_the_file(tmp_path, capsys):
 def test_subcommands_are_pluggable():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    assert {"reproduce", "run", "export"} <= set(sub.choices)
+    assert {"reproduce", "run", "export", "target", "bridge"} <= set(sub.choices)
     calls = []
 
-    def add_target(s):
-        p = s.add_parser("target")
-        p.set_defaults(handler=lambda args: calls.append("target") or 0)
+    def add_demo(s):
+        p = s.add_parser("demo")
+        p.set_defaults(handler=lambda args: calls.append("demo") or 0)
 
-    SUBCOMMANDS.append(add_target)
+    SUBCOMMANDS.append(add_demo)
     try:
-        assert main(["target"]) == 0
+        assert main(["demo"]) == 0
     finally:
-        SUBCOMMANDS.remove(add_target)
-    assert calls == ["target"]
+        SUBCOMMANDS.remove(add_demo)
+    assert calls == ["demo"]
 
 
 @pytest.mark.skipif(shutil.which("tlsmc") is None, reason="console script not on PATH")

@@ -1,0 +1,261 @@
+"""The wire codec from Python (crates/tlsmc-py/src/wire.rs over crates/tlsmc-wire): round trips,
+the documented layout checked independently (struct, zlib), every decode error by name, and
+arbitrary bytes that never raise anything but FrameError."""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import tlsmc._tlsmc as w
+from tlsmc._tlsmc import FrameError, TlsmcError
+
+HEADER = struct.Struct("<4sBBBBIIIQ")
+
+
+def state(**kw: object) -> bytes:
+    args: dict[str, object] = {
+        "seq": 7,
+        "theta": [0.5],
+        "theta_dot": [-1.25],
+        "tau": [3.0],
+        "status": w.STATUS_TORQUE_LIMITED,
+        "ack": 6,
+        "ack_delay_us": 120,
+        "timestamp_us": 1_234_567_890_123,
+    }
+    args.update(kw)
+    return w.encode_state(**args)  # type: ignore[arg-type]
+
+
+def edit(data: bytes, at: int, value: bytes, *, seal: bool = True) -> bytes:
+    b = bytearray(data)
+    b[at : at + len(value)] = value
+    return w.reseal(bytes(b)) if seal else bytes(b)
+
+
+def reason_of(data: bytes) -> str:
+    with pytest.raises(FrameError) as e:
+        w.decode(data)
+    return e.value.reason
+
+
+def test_constants_are_the_protocol_documents():
+    assert w.FRAME_LEN == 176
+    assert w.PROTOCOL_VERSION == 1
+    assert (w.STATUS_WATCHDOG, w.STATUS_TORQUE_LIMITED, w.STATUS_NO_COMMAND, w.STATUS_DROPPED) == (1, 2, 4, 8)
+    assert w.crc32(b"123456789") == 0xCBF43926
+
+
+def test_state_bytes_follow_the_documented_layout():
+    b = state()
+    assert len(b) == 176
+    magic, version, kind, joints, flags, seq, ack, delay, ts = HEADER.unpack_from(b)
+    assert (magic, version, kind, joints, flags) == (b"TLSM", 1, 1, 1, w.STATUS_TORQUE_LIMITED)
+    assert (seq, ack, delay, ts) == (7, 6, 120, 1_234_567_890_123)
+    assert struct.unpack_from("<d", b, 28) == (0.5,)
+    assert struct.unpack_from("<d", b, 76) == (-1.25,)
+    assert struct.unpack_from("<d", b, 124) == (3.0,)
+    # Unused joint slots are zero; the CRC is zlib's CRC-32 of the bytes before it.
+    assert b[36:76] == bytes(40)
+    assert b[84:124] == bytes(40)
+    assert b[132:172] == bytes(40)
+    assert struct.unpack_from("<I", b, 172) == (zlib.crc32(b[:172]),)
+
+
+def test_command_bytes_follow_the_documented_layout():
+    b = w.encode_command(seq=1, tau=[1.0, -2.0, 3.0, -4.0, 5.0, -6.0], watchdog_us=3000, timestamp_us=5)
+    _, _, kind, joints, flags, seq, ack, _, ts = HEADER.unpack_from(b)
+    assert (kind, joints, flags, seq, ack, ts) == (2, 6, 0, 1, 0, 5)
+    assert struct.unpack_from("<6d", b, 28) == (1.0, -2.0, 3.0, -4.0, 5.0, -6.0)
+    assert struct.unpack_from("<I", b, 76) == (3000,)
+    assert b[80:172] == bytes(92)
+
+
+def test_round_trip_of_both_kinds():
+    f = w.decode(state())
+    assert (f.kind, f.seq, f.ack, f.ack_delay_us, f.joints) == ("state", 7, 6, 120, 1)
+    assert f.timestamp_us == 1_234_567_890_123
+    assert (f.theta, f.theta_dot, f.tau, f.status, f.watchdog_us) == ((0.5,), (-1.25,), (3.0,), 2, None)
+    assert f.to_bytes() == state()
+    assert f == w.decode(state())
+    assert f != w.decode(state(seq=8))
+    c = w.decode(w.encode_command(seq=9, tau=[0.25, -0.5], watchdog_us=0, ack=3))
+    assert (c.kind, c.joints, c.tau, c.watchdog_us, c.theta, c.theta_dot, c.status) == (
+        "command",
+        2,
+        (0.25, -0.5),
+        0,
+        None,
+        None,
+        None,
+    )
+    assert "command seq=9" in repr(c)
+
+
+def test_every_decode_error_is_named():
+    good = state()
+    cases = {
+        "length": [good[:175], b"", good + b"\x00", bytes(1000)],
+        "magic": [edit(good, 0, b"X", seal=False)],
+        "crc": [
+            edit(good, 30, bytes([good[30] ^ 0x40]), seal=False),
+            edit(good, 175, bytes([good[175] ^ 1]), seal=False),
+        ],
+        "version": [edit(good, 4, b"\x02"), edit(good, 4, b"\x00")],
+        "kind": [edit(good, 5, b"\x03"), edit(good, 5, b"\x00")],
+        "joints": [edit(good, 6, b"\x00"), edit(good, 6, b"\x07")],
+        "flags": [edit(good, 7, b"\x10")],
+        "non_finite": [edit(good, 28, struct.pack("<d", math.nan)), edit(good, 124, struct.pack("<d", -math.inf))],
+        "padding": [edit(good, 36, b"\x01")],
+    }
+    for reason, frames in cases.items():
+        for data in frames:
+            assert reason_of(data) == reason, (reason, data[:8])
+    cmd = w.encode_command(seq=1, tau=[1.0])
+    assert reason_of(edit(cmd, 7, b"\x01")) == "flags"
+    assert reason_of(edit(cmd, 171, b"\x09")) == "padding"
+
+
+def test_decode_errors_are_value_errors_with_the_codecs_message():
+    with pytest.raises(ValueError, match="frame is 3 bytes, must be exactly 176") as e:
+        w.decode(b"abc")
+    assert isinstance(e.value, TlsmcError)
+    assert isinstance(e.value, FrameError)
+    with pytest.raises(FrameError, match="protocol version 2, this side speaks 1"):
+        w.decode(edit(state(), 4, b"\x02"))
+    with pytest.raises(FrameError, match=r"bad CRC: frame says 0x[0-9a-f]{8}, bytes give 0x[0-9a-f]{8}"):
+        w.decode(edit(state(), 40, b"\x01", seal=False))
+    with pytest.raises(FrameError, match=r"theta_dot\[0\] is not a finite number"):
+        w.decode(edit(state(), 76, struct.pack("<d", math.inf)))
+    with pytest.raises(FrameError, match="frame is 10 bytes"):
+        w.reseal(bytes(10))
+
+
+def test_encode_refuses_what_decode_would_reject():
+    for kw, reason in (
+        ({"theta": [], "theta_dot": [], "tau": []}, "joints"),
+        ({"theta": [0.0] * 7, "theta_dot": [0.0] * 7, "tau": [0.0] * 7}, "joints"),
+        ({"theta": [0.0, 1.0]}, "joints"),
+        ({"theta": [math.nan]}, "non_finite"),
+        ({"tau": [math.inf]}, "non_finite"),
+        ({"status": 0x10}, "flags"),
+    ):
+        with pytest.raises(FrameError) as e:
+            state(**kw)
+        assert e.value.reason == reason, kw
+    with pytest.raises(FrameError, match="tau") as e:
+        w.encode_command(seq=1, tau=[1.0, math.nan])
+    assert e.value.reason == "non_finite"
+    with pytest.raises(FrameError, match=r"1\.\.=6 joints"):
+        w.encode_command(seq=1, tau=[])
+    with pytest.raises(OverflowError):
+        w.encode_command(seq=2**32, tau=[0.0])
+    with pytest.raises(TypeError):
+        w.encode_command(seq=1, tau=[0.0], bogus=1)  # type: ignore[call-arg]
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+u32 = st.integers(0, 2**32 - 1)
+
+
+@given(
+    n=st.integers(1, 6),
+    data=st.data(),
+    seq=u32,
+    ack=u32,
+    delay=u32,
+    ts=st.integers(0, 2**64 - 1),
+    status=st.integers(0, 15),
+)
+def test_state_round_trip_property(n, data, seq, ack, delay, ts, status):
+    vecs = [data.draw(st.lists(finite, min_size=n, max_size=n)) for _ in range(3)]
+    theta, theta_dot, tau = vecs
+    b = w.encode_state(
+        seq=seq, theta=theta, theta_dot=theta_dot, tau=tau, status=status, ack=ack, ack_delay_us=delay, timestamp_us=ts
+    )
+    f = w.decode(b)
+    assert (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.status, f.joints) == (seq, ack, delay, ts, status, n)
+    assert [f.theta, f.theta_dot, f.tau] == [tuple(v) for v in vecs]
+    assert f.to_bytes() == b
+
+
+@given(tau=st.lists(finite, min_size=1, max_size=6), seq=u32, wd=u32)
+def test_command_round_trip_property(tau, seq, wd):
+    f = w.decode(w.encode_command(seq=seq, tau=tau, watchdog_us=wd))
+    assert (f.seq, f.tau, f.watchdog_us) == (seq, tuple(tau), wd)
+
+
+def frames_like(draw_bytes: st.SearchStrategy[bytes]) -> st.SearchStrategy[bytes]:
+    """Arbitrary bytes, and bytes that get past the early checks (right length, magic, CRC)."""
+    frame_sized = st.binary(min_size=176, max_size=176)
+    with_magic = frame_sized.map(lambda b: b"TLSM" + b[4:])
+    sealed = with_magic.map(w.reseal)
+    sealed_v1 = sealed.map(lambda b: w.reseal(b[:4] + b"\x01" + b[5:]))
+    return st.one_of(draw_bytes, frame_sized, with_magic, sealed, sealed_v1)
+
+
+@settings(max_examples=500)
+@given(data=frames_like(st.binary(max_size=600)))
+def test_arbitrary_bytes_raise_nothing_but_frame_error(data):
+    reason = None
+    try:
+        f = w.decode(data)
+    except FrameError as e:
+        reason = e.reason
+    if reason is not None:
+        assert reason in {"length", "magic", "crc", "version", "kind", "joints", "flags", "non_finite", "padding"}
+    else:
+        # A frame that decodes is canonical: it encodes back to the same bytes, CRC included.
+        assert f.to_bytes() == data
+        assert struct.unpack_from("<I", data, 172) == (zlib.crc32(data[:172]),)
+
+
+@settings(max_examples=200)
+@given(chunks=st.lists(frames_like(st.binary(max_size=300)), max_size=8))
+def test_the_stream_decoder_takes_any_bytes(chunks):
+    d = w.StreamDecoder()
+    for c in chunks:
+        for item in d.feed(c):
+            assert isinstance(item, w.Frame | FrameError)
+    assert 0 <= d.buffered < 176
+
+
+@given(
+    seqs=st.lists(st.integers(1, 1000), min_size=1, max_size=6),
+    noise=st.lists(st.binary(max_size=50), min_size=7, max_size=7),
+    split=st.integers(1, 175),
+)
+def test_the_stream_decoder_finds_frames_between_noise(seqs, noise, split):
+    # Noise without the magic in it: every frame must be found, in order, whatever the chunking.
+    noise = [n.replace(b"T", b"t") for n in noise]
+    stream = noise[0] + b"".join(state(seq=s) + noise[i + 1] for i, s in enumerate(seqs))
+    d = w.StreamDecoder()
+    got = []
+    for at in range(0, len(stream), split):
+        got += d.feed(stream[at : at + split])
+    assert [f.seq for f in got if isinstance(f, w.Frame)] == seqs
+    assert d.skipped_bytes == sum(len(n) for n in noise[: len(seqs) + 1]) - d.buffered
+
+
+def test_the_stream_decoder_resynchronises_after_a_torn_and_a_corrupted_frame():
+    d = w.StreamDecoder()
+    bad = edit(state(seq=2), 50, b"\x08", seal=False)
+    items = d.feed(b"\x00TLS\xff" + state(seq=1)[:100] + state(seq=3) + bad + state(seq=4))
+    frames = [i.seq for i in items if isinstance(i, w.Frame)]
+    errors = [i.reason for i in items if isinstance(i, FrameError)]
+    assert frames == [3, 4]
+    assert errors[-1] == "crc"
+    assert "crc" in errors[:-1]
+    assert d.skipped_bytes > 0
+    assert d.buffered == 0
+    d.feed(state(seq=5)[:50])
+    assert d.buffered == 50
+    d.clear()
+    assert d.buffered == 0
+    assert "StreamDecoder" in repr(d)
