@@ -81,6 +81,8 @@ pub struct TargetReport {
     pub final_theta: f64,
     pub final_theta_dot: f64,
     pub final_tau: f64,
+    /// Torque of the last valid command received (N·m), if any.
+    pub last_command_tau: Option<f64>,
     pub watchdog_tripped_at_exit: bool,
     pub rt: serde_json::Value,
 }
@@ -107,6 +109,7 @@ impl TargetReport {
                 "theta": self.final_theta,
                 "theta_dot": self.final_theta_dot,
                 "tau": self.final_tau,
+                "last_command_tau": self.last_command_tau,
                 "watchdog_tripped": self.watchdog_tripped_at_exit,
             },
             "realtime": self.rt,
@@ -148,6 +151,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         final_theta: 0.0,
         final_theta_dot: 0.0,
         final_tau: 0.0,
+        last_command_tau: None,
         watchdog_tripped_at_exit: false,
         rt,
     };
@@ -212,6 +216,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                             last_cmd_seq = frame.seq;
                             last_cmd_at = at_ns;
                             rep.commands_applied += 1;
+                            rep.last_command_tau = Some(c.tau[0]);
                             if frame.ack != 0 {
                                 let sent = sent_at[(frame.ack % 256) as usize];
                                 if sent != 0 && sent <= at_ns {
@@ -246,7 +251,9 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 }
                 Err(e) => {
                     rep.io_errors += 1;
-                    rep.last_io_error = Some(e.to_string());
+                    if rep.last_io_error.is_none() {
+                        rep.last_io_error = Some(e.to_string());
+                    }
                     // A dead line must not become a busy loop: wait out this period.
                     crate::clock::sleep_until(spin_from.max(now));
                     break;
@@ -346,7 +353,9 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 Err(e) => {
                     rep.states_not_sent += 1;
                     rep.io_errors += 1;
-                    rep.last_io_error = Some(e.to_string());
+                    if rep.last_io_error.is_none() {
+                        rep.last_io_error = Some(e.to_string());
+                    }
                 }
             }
         }

@@ -121,6 +121,8 @@ pub struct Tally {
     pub reversioned: u64,
     pub foreign: u64,
     pub torn: u64,
+    /// Serial only: frames the far end's tty buffer had no room for (its reader stalled), cut short or lost.
+    pub overflowed: u64,
     /// The last command torque seen going to the target, if any.
     pub last_tau: Option<f64>,
 }
@@ -192,6 +194,8 @@ impl Proxy {
         let stop = Arc::new(AtomicBool::new(false));
         let stop2 = stop.clone();
         let handle = std::thread::spawn(move || {
+            // The proxy is part of the link under test: give it the processes' priority class.
+            let _ = tlsmc_rt::rtsys::make_realtime(70, "test proxy");
             let (mut up, mut down) = (Tally::default(), Tally::default());
             let (mut n_up, mut n_down) = (0u64, 0u64);
             let mut buf = [0u8; 2048];
@@ -289,7 +293,13 @@ impl Dir {
                 let (mut foreign, mut tear) = (false, false);
                 if apply(faults, self.n, &mut f, &mut self.tally, &mut foreign, &mut tear) {
                     let part = if tear { &f[..100] } else { &f[..] };
-                    let _ = self.dst.write_all(part);
+                    if self.dst.write_all(part).is_err() {
+                        // A tty buffer holds ~23 frames; a reader stalled longer loses bytes, as on a real line.
+                        self.tally.overflowed += 1;
+                        if let Ok(fr) = decode(&f) {
+                            self.tally.spoiled.push(fr.seq);
+                        }
+                    }
                 }
                 self.n += 1;
             }
@@ -325,6 +335,7 @@ impl PtyCable {
         let stop = Arc::new(AtomicBool::new(false));
         let stop2 = stop.clone();
         let handle = std::thread::spawn(move || {
+            let _ = tlsmc_rt::rtsys::make_realtime(70, "test pty cable");
             let _keep = (s1, s2);
             // Commands: loop's master (m2) → target's master (m1); states the other way.
             let mut up = Dir {
@@ -391,4 +402,26 @@ pub fn read_log(path: &PathBuf) -> (Vec<String>, Vec<Vec<String>>) {
     let header = lines.next().unwrap().split(',').map(str::to_string).collect();
     let rows = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
     (header, rows)
+}
+
+/// Starts `tlsmc-target --serial pty ARGS…` and returns it with the pseudo-terminal it created.
+pub fn spawn_pty_target(args: &[String]) -> (Child, PathBuf) {
+    use std::io::BufRead;
+    let mut all = vec![s("--serial"), s("pty")];
+    all.extend_from_slice(args);
+    let mut child = spawn(TARGET, &all);
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while err.read_line(&mut line).unwrap() > 0 {
+        if let Some(p) = line.trim().strip_prefix("serial-pty: ") {
+            let path = PathBuf::from(p);
+            // Keep draining the target's stderr so it can never block on a full pipe.
+            std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
+            return (child, path);
+        }
+        line.clear();
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    panic!("tlsmc-target --serial pty did not print its device");
 }
