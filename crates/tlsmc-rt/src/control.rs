@@ -66,7 +66,7 @@ impl Default for LoopConfig {
             duration: 10.0,
             period_ns: (TS * 1e9).round() as u64,
             phase_ns: 150_000,
-            spin_ns: 100_000,
+            spin_ns: 400_000,
             stale_periods: 10,
             watchdog_us: 3000,
             startup_timeout_ns: 5_000_000_000,

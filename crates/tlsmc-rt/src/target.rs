@@ -37,6 +37,9 @@ pub struct TargetConfig {
     pub duration: Option<f64>,
     /// Spin this long before each tick instead of sleeping (ns).
     pub spin_ns: u64,
+    /// Also spin ± this long around the time in the period commands have been arriving (ns; 0: off),
+    /// so a command is taken by a running thread instead of waking a sleeping one.
+    pub cmd_spin_ns: u64,
 }
 
 impl Default for TargetConfig {
@@ -51,6 +54,7 @@ impl Default for TargetConfig {
             ramp_ns: 2_000_000,
             duration: None,
             spin_ns: 50_000,
+            cmd_spin_ns: 100_000,
         }
     }
 }
@@ -174,18 +178,28 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
     let t0 = now_ns() + cfg.period_ns;
     let ticks_limit = cfg.duration.map(|d| (d / (cfg.period_ns as f64 * 1e-9)).round() as u64);
     let mut tick_start = t0 - cfg.period_ns;
+    let mut cmd_offset_ns: Option<u64> = None;
 
     loop {
         let tick = t0 + rep.ticks * cfg.period_ns;
         // Receive until the tick, noting arrival times: block until just before it, then spin
         // with non-blocking receives so a command arriving at the last moment is stamped exactly.
         let spin_from = tick.saturating_sub(cfg.spin_ns);
+        let window = match (cfg.cmd_spin_ns, cmd_offset_ns) {
+            (0, _) | (_, None) => None,
+            (w, Some(off)) => Some((tick_start + off.saturating_sub(w), tick_start + off + w)),
+        };
         loop {
             let now = now_ns();
             if now >= tick {
                 break;
             }
-            let wait = if now < spin_from { Some(spin_from) } else { None };
+            let wait = match window {
+                _ if now >= spin_from => None,
+                Some((a, b)) if now >= a && now < b => None,
+                Some((a, _)) if now < a => Some(a.min(spin_from)),
+                _ => Some(spin_from),
+            };
             match link.recv(wait) {
                 Ok(Some(ev)) => match ev {
                     Event::Frame { frame, at_ns } => match frame.payload {
@@ -215,6 +229,11 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                             any_cmd = true;
                             last_cmd_seq = frame.seq;
                             last_cmd_at = at_ns;
+                            if at_ns > tick_start && at_ns - tick_start < cfg.period_ns {
+                                // Where in the period commands arrive: a slow average, for the spin window.
+                                let off = at_ns - tick_start;
+                                cmd_offset_ns = Some(cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
+                            }
                             rep.commands_applied += 1;
                             rep.last_command_tau = Some(c.tau[0]);
                             if frame.ack != 0 {

@@ -12,7 +12,7 @@ use tlsmc_rt::rtsys::{make_realtime, stop_flag};
 
 const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:PORT] | --serial /dev/pts/N [--baud 921600])
        [--controller proposed|rltde|mltde|pppd] [--duration 10] [--log samples.csv] [--report report.json]
-       [--phase-us 150] [--spin-us 100] [--stale-periods 10] [--watchdog-us 3000] [--startup-timeout 5]
+       [--phase-us 150] [--spin-us 400] [--stale-periods 10] [--watchdog-us 3000] [--startup-timeout 5]
        [--no-rt] [--priority 80]
 exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target";
 

@@ -10,7 +10,7 @@ use tlsmc_rt::rtsys::{make_realtime, stop_flag};
 use tlsmc_rt::target::{run_target, TargetConfig};
 
 const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600] | --serial pty)
-       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--json PATH] [--no-rt] [--priority 80]";
+       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--cmd-spin-us 100] [--json PATH] [--no-rt] [--priority 80]";
 
 const FLAGS: &[&str] = &[
     "udp",
@@ -21,6 +21,7 @@ const FLAGS: &[&str] = &[
     "watchdog-periods",
     "ramp-ms",
     "spin-us",
+    "cmd-spin-us",
     "json",
     "no-rt",
     "priority",
@@ -46,6 +47,9 @@ fn run() -> Result<(), String> {
     }
     if let Some(us) = args.get::<u64>("spin-us", "must be an integer in 0..=1000 µs", |v| *v <= 1000)? {
         cfg.spin_ns = us * 1000;
+    }
+    if let Some(us) = args.get::<u64>("cmd-spin-us", "must be an integer in 0..=500 µs", |v| *v <= 500)? {
+        cfg.cmd_spin_ns = us * 1000;
     }
     let priority = args
         .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
