@@ -506,6 +506,7 @@ def test_the_target_binding_runs_stops_and_checks_its_parameters():
         ({"udp": f"{LO}:0", "peer": f"{LO}:1", "watchdog_periods": 0}, "watchdog_periods"),
         ({"udp": f"{LO}:0", "peer": f"{LO}:1", "ramp_ms": math.nan}, "ramp_ms"),
         ({"udp": f"{LO}:0", "peer": f"{LO}:1", "priority": 0}, "priority"),
+        ({"udp": f"{LO}:0", "peer": f"{LO}:1", "cmd_spin_us": 501}, "cmd_spin_us"),
         ({"serial": "/dev/null", "baud_rate": 12345}, "baud_rate"),
     ):
         with pytest.raises(tlsmc.ParameterError, match=name) as e:

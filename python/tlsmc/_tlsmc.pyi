@@ -459,6 +459,7 @@ class Target:
         watchdog_periods: int = 3,
         ramp_ms: float = 2.0,
         spin_us: int = 50,
+        cmd_spin_us: int = 100,
         realtime: bool = True,
         priority: int = 80,
     ) -> Target: ...

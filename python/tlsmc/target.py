@@ -47,6 +47,12 @@ def add_target(sub: Any) -> None:
     )
     p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, default 2)")
     p.add_argument("--spin-us", type=int, default=50, help="spin this long before each tick (µs, default 50)")
+    p.add_argument(
+        "--cmd-spin-us",
+        type=int,
+        default=100,
+        help="also spin ± this long around when commands have been arriving (µs, default 100; 0: off)",
+    )
     p.add_argument("--json", metavar="PATH", help="also write the counters to PATH")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
     p.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority (default 80)")
@@ -72,6 +78,7 @@ def main_target(args: argparse.Namespace) -> int:
             watchdog_periods=args.watchdog_periods,
             ramp_ms=args.ramp_ms,
             spin_us=args.spin_us,
+            cmd_spin_us=args.cmd_spin_us,
             realtime=not args.no_rt,
             priority=args.priority,
         )

@@ -53,7 +53,7 @@ pub struct PyTarget {
 impl PyTarget {
     #[new]
     #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = 921_600, duration = None,
-        watchdog_periods = 3, ramp_ms = 2.0, spin_us = 50, realtime = true, priority = 80))]
+        watchdog_periods = 3, ramp_ms = 2.0, spin_us = 50, cmd_spin_us = 100, realtime = true, priority = 80))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         udp: Option<&str>,
@@ -64,6 +64,7 @@ impl PyTarget {
         watchdog_periods: u32,
         ramp_ms: f64,
         spin_us: u64,
+        cmd_spin_us: u64,
         realtime: bool,
         priority: i32,
     ) -> PyResult<Self> {
@@ -104,6 +105,7 @@ impl PyTarget {
             watchdog_periods,
             ramp_ns: (ramp_ms * 1e6) as u64,
             spin_ns: spin_us * 1000,
+            cmd_spin_ns: cmd_spin_us * 1000,
             ..TargetConfig::default()
         };
         let mut pty_path = None;
