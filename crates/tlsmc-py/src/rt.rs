@@ -94,6 +94,12 @@ impl PyTarget {
                 format!("parameter `spin_us` = {spin_us}: must be in 0..=1000"),
             ));
         }
+        if cmd_spin_us > 500 {
+            return Err(errors::parameter(
+                "cmd_spin_us",
+                format!("parameter `cmd_spin_us` = {cmd_spin_us}: must be in 0..=500"),
+            ));
+        }
         if !(1..=99).contains(&priority) {
             return Err(errors::parameter(
                 "priority",
