@@ -70,6 +70,10 @@ pub struct TargetReport {
     pub states_sent: u64,
     pub states_not_sent: u64,
     pub commands_applied: u64,
+    /// Gaps in the accepted commands' sequence numbers (commands lost or rejected on the way).
+    pub commands_lost: u64,
+    /// Sequence number of the last accepted command.
+    pub last_command_seq: Option<u32>,
     pub drops: DropCounters,
     pub watchdog_trips: u64,
     /// Longest time from the last valid command to torque at zero, over all trips (µs).
@@ -100,6 +104,8 @@ impl TargetReport {
             "states_sent": self.states_sent,
             "states_not_sent": self.states_not_sent,
             "commands_applied": self.commands_applied,
+            "commands_lost": self.commands_lost,
+            "last_command_seq": self.last_command_seq,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
             "zero_torque_after_us_max": self.zero_torque_after_us_max,
@@ -143,6 +149,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         states_sent: 0,
         states_not_sent: 0,
         commands_applied: 0,
+        commands_lost: 0,
+        last_command_seq: None,
         drops: DropCounters::default(),
         watchdog_trips: 0,
         zero_torque_after_us_max: None,
@@ -226,6 +234,10 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                                 (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
                             };
                             pending[idx] = Some(a);
+                            if any_cmd {
+                                rep.commands_lost += crate::clock::seq_delta(frame.seq, last_cmd_seq).unsigned_abs() - 1;
+                            }
+                            rep.last_command_seq = Some(frame.seq);
                             any_cmd = true;
                             last_cmd_seq = frame.seq;
                             last_cmd_at = at_ns;

@@ -149,8 +149,10 @@ fn udp_faults_are_detected_and_counted() {
         Fault::WrongVersion { at: 405 },
         Fault::Foreign { at: 605 },
     ];
-    // Commands (loop → target): a burst of 5 dropped (longer than the 3-period watchdog), the same three faults.
+    // Commands (loop → target): every 10th dropped, a burst of 5 dropped (longer than the 3-period
+    // watchdog), the same three faults.
     let to_target = vec![
+        Fault::DropEvery(10),
         Fault::DropBurst { at: 1000, len: 5 },
         Fault::CorruptCrc { at: 505 },
         Fault::WrongVersion { at: 705 },
@@ -215,7 +217,11 @@ fn udp_faults_are_detected_and_counted() {
     assert_eq!(n(&tgt, "dropped.crc"), 1.0, "{tgt:#}");
     assert_eq!(n(&tgt, "dropped.version"), 1.0);
     assert_eq!(n(&tgt, "dropped.wrong_peer"), 1.0);
-    assert_eq!(up.dropped, 5);
+    // Every command that did not arrive intact is a gap the target counted.
+    let last_cmd = n(&tgt, "last_command_seq") as u32;
+    let spoiled_cmds = up.spoiled.iter().filter(|&&q| q < last_cmd).count();
+    assert!(spoiled_cmds >= 250, "{up:?}");
+    assert_eq!(n(&tgt, "commands_lost"), spoiled_cmds as f64, "{tgt:#}");
     // The burst outlasts the 3 ms watchdog: a trip mid-run, one more when the loop stops.
     assert!(n(&tgt, "watchdog_trips") >= 2.0, "{tgt:#}");
     assert!(n(&rep, "watchdog_trips") >= 1.0, "the loop must see the WATCHDOG flag: {rep:#}");
