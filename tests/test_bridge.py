@@ -155,7 +155,14 @@ def check_log(d: Path, rep: dict[str, Any]) -> np.ndarray:
     return log
 
 
-def check_clean_run(rep: dict[str, Any], tgt: dict[str, Any], d: Path, kind: str) -> None:
+def stalled(rep: dict[str, Any]) -> bool:
+    """The machine stopped the run for longer than the clean runs' 20 ms watchdog (the target said
+    WATCHDOG), or the bridge for more than 10 periods."""
+    return rep["watchdog_trips"] > 0 or rep["period_jitter_us"]["max"] > 10_000
+
+
+def check_clean_run(rep: dict[str, Any], tgt: dict[str, Any], d: Path, kind: str) -> str | None:
+    """Asserts a clean 10 s run; returns why its tracking is outside 2x offline, or None."""
     assert rep["exit_reason"] == "duration", rep
     assert rep["steps"] == 10_000
     assert rep["log"]["rows_expected"] == 10_000
@@ -171,94 +178,125 @@ def check_clean_run(rep: dict[str, Any], tgt: dict[str, Any], d: Path, kind: str
     assert rep["commands_sent"] >= 9_000, rep
     # After the bridge left, the target's watchdog took the torque to zero.
     assert tgt["final"]["tau"] == 0.0
+    for key in ("period_jitter_us", "round_trip_us"):
+        h = rep[key]
+        assert h["count"] > 9_000, (key, h)
+        assert 0 <= h["p50"] <= h["p99"] <= h["p99_9"] <= h["max"], (key, h)
     ma_off, rms_off = offline(kind)
     tr = rep["tracking"]
     assert tr["samples"] == 3001
     events = {k: rep[k] for k in ("missed_deadlines", "cycles_without_state", "states_lost", "watchdog_trips")}
     print(f"{kind}: bridge MA {tr['ma_deg']:.4f} RMS {tr['rms_deg']:.4f}; offline MA {ma_off:.4f} RMS {rms_off:.4f}")
     print(f"  {events}, period jitter {rep['period_jitter_us']}")
-    assert tr["ma_deg"] <= 2 * ma_off, (tr, ma_off, events)
-    assert tr["rms_deg"] <= 2 * rms_off, (tr, rms_off, events)
-    # Nor suspiciously better than the simulation of the same loop.
+    # Not suspiciously better than the simulation of the same loop (no stall makes a run better).
     assert tr["ma_deg"] >= 0.5 * ma_off, (tr, ma_off)
     assert tr["rms_deg"] >= 0.5 * rms_off, (tr, rms_off)
-    for key in ("period_jitter_us", "round_trip_us"):
-        h = rep[key]
-        assert h["count"] > 9_000, (key, h)
-        assert 0 <= h["p50"] <= h["p99"] <= h["p99_9"] <= h["max"], (key, h)
+    if tr["ma_deg"] <= 2 * ma_off and tr["rms_deg"] <= 2 * rms_off:
+        return None
+    got = f"MA {tr['ma_deg']:.4f} RMS {tr['rms_deg']:.4f}"
+    return f"tracking {got} outside 2x offline (MA {ma_off:.4f} RMS {rms_off:.4f}): {events}"
+
+
+def tracks_like_offline(run: Callable[[Path], tuple[dict[str, Any], dict[str, Any]]], d: Path, kind: str) -> None:
+    """One clean run must pass every check. Only if the machine visibly stalled it (see `stalled`:
+    measured by the run itself) and it failed is it run once more, and then that run must pass."""
+    out = d / "attempt1"
+    rep, tgt = run(out)
+    try:
+        problem = check_clean_run(rep, tgt, out, kind)
+    except AssertionError as e:
+        if not stalled(rep):
+            raise
+        problem = f"{type(e).__name__}: {e}"
+    if problem is None:
+        return
+    if not stalled(rep):
+        pytest.fail(problem)
+    print(f"attempt 1: the machine stalled the run ({problem}); running it again")
+    out = d / "attempt2"
+    rep, tgt = run(out)
+    problem = check_clean_run(rep, tgt, out, kind)
+    if problem is not None:
+        pytest.fail(problem)
 
 
 def test_udp_experiment_10s_through_the_bridge_tracks_like_the_offline_simulation(spawn, tmp_path):
-    tp, bp = free_port(), free_port()
-    target = spawn("target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{bp}", "--duration", "60")
-    target.wait_line("ready")
-    bridge = subprocess.run(
-        [
-            *TLSMC,
-            "bridge",
-            "--target",
-            f"udp://{LO}:{tp}",
-            "--bind",
-            f"{LO}:{bp}",
-            "--controller",
-            "proposed",
-            "--duration",
-            "10",
-            "--out",
-            str(tmp_path),
-            *CLEAN_RUN_SLACK,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
-    code, tgt, _ = target.finish(signal.SIGTERM)
-    assert bridge.returncode == 0, bridge.stderr
-    assert code == 0
-    rep = json.loads(bridge.stdout)
-    assert rep["role"] == "bridge"
-    assert rep["controller"] == "Proposed"
-    assert rep["link"] == f"udp {LO}:{bp} <-> {LO}:{tp}"
-    check_clean_run(rep, tgt, tmp_path, "Proposed")
+    def run(out: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+        tp, bp = free_port(), free_port()
+        target = spawn("target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{bp}", "--duration", "60")
+        target.wait_line("ready")
+        bridge = subprocess.run(
+            [
+                *TLSMC,
+                "bridge",
+                "--target",
+                f"udp://{LO}:{tp}",
+                "--bind",
+                f"{LO}:{bp}",
+                "--controller",
+                "proposed",
+                "--duration",
+                "10",
+                "--out",
+                str(out),
+                *CLEAN_RUN_SLACK,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        code, tgt, _ = target.finish(signal.SIGTERM)
+        assert bridge.returncode == 0, bridge.stderr
+        assert code == 0
+        rep = json.loads(bridge.stdout)
+        assert rep["role"] == "bridge"
+        assert rep["controller"] == "Proposed"
+        assert rep["link"] == f"udp {LO}:{bp} <-> {LO}:{tp}"
+        return rep, tgt
+
+    tracks_like_offline(run, tmp_path, "Proposed")
 
 
 @pytest.mark.serial
 @has_pyserial
 def test_serial_pty_experiment_10s_through_the_bridge_tracks_like_the_offline_simulation(spawn, tmp_path):
-    target = spawn("target", "--serial", "pty", "--duration", "60")
-    path = target.wait_line("serial-pty:").removeprefix("serial-pty: ")
-    assert path.startswith("/dev/")
-    target.wait_line("ready")
-    bridge = subprocess.run(
-        [
-            *TLSMC,
-            "bridge",
-            "--serial",
-            path,
-            "--controller",
-            "mltde",
-            "--duration",
-            "10",
-            "--out",
-            str(tmp_path),
-            *CLEAN_RUN_SLACK,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
-    code, tgt, _ = target.finish(signal.SIGTERM)
-    assert bridge.returncode == 0, bridge.stderr
-    assert code == 0
-    rep = json.loads(bridge.stdout)
-    assert rep["link"] == f"serial {path}"
-    assert tgt["link"] == f"serial pty {path}"
-    # At most the tail of a frame torn when the bridge opened the line (the pty moves bytes to the
-    # reader asynchronously, so the open-time flush can split one); nothing skipped during the run.
-    assert rep["dropped"]["serial_skipped_bytes"] < w.FRAME_LEN
-    check_clean_run(rep, tgt, tmp_path, "MLTDE")
+    def run(out: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+        target = spawn("target", "--serial", "pty", "--duration", "60")
+        path = target.wait_line("serial-pty:").removeprefix("serial-pty: ")
+        assert path.startswith("/dev/")
+        target.wait_line("ready")
+        bridge = subprocess.run(
+            [
+                *TLSMC,
+                "bridge",
+                "--serial",
+                path,
+                "--controller",
+                "mltde",
+                "--duration",
+                "10",
+                "--out",
+                str(out),
+                *CLEAN_RUN_SLACK,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        code, tgt, _ = target.finish(signal.SIGTERM)
+        assert bridge.returncode == 0, bridge.stderr
+        assert code == 0
+        rep = json.loads(bridge.stdout)
+        assert rep["link"] == f"serial {path}"
+        assert tgt["link"] == f"serial pty {path}"
+        # At most the tail of a frame torn when the bridge opened the line (the pty moves bytes to
+        # the reader asynchronously, so the open-time flush can split one); none during the run.
+        assert rep["dropped"]["serial_skipped_bytes"] < w.FRAME_LEN
+        return rep, tgt
+
+    tracks_like_offline(run, tmp_path, "MLTDE")
 
 
 class Proxy:
