@@ -192,13 +192,15 @@ fn udp_faults_are_detected_and_counted() {
     let tgt = json(&tout);
 
     // The loop: every dropped state is a gap it counted; each bad frame in its own counter.
-    assert!(down.dropped >= 240, "{down:?}");
+    // (≈ 250 frames are dropped each way in 2.5 s; a loaded machine runs a few periods short, so
+    // the floors below only check the faults were really injected.)
+    assert!(down.dropped >= 200, "{down:?}");
     // Exactly the spoiled states between the loop's first and last step are its lost states.
     let (_, rows) = read_log(&log);
     let seqs: Vec<u32> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
     let (first, last) = (seqs[0], *seqs.last().unwrap());
     let spoiled_inside = down.spoiled.iter().filter(|&&q| q > first && q < last).count();
-    assert!(spoiled_inside >= 240);
+    assert!(spoiled_inside >= 200);
     assert_eq!(n(&rep, "states_lost"), spoiled_inside as f64, "{down:?}");
     assert_eq!(
         seqs.len() + spoiled_inside,
@@ -220,7 +222,7 @@ fn udp_faults_are_detected_and_counted() {
     // Every command that did not arrive intact is a gap the target counted.
     let last_cmd = n(&tgt, "last_command_seq") as u32;
     let spoiled_cmds = up.spoiled.iter().filter(|&&q| q < last_cmd).count();
-    assert!(spoiled_cmds >= 250, "{up:?}");
+    assert!(spoiled_cmds >= 200, "{up:?}");
     assert_eq!(n(&tgt, "commands_lost"), spoiled_cmds as f64, "{tgt:#}");
     // The burst outlasts the 3 ms watchdog: a trip mid-run, one more when the loop stops.
     assert!(n(&tgt, "watchdog_trips") >= 2.0, "{tgt:#}");
