@@ -120,7 +120,8 @@ pub struct LoopReport {
     pub last_io_error: Option<String>,
     pub log_rows_pushed: u64,
     pub log_rows_dropped: u64,
-    pub allocations_in_loop: u64,
+    /// `None` when the process allocator does not count (see [`alloc_count`]).
+    pub allocations_in_loop: Option<u64>,
     pub window: (f64, f64),
     pub window_samples: u64,
     pub ma_deg: f64,
@@ -247,7 +248,7 @@ pub fn run_loop(
         last_io_error: None,
         log_rows_pushed: 0,
         log_rows_dropped: 0,
-        allocations_in_loop: 0,
+        allocations_in_loop: None,
         window: cfg.window,
         window_samples: 0,
         ma_deg: 0.0,
@@ -317,6 +318,7 @@ pub fn run_loop(
     let mut deadline = first_at + cfg.phase_ns;
     let mut prev_wake: Option<u64> = None;
     let mut no_state_run = 0u32;
+    let counting = alloc_count::installed();
     let allocs_before = alloc_count::count();
     alloc_count::arm(true);
     let mut new_states = st.on_state(&first, first_at, deadline, rep.cycles + 1, &mut rep, log);
@@ -405,7 +407,7 @@ pub fn run_loop(
         }
     }
     alloc_count::arm(false);
-    rep.allocations_in_loop = alloc_count::count() - allocs_before;
+    rep.allocations_in_loop = counting.then(|| alloc_count::count() - allocs_before);
 
     // Zero torque before leaving, sent a few times over a lossy link.
     for _ in 0..3 {

@@ -74,6 +74,10 @@ pub fn stopped(flag: &AtomicBool) -> bool {
 }
 
 /// Allocation counting for the threads that arm it (the real-time loop after start-up).
+///
+/// The library does not impose an allocator on the processes that link it (the Python extension
+/// among them): a binary that wants the count installs [`alloc_count::Counting`] itself, as
+/// `tlsmc-rt` does, and [`alloc_count::installed`] tells the loop whether it is there.
 pub mod alloc_count {
     use std::alloc::{GlobalAlloc, Layout, System};
     use std::cell::Cell;
@@ -124,8 +128,18 @@ pub mod alloc_count {
     pub fn count() -> u64 {
         COUNT.load(Ordering::Relaxed)
     }
+
+    /// Whether the process allocator is [`Counting`]: one armed allocation is seen or not.
+    pub fn installed() -> bool {
+        let before = count();
+        arm(true);
+        drop(std::hint::black_box(Box::new(0u64)));
+        arm(false);
+        count() > before
+    }
 }
 
+#[cfg(test)]
 #[global_allocator]
 static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
@@ -145,5 +159,6 @@ mod tests {
         let mid = alloc_count::count();
         let _w: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
         assert_eq!(alloc_count::count(), mid);
+        assert!(alloc_count::installed());
     }
 }

@@ -8,7 +8,11 @@ use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::cli::{emit_json, open_link, Args};
 use tlsmc_rt::control::{run_loop, spawn_logger, ExitReason, LoopConfig, LOG_WIDTH};
 use tlsmc_rt::ring::ring;
-use tlsmc_rt::rtsys::{make_realtime, stop_flag};
+use tlsmc_rt::rtsys::{alloc_count, make_realtime, stop_flag};
+
+/// Counts allocations so the loop can report that it made none after start-up.
+#[global_allocator]
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:PORT] | --serial /dev/pts/N [--baud 921600])
        [--controller proposed|rltde|mltde|pppd] [--duration 10] [--log samples.csv] [--report report.json]
