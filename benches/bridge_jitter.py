@@ -6,7 +6,7 @@ load, and the bridge's and the target's timing figures. Goal (issue 4): period j
 Run: python benches/bridge_jitter.py [--duration 60] [--controller proposed] [--link udp|serial]
      [--watchdog-us 3000] [--spin-us 200] [--phase-us 150] [--stale-periods 10] [--no-rt]
 
-Results and their discussion: BENCHMARKS-bridge.md.
+Results and their discussion: BENCHMARKS.md §4.
 """
 
 from __future__ import annotations

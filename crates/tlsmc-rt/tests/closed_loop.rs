@@ -53,7 +53,7 @@ fn check_clean_run(rep: &Value, target: &Value, log: &std::path::PathBuf, kind: 
         kind.name()
     );
     assert_eq!(n(rep, "tracking.samples"), 3001.0);
-    // This VM now and then pauses both processes for several ms (BENCHMARKS-rt.md); such a pause in
+    // This VM now and then pauses both processes for several ms (BENCHMARKS.md §3); such a pause in
     // the window shows in the log as a WATCHDOG state. Reported, not excused.
     let paused = rows.iter().any(|r| {
         let t: f64 = r[0].parse().unwrap();
