@@ -102,18 +102,27 @@ where
 }
 
 /// `(sin(θ + δ), cos(θ + δ))` from `(sin θ, cos θ)`: angle addition with short Taylor series
-/// for a small `δ` (truncation below 1e-17 for |δ| ≤ 0.01 rad, i.e. up to 50 rad/s at the
-/// scenarios' 0.2 ms substep), a fresh `sin_cos` otherwise.
+/// for a small `δ`, a fresh `sin_cos` otherwise. The series stop where the first dropped term is
+/// below 1e-17: two terms for |δ| ≤ 1e-3 rad (5 rad/s at the scenarios' 0.2 ms substep), three for
+/// |δ| ≤ 1e-2 rad (50 rad/s).
 #[inline]
 fn sin_cos_shifted(theta: f64, sin: f64, cos: f64, delta: f64) -> (f64, f64) {
-    if delta.abs() > 0.01 {
-        return (theta + delta).sin_cos();
-    }
     // The reciprocals are constants, so no division is left on the stage's critical path.
     let d2 = delta * delta;
-    let sin_d = delta * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0)));
-    // cos δ − 1, kept apart so the sums below do not lose the small terms.
-    let cos_d_m1 = -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
+    let (sin_d, cos_d_m1) = if delta == 0.0 {
+        // RK4's first stage: nothing to add.
+        return (sin, cos);
+    } else if delta.abs() <= 1e-3 {
+        (delta * (1.0 - d2 * (1.0 / 6.0)), -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0)))
+    } else if delta.abs() <= 1e-2 {
+        (
+            delta * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0))),
+            -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0))),
+        )
+    } else {
+        return (theta + delta).sin_cos();
+    };
+    // cos δ − 1 is kept apart so the sums do not lose the small terms.
     (sin + (sin * cos_d_m1 + cos * sin_d), cos + (cos * cos_d_m1 - sin * sin_d))
 }
 
@@ -380,7 +389,7 @@ mod tests {
     fn shifted_sin_cos_matches_libm() {
         for &theta in &[-3.0, -0.4, 0.0, 0.7, 2.9, 40.0] {
             let (s, c) = f64::sin_cos(theta);
-            for &delta in &[-0.08, -0.01, -1e-3, -1e-9, 0.0, 3e-7, 2e-4, 0.00999, 0.2] {
+            for &delta in &[-0.08, -0.01, -1.1e-3, -1e-3, -1e-9, 0.0, 3e-7, 2e-4, 9.9e-4, 0.00999, 0.2] {
                 let (gs, gc) = sin_cos_shifted(theta, s, c, delta);
                 let (ws, wc) = (theta + delta).sin_cos();
                 assert!(
