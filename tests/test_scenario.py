@@ -236,3 +236,18 @@ def test_runs_release_the_interpreter_and_are_thread_safe():
     assert ticks > 1000  # the counting thread kept running while Rust ran
     a, b = (np.asarray(r.signal("tau")) for r in results)
     np.testing.assert_array_equal(a, b)
+
+
+def test_a_run_that_fails_keeps_the_samples_recorded_before_it():
+    """Nothing logged is lost: a diverging run raises with `.record` holding every sample before it."""
+    d = tlsmc.builtin("sim1").to_dict()
+    d["loop"]["tau_max"] = [1e300, 1e300]  # an unlimited actuator, and a TDE inertia 500× Table 2's
+    d["controller"] = {"proposed": {"m_bar": 5.0}}
+    sc = tlsmc.Scenario.from_dict(d)
+    with pytest.raises(tlsmc.DivergedError, match="diverged") as info:
+        sc.run("Proposed", progress=False)
+    rec = info.value.record
+    assert rec is not None
+    assert 0 < len(rec) < sc.samples
+    assert np.all(np.isfinite(np.asarray(rec.signal("e"))))
+    assert tlsmc.ParameterError("x").record is None  # other errors carry no record

@@ -70,6 +70,7 @@ class TlsmcError(Exception):
     value: float | None
     rule: str | None
     t: float | None
+    record: Record | None
 
 class ParameterError(TlsmcError, ValueError): ...
 class InputError(TlsmcError, ValueError): ...

@@ -299,7 +299,8 @@ class Scenario:
         Raises
         ------
         DivergedError
-            If the closed loop diverged.
+            If the closed loop diverged; like every error of a whole run, its ``record`` holds
+            the samples recorded before it (a :class:`tlsmc.Record`), so nothing logged is lost.
         KeyboardInterrupt
             On Ctrl-C (checked every 1000 samples).
         """

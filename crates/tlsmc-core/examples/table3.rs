@@ -6,7 +6,7 @@ use tlsmc_core::{Plant, Scenario};
 
 fn show<const N: usize, P: Plant<N>>(s: &Scenario<N, P>) {
     for kind in ControllerKind::ALL {
-        match s.run(kind).and_then(|r| r.metrics((5.0, 8.0)).map(|m| (r, m))) {
+        match s.run(kind).map_err(|e| e.error).and_then(|r| r.metrics((5.0, 8.0)).map(|m| (r, m))) {
             Ok((r, m)) => {
                 let tau_peak = r.tau.iter().map(nalgebra::Matrix::amax).fold(0.0, f64::max);
                 println!(

@@ -21,7 +21,7 @@ pub use controller::{
 pub use error::{Error, Result};
 pub use plant::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 pub use scenario::{AnyController, ControllerKind, ControllerSet, Scenario};
-pub use sim::{metrics, simulate, Metrics, Record, SimConfig};
+pub use sim::{metrics, simulate, Metrics, Record, RunError, SimConfig};
 
 /// The paper's 2-DOF simulation cases.
 pub type TwoLinkProposed = Proposed<2>;

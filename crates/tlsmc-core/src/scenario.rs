@@ -13,7 +13,7 @@ use crate::error::Result;
 use crate::plant::{JointOne, Plant, State, TwoLink};
 use crate::reference::Sinusoid;
 use crate::sensor::{SensorModel, PAPER_ENCODER_PPR};
-use crate::sim::{simulate_with_progress, Record, SimConfig};
+use crate::sim::{simulate_with_progress, Record, RunError, SimConfig};
 
 /// The four controllers of the paper, by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -148,13 +148,21 @@ pub struct Scenario<const N: usize, P> {
 }
 
 impl<const N: usize, P: Plant<N>> Scenario<N, P> {
-    /// Runs one controller through the scenario.
-    pub fn run(&self, kind: ControllerKind) -> Result<Record<N>> {
+    /// Runs one controller through the scenario. On an error the samples recorded up to it
+    /// come back with it.
+    pub fn run(&self, kind: ControllerKind) -> core::result::Result<Record<N>, RunError<N>> {
         self.run_with_progress(kind, &mut |_, _| true)
     }
 
-    pub fn run_with_progress(&self, kind: ControllerKind, progress: &mut dyn FnMut(usize, usize) -> bool) -> Result<Record<N>> {
-        let mut c = self.controllers.build(kind)?;
+    pub fn run_with_progress(
+        &self,
+        kind: ControllerKind,
+        progress: &mut dyn FnMut(usize, usize) -> bool,
+    ) -> core::result::Result<Record<N>, RunError<N>> {
+        let mut c = self.controllers.build(kind).map_err(|error| RunError {
+            error,
+            record: Box::new(Record::empty(kind.name())),
+        })?;
         simulate_with_progress(&self.plant, &mut c, &self.reference, &self.disturbance, &self.config, progress)
     }
 }

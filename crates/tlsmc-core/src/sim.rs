@@ -108,6 +108,11 @@ impl<const N: usize> Record<N> {
         }
     }
 
+    /// A record of no samples (a run refused before its first).
+    pub fn empty(controller: &'static str) -> Self {
+        Self::with_capacity(0, controller, &[])
+    }
+
     pub fn len(&self) -> usize {
         self.t.len()
     }
@@ -122,6 +127,15 @@ impl<const N: usize> Record<N> {
     }
 }
 
+/// A run that stopped on an error, with every sample recorded up to it (nothing logged is lost).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{error} (after {} recorded samples)", record.len())]
+pub struct RunError<const N: usize> {
+    pub error: Error,
+    /// Boxed so that `Result<Record, RunError>` stays small on the success path.
+    pub record: Box<Record<N>>,
+}
+
 /// Runs `controller` against `plant` for one scenario. Allocates the record up front; the
 /// loop itself does not allocate.
 pub fn simulate<const N: usize, P, C, R, D>(
@@ -130,7 +144,7 @@ pub fn simulate<const N: usize, P, C, R, D>(
     reference: &R,
     disturbance: &D,
     config: &SimConfig<N>,
-) -> Result<Record<N>>
+) -> core::result::Result<Record<N>, RunError<N>>
 where
     P: Plant<N>,
     C: Controller<N> + ?Sized,
@@ -149,25 +163,29 @@ pub fn simulate_with_progress<const N: usize, P, C, R, D>(
     disturbance: &D,
     config: &SimConfig<N>,
     progress: &mut dyn FnMut(usize, usize) -> bool,
-) -> Result<Record<N>>
+) -> core::result::Result<Record<N>, RunError<N>>
 where
     P: Plant<N>,
     C: Controller<N> + ?Sized,
     R: Trajectory<N> + ?Sized,
     D: Disturbance<N> + ?Sized,
 {
-    config.validate()?;
+    let empty = |error| RunError {
+        error,
+        record: Box::new(Record::with_capacity(0, controller.name(), controller.gain_names())),
+    };
+    config.validate().map_err(empty)?;
     if (controller.sample_time() - config.ts).abs() > 1e-12 * config.ts {
-        return Err(invalid(
+        return Err(empty(invalid(
             "ts",
             None,
             controller.sample_time(),
             "controller sample time must equal the simulation's ts",
-        ));
+        )));
     }
     let n = config.samples();
     let mut rec = Record::with_capacity(n, controller.name(), controller.gain_names());
-    let mut sensor = Sensor::<N>::new(config.sensor, config.ts)?;
+    let mut sensor = Sensor::<N>::new(config.sensor, config.ts).map_err(empty)?;
     let h = config.ts / f64::from(config.substeps);
     let mut x = config.initial;
     let mut tau_d = |t: f64| disturbance.at(t);
@@ -175,7 +193,15 @@ where
         let t = k as f64 * config.ts;
         let y = sensor.measure(&x);
         let r = reference.at(t);
-        let command = controller.step(t, &y, &r)?;
+        let command = match controller.step(t, &y, &r) {
+            Ok(command) => command,
+            Err(error) => {
+                return Err(RunError {
+                    error,
+                    record: Box::new(rec),
+                })
+            }
+        };
         // The actuator saturates at its own limit; the TDE must see what it really applied.
         let tau = command.zip_map(&config.tau_max, |v, m| v.clamp(-m, m));
         if tau != command {
@@ -203,10 +229,14 @@ where
             } else {
                 ("theta", &x.theta)
             };
-            return Err(Error::Diverged {
+            let error = Error::Diverged {
                 name,
                 joint: Joint(v.iter().position(|v| !v.is_finite())),
                 t: t + config.ts,
+            };
+            return Err(RunError {
+                error,
+                record: Box::new(rec),
             });
         }
         if (k + 1) % 1000 == 0 && !progress(k + 1, n) {

@@ -84,3 +84,29 @@ fn experiment_all_bounded() {
         assert!(rec.theta_measured.iter().all(|v| ((v[0] / q) - (v[0] / q).round()).abs() < 1e-6));
     }
 }
+
+#[test]
+fn a_run_that_fails_keeps_every_sample_recorded_before_it() {
+    // An unlimited actuator and a TDE inertia 500× Table 2's (far outside ‖I − M⁻¹M̄‖ < 1) blow up.
+    let mut s = sim1();
+    let huge = nalgebra::Vector2::new(1e300, 1e300);
+    s.config.tau_max = huge;
+    s.controllers = s.controllers.with_loop(s.config.ts, huge);
+    s.controllers.proposed.m_bar = nalgebra::Vector2::new(5.0, 5.0);
+    let failed = s.run(ControllerKind::Proposed).unwrap_err();
+    let n = failed.record.len();
+    assert!(n > 0 && n < 10_000, "{n} samples");
+    assert!(failed.record.t.iter().enumerate().all(|(k, t)| (t - k as f64 * 1e-3).abs() < 1e-12));
+    assert!(
+        failed.record.e.iter().all(|e| e.iter().all(|v| v.is_finite())),
+        "recorded samples are the finite ones"
+    );
+    assert!(
+        matches!(
+            failed.error,
+            tlsmc_core::Error::Diverged { .. } | tlsmc_core::Error::NonFiniteOutput { .. }
+        ),
+        "{failed}"
+    );
+    assert!(failed.to_string().contains(&format!("after {n} recorded samples")));
+}

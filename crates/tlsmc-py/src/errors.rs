@@ -81,7 +81,10 @@ fn get<'py>(
 pub fn tlsmc_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
     let ty = TLSMC.get_or_try_init(py, || {
         let bases = PyTuple::new(py, [py.get_type::<PyException>()])?;
-        make_type(py, &TLSMC_ERROR, &bases)
+        let ty = make_type(py, &TLSMC_ERROR, &bases)?;
+        // A whole run that stops on an error sets `record` to the samples it recorded before it.
+        ty.bind(py).setattr("record", py.None())?;
+        Ok::<_, PyErr>(ty)
     })?;
     Ok(ty.bind(py).clone())
 }

@@ -17,7 +17,7 @@ use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
 
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
 use crate::convert::{array, dispatch, joints_enum, param_vec, Pick};
-use crate::errors::{self, CoreResult};
+use crate::errors::{self, CoreError, CoreResult};
 use crate::plants::{PyJointOne, PyTwoLink};
 use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
 
@@ -87,13 +87,24 @@ fn run_n<const N: usize, P: Plant<N> + Sync>(
 ) -> PyResult<Record<N>>
 where
     Record<N>: Send,
+    DynRecord: From<Record<N>>,
 {
     let mut progress = Progress { callback, error: None };
     let record = py.detach(|| s.run_with_progress(kind, &mut |done, total| progress.tick(done, total)));
     if let Some(e) = progress.error {
         return Err(e);
     }
-    record.py()
+    record.map_err(|failed| {
+        // The samples recorded before the error go with it, as `err.record`: nothing logged is lost.
+        let err: PyErr = CoreError(failed.error).into();
+        let partial = PyRecord {
+            inner: (*failed.record).into(),
+        };
+        match Py::new(py, partial).and_then(|r| err.value(py).setattr("record", r)) {
+            Ok(()) => err,
+            Err(e) => e,
+        }
+    })
 }
 
 /// A closed-loop experiment: plant, reference, disturbance, sensor, loop timing, and the
