@@ -12,7 +12,7 @@ The NumPy loop's result is also compared with the Rust run, so the two do the sa
 Run: python benches/compare.py [--quick]
 
 Measured (2-core shared machine, Python 3.11.7, NumPy 2.4.6, release build of the extension):
-  2026-12-13 07:0x  step call 0.64 µs (NumPy step 26.9 µs, 42×); sim1 Rust 5.6 ms, NumPy loop 2.71 s, 482×.
+  2026-12-13 ~07:05 step call 0.64 µs (NumPy step 26.9 µs, 42×); sim1 Rust 5.6 ms, NumPy loop 2.71 s, 482×.
   2026-12-13 08:16  step call 0.66 µs (NumPy step 26.5 µs, 40×); sim1 Rust 4.9 ms, NumPy loop 2.42 s, 490×
               (goal 1000× not met: the SPEC protocol's 50 000 sequential RK4 steps of the 2-DOF arm
               alone take ~3.5 ms); NumPy loop and Rust agree to 8.3e-5 rad in e. See BENCHMARKS.md §2.
