@@ -12,6 +12,7 @@ _Vector = Sequence[float] | NDArray[Any] | float
 
 __all__ = [
     "FRAME_LEN",
+    "LOG_COLUMNS",
     "MAX_JOINTS",
     "MLTDE",
     "PPPD",
@@ -59,6 +60,7 @@ MAX_JOINTS: Final[int]
 SIGNALS: Final[list[str]]
 FRAME_LEN: Final[int]
 PROTOCOL_VERSION: Final[int]
+LOG_COLUMNS: Final[tuple[str, ...]]
 STATUS_WATCHDOG: Final[int]
 STATUS_TORQUE_LIMITED: Final[int]
 STATUS_NO_COMMAND: Final[int]

@@ -55,21 +55,8 @@ __all__ = [
     "run_bridge",
 ]
 
-#: Columns of the sample log, one row per controller step (the Rust loop's columns).
-LOG_COLUMNS: tuple[str, ...] = (
-    "t",
-    "state_seq",
-    "cycle",
-    "theta",
-    "theta_dot",
-    "theta_d",
-    "e_deg",
-    "tau_cmd",
-    "tau_applied",
-    "status",
-    "arrival_vs_deadline_us",
-    "rtt_us",
-)
+#: Columns of the sample log, one row per controller step: the Rust loop's, from the bindings.
+LOG_COLUMNS: tuple[str, ...] = _tlsmc.LOG_COLUMNS
 #: Decode checks, in the codec's order; each is its own drop counter.
 DECODE_REASONS: tuple[str, ...] = (
     "length",

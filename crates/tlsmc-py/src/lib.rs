@@ -39,6 +39,8 @@ mod _tlsmc {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
+        // The sample-log columns of the Rust loop; the Python bridge logs the same.
+        m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::control::LOG_COLUMNS)?)?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }
