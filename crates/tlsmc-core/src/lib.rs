@@ -9,6 +9,7 @@ pub mod controller;
 pub mod disturbance;
 pub mod error;
 pub mod math;
+pub mod metrics;
 pub mod plant;
 pub mod reference;
 pub mod scenario;
@@ -20,7 +21,7 @@ pub use controller::{
 };
 pub use error::{Error, Result};
 pub use plant::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
-pub use scenario::{AnyController, ControllerKind, ControllerSet, Scenario};
+pub use scenario::{AnyController, ControllerKind, ControllerSet, PlantVariation, Scenario, Vary};
 pub use sim::{metrics, simulate, Metrics, Record, RunError, SimConfig};
 
 /// The paper's 2-DOF simulation cases.

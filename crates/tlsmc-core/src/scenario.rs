@@ -9,11 +9,11 @@ use crate::controller::{
     Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
 };
 use crate::disturbance::{Pulse, PulseTrain};
-use crate::error::Result;
-use crate::plant::{JointOne, Plant, State, TwoLink};
+use crate::error::{invalid, Result};
+use crate::plant::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 use crate::reference::Sinusoid;
-use crate::sensor::{SensorModel, PAPER_ENCODER_PPR};
-use crate::sim::{simulate_with_progress, Record, RunError, SimConfig};
+use crate::sensor::{Imperfections, SensorModel, PAPER_ENCODER_PPR};
+use crate::sim::{simulate_metrics, simulate_with_progress, Metrics, Record, RunError, SimConfig};
 
 /// The four controllers of the paper, by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -165,6 +165,117 @@ impl<const N: usize, P: Plant<N>> Scenario<N, P> {
         })?;
         simulate_with_progress(&self.plant, &mut c, &self.reference, &self.disturbance, &self.config, progress)
     }
+
+    /// Runs one controller keeping only the [`Metrics`] over `window` (no record allocated).
+    pub fn run_metrics(
+        &self,
+        kind: ControllerKind,
+        window: (f64, f64),
+        progress: &mut dyn FnMut(usize, usize) -> bool,
+    ) -> Result<Metrics<N>> {
+        let mut c = self.controllers.build(kind)?;
+        simulate_metrics(
+            &self.plant,
+            &mut c,
+            &self.reference,
+            &self.disturbance,
+            &self.config,
+            window,
+            progress,
+        )
+    }
+}
+
+/// A plant that is not the nominal one: its parameters scaled and a payload added. `Default`
+/// is the nominal plant. What each factor scales is the plant's own business (see [`Vary`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantVariation {
+    /// Factor on every mass (and inertia).
+    pub mass: f64,
+    /// Factor on every length.
+    pub length: f64,
+    /// Factor on every friction coefficient.
+    pub friction: f64,
+    /// A point mass carried at the end effector (kg).
+    pub payload_mass: f64,
+    /// For a single joint with no link length: the payload's distance from the axis (m).
+    pub payload_radius: f64,
+}
+
+impl Default for PlantVariation {
+    fn default() -> Self {
+        Self {
+            mass: 1.0,
+            length: 1.0,
+            friction: 1.0,
+            payload_mass: 0.0,
+            payload_radius: 0.0,
+        }
+    }
+}
+
+impl PlantVariation {
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [("plant.scale.mass", self.mass), ("plant.scale.length", self.length)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(
+                    name,
+                    None,
+                    v,
+                    "must be finite and > 0 (a plant needs positive masses and lengths)",
+                ));
+            }
+        }
+        for (name, v) in [
+            ("plant.scale.friction", self.friction),
+            ("plant.payload.mass", self.payload_mass),
+            ("plant.payload.radius", self.payload_radius),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(name, None, v, "must be finite and ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A plant that can be varied by a [`PlantVariation`].
+pub trait Vary: Sized {
+    /// This plant with the variation applied, checked as a new plant is.
+    fn varied(&self, v: &PlantVariation) -> Result<Self>;
+}
+
+impl Vary for TwoLink {
+    /// Masses `m1, m2` and lengths `l1, l2` scaled, friction `a1, a2` scaled; the payload is a
+    /// point mass at the tip of link 2, where the model's `m2` sits, so it adds to `m2`.
+    fn varied(&self, v: &PlantVariation) -> Result<Self> {
+        v.validate()?;
+        let p = *self.params();
+        TwoLink::new(TwoLinkParams {
+            l1: p.l1 * v.length,
+            l2: p.l2 * v.length,
+            m1: p.m1 * v.mass,
+            m2: p.m2 * v.mass + v.payload_mass,
+            a1: p.a1 * v.friction,
+            a2: p.a2 * v.friction,
+            g: p.g,
+        })
+    }
+}
+
+impl Vary for JointOne {
+    /// The inertia scales with mass × length² (a rigid body of the same shape), plus the payload
+    /// `m_p r_p²`; viscous and Coulomb friction `b, fc` scale with `friction`.
+    fn varied(&self, v: &PlantVariation) -> Result<Self> {
+        v.validate()?;
+        let p = *self.params();
+        JointOne::new(JointOneParams {
+            j: p.j * v.mass * v.length * v.length + v.payload_mass * v.payload_radius * v.payload_radius,
+            b: p.b * v.friction,
+            fc: p.fc * v.friction,
+            omega_c: p.omega_c,
+        })
+    }
 }
 
 /// Sample time of every SPEC scenario (s).
@@ -192,6 +303,7 @@ pub fn sim1() -> Scenario<2, TwoLink> {
             tau_max,
             initial: State::new(Vector2::new(0.1, 0.4), Vector2::zeros()),
             sensor: SensorModel::Ideal,
+            imperfections: Imperfections::default(),
         },
         controllers: ControllerSet::default().with_loop(TS, tau_max),
     }
@@ -249,6 +361,7 @@ pub fn experiment() -> Scenario<1, JointOne> {
             tau_max: Vector1::new(JOINT1_TAU_MAX),
             initial: State::new(Vector1::zeros(), Vector1::zeros()),
             sensor: SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ),
+            imperfections: Imperfections::default(),
         },
         controllers: joint1_controllers(),
     }

@@ -3,12 +3,14 @@
 
 use nalgebra::SVector;
 
-use crate::controller::{Controller, MAX_GAINS};
+use crate::controller::{Controller, Measurement, Telemetry, MAX_GAINS};
 use crate::disturbance::Disturbance;
 use crate::error::{invalid, Error, Joint, Result};
+use crate::metrics::Accumulator;
+pub use crate::metrics::{metrics, Metrics};
 use crate::plant::{Plant, State};
 use crate::reference::Trajectory;
-use crate::sensor::{Sensor, SensorModel};
+use crate::sensor::{ImperfectLoop, Imperfections, Sensor, SensorModel};
 
 /// How a run is sampled and what the loop around the controller looks like.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -23,6 +25,8 @@ pub struct SimConfig<const N: usize> {
     pub tau_max: SVector<f64, N>,
     pub initial: State<N>,
     pub sensor: SensorModel,
+    /// Delays and noise of the loop (none by default).
+    pub imperfections: Imperfections,
 }
 
 impl<const N: usize> SimConfig<N> {
@@ -50,7 +54,8 @@ impl<const N: usize> SimConfig<N> {
                 return Err(invalid(name, Some(i), v[i], "must be finite"));
             }
         }
-        self.sensor.validate()
+        self.sensor.validate()?;
+        self.imperfections.validate()
     }
 
     /// Number of samples in a run.
@@ -67,6 +72,9 @@ pub const MAX_SAMPLES: usize = 100_000_000;
 pub struct Record<const N: usize> {
     pub controller: &'static str,
     pub gain_names: &'static [&'static str],
+    /// Sample time and actuator limit of the run (the torque metrics need them).
+    pub ts: f64,
+    pub tau_max: SVector<f64, N>,
     pub t: Vec<f64>,
     /// True plant position and velocity.
     pub theta: Vec<SVector<f64, N>>,
@@ -93,6 +101,8 @@ impl<const N: usize> Record<N> {
         Self {
             controller,
             gain_names,
+            ts: 1.0,
+            tau_max: SVector::repeat(f64::INFINITY),
             t: Vec::with_capacity(n),
             theta: col(),
             theta_dot: col(),
@@ -121,9 +131,14 @@ impl<const N: usize> Record<N> {
         self.t.is_empty()
     }
 
-    /// MA and RMS of the tracking error over `window` (Table 3 uses `(5.0, 8.0)`).
+    /// Every [`Metrics`] field over `window` (Table 3 uses `(5.0, 8.0)`): the same numbers a
+    /// metrics-only run ([`simulate_metrics`]) gives.
     pub fn metrics(&self, window: (f64, f64)) -> Result<Metrics<N>> {
-        metrics(&self.t, &self.e, window)
+        let mut acc = Accumulator::new(window, self.ts, self.tau_max)?;
+        for k in 0..self.len() {
+            acc.push(self.t[k], &self.e[k], &self.tau[k], &self.tau_d[k]);
+        }
+        acc.finish()
     }
 }
 
@@ -170,58 +185,139 @@ where
     R: Trajectory<N> + ?Sized,
     D: Disturbance<N> + ?Sized,
 {
-    let empty = |error| RunError {
-        error,
-        record: Box::new(Record::with_capacity(0, controller.name(), controller.gain_names())),
-    };
-    config.validate().map_err(empty)?;
+    let n = if config.validate().is_ok() { config.samples() } else { 0 };
+    let mut rec = Record::with_capacity(n, controller.name(), controller.gain_names());
+    rec.ts = config.ts;
+    rec.tau_max = config.tau_max;
+    match run_loop(plant, controller, reference, disturbance, config, &mut rec, progress) {
+        Ok(()) => Ok(rec),
+        Err(error) => Err(RunError {
+            error,
+            record: Box::new(rec),
+        }),
+    }
+}
+
+/// Runs one scenario keeping only its [`Metrics`] over `window`: no record is allocated, so a
+/// batch of millions of runs stays in constant memory. `progress` as in
+/// [`simulate_with_progress`]; a run stopped by it returns the metrics of what was done.
+pub fn simulate_metrics<const N: usize, P, C, R, D>(
+    plant: &P,
+    controller: &mut C,
+    reference: &R,
+    disturbance: &D,
+    config: &SimConfig<N>,
+    window: (f64, f64),
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<Metrics<N>>
+where
+    P: Plant<N>,
+    C: Controller<N> + ?Sized,
+    R: Trajectory<N> + ?Sized,
+    D: Disturbance<N> + ?Sized,
+{
+    config.validate()?;
+    let mut acc = Accumulator::new(window, config.ts, config.tau_max)?;
+    run_loop(plant, controller, reference, disturbance, config, &mut acc, progress)?;
+    acc.finish()
+}
+
+/// One sample of a run as the loop produced it.
+pub struct Sample<'a, const N: usize> {
+    pub t: f64,
+    pub x: &'a State<N>,
+    pub y: &'a Measurement<N>,
+    pub theta_d: &'a SVector<f64, N>,
+    pub tau: &'a SVector<f64, N>,
+    pub tau_d: &'a SVector<f64, N>,
+    pub telemetry: &'a Telemetry<N>,
+}
+
+/// Where the loop puts each sample: a full [`Record`] or a metrics [`Accumulator`].
+pub trait Sink<const N: usize> {
+    fn push(&mut self, s: &Sample<'_, N>);
+}
+
+impl<const N: usize> Sink<N> for Record<N> {
+    #[inline]
+    fn push(&mut self, s: &Sample<'_, N>) {
+        self.t.push(s.t);
+        self.theta.push(s.x.theta);
+        self.theta_dot.push(s.x.theta_dot);
+        self.theta_measured.push(s.y.theta);
+        self.theta_dot_measured.push(s.y.theta_dot);
+        self.theta_d.push(*s.theta_d);
+        self.e.push(s.x.theta - s.theta_d);
+        self.tau.push(*s.tau);
+        self.tau_d.push(*s.tau_d);
+        self.s.push(s.telemetry.s);
+        self.tde.push(s.telemetry.tde);
+        for (col, g) in self.gains.iter_mut().zip(s.telemetry.gains.iter()) {
+            col.push(*g);
+        }
+    }
+}
+
+impl<const N: usize> Sink<N> for Accumulator<N> {
+    #[inline]
+    fn push(&mut self, s: &Sample<'_, N>) {
+        Accumulator::push(self, s.t, &(s.x.theta - s.theta_d), s.tau, s.tau_d);
+    }
+}
+
+/// The one sampled-data loop of SPEC §6, with the loop imperfections of [`Imperfections`]
+/// (`crate::sensor`). Allocation-free; the sink decides what is kept.
+fn run_loop<const N: usize, P, C, R, D, S>(
+    plant: &P,
+    controller: &mut C,
+    reference: &R,
+    disturbance: &D,
+    config: &SimConfig<N>,
+    sink: &mut S,
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Result<()>
+where
+    P: Plant<N>,
+    C: Controller<N> + ?Sized,
+    R: Trajectory<N> + ?Sized,
+    D: Disturbance<N> + ?Sized,
+    S: Sink<N>,
+{
+    config.validate()?;
     if (controller.sample_time() - config.ts).abs() > 1e-12 * config.ts {
-        return Err(empty(invalid(
+        return Err(invalid(
             "ts",
             None,
             controller.sample_time(),
             "controller sample time must equal the simulation's ts",
-        )));
+        ));
     }
     let n = config.samples();
-    let mut rec = Record::with_capacity(n, controller.name(), controller.gain_names());
-    let mut sensor = Sensor::<N>::new(config.sensor, config.ts).map_err(empty)?;
+    let mut sensor = Sensor::<N>::new(config.sensor, config.ts)?;
+    let mut imperfect = ImperfectLoop::<N>::new(config.imperfections)?;
     let h = config.ts / f64::from(config.substeps);
     let mut x = config.initial;
     let mut tau_d = |t: f64| disturbance.at(t);
     for k in 0..n {
         let t = k as f64 * config.ts;
-        let y = sensor.measure(&x);
+        let y = imperfect.measurement(sensor.measure(&x));
         let r = reference.at(t);
-        let command = match controller.step(t, &y, &r) {
-            Ok(command) => command,
-            Err(error) => {
-                return Err(RunError {
-                    error,
-                    record: Box::new(rec),
-                })
-            }
-        };
+        let command = controller.step(t, &y, &r)?;
         // The actuator saturates at its own limit; the TDE must see what it really applied.
-        let tau = command.zip_map(&config.tau_max, |v, m| v.clamp(-m, m));
-        if tau != command {
-            controller.set_applied_torque(&tau);
+        let clamped = command.zip_map(&config.tau_max, |v, m| v.clamp(-m, m));
+        if clamped != command {
+            controller.set_applied_torque(&clamped);
         }
-        let tel = controller.telemetry();
-        rec.t.push(t);
-        rec.theta.push(x.theta);
-        rec.theta_dot.push(x.theta_dot);
-        rec.theta_measured.push(y.theta);
-        rec.theta_dot_measured.push(y.theta_dot);
-        rec.theta_d.push(r.theta);
-        rec.e.push(x.theta - r.theta);
-        rec.tau.push(tau);
-        rec.tau_d.push(disturbance.at(t));
-        rec.s.push(tel.s);
-        rec.tde.push(tel.tde);
-        for (col, g) in rec.gains.iter_mut().zip(tel.gains.iter()) {
-            col.push(*g);
-        }
+        let tau = imperfect.torque(clamped);
+        sink.push(&Sample {
+            t,
+            x: &x,
+            y: &y,
+            theta_d: &r.theta,
+            tau: &tau,
+            tau_d: &disturbance.at(t),
+            telemetry: &controller.telemetry(),
+        });
         x = plant.advance(&x, &tau, &mut tau_d, t, h, config.substeps);
         if !x.is_finite() {
             let (name, v) = if x.theta.iter().all(|v| v.is_finite()) {
@@ -229,86 +325,81 @@ where
             } else {
                 ("theta", &x.theta)
             };
-            let error = Error::Diverged {
+            return Err(Error::Diverged {
                 name,
                 joint: Joint(v.iter().position(|v| !v.is_finite())),
                 t: t + config.ts,
-            };
-            return Err(RunError {
-                error,
-                record: Box::new(rec),
             });
         }
         if (k + 1) % 1000 == 0 && !progress(k + 1, n) {
             break;
         }
     }
-    Ok(rec)
-}
-
-/// Table 3's statistics for each joint, in degrees.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Metrics<const N: usize> {
-    /// Maximum absolute error `max |e|`.
-    pub ma_deg: SVector<f64, N>,
-    /// Root-mean-square error `sqrt(mean e²)`.
-    pub rms_deg: SVector<f64, N>,
-    /// Samples inside the window.
-    pub samples: usize,
-}
-
-/// MA and RMS of `e` (rad) over `lo ≤ t ≤ hi`, in degrees.
-pub fn metrics<const N: usize>(t: &[f64], e: &[SVector<f64, N>], window: (f64, f64)) -> Result<Metrics<N>> {
-    let (lo, hi) = window;
-    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-        return Err(invalid("window", None, lo, "must be finite with start ≤ end"));
-    }
-    if t.len() != e.len() {
-        return Err(invalid("e", None, e.len() as f64, "must have one row per time sample"));
-    }
-    // Sample times are k·Ts in floating point; a hair of slack keeps the end points in.
-    let slack = 1e-9 * (1.0 + hi.abs());
-    let mut ma = SVector::<f64, N>::zeros();
-    let mut sq = SVector::<f64, N>::zeros();
-    let mut count = 0usize;
-    for (&tk, ek) in t.iter().zip(e) {
-        if tk >= lo - slack && tk <= hi + slack {
-            ma = ma.zip_map(ek, |m, v| m.max(v.abs()));
-            sq += ek.component_mul(ek);
-            count += 1;
-        }
-    }
-    if count == 0 {
-        return Err(invalid("window", None, lo, "contains no samples of the run"));
-    }
-    Ok(Metrics {
-        ma_deg: ma.map(f64::to_degrees),
-        rms_deg: (sq / count as f64).map(|v| v.sqrt().to_degrees()),
-        samples: count,
-    })
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use nalgebra::Vector2;
+    use crate::scenario::{sim2, ControllerKind};
 
     #[test]
-    fn metrics_by_hand() {
-        let t: Vec<f64> = (0..10).map(f64::from).collect();
-        let e: Vec<Vector2<f64>> = (0..10)
-            .map(|k| Vector2::new(f64::from(k).to_radians(), if k % 2 == 0 { 1f64 } else { -1f64 }.to_radians()))
-            .collect();
-        let m = metrics(&t, &e, (5.0, 8.0)).unwrap();
-        assert_eq!(m.samples, 4);
-        assert!((m.ma_deg[0] - 8.0).abs() < 1e-12);
-        let rms = ((25.0 + 36.0 + 49.0 + 64.0) / 4.0_f64).sqrt();
-        assert!((m.rms_deg[0] - rms).abs() < 1e-12);
-        assert!((m.ma_deg[1] - 1.0).abs() < 1e-12 && (m.rms_deg[1] - 1.0).abs() < 1e-12);
-        assert!(metrics(&t, &e, (20.0, 30.0))
-            .unwrap_err()
-            .to_string()
-            .contains("contains no samples"));
-        assert!(metrics(&t, &e, (8.0, 5.0)).is_err());
+    fn metrics_only_runs_give_the_record_metrics_exactly() {
+        let s = sim2();
+        for kind in ControllerKind::ALL {
+            let rec = s.run(kind).unwrap();
+            let full = rec.metrics((5.0, 8.0)).unwrap();
+            let lean = s.run_metrics(kind, (5.0, 8.0), &mut |_, _| true).unwrap();
+            assert_eq!(full, lean, "{kind:?}");
+            assert!(full.recovery_s.iter().all(|r| r.is_finite() && *r >= 0.0), "{kind:?}: {full:?}");
+        }
+    }
+
+    #[test]
+    fn imperfections_act_as_documented() {
+        use crate::sensor::Imperfections;
+        let base = sim2();
+        let nominal = base.run(ControllerKind::Proposed).unwrap();
+        let with = |imp: Imperfections| {
+            let mut s = base.clone();
+            s.config.imperfections = imp;
+            s.run(ControllerKind::Proposed).unwrap()
+        };
+        assert_eq!(with(Imperfections::default()), nominal);
+        // Measurement delay 2: the controller reads at k what the plant was at k − 2.
+        let delayed = with(Imperfections {
+            measurement_delay: 2,
+            ..Imperfections::default()
+        });
+        assert_eq!(delayed.theta_measured[0], delayed.theta[0]);
+        assert_eq!(delayed.theta_measured[1], delayed.theta[0]);
+        for k in 2..100 {
+            assert_eq!(delayed.theta_measured[k], delayed.theta[k - 2]);
+        }
+        // Torque delay 3: nothing applied for three samples.
+        let late = with(Imperfections {
+            torque_delay: 3,
+            ..Imperfections::default()
+        });
+        assert!(late.tau[..3].iter().all(|t| t.iter().all(|v| *v == 0.0)) && late.tau[3].iter().any(|v| *v != 0.0));
+        // Noise: seeded, of the asked size, and not the plant state.
+        let noisy = |seed| {
+            with(Imperfections {
+                noise_theta: 1e-3,
+                noise_seed: seed,
+                ..Imperfections::default()
+            })
+        };
+        let (a, b, c) = (noisy(1), noisy(1), noisy(2));
+        assert_eq!(a, b);
+        assert_ne!(a.theta_measured, c.theta_measured);
+        let n = a.len() as f64;
+        let var = a
+            .theta_measured
+            .iter()
+            .zip(&a.theta)
+            .map(|(m, x)| (m[0] - x[0]).powi(2))
+            .sum::<f64>()
+            / n;
+        assert!((var.sqrt() - 1e-3).abs() < 5e-5, "noise std {}", var.sqrt());
     }
 }

@@ -116,3 +116,30 @@ fn a_whole_simulation_allocates_only_its_record() {
     });
     assert!(n <= 20, "{n} allocations for a 10,000-sample run");
 }
+
+#[test]
+fn a_metrics_only_run_with_every_imperfection_allocates_nothing_per_sample() {
+    use tlsmc_core::sensor::Imperfections;
+    let mut s = sim2();
+    s.config.imperfections = Imperfections {
+        measurement_delay: 2,
+        torque_delay: 1,
+        noise_theta: 1e-4,
+        noise_theta_dot: 1e-3,
+        noise_seed: 3,
+    };
+    s.config.duration = 8.0;
+    let mut short = s.clone();
+    short.config.duration = 6.0;
+    for kind in ControllerKind::ALL {
+        // Whatever a run allocates does not grow with its length: zero per sample.
+        let long = allocations_during(|| {
+            std::hint::black_box(s.run_metrics(kind, (5.0, 8.0), &mut |_, _| true).unwrap());
+        });
+        let shorter = allocations_during(|| {
+            std::hint::black_box(short.run_metrics(kind, (5.0, 6.0), &mut |_, _| true).unwrap());
+        });
+        assert_eq!(long, shorter, "{kind:?}: {long} allocations over 8 s, {shorter} over 6 s");
+        assert_eq!(long, 0, "{kind:?}");
+    }
+}

@@ -3,6 +3,7 @@
 //! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
 //! target of tlsmc-rt), errors.
 
+mod batch;
 mod controllers;
 mod convert;
 mod errors;
@@ -18,6 +19,8 @@ use pyo3::prelude::*;
 mod _tlsmc {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use crate::batch::run_batch;
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
     #[pymodule_export]
@@ -36,6 +39,8 @@ mod _tlsmc {
         crate::errors::register(m)?;
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
         m.add("SIGNALS", crate::scenario::SIGNALS.to_vec())?;
+        m.add("METRIC_NAMES", tlsmc_core::metrics::METRIC_NAMES.to_vec())?;
+        m.add("SCENARIO_OPTIONS", crate::batch::SCENARIO_OPTIONS.to_vec())?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use tlsmc_core::disturbance::PulseTrain;
+use tlsmc_core::metrics::METRIC_NAMES;
 use tlsmc_core::reference::Sinusoid;
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
@@ -37,6 +38,7 @@ macro_rules! on_scenario {
         }
     };
 }
+pub(crate) use on_scenario;
 
 joints_enum!(
     /// A run's record with 1 to 6 joints.
@@ -155,6 +157,7 @@ where
         tau_max,
         initial,
         sensor,
+        imperfections: tlsmc_core::sensor::Imperfections::default(),
     };
     config.validate().py()?;
     let mut set = ControllerSet::<N>::default().with_loop(ts, tau_max);
@@ -389,6 +392,42 @@ impl PyScenario {
         sensor_of(on_scenario!(&self.inner, s => s.config.sensor)).1
     }
 
+    /// A copy with `overrides` applied: dotted scenario-file keys (`plant.scale.mass`,
+    /// `sensor.delay`, … — `SCENARIO_OPTIONS`) or `controller.<name>.<parameter>`. Raises on an
+    /// unknown key or a value its rule refuses.
+    fn variant(&self, overrides: &Bound<'_, PyDict>) -> PyResult<PyScenario> {
+        crate::batch::variant(self, overrides)
+    }
+
+    /// Measurement delay (samples).
+    #[getter]
+    fn measurement_delay(&self) -> u32 {
+        on_scenario!(&self.inner, s => s.config.imperfections.measurement_delay)
+    }
+
+    /// Torque (actuation) delay (samples).
+    #[getter]
+    fn torque_delay(&self) -> u32 {
+        on_scenario!(&self.inner, s => s.config.imperfections.torque_delay)
+    }
+
+    /// Standard deviation of the position measurement noise (rad).
+    #[getter]
+    fn noise_theta(&self) -> f64 {
+        on_scenario!(&self.inner, s => s.config.imperfections.noise_theta)
+    }
+
+    /// Standard deviation of the velocity measurement noise (rad/s).
+    #[getter]
+    fn noise_theta_dot(&self) -> f64 {
+        on_scenario!(&self.inner, s => s.config.imperfections.noise_theta_dot)
+    }
+
+    #[getter]
+    fn noise_seed(&self) -> u64 {
+        on_scenario!(&self.inner, s => s.config.imperfections.noise_seed)
+    }
+
     fn __repr__(&self) -> String {
         format!("<Scenario {:?}: {} joints, {} s>", self.name(), self.joints(), self.duration())
     }
@@ -457,8 +496,9 @@ pub const SIGNALS: &[&str] = &[
 fn metrics_dict<'py, const N: usize>(py: Python<'py>, r: &Record<N>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
     let m = r.metrics(window).py()?;
     let d = PyDict::new(py);
-    d.set_item("ma_deg", array(py, &m.ma_deg))?;
-    d.set_item("rms_deg", array(py, &m.rms_deg))?;
+    for (name, v) in METRIC_NAMES.iter().zip(m.fields()) {
+        d.set_item(*name, array(py, v))?;
+    }
     d.set_item("samples", m.samples)?;
     Ok(d)
 }
@@ -494,7 +534,8 @@ impl PyRecord {
         dispatch!(DynRecord, &self.inner, r => signal(py, r, name))
     }
 
-    /// Table 3's MA and RMS of the tracking error over `lo ≤ t ≤ hi`, in degrees.
+    /// Every metric over `lo ≤ t ≤ hi` (names in `METRIC_NAMES`, formulas in docs/metrics.md):
+    /// a dict of per-joint arrays plus `samples`.
     #[pyo3(signature = (window = (5.0, 8.0)))]
     fn metrics<'py>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
         dispatch!(DynRecord, &self.inner, r => metrics_dict(py, r, window))

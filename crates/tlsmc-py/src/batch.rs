@@ -1,0 +1,543 @@
+//! `run_batch`: many (scenario, controller, overrides) runs on every core with rayon, the
+//! interpreter released; and the one parser of run overrides (also behind `Scenario.variant`).
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use numpy::ndarray::{Array1, Array2};
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString};
+use rayon::prelude::*;
+
+use tlsmc_core::error::Joint;
+use tlsmc_core::metrics::{Metrics, METRIC_NAMES};
+use tlsmc_core::scenario::{ControllerKind, ControllerSet, PlantVariation, Scenario, Vary};
+use tlsmc_core::sensor::{SensorModel, MAX_DELAY};
+use tlsmc_core::{Error, Plant, Record};
+
+use crate::controllers::{mltde_table, pppd_table, proposed_table, rltde_table};
+use crate::convert::MAX_JOINTS;
+use crate::errors::{self, CoreError};
+use crate::scenario::{on_scenario, DynRecord, DynScenario, PyRecord, PyScenario};
+
+/// The scenario options a run may override, by their dotted scenario-file keys. Any other key
+/// is a parameter of the run's controller (`k0_bar`), or `controller.<name>.<parameter>`.
+pub const SCENARIO_OPTIONS: &[&str] = &[
+    "plant.scale.mass",
+    "plant.scale.length",
+    "plant.scale.friction",
+    "plant.payload.mass",
+    "plant.payload.radius",
+    "sensor.delay",
+    "sensor.noise_theta",
+    "sensor.noise_theta_dot",
+    "sensor.noise_seed",
+    "sensor.quantum",
+    "sensor.ppr",
+    "sensor.cutoff_hz",
+    "actuator.delay",
+    "loop.duration",
+];
+
+/// A value the rules refuse: the run becomes a failed row, not an exception.
+fn refused(name: &'static str, value: f64, rule: &'static str) -> Error {
+    Error::InvalidParameter {
+        name,
+        joint: Joint(None),
+        value,
+        rule,
+    }
+}
+
+fn number(key: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(errors::wrong_type(key, "a number", v));
+    }
+    v.extract::<f64>().map_err(|_| errors::wrong_type(key, "a number", v))
+}
+
+fn integer(key: &str, v: &Bound<'_, PyAny>) -> PyResult<i128> {
+    if v.is_instance_of::<pyo3::types::PyBool>() || !v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(errors::wrong_type(key, "an integer", v));
+    }
+    v.extract::<i128>()
+        .map_err(|_| errors::wrong_type(key, "an integer of at most 64 bits", v))
+}
+
+/// Sets controller parameter `name` of `kind`; `false` if `kind` has no such parameter.
+fn set_param<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind, name: &str, value: &Bound<'_, PyAny>) -> PyResult<bool> {
+    let kw = [(name.to_owned(), value.clone())];
+    macro_rules! try_table {
+        ($table:ident, $field:ident) => {
+            if $table::NAMES.contains(&name) {
+                $table::apply(&mut set.$field, &kw)?;
+                true
+            } else {
+                false
+            }
+        };
+    }
+    Ok(match kind {
+        ControllerKind::Proposed => try_table!(proposed_table, proposed),
+        ControllerKind::Rltde => try_table!(rltde_table, rltde),
+        ControllerKind::Mltde => try_table!(mltde_table, mltde),
+        ControllerKind::Pppd => try_table!(pppd_table, pppd),
+    })
+}
+
+/// The parameter names of one controller (for error messages).
+pub fn parameter_names(kind: ControllerKind) -> &'static [&'static str] {
+    match kind {
+        ControllerKind::Proposed => proposed_table::NAMES,
+        ControllerKind::Rltde => rltde_table::NAMES,
+        ControllerKind::Mltde => mltde_table::NAMES,
+        ControllerKind::Pppd => pppd_table::NAMES,
+    }
+}
+
+fn unknown_key(key: &str, kind: Option<ControllerKind>) -> PyErr {
+    let controller = match kind {
+        Some(k) => format!("a parameter of {} ({})", k.name(), parameter_names(k).join(", ")),
+        None => "`controller.<name>.<parameter>`".to_owned(),
+    };
+    errors::parameter(
+        "overrides",
+        format!(
+            "override `{key}`: unknown; must be a scenario option ({}) or {controller}",
+            SCENARIO_OPTIONS.join(", ")
+        ),
+    )
+}
+
+/// Applies `overrides` (dotted scenario-file keys, or parameters of `kind`) to `s`.
+///
+/// Unknown keys and values of the wrong type raise. A value a rule refuses (a negative mass
+/// scale, a delay beyond the limit) is returned as the error the run fails with.
+pub fn apply_overrides<const N: usize, P: Plant<N> + Vary>(
+    s: &mut Scenario<N, P>,
+    kind: Option<ControllerKind>,
+    overrides: &Bound<'_, PyDict>,
+) -> PyResult<Option<Error>> {
+    let mut variation = PlantVariation::default();
+    let mut varied = false;
+    let mut refusal = None;
+    for (k, v) in overrides.iter() {
+        let key: String = k.extract().map_err(|_| PyTypeError::new_err("override keys must be strings"))?;
+        let mut delay = |name: &'static str, v: &Bound<'_, PyAny>| -> PyResult<u32> {
+            let d = integer(&key, v)?;
+            match u32::try_from(d) {
+                Ok(d) if d <= MAX_DELAY => Ok(d),
+                _ => {
+                    refusal.get_or_insert(refused(name, d as f64, "must be an integer number of samples in 0..=64"));
+                    Ok(0)
+                }
+            }
+        };
+        match key.as_str() {
+            "plant.scale.mass" => (variation.mass, varied) = (number(&key, &v)?, true),
+            "plant.scale.length" => (variation.length, varied) = (number(&key, &v)?, true),
+            "plant.scale.friction" => (variation.friction, varied) = (number(&key, &v)?, true),
+            "plant.payload.mass" => (variation.payload_mass, varied) = (number(&key, &v)?, true),
+            "plant.payload.radius" => (variation.payload_radius, varied) = (number(&key, &v)?, true),
+            "sensor.delay" => s.config.imperfections.measurement_delay = delay("sensor.delay", &v)?,
+            "actuator.delay" => s.config.imperfections.torque_delay = delay("actuator.delay", &v)?,
+            "sensor.noise_theta" => s.config.imperfections.noise_theta = number(&key, &v)?,
+            "sensor.noise_theta_dot" => s.config.imperfections.noise_theta_dot = number(&key, &v)?,
+            "sensor.noise_seed" => {
+                let seed = integer(&key, &v)?;
+                s.config.imperfections.noise_seed = u64::try_from(seed).map_err(|_| {
+                    errors::parameter(
+                        "sensor.noise_seed",
+                        format!("override `sensor.noise_seed` = {seed}: must be in 0..=2**64-1"),
+                    )
+                })?;
+            }
+            "sensor.quantum" | "sensor.ppr" | "sensor.cutoff_hz" => {
+                let x = number(&key, &v)?;
+                let (quantum, cutoff_hz) = match s.config.sensor {
+                    SensorModel::Encoder { quantum, cutoff_hz } => (quantum, cutoff_hz),
+                    SensorModel::Ideal => (f64::NAN, f64::INFINITY),
+                };
+                s.config.sensor = match key.as_str() {
+                    "sensor.quantum" => SensorModel::Encoder { quantum: x, cutoff_hz },
+                    "sensor.ppr" => SensorModel::Encoder {
+                        quantum: 2.0 * core::f64::consts::PI / x,
+                        cutoff_hz,
+                    },
+                    _ if quantum.is_nan() => {
+                        return Err(errors::parameter(
+                            "sensor.cutoff_hz",
+                            "override `sensor.cutoff_hz`: an ideal sensor has no filter; set `sensor.quantum` or `sensor.ppr` too",
+                        ))
+                    }
+                    _ => SensorModel::Encoder { quantum, cutoff_hz: x },
+                };
+            }
+            "loop.duration" => s.config.duration = number(&key, &v)?,
+            other => {
+                let (target, name) = match other.strip_prefix("controller.").and_then(|r| r.split_once('.')) {
+                    Some((c, p)) => (ControllerKind::parse(c).ok_or_else(|| unknown_key(other, kind))?, p),
+                    None => (kind.ok_or_else(|| unknown_key(other, kind))?, other),
+                };
+                if !set_param(&mut s.controllers, target, name, &v)? {
+                    return Err(unknown_key(other, Some(target)));
+                }
+            }
+        }
+    }
+    if varied {
+        match s.plant.varied(&variation) {
+            Ok(p) => s.plant = p,
+            Err(e) => {
+                refusal.get_or_insert(e);
+            }
+        }
+    }
+    // A rule broken by the overrides fails the run before it starts (with a named error).
+    if refusal.is_none() {
+        refusal = s.config.validate().err();
+    }
+    Ok(refusal)
+}
+
+/// One run of a batch, ready to go without the interpreter.
+struct Job {
+    scenario: DynScenario,
+    kind: ControllerKind,
+    refused: Option<Error>,
+    /// Index of the scenario's name in the batch's list of names.
+    name: usize,
+}
+
+/// A run's metrics, flattened to the widest joint count.
+struct Row {
+    joints: usize,
+    values: [[f64; MAX_JOINTS]; METRIC_NAMES.len()],
+    samples: usize,
+    error: Option<Error>,
+    record: Option<DynRecord>,
+}
+
+impl Row {
+    fn failed(joints: usize, error: Error, record: Option<DynRecord>) -> Self {
+        Self {
+            joints,
+            values: [[f64::NAN; MAX_JOINTS]; METRIC_NAMES.len()],
+            samples: 0,
+            error: Some(error),
+            record,
+        }
+    }
+
+    fn done<const N: usize>(m: &Metrics<N>, record: Option<DynRecord>) -> Self {
+        let mut values = [[f64::NAN; MAX_JOINTS]; METRIC_NAMES.len()];
+        for (row, v) in values.iter_mut().zip(m.fields()) {
+            row[..N].copy_from_slice(v.as_slice());
+        }
+        Self {
+            joints: N,
+            values,
+            samples: m.samples,
+            error: None,
+            record,
+        }
+    }
+}
+
+fn run_one<const N: usize, P: Plant<N>>(
+    s: &Scenario<N, P>,
+    kind: ControllerKind,
+    window: (f64, f64),
+    records: bool,
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> Row
+where
+    DynRecord: From<Record<N>>,
+{
+    if !records {
+        return match s.run_metrics(kind, window, progress) {
+            Ok(m) => Row::done(&m, None),
+            Err(e) => Row::failed(N, e, None),
+        };
+    }
+    match s.run_with_progress(kind, progress) {
+        Ok(rec) => match rec.metrics(window) {
+            Ok(m) => Row::done(&m, Some(rec.into())),
+            Err(e) => Row::failed(N, e, Some(rec.into())),
+        },
+        // Nothing logged is lost: a failed run keeps the samples recorded before its error.
+        Err(failed) => Row::failed(N, failed.error, Some((*failed.record).into())),
+    }
+}
+
+fn run_job(job: &Job, window: (f64, f64), records: bool, cancel: &AtomicBool) -> Row {
+    let joints = on_scenario!(&job.scenario, s => s.config.tau_max.len());
+    if cancel.load(Ordering::Relaxed) {
+        return Row::failed(joints, refused("batch", 0.0, "cancelled"), None);
+    }
+    if let Some(e) = job.refused {
+        return Row::failed(joints, e, None);
+    }
+    let mut go_on = |_: usize, _: usize| !cancel.load(Ordering::Relaxed);
+    on_scenario!(&job.scenario, s => run_one(s, job.kind, window, records, &mut go_on))
+}
+
+fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
+    on_scenario!(s, s => apply_overrides(s, kind, overrides))
+}
+
+/// The scenario of a run entry: a `tlsmc._tlsmc.Scenario` or anything with one as `.raw`.
+fn scenario_of<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyScenario>> {
+    if let Ok(s) = obj.cast::<PyScenario>() {
+        return Ok(s.clone());
+    }
+    let raw = obj
+        .getattr("raw")
+        .map_err(|_| errors::wrong_type("scenario", "a tlsmc.Scenario", obj))?;
+    raw.cast_into::<PyScenario>()
+        .map_err(|e| errors::wrong_type("scenario", "a tlsmc.Scenario", &e.into_inner()))
+}
+
+fn parse_kind(i: usize, name: &Bound<'_, PyAny>) -> PyResult<ControllerKind> {
+    let text: String = name
+        .extract()
+        .map_err(|_| errors::wrong_type("controller", "a controller name", name))?;
+    ControllerKind::parse(&text).ok_or_else(|| {
+        errors::parameter(
+            "controller",
+            format!("run {i}: controller {text:?}: must be one of Proposed, RLTDE, MLTDE, PPPD"),
+        )
+    })
+}
+
+/// The runs as jobs, and the distinct scenario names they refer to.
+fn collect_jobs<'py>(py: Python<'py>, runs: &Bound<'py, PyAny>) -> PyResult<(Vec<Job>, Vec<Bound<'py, PyString>>)> {
+    let mut jobs = Vec::new();
+    let mut names: Vec<Bound<'py, PyString>> = Vec::new();
+    let mut name_of: HashMap<usize, usize> = HashMap::new();
+    for (i, entry) in runs.try_iter()?.enumerate() {
+        let entry = entry?;
+        let n = entry
+            .len()
+            .map_err(|_| errors::wrong_type("runs", "(scenario, controller[, overrides]) tuples", &entry))?;
+        if !(2..=3).contains(&n) {
+            return Err(errors::parameter(
+                "runs",
+                format!("run {i}: has {n} items: must be (scenario, controller) or (scenario, controller, overrides)"),
+            ));
+        }
+        let scenario = scenario_of(&entry.get_item(0)?)?;
+        let kind = parse_kind(i, &entry.get_item(1)?)?;
+        let mut inner = scenario.get().inner.clone();
+        let mut refusal = None;
+        if n == 3 {
+            let o = entry.get_item(2)?;
+            if !o.is_none() {
+                let d = o.cast::<PyDict>().map_err(|_| errors::wrong_type("overrides", "a dict", &o))?;
+                refusal = apply_dyn(&mut inner, Some(kind), d).map_err(|e| {
+                    let msg = format!("run {i}: {}", e.value(py));
+                    let err = errors::parameter("overrides", msg);
+                    err.set_cause(py, Some(e));
+                    err
+                })?;
+            }
+        }
+        let key = scenario.as_ptr() as usize;
+        let name = *name_of.entry(key).or_insert_with(|| {
+            names.push(PyString::new(py, &on_scenario!(&inner, s => s.name.clone())));
+            names.len() - 1
+        });
+        jobs.push(Job {
+            scenario: inner,
+            kind,
+            refused: refusal,
+            name,
+        });
+    }
+
+    Ok((jobs, names))
+}
+
+/// Thread pools by worker count, kept for the next batch (building one costs a few ms).
+static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+
+fn pool(workers: usize) -> PyResult<Arc<rayon::ThreadPool>> {
+    let mut pools = POOLS.lock().map_err(|_| PyRuntimeError::new_err("thread-pool cache poisoned"))?;
+    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == workers) {
+        return Ok(p.clone());
+    }
+    let p = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(workers)
+            .thread_name(|i| format!("tlsmc-batch-{i}"))
+            .build()
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot start {workers} batch workers: {e}")))?,
+    );
+    pools.push((workers, p.clone()));
+    Ok(p)
+}
+
+/// Runs every entry of `runs` — `(scenario, controller)` or `(scenario, controller, overrides)`
+/// — on `workers` threads (default: every core) with the interpreter released, and returns the
+/// table of metrics as a dict of columns (see `tlsmc.run_batch`, which wraps it).
+///
+/// Unknown names raise before any run starts; a run that fails is a row with its error.
+#[pyfunction]
+#[pyo3(signature = (runs, *, workers = None, keep = "metrics", window = (5.0, 8.0), progress = None))]
+pub fn run_batch<'py>(
+    py: Python<'py>,
+    runs: &Bound<'py, PyAny>,
+    workers: Option<usize>,
+    keep: &str,
+    window: (f64, f64),
+    progress: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let records = match keep {
+        "metrics" => false,
+        "records" => true,
+        other => {
+            return Err(errors::parameter(
+                "keep",
+                format!("parameter `keep` = {other:?}: must be \"metrics\" or \"records\""),
+            ))
+        }
+    };
+    if !(window.0.is_finite() && window.1.is_finite() && window.0 <= window.1) {
+        return Err(errors::parameter(
+            "window",
+            format!("parameter `window` = {window:?}: must be finite with start ≤ end"),
+        ));
+    }
+    let pool = match workers {
+        Some(0) => {
+            return Err(errors::parameter(
+                "workers",
+                "parameter `workers` = 0: must be ≥ 1 (None: every core)",
+            ))
+        }
+        Some(n) => Some(pool(n)?),
+        None => None,
+    };
+
+    // Everything that needs the interpreter happens here, before any run starts.
+    let (jobs, names) = collect_jobs(py, runs)?;
+    let progress = progress.map(|p| p.clone().unbind());
+    let total = jobs.len();
+    let done = AtomicUsize::new(0);
+    let cancel = AtomicBool::new(false);
+    let mut interrupt: Option<PyErr> = None;
+    let rows: Option<Vec<Row>> = py.detach(|| {
+        let (tx, rx) = mpsc::channel::<()>();
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                let work = || {
+                    jobs.par_iter()
+                        .map(|job| {
+                            let row = run_job(job, window, records, &cancel);
+                            done.fetch_add(1, Ordering::Relaxed);
+                            row
+                        })
+                        .collect::<Vec<Row>>()
+                };
+                let rows = match &pool {
+                    Some(p) => p.install(work),
+                    None => work(),
+                };
+                let _ = tx.send(());
+                rows
+            });
+            // This thread watches: Ctrl-C and the progress callback, ten times a second.
+            loop {
+                match rx.recv_timeout(Duration::from_millis(100)) {
+                    Ok(()) | Err(RecvTimeoutError::Disconnected) => break,
+                    Err(RecvTimeoutError::Timeout) if interrupt.is_none() => {
+                        let n = done.load(Ordering::Relaxed);
+                        let result = Python::attach(|py| {
+                            py.check_signals()?;
+                            match &progress {
+                                Some(cb) => cb.call1(py, (n, total)).map(drop),
+                                None => Ok(()),
+                            }
+                        });
+                        if let Err(e) = result {
+                            interrupt = Some(e);
+                            cancel.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    Err(RecvTimeoutError::Timeout) => {}
+                }
+            }
+            worker.join().ok()
+        })
+    });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    let rows = rows.ok_or_else(|| PyRuntimeError::new_err("a batch worker panicked; no results"))?;
+    table(py, &jobs, rows, &names, records)
+}
+
+/// The rows as columns: lists of names and errors, arrays of numbers.
+fn table<'py>(
+    py: Python<'py>,
+    jobs: &[Job],
+    mut rows: Vec<Row>,
+    names: &[Bound<'py, PyString>],
+    records: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let width = rows.iter().map(|r| r.joints).max().unwrap_or(1);
+    let out = PyDict::new(py);
+    let controllers: Vec<Bound<'py, PyString>> = ControllerKind::ALL.iter().map(|k| PyString::intern(py, k.name())).collect();
+    let kind_index = |k: ControllerKind| ControllerKind::ALL.iter().position(|&x| x == k).unwrap_or(0);
+    out.set_item("scenario", PyList::new(py, jobs.iter().map(|j| &names[j.name]))?)?;
+    out.set_item(
+        "controller",
+        PyList::new(py, jobs.iter().map(|j| &controllers[kind_index(j.kind)]))?,
+    )?;
+    out.set_item("joints", Array1::from_iter(rows.iter().map(|r| r.joints as u64)).into_pyarray(py))?;
+    for (m, name) in METRIC_NAMES.iter().enumerate() {
+        let flat: Vec<f64> = rows.iter().flat_map(|r| r.values[m][..width].iter().copied()).collect();
+        let a = Array2::from_shape_vec((rows.len(), width), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        out.set_item(*name, a.into_pyarray(py))?;
+    }
+    out.set_item("samples", Array1::from_iter(rows.iter().map(|r| r.samples as u64)).into_pyarray(py))?;
+    let mut kinds = Vec::with_capacity(rows.len());
+    let mut messages = Vec::with_capacity(rows.len());
+    for r in &rows {
+        if let Some(e) = r.error {
+            let err: PyErr = CoreError(e).into();
+            kinds.push(Some(err.get_type(py).name()?.to_string()));
+            messages.push(Some(err.value(py).str()?.to_string()));
+        } else {
+            kinds.push(None);
+            messages.push(None);
+        }
+    }
+    out.set_item("error_type", kinds)?;
+    out.set_item("error", messages)?;
+    if records {
+        let list = PyList::empty(py);
+        for r in &mut rows {
+            match r.record.take() {
+                Some(inner) => list.append(Py::new(py, PyRecord { inner })?)?,
+                None => list.append(py.None())?,
+            }
+        }
+        out.set_item("records", list)?;
+    }
+    Ok(out)
+}
+
+/// `Scenario.variant`: a copy of a scenario with overrides applied (raising on any refusal).
+pub fn variant(s: &PyScenario, overrides: &Bound<'_, PyDict>) -> PyResult<PyScenario> {
+    let mut inner = s.inner.clone();
+    if let Some(e) = apply_dyn(&mut inner, None, overrides)? {
+        return Err(CoreError(e).into());
+    }
+    Ok(PyScenario { inner })
+}
