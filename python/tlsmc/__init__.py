@@ -30,6 +30,7 @@ from tlsmc._tlsmc import (
     TwoLink,
     __version__,
 )
+from tlsmc.batch import BatchResult, run_batch
 from tlsmc.result import Metrics, Result
 from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, experiment, load, long_run, sim1, sim2
 
@@ -40,6 +41,7 @@ __all__ = [
     "MLTDE",
     "PPPD",
     "RLTDE",
+    "BatchResult",
     "Controller",
     "DivergedError",
     "InputError",
@@ -62,6 +64,7 @@ __all__ = [
     "experiment",
     "load",
     "long_run",
+    "run_batch",
     "sim1",
     "sim2",
 ]

@@ -14,10 +14,12 @@ __all__ = [
     "FRAME_LEN",
     "LOG_COLUMNS",
     "MAX_JOINTS",
+    "METRIC_NAMES",
     "MLTDE",
     "PPPD",
     "PROTOCOL_VERSION",
     "RLTDE",
+    "SCENARIO_OPTIONS",
     "SIGNALS",
     "STATUS_DROPPED",
     "STATUS_NO_COMMAND",
@@ -51,6 +53,7 @@ __all__ = [
     "long_run",
     "make_realtime",
     "reseal",
+    "run_batch",
     "sim1",
     "sim2",
 ]
@@ -58,6 +61,8 @@ __all__ = [
 __version__: Final[str]
 MAX_JOINTS: Final[int]
 SIGNALS: Final[list[str]]
+METRIC_NAMES: Final[list[str]]
+SCENARIO_OPTIONS: Final[list[str]]
 FRAME_LEN: Final[int]
 PROTOCOL_VERSION: Final[int]
 LOG_COLUMNS: Final[tuple[str, ...]]
@@ -377,7 +382,26 @@ class Scenario:
     def quantum(self) -> float | None: ...
     @property
     def cutoff_hz(self) -> float: ...
+    def variant(self, overrides: dict[str, Any]) -> Scenario: ...
+    @property
+    def measurement_delay(self) -> int: ...
+    @property
+    def torque_delay(self) -> int: ...
+    @property
+    def noise_theta(self) -> float: ...
+    @property
+    def noise_theta_dot(self) -> float: ...
+    @property
+    def noise_seed(self) -> int: ...
 
+def run_batch(
+    runs: Any,
+    *,
+    workers: int | None = None,
+    keep: str = "metrics",
+    window: tuple[float, float] = ...,
+    progress: Callable[[int, int], object] | None = None,
+) -> dict[str, Any]: ...
 def sim1() -> Scenario: ...
 def sim2() -> Scenario: ...
 def experiment() -> Scenario: ...

@@ -154,8 +154,21 @@ def _add_bridge(sub: SubParsers) -> None:
     add_bridge(sub)
 
 
+def _add_montecarlo(sub: SubParsers) -> None:
+    from tlsmc.montecarlo import add_montecarlo
+
+    add_montecarlo(sub)
+
+
+def _add_tune(sub: SubParsers) -> None:
+    from tlsmc.tune import add_tune
+
+    add_tune(sub)
+
+
 #: Subcommand registrars, in the order `tlsmc --help` lists them.
 SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_export, _add_target, _add_bridge]
+SUBCOMMANDS += [_add_tune, _add_montecarlo]
 
 
 def build_parser() -> argparse.ArgumentParser:

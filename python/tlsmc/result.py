@@ -24,19 +24,35 @@ SIGNALS: tuple[str, ...] = tuple(n for n in _tlsmc.SIGNALS if n != "t")
 
 @dataclass(frozen=True)
 class Metrics:
-    """Table 3's statistics of the tracking error over a time window, per joint, in degrees."""
+    """The metrics of a run over a time window, per joint (formulas: docs/metrics.md; the same
+    numbers a :func:`tlsmc.run_batch` row holds)."""
 
     ma_deg: FloatArray
-    """Maximum absolute error."""
+    """Maximum absolute tracking error (Table 3's MA), degrees."""
     rms_deg: FloatArray
-    """Root-mean-square error."""
+    """Root-mean-square tracking error (Table 3's RMS), degrees."""
     samples: int
     """Samples inside the window."""
     window: tuple[float, float]
+    iae_deg_s: FloatArray
+    """Integral of the absolute tracking error, degree-seconds."""
+    tau_rms: FloatArray
+    """Root-mean-square applied torque (control effort), N·m."""
+    chattering: FloatArray
+    """Total variation of the applied torque per second, N·m/s."""
+    saturation: FloatArray
+    """Fraction of samples with the torque at the actuator limit."""
+    recovery_s: FloatArray
+    """Seconds from the end of the first disturbance pulse until the error is back in its band
+    (NaN: no pulse; inf: not recovered within the run)."""
 
     def to_dict(self) -> dict[str, list[float]]:
-        """``{"ma_deg": [...], "rms_deg": [...]}`` with plain floats (for JSON)."""
+        """``{"ma_deg": [...], "rms_deg": [...]}``, Table 3's two, with plain floats (for JSON)."""
         return {"ma_deg": [float(v) for v in self.ma_deg], "rms_deg": [float(v) for v in self.rms_deg]}
+
+    def to_full_dict(self) -> dict[str, list[float]]:
+        """Every per-joint metric by name, with plain floats (NaN and inf as floats)."""
+        return {name: [float(v) for v in getattr(self, name)] for name in _tlsmc.METRIC_NAMES}
 
 
 class Result:
@@ -101,7 +117,8 @@ class Result:
         return out
 
     def metrics(self, window: tuple[float, float] = (5.0, 8.0)) -> Metrics:
-        """MA and RMS of the tracking error over ``window[0] <= t <= window[1]``, in degrees.
+        """Every metric over ``window[0] <= t <= window[1]`` (MA and RMS in degrees, …; see
+        :class:`Metrics`).
 
         Raises
         ------
@@ -110,7 +127,8 @@ class Result:
         """
         lo, hi = (float(window[0]), float(window[1]))
         m = self._record.metrics((lo, hi))
-        return Metrics(ma_deg=m["ma_deg"], rms_deg=m["rms_deg"], samples=int(m["samples"]), window=(lo, hi))
+        per_joint = {name: m[name] for name in _tlsmc.METRIC_NAMES}
+        return Metrics(samples=int(m["samples"]), window=(lo, hi), **per_joint)
 
     def plot(self, **kwargs: Any) -> Figure:
         """The standard four-panel figure (tracking, error, torque, gains); see

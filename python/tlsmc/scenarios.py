@@ -10,6 +10,12 @@ unbounded memory or time. The layout (see ``Scenario.to_toml`` for a full exampl
 
     [plant]
     model = "two-link"                       # or "joint-one"; then the model's parameters
+    [plant.scale]                            # optional: factors on the plant's parameters
+    mass = 1.0                               # every mass (and inertia)
+    length = 1.0                             # every length
+    friction = 1.0                           # every friction coefficient
+    [plant.payload]                          # optional: a point mass at the end effector (kg);
+    mass = 0.0                               # a single joint also needs its `radius` (m)
     [loop]
     ts = 0.001                               # also every controller's sample time
     substeps = 5
@@ -25,6 +31,12 @@ unbounded memory or time. The layout (see ``Scenario.to_toml`` for a full exampl
     model = "encoder"                        # or "ideal"
     ppr = 5760                               # or quantum = <rad>
     cutoff_hz = 50.0
+    delay = 0                                # optional: measurement delay (samples, 0..=64)
+    noise_theta = 0.0                        # optional: std of white position noise (rad)
+    noise_theta_dot = 0.0                    # optional: std of white velocity noise (rad/s)
+    noise_seed = 0
+    [actuator]
+    delay = 0                                # optional: torque (actuation) delay (samples)
     [disturbance]
     pulses = [{ joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 }]   # joint is 0-based
     [disturbance.poisson]                    # optional: seeded random pulses, added to `pulses`
@@ -35,6 +47,7 @@ unbounded memory or time. The layout (see ``Scenario.to_toml`` for a full exampl
     seed = 0
     [controller.proposed]                    # also rltde, mltde, pppd; absent keys: Table 2
     m_bar = 0.01
+    [montecarlo]                             # optional: see tlsmc.montecarlo
 
 Per-joint values are one number (every joint) or one per joint.
 """
@@ -241,7 +254,13 @@ class Scenario:
         The controllers :meth:`run_all` runs (default all four, in Table 3's order).
     """
 
-    def __init__(self, raw: _tlsmc.Scenario, *, controllers: Iterable[str] = CONTROLLERS) -> None:
+    def __init__(
+        self,
+        raw: _tlsmc.Scenario,
+        *,
+        controllers: Iterable[str] = CONTROLLERS,
+        montecarlo: Mapping[str, Any] | None = None,
+    ) -> None:
         if not isinstance(raw, _tlsmc.Scenario):
             raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.Scenario, got {type(raw).__name__}")
         self.raw = raw
@@ -255,6 +274,8 @@ class Scenario:
         if not names:
             raise ParameterError("parameter `controllers`: must name at least one controller")
         self.controllers: tuple[str, ...] = tuple(names)
+        #: The scenario file's ``[montecarlo]`` table (checked), if it has one.
+        self.montecarlo: dict[str, Any] | None = dict(montecarlo) if montecarlo is not None else None
 
     def __repr__(self) -> str:
         names = ", ".join(self.controllers)
@@ -332,6 +353,10 @@ class Scenario:
             sensor = {"model": "ideal"}
         else:
             sensor = {"model": "encoder", "quantum": raw.quantum, "cutoff_hz": raw.cutoff_hz}
+        if raw.measurement_delay:
+            sensor["delay"] = raw.measurement_delay
+        if raw.noise_theta or raw.noise_theta_dot:
+            sensor.update(noise_theta=raw.noise_theta, noise_theta_dot=raw.noise_theta_dot, noise_seed=raw.noise_seed)
         tau_max = _tolist(raw.tau_max)
         controllers: dict[str, Any] = {}
         for key in _CONTROLLER_CLASSES:
@@ -359,6 +384,8 @@ class Scenario:
                 "offset": _tolist(ref.offset),
             },
             "sensor": sensor,
+            **({"actuator": {"delay": raw.torque_delay}} if raw.torque_delay else {}),
+            **({"montecarlo": self.montecarlo} if self.montecarlo else {}),
             "disturbance": {
                 "pulses": [
                     {"joint": j, "start": s, "width": w, "amplitude": a} for (j, s, w, a) in raw.disturbance.pulses
@@ -415,7 +442,19 @@ class Scenario:
         r.known(
             doc,
             "",
-            ["name", "controllers", "plant", "loop", "initial", "reference", "sensor", "disturbance", "controller"],
+            [
+                "name",
+                "controllers",
+                "plant",
+                "loop",
+                "initial",
+                "reference",
+                "sensor",
+                "actuator",
+                "disturbance",
+                "controller",
+                "montecarlo",
+            ],
         )
 
         name = doc.get("name", Path(source).stem if source.endswith(".toml") else "scenario")
@@ -438,8 +477,15 @@ class Scenario:
             r.fail("plant.model", f"must be one of {', '.join(_PLANTS)}", model)
         plant_cls, n = _PLANTS[model]
         plant_keys = list(plant_cls().params)
-        r.known(plant_t, "plant", ["model", *plant_keys])
+        r.known(plant_t, "plant", ["model", *plant_keys, "scale", "payload"])
         plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
+        options: dict[str, Any] = {}
+        scale_t = r.table(plant_t, "scale", "plant", ["mass", "length", "friction"], required=False)
+        for k in scale_t:
+            options[f"plant.scale.{k}"] = r.number(scale_t, k, "plant.scale", positive=k != "friction", lo=0.0)
+        payload_t = r.table(plant_t, "payload", "plant", ["mass", "radius"], required=False)
+        for k in payload_t:
+            options[f"plant.payload.{k}"] = r.number(payload_t, k, "plant.payload", lo=0.0)
         plant = _build(r, "plant", lambda: plant_cls(**plant_kw))
 
         loop_t = r.table(doc, "loop", "", ["ts", "substeps", "duration", "tau_max"], required=True)
@@ -460,12 +506,23 @@ class Scenario:
         ref_kw = {k: r.vector(ref_t, k, "reference", n, default=0.0) for k in ("amplitude", "omega", "phase", "offset")}
         reference = _build(r, "reference", lambda: _tlsmc.Sinusoid(joints=n, **ref_kw))
 
-        sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz"], required=False)
+        loop_options = ["delay", "noise_theta", "noise_theta_dot", "noise_seed"]
+        sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz", *loop_options], required=False)
         sensor_model = sens_t.get("model", "ideal")
         quantum: float | None = None
         cutoff_hz = math.inf
+        for k in loop_options:
+            if k in sens_t:
+                if k in ("delay", "noise_seed"):
+                    hi = 64 if k == "delay" else 2**64 - 1
+                    options[f"sensor.{k}"] = r.integer(sens_t, k, "sensor", default=None, lo=0, hi=hi)
+                else:
+                    options[f"sensor.{k}"] = r.number(sens_t, k, "sensor", lo=0.0)
+        act_t = r.table(doc, "actuator", "", ["delay"], required=False)
+        if "delay" in act_t:
+            options["actuator.delay"] = r.integer(act_t, "delay", "actuator", default=None, lo=0, hi=64)
         if sensor_model == "ideal":
-            r.known(sens_t, "sensor", ["model"])
+            r.known(sens_t, "sensor", ["model", *loop_options])
         elif sensor_model == "encoder":
             if ("quantum" in sens_t) == ("ppr" in sens_t):
                 r.fail("sensor", "an encoder needs exactly one of `quantum` (rad) or `ppr` (pulses per revolution)")
@@ -527,7 +584,14 @@ class Scenario:
                 **built,
             ),
         )
-        return cls(raw, controllers=controllers)
+        if options:
+            raw = _build(r, "plant/sensor/actuator options", lambda: raw.variant(options))
+        montecarlo = None
+        if "montecarlo" in doc:
+            from tlsmc.montecarlo import read_montecarlo
+
+            montecarlo = read_montecarlo(r, doc["montecarlo"], n, raw)
+        return cls(raw, controllers=controllers, montecarlo=montecarlo)
 
 
 def _build(r: _Reader, table: str, make: Callable[[], Any]) -> Any:

@@ -339,9 +339,9 @@ fn collect_jobs<'py>(py: Python<'py>, runs: &Bound<'py, PyAny>) -> PyResult<(Vec
             let o = entry.get_item(2)?;
             if !o.is_none() {
                 let d = o.cast::<PyDict>().map_err(|_| errors::wrong_type("overrides", "a dict", &o))?;
+                // The same exception class, its message prefixed with the run's index.
                 refusal = apply_dyn(&mut inner, Some(kind), d).map_err(|e| {
-                    let msg = format!("run {i}: {}", e.value(py));
-                    let err = errors::parameter("overrides", msg);
+                    let err = PyErr::from_type(e.get_type(py), format!("run {i}: {}", e.value(py)));
                     err.set_cause(py, Some(e));
                     err
                 })?;

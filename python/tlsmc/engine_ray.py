@@ -1,0 +1,139 @@
+"""The Ray engine of :func:`tlsmc.run_batch`: chunks of runs as Ray core tasks, on one machine or a cluster.
+
+Needs the ``ray`` extra (``pip install tlsmc[ray]``); Ray is imported only here. The engine
+sets ``RAY_USAGE_STATS_ENABLED=0`` before importing Ray, starts a local Ray (dashboard off, on
+127.0.0.1) unless Ray is already initialised or an ``address`` is given, and checks that an
+address answers before any run is sent.
+
+Each task carries :data:`CHUNK` runs (Ray's per-task overhead is about a millisecond; a sim1 run
+is about 5 ms, so a chunk of hundreds keeps the overhead well under 1 %). Scenarios travel as
+scenario-file text, which reads back to a scenario that runs bit for bit the same; every
+worker runs its chunk with the local engine on one thread, so the numbers equal the local
+engine's exactly.
+
+Workers need tlsmc importable. Either install it on every node (the same version as the
+driver: ``pip install tlsmc`` into the nodes' Python, or a shared environment as on a single
+machine), or let Ray ship it: call ``ray.init(address=..., runtime_env={"pip": ["tlsmc==X.Y.Z"]})``
+(or ``{"py_modules": [...]}`` with a built wheel) yourself before ``run_batch(..., engine="ray")``;
+the engine then uses that connection as it is.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from tlsmc._tlsmc import ParameterError
+
+__all__ = ["CHUNK", "connect", "run_batch_ray"]
+
+CHUNK = 500
+"""Runs per Ray task."""
+CONNECT_TIMEOUT = 5.0
+"""Seconds an address has to accept a TCP connection before it is declared not answering."""
+
+
+def _check_address(address: str) -> None:
+    """Raises ParameterError unless ``host:port`` (optionally ``ray://``) accepts a connection."""
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ParameterError(f"parameter `address` = {address!r}: must be HOST:PORT (or ray://HOST:PORT)")
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT):
+            pass
+    except OSError as e:
+        raise ParameterError(
+            f"parameter `address` = {address!r}: no Ray cluster answers there ({e.strerror or e}); start one with "
+            "`ray start --head` or leave the address out for a local one"
+        ) from e
+
+
+def connect(address: str | None = None) -> Any:
+    """The ``ray`` module, initialised: an existing connection, the cluster at ``address``, or a
+    new local Ray on 127.0.0.1 with the dashboard off."""
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    try:
+        import ray
+    except ImportError as e:
+        raise ParameterError("engine 'ray' needs Ray: pip install 'tlsmc[ray]'") from e
+    if ray.is_initialized():
+        return ray
+    if address is not None:
+        _check_address(address)
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
+    else:
+        ray.init(
+            include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False, logging_level=logging.WARNING
+        )
+    return ray
+
+
+def _run_chunk(texts: list[str], chunk: list[tuple[int, str, Any]], keep: str, window: tuple[float, float]) -> Any:
+    """A Ray task: rebuilds the chunk's scenarios from their file text and runs it locally."""
+    from tlsmc.batch import run_batch
+    from tlsmc.scenarios import Scenario
+
+    scenarios = {i: Scenario.from_toml_string(texts[i], source=f"scenario {i}") for i in {c[0] for c in chunk}}
+    table = run_batch([(scenarios[i], c, o) for i, c, o in chunk], workers=1, keep=keep, window=window, progress=False)
+    return table.columns
+
+
+def run_batch_ray(
+    runs: Sequence[Any],
+    *,
+    keep: str,
+    window: tuple[float, float],
+    address: str | None,
+    progress: bool | Callable[[int, int], object] | None,
+) -> dict[str, Any]:
+    """Runs ``runs`` as Ray tasks of :data:`CHUNK` runs; returns the table's columns in order."""
+    from tlsmc.batch import _concat
+    from tlsmc.progress import ProgressBar
+    from tlsmc.scenarios import Scenario
+
+    if keep != "metrics":
+        raise ParameterError('engine "ray" keeps metrics only: use keep="metrics" (records stay on the workers)')
+    texts: list[str] = []
+    index: dict[int, int] = {}
+    items: list[tuple[int, str, Any]] = []
+    for run in runs:
+        sc = run[0]
+        key = id(sc)
+        if key not in index:
+            wrapped = sc if isinstance(sc, Scenario) else Scenario(sc)
+            index[key] = len(texts)
+            texts.append(wrapped.to_toml())
+        items.append((index[key], run[1], run[2] if len(run) == 3 else None))
+    ray = connect(address)
+    task = ray.remote(num_cpus=1)(_run_chunk)
+    texts_ref = ray.put(texts)
+    chunks = [items[i : i + CHUNK] for i in range(0, len(items), CHUNK)]
+    refs = [task.remote(texts_ref, c, keep, window) for c in chunks]
+    total = len(items)
+    show = progress if isinstance(progress, bool) else progress is None and total >= 100
+    bar = ProgressBar(total, f"batch of {total} runs on Ray") if show and not callable(progress) else None
+    sizes = {ref: len(c) for ref, c in zip(refs, chunks, strict=True)}
+    pending = list(refs)
+    done = 0
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+            done += sum(sizes[r] for r in ready)
+            if bar is not None:
+                bar.update(done)
+            elif callable(progress):
+                progress(done, total)
+        parts = ray.get(refs)
+    except BaseException:
+        for r in pending:
+            ray.cancel(r)
+        if bar is not None:
+            bar.close(failed=True)
+        raise
+    if bar is not None:
+        bar.close()
+    return _concat(parts)

@@ -1,0 +1,448 @@
+"""Equal-effort tuning: every controller tuned by Optuna with the same sampler, seed and trial
+budget on a training scenario, then judged on held-out scenarios it was not tuned on.
+
+Needs the ``tune`` extra (``pip install tlsmc[tune]``); Optuna is imported only when tuning.
+Trials are evaluated in batches through :func:`tlsmc.run_batch` (ask-and-tell), so every core
+works. The search spaces are :data:`SEARCH_SPACES`; the objectives :data:`OBJECTIVES`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tlsmc._tlsmc import ParameterError
+from tlsmc._toml import dumps
+from tlsmc.batch import BatchResult, Run, run_batch
+
+if TYPE_CHECKING:
+    from tlsmc.scenarios import Scenario
+
+__all__ = [
+    "FAILED",
+    "OBJECTIVES",
+    "SEARCH_SPACES",
+    "TuneReport",
+    "check_search_space",
+    "held_out",
+    "objective_values",
+    "tune",
+]
+
+#: Each controller's search space: parameter -> (low, high) factor on the scenario's value of
+#: that parameter, sampled log-uniformly (a per-joint parameter keeps its ratio between joints).
+#: Every tunable gain, rate and nominal value of the law is in; the loop's `ts` and `tau_max`,
+#: integer exponents and optional bounds are not. Ranges span 1/10..10 around the defaults
+#: except where a validation rule or the meaning of the parameter limits them: the TDE nominal
+#: inertia (1/5..5: far below it the TDE loop is unstable by construction), RLTDE's `alpha`
+#: (an angle in (0, π/2]: at most ×1), PPPD's `rho_inf` (must stay below `rho0`) and `kappa` (in (0, 1]).
+SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {
+    "Proposed": {
+        "m_bar": (0.2, 5.0),
+        "k0_bar": (0.1, 10.0),
+        "k1_bar": (0.1, 10.0),
+        "k2_bar": (0.1, 10.0),
+        "eta0": (0.1, 10.0),
+        "eta1": (0.1, 10.0),
+        "eta2": (0.1, 10.0),
+        "xi_s": (0.1, 10.0),
+        "xi_e": (0.1, 10.0),
+        "xi_0": (0.1, 10.0),
+    },
+    "RLTDE": {
+        "m_bar": (0.2, 5.0),
+        "kc0": (0.1, 10.0),
+        "kc1": (0.1, 10.0),
+        "kc2_init": (0.1, 10.0),
+        "chi": (0.1, 10.0),
+        "phi": (0.1, 10.0),
+        "alpha": (0.1, 1.0),
+    },
+    "MLTDE": {
+        "m_bar_min": (0.2, 5.0),
+        "k0": (0.1, 10.0),
+        "alpha": (0.1, 10.0),
+        "delta": (0.1, 10.0),
+    },
+    "PPPD": {
+        "rho_inf": (0.2, 5.0),
+        "gamma": (0.1, 10.0),
+        "kappa": (0.1, 1.0),
+        "kv": (0.1, 10.0),
+        "kp": (0.1, 10.0),
+        "k_eps": (0.1, 10.0),
+    },
+}
+
+FAILED = 1e3
+"""Objective of a failed run (diverged, refused): far above any run that finished (degrees)."""
+CHATTER_WEIGHT = 1e-3
+"""λ of the default objective, degree-seconds: the torque's total variation per second,
+relative to the actuator limit, costs λ degrees per 1/s. A torque flipping between the limits
+every millisecond costs 2 degrees; sim1's default Proposed (≈ 0.5/s) costs 0.0005 degrees."""
+
+
+def _mean_rms(t: BatchResult, tau_max: np.ndarray) -> np.ndarray:
+    return np.nanmean(t["rms_deg"], axis=1)  # type: ignore[no-any-return]
+
+
+def _rms_chatter(t: BatchResult, tau_max: np.ndarray) -> np.ndarray:
+    j = tau_max.size
+    chatter = np.nanmean(t["chattering"][:, :j] / tau_max, axis=1)
+    return np.nanmean(t["rms_deg"], axis=1) + CHATTER_WEIGHT * chatter  # type: ignore[no-any-return]
+
+
+def _mean_ma(t: BatchResult, tau_max: np.ndarray) -> np.ndarray:
+    return np.nanmean(t["ma_deg"], axis=1)  # type: ignore[no-any-return]
+
+
+def _mean_iae(t: BatchResult, tau_max: np.ndarray) -> np.ndarray:
+    return np.nanmean(t["iae_deg_s"], axis=1)  # type: ignore[no-any-return]
+
+
+#: Objectives by name (lower is better), over the metrics window, mean over joints:
+#: ``rms+chattering`` (default) = mean RMS error (deg) + ``CHATTER_WEIGHT`` × mean(chattering /
+#: tau_max); ``rms`` = mean RMS error; ``ma`` = mean max |e|; ``iae`` = mean integral of |e|.
+#: A failed run scores :data:`FAILED`.
+OBJECTIVES: dict[str, Callable[[BatchResult, np.ndarray], np.ndarray]] = {
+    "rms+chattering": _rms_chatter,
+    "rms": _mean_rms,
+    "ma": _mean_ma,
+    "iae": _mean_iae,
+}
+
+
+def objective_values(table: BatchResult, objective: str, tau_max: np.ndarray) -> np.ndarray:
+    """The objective of every row of a batch table; failed or non-finite rows score FAILED."""
+    v = OBJECTIVES[objective](table, np.asarray(tau_max, dtype=float))
+    out: np.ndarray = np.where(table.ok & np.isfinite(v), v, FAILED)
+    return out
+
+
+def _defaults(scenario: Scenario, controller: str) -> dict[str, Any]:
+    return dict(scenario.raw.controller(controller).params)
+
+
+def check_search_space(
+    scenario: Scenario, controller: str, space: Mapping[str, tuple[float, float]]
+) -> dict[str, tuple[float, float]]:
+    """Checks a search space against the controller's parameters and validation rules: every
+    name must be a parameter, every range finite with 0 < low <= high, and the controller must
+    build at each end of each range. Raises :class:`ParameterError` naming the key and rule."""
+    from tlsmc.scenarios import CONTROLLERS
+
+    if controller not in SEARCH_SPACES and controller not in CONTROLLERS:
+        raise ParameterError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    defaults = _defaults(scenario, controller)
+    out = {}
+    for name, rng in space.items():
+        if name not in defaults:
+            raise ParameterError(
+                f"search space of {controller}: `{name}` is not one of its parameters ({', '.join(defaults)})"
+            )
+        lo, hi = float(rng[0]), float(rng[1])
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise ParameterError(f"search space of {controller}: `{name}` = {rng}: must be finite with 0 < low <= high")
+        base = defaults[name]
+        if base is None or isinstance(base, int):
+            raise ParameterError(f"search space of {controller}: `{name}` is not a tunable number")
+        for factor in (lo, hi):
+            try:
+                key = f"controller.{controller.lower()}.{name}"
+                value = _overrides({name: base}, {name: factor})[name]
+                scenario.raw.variant({key: value}).controller(controller)
+            except ValueError as e:
+                raise ParameterError(
+                    f"search space of {controller}: `{name}` × {factor:g} breaks a validation rule: {e}"
+                ) from e
+        out[name] = (lo, hi)
+    return out
+
+
+def held_out(scenario: Scenario) -> list[tuple[str, Scenario]]:
+    """Scenarios a tuned controller is judged on besides its training one: a faster trajectory,
+    a disturbance pulse, and a perturbed plant with a one-sample measurement delay."""
+    from tlsmc.scenarios import Scenario
+
+    base = scenario.to_dict()
+    fast = copy.deepcopy(base)
+    fast["name"] = f"{scenario.name}-fast"
+    fast["reference"]["omega"] = [1.5 * w for w in fast["reference"]["omega"]]
+    fast["reference"]["amplitude"] = [0.8 * a for a in fast["reference"]["amplitude"]]
+    pulse = copy.deepcopy(base)
+    pulse["name"] = f"{scenario.name}-pulse"
+    joint = scenario.joints - 1
+    amp = 0.5 * float(np.asarray(scenario.raw.tau_max)[joint])
+    start = min(6.0, 0.6 * scenario.duration)
+    pulse["disturbance"] = {"pulses": [{"joint": joint, "start": start, "width": 0.2, "amplitude": amp}]}
+    perturbed = scenario.raw.variant({"plant.scale.mass": 1.2, "plant.scale.friction": 1.5, "sensor.delay": 1})
+    return [
+        ("fast", Scenario.from_dict(fast, source=fast["name"])),
+        ("pulse", Scenario.from_dict(pulse, source=pulse["name"])),
+        ("perturbed", Scenario(perturbed)),
+    ]
+
+
+@dataclass
+class TuneResult:
+    """One controller's tuning: the best parameters, the objective per trial, and the scores."""
+
+    controller: str
+    params: dict[str, Any]
+    factors: dict[str, float]
+    history: list[float]
+    default_score: float
+    tuned_score: float
+    held_out: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+@dataclass
+class TuneReport:
+    scenario: str
+    trials: int
+    seed: int
+    objective: str
+    results: dict[str, TuneResult]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario,
+            "trials": self.trials,
+            "seed": self.seed,
+            "objective": self.objective,
+            "sampler": "optuna TPESampler(seed, constant_liar=True), batches evaluated by run_batch",
+            "controllers": {
+                c: {
+                    "default": r.default_score,
+                    "tuned": r.tuned_score,
+                    "factors": r.factors,
+                    "params": {k: _plain(v) for k, v in r.params.items()},
+                    "held_out": r.held_out,
+                    "history": r.history,
+                }
+                for c, r in self.results.items()
+            },
+        }
+
+    def markdown(self) -> str:
+        lines = [
+            f"# Equal-effort tuning on {self.scenario}",
+            "",
+            f"{self.trials} trials per controller, seed {self.seed}, objective `{self.objective}` (lower is better).",
+            "",
+        ]
+        held = sorted({h for r in self.results.values() for h in r.held_out})
+        head = ["controller", "train default", "train tuned", *[f"{h} default / tuned" for h in held]]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for c, r in self.results.items():
+            cells = [c, f"{r.default_score:.4g}", f"{r.tuned_score:.4g}"]
+            cells += [f"{r.held_out[h]['default']:.4g} / {r.held_out[h]['tuned']:.4g}" for h in held]
+            lines.append("| " + " | ".join(cells) + " |")
+        return "\n".join(lines) + "\n"
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return [float(x) for x in v]
+    return v
+
+
+def _score(runs: list[Run], objective: str, tau_max: np.ndarray, **kw: Any) -> np.ndarray:
+    return objective_values(run_batch(runs, progress=False, **kw), objective, tau_max)
+
+
+def _overrides(defaults: Mapping[str, Any], factors: Mapping[str, float]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, f in factors.items():
+        base = np.asarray(defaults[k], dtype=float)
+        out[k] = float(base) * f if base.ndim == 0 else base * f
+    return out
+
+
+def tune(
+    scenario: Scenario,
+    *,
+    controllers: Sequence[str] | None = None,
+    trials: int = 300,
+    seed: int = 0,
+    objective: str = "rms+chattering",
+    batch: int = 16,
+    spaces: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
+    held: Sequence[tuple[str, Scenario]] | None = None,
+    engine: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+) -> TuneReport:
+    """Tunes each controller with the same Optuna sampler, seed and trial budget.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The training scenario (its metrics window: 5–8 s, or the whole run if shorter).
+    controllers : sequence of str, optional
+        Default: all four.
+    trials : int
+        Trials per controller (the same for each).
+    seed : int
+        Seed of every controller's sampler.
+    objective : str
+        A key of :data:`OBJECTIVES`.
+    batch : int
+        Trials asked at a time and evaluated in one :func:`run_batch`.
+    spaces : mapping, optional
+        Search spaces replacing :data:`SEARCH_SPACES` (checked by :func:`check_search_space`).
+    held : sequence of (label, Scenario), optional
+        Held-out scenarios (default: :func:`held_out`).
+    """
+    from tlsmc.scenarios import CONTROLLERS, Scenario
+
+    if objective not in OBJECTIVES:
+        raise ParameterError(f"parameter `objective` = {objective!r}: must be one of {', '.join(OBJECTIVES)}")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ParameterError(f"parameter `trials` = {trials!r}: must be an integer >= 1")
+    if not 1 <= batch <= 4096:
+        raise ParameterError(f"parameter `batch` = {batch}: must be in 1..=4096")
+    names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else CONTROLLERS
+    all_spaces = dict(SEARCH_SPACES)
+    if spaces is not None:
+        for c in spaces:
+            if c not in SEARCH_SPACES:
+                raise ParameterError(f"parameter `spaces`: unknown controller {c!r}")
+        all_spaces.update({c: dict(v) for c, v in spaces.items()})
+    checked = {c: check_search_space(scenario, c, all_spaces[c]) for c in names}
+    held = list(held) if held is not None else held_out(scenario)
+    window = (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)
+    kw: dict[str, Any] = {"window": window, "engine": engine, "address": address}
+    if engine == "local":
+        kw["workers"] = workers
+    tau_max = np.asarray(scenario.raw.tau_max, dtype=float)
+
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    results: dict[str, TuneResult] = {}
+    for c in names:
+        space = checked[c]
+        defaults = _defaults(scenario, c)
+        sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+        study = optuna.create_study(direction="minimize", sampler=sampler)
+        history: list[float] = []
+        while len(history) < trials:
+            asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
+            factors = [{p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in space.items()} for t in asked]
+            runs: list[Run] = [(scenario, c, _overrides(defaults, f)) for f in factors]
+            for t, v in zip(asked, _score(runs, objective, tau_max, **kw), strict=True):
+                study.tell(t, float(v))
+                history.append(float(v))
+        best = dict(study.best_params)
+        tuned = _overrides(defaults, best)
+        scores = _score([(scenario, c, None), (scenario, c, tuned)], objective, tau_max, **kw)
+        held_scores: dict[str, dict[str, float]] = {}
+        for label, h in held:
+            h_tau = np.asarray(h.raw.tau_max, dtype=float)
+            hw = (5.0, 8.0) if h.duration >= 8.0 else (0.0, h.duration)
+            hv = _score([(h, c, None), (h, c, tuned)], objective, h_tau, **{**kw, "window": hw})
+            held_scores[label] = {"default": float(hv[0]), "tuned": float(hv[1])}
+        params = {**defaults, **{k: v for k, v in tuned.items()}}
+        results[c] = TuneResult(c, params, best, history, float(scores[0]), float(scores[1]), held_scores)
+    return TuneReport(scenario.name, trials, seed, objective, results)
+
+
+def tuned_scenario(scenario: Scenario, result: TuneResult) -> Scenario:
+    """The training scenario with one controller's tuned parameters."""
+    key = f"controller.{result.controller.lower()}."
+    return type(scenario)(
+        scenario.raw.variant({key + k: v for k, v in result.params.items() if k in result.factors}),
+        controllers=[result.controller],
+    )
+
+
+def write(report: TuneReport, scenario: Scenario, out: Path, *, figure: bool = True) -> list[Path]:
+    """DIR/<scenario>_<controller>_tuned.toml per controller, tune_report.json and .md, and
+    tune_convergence.png (best objective against trial, one line per controller)."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for c, r in report.results.items():
+        path = out / f"{scenario.name}_{c}_tuned.toml"
+        doc = tuned_scenario(scenario, r).to_dict()
+        path.write_text(dumps(doc, header=f"{scenario.name} with {c} tuned by `tlsmc tune` ({report.trials} trials)"))
+        written.append(path)
+    js = out / "tune_report.json"
+    js.write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
+    md = out / "tune_report.md"
+    md.write_text(report.markdown(), encoding="utf-8")
+    written += [js, md]
+    if figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for c, r in report.results.items():
+            ax.plot(np.arange(1, len(r.history) + 1), np.minimum.accumulate(r.history), label=c)
+        ax.set_yscale("log")
+        ax.set_xlabel("trial")
+        ax.set_ylabel(f"best objective ({report.objective})")
+        ax.set_title(f"{report.scenario}: equal-effort tuning, seed {report.seed}")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+        fig.tight_layout()
+        png = out / "tune_convergence.png"
+        fig.savefig(png, dpi=100)
+        plt.close(fig)
+        written.append(png)
+    return written
+
+
+def add_tune(sub: Any) -> None:
+    """Registers `tlsmc tune` (see :mod:`tlsmc.cli`)."""
+    p = sub.add_parser(
+        "tune",
+        help="tune every controller with the same Optuna budget; judge on held-out scenarios",
+        description="Tunes each controller's parameters (search spaces: tlsmc.tune.SEARCH_SPACES, docs/tuning.md) "
+        "with the same Optuna sampler, seed and number of trials on SCENARIO, then scores default and tuned "
+        "gains on held-out scenarios. Needs tlsmc[tune].",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="training scenario: a .toml file or a built-in name")
+    p.add_argument("--controllers", default="all", help="comma-separated names, or all (default)")
+    p.add_argument("--trials", type=int, default=300, help="trials per controller (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every sampler (default 0)")
+    p.add_argument("--objective", default="rms+chattering", choices=list(OBJECTIVES), help="what is minimised")
+    p.add_argument("--batch", type=int, default=16, help="trials evaluated per batch (default 16)")
+    p.add_argument("--out", default="tlsmc-tune", metavar="DIR", help="output folder")
+    p.add_argument("--engine", choices=("local", "ray"), default="local")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local one)")
+    p.add_argument("--no-figure", action="store_true", help="skip the convergence figure")
+    p.set_defaults(handler=_tune_cli)
+
+
+def _tune_cli(args: argparse.Namespace) -> int:
+    from tlsmc.montecarlo import load_scenario
+
+    sc = load_scenario(args.scenario)
+    controllers = (
+        None if args.controllers.strip().lower() == "all" else [c.strip() for c in args.controllers.split(",")]
+    )
+    report = tune(
+        sc,
+        controllers=controllers,
+        trials=args.trials,
+        seed=args.seed,
+        objective=args.objective,
+        batch=args.batch,
+        engine=args.engine,
+        address=args.address,
+    )
+    written = write(report, sc, Path(args.out), figure=not args.no_figure)
+    print(report.markdown())
+    print(f"wrote {len(written)} files to {args.out}/")
+    return 0

@@ -1,0 +1,93 @@
+"""tlsmc montecarlo (python/tlsmc/montecarlo.py): the [montecarlo] table, seeded variants, the
+summary and the files of the command."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tlsmc
+from tlsmc.cli import main
+from tlsmc.montecarlo import draw_variants, montecarlo
+
+SMALL = """
+name = "mc-small"
+[plant]
+model = "two-link"
+[loop]
+duration = 1.0
+tau_max = 200.0
+[initial]
+theta = [0.1, 0.4]
+[reference]
+amplitude = [0.6, 0.5]
+omega = [1.5707963267948966, 1.5707963267948966]
+phase = [0.0, 1.5707963267948966]
+[montecarlo]
+runs = 12
+window = [0.5, 1.0]
+mass = [0.8, 1.2]
+friction = [0.5, 1.5]
+payload = [0.0, 1.0]
+delay = [0, 2]
+noise_theta = [0.0, 1e-4]
+ppr = [2048, 5760]
+"""
+
+
+@pytest.fixture(scope="module")
+def small():
+    return tlsmc.Scenario.from_toml_string(SMALL, source="small.toml")
+
+
+def test_variants_are_seeded_and_inside_their_ranges(small):
+    a = draw_variants(small.montecarlo, 50, 3)
+    assert a == draw_variants(small.montecarlo, 50, 3)
+    assert a != draw_variants(small.montecarlo, 50, 4)
+    assert all(0.8 <= v["plant.scale.mass"] <= 1.2 and v["sensor.delay"] in (0, 1, 2) for v in a)
+    assert {v["sensor.delay"] for v in a} == {0, 1, 2}
+    assert {v["sensor.ppr"] for v in a} == {2048.0, 5760.0}
+
+
+def test_every_controller_runs_the_same_variants(small):
+    mc = montecarlo(small, progress=False)
+    assert len(mc.table) == 12 * 4
+    assert set(mc.summary) == set(tlsmc.CONTROLLERS)
+    # Row 4k + j is variant k under controller j: rerun one by hand.
+    k, j = 5, 2
+    row = 4 * k + j
+    c = mc.table["controller"][row]
+    v = mc.variants[k]
+    lone = tlsmc.Scenario(small.raw.variant(v)).run(c).metrics((0.5, 1.0))
+    np.testing.assert_array_equal(mc.table["rms_deg"][row], lone.rms_deg)
+    entry = mc.summary[c]
+    assert entry["runs"] == 12
+    rms = mc.table["rms_deg"][np.array(mc.table["controller"]) == c][:, 0]
+    assert entry["rms_deg"][0]["median"] == pytest.approx(float(np.median(rms)))
+    assert entry["rms_deg"][0]["worst"] == pytest.approx(float(rms.max()))
+
+
+def test_impossible_distributions_are_refused_when_read():
+    bad = SMALL.replace("mass = [0.8, 1.2]", "mass = [-0.2, 1.2]")
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.mass.*impossible plant"):
+        tlsmc.Scenario.from_toml_string(bad)
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.delay"):
+        tlsmc.Scenario.from_toml_string(SMALL.replace("delay = [0, 2]", "delay = [0, 100]"))
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.spread"):
+        tlsmc.Scenario.from_toml_string(SMALL + "spread = 2\n")
+    with pytest.raises(tlsmc.ScenarioError, match="lo must be <= hi"):
+        tlsmc.Scenario.from_toml_string(SMALL.replace("friction = [0.5, 1.5]", "friction = [1.5, 0.5]"))
+
+
+def test_command_writes_rows_summary_and_box_plots(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    assert main(["montecarlo", str(path), "--runs", "6", "--seed", "1", "--out", str(out)]) == 0
+    lines = (out / "mc-small_montecarlo.csv").read_text().splitlines()
+    assert len(lines) == 1 + 6 * 4
+    summary = json.loads((out / "mc-small_montecarlo_summary.json").read_text())
+    assert summary["variants"] == 6
+    assert summary["summary"]["Proposed"]["failures"] == 0
+    assert (out / "mc-small_montecarlo_rms_deg.png").stat().st_size > 1000
+    assert "| Proposed | rms_deg | 1 |" in (out / "mc-small_montecarlo_summary.md").read_text()
