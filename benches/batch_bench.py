@@ -217,17 +217,22 @@ def ray_engine(quick: bool) -> dict[str, Any]:
     }
 
 
+# The child reads its own high-water mark (VmHWM, per process image; ru_maxrss would carry the
+# parent's peak across exec on Linux).
 _MEMORY_CHILD = """
-import resource, sys, time, tlsmc
+import sys, time, tlsmc
+def hwm():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
 n = int(sys.argv[1])
 s = tlsmc.Scenario(tlsmc.sim1().raw.variant({"loop.duration": 0.005}))
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = hwm()
 t = time.perf_counter()
 table = tlsmc.run_batch(((s, "PPPD") for _ in range(n)), window=(0.0, 0.005), progress=False)
 dt = time.perf_counter() - t
 assert len(table) == n and table.failures == 0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(before * 1024, peak * 1024, dt)
+print(before, hwm(), dt)
 """
 
 

@@ -154,3 +154,31 @@ def test_scenario_file_options_round_trip(tmp_path):
     d["plant"]["scale"] = {"mass": -1.0}
     with pytest.raises(tlsmc.ScenarioError, match=r"plant.scale.mass"):
         tlsmc.Scenario.from_dict(d)
+
+
+def test_ctrl_c_stops_a_batch(tmp_path):
+    """A real SIGINT to a process in the middle of a long batch ends it with KeyboardInterrupt."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = (
+        "import sys, tlsmc\n"
+        "s = tlsmc.sim1()\n"
+        "print('started', flush=True)\n"
+        "tlsmc.run_batch([(s, 'Proposed')] * 4000, progress=False)\n"
+        "print('finished', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout is not None
+        assert p.stdout.readline().strip() == "started"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert "finished" not in out
+    assert "KeyboardInterrupt" in err

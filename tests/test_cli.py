@@ -44,7 +44,9 @@ def test_reproduce_prints_table_3_beside_the_paper(reproduced):
         for c, v in by_ctrl.items():
             for x in v["ma_deg"] + v["rms_deg"]:
                 assert f"{x:.4f} (" in text, (run, c, x)
-    assert text.count("ranking agrees with the paper in") == 3
+    # Table 3 on Table 2 gains, then on the equal-effort gains (tlsmc/tuned/).
+    assert text.count("ranking agrees with the paper in") == 6
+    assert "Equal tuning effort" in text
     assert "tlsmc reproduce: done" in proc.stderr  # the progress bar
 
 

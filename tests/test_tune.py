@@ -78,3 +78,17 @@ def test_command_writes_tuned_files_report_and_figure(small, tmp_path):
     np.testing.assert_allclose(tuned.raw.controller("RLTDE").params["kc0"], want, rtol=1e-15)
     assert (out / "tune_convergence.png").stat().st_size > 1000
     assert "| RLTDE |" in (out / "tune_report.md").read_text()
+
+
+def test_reproduce_reads_the_shipped_equal_effort_gains():
+    from tlsmc.reproduce import TUNED_DIR, equal_effort_table
+
+    table = equal_effort_table()
+    assert set(table) == {"sim1", "sim2", "experiment"}
+    # Each cell is the built-in run with the shipped tuned gains of its training scenario.
+    params = tlsmc.load(TUNED_DIR / "sim1_PPPD_tuned.toml").raw.controller("PPPD").params
+    overrides = {k: params[k] for k in SEARCH_SPACES["PPPD"]}
+    lone = tlsmc.Scenario(tlsmc.sim2().raw.variant({f"controller.pppd.{k}": v for k, v in overrides.items()}))
+    assert table["sim2"]["PPPD"]["rms_deg"] == [float(v) for v in lone.run("PPPD").metrics().rms_deg]
+    for run in table.values():
+        assert set(run) == set(tlsmc.CONTROLLERS)

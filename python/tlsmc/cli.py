@@ -40,6 +40,11 @@ def _add_reproduce(sub: SubParsers) -> None:
         help="length of the long run of Figs. 14-15 (default: 120)",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help="re-derive the equal-effort gains (tlsmc tune, 300 trials each) instead of reading the shipped ones",
+    )
     p.set_defaults(handler=_reproduce)
 
 
@@ -48,7 +53,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.long_run_seconds) and 0 < args.long_run_seconds <= 10_000):
         raise SystemExit(f"tlsmc reproduce: --long-run-seconds = {args.long_run_seconds}: must be in (0, 10000]")
-    rep = reproduce(args.out, long_run_seconds=args.long_run_seconds, figures=not args.no_figures)
+    rep = reproduce(args.out, long_run_seconds=args.long_run_seconds, figures=not args.no_figures, tune=args.tune)
     return 1 if rep.failures else 0
 
 

@@ -179,6 +179,7 @@ def reproduce(
     figures: bool = True,
     stream: TextIO | None = None,
     progress: bool = True,
+    tune: bool = False,
 ) -> Reproduction:
     """Runs sim1, sim2 and experiment with all four controllers and a long run of the proposed
     controller; prints Table 3 beside the paper's; writes ``table3.json`` and the figures.
@@ -193,6 +194,9 @@ def reproduce(
         Whether to write the PNG figures.
     stream : TextIO, optional
         Where the table is printed (stdout by default); the progress bar goes to stderr.
+    tune : bool
+        Re-derive the equal-effort gains (``tlsmc tune``, 300 trials per controller, seed 0, on
+        sim1 and on experiment) instead of reading the shipped ones (``tlsmc/tuned/``).
     """
     stream = stream if stream is not None else sys.stdout
     out_dir = Path(out)
@@ -246,8 +250,50 @@ def reproduce(
     for run, fails in rep.failures.items():
         for what, msg in fails.items():
             stream.write(f"FAILED {run}/{what}: {msg}\n")
-    stream.write(f"wrote {out_dir / 'table3.json'} and {len(rep.figures)} figures to {out_dir}/\n")
+    tuned = equal_effort_table(out_dir / "tuned" if tune else None)
+    (out_dir / "table3_tuned.json").write_text(json.dumps(tuned, indent=2) + "\n", encoding="utf-8")
+    stream.write("\nEqual tuning effort (every controller tuned by `tlsmc tune`, 300 trials, seed 0, on sim1 for ")
+    stream.write("sim1/sim2 and on experiment):\n")
+    stream.write(format_table(tuned))
+    stream.write(f"wrote {out_dir / 'table3.json'}, table3_tuned.json and {len(rep.figures)} figures to {out_dir}/\n")
     return rep
+
+
+#: Where the shipped equal-effort gains are: ``<training>_<controller>_tuned.toml``.
+TUNED_DIR = Path(__file__).parent / "tuned"
+#: The training scenario of each Table 3 run.
+TRAINING = {"sim1": "sim1", "sim2": "sim1", "experiment": "experiment"}
+
+
+def equal_effort_table(retune_into: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Table 3 with every controller on its equal-effort gains: read from :data:`TUNED_DIR`, or,
+    with ``retune_into``, re-derived by :func:`tlsmc.tune.tune` (written there)."""
+    from tlsmc.batch import run_batch
+    from tlsmc.scenarios import load
+    from tlsmc.tune import SEARCH_SPACES
+
+    source = TUNED_DIR
+    if retune_into is not None:
+        from tlsmc.tune import tune, write
+
+        for training in sorted(set(TRAINING.values())):
+            sc = builtin(training)
+            write(tune(sc, trials=300, seed=0), sc, retune_into, figure=True)
+        source = retune_into
+    runs = []
+    for run, training in TRAINING.items():
+        for c in CONTROLLERS:
+            params = load(source / f"{training}_{c}_tuned.toml").raw.controller(c).params
+            runs.append((builtin(run), c, {k: params[k] for k in SEARCH_SPACES[c]}))
+    table = run_batch(runs, window=WINDOW, progress=False)
+    out: dict[str, dict[str, Any]] = {run: {} for run in TRAINING}
+    for i, (sc, c, _) in enumerate(runs):
+        if table["error"][i] is not None:
+            out[sc.name][c] = {"error": table["error"][i]}
+        else:
+            j = int(table["joints"][i])
+            out[sc.name][c] = {m: [float(v) for v in table[m][i][:j]] for m in ("ma_deg", "rms_deg")}
+    return out
 
 
 def _ranks(values: dict[str, float]) -> dict[str, int]:
