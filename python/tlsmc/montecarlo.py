@@ -223,6 +223,10 @@ def montecarlo(
         engine=engine,
         address=address,
     )
+    # Each row also says which variant it ran and what that variant drew.
+    table.columns["variant"] = np.repeat(np.arange(n), len(names))
+    for key in sorted({k for v in variants for k in v}):
+        table.columns[key] = [v[key] for v in variants for _ in names]
     return MonteCarlo(table=table, variants=variants, summary=summarise(table, names))
 
 
