@@ -34,26 +34,37 @@ import tlsmc
 
 
 def _best(f: Any, repeats: int) -> float:
-    best = math.inf
+    return _timed(f, repeats)[0]
+
+
+def _timed(f: Any, repeats: int) -> tuple[float, float]:
+    """Best wall time of `repeats` calls, and the CPU time (every thread) of that call. On a
+    machine other sessions load, CPU time shows the work done; wall time what a user waits."""
+    best, cpu = math.inf, math.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         f()
-        best = min(best, time.perf_counter() - t)
-    return best
+        wall = time.perf_counter() - t
+        if wall < best:
+            best, cpu = wall, time.process_time() - c
+    return best, cpu
 
 
 def scaling(quick: bool) -> dict[str, Any]:
     s = tlsmc.sim1()
     n = 16 if quick else 80
     runs = [(s, c, {"plant.scale.mass": 0.8 + 0.4 * i / n}) for i in range(n) for c in ("PPPD", "Proposed")]
-    one = _best(lambda: tlsmc.run_batch(runs, workers=1, progress=False), 2)
-    every = _best(lambda: tlsmc.run_batch(runs, progress=False), 2)
+    one, one_cpu = _timed(lambda: tlsmc.run_batch(runs, workers=1, progress=False), 2)
+    every, every_cpu = _timed(lambda: tlsmc.run_batch(runs, progress=False), 2)
     return {
         "runs": len(runs),
         "cores": os.cpu_count(),
         "one_core_s": one,
         "all_cores_s": every,
         "speedup": one / every,
+        "one_core_cpu_s": one_cpu,
+        "all_cores_cpu_s": every_cpu,
+        "cpu_per_wall_all_cores": every_cpu / every,
         "goal": ">= 1.8",
     }
 
@@ -61,15 +72,17 @@ def scaling(quick: bool) -> dict[str, Any]:
 def overhead(quick: bool) -> dict[str, Any]:
     s = tlsmc.sim1()
     k = 5 if quick else 20
-    lone = _best(lambda: [s.raw.run("Proposed") for _ in range(k)], 3) / k
-    batch = _best(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, progress=False), 3) / k
-    records = _best(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, keep="records", progress=False), 3) / k
+    lone, lone_cpu = _timed(lambda: [s.raw.run("Proposed") for _ in range(k)], 3)
+    batch, batch_cpu = _timed(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, progress=False), 3)
+    rec, rec_cpu = _timed(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, keep="records", progress=False), 3)
     return {
-        "lone_run_ms": 1e3 * lone,
-        "batch_metrics_per_run_ms": 1e3 * batch,
-        "batch_records_per_run_ms": 1e3 * records,
+        "lone_run_ms": 1e3 * lone / k,
+        "batch_metrics_per_run_ms": 1e3 * batch / k,
+        "batch_records_per_run_ms": 1e3 * rec / k,
         "overhead_metrics": batch / lone - 1.0,
-        "overhead_records": records / lone - 1.0,
+        "overhead_records": rec / lone - 1.0,
+        "cpu_overhead_metrics": batch_cpu / lone_cpu - 1.0,
+        "cpu_overhead_records": rec_cpu / lone_cpu - 1.0,
         "goal": "<= 0.05",
     }
 
@@ -169,8 +182,8 @@ def numba_baseline(quick: bool) -> dict[str, Any]:
     agree = float(np.max(np.abs(check["rms_deg"] - run(scales[:4], 50, 0.0, 0.05)) / check["rms_deg"]))
     s = tlsmc.sim1()
     runs = [(s, "PPPD", {"plant.scale.mass": float(f)}) for f in scales]
-    numba_s = _best(lambda: run(scales, 10_000, 5.0, 8.0), 2)
-    ours_s = _best(lambda: tlsmc.run_batch(runs, progress=False), 2)
+    numba_s, numba_cpu = _timed(lambda: run(scales, 10_000, 5.0, 8.0), 2)
+    ours_s, ours_cpu = _timed(lambda: tlsmc.run_batch(runs, progress=False), 2)
     ours = tlsmc.run_batch(runs, progress=False)["rms_deg"]
     theirs = run(scales, 10_000, 5.0, 8.0)
     import numba
@@ -182,6 +195,7 @@ def numba_baseline(quick: bool) -> dict[str, Any]:
         "numba_runs_per_s": n / numba_s,
         "run_batch_runs_per_s": n / ours_s,
         "ratio": numba_s / ours_s,
+        "cpu_ratio": numba_cpu / ours_cpu,
         "goal": ">= 2",
         "rel_diff_rms_first_50ms": agree,
         "max_rel_diff_rms_5_8s": float(np.max(np.abs(ours - theirs) / np.abs(ours))),
@@ -202,8 +216,8 @@ def ray_engine(quick: bool) -> dict[str, Any]:
     init_s = time.perf_counter() - t0
     try:
         tlsmc.run_batch(runs[:200], engine="ray", window=(1.0, 2.0), progress=False)  # warm the workers
-        local = _best(lambda: tlsmc.run_batch(runs, window=(1.0, 2.0), progress=False), 1)
-        remote = _best(lambda: tlsmc.run_batch(runs, engine="ray", window=(1.0, 2.0), progress=False), 1)
+        local = _best(lambda: tlsmc.run_batch(runs, window=(1.0, 2.0), progress=False), 2)
+        remote = _best(lambda: tlsmc.run_batch(runs, engine="ray", window=(1.0, 2.0), progress=False), 2)
     finally:
         ray.shutdown()
     return {
@@ -252,7 +266,33 @@ def memory(quick: bool) -> dict[str, Any]:
     }
 
 
-SECTIONS = {"scaling": scaling, "overhead": overhead, "numba": numba_baseline, "ray": ray_engine, "memory": memory}
+def variant_cost(quick: bool) -> dict[str, Any]:
+    """What building a run's variant costs with the interpreter held: runs whose overrides are
+    refused before they start (delay 99 > 64) cost only the conversion and their table row."""
+    s = tlsmc.sim1()
+    n = 10_000 if quick else 100_000
+    runs = [(s, "Proposed", {"plant.scale.mass": 1.1, "k0_bar": 6.0, "sensor.delay": 99}) for _ in range(n)]
+    dt = _best(lambda: tlsmc.run_batch(runs, progress=False), 3)
+    from_dict = tlsmc.Scenario.from_dict
+    doc = s.to_dict()
+    k = 200
+    fd = _best(lambda: [from_dict(doc) for _ in range(k)], 3) / k
+    return {
+        "runs": n,
+        "per_run_us": 1e6 * dt / n,
+        "scenario_from_dict_us": 1e6 * fd,
+        "note": "per_run_us: override parsing, scenario copy and table row of a refused run (GIL held)",
+    }
+
+
+SECTIONS = {
+    "variant": variant_cost,
+    "scaling": scaling,
+    "overhead": overhead,
+    "numba": numba_baseline,
+    "ray": ray_engine,
+    "memory": memory,
+}
 
 
 def main() -> None:
