@@ -91,3 +91,18 @@ def test_command_writes_rows_summary_and_box_plots(tmp_path):
     assert summary["summary"]["Proposed"]["failures"] == 0
     assert (out / "mc-small_montecarlo_rms_deg.png").stat().st_size > 1000
     assert "| Proposed | rms_deg | 1 |" in (out / "mc-small_montecarlo_summary.md").read_text()
+
+
+def test_a_scenario_without_distributions_is_refused():
+    with pytest.raises(tlsmc.ParameterError, match="nothing would vary"):
+        montecarlo(tlsmc.sim1(), runs=3, progress=False)
+
+
+def test_parquet_has_the_csv_columns(small, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    mc = montecarlo(small, runs=3, progress=False)
+    mc.table.save_parquet(tmp_path / "t.parquet")
+    t = pq.read_table(tmp_path / "t.parquet")
+    assert t.num_rows == 12
+    assert t.column_names == list(mc.table.flat_columns())
+    np.testing.assert_array_equal(np.asarray(t.column("rms_deg_1")), mc.table["rms_deg"][:, 0])

@@ -211,6 +211,11 @@ def montecarlo(
     for key in DISTRIBUTIONS:
         if key in spec:
             _check_range("montecarlo", key, list(spec[key]))
+    if not any(key in spec for key in DISTRIBUTIONS):
+        raise ParameterError(
+            f"scenario {scenario.name!r} has no [montecarlo] distributions: nothing would vary "
+            f"(give one of {', '.join(DISTRIBUTIONS)})"
+        )
     names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else scenario.controllers
     window = tuple(spec.get("window", (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)))
     variants = draw_variants(spec, n, s)
