@@ -215,7 +215,11 @@ def ray_engine(quick: bool) -> dict[str, Any]:
     ray.init(num_cpus=os.cpu_count(), include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
     init_s = time.perf_counter() - t0
     try:
-        tlsmc.run_batch(runs[:200], engine="ray", window=(1.0, 2.0), progress=False)  # warm the workers
+        # Warm every worker (each imports tlsmc once) with a chunk per CPU before timing.
+        from tlsmc.engine_ray import CHUNK
+
+        warm = runs[: CHUNK * (os.cpu_count() or 1)]
+        tlsmc.run_batch(warm, engine="ray", window=(1.0, 2.0), progress=False)
         local = _best(lambda: tlsmc.run_batch(runs, window=(1.0, 2.0), progress=False), 2)
         remote = _best(lambda: tlsmc.run_batch(runs, engine="ray", window=(1.0, 2.0), progress=False), 2)
     finally:
