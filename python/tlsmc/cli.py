@@ -4,6 +4,10 @@ Subcommands register themselves through :data:`SUBCOMMANDS`: each entry adds its
 the sub-parser set and sets ``handler`` (a function of the parsed arguments returning the exit
 code). The real-time `target` and `bridge` subcommands come from their own modules
 (:mod:`tlsmc.target`, :mod:`tlsmc.bridge`) and are appended to :data:`SUBCOMMANDS` here.
+
+Exit codes of `reproduce`, `run` and `export`: 0 done; 1 `reproduce` found a result outside its
+bounds; 2 bad input (an argument, a scenario file, an ``--out`` path), reported as one line on
+stderr before anything runs or is written; 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -12,16 +16,63 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from tlsmc._tlsmc import TlsmcError
+from tlsmc._tlsmc import ParameterError, TlsmcError
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 SubParsers = Any  # argparse's _SubParsersAction is private
 Adder = Callable[[SubParsers], None]
+
+
+def _probe(folder: Path, shown: str) -> None:
+    """Creates and removes a file in ``folder``: the only reliable test that it can be written
+    (permissions, read-only or pseudo file systems such as /proc, running as root)."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".tlsmc-probe-"):
+            pass
+    except OSError as e:
+        raise ParameterError(f"--out {shown}: cannot write there ({e.strerror or e})") from None
+
+
+def output_dir(path: str) -> Path:
+    """The ``--out DIR`` of `run` and `reproduce`, checked before any work starts: made if
+    missing, and probed for writing. A problem is a :class:`ParameterError`, which :func:`main`
+    reports as one line with exit code 2."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {path}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ParameterError(f"--out {path}: cannot make the folder ({e.strerror or e})") from None
+    _probe(out, path)
+    return out
+
+
+def output_file(path: str) -> Path:
+    """The ``--out FILE`` of `export`, checked like :func:`output_dir`: not a folder, in an
+    existing folder that can be written (an existing file is replaced)."""
+    out = Path(path)
+    if out.is_dir():
+        raise ParameterError(f"--out {path}: is a directory: must be a file name")
+    if not out.parent.is_dir():
+        raise ParameterError(f"--out {path}: the folder {out.parent} does not exist")
+    _probe(out.parent, path)
+    return out
+
+
+def _inside(folder: Path, filename: str) -> Path:
+    """``folder / filename``, refusing anything that would land elsewhere (a scenario name is
+    checked when read; this keeps the guarantee if that check ever changes)."""
+    target = folder / filename
+    if Path(filename).name != filename or target.resolve().parent != folder.resolve():
+        raise ParameterError(f"output file name {filename!r} would leave the --out folder {folder}")
+    return target
 
 
 def _add_reproduce(sub: SubParsers) -> None:
@@ -48,6 +99,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.long_run_seconds) and 0 < args.long_run_seconds <= 10_000):
         raise SystemExit(f"tlsmc reproduce: --long-run-seconds = {args.long_run_seconds}: must be in (0, 10000]")
+    output_dir(args.out)
     rep = reproduce(args.out, long_run_seconds=args.long_run_seconds, figures=not args.no_figures)
     return 1 if rep.failures else 0
 
@@ -87,8 +139,7 @@ def _run(args: argparse.Namespace) -> int:
     from tlsmc.scenarios import Scenario, load
 
     sc = load(args.file)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out)
     window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
     names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
     results = {}
@@ -102,14 +153,15 @@ def _run(args: argparse.Namespace) -> int:
             metrics[c] = m.to_dict()
             cells = "  ".join(f"J{j + 1} {m.ma_deg[j]:.4f} / {m.rms_deg[j]:.4f}" for j in range(r.joints))
             print(f"  {c:<9} {cells}")
-            stem = out / f"{sc.name}_{c}"
-            r.save_npz(stem.with_suffix(".npz"))
+            # Suffixes are appended, not swapped in: a name may contain dots ("run-1.5").
+            stem = f"{sc.name}_{c}"
+            r.save_npz(_inside(out, f"{stem}.npz"))
             if args.csv:
-                r.save_csv(stem.with_suffix(".csv"))
-            r.plot().savefig(stem.with_suffix(".png"), dpi=100)
+                r.save_csv(_inside(out, f"{stem}.csv"))
+            r.plot().savefig(_inside(out, f"{stem}.png"), dpi=100)
             bar.advance(note=c)
         plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(
-            out / f"{sc.name}_errors.png", dpi=100
+            _inside(out, f"{sc.name}_errors.png"), dpi=100
         )
         bar.advance(note="errors figure")
     (out / "metrics.json").write_text(json.dumps({sc.name: metrics}, indent=2) + "\n", encoding="utf-8")
@@ -134,9 +186,10 @@ def _export(args: argparse.Namespace) -> int:
         kw["duration"] = args.duration
     if args.seed:
         kw["seed"] = args.seed
+    target = output_file(args.out) if args.out else None
     text = builtin(args.name, **kw).to_toml()
-    if args.out:
-        Path(args.out).write_text(text, encoding="utf-8")
+    if target is not None:
+        target.write_text(text, encoding="utf-8")
     else:
         sys.stdout.write(text)
     return 0

@@ -44,6 +44,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import re
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -96,6 +97,14 @@ MAX_PULSES = 100_000
 MAX_EXPONENT = 999
 """Largest exponent numerator or denominator (``p1, q1, p2, q2``) a file may set."""
 MAX_NAME = 200
+NAME_RULE = (
+    f"must be 1 to {MAX_NAME} letters, digits, '.', '_' or '-', start with a letter or digit, "
+    "not end with '.', and not be a reserved device name (CON, NUL, COM1, ...): "
+    "`tlsmc run` names its output files after it"
+)
+"""The rule a scenario's ``name`` follows, so that it is always a safe file-name stem."""
+_NAME = re.compile(rf"[A-Za-z0-9](?:[A-Za-z0-9._-]{{0,{MAX_NAME - 2}}}[A-Za-z0-9_-])?")
+_RESERVED = re.compile(r"(?i)(CON|PRN|AUX|NUL|COM[0-9]|LPT[0-9])(\..*)?")
 AUTO_PROGRESS_SAMPLES = 2_000_000
 """Runs at least this long show a progress bar unless told otherwise (a few seconds)."""
 
@@ -202,6 +211,24 @@ class _Reader:
             return float(v)
         except OverflowError:
             self.fail(key, "is too large for a floating-point number", v)
+
+
+def name_problem(name: object) -> str | None:
+    """Why ``name`` cannot be a scenario's name (:data:`NAME_RULE`), or ``None`` if it can.
+
+    A name becomes the stem of ``tlsmc run``'s output files, so it must never be a path: no
+    separators, no ``..``, no absolute path, no NUL or control characters, no reserved device
+    name."""
+    if isinstance(name, str) and _NAME.fullmatch(name) and not _RESERVED.fullmatch(name):
+        return None
+    return NAME_RULE
+
+
+def safe_name(stem: str) -> str:
+    """A valid scenario name made from a file's stem (a name the user did not write, so it is
+    made safe rather than refused): runs of other characters become ``_``."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", stem).strip("._-")[:MAX_NAME].rstrip(".")
+    return name if name_problem(name) is None else "scenario"
 
 
 def _show(v: Any) -> str:
@@ -398,6 +425,8 @@ class Scenario:
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> Scenario:
         if len(text) > MAX_FILE_BYTES:
             raise ScenarioError(f"{source}: text is longer than {MAX_FILE_BYTES} characters")
+        # One leading byte-order mark (some Windows editors write it) is not part of the TOML.
+        text = text.removeprefix("\ufeff")
         try:
             doc = tomllib.loads(text)
         except ValueError as e:  # TOMLDecodeError, or an integer too long to convert
@@ -418,9 +447,10 @@ class Scenario:
             ["name", "controllers", "plant", "loop", "initial", "reference", "sensor", "disturbance", "controller"],
         )
 
-        name = doc.get("name", Path(source).stem if source.endswith(".toml") else "scenario")
-        if not isinstance(name, str) or not 0 < len(name) <= MAX_NAME:
-            r.fail("name", f"must be a string of 1 to {MAX_NAME} characters", name)
+        name = doc.get("name", safe_name(Path(source).stem) if source.endswith(".toml") else "scenario")
+        problem = name_problem(name)
+        if problem is not None:
+            r.fail("name", problem, name)
 
         controllers = doc.get("controllers", list(CONTROLLERS))
         if not isinstance(controllers, list) or not controllers:
@@ -434,7 +464,7 @@ class Scenario:
         if not isinstance(plant_t, dict):
             r.fail("plant", 'this table is required (with model = "two-link" or "joint-one")')
         model = plant_t.get("model")
-        if model not in _PLANTS:
+        if not isinstance(model, str) or model not in _PLANTS:
             r.fail("plant.model", f"must be one of {', '.join(_PLANTS)}", model)
         plant_cls, n = _PLANTS[model]
         plant_keys = list(plant_cls().params)
@@ -462,6 +492,8 @@ class Scenario:
 
         sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz"], required=False)
         sensor_model = sens_t.get("model", "ideal")
+        if not isinstance(sensor_model, str):
+            r.fail("sensor.model", 'must be "ideal" or "encoder"', sensor_model)
         quantum: float | None = None
         cutoff_hz = math.inf
         if sensor_model == "ideal":

@@ -3,7 +3,10 @@
 
 use nalgebra::SVector;
 
-use crate::error::{invalid, Result};
+use crate::error::{check_finite, check_non_negative, check_positive, invalid, Result};
+
+/// The most pulses a Poisson train may expect to hold (`rate × duration`).
+pub const MAX_POISSON_PULSES: f64 = 1e6;
 
 /// Anything that gives the disturbance torque at time `t`.
 pub trait Disturbance<const N: usize> {
@@ -62,9 +65,7 @@ impl<const N: usize> PulseTrain<N> {
             if !(p.width.is_finite() && p.width > 0.0) {
                 return Err(invalid("pulse.width", Some(p.joint), p.width, "must be finite and > 0"));
             }
-            if !p.amplitude.is_finite() {
-                return Err(invalid("pulse.amplitude", Some(p.joint), p.amplitude, "must be finite"));
-            }
+            check_finite("pulse.amplitude", Some(p.joint), p.amplitude)?;
         }
         pulses.sort_by(|a, b| a.start.total_cmp(&b.start));
         let max_width = pulses.iter().map(|p| p.width).fold(0.0, f64::max);
@@ -74,17 +75,22 @@ impl<const N: usize> PulseTrain<N> {
     /// Pulses on `joint` arriving as a Poisson process of `rate` (1/s) over `[0, duration)`, each
     /// with an amplitude uniform in `±amplitude` and a width uniform in `width`, from `seed`.
     pub fn poisson(joint: usize, rate: f64, amplitude: f64, width: (f64, f64), duration: f64, seed: u64) -> Result<Self> {
-        if !(rate.is_finite() && rate > 0.0) {
-            return Err(invalid("rate", None, rate, "must be finite and > 0"));
-        }
-        if !(amplitude.is_finite() && amplitude >= 0.0) {
-            return Err(invalid("amplitude", None, amplitude, "must be finite and ≥ 0"));
-        }
+        check_positive("rate", None, rate)?;
+        check_non_negative("amplitude", None, amplitude)?;
         if !(width.0.is_finite() && width.0 > 0.0 && width.1 >= width.0 && width.1.is_finite()) {
             return Err(invalid("width", None, width.0, "must be a finite range 0 < min ≤ max"));
         }
         if !(duration.is_finite() && duration >= 0.0) {
             return Err(invalid("duration", None, duration, "must be finite and ≥ 0"));
+        }
+        // Checked before drawing: a typo in a duration must not fill the memory with pulses.
+        if rate * duration > MAX_POISSON_PULSES {
+            return Err(invalid(
+                "duration",
+                None,
+                duration,
+                "must expect at most 1 000 000 pulses (rate × duration)",
+            ));
         }
         let mut rng = SplitMix64(seed);
         let mut pulses = Vec::new();

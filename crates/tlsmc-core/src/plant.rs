@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
 
-use crate::error::{invalid, Result};
+use crate::error::{check_non_negative, check_positive, Result};
 
 /// A rigid-body plant with `N` joints: `M(θ)θ̈ + h(θ, θ̇) + τ_d = τ`, solved for `θ̈`.
 ///
@@ -126,22 +126,15 @@ fn sin_cos_shifted(theta: f64, sin: f64, cos: f64, delta: f64) -> (f64, f64) {
     (sin + (sin * cos_d_m1 + cos * sin_d), cos + (cos * cos_d_m1 - sin * sin_d))
 }
 
-/// Checks a physical parameter is finite and strictly positive.
+/// Checks a physical parameter is strictly positive and inside the parameter envelope (a
+/// denormal mass or length would make `M(θ)` singular in floating point).
 fn positive(name: &'static str, v: f64) -> Result<f64> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(name, None, v, "must be finite and > 0"))
-    }
+    check_positive(name, None, v)
 }
 
-/// Checks a physical parameter is finite and non-negative.
+/// Checks a physical parameter is non-negative and at most `PARAM_MAX`.
 fn non_negative(name: &'static str, v: f64) -> Result<f64> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(name, None, v, "must be finite and ≥ 0"))
-    }
+    check_non_negative(name, None, v)
 }
 
 /// Parameters of the 2-DOF arm; `Default` is the paper's Table 1.

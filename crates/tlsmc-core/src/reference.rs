@@ -3,7 +3,7 @@
 use nalgebra::SVector;
 
 use crate::controller::Reference;
-use crate::error::{invalid, Result};
+use crate::error::{check_finite, Result};
 
 /// Anything that gives `θ_d, θ̇_d, θ̈_d` at time `t`.
 pub trait Trajectory<const N: usize> {
@@ -22,9 +22,10 @@ pub struct Sinusoid<const N: usize> {
 
 impl<const N: usize> Sinusoid<N> {
     pub fn new(amplitude: SVector<f64, N>, omega: SVector<f64, N>, phase: SVector<f64, N>, offset: SVector<f64, N>) -> Result<Self> {
+        // Bounded so that `A·ω²` (the reference acceleration) stays finite.
         for (name, v) in [("amplitude", &amplitude), ("omega", &omega), ("phase", &phase), ("offset", &offset)] {
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(invalid(name, Some(i), v[i], "must be finite"));
+            for (i, &x) in v.iter().enumerate() {
+                check_finite(name, Some(i), x)?;
             }
         }
         Ok(Self {

@@ -261,12 +261,15 @@ pub const LONG_RUN_WIDTH: (f64, f64) = (0.05, 0.5);
 
 /// `long-run`: `experiment` for `duration` s with seeded random disturbance pulses.
 pub fn long_run(duration: f64, seed: u64) -> Result<Scenario<1, JointOne>> {
-    let disturbance = PulseTrain::poisson(0, LONG_RUN_RATE, LONG_RUN_AMPLITUDE, LONG_RUN_WIDTH, duration, seed)?;
     let base = experiment();
+    let config = SimConfig { duration, ..base.config };
+    // The run's caps first: drawing the pulses of an absurd duration would itself exhaust memory.
+    config.validate()?;
+    let disturbance = PulseTrain::poisson(0, LONG_RUN_RATE, LONG_RUN_AMPLITUDE, LONG_RUN_WIDTH, duration, seed)?;
     Ok(Scenario {
         name: "long-run".into(),
         disturbance,
-        config: SimConfig { duration, ..base.config },
+        config,
         ..base
     })
 }

@@ -6,11 +6,17 @@ use core::f64::consts::PI;
 use nalgebra::SVector;
 
 use crate::controller::Measurement;
-use crate::error::{invalid, Result};
+use crate::error::{check_sample_time, invalid, Result};
 use crate::plant::State;
 
 /// The encoder of the paper's experiment: 5760 pulses per revolution.
 pub const PAPER_ENCODER_PPR: f64 = 5760.0;
+
+/// The encoder resolutions accepted (rad): 2^40 counts per revolution is ~6e-12 rad.
+pub const QUANTUM_MIN: f64 = 1e-12;
+pub const QUANTUM_MAX: f64 = 1e3;
+/// The lowest velocity-filter cut-off accepted (Hz).
+pub const CUTOFF_MIN_HZ: f64 = 1e-6;
 
 /// How the controller sees the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,8 +44,17 @@ impl SensorModel {
                 if !(quantum.is_finite() && quantum > 0.0) {
                     return Err(invalid("quantum", None, quantum, "must be finite and > 0"));
                 }
+                if !(QUANTUM_MIN..=QUANTUM_MAX).contains(&quantum) {
+                    // θ/quantum must stay an exact count for any plausible θ, and a count must
+                    // not be wider than any plausible motion.
+                    return Err(invalid("quantum", None, quantum, "must be within [1e-12, 1e3] rad"));
+                }
                 if cutoff_hz.is_nan() || cutoff_hz <= 0.0 {
                     return Err(invalid("cutoff_hz", None, cutoff_hz, "must be > 0 (inf: no filter)"));
+                }
+                if cutoff_hz < CUTOFF_MIN_HZ {
+                    // Below it the filter coefficient rounds to 0: the velocity would read 0 forever.
+                    return Err(invalid("cutoff_hz", None, cutoff_hz, "must be ≥ 1e-6 Hz (inf: no filter)"));
                 }
                 Ok(())
             }
@@ -62,9 +77,7 @@ pub struct Sensor<const N: usize> {
 impl<const N: usize> Sensor<N> {
     pub fn new(model: SensorModel, ts: f64) -> Result<Self> {
         model.validate()?;
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(invalid("ts", None, ts, "must be finite and > 0"));
-        }
+        check_sample_time(ts)?;
         let a = match model {
             SensorModel::Encoder { cutoff_hz, .. } => 1.0 - (-2.0 * PI * cutoff_hz * ts).exp(),
             SensorModel::Ideal => 1.0,

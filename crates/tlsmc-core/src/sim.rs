@@ -5,7 +5,7 @@ use nalgebra::SVector;
 
 use crate::controller::{Controller, MAX_GAINS};
 use crate::disturbance::Disturbance;
-use crate::error::{invalid, Error, Joint, Result};
+use crate::error::{check_finite, check_sample_time, invalid, Error, Joint, Result};
 use crate::plant::{Plant, State};
 use crate::reference::Trajectory;
 use crate::sensor::{Sensor, SensorModel};
@@ -27,11 +27,9 @@ pub struct SimConfig<const N: usize> {
 
 impl<const N: usize> SimConfig<N> {
     pub fn validate(&self) -> Result<()> {
-        if !(self.ts.is_finite() && self.ts > 0.0) {
-            return Err(invalid("ts", None, self.ts, "must be finite and > 0"));
-        }
-        if self.substeps == 0 {
-            return Err(invalid("substeps", None, 0.0, "must be ≥ 1"));
+        check_sample_time(self.ts)?;
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(invalid("substeps", None, f64::from(self.substeps), "must be in 1..=1000"));
         }
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return Err(invalid("duration", None, self.duration, "must be finite and > 0"));
@@ -44,13 +42,27 @@ impl<const N: usize> SimConfig<N> {
                 "must give at most 100 million samples (duration / ts)",
             ));
         }
+        if self.record_bytes() > MAX_RECORD_BYTES {
+            return Err(invalid(
+                "duration",
+                None,
+                self.duration,
+                "the run's record would take more than 4 GB (samples × (1 + 13·joints) × 8 bytes): shorten the run or lengthen ts",
+            ));
+        }
         crate::controller::positive("tau_max", &self.tau_max)?;
         for (name, v) in [("theta0", &self.initial.theta), ("theta_dot0", &self.initial.theta_dot)] {
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(invalid(name, Some(i), v[i], "must be finite"));
+            for (i, &x) in v.iter().enumerate() {
+                check_finite(name, Some(i), x)?;
             }
         }
         self.sensor.validate()
+    }
+
+    /// Bytes the record of a run takes: `t` and, per joint, ten signals and up to
+    /// [`MAX_GAINS`] gains, all `f64`.
+    pub fn record_bytes(&self) -> f64 {
+        self.samples() as f64 * (1 + (10 + MAX_GAINS) * N) as f64 * 8.0
     }
 
     /// Number of samples in a run.
@@ -61,6 +73,11 @@ impl<const N: usize> SimConfig<N> {
 
 /// A record is preallocated for the whole run; this caps what a typo in a duration can ask for.
 pub const MAX_SAMPLES: usize = 100_000_000;
+/// ... and this what it may take in memory (bytes), whatever the joint count.
+pub const MAX_RECORD_BYTES: f64 = 4e9;
+/// The most RK4 substeps per sample: `h = Ts/1000` is far finer than RK4 needs, and it bounds a
+/// sample's work so that a Ctrl-C (checked every 1000 samples) is honoured within ~0.1 s.
+pub const MAX_SUBSTEPS: u32 = 1000;
 
 /// Every sample of a run, column by column (row `k` is time `t = k·Ts`).
 #[derive(Clone, Debug, PartialEq)]

@@ -12,7 +12,7 @@ use tlsmc_core::{
     RltdeParams,
 };
 
-use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joints_enum, kwargs_list, param_table};
+use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joint_count_opt, joints_enum, kwargs_list, param_table};
 use crate::errors::{self, CoreResult};
 
 param_table!(
@@ -276,7 +276,8 @@ macro_rules! controller_class {
         impl $rust {
             #[new]
             #[pyo3(signature = (*, joints = None, **params))]
-            fn new(joints: Option<usize>, params: Option<&Bound<'_, PyDict>>) -> PyResult<PyClassInitializer<Self>> {
+            fn new(joints: Option<&Bound<'_, PyAny>>, params: Option<&Bound<'_, PyDict>>) -> PyResult<PyClassInitializer<Self>> {
+                let joints = joint_count_opt(joints)?;
                 let kwargs = kwargs_list(params)?;
                 let args: Vec<(&str, Option<&Bound<'_, PyAny>>)> = kwargs.iter().map(|(k, v)| (k.as_str(), Some(v))).collect();
                 let n = infer_joints(joints, &args, 2)?;

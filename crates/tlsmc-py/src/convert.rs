@@ -2,9 +2,9 @@
 //! the core's const-generic types, and keyword-parameter tables for the core's parameter structs.
 
 use nalgebra::SVector;
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+use pyo3::types::{PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyFrozenSet, PyInt, PyMapping, PyMemoryView, PySet, PyString};
 
 use crate::errors;
 
@@ -124,7 +124,10 @@ pub fn bad_joint_count(n: usize) -> PyErr {
     errors::parameter("joints", format!("parameter `joints` = {n}: must be 1 to {MAX_JOINTS}"))
 }
 
-/// A Python number that is not a bool (a bool where a number belongs is almost always a typo).
+/// A real Python number: an `int` or `float` that is not a bool (a bool where a number belongs
+/// is almost always a typo), a NumPy integer or floating scalar, or another `numbers.Real`.
+/// Complex numbers (whose `__float__` would drop the imaginary part), NumPy bools, strings and
+/// bytes are not numbers here.
 fn number(obj: &Bound<'_, PyAny>) -> Option<f64> {
     if obj.is_instance_of::<PyBool>() {
         return None;
@@ -132,11 +135,50 @@ fn number(obj: &Bound<'_, PyAny>) -> Option<f64> {
     if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() {
         return obj.extract::<f64>().ok();
     }
-    // NumPy scalars (np.float64 subclasses float; np.int64 and float32 do not).
-    if obj.hasattr("__float__").unwrap_or(false) && !obj.hasattr("__len__").unwrap_or(false) {
+    if obj.hasattr("__len__").unwrap_or(true) || !obj.hasattr("__float__").unwrap_or(false) {
+        return None;
+    }
+    // NumPy scalars (np.float64 subclasses float; np.int64 and float32 do not): by dtype kind.
+    if let Ok(kind) = obj.getattr("dtype").and_then(|d| d.getattr("kind")) {
+        let kind = kind.extract::<String>().unwrap_or_default();
+        return if matches!(kind.as_str(), "f" | "i" | "u") {
+            obj.extract::<f64>().ok()
+        } else {
+            None
+        };
+    }
+    if is_real(obj) {
         return obj.extract::<f64>().ok();
     }
     None
+}
+
+/// A scalar argument that must be a real number (see [`number`]), by name.
+pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    number(obj).ok_or_else(|| errors::wrong_type(name, "a real number", obj))
+}
+
+/// `isinstance(obj, numbers.Real)` (a `Fraction`, say); `false` if that cannot be asked.
+#[cold]
+fn is_real(obj: &Bound<'_, PyAny>) -> bool {
+    let py = obj.py();
+    py.import("numbers")
+        .and_then(|m| m.getattr("Real"))
+        .and_then(|real| obj.is_instance(&real))
+        .unwrap_or(false)
+}
+
+/// Objects that iterate but are not a list of numbers: iterating a mapping gives its keys, a
+/// set an arbitrary order, bytes their integer codes.
+fn iterable_but_not_values(obj: &Bound<'_, PyAny>) -> bool {
+    obj.is_instance_of::<PyString>()
+        || obj.is_instance_of::<PyBytes>()
+        || obj.is_instance_of::<PyByteArray>()
+        || obj.is_instance_of::<PyMemoryView>()
+        || obj.is_instance_of::<PyDict>()
+        || obj.is_instance_of::<PySet>()
+        || obj.is_instance_of::<PyFrozenSet>()
+        || obj.cast::<PyMapping>().is_ok()
 }
 
 /// The number of values in a per-joint argument, or `None` for a scalar (which broadcasts).
@@ -154,6 +196,9 @@ enum NotValues {
     Type,
     /// An array of this many dimensions (not 1).
     Ndim(usize),
+    /// An array whose elements are not real numbers (its dtype kind: `b`, `c`, `O`, `U`, …),
+    /// or a masked array (whose hidden values would be used).
+    Dtype(String),
     /// Reading it raised.
     Py(PyErr),
 }
@@ -161,19 +206,22 @@ enum NotValues {
 /// The values of a sequence or 1-D array of numbers, by the fast path for contiguous float64
 /// arrays. Stops reading past `MAX_JOINTS + 1` values (the length is wrong by then anyway).
 fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
-    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        if let Ok(ro) = a.try_readonly() {
-            if let Ok(s) = ro.as_slice() {
-                return Ok(s.to_vec());
-            }
-        }
+    if let Some(s) = plain_f64_slice(obj, |s| s.to_vec()) {
+        return Ok(s);
     }
-    if obj.is_instance_of::<PyString>() || number(obj).is_some() {
+    if iterable_but_not_values(obj) || number(obj).is_some() {
         return Err(NotValues::Type);
     }
-    if let Ok(a) = obj.cast::<numpy::PyUntypedArray>() {
+    if let Ok(a) = obj.cast::<PyUntypedArray>() {
         if a.ndim() != 1 {
             return Err(NotValues::Ndim(a.ndim()));
+        }
+        let kind = char::from(a.dtype().kind());
+        if !matches!(kind, 'f' | 'i' | 'u') {
+            return Err(NotValues::Dtype(format!("an array of dtype {}", dtype_name(&a))));
+        }
+        if obj.hasattr("mask").unwrap_or(true) {
+            return Err(NotValues::Dtype("a masked array (pass `.filled(value)` to say what the masked entries are)".into()));
         }
     }
     let iter = obj.try_iter().map_err(|_| NotValues::Type)?;
@@ -186,6 +234,21 @@ fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
         }
     }
     Ok(out)
+}
+
+/// `f` of the values of a plain (not a subclass: no mask) contiguous 1-D float64 array.
+#[inline]
+fn plain_f64_slice<T>(obj: &Bound<'_, PyAny>, f: impl FnOnce(&[f64]) -> T) -> Option<T> {
+    if !obj.is_exact_instance_of::<PyUntypedArray>() {
+        return None;
+    }
+    let a = obj.cast::<PyArray1<f64>>().ok()?;
+    let ro = a.try_readonly().ok()?;
+    ro.as_slice().ok().map(f)
+}
+
+fn dtype_name(a: &Bound<'_, PyUntypedArray>) -> String {
+    a.dtype().str().map_or_else(|_| "?".to_owned(), |s| s.to_string())
 }
 
 /// A per-joint parameter: a number (the same for every joint) or `N` numbers.
@@ -207,7 +270,11 @@ pub fn param_vec<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult
             format!("parameter `{name}` is a {d}-D array: must be one number or a 1-D array with one value per joint ({N})"),
         )),
         Err(NotValues::Py(e)) => Err(e),
-        Err(NotValues::Type) => Err(errors::wrong_type(name, "a number or a sequence of numbers", obj)),
+        Err(NotValues::Dtype(what)) => Err(errors::parameter(
+            name,
+            format!("parameter `{name}` is {what}: must be real numbers (float or integer), one per joint ({N})"),
+        )),
+        Err(NotValues::Type) => Err(errors::wrong_type(name, "a real number or a sequence of real numbers", obj)),
     }
 }
 
@@ -223,14 +290,8 @@ fn count(v: &[f64]) -> String {
 /// contiguous float64 array of the right length — copies two floats without allocating.
 #[inline]
 pub fn input_vec<const N: usize>(name: &'static str, obj: &Bound<'_, PyAny>) -> PyResult<SVector<f64, N>> {
-    if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        if let Ok(ro) = a.try_readonly() {
-            if let Ok(s) = ro.as_slice() {
-                if s.len() == N {
-                    return Ok(SVector::from_column_slice(s));
-                }
-            }
-        }
+    if let Some(Some(v)) = plain_f64_slice(obj, |s| (s.len() == N).then(|| SVector::from_column_slice(s))) {
+        return Ok(v);
     }
     input_vec_slow(name, obj)
 }
@@ -257,7 +318,11 @@ fn input_vec_slow<const N: usize>(name: &'static str, obj: &Bound<'_, PyAny>) ->
             format!("input `{name}` is a {d}-D array: must be 1-D with one value per joint ({N})"),
         )),
         Err(NotValues::Py(e)) => Err(e),
-        Err(NotValues::Type) => Err(errors::wrong_type_input(name, "a sequence of numbers", obj)),
+        Err(NotValues::Dtype(what)) => Err(errors::input(
+            name,
+            format!("input `{name}` is {what}: must be real numbers (float or integer), one per joint ({N})"),
+        )),
+        Err(NotValues::Type) => Err(errors::wrong_type_input(name, "a sequence of real numbers", obj)),
     }
 }
 
@@ -268,6 +333,29 @@ pub type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 #[inline]
 pub fn array<'py, const N: usize>(py: Python<'py>, v: &SVector<f64, N>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v.as_slice())
+}
+
+/// A `joints=` argument: a Python or NumPy integer, not a bool (`joints=True` would build a
+/// 1-joint part), a float or a string.
+pub fn joint_count(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let is_int = obj.is_instance_of::<PyInt>()
+        || obj
+            .getattr("dtype")
+            .and_then(|d| d.getattr("kind"))
+            .and_then(|k| k.extract::<String>())
+            .is_ok_and(|k| k == "i" || k == "u");
+    if obj.is_instance_of::<PyBool>() || !is_int || obj.hasattr("__len__").unwrap_or(true) {
+        return Err(errors::wrong_type("joints", "an integer", obj));
+    }
+    obj.extract::<usize>().map_err(|_| {
+        let shown = obj.str().map_or_else(|_| "?".to_owned(), |s| s.to_string());
+        errors::parameter("joints", format!("parameter `joints` = {shown}: must be 1 to {MAX_JOINTS}"))
+    })
+}
+
+/// [`joint_count`] of an optional argument.
+pub fn joint_count_opt(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    obj.filter(|o| !o.is_none()).map(joint_count).transpose()
 }
 
 /// The joint count of a constructor call: `joints=` if given, else the common length of the
@@ -343,7 +431,7 @@ impl<const N: usize> Param<N> for Option<SVector<f64, N>> {
 
 impl<const N: usize> Param<N> for f64 {
     fn from_py(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Self> {
-        number(obj).ok_or_else(|| errors::wrong_type(name, "a number", obj))
+        real(name, obj)
     }
     fn to_py<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         Ok(PyFloat::new(py, *self).into_any())

@@ -9,7 +9,7 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::sensor::{Sensor, SensorModel};
 use tlsmc_core::State;
 
-use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joints_enum, param_vec, Pair};
+use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joint_count, joint_count_opt, joints_enum, param_vec, Pair};
 use crate::errors::{self, CoreResult};
 
 joints_enum!(DynSinusoid, Sinusoid);
@@ -50,8 +50,9 @@ impl PySinusoid {
         omega: &Bound<'_, PyAny>,
         phase: Option<&Bound<'_, PyAny>>,
         offset: Option<&Bound<'_, PyAny>>,
-        joints: Option<usize>,
+        joints: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let joints = joint_count_opt(joints)?;
         let zero = 0.0f64.into_pyobject(py)?.into_any();
         let phase = phase.unwrap_or(&zero);
         let offset = offset.unwrap_or(&zero);
@@ -152,7 +153,8 @@ fn poisson<const N: usize>(
 impl PyPulseTrain {
     #[new]
     #[pyo3(signature = (pulses = Vec::new(), *, joints))]
-    fn new(pulses: Vec<(usize, f64, f64, f64)>, joints: usize) -> PyResult<Self> {
+    fn new(pulses: Vec<(usize, f64, f64, f64)>, joints: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let joints = joint_count(joints)?;
         if pulses.len() > MAX_PULSES {
             return Err(errors::parameter(
                 "pulses",
@@ -177,7 +179,16 @@ impl PyPulseTrain {
     /// amplitudes uniform in `±amplitude`, widths uniform in `width = (min, max)`.
     #[staticmethod]
     #[pyo3(signature = (*, joint, rate, amplitude, width, duration, seed = 0, joints))]
-    fn poisson(joint: usize, rate: f64, amplitude: f64, width: (f64, f64), duration: f64, seed: u64, joints: usize) -> PyResult<Self> {
+    fn poisson(
+        joint: usize,
+        rate: f64,
+        amplitude: f64,
+        width: (f64, f64),
+        duration: f64,
+        seed: u64,
+        joints: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let joints = joint_count(joints)?;
         Ok(Self {
             inner: build_joints!(DynPulseTrain, joints, poisson(joint, rate, amplitude, width, duration, seed))?,
         })
@@ -256,7 +267,8 @@ impl PySensor {
 impl PySensor {
     #[new]
     #[pyo3(signature = (quantum = None, cutoff_hz = f64::INFINITY, *, ts = 1e-3, joints))]
-    fn new(quantum: Option<f64>, cutoff_hz: f64, ts: f64, joints: usize) -> PyResult<Self> {
+    fn new(quantum: Option<f64>, cutoff_hz: f64, ts: f64, joints: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let joints = joint_count(joints)?;
         let model = sensor_model(quantum, cutoff_hz)?;
         Ok(Self {
             inner: build_joints!(DynSensor, joints, sensor(model, ts))?,

@@ -13,7 +13,7 @@ pub use rltde::{Rltde, RltdeParams};
 
 use nalgebra::SVector;
 
-use crate::error::{invalid, Error, Joint, Result};
+use crate::error::{check_non_negative, check_positive, check_sample_time, Error, Joint, Result};
 
 /// What a controller reads at sample `k`: measured joint positions and velocities.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,10 +101,8 @@ pub(crate) struct SampleState<const N: usize> {
 
 impl<const N: usize> SampleState<N> {
     pub fn new(ts: f64, tau_max: SVector<f64, N>) -> Result<Self> {
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(invalid("ts", None, ts, "must be finite and > 0"));
-        }
-        check_each("tau_max", &tau_max, "must be finite and > 0", |v| v.is_finite() && v > 0.0)?;
+        check_sample_time(ts)?;
+        positive("tau_max", &tau_max)?;
         Ok(Self {
             ts,
             tau_max,
@@ -179,28 +177,20 @@ impl<const N: usize> SampleState<N> {
     }
 }
 
-/// Fails with the first entry of `v` that breaks `ok`, naming the joint.
-pub(crate) fn check_each<const N: usize>(
-    name: &'static str,
-    v: &SVector<f64, N>,
-    rule: &'static str,
-    ok: impl Fn(f64) -> bool,
-) -> Result<()> {
-    match v.iter().position(|&x| !ok(x)) {
-        Some(i) => Err(invalid(name, Some(i), v[i], rule)),
-        None => Ok(()),
-    }
-}
-
-pub(crate) const FINITE_POSITIVE: &str = "must be finite and > 0";
-pub(crate) const FINITE_NON_NEGATIVE: &str = "must be finite and ≥ 0";
-
+/// Every entry strictly positive and inside the parameter envelope (`PARAM_MIN..=PARAM_MAX`).
 pub(crate) fn positive<const N: usize>(name: &'static str, v: &SVector<f64, N>) -> Result<()> {
-    check_each(name, v, FINITE_POSITIVE, |x| x.is_finite() && x > 0.0)
+    for (i, &x) in v.iter().enumerate() {
+        check_positive(name, Some(i), x)?;
+    }
+    Ok(())
 }
 
+/// Every entry non-negative and at most `PARAM_MAX`.
 pub(crate) fn non_negative<const N: usize>(name: &'static str, v: &SVector<f64, N>) -> Result<()> {
-    check_each(name, v, FINITE_NON_NEGATIVE, |x| x.is_finite() && x >= 0.0)
+    for (i, &x) in v.iter().enumerate() {
+        check_non_negative(name, Some(i), x)?;
+    }
+    Ok(())
 }
 
 /// Per-joint values from a table: joint `i` takes `values[i]`, joints past the table take its

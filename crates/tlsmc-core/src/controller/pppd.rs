@@ -3,10 +3,13 @@
 use nalgebra::SVector;
 
 use super::{all_finite, non_negative, per_joint, positive, Controller, Measurement, Reference, SampleState, Telemetry};
-use crate::error::{invalid, Result};
+use crate::error::{check_non_negative, invalid, Result};
 
 /// How far inside its open interval `e/ρ` is held, keeping the log finite (the paper's 0.001).
 pub const PPPD_MARGIN: f64 = 0.001;
+/// The smallest undershoot `κ` accepted: ten margins, so `e/ρ = 0` stays well inside the
+/// clamped interval of eq. (27).
+pub const KAPPA_MIN: f64 = 0.01;
 
 /// Parameters of [`Pppd`]; `Default` is Table 2 (angles in rad).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,11 +61,17 @@ impl<const N: usize> Pppd<N> {
         if let Some(i) = (0..N).find(|&i| p.rho0[i] <= p.rho_inf[i]) {
             return Err(invalid("rho0", Some(i), p.rho0[i], "must be > rho_inf"));
         }
-        if !(p.gamma.is_finite() && p.gamma >= 0.0) {
-            return Err(invalid("gamma", None, p.gamma, "must be finite and ≥ 0"));
-        }
+        check_non_negative("gamma", None, p.gamma)?;
         if !(p.kappa > 0.0 && p.kappa <= 1.0) {
             return Err(invalid("kappa", None, p.kappa, "must be in (0, 1]"));
+        }
+        if p.kappa < KAPPA_MIN {
+            return Err(invalid(
+                "kappa",
+                None,
+                p.kappa,
+                "must be ≥ 0.01: e/ρ is held 0.001 inside (−κ, 1), so a smaller κ leaves no room below 0",
+            ));
         }
         non_negative("kv", &p.kv)?;
         non_negative("kp", &p.kp)?;

@@ -3,7 +3,7 @@
 use nalgebra::SVector;
 
 use super::{all_finite, non_negative, per_joint, positive, Controller, Measurement, Reference, SampleState, Telemetry};
-use crate::error::{invalid, Result};
+use crate::error::{check_positive, Result};
 use crate::math::sgn;
 
 /// `|s|` is floored here where the law divides by it (SPEC §5).
@@ -63,9 +63,7 @@ impl<const N: usize> Rltde<N> {
         non_negative("kc2_init", &p.kc2_init)?;
         non_negative("phi", &p.phi)?;
         positive("alpha", &p.alpha)?;
-        if !(p.chi.is_finite() && p.chi > 0.0) {
-            return Err(invalid("chi", None, p.chi, "must be finite and > 0"));
-        }
+        check_positive("chi", None, p.chi)?;
         if let Some(m) = &p.kc2_max {
             non_negative("kc2_max", m)?;
         }
