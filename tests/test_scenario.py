@@ -140,8 +140,8 @@ def test_a_diverging_run_raises_diverged_error():
         Sinusoid(0.5, 1.0),
         theta0=0.0,
         duration=5.0,
-        tau_max=1e300,
-        pppd=tlsmc.PPPD(kp=1e300, tau_max=1e300),
+        tau_max=1e12,
+        pppd=tlsmc.PPPD(kp=1e12, tau_max=1e12),
     )
     with pytest.raises(
         DivergedError, match=r"simulation diverged at t = 0.002 s: plant state `theta\[0\]` is not finite"
@@ -156,8 +156,8 @@ def test_a_diverging_run_raises_diverged_error():
         Sinusoid(0.5, 1.0, joints=1),
         theta0=0.0,
         duration=5.0,
-        tau_max=1e300,
-        proposed=tlsmc.Proposed(joints=1, m_bar=50.0, tau_max=1e300),
+        tau_max=1e12,
+        proposed=tlsmc.Proposed(joints=1, m_bar=50.0, tau_max=1e12),
     )
     with pytest.raises(tlsmc.NumericalError, match=r"`k0_var\[0\]` came out not finite; the step was refused"):
         sc.run("Proposed")
@@ -241,7 +241,7 @@ def test_runs_release_the_interpreter_and_are_thread_safe():
 def test_a_run_that_fails_keeps_the_samples_recorded_before_it():
     """Nothing logged is lost: a diverging run raises with `.record` holding every sample before it."""
     d = tlsmc.builtin("sim1").to_dict()
-    d["loop"]["tau_max"] = [1e300, 1e300]  # an unlimited actuator, and a TDE inertia 500× Table 2's
+    d["loop"]["tau_max"] = [1e12, 1e12]  # an unlimited actuator, and a TDE inertia 500× Table 2's
     d["controller"] = {"proposed": {"m_bar": 5.0}}
     sc = tlsmc.Scenario.from_dict(d)
     with pytest.raises(tlsmc.DivergedError, match="diverged") as info:

@@ -122,7 +122,7 @@ omega = 1.0
         ("[controller.rltde]\nchi = -" + "9" * 400, r"`controller.rltde.chi` = -9+\.\.\.: is too large"),
         ("controllers = []", r"`controllers` = \[\]: must be a non-empty list"),
         ('controllers = ["LQR"]', r"`controllers\[0\]` = 'LQR': must be one of RLTDE, PPPD, MLTDE, Proposed"),
-        ('name = "' + "x" * 300 + '"', r"`name` = 'x+\.\.\.: must be a string of 1 to 200 characters"),
+        ('name = "' + "x" * 300 + '"', r"`name` = 'x+\.\.\.: must be 1 to 200 letters, digits"),
     ],
 )
 def test_bad_files_name_the_file_key_and_rule(tmp_path, extra, pattern):
@@ -235,3 +235,65 @@ def test_any_valid_scenario_survives_the_round_trip(amplitude, omega, theta0, m2
     back = Scenario.from_toml_string(sc.to_toml())
     assert back.to_dict() == sc.to_dict()
     assert back.to_toml() == sc.to_toml()
+
+
+def _leaves(d: object, path: tuple[object, ...] = ()) -> list[tuple[object, ...]]:
+    """Every key path of a scenario document, tables and values alike."""
+    out: list[tuple[object, ...]] = [path] if path else []
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out += _leaves(v, (*path, k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            out += _leaves(v, (*path, i))
+    return out
+
+
+def _replaced(doc: object, path: tuple[object, ...], value: object) -> object:
+    import copy
+
+    doc = copy.deepcopy(doc)
+    target = doc
+    for k in path[:-1]:
+        target = target[k]  # type: ignore[index]
+    target[path[-1]] = value  # type: ignore[index]
+    return doc
+
+
+WRONG_VALUES = [
+    ["two-link"],
+    {"a": 1},
+    {},
+    [],
+    True,
+    "text",
+    1979,
+    -1.5,
+    float("nan"),
+    float("inf"),
+    10**30,
+    [[1.0]],
+    [{"x": 1}],
+    __import__("datetime").datetime(1979, 5, 27),
+    __import__("datetime").time(7, 32),
+]
+
+
+@pytest.mark.parametrize("name", ["sim2", "experiment"])
+def test_a_wrong_type_anywhere_is_a_scenario_error_naming_the_file(name):
+    """Every key of a full scenario, replaced by every kind of wrong value (what `tomllib` can
+    give): the reader answers with a scenario or a ScenarioError naming the file — never another
+    exception (issue 12: `model = ["two-link"]` used to be a TypeError traceback)."""
+    d = tlsmc.builtin(name).to_dict()
+    d["disturbance"]["poisson"] = {"joint": 0, "rate": 0.5, "amplitude": 1.0, "width": [0.1, 0.2], "seed": 3}
+    d["sensor"] = {"model": "encoder", "ppr": 5760, "cutoff_hz": 50.0}
+    checked = 0
+    for path in _leaves(d):
+        for value in WRONG_VALUES:
+            try:
+                Scenario.from_dict(_replaced(d, path, value), source="wrong.toml")
+            except ScenarioError as e:
+                assert str(e).startswith("wrong.toml: "), (path, value, e)
+                assert "\n" not in str(e)
+            checked += 1
+    assert checked > 500

@@ -89,7 +89,7 @@ fn experiment_all_bounded() {
 fn a_run_that_fails_keeps_every_sample_recorded_before_it() {
     // An unlimited actuator and a TDE inertia 500× Table 2's (far outside ‖I − M⁻¹M̄‖ < 1) blow up.
     let mut s = sim1();
-    let huge = nalgebra::Vector2::new(1e300, 1e300);
+    let huge = nalgebra::Vector2::new(1e12, 1e12); // the largest limit accepted
     s.config.tau_max = huge;
     s.controllers = s.controllers.with_loop(s.config.ts, huge);
     s.controllers.proposed.m_bar = nalgebra::Vector2::new(5.0, 5.0);

@@ -264,19 +264,26 @@ fn setters() -> Vec<Setter> {
 /// Plausible measurements and references for a few steps.
 fn plausible_inputs() -> Vec<(Measurement<1>, Reference<1>)> {
     let v = Vector1::new;
-    [(0.3, -2.0, 0.0, 1.0, -50.0), (-1.5, 90.0, 0.2, -3.0, 800.0), (9.0, 0.0, -9.0, 99.0, 0.0)]
-        .iter()
-        .map(|&(th, w, thd, wd, ad)| {
-            (
-                Measurement { theta: v(th), theta_dot: v(w) },
-                Reference {
-                    theta: v(thd),
-                    theta_dot: v(wd),
-                    theta_ddot: v(ad),
-                },
-            )
-        })
-        .collect()
+    [
+        (0.3, -2.0, 0.0, 1.0, -50.0),
+        (-1.5, 90.0, 0.2, -3.0, 800.0),
+        (9.0, 0.0, -9.0, 99.0, 0.0),
+    ]
+    .iter()
+    .map(|&(th, w, thd, wd, ad)| {
+        (
+            Measurement {
+                theta: v(th),
+                theta_dot: v(w),
+            },
+            Reference {
+                theta: v(thd),
+                theta_dot: v(wd),
+                theta_ddot: v(ad),
+            },
+        )
+    })
+    .collect()
 }
 
 /// Issue 12: a parameter that would make the law overflow (or divide by a denormal) is refused
@@ -304,7 +311,10 @@ fn a_controller_that_is_built_steps_finitely_at_every_extreme() {
                             let mut c = match set.build(kind) {
                                 Ok(c) => c,
                                 Err(Error::InvalidParameter { name, .. }) => {
-                                    assert!(name == *a || name == *b || name == "ts" || name == "rho0", "{kind:?} {a}={xa} {b}={xb}: refused naming `{name}`");
+                                    assert!(
+                                        name == *a || name == *b || name == "ts" || name == "rho0",
+                                        "{kind:?} {a}={xa} {b}={xb}: refused naming `{name}`"
+                                    );
                                     refused += 1;
                                     continue;
                                 }
@@ -330,13 +340,24 @@ fn a_controller_that_is_built_steps_finitely_at_every_extreme() {
 fn parameters_outside_the_envelope_are_refused_naming_them() {
     let d = ProposedParams::<1>::default();
     assert_eq!(
-        msg(Proposed::new(ProposedParams { m_bar: Vector1::new(5e-324), ..d })),
+        msg(Proposed::new(ProposedParams {
+            m_bar: Vector1::new(5e-324),
+            ..d
+        })),
         "parameter `m_bar[0]` = 5e-324: must be within [1e-12, 1e12]: outside it the arithmetic overflows or underflows"
     );
-    assert!(msg(Proposed::new(ProposedParams { xi_s: Vector1::new(1e300), ..d })).starts_with("parameter `xi_s[0]` = 1e300: must be at most 1e12"));
+    assert!(msg(Proposed::new(ProposedParams {
+        xi_s: Vector1::new(1e300),
+        ..d
+    }))
+    .starts_with("parameter `xi_s[0]` = 1e300: must be at most 1e12"));
     assert!(msg(Proposed::new(ProposedParams { ts: 1e-300, ..d })).contains("`ts` = 1e-300: must be within [1e-6, 10] s"));
     let r = RltdeParams::<1>::default();
-    assert!(msg(Rltde::new(RltdeParams { alpha: Vector1::new(5e-324), ..r })).starts_with("parameter `alpha[0]`"));
+    assert!(msg(Rltde::new(RltdeParams {
+        alpha: Vector1::new(5e-324),
+        ..r
+    }))
+    .starts_with("parameter `alpha[0]`"));
     let p = PppdParams::<1>::default();
     assert!(msg(Pppd::new(PppdParams { kappa: 1e-300, ..p })).contains("`kappa` = 1e-300"));
     assert!(msg(Pppd::new(PppdParams { kappa: 1e-300, ..p })).contains("must be ≥ 0.01"));
@@ -366,9 +387,21 @@ fn components_that_would_return_inf_or_nan_are_refused() {
         amplitude: 1e300,
     };
     assert!(msg(PulseTrain::<1>::new(vec![pulse])).starts_with("parameter `pulse.amplitude[0]`"));
-    assert!(msg(TwoLink::new(TwoLinkParams { m1: 5e-324, ..TwoLinkParams::default() })).starts_with("parameter `m1`"));
-    assert!(msg(TwoLink::new(TwoLinkParams { g: 1e300, ..TwoLinkParams::default() })).starts_with("parameter `g` = 1"));
-    assert!(msg(JointOne::new(JointOneParams { j: 5e-324, ..JointOneParams::default() })).starts_with("parameter `j`"));
+    assert!(msg(TwoLink::new(TwoLinkParams {
+        m1: 5e-324,
+        ..TwoLinkParams::default()
+    }))
+    .starts_with("parameter `m1`"));
+    assert!(msg(TwoLink::new(TwoLinkParams {
+        g: 1e300,
+        ..TwoLinkParams::default()
+    }))
+    .starts_with("parameter `g` = 1"));
+    assert!(msg(JointOne::new(JointOneParams {
+        j: 5e-324,
+        ..JointOneParams::default()
+    }))
+    .starts_with("parameter `j`"));
 }
 
 /// Issue 12, item 8: small inputs cannot ask for unbounded work.
@@ -377,7 +410,10 @@ fn absurd_run_lengths_and_substeps_are_refused_before_any_work() {
     use tlsmc_core::scenario::{long_run, sim1};
     let start = std::time::Instant::now();
     let e = msg(long_run(1e12, 0));
-    assert!(e.starts_with("parameter `duration` = 1000000000000: must give at most 100 million samples"), "{e}");
+    assert!(
+        e.starts_with("parameter `duration` = 1000000000000: must give at most 100 million samples"),
+        "{e}"
+    );
     assert!(start.elapsed().as_secs_f64() < 1.0, "refused only after {:?}", start.elapsed());
     // Within the sample cap but not within memory: 9e7 samples of a 2-joint record (~19 GB).
     let mut s = sim1();

@@ -155,7 +155,7 @@ fn number(obj: &Bound<'_, PyAny>) -> Option<f64> {
 
 /// A scalar argument that must be a real number (see [`number`]), by name.
 pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
-    number(obj).ok_or_else(|| errors::wrong_type(name, "a real number", obj))
+    number(obj).ok_or_else(|| errors::wrong_type(name, "a number", obj))
 }
 
 /// `isinstance(obj, numbers.Real)` (a `Fraction`, say); `false` if that cannot be asked.
@@ -221,7 +221,9 @@ fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
             return Err(NotValues::Dtype(format!("an array of dtype {}", dtype_name(&a))));
         }
         if obj.hasattr("mask").unwrap_or(true) {
-            return Err(NotValues::Dtype("a masked array (pass `.filled(value)` to say what the masked entries are)".into()));
+            return Err(NotValues::Dtype(
+                "a masked array (pass `.filled(value)` to say what the masked entries are)".into(),
+            ));
         }
     }
     let iter = obj.try_iter().map_err(|_| NotValues::Type)?;
@@ -274,7 +276,7 @@ pub fn param_vec<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult
             name,
             format!("parameter `{name}` is {what}: must be real numbers (float or integer), one per joint ({N})"),
         )),
-        Err(NotValues::Type) => Err(errors::wrong_type(name, "a real number or a sequence of real numbers", obj)),
+        Err(NotValues::Type) => Err(errors::wrong_type(name, "a number or a sequence of numbers", obj)),
     }
 }
 
@@ -322,7 +324,7 @@ fn input_vec_slow<const N: usize>(name: &'static str, obj: &Bound<'_, PyAny>) ->
             name,
             format!("input `{name}` is {what}: must be real numbers (float or integer), one per joint ({N})"),
         )),
-        Err(NotValues::Type) => Err(errors::wrong_type_input(name, "a sequence of real numbers", obj)),
+        Err(NotValues::Type) => Err(errors::wrong_type_input(name, "a sequence of numbers", obj)),
     }
 }
 

@@ -61,6 +61,14 @@ fn integrate<'py, const N: usize, P: Plant<N>>(
     if !t.is_finite() {
         return Err(errors::input("t", format!("input `t` = {t}: must be finite")));
     }
+    // One call holds the interpreter, so its work is capped like a scenario's sample.
+    let max = tlsmc_core::sim::MAX_SUBSTEPS;
+    if !(1..=max).contains(&substeps) {
+        return Err(errors::parameter(
+            "substeps",
+            format!("parameter `substeps` = {substeps}: must be in 1..={max}"),
+        ));
+    }
     let mut tau_d = |s: f64| disturbance.map_or_else(SVector::zeros, |d| d.at(s));
     // The same call the simulator makes for one sample, so a Python loop matches a whole run.
     x = plant.advance(&x, &tau, &mut tau_d, t, h, substeps);
