@@ -145,7 +145,7 @@ def test_components_that_would_return_inf_or_nan_are_refused_at_construction() -
         Sinusoid(1e300, 1.0, joints=1)
     with pytest.raises(ParameterError, match="`omega"):
         Sinusoid(1.0, 1e300, joints=1)
-    with pytest.raises(ParameterError, match="`pulse.amplitude"):
+    with pytest.raises(ParameterError, match=r"`pulse\.amplitude"):
         PulseTrain([(0, 0.0, 1.0, 1e300)], joints=1)
     for kw, name in (({"m1": 5e-324}, "m1"), ({"l2": 1e300}, "l2"), ({"g": 1e300}, "g")):
         with pytest.raises(ParameterError, match=f"`{name}`"):
@@ -188,13 +188,19 @@ def test_a_controller_that_is_built_steps_finitely(
     try:
         c = cls(joints=1, ts=ts, **kw)
     except ParameterError as e:
-        # Refused naming a parameter given, or the one a relation ties it to (ρ0 > ρ∞; Ts·η < 1).
+        refused: str = e.parameter
+    else:
+        refused = ""
+    if refused:
+        # Refused naming a parameter given, or the one a relation ties it to (rho0 > rho_inf,
+        # Ts*eta < 1).
         related = {"ts", "rho0"} if "rho_inf" in kw else {"ts"}
-        assert e.parameter in kw or e.parameter in related, (e.parameter, kw)
+        assert refused in kw or refused in related, (refused, kw)
         return
     for k, (th, th_dot, thd, thd_dot, thd_ddot) in enumerate(inputs):
         tau = c.step(k * ts, th, 10 * th_dot, thd, 10 * thd_dot, 100 * thd_ddot)
-        assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= c.tau_max), (cls.__name__, kw, k, tau)
+        assert np.all(np.isfinite(tau)), (cls.__name__, kw, k, tau)
+        assert np.all(np.abs(tau) <= c.tau_max), (cls.__name__, kw, k, tau)
 
 
 # --- item 8: no unbounded work from small inputs --------------------------------------------
@@ -241,7 +247,7 @@ def test_absurd_substeps_are_refused_naming_the_rule(substeps: int) -> None:
 
 def test_a_run_whose_record_would_not_fit_in_memory_is_refused() -> None:
     # 9e7 samples of a 2-joint record: ~19 GB preallocated before the first step.
-    with pytest.raises(ParameterError, match="`duration` = 90000: the run.s record would take more than 4 GB"):
+    with pytest.raises(ParameterError, match=r"`duration` = 90000: the run's record would take more than 4 GB"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
     with pytest.raises(ParameterError, match="`duration`"):
         tlsmc.long_run(2e5)
@@ -251,3 +257,23 @@ def test_the_longest_allowed_run_is_still_accepted() -> None:
     sc = _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=1e4, tau_max=1.0, substeps=1000)
     assert sc.samples == 10_000_000
     assert math.isclose(tlsmc.long_run(3600.0).duration, 3600.0)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [("duration", True), ("ts", np.True_), ("substeps", True), ("cutoff_hz", 1j)]
+)
+def test_scalar_arguments_of_a_scenario_are_real_numbers(key: str, value: Any) -> None:
+    kw: dict[str, Any] = {"theta0": 0.0, "duration": 1.0, "tau_max": 1.0, key: value}
+    with pytest.raises(TypeError, match=f"'{key}'"):
+        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), **kw)
+    if key != "duration" and key != "substeps":
+        with pytest.raises(TypeError, match=f"'{key}'"):
+            Sensor(**{key: value, "joints": 1})
+    with pytest.raises(TypeError, match="'quantum'"):
+        Sensor(quantum=True, joints=1)
+
+
+def test_a_plant_step_caps_its_substeps() -> None:
+    z = np.zeros(2)
+    with pytest.raises(ParameterError, match=r"`substeps` = 1000000000: must be in 1\.\.=1000"):
+        TwoLink().step(z, z, z, 0.0, 1e-4, 10**9)

@@ -213,7 +213,7 @@ def test_a_file_with_a_utf8_bom_is_read(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     "data",
-    [b"name = \"\xff\xfe\"\n", b"\xff\xfename = 1", b"\xef\xbb\xbf\xef\xbb\xbfname = 1", b"\x00" * 64],
+    [b'name = "\xff\xfe"\n', b"\xff\xfename = 1", b"\xef\xbb\xbf\xef\xbb\xbfname = 1", b"\x00" * 64],
 )
 def test_non_utf8_and_binary_files_are_one_line_errors(tmp_path: Path, data: bytes) -> None:
     f = tmp_path / "s.toml"

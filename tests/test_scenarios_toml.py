@@ -290,10 +290,13 @@ def test_a_wrong_type_anywhere_is_a_scenario_error_naming_the_file(name):
     checked = 0
     for path in _leaves(d):
         for value in WRONG_VALUES:
+            message = ""
             try:
                 Scenario.from_dict(_replaced(d, path, value), source="wrong.toml")
             except ScenarioError as e:
-                assert str(e).startswith("wrong.toml: "), (path, value, e)
-                assert "\n" not in str(e)
+                message = str(e)
+            if message:
+                assert message.startswith("wrong.toml: "), (path, value, message)
+                assert "\n" not in message, (path, value, message)
             checked += 1
     assert checked > 500

@@ -158,6 +158,39 @@ pub fn real(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
     number(obj).ok_or_else(|| errors::wrong_type(name, "a number", obj))
 }
 
+/// A real-number argument of a signature. PyO3's own `f64` takes `True` as 1.0 and a NumPy
+/// complex as its real part; this takes only what [`number`] does.
+#[derive(Clone, Copy, Debug)]
+pub struct Real(pub f64);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Real {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        number(&obj).map(Real).ok_or_else(|| type_error("a real number", &obj))
+    }
+}
+
+/// A count argument (`substeps`): a non-negative integer that is not a bool.
+#[derive(Clone, Copy, Debug)]
+pub struct Count(pub u32);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Count {
+    type Error = PyErr;
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_instance_of::<PyBool>() || !obj.is_instance_of::<PyInt>() {
+            return Err(type_error("an integer", &obj));
+        }
+        obj.extract::<u32>()
+            .map(Count)
+            .map_err(|_| pyo3::exceptions::PyOverflowError::new_err("must be an integer in 0..=4294967295".to_owned()))
+    }
+}
+
+fn type_error(expected: &str, got: &Bound<'_, PyAny>) -> PyErr {
+    let got = got.get_type().name().map_or_else(|_| "?".to_owned(), |n| n.to_string());
+    pyo3::exceptions::PyTypeError::new_err(format!("expected {expected}, got {got}"))
+}
+
 /// `isinstance(obj, numbers.Real)` (a `Fraction`, say); `false` if that cannot be asked.
 #[cold]
 fn is_real(obj: &Bound<'_, PyAny>) -> bool {
@@ -206,7 +239,7 @@ enum NotValues {
 /// The values of a sequence or 1-D array of numbers, by the fast path for contiguous float64
 /// arrays. Stops reading past `MAX_JOINTS + 1` values (the length is wrong by then anyway).
 fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
-    if let Some(s) = plain_f64_slice(obj, |s| s.to_vec()) {
+    if let Some(s) = plain_f64_slice(obj, <[f64]>::to_vec) {
         return Ok(s);
     }
     if iterable_but_not_values(obj) || number(obj).is_some() {
@@ -218,7 +251,7 @@ fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
         }
         let kind = char::from(a.dtype().kind());
         if !matches!(kind, 'f' | 'i' | 'u') {
-            return Err(NotValues::Dtype(format!("an array of dtype {}", dtype_name(&a))));
+            return Err(NotValues::Dtype(format!("an array of dtype {}", dtype_name(a))));
         }
         if obj.hasattr("mask").unwrap_or(true) {
             return Err(NotValues::Dtype(

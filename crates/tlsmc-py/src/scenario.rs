@@ -16,7 +16,7 @@ use tlsmc_core::sim::{Record, SimConfig};
 use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
 
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
-use crate::convert::{array, dispatch, joints_enum, param_vec, Pick};
+use crate::convert::{array, dispatch, joints_enum, param_vec, Count, Pick, Real};
 use crate::errors::{self, CoreError, CoreResult};
 use crate::plants::{PyJointOne, PyTwoLink};
 use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
@@ -207,10 +207,11 @@ impl PyScenario {
     /// `tau_max`; a given one runs as built.
     #[new]
     #[pyo3(signature = (
-        name, plant, reference, *, theta0, theta_dot0 = None, disturbance = None, ts = 1e-3,
-        substeps = 5, duration, tau_max, quantum = None, cutoff_hz = f64::INFINITY,
+        name, plant, reference, *, theta0, theta_dot0 = None, disturbance = None, ts = Real(1e-3),
+        substeps = Count(5), duration, tau_max, quantum = None, cutoff_hz = Real(f64::INFINITY),
         proposed = None, rltde = None, mltde = None, pppd = None
-    ))]
+    ), text_signature = "(name, plant, reference, *, theta0, theta_dot0=None, disturbance=None, ts=0.001, \
+        substeps=5, duration, tau_max, quantum=None, cutoff_hz=..., proposed=None, rltde=None, mltde=None, pppd=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         name: String,
@@ -219,12 +220,12 @@ impl PyScenario {
         theta0: &Bound<'_, PyAny>,
         theta_dot0: Option<&Bound<'_, PyAny>>,
         disturbance: Option<&Bound<'_, PyPulseTrain>>,
-        ts: f64,
-        substeps: u32,
-        duration: f64,
+        ts: Real,
+        substeps: Count,
+        duration: Real,
         tau_max: &Bound<'_, PyAny>,
-        quantum: Option<f64>,
-        cutoff_hz: f64,
+        quantum: Option<Real>,
+        cutoff_hz: Real,
         proposed: Option<PyRef<'_, PyController>>,
         rltde: Option<PyRef<'_, PyController>>,
         mltde: Option<PyRef<'_, PyController>>,
@@ -237,7 +238,9 @@ impl PyScenario {
                 format!("parameter `name` is too long: at most {MAX_NAME} characters"),
             ));
         }
-        let sensor = sensor_model(quantum, cutoff_hz)?;
+        // Bools and complex numbers are refused here, not read as 1.0 or their real part.
+        let (ts, substeps, duration, cutoff_hz) = (ts.0, substeps.0, duration.0, cutoff_hz.0);
+        let sensor = sensor_model(quantum.map(|q| q.0), cutoff_hz)?;
         let controllers = [
             slot("proposed", ControllerKind::Proposed, proposed)?,
             slot("rltde", ControllerKind::Rltde, rltde)?,

@@ -9,7 +9,9 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::sensor::{Sensor, SensorModel};
 use tlsmc_core::State;
 
-use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joint_count, joint_count_opt, joints_enum, param_vec, Pair};
+use crate::convert::{
+    array, build_joints, dispatch, infer_joints, input_vec, joint_count, joint_count_opt, joints_enum, param_vec, Pair, Real,
+};
 use crate::errors::{self, CoreResult};
 
 joints_enum!(DynSinusoid, Sinusoid);
@@ -266,10 +268,14 @@ impl PySensor {
 #[pymethods]
 impl PySensor {
     #[new]
-    #[pyo3(signature = (quantum = None, cutoff_hz = f64::INFINITY, *, ts = 1e-3, joints))]
-    fn new(quantum: Option<f64>, cutoff_hz: f64, ts: f64, joints: &Bound<'_, PyAny>) -> PyResult<Self> {
+    #[pyo3(
+        signature = (quantum = None, cutoff_hz = Real(f64::INFINITY), *, ts = Real(1e-3), joints),
+        text_signature = "(quantum=None, cutoff_hz=..., *, ts=0.001, joints)"
+    )]
+    fn new(quantum: Option<Real>, cutoff_hz: Real, ts: Real, joints: &Bound<'_, PyAny>) -> PyResult<Self> {
         let joints = joint_count(joints)?;
-        let model = sensor_model(quantum, cutoff_hz)?;
+        let ts = ts.0;
+        let model = sensor_model(quantum.map(|q| q.0), cutoff_hz.0)?;
         Ok(Self {
             inner: build_joints!(DynSensor, joints, sensor(model, ts))?,
         })
