@@ -178,6 +178,12 @@ def test_export_long_run_with_an_absurd_duration_is_one_line(tmp_path: Path) -> 
     assert time.perf_counter() - start < 20
 
 
+@pytest.mark.parametrize(("args", "key"), [(["--seed", "-1"], "`seed`"), (["--duration", "nan"], "`duration`")])
+def test_export_long_run_with_a_bad_seed_or_duration_is_one_line(tmp_path: Path, args: list[str], key: str) -> None:
+    proc = tlsmc_cmd("export", "long-run", *args, cwd=tmp_path)
+    one_line_error(proc, "export", key)
+
+
 # --- scenario files: one-line errors naming the key ------------------------------------------
 
 

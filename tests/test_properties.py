@@ -62,3 +62,56 @@ def test_bounded_gains_stay_inside_their_bounds_at_any_range(
         assert np.all(g["K0"] <= 5.0 + b0 * b0 + 1e-12)
         assert np.all(g["K1"] <= 30.0 + b1 + 1e-12)
         assert np.all(g["K2"] <= 5.0 + b2 + 1e-12)
+
+
+# Issue 12: any Python value given as a per-joint vector is either refused naming the parameter
+# or read as exactly the real numbers it holds — never with another meaning (a dict's keys, a
+# bool's 0/1, a complex number's real part, a masked array's hidden values).
+scalars = st.one_of(
+    st.floats(1.0, 100.0),
+    st.integers(1, 100),
+    st.booleans(),
+    st.complex_numbers(max_magnitude=10.0),
+    st.text(max_size=3),
+    st.binary(max_size=3),
+    st.none(),
+)
+containers = st.one_of(
+    st.lists(scalars, min_size=2, max_size=2),
+    st.lists(scalars, min_size=2, max_size=2).map(tuple),
+    st.dictionaries(st.integers(0, 1), st.floats(1.0, 100.0), min_size=2, max_size=2),
+    st.frozensets(st.floats(1.0, 100.0), min_size=2, max_size=2),
+    st.lists(st.floats(1.0, 100.0), min_size=2, max_size=2).map(np.array),
+    st.lists(st.floats(1.0, 100.0), min_size=2, max_size=2).map(lambda v: np.array(v, dtype=object)),
+    st.lists(st.booleans(), min_size=2, max_size=2).map(np.array),
+    st.lists(st.floats(1.0, 100.0), min_size=2, max_size=2).map(lambda v: np.ma.array(v, mask=[False, True])),
+    scalars,
+)
+
+
+def _real(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+@settings(max_examples=300, deadline=None)
+@given(value=containers)
+def test_a_vector_is_its_real_numbers_or_refused(value: object) -> None:
+    try:
+        c = Proposed(joints=2, tau_max=value)
+    except (TypeError, ValueError) as e:
+        refusal = str(e)
+    else:
+        refusal = ""
+    if refusal:
+        assert "`tau_max`" in refusal, refusal
+        return
+    # Accepted: only a real scalar, or a plain sequence / numeric array of two reals.
+    if _real(value):
+        expected = [float(value), float(value)]  # type: ignore[arg-type]
+    else:
+        assert isinstance(value, list | tuple | np.ndarray), type(value)
+        assert not isinstance(value, np.ma.MaskedArray)
+        items = list(value)
+        assert all(_real(x) or (isinstance(x, np.floating | np.integer)) for x in items), items
+        expected = [float(x) for x in items]
+    assert c.tau_max.tolist() == expected

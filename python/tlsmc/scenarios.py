@@ -648,6 +648,10 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
         Only for ``long-run``: the seed of its random disturbance pulses.
     """
     key = name.replace("_", "-").lower()
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+        raise ParameterError(f"parameter `seed` = {seed!r}: must be an integer in 0..2**64")
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, int | float)):
+        raise ParameterError(f"parameter `duration` = {duration!r}: must be a number of seconds")
     if key != "long-run" and (duration is not None or seed != 0):
         raise ParameterError(f"parameters `duration` and `seed` apply only to long-run, not {name!r}")
     if key == "sim1":
