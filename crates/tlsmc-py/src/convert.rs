@@ -4,7 +4,9 @@
 use nalgebra::SVector;
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyFrozenSet, PyInt, PyMapping, PyMemoryView, PySet, PyString};
+use pyo3::types::{
+    PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyFrozenSet, PyInt, PyList, PyMapping, PyMemoryView, PySet, PyString, PyTuple,
+};
 
 use crate::errors;
 
@@ -135,6 +137,9 @@ fn number(obj: &Bound<'_, PyAny>) -> Option<f64> {
     if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() {
         return obj.extract::<f64>().ok();
     }
+    if obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>() {
+        return None;
+    }
     if obj.hasattr("__len__").unwrap_or(true) || !obj.hasattr("__float__").unwrap_or(false) {
         return None;
     }
@@ -242,7 +247,9 @@ fn values(obj: &Bound<'_, PyAny>) -> Result<Vec<f64>, NotValues> {
     if let Some(s) = plain_f64_slice(obj, <[f64]>::to_vec) {
         return Ok(s);
     }
-    if iterable_but_not_values(obj) || number(obj).is_some() {
+    // Tuples and lists (a loop's `(theta,)`) skip the checks below: they are sequences.
+    let sequence = obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>();
+    if !sequence && (iterable_but_not_values(obj) || number(obj).is_some()) {
         return Err(NotValues::Type);
     }
     if let Ok(a) = obj.cast::<PyUntypedArray>() {
