@@ -21,8 +21,24 @@ _SCRIPT = Path(sys.executable).with_name("tlsmc")
 TLSMC = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "tlsmc.cli"]
 
 
+def _cap_memory() -> None:
+    """Caps a child's address space at 3 GiB: a regression that allocates without bound then
+    fails in the child instead of exhausting a shared machine."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+
 def tlsmc_cmd(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*TLSMC, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False)
+    return subprocess.run(
+        [*TLSMC, *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+        preexec_fn=_cap_memory if os.name == "posix" else None,
+    )
 
 
 def short_scenario(path: Path, **replace: str) -> Path:
