@@ -474,13 +474,13 @@ class Recording(UdpLink):
         self.sent.append(frame)
         return super().send(frame)
 
-    def recv(self):
-        ev = super().recv()
-        if ev is not None:
+    def pump(self, loop: w.LoopState) -> bool:
+        got = super().pump(loop)
+        if got:
             self.received += 1
             if self.fail_after is not None and self.received > self.fail_after:
                 raise RuntimeError("a bug in the loop")
-        return ev
+        return got
 
 
 def test_an_exception_in_the_loop_sends_zero_torque_and_propagates():
@@ -565,12 +565,21 @@ def test_the_bridge_velocity_is_the_offline_experiments(kind):
 
 
 def test_configuration_and_usage_errors_are_named(capsys):
-    with pytest.raises(tlsmc.ParameterError, match="controller 'foo'"):
-        BridgeConfig(controller="foo")
-    with pytest.raises(tlsmc.ParameterError, match="duration"):
-        BridgeConfig(duration=-1.0)
-    with pytest.raises(tlsmc.ParameterError, match="phase_us"):
-        BridgeConfig(phase_us=1000.0)
+    for kw, name in (
+        ({"controller": "foo"}, "controller"),
+        ({"duration": -1.0}, "duration"),
+        ({"duration": math.nan}, "duration"),
+        ({"phase_us": 1000.0}, "phase_us"),
+        ({"spin_us": -1.0}, "spin_us"),
+        ({"stale_periods": 0}, "stale_periods"),
+        ({"stale_periods": 2**40}, "stale_periods"),
+        ({"watchdog_us": -1}, "watchdog_us"),
+        ({"startup_timeout": 0.0}, "startup_timeout"),
+        ({"window": (8.0, 5.0)}, "window"),
+    ):
+        with pytest.raises(tlsmc.ParameterError, match=name) as e:
+            BridgeConfig(**kw)  # type: ignore[arg-type]
+        assert e.value.parameter == name
     link = UdpLink((LO, 9))
     try:
         with pytest.raises(TypeError, match="bogus"):

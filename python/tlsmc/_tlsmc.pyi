@@ -29,6 +29,7 @@ __all__ = [
     "FrameError",
     "InputError",
     "JointOne",
+    "LoopState",
     "NumericalError",
     "ParameterError",
     "Proposed",
@@ -38,6 +39,7 @@ __all__ = [
     "ScenarioError",
     "Sensor",
     "Sinusoid",
+    "StartupError",
     "StreamDecoder",
     "Target",
     "TlsmcError",
@@ -51,6 +53,7 @@ __all__ = [
     "long_run",
     "make_realtime",
     "reseal",
+    "run_loop",
     "sim1",
     "sim2",
 ]
@@ -82,6 +85,8 @@ class ScenarioError(TlsmcError, ValueError): ...
 
 class FrameError(TlsmcError, ValueError):
     reason: str
+
+class StartupError(TlsmcError, TimeoutError): ...
 
 @disjoint_base
 class Controller:
@@ -476,3 +481,59 @@ class Target:
     def pty_path(self) -> str | None: ...
 
 def make_realtime(priority: int = 80, who: str = "tlsmc") -> dict[str, Any]: ...
+
+@final
+class LoopState:
+    def __new__(
+        cls,
+        *,
+        controller: str = "Proposed",
+        duration: float = 10.0,
+        phase_us: float = 150.0,
+        spin_us: float = 200.0,
+        stale_periods: int = 10,
+        watchdog_us: int = 3000,
+        startup_timeout: float = 5.0,
+        window: tuple[float, float] = ...,
+        link: str = "",
+    ) -> LoopState: ...
+    @property
+    def started(self) -> bool: ...
+    @property
+    def deadline(self) -> int: ...
+    @property
+    def steps_expected(self) -> int: ...
+    @property
+    def spin_ns(self) -> int: ...
+    def discard(self, n: int = 1) -> None: ...
+    def begin_startup(self, now: int) -> int: ...
+    def check_startup(self, now: int) -> None: ...
+    def on_datagram(self, data: bytes, at: int, from_peer: bool = True) -> bool: ...
+    def on_stream(self, data: bytes, at: int) -> int: ...
+    def on_io_error(self, err: OSError) -> None: ...
+    def on_deadline(self, wake: int) -> bytes | None: ...
+    def on_sent(self, ok: bool, now: int) -> None: ...
+    def after_cycle(self, now: int) -> str | None: ...
+    def stop_by_signal(self) -> None: ...
+    def zero_command(self, now: int) -> bytes: ...
+    def on_zero_sent(self, ok: bool) -> None: ...
+    def report(self, role: str = "bridge") -> dict[str, Any]: ...
+    def log(self) -> NDArray[np.float64]: ...
+
+def run_loop(
+    *,
+    udp: str | None = None,
+    bind: str = "127.0.0.1:0",
+    serial: str | None = None,
+    baud_rate: int = 921600,
+    controller: str = "Proposed",
+    duration: float = 10.0,
+    phase_us: float = 150.0,
+    spin_us: float = 400.0,
+    stale_periods: int = 10,
+    watchdog_us: int = 3000,
+    startup_timeout: float = 5.0,
+    window: tuple[float, float] = ...,
+    realtime: bool = True,
+    priority: int = 80,
+) -> tuple[dict[str, Any], NDArray[np.float64]]: ...

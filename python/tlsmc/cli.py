@@ -3,7 +3,7 @@
 Subcommands register themselves through :data:`SUBCOMMANDS`: each entry adds its parser to
 the sub-parser set and sets ``handler`` (a function of the parsed arguments returning the exit
 code). The real-time `target` and `bridge` subcommands come from their own modules
-(:mod:`tlsmc.target`, :mod:`tlsmc.bridge`) and are appended to :data:`SUBCOMMANDS` here.
+(:mod:`tlsmc.target`, :mod:`tlsmc.bridge_cli`) and are appended to :data:`SUBCOMMANDS` here.
 """
 
 from __future__ import annotations
@@ -149,7 +149,7 @@ def _add_target(sub: SubParsers) -> None:
 
 
 def _add_bridge(sub: SubParsers) -> None:
-    from tlsmc.bridge import add_bridge
+    from tlsmc.bridge_cli import add_bridge
 
     add_bridge(sub)
 

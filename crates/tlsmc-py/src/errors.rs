@@ -5,7 +5,7 @@
 //! either. PyO3's `create_exception!` takes a single base, so the classes are made with
 //! `type(name, bases, namespace)` when the module is first imported.
 
-use pyo3::exceptions::{PyArithmeticError, PyException, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyArithmeticError, PyException, PyOSError, PyTimeoutError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
@@ -49,6 +49,11 @@ const FRAME_ERROR: Spec = Spec {
           that failed (length, magic, crc, version, kind, joints, flags, non_finite, padding).",
 };
 
+const STARTUP_ERROR: Spec = Spec {
+    name: "StartupError",
+    doc: "A controller loop's target sent no valid state frame within the start-up timeout.",
+};
+
 static TLSMC: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static PARAMETER: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static INPUT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
@@ -56,6 +61,7 @@ static NUMERICAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static DIVERGED: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static SCENARIO: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static FRAME: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static STARTUP: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 fn make_type<'py>(py: Python<'py>, spec: &Spec, bases: &Bound<'py, PyTuple>) -> PyResult<Py<PyType>> {
     let ns = PyDict::new(py);
@@ -113,6 +119,10 @@ pub fn frame_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
     get(py, &FRAME, &FRAME_ERROR, py.get_type::<PyValueError>())
 }
 
+pub fn startup_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
+    get(py, &STARTUP, &STARTUP_ERROR, py.get_type::<PyTimeoutError>())
+}
+
 /// Adds every exception class to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -123,6 +133,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(DIVERGED_ERROR.name, diverged_error(py)?)?;
     m.add(SCENARIO_ERROR.name, scenario_error(py)?)?;
     m.add(FRAME_ERROR.name, frame_error(py)?)?;
+    m.add(STARTUP_ERROR.name, startup_error(py)?)?;
     Ok(())
 }
 
@@ -289,4 +300,34 @@ pub fn frame(py: Python<'_>, reason: &'static str, message: String) -> PyErr {
         return e;
     }
     err
+}
+
+/// tlsmc-rt's error as it crosses into Python (a newtype for the orphan rule, as [`CoreError`]):
+/// an I/O failure is an `OSError` with its errno, a bad option a `ParameterError` naming it, a
+/// silent target a `StartupError`, the core's refusals as the core's errors are.
+#[derive(Debug)]
+pub struct RtError(pub tlsmc_rt::Error);
+
+impl From<RtError> for PyErr {
+    fn from(RtError(e): RtError) -> Self {
+        let message = e.to_string();
+        match e {
+            tlsmc_rt::Error::Io { source, .. } => match source.raw_os_error() {
+                Some(errno) => PyOSError::new_err((errno, message)),
+                None => PyOSError::new_err(message),
+            },
+            tlsmc_rt::Error::Config { option, .. } => parameter(&option, message),
+            tlsmc_rt::Error::NoState { .. } => Python::attach(|py| raise(startup_error(py), message, &Details::default())),
+            tlsmc_rt::Error::Core(e) => CoreError(e).into(),
+            _ => Python::attach(|py| raise(tlsmc_error(py), message, &Details::default())),
+        }
+    }
+}
+
+/// `.py()?` on a tlsmc-rt result.
+impl<T> CoreResult<T> for Result<T, tlsmc_rt::Error> {
+    #[inline]
+    fn py(self) -> PyResult<T> {
+        self.map_err(|e| RtError(e).into())
+    }
 }

@@ -3,6 +3,7 @@
 //! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
 //! target of tlsmc-rt), errors.
 
+mod control;
 mod controllers;
 mod convert;
 mod errors;
@@ -18,6 +19,8 @@ use pyo3::prelude::*;
 mod _tlsmc {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
     #[pymodule_export]
@@ -39,8 +42,8 @@ mod _tlsmc {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
-        // The sample-log columns of the Rust loop; the Python bridge logs the same.
-        m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::control::LOG_COLUMNS)?)?;
+        // The sample-log columns of both loops (LoopState.log() has them in this order).
+        m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::log::LOG_COLUMNS)?)?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }

@@ -5,6 +5,7 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use crate::error::{Error, Result};
 use crate::transport::{baud, Serial, Transport, Udp};
 
 /// Parsed flags: `--name value` pairs and bare `--name` switches, in order.
@@ -14,12 +15,12 @@ pub struct Args {
 
 impl Args {
     /// Splits `argv` (without the program name). `switches` take no value.
-    pub fn parse(argv: impl IntoIterator<Item = String>, switches: &[&str]) -> Result<Self, String> {
+    pub fn parse(argv: impl IntoIterator<Item = String>, switches: &[&str]) -> Result<Self> {
         let mut items = Vec::new();
         let mut it = argv.into_iter();
         while let Some(a) = it.next() {
             let Some(name) = a.strip_prefix("--") else {
-                return Err(format!("unexpected argument `{a}` (flags start with --)"));
+                return Err(Error::usage(a, "unexpected argument (flags start with --)"));
             };
             let (name, inline) = match name.split_once('=') {
                 Some((n, v)) => (n.to_string(), Some(v.to_string())),
@@ -27,13 +28,13 @@ impl Args {
             };
             if switches.contains(&name.as_str()) {
                 if inline.is_some() {
-                    return Err(format!("--{name} takes no value"));
+                    return Err(Error::usage(format!("--{name}"), "takes no value"));
                 }
                 items.push((name, None));
             } else {
                 let v = match inline {
                     Some(v) => v,
-                    None => it.next().ok_or_else(|| format!("--{name} needs a value"))?,
+                    None => it.next().ok_or_else(|| Error::usage(format!("--{name}"), "needs a value"))?,
                 };
                 items.push((name, Some(v)));
             }
@@ -42,11 +43,14 @@ impl Args {
     }
 
     /// Rejects any flag not in `known`.
-    pub fn only(&self, known: &[&str]) -> Result<(), String> {
+    pub fn only(&self, known: &[&str]) -> Result<()> {
         match self.items.iter().find(|(n, _)| !known.contains(&n.as_str())) {
-            Some((n, _)) => Err(format!(
-                "unknown flag --{n} (known: {})",
-                known.iter().map(|k| format!("--{k}")).collect::<Vec<_>>().join(", ")
+            Some((n, _)) => Err(Error::usage(
+                format!("--{n}"),
+                format!(
+                    "unknown flag (known: {})",
+                    known.iter().map(|k| format!("--{k}")).collect::<Vec<_>>().join(", ")
+                ),
             )),
             None => Ok(()),
         }
@@ -61,12 +65,12 @@ impl Args {
     }
 
     /// The value of `--name` parsed as `T`, or `None` if absent; an error naming the flag if unparsable or outside `ok`.
-    pub fn get<T: FromStr>(&self, name: &str, rule: &str, ok: impl Fn(&T) -> bool) -> Result<Option<T>, String> {
+    pub fn get<T: FromStr>(&self, name: &str, rule: &str, ok: impl Fn(&T) -> bool) -> Result<Option<T>> {
         match self.str(name) {
             None => Ok(None),
             Some(s) => match s.parse::<T>() {
                 Ok(v) if ok(&v) => Ok(Some(v)),
-                _ => Err(format!("--{name} {s}: {rule}")),
+                _ => Err(Error::config(format!("--{name}"), s, rule)),
             },
         }
     }
@@ -75,27 +79,26 @@ impl Args {
 /// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
 /// names) or `--serial PATH [--baud N]`.
 /// `--serial pty` (where `allow_pty`) creates a pseudo-terminal and prints `serial-pty: PATH` on stderr.
-pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) -> Result<Box<dyn Transport>, String> {
+pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) -> Result<Box<dyn Transport>> {
     match (args.str("udp"), args.str("serial")) {
-        (Some(_), Some(_)) => Err("give one of --udp or --serial, not both".into()),
-        (None, None) => Err("give --udp ADDR or --serial PATH".into()),
+        (Some(_), Some(_)) => Err(Error::usage("--serial", "give one of --udp or --serial, not both")),
+        (None, None) => Err(Error::usage("--udp", "give --udp ADDR or --serial PATH")),
         (Some(_), None) => {
-            let local: SocketAddr = args
-                .str(udp_local)
-                .unwrap_or("127.0.0.1:0")
+            let local_s = args.str(udp_local).unwrap_or("127.0.0.1:0");
+            let local: SocketAddr = local_s
                 .parse()
-                .map_err(|_| format!("--{udp_local} {}: not an IP:PORT address", args.str(udp_local).unwrap_or("")))?;
+                .map_err(|_| Error::config(format!("--{udp_local}"), local_s, "not an IP:PORT address"))?;
             let peer_s = args
                 .str(udp_peer)
-                .ok_or_else(|| format!("--{udp_peer} ADDR is required with --udp"))?;
+                .ok_or_else(|| Error::usage(format!("--{udp_peer}"), "ADDR is required with --udp"))?;
             let peer: SocketAddr = peer_s
                 .parse()
-                .map_err(|_| format!("--{udp_peer} {peer_s}: not an IP:PORT address"))?;
-            let u = Udp::bind(local, peer).map_err(|e| format!("cannot bind UDP {local}: {e}"))?;
+                .map_err(|_| Error::config(format!("--{udp_peer}"), peer_s, "not an IP:PORT address"))?;
+            let u = Udp::bind(local, peer).map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))?;
             Ok(Box::new(u))
         }
         (None, Some("pty")) if allow_pty => {
-            let (s, name) = Serial::open_pty().map_err(|e| format!("cannot create a pseudo-terminal: {e}"))?;
+            let (s, name) = Serial::open_pty().map_err(|e| Error::io("cannot create a pseudo-terminal", e))?;
             // Machine-readable for scripts: the device path a peer must open.
             eprintln!("serial-pty: {}", name.display());
             Ok(Box::new(s))
@@ -104,19 +107,19 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
             let rate = args
                 .get::<u32>("baud", "must be a standard rate such as 115200 or 921600", |r| baud(*r).is_some())?
                 .unwrap_or(921_600);
-            let b = baud(rate).ok_or_else(|| format!("--baud {rate}: not a supported rate"))?;
-            let s = Serial::open(Path::new(path), b).map_err(|e| e.to_string())?;
+            let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, "not a supported rate"))?;
+            let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
             Ok(Box::new(s))
         }
     }
 }
 
 /// Prints `v` on stdout and, if asked, writes it to `path` too.
-pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<(), String> {
-    let text = serde_json::to_string_pretty(v).map_err(|e| e.to_string())?;
+pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<()> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| Error::io("cannot format the report", e.into()))?;
     println!("{text}");
     if let Some(p) = path {
-        std::fs::write(p, format!("{text}\n")).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        std::fs::write(p, format!("{text}\n")).map_err(|e| Error::io(format!("cannot write {}", p.display()), e))?;
     }
     Ok(())
 }
@@ -125,8 +128,12 @@ pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<(), St
 mod tests {
     use super::*;
 
-    fn args(s: &[&str]) -> Result<Args, String> {
+    fn args(s: &[&str]) -> Result<Args> {
         Args::parse(s.iter().map(|x| (*x).to_string()), &["no-rt"])
+    }
+
+    fn msg<T>(r: Result<T>) -> String {
+        r.err().unwrap().to_string()
     }
 
     #[test]
@@ -136,28 +143,21 @@ mod tests {
         assert_eq!(a.str("udp"), Some("127.0.0.1:5"));
         assert_eq!(a.get::<f64>("duration", "must be > 0", |d| *d > 0.0).unwrap(), Some(2.5));
         assert!(a.only(&["udp", "duration", "no-rt"]).is_ok());
-        assert_eq!(a.only(&["udp"]).unwrap_err().split(' ').nth(2), Some("--duration"));
+        assert!(msg(a.only(&["udp"])).starts_with("--duration: unknown flag"));
         let a = args(&["--duration", "-1"]).unwrap();
         assert_eq!(
-            a.get::<f64>("duration", "must be > 0", |d| *d > 0.0).unwrap_err(),
+            msg(a.get::<f64>("duration", "must be > 0", |d| *d > 0.0)),
             "--duration -1: must be > 0"
         );
-        assert_eq!(args(&["--duration"]).err().unwrap(), "--duration needs a value");
-        assert!(args(&["stray"]).err().unwrap().contains("unexpected argument `stray`"));
+        assert_eq!(msg(args(&["--duration"])), "--duration: needs a value");
+        assert!(msg(args(&["stray"])).starts_with("stray: unexpected argument"));
         let a = args(&["--udp", "127.0.0.1:5"]).unwrap();
-        assert_eq!(
-            open_link(&a, "bind", "peer", false).err().unwrap(),
-            "--peer ADDR is required with --udp"
-        );
+        assert_eq!(msg(open_link(&a, "bind", "peer", false)), "--peer: ADDR is required with --udp");
         let a = args(&["--udp", "x", "--peer", "nonsense"]).unwrap();
-        assert!(open_link(&a, "bind", "peer", false)
-            .err()
-            .unwrap()
-            .contains("--peer nonsense: not an IP:PORT"));
+        assert!(msg(open_link(&a, "bind", "peer", false)).contains("--peer nonsense: not an IP:PORT"));
         let a = args(&["--serial", "/nonexistent/tty"]).unwrap();
-        assert!(open_link(&a, "bind", "peer", false)
-            .err()
-            .unwrap()
-            .contains("cannot open serial device /nonexistent/tty"));
+        let e = open_link(&a, "bind", "peer", false).err().unwrap();
+        assert_eq!(e.io_kind(), Some(std::io::ErrorKind::NotFound));
+        assert!(e.to_string().contains("cannot open serial device /nonexistent/tty"));
     }
 }

@@ -72,26 +72,3 @@ mod tests {
         assert!(now_ns() - start >= 20_000_000);
     }
 }
-
-/// How far sequence number `new` is ahead of `old`, modulo 2³² (negative: behind).
-pub fn seq_delta(new: u32, old: u32) -> i64 {
-    let d = new.wrapping_sub(old);
-    if d < 0x8000_0000 {
-        i64::from(d)
-    } else {
-        i64::from(d) - (1i64 << 32)
-    }
-}
-
-#[cfg(test)]
-mod seq_tests {
-    #[test]
-    fn sequence_numbers_wrap() {
-        use super::seq_delta;
-        assert_eq!(seq_delta(5, 3), 2);
-        assert_eq!(seq_delta(3, 5), -2);
-        assert_eq!(seq_delta(1, u32::MAX), 2);
-        assert_eq!(seq_delta(u32::MAX, 1), -2);
-        assert_eq!(seq_delta(7, 7), 0);
-    }
-}

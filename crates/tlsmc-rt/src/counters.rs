@@ -1,6 +1,38 @@
-//! Counters of received frames that were dropped, one per reason; shared by the target and the loop.
+//! What a peer counts about the frames it receives, shared by the target and the loop: why each
+//! dropped frame was dropped, the one classification of a received event, and I/O errors.
 
-use tlsmc_wire::DecodeError;
+use std::io;
+
+use tlsmc_wire::{DecodeError, Frame, Kind};
+
+use crate::transport::Event;
+
+/// Why a received frame is not used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dropped {
+    /// Bytes that failed a decode check.
+    Invalid(DecodeError),
+    /// From an address other than the configured peer.
+    WrongPeer,
+    /// A valid frame of the wrong type for this side (a state sent to the target, a command to the loop).
+    WrongKind,
+    /// A valid frame for another number of joints than this link's.
+    JointsMismatch,
+    /// Not newer than the last accepted frame (duplicate or reordered).
+    Stale,
+}
+
+/// The one classification of a received event: a frame of the kind and joint count this side
+/// takes, with its arrival time, or the reason it is dropped.
+pub fn classify(ev: Event, want: Kind, joints: u8) -> Result<(Frame, u64), Dropped> {
+    match ev {
+        Event::Frame { frame, .. } if frame.payload.kind() != want => Err(Dropped::WrongKind),
+        Event::Frame { frame, .. } if frame.joints != joints => Err(Dropped::JointsMismatch),
+        Event::Frame { frame, at_ns } => Ok((frame, at_ns)),
+        Event::Invalid(e) => Err(Dropped::Invalid(e)),
+        Event::WrongPeer(_) => Err(Dropped::WrongPeer),
+    }
+}
 
 /// Every reason a received frame is not used, counted separately.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -27,17 +59,24 @@ pub struct DropCounters {
 }
 
 impl DropCounters {
-    pub fn count(&mut self, e: &DecodeError) {
-        let c = match e {
-            DecodeError::Length { .. } => &mut self.length,
-            DecodeError::Magic { .. } => &mut self.magic,
-            DecodeError::Crc { .. } => &mut self.crc,
-            DecodeError::Version { .. } => &mut self.version,
-            DecodeError::Kind { .. } => &mut self.kind,
-            DecodeError::Joints { .. } => &mut self.joints,
-            DecodeError::Flags { .. } => &mut self.flags,
-            DecodeError::NonFinite { .. } => &mut self.non_finite,
-            DecodeError::Padding { .. } => &mut self.padding,
+    /// Counts one dropped frame under its reason.
+    pub fn note(&mut self, why: Dropped) {
+        let c = match why {
+            Dropped::Invalid(e) => match e {
+                DecodeError::Length { .. } => &mut self.length,
+                DecodeError::Magic { .. } => &mut self.magic,
+                DecodeError::Crc { .. } => &mut self.crc,
+                DecodeError::Version { .. } => &mut self.version,
+                DecodeError::Kind { .. } => &mut self.kind,
+                DecodeError::Joints { .. } => &mut self.joints,
+                DecodeError::Flags { .. } => &mut self.flags,
+                DecodeError::NonFinite { .. } => &mut self.non_finite,
+                DecodeError::Padding { .. } => &mut self.padding,
+            },
+            Dropped::WrongPeer => &mut self.wrong_peer,
+            Dropped::WrongKind => &mut self.wrong_kind,
+            Dropped::JointsMismatch => &mut self.joints_mismatch,
+            Dropped::Stale => &mut self.stale,
         };
         *c += 1;
     }
@@ -71,5 +110,68 @@ impl DropCounters {
             "stale": self.stale,
             "serial_skipped_bytes": self.serial_skipped_bytes,
         })
+    }
+}
+
+/// I/O errors of a link: how many, and the kind of the first (the one that explains the rest).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IoErrors {
+    pub count: u64,
+    pub first_kind: Option<io::ErrorKind>,
+}
+
+impl IoErrors {
+    pub fn note(&mut self, kind: io::ErrorKind) {
+        self.count += 1;
+        self.first_kind.get_or_insert(kind);
+    }
+
+    /// The kind as the report writes it (`"connection refused"`, …), if any error happened.
+    pub fn first_kind_name(&self) -> Option<String> {
+        self.first_kind.map(|k| k.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tlsmc_wire::{CommandPayload, Payload, StatePayload};
+
+    fn frame(payload: Payload, joints: u8) -> Event {
+        Event::Frame {
+            frame: Frame {
+                seq: 1,
+                ack: 0,
+                ack_delay_us: 0,
+                timestamp_us: 0,
+                joints,
+                payload,
+            },
+            at_ns: 7,
+        }
+    }
+
+    #[test]
+    fn each_event_lands_in_one_counter() {
+        let state = Payload::State(StatePayload::default());
+        let cmd = Payload::Command(CommandPayload::default());
+        assert!(matches!(classify(frame(state, 1), Kind::State, 1), Ok((_, 7))));
+        let mut c = DropCounters::default();
+        for (ev, want) in [
+            (frame(cmd, 1), Dropped::WrongKind),
+            (frame(state, 2), Dropped::JointsMismatch),
+            (
+                Event::Invalid(DecodeError::Length { len: 3 }),
+                Dropped::Invalid(DecodeError::Length { len: 3 }),
+            ),
+            (Event::WrongPeer("127.0.0.1:9".parse().unwrap()), Dropped::WrongPeer),
+        ] {
+            let why = classify(ev, Kind::State, 1).unwrap_err();
+            assert_eq!(why, want);
+            c.note(why);
+        }
+        c.note(Dropped::Stale);
+        assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
+        assert_eq!((c.invalid(), c.total()), (1, 5));
     }
 }

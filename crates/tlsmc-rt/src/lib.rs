@@ -5,8 +5,16 @@ pub mod cli;
 pub mod clock;
 pub mod control;
 pub mod counters;
+pub mod error;
+pub mod log;
+pub mod loop_state;
+pub mod report;
 pub mod ring;
 pub mod rtsys;
 pub mod stats;
 pub mod target;
 pub mod transport;
+
+pub use error::{Error, Result};
+pub use loop_state::{LoopConfig, LoopState};
+pub use report::{ExitReason, LoopReport};

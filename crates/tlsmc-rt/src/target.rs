@@ -8,13 +8,13 @@ use nalgebra::Vector1;
 use tlsmc_core::plant::{rk4_step, JointOne, State};
 use tlsmc_core::scenario::{JOINT1_TAU_MAX, SUBSTEPS, TS};
 use tlsmc_core::sensor::PAPER_ENCODER_PPR;
-use tlsmc_wire::{encode, Frame, Payload, StatePayload, Status, FRAME_LEN};
+use tlsmc_wire::{encode, next_seq, seq_delta, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
 
 use crate::clock::{now_ns, wait_until};
-use crate::counters::DropCounters;
+use crate::counters::{classify, DropCounters, Dropped, IoErrors};
 use crate::rtsys::stopped;
 use crate::stats::Histogram;
-use crate::transport::{Event, Transport};
+use crate::transport::{receive, Received, Transport};
 
 /// How the target runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +62,27 @@ impl Default for TargetConfig {
 /// The most substeps a period may have (the per-substep command table is fixed-size).
 pub const MAX_SUBSTEPS: usize = 50;
 
+/// Why the target stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TargetExit {
+    /// Its `duration` passed.
+    Duration,
+    /// Stopped from outside (SIGINT, SIGTERM, `Target.stop()`, Ctrl-C).
+    Signal,
+    /// The plant's state left the finite numbers (cannot happen with bounded torque; checked anyway).
+    PlantNonFinite,
+}
+
+impl TargetExit {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Duration => "duration",
+            Self::Signal => "signal",
+            Self::PlantNonFinite => "plant_non_finite",
+        }
+    }
+}
+
 /// What the target counted; printed as JSON on exit.
 #[derive(Clone, Debug)]
 pub struct TargetReport {
@@ -84,8 +105,8 @@ pub struct TargetReport {
     pub rtt_us: Histogram,
     /// State send to arrival of the command computed from it (µs): what the actuator waits.
     pub response_us: Histogram,
-    pub io_errors: u64,
-    pub last_io_error: Option<String>,
+    pub io: IoErrors,
+    pub exit_reason: TargetExit,
     pub final_theta: f64,
     pub final_theta_dot: f64,
     pub final_tau: f64,
@@ -113,8 +134,9 @@ impl TargetReport {
             "tick_late_us": self.tick_late_us.summary(),
             "round_trip_us": self.rtt_us.summary(),
             "response_us": self.response_us.summary(),
-            "io_errors": self.io_errors,
-            "last_io_error": self.last_io_error,
+            "exit_reason": self.exit_reason.name(),
+            "io_errors": self.io.count,
+            "first_io_error": self.io.first_kind_name(),
             "final": {
                 "theta": self.final_theta,
                 "theta_dot": self.final_theta_dot,
@@ -158,8 +180,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         tick_late_us: Histogram::new(20_000),
         rtt_us: Histogram::new(20_000),
         response_us: Histogram::new(20_000),
-        io_errors: 0,
-        last_io_error: None,
+        io: IoErrors::default(),
+        exit_reason: TargetExit::Signal,
         final_theta: 0.0,
         final_theta_dot: 0.0,
         final_tau: 0.0,
@@ -208,86 +230,70 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 Some((a, _)) if now < a => Some(a.min(spin_from)),
                 _ => Some(spin_from),
             };
-            match link.recv(wait) {
-                Ok(Some(ev)) => match ev {
-                    Event::Frame { frame, at_ns } => match frame.payload {
-                        Payload::Command(c) if frame.joints == 1 => {
-                            // Only a newer command counts (wrapping comparison of seq).
-                            if any_cmd && crate::clock::seq_delta(frame.seq, last_cmd_seq) <= 0 {
-                                rep.drops.stale += 1;
-                                dropped_since_state = true;
-                                continue;
-                            }
-                            let timeout_ns = if c.watchdog_us == 0 {
-                                default_timeout_ns
-                            } else {
-                                u64::from(c.watchdog_us.min(cfg.watchdog_max_us)) * 1000
-                            };
-                            let a = Arrived {
-                                tau: c.tau[0],
-                                at_ns,
-                                timeout_ns,
-                            };
-                            let idx = if at_ns <= tick_start {
-                                0
-                            } else {
-                                (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
-                            };
-                            pending[idx] = Some(a);
-                            if any_cmd {
-                                rep.commands_lost += crate::clock::seq_delta(frame.seq, last_cmd_seq).unsigned_abs() - 1;
-                            }
-                            rep.last_command_seq = Some(frame.seq);
-                            any_cmd = true;
-                            last_cmd_seq = frame.seq;
-                            last_cmd_at = at_ns;
-                            if at_ns > tick_start && at_ns - tick_start < cfg.period_ns {
-                                // Where in the period commands arrive: a slow average, for the spin window.
-                                let off = at_ns - tick_start;
-                                cmd_offset_ns = Some(cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
-                            }
-                            rep.commands_applied += 1;
-                            rep.last_command_tau = Some(c.tau[0]);
-                            if frame.ack != 0 {
-                                let sent = sent_at[(frame.ack % 256) as usize];
-                                if sent != 0 && sent <= at_ns {
-                                    let resp = (at_ns - sent) as f64 / 1000.0;
-                                    rep.response_us.record(resp);
-                                    rep.rtt_us.record(resp - f64::from(frame.ack_delay_us));
-                                }
-                            }
-                        }
-                        Payload::Command(_) => {
-                            rep.drops.joints_mismatch += 1;
-                            dropped_since_state = true;
-                        }
-                        Payload::State(_) => {
-                            rep.drops.wrong_kind += 1;
-                            dropped_since_state = true;
-                        }
-                    },
-                    Event::Invalid(e) => {
-                        rep.drops.count(&e);
+            let (frame, at_ns) = match receive(link, wait, spin_from.max(now)) {
+                Received::Event(ev) => match classify(ev, Kind::Command, 1) {
+                    // Only a newer command counts (wrapping comparison of seq).
+                    Ok((f, _)) if any_cmd && seq_delta(f.seq, last_cmd_seq) <= 0 => {
+                        rep.drops.note(Dropped::Stale);
                         dropped_since_state = true;
+                        continue;
                     }
-                    Event::WrongPeer(_) => {
-                        rep.drops.wrong_peer += 1;
+                    Ok(accepted) => accepted,
+                    Err(why) => {
+                        rep.drops.note(why);
                         dropped_since_state = true;
+                        continue;
                     }
                 },
-                Ok(None) => {
+                Received::Nothing => {
                     if wait.is_none() {
                         std::hint::spin_loop();
                     }
+                    continue;
                 }
-                Err(e) => {
-                    rep.io_errors += 1;
-                    if rep.last_io_error.is_none() {
-                        rep.last_io_error = Some(e.to_string());
-                    }
-                    // A dead line must not become a busy loop: wait out this period.
-                    crate::clock::sleep_until(spin_from.max(now));
+                Received::Failed(kind) => {
+                    rep.io.note(kind);
                     break;
+                }
+            };
+            let Payload::Command(c) = frame.payload else {
+                continue;
+            };
+            let timeout_ns = if c.watchdog_us == 0 {
+                default_timeout_ns
+            } else {
+                u64::from(c.watchdog_us.min(cfg.watchdog_max_us)) * 1000
+            };
+            let idx = if at_ns <= tick_start {
+                0
+            } else {
+                (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
+            };
+            pending[idx] = Some(Arrived {
+                tau: c.tau[0],
+                at_ns,
+                timeout_ns,
+            });
+            if any_cmd {
+                rep.commands_lost += seq_delta(frame.seq, last_cmd_seq).unsigned_abs() - 1;
+            }
+            rep.last_command_seq = Some(frame.seq);
+            any_cmd = true;
+            last_cmd_seq = frame.seq;
+            last_cmd_at = at_ns;
+            if at_ns > tick_start && at_ns - tick_start < cfg.period_ns {
+                // Where in the period commands arrive: a slow average, for the spin window.
+                let off = at_ns - tick_start;
+                cmd_offset_ns = Some(cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
+            }
+            rep.commands_applied += 1;
+            rep.last_command_tau = Some(c.tau[0]);
+            if frame.ack != 0 {
+                let sent = sent_at[(frame.ack % 256) as usize];
+                if sent != 0 && sent <= at_ns {
+                    let resp = (at_ns - sent) as f64 / 1000.0;
+                    rep.response_us.record(resp);
+                    rep.rtt_us.record(resp - f64::from(frame.ack_delay_us));
                 }
             }
         }
@@ -339,17 +345,14 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         pending[0] = pending[substeps].take();
         if !x.is_finite() {
             // Cannot happen with |τ| ≤ τ_max and this plant; if it does, stop rather than send garbage.
-            rep.last_io_error = Some("plant state became non-finite".into());
+            rep.exit_reason = TargetExit::PlantNonFinite;
             break;
         }
         tick_start = tick;
         rep.ticks += 1;
 
         // Send the state at this tick.
-        seq = seq.wrapping_add(1);
-        if seq == 0 {
-            seq = 1;
-        }
+        seq = next_seq(seq);
         let theta_q = (x.theta[0] / cfg.quantum).round() * cfg.quantum;
         let mut status = Status::empty();
         status.set(Status::WATCHDOG, tripped);
@@ -383,16 +386,18 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 Ok(false) => rep.states_not_sent += 1,
                 Err(e) => {
                     rep.states_not_sent += 1;
-                    rep.io_errors += 1;
-                    if rep.last_io_error.is_none() {
-                        rep.last_io_error = Some(e.to_string());
-                    }
+                    rep.io.note(e.kind());
                 }
             }
         }
         dropped_since_state = false;
 
-        if stopped(stop) || ticks_limit.is_some_and(|n| rep.ticks >= n) {
+        if stopped(stop) {
+            rep.exit_reason = TargetExit::Signal;
+            break;
+        }
+        if ticks_limit.is_some_and(|n| rep.ticks >= n) {
+            rep.exit_reason = TargetExit::Duration;
             break;
         }
     }

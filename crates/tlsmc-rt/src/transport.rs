@@ -26,6 +26,29 @@ pub enum Event {
     WrongPeer(SocketAddr),
 }
 
+/// What one [`receive`] gave.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Received {
+    Event(Event),
+    /// Nothing arrived by the deadline.
+    Nothing,
+    /// The link failed (the caller counts it).
+    Failed(io::ErrorKind),
+}
+
+/// One receive, waiting until `wait` at most (`None`: do not wait). After an I/O error the thread
+/// sleeps until `idle_until` before returning it: a dead line must not become a busy loop.
+pub fn receive(link: &mut dyn Transport, wait: Option<u64>, idle_until: u64) -> Received {
+    match link.recv(wait) {
+        Ok(Some(ev)) => Received::Event(ev),
+        Ok(None) => Received::Nothing,
+        Err(e) => {
+            crate::clock::sleep_until(idle_until);
+            Received::Failed(e.kind())
+        }
+    }
+}
+
 /// A bidirectional frame link.
 pub trait Transport {
     /// Sends one encoded frame. `Ok(false)`: the link could not take it now (counted by the caller).

@@ -35,7 +35,7 @@ fn check_clean_run(rep: &Value, target: &Value, log: &std::path::PathBuf, kind: 
 
     // No sample missing: 10 000 rows, one per target state, consecutive sequence numbers.
     let (header, rows) = read_log(log);
-    assert_eq!(header.len(), tlsmc_rt::control::LOG_COLUMNS.len());
+    assert_eq!(header.len(), tlsmc_rt::log::LOG_COLUMNS.len());
     assert_eq!(rows.len(), 10_000);
     let seqs: Vec<u64> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
     let lost = n(rep, "states_lost") as u64;
@@ -410,7 +410,7 @@ fn bad_usage_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of proposed, rltde, mltde, pppd"));
     let out = std::process::Command::new(TARGET).args(["--udp", "127.0.0.1:0"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--peer ADDR is required with --udp"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--peer: ADDR is required with --udp"));
     let out = std::process::Command::new(LOOP)
         .args(["--udp", &free_addr().to_string(), "--startup-timeout", "0.2", "--no-rt"])
         .output()

@@ -7,6 +7,7 @@
 
 mod crc;
 mod frame;
+mod seq;
 mod stream;
 
 pub use crc::crc32;
@@ -14,4 +15,5 @@ pub use frame::{
     decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, CRC_OFFSET,
     FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, VERSION,
 };
+pub use seq::{next_seq, seq_delta};
 pub use stream::StreamDecoder;

@@ -6,9 +6,12 @@ use std::process::ExitCode;
 
 use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::cli::{emit_json, open_link, Args};
-use tlsmc_rt::control::{run_loop, spawn_logger, ExitReason, LoopConfig, LOG_WIDTH};
+use tlsmc_rt::control::run_loop;
+use tlsmc_rt::log::{spawn_logger, LOG_WIDTH};
+use tlsmc_rt::loop_state::MAX_DURATION_S;
 use tlsmc_rt::ring::ring;
 use tlsmc_rt::rtsys::{alloc_count, make_realtime, stop_flag};
+use tlsmc_rt::{Error, ExitReason, LoopConfig};
 
 /// Counts allocations so the loop can report that it made none after start-up.
 #[global_allocator]
@@ -39,7 +42,7 @@ const FLAGS: &[&str] = &[
     "help",
 ];
 
-fn run() -> Result<ExitCode, String> {
+fn run() -> Result<ExitCode, Error> {
     let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
     if args.has("help") {
         println!("{USAGE}");
@@ -48,11 +51,11 @@ fn run() -> Result<ExitCode, String> {
     args.only(FLAGS)?;
     let mut cfg = LoopConfig::default();
     if let Some(name) = args.str("controller") {
-        cfg.kind =
-            ControllerKind::parse(name).ok_or_else(|| format!("--controller {name}: must be one of proposed, rltde, mltde, pppd"))?;
+        cfg.kind = ControllerKind::parse(name)
+            .ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
     }
-    if let Some(d) = args.get::<f64>("duration", "must be a number of seconds > 0", |d| {
-        d.is_finite() && *d > 0.0 && *d < 1e7
+    if let Some(d) = args.get::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
+        d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
     })? {
         cfg.duration = d;
     }
@@ -72,7 +75,9 @@ fn run() -> Result<ExitCode, String> {
     if let Some(v) = args.get::<u32>("stale-periods", "must be an integer ≥ 1", |v| *v >= 1)? {
         cfg.stale_periods = v;
     }
-    if let Some(s) = args.get::<f64>("startup-timeout", "must be a number of seconds > 0", |s| s.is_finite() && *s > 0.0)? {
+    if let Some(s) = args.get::<f64>("startup-timeout", "must be a number of seconds in (0, 3600]", |s| {
+        s.is_finite() && *s > 0.0 && *s <= 3600.0
+    })? {
         cfg.startup_timeout_ns = (s * 1e9) as u64;
     }
     let priority = args
@@ -82,10 +87,10 @@ fn run() -> Result<ExitCode, String> {
     let log_path = args.str("log").map(PathBuf::from);
 
     let mut link = open_link(&args, "bind", "udp", false)?;
-    let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
+    let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     // A ring of 4 s of rows at 1 kHz; the logger drains it every 5 ms.
     let (mut tx, rx) = ring::<LOG_WIDTH>(4096);
-    let logger = spawn_logger(rx, log_path.as_deref()).map_err(|e| e.to_string())?;
+    let logger = spawn_logger(rx, log_path.as_deref()).map_err(|e| Error::io("sample log", e))?;
     eprintln!("tlsmc-rt: {} on {} for {} s", cfg.kind.name(), link.describe(), cfg.duration);
     // Only this thread goes real-time; the logger keeps normal priority.
     let rt = if args.has("no-rt") {
@@ -103,8 +108,9 @@ fn run() -> Result<ExitCode, String> {
         }
         Err(_) => None,
     };
-    let report = result?;
-    emit_json(&report.to_json(rows), report_path.as_ref())?;
+    let mut report = result?;
+    report.log_rows_written = rows;
+    emit_json(&report.to_json("loop"), report_path.as_ref())?;
     Ok(match report.exit_reason {
         ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
         ExitReason::StaleTarget => {

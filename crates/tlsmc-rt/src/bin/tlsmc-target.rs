@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use tlsmc_rt::cli::{emit_json, open_link, Args};
 use tlsmc_rt::rtsys::{make_realtime, stop_flag};
 use tlsmc_rt::target::{run_target, TargetConfig};
+use tlsmc_rt::Error;
 
 const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600] | --serial pty)
        [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--cmd-spin-us 100] [--json PATH] [--no-rt] [--priority 80]";
@@ -28,7 +29,7 @@ const FLAGS: &[&str] = &[
     "help",
 ];
 
-fn run() -> Result<(), String> {
+fn run() -> Result<(), Error> {
     let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
     if args.has("help") {
         println!("{USAGE}");
@@ -56,7 +57,7 @@ fn run() -> Result<(), String> {
         .unwrap_or(80);
     let json = args.str("json").map(PathBuf::from);
     let mut link = open_link(&args, "udp", "peer", true)?;
-    let stop = stop_flag().map_err(|e| format!("cannot install signal handlers: {e}"))?;
+    let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     eprintln!("tlsmc-target: {} ready", link.describe());
     let rt = if args.has("no-rt") {
         serde_json::json!("not requested (--no-rt)")

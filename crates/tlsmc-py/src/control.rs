@@ -1,0 +1,365 @@
+//! The controller loop's state machine (tlsmc-rt's `LoopState`) for the Python bridge: the
+//! bridge opens the link, times the period and writes files; everything a received frame or a
+//! deadline means is decided here, by the same code the Rust loop runs.
+
+use std::io;
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use tlsmc_core::scenario::ControllerKind;
+use tlsmc_rt::log::{Row, LOG_WIDTH};
+use tlsmc_rt::loop_state::Sent;
+use tlsmc_rt::transport::Event;
+use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
+use tlsmc_wire::{decode, StreamDecoder};
+
+use crate::errors::{CoreResult, RtError};
+
+/// A time in µs given from Python as ns, refusing what has no meaning as one.
+fn us_to_ns(option: &str, us: f64, rule: &str) -> PyResult<u64> {
+    if us.is_finite() && (0.0..=1e9).contains(&us) {
+        Ok((us * 1e3).round() as u64)
+    } else {
+        Err(RtError(Error::config(option, us, rule)).into())
+    }
+}
+
+fn int_in<T: TryFrom<i64>>(option: &str, v: i64, rule: &str) -> PyResult<T> {
+    T::try_from(v).map_err(|_| RtError(Error::config(option, v, rule)).into())
+}
+
+/// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s).
+#[allow(clippy::too_many_arguments)]
+fn loop_config(
+    controller: &str,
+    duration: f64,
+    phase_us: f64,
+    spin_us: f64,
+    stale_periods: i64,
+    watchdog_us: i64,
+    startup_timeout: f64,
+    window: (f64, f64),
+) -> PyResult<LoopConfig> {
+    let kind = ControllerKind::parse(controller).ok_or_else(|| {
+        PyErr::from(RtError(Error::config(
+            "controller",
+            format!("{controller:?}"),
+            "must be one of Proposed, RLTDE, MLTDE, PPPD",
+        )))
+    })?;
+    let startup_rule = "must be in (0, 3600] s";
+    if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= 3600.0) {
+        return Err(RtError(Error::config("startup_timeout", startup_timeout, startup_rule)).into());
+    }
+    let cfg = LoopConfig {
+        kind,
+        duration,
+        phase_ns: us_to_ns("phase_us", phase_us, "must be in [0, 1000) µs")?,
+        spin_ns: us_to_ns("spin_us", spin_us, "must be in [0, 1000] µs")?,
+        stale_periods: int_in("stale_periods", stale_periods, "must be an integer in 1..=100000")?,
+        watchdog_us: int_in("watchdog_us", watchdog_us, "must be an integer in 0..=1000000 µs")?,
+        startup_timeout_ns: (startup_timeout * 1e9).round() as u64,
+        window,
+        ..LoopConfig::default()
+    };
+    cfg.check().py()?;
+    Ok(cfg)
+}
+
+/// One run of the 1 kHz controller loop (tlsmc-rt's state machine), driven from Python.
+///
+/// The driver hands it every received datagram (`on_datagram`) or serial chunk (`on_stream`) with
+/// its arrival time, calls `on_deadline` at each deadline and sends what it returns, reports how
+/// each send went, and asks `after_cycle` whether the run is over. Times are ns on
+/// `time.monotonic_ns()`'s clock. Every stepped state's log row is kept (`log()`), the counters
+/// are in `report()` — the same report, key for key, as `tlsmc-rt`'s.
+#[pyclass(module = "tlsmc._tlsmc", name = "LoopState")]
+pub struct PyLoopState {
+    inner: LoopState,
+    rows: Vec<Row>,
+    stream: StreamDecoder,
+}
+
+impl PyLoopState {
+    fn take(&mut self, ev: Event) -> bool {
+        match self.inner.on_event(ev) {
+            Some(row) => {
+                self.rows.push(row);
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+fn kind_of(err: &Bound<'_, PyAny>) -> io::ErrorKind {
+    err.getattr("errno")
+        .ok()
+        .and_then(|e| e.extract::<i32>().ok())
+        .map_or(io::ErrorKind::Other, |errno| io::Error::from_raw_os_error(errno).kind())
+}
+
+#[pymethods]
+impl PyLoopState {
+    #[new]
+    #[pyo3(signature = (*, controller = "Proposed", duration = 10.0, phase_us = 150.0, spin_us = 200.0,
+        stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0, window = (5.0, 8.0), link = ""))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        controller: &str,
+        duration: f64,
+        phase_us: f64,
+        spin_us: f64,
+        stale_periods: i64,
+        watchdog_us: i64,
+        startup_timeout: f64,
+        window: (f64, f64),
+        link: &str,
+    ) -> PyResult<Self> {
+        let cfg = loop_config(
+            controller,
+            duration,
+            phase_us,
+            spin_us,
+            stale_periods,
+            watchdog_us,
+            startup_timeout,
+            window,
+        )?;
+        let inner = LoopState::new(&cfg, link).py()?;
+        // Rows for up to ten minutes are reserved now; a longer run grows the log as it goes.
+        let rows = Vec::with_capacity(inner.steps_expected().min(600_000) as usize);
+        Ok(Self {
+            inner,
+            rows,
+            stream: StreamDecoder::new(),
+        })
+    }
+
+    /// Whether the first state has come (it fixes the deadline grid and t = 0).
+    #[getter]
+    fn started(&self) -> bool {
+        self.inner.started()
+    }
+
+    /// The next deadline (ns).
+    #[getter]
+    fn deadline(&self) -> u64 {
+        self.inner.deadline()
+    }
+
+    /// Steps in the full run (`duration / Ts`).
+    #[getter]
+    fn steps_expected(&self) -> u64 {
+        self.inner.steps_expected()
+    }
+
+    /// Spin this long before each deadline (ns).
+    #[getter]
+    fn spin_ns(&self) -> u64 {
+        self.inner.config().spin_ns
+    }
+
+    /// Counts `n` frames that queued before the loop was ready (old, not used).
+    #[pyo3(signature = (n = 1))]
+    fn discard(&mut self, n: u64) {
+        for _ in 0..n.min(100_000) {
+            self.inner.discard();
+        }
+    }
+
+    /// Starts the start-up timeout at `now`; returns when it gives up (ns).
+    fn begin_startup(&mut self, now: u64) -> u64 {
+        self.inner.begin_startup(now)
+    }
+
+    /// Raises `StartupError` once the start-up timeout has passed without a valid state.
+    fn check_startup(&self, now: u64) -> PyResult<()> {
+        self.inner.check_startup(now).py()
+    }
+
+    /// One datagram that arrived at `at`; `from_peer` is false for one from another address
+    /// (dropped and counted, never decoded). Returns whether it was a state that was stepped.
+    #[pyo3(signature = (data, at, from_peer = true))]
+    fn on_datagram(&mut self, data: &[u8], at: u64, from_peer: bool) -> bool {
+        let ev = if from_peer {
+            match decode(data) {
+                Ok(frame) => Event::Frame { frame, at_ns: at },
+                Err(e) => Event::Invalid(e),
+            }
+        } else {
+            // The address is not needed: the frame is only counted.
+            Event::WrongPeer(std::net::SocketAddr::from(([0, 0, 0, 0], 0)))
+        };
+        self.take(ev)
+    }
+
+    /// Bytes from a serial line that arrived at `at`, searched for frames; returns how many
+    /// states were stepped.
+    fn on_stream(&mut self, data: &[u8], at: u64) -> u32 {
+        let mut events = Vec::new();
+        self.stream.push_slice(data, |r| {
+            events.push(match r {
+                Ok(frame) => Event::Frame { frame, at_ns: at },
+                Err(e) => Event::Invalid(e),
+            });
+        });
+        events.into_iter().map(|ev| u32::from(self.take(ev))).sum()
+    }
+
+    /// An `OSError` of the link's receive or send (counted by its errno's kind).
+    fn on_io_error(&mut self, err: &Bound<'_, PyAny>) {
+        self.inner.on_io_error(kind_of(err));
+    }
+
+    /// The deadline, woken at `wake`: the command frame to send, or `None` if no state came.
+    fn on_deadline<'py>(&mut self, py: Python<'py>, wake: u64) -> Option<Bound<'py, PyBytes>> {
+        self.inner.on_deadline(wake).map(|f| PyBytes::new(py, &f))
+    }
+
+    /// How the command went out (`ok`: the link took it); `now` is after the send.
+    fn on_sent(&mut self, ok: bool, now: u64) {
+        self.inner.on_sent(if ok { Sent::Yes } else { Sent::No }, now);
+    }
+
+    /// After a deadline: `"duration"` or `"stale_target"` if the run ends now, else `None` (and the
+    /// next deadline is set).
+    fn after_cycle(&mut self, now: u64) -> Option<&'static str> {
+        self.inner.after_cycle(now).map(ExitReason::name)
+    }
+
+    /// The run was stopped from outside (Ctrl-C, SIGTERM).
+    fn stop_by_signal(&mut self) {
+        self.inner.stop(ExitReason::Signal);
+    }
+
+    /// A zero-torque command frame (stamped `now`), counted as attempted.
+    fn zero_command<'py>(&mut self, py: Python<'py>, now: u64) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.zero_command(now))
+    }
+
+    /// How a zero-torque command went out.
+    fn on_zero_sent(&mut self, ok: bool) {
+        self.inner.on_zero_sent(if ok { Sent::Yes } else { Sent::No });
+    }
+
+    /// The report as a dict (`role` names the driver); the same keys as `tlsmc-rt`'s report.
+    #[pyo3(signature = (role = "bridge"))]
+    fn report(&mut self, py: Python<'_>, role: &str) -> PyResult<Py<PyAny>> {
+        let rep = self.inner.report_mut();
+        rep.drops.serial_skipped_bytes = self.stream.skipped_bytes();
+        rep.log_rows_written = Some(self.rows.len() as u64);
+        let text = rep.to_json(role).to_string();
+        Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+    }
+
+    /// Every stepped state's row, shape `(steps, len(LOG_COLUMNS))`.
+    fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> = self.rows.iter().flatten().copied().collect();
+        let a = Array2::from_shape_vec((self.rows.len(), LOG_WIDTH), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+}
+
+/// Runs the Rust loop (`tlsmc-rt`'s `run_loop`: its own thread, timing and I/O) against a target
+/// and returns `(report, log)` — the same report and log rows a `LoopState` driven from Python
+/// gives. Give `udp` (the target's address) with `bind` (the local one), or `serial` (a tty
+/// path). The interpreter is released while it runs; Ctrl-C stops the run (zero torque sent,
+/// `exit_reason = "signal"`) and the report is returned.
+#[pyfunction]
+#[pyo3(signature = (*, udp = None, bind = "127.0.0.1:0", serial = None, baud_rate = 921_600, controller = "Proposed",
+    duration = 10.0, phase_us = 150.0, spin_us = 400.0, stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0,
+    window = (5.0, 8.0), realtime = true, priority = 80))]
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop<'py>(
+    py: Python<'py>,
+    udp: Option<&str>,
+    bind: &str,
+    serial: Option<&str>,
+    baud_rate: u32,
+    controller: &str,
+    duration: f64,
+    phase_us: f64,
+    spin_us: f64,
+    stale_periods: i64,
+    watchdog_us: i64,
+    startup_timeout: f64,
+    window: (f64, f64),
+    realtime: bool,
+    priority: i32,
+) -> PyResult<(Py<PyAny>, Bound<'py, PyArray2<f64>>)> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
+
+    let cfg = loop_config(
+        controller,
+        duration,
+        phase_us,
+        spin_us,
+        stale_periods,
+        watchdog_us,
+        startup_timeout,
+        window,
+    )?;
+    if !(1..=99).contains(&priority) {
+        return Err(RtError(Error::config("priority", priority, "must be in 1..=99")).into());
+    }
+    let addr = |option: &str, s: &str| -> PyResult<std::net::SocketAddr> {
+        s.parse()
+            .map_err(|_| RtError(Error::config(option, s, "not an IP:PORT address")).into())
+    };
+    let mut link: Box<dyn Transport + Send> = match (udp, serial) {
+        (Some(target), None) => {
+            let (local, peer) = (addr("bind", bind)?, addr("udp", target)?);
+            Box::new(Udp::bind(local, peer).map_err(|e| RtError(Error::io(format!("cannot bind UDP {local}"), e)))?)
+        }
+        (None, Some(path)) => {
+            let b = baud(baud_rate).ok_or_else(|| RtError(Error::config("baud_rate", baud_rate, "not a supported rate")))?;
+            Box::new(Serial::open(std::path::Path::new(path), b).map_err(|e| RtError(Error::io("serial link", e)))?)
+        }
+        _ => return Err(RtError(Error::usage("udp", "give one of `udp` (with `bind`) or `serial`")).into()),
+    };
+    let steps = (cfg.duration / (cfg.period_ns as f64 * 1e-9)).round() as usize;
+    let (mut tx, rx) = tlsmc_rt::ring::ring::<LOG_WIDTH>(4096);
+    let collector = tlsmc_rt::log::spawn_collector(rx, steps.min(600_000)).map_err(|e| RtError(Error::io("sample log", e)))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop2 = Arc::clone(&stop);
+    let handle = std::thread::Builder::new()
+        .name("tlsmc-loop".into())
+        .spawn(move || {
+            let rt = if realtime {
+                tlsmc_rt::rtsys::make_realtime(priority, "tlsmc loop").to_json()
+            } else {
+                "not requested (realtime=False)".into()
+            };
+            let r = tlsmc_rt::control::run_loop(&cfg, link.as_mut(), &stop2, &mut tx, rt);
+            drop(tx);
+            r
+        })
+        .map_err(|e| RtError(Error::io("cannot start the loop thread", e)))?;
+    while !handle.is_finished() {
+        py.detach(|| std::thread::sleep(std::time::Duration::from_millis(10)));
+        if py.check_signals().is_err() {
+            // Ctrl-C: the loop stops within a period, sends zero torque and reports "signal".
+            stop.store(true, Ordering::Relaxed);
+        }
+    }
+    let result = py
+        .detach(|| handle.join())
+        .map_err(|_| PyRuntimeError::new_err("the loop thread panicked"))?;
+    let rows = py
+        .detach(|| collector.join())
+        .map_err(|_| PyRuntimeError::new_err("the log thread panicked"))?;
+    let mut rep = result.py()?;
+    rep.log_rows_written = Some(rows.len() as u64);
+    let text = rep.to_json("loop").to_string();
+    let report = py.import("json")?.call_method1("loads", (text,))?.unbind();
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    let a = Array2::from_shape_vec((rows.len(), LOG_WIDTH), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok((report, a.into_pyarray(py)))
+}

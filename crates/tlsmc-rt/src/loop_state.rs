@@ -1,0 +1,492 @@
+//! The controller loop's state machine, the one place that decides what a received frame means
+//! and what to send: sequence numbers, stale and lost states, the bridge across a gap, the
+//! controller step, watchdog and fault accounting, the log row and the report counters. Both
+//! loops drive it: `tlsmc-rt` (crate::control::run_loop) and the Python bridge (through the
+//! bindings). It does no I/O and reads no clock: the driver passes every time in (ns on
+//! `CLOCK_MONOTONIC`), sends what it is given and says how the send went.
+
+use std::io;
+
+use nalgebra::Vector1;
+use tlsmc_core::reference::{Sinusoid, Trajectory};
+use tlsmc_core::scenario::{experiment, ControllerKind, JOINT1_CUTOFF_HZ, TS};
+use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
+use tlsmc_core::{AnyController, Controller};
+use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
+
+use crate::counters::{classify, Dropped};
+use crate::error::{Error, Result};
+use crate::log::Row;
+use crate::report::{ExitReason, LoopReport};
+use crate::transport::Event;
+
+/// The longest run a loop accepts (s): a day.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+/// The most states a gap may lack and still be bridged by stepping through it; a longer gap
+/// restarts the velocity filter instead.
+pub const MAX_BRIDGED_GAP: i64 = 1000;
+
+/// How the loop runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopConfig {
+    pub kind: ControllerKind,
+    /// Run length in target samples' time (s): the loop stops after `duration / Ts` steps.
+    pub duration: f64,
+    pub period_ns: u64,
+    /// The loop's deadline sits this long after a state frame's expected arrival (ns).
+    pub phase_ns: u64,
+    /// Spin this long before each deadline instead of sleeping (ns).
+    pub spin_ns: u64,
+    /// No new state for this many periods: the target is stale; zero torque and stop.
+    pub stale_periods: u32,
+    /// Watchdog timeout sent with every command (µs; 0: the target's own default).
+    pub watchdog_us: u32,
+    /// How long to wait for the target's first state (ns).
+    pub startup_timeout_ns: u64,
+    /// Window of the MA/RMS statistics (s), as SPEC §6.
+    pub window: (f64, f64),
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::Proposed,
+            duration: 10.0,
+            period_ns: (TS * 1e9).round() as u64,
+            phase_ns: 150_000,
+            spin_ns: 400_000,
+            stale_periods: 10,
+            watchdog_us: 3000,
+            startup_timeout_ns: 5_000_000_000,
+            window: (5.0, 8.0),
+        }
+    }
+}
+
+impl LoopConfig {
+    /// Checks every value against its rule; the error names the option as the Python bridge
+    /// spells it (the CLI checks its flags before they get here).
+    pub fn check(&self) -> Result<()> {
+        let ts = self.period_ns as f64 * 1e-9;
+        if (ts - TS).abs() > 1e-12 {
+            return Err(Error::config(
+                "period",
+                format!("{ts} s"),
+                format!("the joint-1 controllers are tuned for Ts = {TS} s"),
+            ));
+        }
+        if !(self.duration.is_finite() && self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
+            return Err(Error::config(
+                "duration",
+                self.duration,
+                format!("must be in (0, {MAX_DURATION_S}] s"),
+            ));
+        }
+        if self.phase_ns >= self.period_ns {
+            return Err(Error::config("phase_us", self.phase_ns as f64 / 1e3, "must be in [0, 1000) µs"));
+        }
+        if self.spin_ns > self.period_ns {
+            return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, "must be in [0, 1000] µs"));
+        }
+        if !(1..=100_000).contains(&self.stale_periods) {
+            return Err(Error::config(
+                "stale_periods",
+                self.stale_periods,
+                "must be an integer in 1..=100000",
+            ));
+        }
+        if self.watchdog_us > 1_000_000 {
+            return Err(Error::config(
+                "watchdog_us",
+                self.watchdog_us,
+                "must be an integer in 0..=1000000 µs",
+            ));
+        }
+        if self.startup_timeout_ns == 0 || self.startup_timeout_ns > 3_600_000_000_000 {
+            return Err(Error::config(
+                "startup_timeout",
+                self.startup_timeout_ns as f64 * 1e-9,
+                "must be in (0, 3600] s",
+            ));
+        }
+        let (lo, hi) = self.window;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(Error::config(
+                "window",
+                format!("({lo}, {hi})"),
+                "must be two finite times (s), start ≤ end",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How a send went, as the driver saw it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sent {
+    /// The link took the whole frame.
+    Yes,
+    /// The link could not take it now (a full buffer, nobody listening yet).
+    No,
+    /// The send failed with this error.
+    Failed(io::ErrorKind),
+}
+
+/// One run's state: everything a received frame or a deadline touches.
+pub struct LoopState {
+    cfg: LoopConfig,
+    ctrl: AnyController<1>,
+    sensor: Sensor<1>,
+    reference: Sinusoid<1>,
+    ts: f64,
+    rep: LoopReport,
+    /// Sequence number of the last command sent.
+    seq_out: u32,
+    /// Sequence number of the first state (t = 0); `None` until it came.
+    seq0: Option<u32>,
+    last_seq: u32,
+    last_theta: f64,
+    last_ack: u32,
+    /// Send time of recent commands by `seq % 256`, for round trips.
+    cmd_sent_at: [u64; 256],
+    /// The torque of the last step, sent at the next deadline.
+    tau: f64,
+    watchdog_on: bool,
+    sq_sum: f64,
+    last_state_at: u64,
+    deadline: u64,
+    prev_wake: Option<u64>,
+    /// States stepped since the last deadline.
+    new_states: u32,
+    /// Deadlines in a row without a new state.
+    no_state_run: u32,
+    give_up_at: Option<u64>,
+}
+
+impl LoopState {
+    /// A loop for `cfg` on the link described by `link` (for the report).
+    pub fn new(cfg: &LoopConfig, link: impl Into<String>) -> Result<Self> {
+        cfg.check()?;
+        let scenario = experiment();
+        let ctrl = scenario.controllers.build(cfg.kind)?;
+        let ts = cfg.period_ns as f64 * 1e-9;
+        let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
+        let rows_expected = (cfg.duration / ts).round() as u64;
+        Ok(Self {
+            cfg: *cfg,
+            ctrl,
+            sensor,
+            reference: scenario.reference,
+            ts,
+            rep: LoopReport::new(cfg, link.into(), rows_expected),
+            seq_out: 0,
+            seq0: None,
+            last_seq: 0,
+            last_theta: 0.0,
+            last_ack: 0,
+            cmd_sent_at: [0; 256],
+            tau: 0.0,
+            watchdog_on: false,
+            sq_sum: 0.0,
+            last_state_at: 0,
+            deadline: 0,
+            prev_wake: None,
+            new_states: 0,
+            no_state_run: 0,
+            give_up_at: None,
+        })
+    }
+
+    pub fn config(&self) -> &LoopConfig {
+        &self.cfg
+    }
+
+    /// The first state has arrived (and fixed the deadline grid and t = 0).
+    pub fn started(&self) -> bool {
+        self.seq0.is_some()
+    }
+
+    /// The next deadline (ns); meaningful once [`started`](Self::started).
+    pub fn deadline(&self) -> u64 {
+        self.deadline
+    }
+
+    /// Steps the run takes.
+    pub fn steps_expected(&self) -> u64 {
+        self.rep.rows_expected
+    }
+
+    /// Counts a frame that queued before the loop was ready (it is old, not used). `false` once
+    /// so many came that the driver should stop discarding.
+    pub fn discard(&mut self) -> bool {
+        self.rep.startup_discarded += 1;
+        self.rep.startup_discarded <= 100_000
+    }
+
+    /// Starts the start-up timeout at `now`; returns when it gives up (ns).
+    pub fn begin_startup(&mut self, now: u64) -> u64 {
+        let at = now.saturating_add(self.cfg.startup_timeout_ns);
+        self.give_up_at = Some(at);
+        at
+    }
+
+    /// `Err(NoState)` once the start-up timeout has passed without a valid state.
+    pub fn check_startup(&self, now: u64) -> Result<()> {
+        match self.give_up_at {
+            Some(at) if !self.started() && now >= at => Err(Error::NoState {
+                link: self.rep.link.clone(),
+                waited_s: self.cfg.startup_timeout_ns as f64 * 1e-9,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// One received event: a state is stepped and its log row returned; anything else is counted.
+    pub fn on_event(&mut self, ev: Event) -> Option<Row> {
+        match classify(ev, Kind::State, 1) {
+            Ok((frame, at)) => self.on_state(&frame, at),
+            Err(why) => {
+                self.rep.drops.note(why);
+                None
+            }
+        }
+    }
+
+    /// An I/O error of the link's receive or send.
+    pub fn on_io_error(&mut self, kind: io::ErrorKind) {
+        self.rep.io.note(kind);
+    }
+
+    /// One received state: dropped if not newer, a gap stepped through, one controller step, one
+    /// log row.
+    fn on_state(&mut self, f: &Frame, at: u64) -> Option<Row> {
+        let Payload::State(p) = f.payload else {
+            return None;
+        };
+        if self.rep.steps >= self.rep.rows_expected {
+            // The run is complete; states still in flight are not part of it.
+            return None;
+        }
+        let seq0 = match self.seq0 {
+            None => {
+                // The first state fixes the deadline grid's phase and t = 0.
+                self.seq0 = Some(f.seq);
+                self.deadline = at + self.cfg.phase_ns;
+                f.seq
+            }
+            Some(seq0) => {
+                let d = seq_delta(f.seq, self.last_seq);
+                if d <= 0 {
+                    self.rep.drops.note(Dropped::Stale);
+                    return None;
+                }
+                if d > 1 {
+                    self.rep.states_lost += d.unsigned_abs() - 1;
+                    self.bridge_gap(d, &p);
+                }
+                seq0
+            }
+        };
+        let t = f64::from(f.seq.wrapping_sub(seq0)) * self.ts;
+        let theta = p.theta[0];
+        let wd = p.status.contains(Status::WATCHDOG);
+        if wd && !self.watchdog_on {
+            self.rep.watchdog_trips += 1;
+        }
+        self.watchdog_on = wd;
+        self.rep.last_target_status = Some(p.status);
+        if wd {
+            // The target did not apply what we sent; the TDE must know what it did apply.
+            self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
+        }
+        let y = self.sensor.from_position(&Vector1::new(theta));
+        let r = self.reference.at(t);
+        self.tau = if let Ok(v) = self.ctrl.step(t, &y, &r) {
+            v[0]
+        } else {
+            // A refused step (non-finite input or output): a safe command, counted.
+            self.rep.controller_errors += 1;
+            0.0
+        };
+        let e_deg = (theta - r.theta[0]).to_degrees();
+        let (lo, hi) = self.cfg.window;
+        let slack = 1e-9 * (1.0 + hi.abs());
+        if t >= lo - slack && t <= hi + slack {
+            self.rep.window_samples += 1;
+            self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
+            self.sq_sum += e_deg * e_deg;
+            self.rep.rms_deg = (self.sq_sum / self.rep.window_samples as f64).sqrt();
+        }
+        let mut rtt = f64::NAN;
+        if f.ack != 0 && f.ack != self.last_ack {
+            let sent = self.cmd_sent_at[(f.ack % 256) as usize];
+            if sent != 0 && at > sent {
+                rtt = (at - sent) as f64 / 1000.0 - f64::from(f.ack_delay_us);
+                self.rep.rtt_us.record(rtt);
+            }
+            self.last_ack = f.ack;
+        }
+        self.rep.steps += 1;
+        self.new_states += 1;
+        self.last_seq = f.seq;
+        self.last_theta = theta;
+        self.last_state_at = at;
+        Some([
+            t,
+            f64::from(f.seq),
+            (self.rep.cycles + 1) as f64,
+            theta,
+            y.theta_dot[0],
+            r.theta[0],
+            e_deg,
+            self.tau,
+            p.tau[0],
+            f64::from(p.status.bits()),
+            (at as f64 - self.deadline as f64) / 1000.0,
+            rtt,
+        ])
+    }
+
+    /// `d − 1` states between the last one and this were lost. The velocity filter expects one
+    /// position per period: it is given the straight line between the two it has for the samples
+    /// that never came; a gap too long to bridge restarts it. (The controller is stepped on
+    /// received states only. Stepping it through the gap, or telling its TDE the torque the target
+    /// reports it applied after a lost command, was measured to make RLTDE's gain runaway under
+    /// loss more likely, not less: docs/bridge.md, "Lost frames and the TDE".)
+    fn bridge_gap(&mut self, d: i64, p: &StatePayload) {
+        if d > MAX_BRIDGED_GAP {
+            self.sensor.reset();
+            return;
+        }
+        for i in 1..d {
+            let th = self.last_theta + (p.theta[0] - self.last_theta) * i as f64 / d as f64;
+            self.sensor.from_position(&Vector1::new(th));
+        }
+    }
+
+    /// The deadline: the wake time `wake` is recorded; returns the command to send if a state
+    /// came since the last deadline (stamped `wake`), else counts an empty period (and notes a
+    /// stale target after `stale_periods` of them).
+    pub fn on_deadline(&mut self, wake: u64) -> Option<[u8; FRAME_LEN]> {
+        self.rep.cycles += 1;
+        self.rep.wake_late_us.record(wake.saturating_sub(self.deadline) as f64 / 1000.0);
+        if let Some(p) = self.prev_wake {
+            self.rep
+                .period_jitter_us
+                .record(((wake.saturating_sub(p)) as f64 - self.cfg.period_ns as f64).abs() / 1000.0);
+        }
+        self.prev_wake = Some(wake);
+        if self.new_states == 0 {
+            self.rep.cycles_without_state += 1;
+            self.no_state_run += 1;
+            if self.no_state_run >= self.cfg.stale_periods {
+                self.rep.exit_reason = ExitReason::StaleTarget;
+            }
+            return None;
+        }
+        self.new_states = 0;
+        self.no_state_run = 0;
+        let ack_delay = (wake.saturating_sub(self.last_state_at) / 1000).min(u64::from(u32::MAX)) as u32;
+        let frame = self.command(self.tau, ack_delay, wake);
+        self.cmd_sent_at[(self.seq_out % 256) as usize] = wake;
+        Some(frame)
+    }
+
+    /// How the command [`on_deadline`](Self::on_deadline) gave went out; `now` is after the send.
+    pub fn on_sent(&mut self, sent: Sent, now: u64) {
+        match sent {
+            Sent::Yes => {
+                self.rep.commands_sent += 1;
+                self.rep.last_tau = Some(self.tau);
+            }
+            Sent::No => self.rep.commands_not_sent += 1,
+            Sent::Failed(kind) => {
+                self.rep.commands_not_sent += 1;
+                self.rep.io.note(kind);
+            }
+        }
+        if now > self.deadline + self.cfg.period_ns - self.cfg.phase_ns {
+            self.rep.missed_deadlines += 1;
+        }
+    }
+
+    /// After a deadline: why the run ends now, if it does; else the next deadline is set,
+    /// skipping those whose time passed while the driver was held up (rather than bursting).
+    pub fn after_cycle(&mut self, now: u64) -> Option<ExitReason> {
+        if self.rep.exit_reason == ExitReason::StaleTarget {
+            return Some(ExitReason::StaleTarget);
+        }
+        if self.rep.steps >= self.rep.rows_expected {
+            self.rep.exit_reason = ExitReason::Duration;
+            return Some(ExitReason::Duration);
+        }
+        self.deadline += self.cfg.period_ns;
+        while self.deadline + self.cfg.period_ns <= now {
+            self.deadline += self.cfg.period_ns;
+            self.rep.skipped_cycles += 1;
+            self.rep.missed_deadlines += 1;
+        }
+        None
+    }
+
+    /// The run was stopped from outside (SIGINT, SIGTERM, Ctrl-C).
+    pub fn stop(&mut self, reason: ExitReason) {
+        self.rep.exit_reason = reason;
+    }
+
+    /// A zero-torque command for the way out (stamped `now`), counted as attempted.
+    pub fn zero_command(&mut self, now: u64) -> [u8; FRAME_LEN] {
+        self.rep.zero_commands_attempted += 1;
+        self.command(0.0, 0, now)
+    }
+
+    /// How a zero-torque command went out.
+    pub fn on_zero_sent(&mut self, sent: Sent) {
+        match sent {
+            Sent::Yes => {
+                self.rep.zero_commands_sent += 1;
+                self.rep.last_tau = Some(0.0);
+            }
+            Sent::No => {}
+            Sent::Failed(kind) => self.rep.io.note(kind),
+        }
+    }
+
+    /// Rows the log could not take (a full ring).
+    pub fn note_log_dropped(&mut self, rows: u64) {
+        self.rep.log_rows_dropped += rows;
+    }
+
+    /// The report so far (complete once the zero torque went out).
+    pub fn report(&self) -> &LoopReport {
+        &self.rep
+    }
+
+    /// The report, for the driver to add what only it knows (bytes its link skipped, allocations).
+    pub fn report_mut(&mut self) -> &mut LoopReport {
+        &mut self.rep
+    }
+
+    fn command(&mut self, tau: f64, ack_delay_us: u32, now: u64) -> [u8; FRAME_LEN] {
+        self.seq_out = next_seq(self.seq_out);
+        let mut c = CommandPayload {
+            tau: [0.0; 6],
+            watchdog_us: self.cfg.watchdog_us,
+        };
+        // A refused step sends 0 (see on_state), so τ is finite here; the clamp keeps it
+        // encodable whatever happens.
+        c.tau[0] = if tau.is_finite() { tau } else { 0.0 };
+        let f = Frame {
+            seq: self.seq_out,
+            ack: if self.started() { self.last_seq } else { 0 },
+            ack_delay_us,
+            timestamp_us: now / 1000,
+            joints: 1,
+            payload: Payload::Command(c),
+        };
+        let mut buf = [0u8; FRAME_LEN];
+        // Cannot fail: one joint, finite values.
+        let _ = encode(&f, &mut buf);
+        buf
+    }
+}

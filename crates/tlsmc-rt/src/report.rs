@@ -1,0 +1,173 @@
+//! What a controller loop measured and why it stopped: one struct and one JSON shape for the Rust
+//! loop and the Python bridge alike (`role` says which).
+
+use tlsmc_wire::Status;
+
+use crate::counters::{DropCounters, IoErrors};
+use crate::loop_state::LoopConfig;
+use crate::stats::Histogram;
+
+/// Why the loop stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExitReason {
+    Duration,
+    Signal,
+    StaleTarget,
+}
+
+impl ExitReason {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Duration => "duration",
+            Self::Signal => "signal",
+            Self::StaleTarget => "stale_target",
+        }
+    }
+}
+
+/// Names of the status bits set in `s`, in bit order (docs/protocol.md).
+pub fn status_names(s: Status) -> Vec<&'static str> {
+    [
+        (Status::WATCHDOG, "watchdog"),
+        (Status::TORQUE_LIMITED, "torque_limited"),
+        (Status::NO_COMMAND, "no_command"),
+        (Status::DROPPED, "dropped"),
+    ]
+    .into_iter()
+    .filter(|(bit, _)| s.contains(*bit))
+    .map(|(_, name)| name)
+    .collect()
+}
+
+/// What the loop measured; written as JSON by [`LoopReport::to_json`].
+#[derive(Clone, Debug)]
+pub struct LoopReport {
+    pub controller: &'static str,
+    pub link: String,
+    pub exit_reason: ExitReason,
+    pub cycles: u64,
+    pub steps: u64,
+    pub missed_deadlines: u64,
+    pub skipped_cycles: u64,
+    pub cycles_without_state: u64,
+    pub startup_discarded: u64,
+    pub period_jitter_us: Histogram,
+    pub wake_late_us: Histogram,
+    pub rtt_us: Histogram,
+    pub states_lost: u64,
+    pub drops: DropCounters,
+    pub watchdog_trips: u64,
+    /// The status of the last state the target sent (its watchdog, limit, no-command bits).
+    pub last_target_status: Option<Status>,
+    pub controller_errors: u64,
+    pub commands_sent: u64,
+    pub commands_not_sent: u64,
+    pub zero_commands_attempted: u64,
+    pub zero_commands_sent: u64,
+    pub io: IoErrors,
+    /// Rows the run would have at its full duration (one per step).
+    pub rows_expected: u64,
+    /// Rows the sample log could not take.
+    pub log_rows_dropped: u64,
+    /// Rows the log writer wrote, when there is one.
+    pub log_rows_written: Option<u64>,
+    /// `None` when the process allocator does not count (see [`crate::rtsys::alloc_count`]).
+    pub allocations_in_loop: Option<u64>,
+    pub window: (f64, f64),
+    pub window_samples: u64,
+    pub ma_deg: f64,
+    pub rms_deg: f64,
+    /// Torque of the last command the link took, if any.
+    pub last_tau: Option<f64>,
+    /// What the OS granted (SCHED_FIFO, locked memory), as [`crate::rtsys::RtStatus::to_json`].
+    pub rt: serde_json::Value,
+}
+
+impl LoopReport {
+    pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64) -> Self {
+        Self {
+            controller: cfg.kind.name(),
+            link,
+            exit_reason: ExitReason::Duration,
+            cycles: 0,
+            steps: 0,
+            missed_deadlines: 0,
+            skipped_cycles: 0,
+            cycles_without_state: 0,
+            startup_discarded: 0,
+            period_jitter_us: Histogram::new(20_000),
+            wake_late_us: Histogram::new(20_000),
+            rtt_us: Histogram::new(20_000),
+            states_lost: 0,
+            drops: DropCounters::default(),
+            watchdog_trips: 0,
+            last_target_status: None,
+            controller_errors: 0,
+            commands_sent: 0,
+            commands_not_sent: 0,
+            zero_commands_attempted: 0,
+            zero_commands_sent: 0,
+            io: IoErrors::default(),
+            rows_expected,
+            log_rows_dropped: 0,
+            log_rows_written: None,
+            allocations_in_loop: None,
+            window: cfg.window,
+            window_samples: 0,
+            ma_deg: 0.0,
+            rms_deg: 0.0,
+            last_tau: None,
+            rt: serde_json::Value::Null,
+        }
+    }
+
+    /// The JSON report; `role` is `"loop"` (tlsmc-rt) or `"bridge"` (Python).
+    pub fn to_json(&self, role: &str) -> serde_json::Value {
+        let tracked = self.window_samples > 0;
+        serde_json::json!({
+            "role": role,
+            "controller": self.controller,
+            "link": self.link,
+            "exit_reason": self.exit_reason.name(),
+            "cycles": self.cycles,
+            "steps": self.steps,
+            "missed_deadlines": self.missed_deadlines,
+            "skipped_cycles": self.skipped_cycles,
+            "cycles_without_state": self.cycles_without_state,
+            "startup_discarded": self.startup_discarded,
+            "period_jitter_us": self.period_jitter_us.summary(),
+            "wake_late_us": self.wake_late_us.summary(),
+            "round_trip_us": self.rtt_us.summary(),
+            "states_lost": self.states_lost,
+            "dropped": self.drops.to_json(),
+            "watchdog_trips": self.watchdog_trips,
+            "target_last_status": self.last_target_status.map(|s| serde_json::json!({
+                "bits": s.bits(),
+                "names": status_names(s),
+            })),
+            "controller_errors": self.controller_errors,
+            "commands_sent": self.commands_sent,
+            "commands_not_sent": self.commands_not_sent,
+            "zero_commands_attempted": self.zero_commands_attempted,
+            "zero_commands_sent": self.zero_commands_sent,
+            "io_errors": self.io.count,
+            "first_io_error": self.io.first_kind_name(),
+            "log": {
+                "rows_expected": self.rows_expected,
+                "rows_pushed": self.steps - self.log_rows_dropped.min(self.steps),
+                "rows_dropped": self.log_rows_dropped,
+                "rows_written": self.log_rows_written,
+            },
+            "allocations_in_loop": self.allocations_in_loop,
+            "tracking": {
+                "basis": "encoder position minus reference",
+                "window_s": [self.window.0, self.window.1],
+                "samples": self.window_samples,
+                "ma_deg": tracked.then_some(self.ma_deg),
+                "rms_deg": tracked.then_some(self.rms_deg),
+            },
+            "last_tau": self.last_tau,
+            "realtime": self.rt,
+        })
+    }
+}

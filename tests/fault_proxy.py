@@ -1,0 +1,100 @@
+"""A UDP man in the middle for the fault-injection suite (run as its own process, so it takes no
+time from a loop under test): relays loop <-> target, spoils chosen frames, and on SIGTERM prints
+what it did as JSON.
+
+Usage: python fault_proxy.py LOOP_PORT TARGET_PORT FAULTS_JSON; prints ``ports FRONT BACK`` first.
+FAULTS_JSON: {"to_loop": [...], "to_target": [...]}, each fault a list: ["drop_every", k],
+["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at] (frame indices are 0-based
+per direction; states are counted from the loop's first command on, so that none of the faults
+falls on the states queued before the loop was ready).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import select
+import signal
+import socket
+import sys
+from typing import Any
+
+import tlsmc._tlsmc as w
+
+LO = "127.0.0.1"
+
+
+def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, bool, str | None]:
+    """(the frame to forward or None, whether to copy it from a stranger, what was done)."""
+    out: bytes | None = data
+    foreign = False
+    what = None
+    for f in faults:
+        kind = f[0]
+        if (kind == "drop_every" and n % f[1] == f[1] - 1) or (kind == "drop_burst" and f[1] <= n < f[1] + f[2]):
+            out, what = None, "dropped"
+        elif kind == "crc" and n == f[1] and out is not None:
+            b = bytearray(out)
+            b[40] ^= 0x10
+            out, what = bytes(b), "corrupted"
+        elif kind == "version" and n == f[1] and out is not None:
+            out, what = w.reseal(out[:4] + b"\x02" + out[5:]), "reversioned"
+        elif kind == "foreign" and n == f[1]:
+            foreign, what = True, "foreign"
+    return out, foreign, what
+
+
+def main() -> None:
+    loop_port, target_port, faults = int(sys.argv[1]), int(sys.argv[2]), json.loads(sys.argv[3])
+    loop_addr, target_addr = (LO, loop_port), (LO, target_port)
+    front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    front.bind((LO, 0))
+    back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    back.bind((LO, 0))
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stranger.bind((LO, 0))
+    tally: dict[str, dict[str, Any]] = {d: {"frames": 0, "spoiled": [], "foreign": 0} for d in ("to_loop", "to_target")}
+    running = True
+
+    def stop(signum: int, frame: Any) -> None:
+        nonlocal running
+        running = False
+
+    signal.signal(signal.SIGTERM, stop)
+    print(f"ports {front.getsockname()[1]} {back.getsockname()[1]}", flush=True)
+    while running:
+        try:
+            ready, _, _ = select.select([front, back], [], [], 0.05)
+        except InterruptedError:
+            continue
+        for s in ready:
+            try:
+                data, addr = s.recvfrom(2048)
+            except (ConnectionRefusedError, BlockingIOError):
+                continue
+            if s is front and addr == loop_addr:
+                d, dest, src = "to_target", target_addr, back
+            elif s is back and addr == target_addr:
+                d, dest, src = "to_loop", loop_addr, front
+            else:
+                continue
+            t = tally[d]
+            if d == "to_loop" and tally["to_target"]["frames"] == 0:
+                with contextlib.suppress(ConnectionRefusedError):
+                    src.sendto(data, dest)
+                continue
+            out, foreign, what = spoil(faults[d], t["frames"], data)
+            t["frames"] += 1
+            if what in ("dropped", "corrupted", "reversioned"):
+                t["spoiled"].append(w.decode(data).seq)
+            with contextlib.suppress(ConnectionRefusedError):
+                if out is not None:
+                    src.sendto(out, dest)
+                if foreign:
+                    t["foreign"] += 1
+                    stranger.sendto(data, dest)
+    print(json.dumps(tally), flush=True)
+
+
+if __name__ == "__main__":
+    main()

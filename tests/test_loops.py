@@ -1,0 +1,169 @@
+"""Both controller loops against one fault-injection suite (one test definition, parametrised by
+engine): the Python bridge (`tlsmc bridge`) and tlsmc-rt's Rust loop (`tlsmc bridge --engine
+rust`) drive a real `tlsmc target` process through a UDP proxy process that drops, corrupts,
+re-versions and copies-from-a-stranger chosen frames. Each fault must be detected, counted and
+logged the same way by both, with nothing missing from the log; and both reports have the same keys."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tlsmc.bridge import LOG_COLUMNS
+
+TLSMC = [sys.executable, "-m", "tlsmc.cli"]
+LO = "127.0.0.1"
+PROXY = Path(__file__).with_name("fault_proxy.py")
+# States (target -> loop): every 10th dropped, one CRC corrupted, one re-versioned, one copy from a
+# stranger. Commands (loop -> target): every 10th dropped, a burst of 5 (longer than the 3-period
+# watchdog), the same three faults.
+FAULTS = {
+    "to_loop": [["drop_every", 10], ["crc", 305], ["version", 405], ["foreign", 605]],
+    "to_target": [["drop_every", 10], ["drop_burst", 1000, 5], ["crc", 505], ["version", 705], ["foreign", 905]],
+}
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((LO, 0))
+        return int(s.getsockname()[1])
+
+
+def popen(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL
+    )
+
+
+def finish(p: subprocess.Popen[str], sig: int | None = None) -> tuple[int, str, str]:
+    if sig is not None:
+        p.send_signal(sig)
+    out, err = p.communicate(timeout=30)
+    return p.returncode, out, err
+
+
+def wait_line(p: subprocess.Popen[str], stream: str, marker: str) -> str:
+    f = p.stderr if stream == "stderr" else p.stdout
+    assert f is not None
+    for _ in range(50):
+        line = f.readline()
+        if marker in line:
+            return line.strip()
+        if not line and p.poll() is not None:
+            break
+    pytest.fail(f"no {marker!r} from {p.args}")
+
+
+def read_log(d: Path) -> np.ndarray:
+    lines = (d / "samples.csv").read_text().splitlines()
+    assert lines[0].split(",") == list(LOG_COLUMNS)
+    return np.array([[float(x) if x else math.nan for x in line.split(",")] for line in lines[1:]])
+
+
+def keys(d: dict[str, Any], prefix: str = "") -> set[str]:
+    out = set()
+    for k, v in d.items():
+        out.add(prefix + k)
+        if isinstance(v, dict) and k not in ("realtime",):
+            out |= keys(v, f"{prefix}{k}.")
+    return out
+
+
+@pytest.fixture(scope="module")
+def reports() -> dict[str, dict[str, Any]]:
+    """The report of each engine's fault run, for the comparison of their keys."""
+    return {}
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_path, reports):
+    tp, lp = free_port(), free_port()
+    proxy = popen(sys.executable, str(PROXY), str(lp), str(tp), json.dumps(FAULTS))
+    front, back = wait_line(proxy, "stdout", "ports").split()[1:]
+    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{back}", "--duration", "60")
+    procs = [proxy, target]
+    try:
+        wait_line(target, "stderr", "ready")
+        code, out, err = finish(
+            popen(
+                *TLSMC,
+                "bridge",
+                "--engine",
+                engine,
+                "--target",
+                f"udp://{LO}:{front}",
+                "--bind",
+                f"{LO}:{lp}",
+                "--controller",
+                "rltde",
+                "--duration",
+                "2.5",
+                "--stale-periods",
+                "100",
+                "--out",
+                str(tmp_path),
+            )
+        )
+        assert code == 0, err
+        _, tout, _ = finish(target, signal.SIGTERM)
+        _, pout, _ = finish(proxy, signal.SIGTERM)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    rep, tgt = json.loads(out), json.loads(tout)
+    tally = json.loads(pout.strip().splitlines()[-1])
+    down, up = tally["to_loop"], tally["to_target"]
+    reports[engine] = rep
+    assert rep["role"] == ("loop" if engine == "rust" else "bridge")
+    assert rep["exit_reason"] == "duration", rep
+
+    # The loop: every spoiled state between its first and last step is a lost state it counted,
+    # each bad frame in its own counter, none of them used, no row missing from the log.
+    log = read_log(tmp_path)
+    assert json.loads((tmp_path / "report.json").read_text()) == rep
+    seqs = log[:, 1].astype(int)
+    assert len(log) == rep["steps"] == rep["log"]["rows_expected"] == rep["log"]["rows_written"] == 2500
+    assert rep["log"]["rows_dropped"] == 0
+    inside = [q for q in down["spoiled"] if seqs[0] < q < seqs[-1]]
+    assert len(inside) >= 200, down
+    assert rep["states_lost"] == len(inside)
+    assert len(seqs) + len(inside) == seqs[-1] - seqs[0] + 1, "a row is missing from the log"
+    assert not set(down["spoiled"]) & set(seqs.tolist()), "a spoiled state was used"
+    d = rep["dropped"]
+    assert (d["crc"], d["version"], d["wrong_peer"], d["stale"]) == (1, 1, 1, 0), d
+    assert (d["total"], d["invalid"]) == (3, 2), d
+    # The watchdog the burst tripped is seen, and the target's last word is recorded.
+    assert rep["watchdog_trips"] >= 1, rep
+    assert rep["target_last_status"]["bits"] == int(log[-1, LOG_COLUMNS.index("status")])
+    assert (rep["zero_commands_attempted"], rep["last_tau"]) == (3, 0.0)
+
+    # The target: the same three faults, never applied; every spoiled command a counted gap.
+    assert tgt["exit_reason"] == "signal"
+    td = tgt["dropped"]
+    assert (td["crc"], td["version"], td["wrong_peer"]) == (1, 1, 1), td
+    spoiled_cmds = [q for q in up["spoiled"] if q < tgt["last_command_seq"]]
+    assert len(spoiled_cmds) >= 150  # about one in ten of ~2250 commands: the faults were injected
+    assert tgt["commands_lost"] == len(spoiled_cmds), tgt
+    assert tgt["watchdog_trips"] >= 2, tgt
+    assert tgt["zero_torque_after_us_max"] <= 6000, tgt
+    assert tgt["final"]["tau"] == 0.0
+
+
+def test_both_loops_report_the_same_keys(reports):
+    if set(reports) != {"python", "rust"}:
+        pytest.skip("needs both fault runs of this module")
+    py, rs = keys(reports["python"]), keys(reports["rust"])
+    # The bridge adds only what is Python's: which interpreter ran it.
+    assert py - rs == {"python", "python.implementation", "python.version", "python.gc"}
+    assert rs - py == set()
