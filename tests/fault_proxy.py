@@ -4,7 +4,9 @@ what it did as JSON.
 
 Usage: python fault_proxy.py LOOP_PORT TARGET_PORT FAULTS_JSON; prints ``ports FRONT BACK`` first.
 FAULTS_JSON: {"to_loop": [...], "to_target": [...]}, each fault a list: ["drop_every", k],
-["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at] (frame indices are 0-based
+["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at], ["garbage", at] (a state's θ made 1e308, CRC
+resealed: valid but outside any physical range), ["jump", at] (also sends a copy with seq + 2³¹ - 1,
+resealed) (frame indices are 0-based
 per direction; states are counted from the loop's first command on, so that none of the faults
 falls on the states queued before the loop was ready).
 """
@@ -24,9 +26,32 @@ import tlsmc._tlsmc as w
 LO = "127.0.0.1"
 
 
-def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, bool, str | None]:
-    """(the frame to forward or None, whether to copy it from a stranger, what was done)."""
+def jumped(data: bytes) -> bytes:
+    """The frame with its seq moved 2³¹ - 1 ahead (as far as "newer" reaches), CRC resealed."""
+    seq = (int.from_bytes(data[8:12], "little") + 0x7FFF_FFFF) % (1 << 32)
+    return w.reseal(data[:8] + seq.to_bytes(4, "little") + data[12:])
+
+
+def garbage(data: bytes) -> bytes:
+    f = w.decode(data)
+    assert f.theta is not None
+    assert f.theta_dot is not None
+    return w.encode_state(
+        seq=f.seq,
+        theta=[1e308],
+        theta_dot=list(f.theta_dot[:1]),
+        tau=list(f.tau[:1]),
+        status=f.status or 0,
+        ack=f.ack,
+        ack_delay_us=f.ack_delay_us,
+        timestamp_us=f.timestamp_us,
+    )
+
+
+def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, bytes | None, str | None]:
+    """(the frame to forward or None, an extra frame to send from the stranger or the peer, what was done)."""
     out: bytes | None = data
+    extra: bytes | None = None
     foreign = False
     what = None
     for f in faults:
@@ -41,7 +66,11 @@ def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, b
             out, what = w.reseal(out[:4] + b"\x02" + out[5:]), "reversioned"
         elif kind == "foreign" and n == f[1]:
             foreign, what = True, "foreign"
-    return out, foreign, what
+        elif kind == "garbage" and n == f[1] and out is not None:
+            out, what = garbage(out), "garbage"
+        elif kind == "jump" and n == f[1]:
+            extra, what = jumped(data), "jump"
+    return out, (data if foreign else extra), what
 
 
 def main() -> None:
@@ -83,16 +112,18 @@ def main() -> None:
                 with contextlib.suppress(ConnectionRefusedError):
                     src.sendto(data, dest)
                 continue
-            out, foreign, what = spoil(faults[d], t["frames"], data)
+            out, extra, what = spoil(faults[d], t["frames"], data)
             t["frames"] += 1
-            if what in ("dropped", "corrupted", "reversioned"):
+            if what in ("dropped", "corrupted", "reversioned", "garbage"):
                 t["spoiled"].append(w.decode(data).seq)
             with contextlib.suppress(ConnectionRefusedError):
                 if out is not None:
                     src.sendto(out, dest)
-                if foreign:
+                if what == "foreign" and extra is not None:
                     t["foreign"] += 1
-                    stranger.sendto(data, dest)
+                    stranger.sendto(extra, dest)
+                elif what == "jump" and extra is not None:
+                    src.sendto(extra, dest)
     print(json.dumps(tally), flush=True)
 
 

@@ -24,11 +24,26 @@ TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 PROXY = Path(__file__).with_name("fault_proxy.py")
 # States (target -> loop): every 10th dropped, one CRC corrupted, one re-versioned, one copy from a
-# stranger. Commands (loop -> target): every 10th dropped, a burst of 5 (longer than the 3-period
-# watchdog), the same three faults.
+# stranger, one CRC-valid state with θ = 1e308, one extra copy 2³¹ - 1 ahead in sequence.
+# Commands (loop -> target): every 10th dropped, a burst of 5 (longer than the 3-period watchdog),
+# the same faults but garbage.
 FAULTS = {
-    "to_loop": [["drop_every", 10], ["crc", 305], ["version", 405], ["foreign", 605]],
-    "to_target": [["drop_every", 10], ["drop_burst", 1000, 5], ["crc", 505], ["version", 705], ["foreign", 905]],
+    "to_loop": [
+        ["drop_every", 10],
+        ["crc", 305],
+        ["version", 405],
+        ["foreign", 605],
+        ["garbage", 805],
+        ["jump", 1205],
+    ],
+    "to_target": [
+        ["drop_every", 10],
+        ["drop_burst", 1000, 5],
+        ["crc", 505],
+        ["version", 705],
+        ["foreign", 905],
+        ["jump", 1305],
+    ],
 }
 
 
@@ -141,8 +156,12 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     assert len(seqs) + len(inside) == seqs[-1] - seqs[0] + 1, "a row is missing from the log"
     assert not set(down["spoiled"]) & set(seqs.tolist()), "a spoiled state was used"
     d = rep["dropped"]
-    assert (d["crc"], d["version"], d["wrong_peer"], d["stale"]) == (1, 1, 1, 0), d
-    assert (d["total"], d["invalid"]) == (3, 2), d
+    assert (d["crc"], d["version"], d["wrong_peer"], d["out_of_range"], d["seq_jump"]) == (1, 1, 1, 1, 1), d
+    # The wild jump locked nobody out: nothing after it was stale, and control went on.
+    assert d["stale"] == 0, d
+    assert (d["total"], d["invalid"]) == (5, 2), d
+    assert rep["controller_errors"] == 0
+    assert np.abs(log[:, LOG_COLUMNS.index("theta")]).max() < 1.0  # never the 1e308
     # The watchdog the burst tripped is seen, and the target's last word is recorded.
     assert rep["watchdog_trips"] >= 1, rep
     assert rep["target_last_status"]["bits"] == int(log[-1, LOG_COLUMNS.index("status")])
@@ -151,7 +170,7 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     # The target: the same three faults, never applied; every spoiled command a counted gap.
     assert tgt["exit_reason"] == "signal"
     td = tgt["dropped"]
-    assert (td["crc"], td["version"], td["wrong_peer"]) == (1, 1, 1), td
+    assert (td["crc"], td["version"], td["wrong_peer"], td["seq_jump"], td["stale"]) == (1, 1, 1, 1, 0), td
     spoiled_cmds = [q for q in up["spoiled"] if q < tgt["last_command_seq"]]
     assert len(spoiled_cmds) >= 150  # about one in ten of ~2250 commands: the faults were injected
     assert tgt["commands_lost"] == len(spoiled_cmds), tgt

@@ -20,6 +20,25 @@ pub enum Dropped {
     JointsMismatch,
     /// Not newer than the last accepted frame (duplicate or reordered).
     Stale,
+    /// So far ahead of the last accepted frame that no loss burst explains it
+    /// ([`MAX_SEQ_JUMP`]): a confused or hostile peer, not a frame of this run.
+    SeqJump,
+    /// A well-formed state whose values no joint can have ([`plausible`]).
+    OutOfRange,
+}
+
+/// The largest sequence step accepted as "frames lost on the way": one second at 1 kHz.
+pub const MAX_SEQ_JUMP: i64 = 1000;
+/// Physical ranges a state must lie in (|θ| rad, |θ̇| rad/s, |τ| N·m): far beyond any joint,
+/// so only garbage that passed the CRC fails them.
+pub const MAX_ABS_THETA: f64 = 1e3;
+pub const MAX_ABS_THETA_DOT: f64 = 1e3;
+pub const MAX_ABS_TAU: f64 = 1e4;
+
+/// Whether a state's first `joints` values lie in the physical ranges.
+pub fn plausible(p: &tlsmc_wire::StatePayload, joints: usize) -> bool {
+    (0..joints.min(p.theta.len()))
+        .all(|i| p.theta[i].abs() <= MAX_ABS_THETA && p.theta_dot[i].abs() <= MAX_ABS_THETA_DOT && p.tau[i].abs() <= MAX_ABS_TAU)
 }
 
 /// The one classification of a received event: a frame of the kind and joint count this side
@@ -54,6 +73,10 @@ pub struct DropCounters {
     pub joints_mismatch: u64,
     /// Not newer than the last accepted frame (duplicate or reordered).
     pub stale: u64,
+    /// More than [`MAX_SEQ_JUMP`] ahead of the last accepted frame.
+    pub seq_jump: u64,
+    /// A state outside the physical ranges ([`plausible`]).
+    pub out_of_range: u64,
     /// Bytes a serial link skipped while looking for a frame start.
     pub serial_skipped_bytes: u64,
 }
@@ -77,6 +100,8 @@ impl DropCounters {
             Dropped::WrongKind => &mut self.wrong_kind,
             Dropped::JointsMismatch => &mut self.joints_mismatch,
             Dropped::Stale => &mut self.stale,
+            Dropped::SeqJump => &mut self.seq_jump,
+            Dropped::OutOfRange => &mut self.out_of_range,
         };
         *c += 1;
     }
@@ -88,7 +113,7 @@ impl DropCounters {
 
     /// Every dropped frame (not the skipped bytes).
     pub fn total(&self) -> u64 {
-        self.invalid() + self.wrong_peer + self.wrong_kind + self.joints_mismatch + self.stale
+        self.invalid() + self.wrong_peer + self.wrong_kind + self.joints_mismatch + self.stale + self.seq_jump + self.out_of_range
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -108,6 +133,8 @@ impl DropCounters {
             "wrong_kind": self.wrong_kind,
             "joints_mismatch": self.joints_mismatch,
             "stale": self.stale,
+            "seq_jump": self.seq_jump,
+            "out_of_range": self.out_of_range,
             "serial_skipped_bytes": self.serial_skipped_bytes,
         })
     }
@@ -171,7 +198,25 @@ mod tests {
             c.note(why);
         }
         c.note(Dropped::Stale);
+        c.note(Dropped::SeqJump);
+        c.note(Dropped::OutOfRange);
         assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
-        assert_eq!((c.invalid(), c.total()), (1, 5));
+        assert_eq!((c.seq_jump, c.out_of_range), (1, 1));
+        assert_eq!((c.invalid(), c.total()), (1, 7));
+    }
+
+    #[test]
+    fn garbage_that_passed_the_crc_is_out_of_range() {
+        let mut p = StatePayload::default();
+        assert!(plausible(&p, 1));
+        p.theta[0] = 1e308;
+        assert!(!plausible(&p, 1));
+        p.theta[0] = 0.5;
+        p.tau[0] = -2e4;
+        assert!(!plausible(&p, 1));
+        // Only the joints the link has are looked at.
+        p.tau[0] = 0.0;
+        p.theta_dot[3] = 1e9;
+        assert!(plausible(&p, 1));
     }
 }

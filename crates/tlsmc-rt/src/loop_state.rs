@@ -14,7 +14,7 @@ use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
 use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
 
-use crate::counters::{classify, Dropped};
+use crate::counters::{classify, plausible, Dropped, MAX_SEQ_JUMP};
 use crate::error::{Error, Result};
 use crate::log::Row;
 use crate::report::{ExitReason, LoopReport};
@@ -22,9 +22,6 @@ use crate::transport::Event;
 
 /// The longest run a loop accepts (s): a day.
 pub const MAX_DURATION_S: f64 = 86_400.0;
-/// The most states a gap may lack and still be bridged by stepping through it; a longer gap
-/// restarts the velocity filter instead.
-pub const MAX_BRIDGED_GAP: i64 = 1000;
 
 /// How the loop runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -267,6 +264,11 @@ impl LoopState {
             // The run is complete; states still in flight are not part of it.
             return None;
         }
+        if !plausible(&p, 1) {
+            // Garbage that passed the CRC: nothing of it may reach the filter or the controller.
+            self.rep.drops.note(Dropped::OutOfRange);
+            return None;
+        }
         let seq0 = match self.seq0 {
             None => {
                 // The first state fixes the deadline grid's phase and t = 0.
@@ -278,6 +280,11 @@ impl LoopState {
                 let d = seq_delta(f.seq, self.last_seq);
                 if d <= 0 {
                     self.rep.drops.note(Dropped::Stale);
+                    return None;
+                }
+                if d > MAX_SEQ_JUMP {
+                    // No loss burst explains it; taken, it would lock out the real peer's frames.
+                    self.rep.drops.note(Dropped::SeqJump);
                     return None;
                 }
                 if d > 1 {
@@ -347,17 +354,13 @@ impl LoopState {
         ])
     }
 
-    /// `d − 1` states between the last one and this were lost. The velocity filter expects one
-    /// position per period: it is given the straight line between the two it has for the samples
-    /// that never came; a gap too long to bridge restarts it. (The controller is stepped on
+    /// `d − 1` states (at most [`MAX_SEQ_JUMP`]) between the last one and this were lost. The
+    /// velocity filter expects one position per period: it is given the straight line between the
+    /// two it has for the samples that never came. (The controller is stepped on
     /// received states only. Stepping it through the gap, or telling its TDE the torque the target
     /// reports it applied after a lost command, was measured to make RLTDE's gain runaway under
     /// loss more likely, not less: docs/bridge.md, "Lost frames and the TDE".)
     fn bridge_gap(&mut self, d: i64, p: &StatePayload) {
-        if d > MAX_BRIDGED_GAP {
-            self.sensor.reset();
-            return;
-        }
         for i in 1..d {
             let th = self.last_theta + (p.theta[0] - self.last_theta) * i as f64 / d as f64;
             self.sensor.from_position(&Vector1::new(th));
@@ -488,5 +491,249 @@ impl LoopState {
         // Cannot fail: one joint, finite values.
         let _ = encode(&f, &mut buf);
         buf
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tlsmc_wire::decode;
+
+    const PERIOD: u64 = 1_000_000;
+
+    fn state(seq: u32, theta: f64, status: Status, at_ns: u64) -> Event {
+        let mut p = StatePayload {
+            status,
+            ..StatePayload::default()
+        };
+        p.theta[0] = theta;
+        p.tau[0] = 0.25;
+        Event::Frame {
+            frame: Frame {
+                seq,
+                ack: 0,
+                ack_delay_us: 0,
+                timestamp_us: 0,
+                joints: 1,
+                payload: Payload::State(p),
+            },
+            at_ns,
+        }
+    }
+
+    fn machine(duration: f64) -> LoopState {
+        let cfg = LoopConfig {
+            kind: ControllerKind::Pppd,
+            duration,
+            stale_periods: 3,
+            ..LoopConfig::default()
+        };
+        LoopState::new(&cfg, "test").unwrap()
+    }
+
+    #[test]
+    fn states_are_stepped_lost_ones_counted_and_old_ones_dropped() {
+        let mut st = machine(1.0);
+        assert!(!st.started());
+        let at = 5 * PERIOD;
+        let row = st.on_event(state(10, 0.0, Status::NO_COMMAND, at)).unwrap();
+        assert!(st.started());
+        // The first state fixes t = 0 and the deadline grid.
+        assert_eq!((row[0], row[1], row[2]), (0.0, 10.0, 1.0));
+        assert_eq!(st.deadline(), at + st.config().phase_ns);
+        assert!(st.on_event(state(11, 1e-4, Status::empty(), at + PERIOD)).is_some());
+        // Two lost, then one reordered (stale) and one duplicate.
+        let row = st.on_event(state(14, 4e-4, Status::empty(), at + 4 * PERIOD)).unwrap();
+        assert!((row[0] - 4e-3).abs() < 1e-12);
+        assert!(st.on_event(state(12, 2e-4, Status::empty(), at + 4 * PERIOD)).is_none());
+        assert!(st.on_event(state(14, 4e-4, Status::empty(), at + 4 * PERIOD)).is_none());
+        let rep = st.report();
+        assert_eq!((rep.steps, rep.states_lost, rep.drops.stale, rep.drops.total()), (3, 2, 2, 2));
+        assert_eq!(rep.last_target_status, Some(Status::empty()));
+    }
+
+    #[test]
+    fn a_deadline_sends_the_newest_command_and_empty_ones_end_in_a_stale_target() {
+        let mut st = machine(1.0);
+        st.on_event(state(7, 0.01, Status::empty(), PERIOD));
+        let wake = st.deadline() + 2_000;
+        let cmd = decode(&st.on_deadline(wake).unwrap()).unwrap();
+        assert_eq!((cmd.seq, cmd.ack, cmd.timestamp_us), (1, 7, wake / 1000));
+        let Payload::Command(c) = cmd.payload else {
+            panic!("not a command")
+        };
+        assert_eq!(c.watchdog_us, 3000);
+        st.on_sent(Sent::Yes, wake + 10_000);
+        assert_eq!(st.after_cycle(wake + 10_000), None);
+        assert_eq!(st.report().last_tau, Some(c.tau[0]));
+        // No state for stale_periods deadlines: the target is stale.
+        for k in 0..3 {
+            let d = st.deadline();
+            assert!(st.on_deadline(d).is_none());
+            let end = st.after_cycle(d);
+            assert_eq!(end, (k == 2).then_some(ExitReason::StaleTarget));
+        }
+        let rep = st.report();
+        assert_eq!((rep.cycles, rep.cycles_without_state, rep.commands_sent), (4, 3, 1));
+        // The zero torque on the way out is counted and is the last word.
+        let z = decode(&st.zero_command(0)).unwrap();
+        st.on_zero_sent(Sent::Failed(io::ErrorKind::ConnectionRefused));
+        assert!(matches!(z.payload, Payload::Command(c) if c.tau[0] == 0.0));
+        let j = st.report().to_json("loop");
+        assert_eq!(j["zero_commands_attempted"], 1);
+        assert_eq!(j["zero_commands_sent"], 0);
+        assert_eq!(j["io_errors"], 1);
+        assert_eq!(j["first_io_error"], "connection refused");
+        assert_eq!(j["exit_reason"], "stale_target");
+    }
+
+    #[test]
+    fn a_run_ends_after_its_steps_and_a_late_wake_skips_deadlines() {
+        let mut st = machine(0.003);
+        let mut at = PERIOD;
+        for seq in 1..=2 {
+            st.on_event(state(seq, 0.0, Status::empty(), at));
+            let d = st.deadline();
+            st.on_deadline(d);
+            st.on_sent(Sent::Yes, d);
+            at += PERIOD;
+            // Woken 2.5 periods late once: the deadline that passed meanwhile is skipped, not burst.
+            let now = if seq == 1 { d + 5 * PERIOD / 2 } else { d };
+            assert_eq!(st.after_cycle(now), None);
+        }
+        let rep = st.report();
+        assert_eq!((rep.skipped_cycles, rep.missed_deadlines), (1, 1));
+        st.on_event(state(3, 0.0, Status::empty(), at));
+        // States past the run's length are not part of it.
+        assert!(st.on_event(state(4, 0.0, Status::empty(), at + PERIOD)).is_none());
+        let d = st.deadline();
+        st.on_deadline(d);
+        assert_eq!(st.after_cycle(d), Some(ExitReason::Duration));
+        assert_eq!(st.report().to_json("loop")["log"]["rows_expected"], 3);
+    }
+
+    #[test]
+    fn the_watchdog_is_counted_per_trip_and_the_targets_last_status_kept() {
+        let mut st = machine(1.0);
+        for (seq, s) in [
+            (1, Status::empty()),
+            (2, Status::WATCHDOG),
+            (3, Status::WATCHDOG),
+            (4, Status::empty()),
+            (5, Status::WATCHDOG),
+        ] {
+            st.on_event(state(seq, 0.0, s, u64::from(seq) * PERIOD));
+        }
+        assert_eq!(st.report().watchdog_trips, 2);
+        let j = st.report().to_json("bridge");
+        assert_eq!(j["role"], "bridge");
+        assert_eq!(j["target_last_status"]["names"], serde_json::json!(["watchdog"]));
+    }
+
+    #[test]
+    fn garbage_and_wild_sequence_jumps_are_refused_and_control_goes_on() {
+        let mut st = machine(1.0);
+        st.on_event(state(100, 0.001, Status::empty(), PERIOD));
+        // CRC-valid garbage: counted, skipped, the controller never sees it.
+        assert!(st.on_event(state(101, 1e308, Status::empty(), 2 * PERIOD)).is_none());
+        // A jump no burst explains: refused, and it does not lock out the real peer.
+        assert!(st.on_event(state(100 + 0x7FFF_FFFF, 0.0, Status::empty(), 2 * PERIOD)).is_none());
+        let row = st.on_event(state(102, 0.002, Status::empty(), 3 * PERIOD)).unwrap();
+        assert!(row[7].is_finite());
+        let rep = st.report();
+        assert_eq!(
+            (rep.drops.out_of_range, rep.drops.seq_jump, rep.states_lost, rep.steps),
+            (1, 1, 1, 2)
+        );
+        assert_eq!(rep.controller_errors, 0);
+        // Counters cannot exceed what they count: a maximal accepted gap adds at most MAX_SEQ_JUMP − 1.
+        st.on_event(state(102 + MAX_SEQ_JUMP as u32, 0.0, Status::empty(), 4 * PERIOD))
+            .unwrap();
+        assert_eq!(st.report().states_lost, 1 + MAX_SEQ_JUMP as u64 - 1);
+    }
+
+    #[test]
+    fn no_state_within_the_timeout_is_an_error_naming_the_link() {
+        let mut st = machine(1.0);
+        let give_up = st.begin_startup(10);
+        assert!(st.check_startup(give_up - 1).is_ok());
+        let e = st.check_startup(give_up).unwrap_err();
+        assert!(matches!(e, Error::NoState { .. }));
+        assert_eq!(e.to_string(), "no valid state from the target (test) within 5 s");
+    }
+
+    #[test]
+    fn each_bad_option_is_named() {
+        for (cfg, option) in [
+            (
+                LoopConfig {
+                    duration: 0.0,
+                    ..LoopConfig::default()
+                },
+                "duration",
+            ),
+            (
+                LoopConfig {
+                    duration: f64::NAN,
+                    ..LoopConfig::default()
+                },
+                "duration",
+            ),
+            (
+                LoopConfig {
+                    phase_ns: 1_000_000,
+                    ..LoopConfig::default()
+                },
+                "phase_us",
+            ),
+            (
+                LoopConfig {
+                    spin_ns: 2_000_000,
+                    ..LoopConfig::default()
+                },
+                "spin_us",
+            ),
+            (
+                LoopConfig {
+                    stale_periods: 0,
+                    ..LoopConfig::default()
+                },
+                "stale_periods",
+            ),
+            (
+                LoopConfig {
+                    watchdog_us: 2_000_000,
+                    ..LoopConfig::default()
+                },
+                "watchdog_us",
+            ),
+            (
+                LoopConfig {
+                    startup_timeout_ns: 0,
+                    ..LoopConfig::default()
+                },
+                "startup_timeout",
+            ),
+            (
+                LoopConfig {
+                    window: (8.0, 5.0),
+                    ..LoopConfig::default()
+                },
+                "window",
+            ),
+            (
+                LoopConfig {
+                    period_ns: 2_000_000,
+                    ..LoopConfig::default()
+                },
+                "period",
+            ),
+        ] {
+            match LoopState::new(&cfg, "x") {
+                Err(Error::Config { option: o, .. }) => assert_eq!(o, option),
+                Err(e) => panic!("{option}: wrong error {e}"),
+                Ok(_) => panic!("{option}: accepted"),
+            }
+        }
     }
 }

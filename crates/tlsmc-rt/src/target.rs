@@ -11,7 +11,7 @@ use tlsmc_core::sensor::PAPER_ENCODER_PPR;
 use tlsmc_wire::{encode, next_seq, seq_delta, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
 
 use crate::clock::{now_ns, wait_until};
-use crate::counters::{classify, DropCounters, Dropped, IoErrors};
+use crate::counters::{classify, DropCounters, Dropped, IoErrors, MAX_SEQ_JUMP};
 use crate::rtsys::stopped;
 use crate::stats::Histogram;
 use crate::transport::{receive, Received, Transport};
@@ -235,6 +235,12 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                     // Only a newer command counts (wrapping comparison of seq).
                     Ok((f, _)) if any_cmd && seq_delta(f.seq, last_cmd_seq) <= 0 => {
                         rep.drops.note(Dropped::Stale);
+                        dropped_since_state = true;
+                        continue;
+                    }
+                    // A jump no loss burst explains: taken, it would lock out the real loop's commands.
+                    Ok((f, _)) if any_cmd && seq_delta(f.seq, last_cmd_seq) > MAX_SEQ_JUMP => {
+                        rep.drops.note(Dropped::SeqJump);
                         dropped_since_state = true;
                         continue;
                     }

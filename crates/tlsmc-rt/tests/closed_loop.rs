@@ -141,23 +141,17 @@ fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
 #[test]
 fn udp_faults_are_detected_and_counted() {
     let _g = serial_guard();
-    // Every counting check inside a run must hold each time. The tracking comparison is
-    // bimodal here (worst error usually 0.25–0.4°, in about one run of three 0.9–5°, with or
-    // without a measured machine pause; open question, see the issue note): up to three runs.
-    for attempt in 1..=3 {
-        let (rt_max, off_max, late_max, rep) = udp_fault_run();
-        // The burst of 5 trips the watchdog by design; 2× plus a margin for that, as in the clean
-        // runs' pause rule, 4× if the machine also paused the loop (> 3 ms late somewhere).
-        let bound = if late_max > 3000.0 { 4.0 } else { 2.0 };
-        if rt_max < bound * off_max + 0.2 {
-            return;
-        }
-        assert!(
-            attempt < 3,
-            "worst error {rt_max} deg vs offline {off_max} deg (attempt {attempt}): {rep:#}"
-        );
-        eprintln!("faults: worst error {rt_max:.3} deg (loop at most {late_max:.0} µs late); trying again");
-    }
+    let (rt_max, off_max, late_max, rep) = udp_fault_run();
+    // The burst of 5 trips the watchdog by design; 2× plus a margin for that, as in the clean
+    // runs' pause rule, 4× if the machine also paused the loop (> 3 ms late somewhere).
+    // The controller is the default, Proposed: RLTDE's adaptive switching gain runs away under
+    // this loss in about one loss pattern in six (docs/bridge.md, "Lost frames and the TDE"),
+    // which is RLTDE's, not the loop's.
+    let bound = if late_max > 3000.0 { 4.0 } else { 2.0 };
+    assert!(
+        rt_max < bound * off_max + 0.2,
+        "worst error {rt_max} deg vs offline {off_max} deg: {rep:#}"
+    );
 }
 
 /// One fault-injection run with every counting check; returns the worst tracking error (deg), the
@@ -194,7 +188,7 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
             s("--bind"),
             s(l_addr),
             s("--controller"),
-            s("rltde"),
+            s("proposed"),
             s("--duration"),
             s(2.5),
             s("--log"),
@@ -253,7 +247,7 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
     assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
     assert_eq!(n(&tgt, "final.tau"), 0.0);
     // The loop kept control through it all: its worst error stays near the offline run's over the same 2.5 s.
-    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
+    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Proposed).unwrap();
     let off_max = rec
         .t
         .iter()
