@@ -141,16 +141,26 @@ fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
 #[test]
 fn udp_faults_are_detected_and_counted() {
     let _g = serial_guard();
+    // The loop keeps control through every fault: its worst error stays within 2× the offline
+    // run's plus a margin for the burst, which trips the watchdog by design. The controller is
+    // the default, Proposed: RLTDE's adaptive switching gain runs away under this loss in about
+    // one loss pattern in six (docs/bridge.md, "Lost frames and the TDE"), which is RLTDE's, not
+    // the loop's. Only a run the machine measurably stalled (the loop woke > 3 ms late, so the
+    // target's watchdog zeroed the torque meanwhile: seen once in 40 runs, an 83 ms stall under
+    // a load average of 9 on 2 cores) is run once more, and that one must pass.
     let (rt_max, off_max, late_max, rep) = udp_fault_run();
-    // The burst of 5 trips the watchdog by design; 2× plus a margin for that, as in the clean
-    // runs' pause rule, 4× if the machine also paused the loop (> 3 ms late somewhere).
-    // The controller is the default, Proposed: RLTDE's adaptive switching gain runs away under
-    // this loss in about one loss pattern in six (docs/bridge.md, "Lost frames and the TDE"),
-    // which is RLTDE's, not the loop's.
-    let bound = if late_max > 3000.0 { 4.0 } else { 2.0 };
+    if rt_max < 2.0 * off_max + 0.2 {
+        return;
+    }
     assert!(
-        rt_max < bound * off_max + 0.2,
-        "worst error {rt_max} deg vs offline {off_max} deg: {rep:#}"
+        late_max > 3000.0,
+        "worst error {rt_max} deg vs offline {off_max} deg, no stall: {rep:#}"
+    );
+    eprintln!("faults: worst error {rt_max:.3} deg after a {late_max:.0} µs stall of the loop; once more");
+    let (rt_max, off_max, _, rep) = udp_fault_run();
+    assert!(
+        rt_max < 2.0 * off_max + 0.2,
+        "worst error {rt_max} deg vs offline {off_max} deg (second run): {rep:#}"
     );
 }
 
