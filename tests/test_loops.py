@@ -12,6 +12,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -186,3 +187,76 @@ def test_both_loops_report_the_same_keys(reports):
     # The bridge adds only what is Python's: which interpreter ran it.
     assert py - rs == {"python", "python.implementation", "python.version", "python.gc"}
     assert rs - py == set()
+
+
+def bridge(engine: str, target_port: int, *extra: str) -> subprocess.Popen[str]:
+    return popen(
+        *TLSMC,
+        "bridge",
+        "--engine",
+        engine,
+        "--target",
+        f"udp://{LO}:{target_port}",
+        "--bind",
+        f"{LO}:{free_port()}",
+        *extra,
+    )
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_ctrl_c_before_the_first_state_still_reports(engine):
+    # No target at all: the loop is waiting for its first state when SIGINT comes.
+    p = bridge(engine, free_port(), "--startup-timeout", "30")
+    try:
+        wait_line(p, "stderr", "tlsmc bridge:")
+        time.sleep(1.0)
+        code, out, err = finish(p, signal.SIGINT)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+    assert code == 0, err
+    rep = json.loads(out)
+    assert (rep["exit_reason"], rep["steps"], rep["zero_commands_attempted"]) == ("signal", 0, 3), rep
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
+    tp, lp = free_port(), free_port()
+    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "30")
+    procs = [target]
+    try:
+        wait_line(target, "stderr", "ready")
+        p = popen(
+            *TLSMC,
+            "bridge",
+            "--engine",
+            engine,
+            "--target",
+            f"udp://{LO}:{tp}",
+            "--bind",
+            f"{LO}:{lp}",
+            "--duration",
+            "20",
+            "--stale-periods",
+            "100",
+            "--out",
+            str(tmp_path),
+        )
+        procs.append(p)
+        wait_line(p, "stderr", "tlsmc bridge:")
+        time.sleep(2.0)
+        code, out, err = finish(p, signal.SIGINT)
+        _, tout, _ = finish(target, signal.SIGTERM)
+    finally:
+        for q in procs:
+            if q.poll() is None:
+                q.kill()
+                q.wait(10)
+    assert code == 0, err
+    rep, tgt = json.loads(out), json.loads(tout)
+    assert rep["exit_reason"] == "signal"
+    assert 300 < rep["steps"] < 20_000
+    assert (rep["zero_commands_attempted"], rep["zero_commands_sent"], rep["last_tau"]) == (3, 3, 0.0)
+    assert tgt["final"]["last_command_tau"] == 0.0
+    assert len(read_log(tmp_path)) == rep["steps"] == rep["log"]["rows_written"]
