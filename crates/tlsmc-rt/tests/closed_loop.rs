@@ -429,3 +429,18 @@ fn bad_usage_is_named() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/null is not a terminal device"));
 }
+
+#[test]
+fn sigint_before_the_first_state_stops_the_loop_with_a_report() {
+    let _g = serial_guard();
+    // No target: the loop is still waiting for its first state when SIGINT comes.
+    let lp = spawn(LOOP, &[s("--udp"), s(free_addr()), s("--startup-timeout"), s(30), s("--no-rt")]);
+    std::thread::sleep(Duration::from_millis(500));
+    sigint(&lp);
+    let out = wait(lp, Duration::from_secs(5));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep = json(&out);
+    assert_eq!(rep["exit_reason"], "signal", "{rep:#}");
+    assert_eq!(n(&rep, "steps"), 0.0);
+    assert_eq!(n(&rep, "zero_commands_attempted"), 3.0);
+}
