@@ -4,6 +4,7 @@
 //! target of tlsmc-rt), errors.
 
 mod batch;
+mod control;
 mod controllers;
 mod convert;
 mod errors;
@@ -21,6 +22,8 @@ mod _tlsmc {
 
     #[pymodule_export]
     use crate::batch::run_batch;
+    #[pymodule_export]
+    use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
     #[pymodule_export]
@@ -44,8 +47,8 @@ mod _tlsmc {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
-        // The sample-log columns of the Rust loop; the Python bridge logs the same.
-        m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::control::LOG_COLUMNS)?)?;
+        // The sample-log columns of both loops (LoopState.log() has them in this order).
+        m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::log::LOG_COLUMNS)?)?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }

@@ -1,6 +1,57 @@
-//! Counters of received frames that were dropped, one per reason; shared by the target and the loop.
+//! What a peer counts about the frames it receives, shared by the target and the loop: why each
+//! dropped frame was dropped, the one classification of a received event, and I/O errors.
 
-use tlsmc_wire::DecodeError;
+use std::io;
+
+use tlsmc_wire::{DecodeError, Frame, Kind};
+
+use crate::transport::Event;
+
+/// Why a received frame is not used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dropped {
+    /// Bytes that failed a decode check.
+    Invalid(DecodeError),
+    /// From an address other than the configured peer.
+    WrongPeer,
+    /// A valid frame of the wrong type for this side (a state sent to the target, a command to the loop).
+    WrongKind,
+    /// A valid frame for another number of joints than this link's.
+    JointsMismatch,
+    /// Not newer than the last accepted frame (duplicate or reordered).
+    Stale,
+    /// So far ahead of the last accepted frame that no loss burst explains it
+    /// ([`MAX_SEQ_JUMP`]): a confused or hostile peer, not a frame of this run.
+    SeqJump,
+    /// A well-formed state whose values no joint can have ([`plausible`]).
+    OutOfRange,
+}
+
+/// The largest sequence step accepted as "frames lost on the way": one second at 1 kHz.
+pub const MAX_SEQ_JUMP: i64 = 1000;
+/// Physical ranges a state must lie in (|θ| rad, |θ̇| rad/s, |τ| N·m): far beyond any joint,
+/// so only garbage that passed the CRC fails them.
+pub const MAX_ABS_THETA: f64 = 1e3;
+pub const MAX_ABS_THETA_DOT: f64 = 1e3;
+pub const MAX_ABS_TAU: f64 = 1e4;
+
+/// Whether a state's first `joints` values lie in the physical ranges.
+pub fn plausible(p: &tlsmc_wire::StatePayload, joints: usize) -> bool {
+    (0..joints.min(p.theta.len()))
+        .all(|i| p.theta[i].abs() <= MAX_ABS_THETA && p.theta_dot[i].abs() <= MAX_ABS_THETA_DOT && p.tau[i].abs() <= MAX_ABS_TAU)
+}
+
+/// The one classification of a received event: a frame of the kind and joint count this side
+/// takes, with its arrival time, or the reason it is dropped.
+pub fn classify(ev: Event, want: Kind, joints: u8) -> Result<(Frame, u64), Dropped> {
+    match ev {
+        Event::Frame { frame, .. } if frame.payload.kind() != want => Err(Dropped::WrongKind),
+        Event::Frame { frame, .. } if frame.joints != joints => Err(Dropped::JointsMismatch),
+        Event::Frame { frame, at_ns } => Ok((frame, at_ns)),
+        Event::Invalid(e) => Err(Dropped::Invalid(e)),
+        Event::WrongPeer(_) => Err(Dropped::WrongPeer),
+    }
+}
 
 /// Every reason a received frame is not used, counted separately.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -22,22 +73,35 @@ pub struct DropCounters {
     pub joints_mismatch: u64,
     /// Not newer than the last accepted frame (duplicate or reordered).
     pub stale: u64,
+    /// More than [`MAX_SEQ_JUMP`] ahead of the last accepted frame.
+    pub seq_jump: u64,
+    /// A state outside the physical ranges ([`plausible`]).
+    pub out_of_range: u64,
     /// Bytes a serial link skipped while looking for a frame start.
     pub serial_skipped_bytes: u64,
 }
 
 impl DropCounters {
-    pub fn count(&mut self, e: &DecodeError) {
-        let c = match e {
-            DecodeError::Length { .. } => &mut self.length,
-            DecodeError::Magic { .. } => &mut self.magic,
-            DecodeError::Crc { .. } => &mut self.crc,
-            DecodeError::Version { .. } => &mut self.version,
-            DecodeError::Kind { .. } => &mut self.kind,
-            DecodeError::Joints { .. } => &mut self.joints,
-            DecodeError::Flags { .. } => &mut self.flags,
-            DecodeError::NonFinite { .. } => &mut self.non_finite,
-            DecodeError::Padding { .. } => &mut self.padding,
+    /// Counts one dropped frame under its reason.
+    pub fn note(&mut self, why: Dropped) {
+        let c = match why {
+            Dropped::Invalid(e) => match e {
+                DecodeError::Length { .. } => &mut self.length,
+                DecodeError::Magic { .. } => &mut self.magic,
+                DecodeError::Crc { .. } => &mut self.crc,
+                DecodeError::Version { .. } => &mut self.version,
+                DecodeError::Kind { .. } => &mut self.kind,
+                DecodeError::Joints { .. } => &mut self.joints,
+                DecodeError::Flags { .. } => &mut self.flags,
+                DecodeError::NonFinite { .. } => &mut self.non_finite,
+                DecodeError::Padding { .. } => &mut self.padding,
+            },
+            Dropped::WrongPeer => &mut self.wrong_peer,
+            Dropped::WrongKind => &mut self.wrong_kind,
+            Dropped::JointsMismatch => &mut self.joints_mismatch,
+            Dropped::Stale => &mut self.stale,
+            Dropped::SeqJump => &mut self.seq_jump,
+            Dropped::OutOfRange => &mut self.out_of_range,
         };
         *c += 1;
     }
@@ -49,7 +113,7 @@ impl DropCounters {
 
     /// Every dropped frame (not the skipped bytes).
     pub fn total(&self) -> u64 {
-        self.invalid() + self.wrong_peer + self.wrong_kind + self.joints_mismatch + self.stale
+        self.invalid() + self.wrong_peer + self.wrong_kind + self.joints_mismatch + self.stale + self.seq_jump + self.out_of_range
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -69,7 +133,90 @@ impl DropCounters {
             "wrong_kind": self.wrong_kind,
             "joints_mismatch": self.joints_mismatch,
             "stale": self.stale,
+            "seq_jump": self.seq_jump,
+            "out_of_range": self.out_of_range,
             "serial_skipped_bytes": self.serial_skipped_bytes,
         })
+    }
+}
+
+/// I/O errors of a link: how many, and the kind of the first (the one that explains the rest).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IoErrors {
+    pub count: u64,
+    pub first_kind: Option<io::ErrorKind>,
+}
+
+impl IoErrors {
+    pub fn note(&mut self, kind: io::ErrorKind) {
+        self.count += 1;
+        self.first_kind.get_or_insert(kind);
+    }
+
+    /// The kind as the report writes it (`"connection refused"`, …), if any error happened.
+    pub fn first_kind_name(&self) -> Option<String> {
+        self.first_kind.map(|k| k.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tlsmc_wire::{CommandPayload, Payload, StatePayload};
+
+    fn frame(payload: Payload, joints: u8) -> Event {
+        Event::Frame {
+            frame: Frame {
+                seq: 1,
+                ack: 0,
+                ack_delay_us: 0,
+                timestamp_us: 0,
+                joints,
+                payload,
+            },
+            at_ns: 7,
+        }
+    }
+
+    #[test]
+    fn each_event_lands_in_one_counter() {
+        let state = Payload::State(StatePayload::default());
+        let cmd = Payload::Command(CommandPayload::default());
+        assert!(matches!(classify(frame(state, 1), Kind::State, 1), Ok((_, 7))));
+        let mut c = DropCounters::default();
+        for (ev, want) in [
+            (frame(cmd, 1), Dropped::WrongKind),
+            (frame(state, 2), Dropped::JointsMismatch),
+            (
+                Event::Invalid(DecodeError::Length { len: 3 }),
+                Dropped::Invalid(DecodeError::Length { len: 3 }),
+            ),
+            (Event::WrongPeer("127.0.0.1:9".parse().unwrap()), Dropped::WrongPeer),
+        ] {
+            let why = classify(ev, Kind::State, 1).unwrap_err();
+            assert_eq!(why, want);
+            c.note(why);
+        }
+        c.note(Dropped::Stale);
+        c.note(Dropped::SeqJump);
+        c.note(Dropped::OutOfRange);
+        assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
+        assert_eq!((c.seq_jump, c.out_of_range), (1, 1));
+        assert_eq!((c.invalid(), c.total()), (1, 7));
+    }
+
+    #[test]
+    fn garbage_that_passed_the_crc_is_out_of_range() {
+        let mut p = StatePayload::default();
+        assert!(plausible(&p, 1));
+        p.theta[0] = 1e308;
+        assert!(!plausible(&p, 1));
+        p.theta[0] = 0.5;
+        p.tau[0] = -2e4;
+        assert!(!plausible(&p, 1));
+        // Only the joints the link has are looked at.
+        p.tau[0] = 0.0;
+        p.theta_dot[3] = 1e9;
+        assert!(plausible(&p, 1));
     }
 }

@@ -35,7 +35,7 @@ fn check_clean_run(rep: &Value, target: &Value, log: &std::path::PathBuf, kind: 
 
     // No sample missing: 10 000 rows, one per target state, consecutive sequence numbers.
     let (header, rows) = read_log(log);
-    assert_eq!(header.len(), tlsmc_rt::control::LOG_COLUMNS.len());
+    assert_eq!(header.len(), tlsmc_rt::log::LOG_COLUMNS.len());
     assert_eq!(rows.len(), 10_000);
     let seqs: Vec<u64> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
     let lost = n(rep, "states_lost") as u64;
@@ -141,23 +141,27 @@ fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
 #[test]
 fn udp_faults_are_detected_and_counted() {
     let _g = serial_guard();
-    // Every counting check inside a run must hold each time. The tracking comparison is
-    // bimodal here (worst error usually 0.25–0.4°, in about one run of three 0.9–5°, with or
-    // without a measured machine pause; open question, see the issue note): up to three runs.
-    for attempt in 1..=3 {
-        let (rt_max, off_max, late_max, rep) = udp_fault_run();
-        // The burst of 5 trips the watchdog by design; 2× plus a margin for that, as in the clean
-        // runs' pause rule, 4× if the machine also paused the loop (> 3 ms late somewhere).
-        let bound = if late_max > 3000.0 { 4.0 } else { 2.0 };
-        if rt_max < bound * off_max + 0.2 {
-            return;
-        }
-        assert!(
-            attempt < 3,
-            "worst error {rt_max} deg vs offline {off_max} deg (attempt {attempt}): {rep:#}"
-        );
-        eprintln!("faults: worst error {rt_max:.3} deg (loop at most {late_max:.0} µs late); trying again");
+    // The loop keeps control through every fault: its worst error stays within 2× the offline
+    // run's plus a margin for the burst, which trips the watchdog by design. The controller is
+    // the default, Proposed: RLTDE's adaptive switching gain runs away under this loss in about
+    // one loss pattern in six (docs/bridge.md, "Lost frames and the TDE"), which is RLTDE's, not
+    // the loop's. Only a run the machine measurably stalled (the loop woke > 3 ms late, so the
+    // target's watchdog zeroed the torque meanwhile: seen once in 40 runs, an 83 ms stall under
+    // a load average of 9 on 2 cores) is run once more, and that one must pass.
+    let (rt_max, off_max, late_max, rep) = udp_fault_run();
+    if rt_max < 2.0 * off_max + 0.2 {
+        return;
     }
+    assert!(
+        late_max > 3000.0,
+        "worst error {rt_max} deg vs offline {off_max} deg, no stall: {rep:#}"
+    );
+    eprintln!("faults: worst error {rt_max:.3} deg after a {late_max:.0} µs stall of the loop; once more");
+    let (rt_max, off_max, _, rep) = udp_fault_run();
+    assert!(
+        rt_max < 2.0 * off_max + 0.2,
+        "worst error {rt_max} deg vs offline {off_max} deg (second run): {rep:#}"
+    );
 }
 
 /// One fault-injection run with every counting check; returns the worst tracking error (deg), the
@@ -194,7 +198,7 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
             s("--bind"),
             s(l_addr),
             s("--controller"),
-            s("rltde"),
+            s("proposed"),
             s("--duration"),
             s(2.5),
             s("--log"),
@@ -253,7 +257,7 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
     assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
     assert_eq!(n(&tgt, "final.tau"), 0.0);
     // The loop kept control through it all: its worst error stays near the offline run's over the same 2.5 s.
-    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
+    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Proposed).unwrap();
     let off_max = rec
         .t
         .iter()
@@ -410,7 +414,7 @@ fn bad_usage_is_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of proposed, rltde, mltde, pppd"));
     let out = std::process::Command::new(TARGET).args(["--udp", "127.0.0.1:0"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--peer ADDR is required with --udp"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--peer: ADDR is required with --udp"));
     let out = std::process::Command::new(LOOP)
         .args(["--udp", &free_addr().to_string(), "--startup-timeout", "0.2", "--no-rt"])
         .output()
@@ -424,4 +428,19 @@ fn bad_usage_is_named() {
     let out = std::process::Command::new(TARGET).args(["--serial", "/dev/null"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/null is not a terminal device"));
+}
+
+#[test]
+fn sigint_before_the_first_state_stops_the_loop_with_a_report() {
+    let _g = serial_guard();
+    // No target: the loop is still waiting for its first state when SIGINT comes.
+    let lp = spawn(LOOP, &[s("--udp"), s(free_addr()), s("--startup-timeout"), s(30), s("--no-rt")]);
+    std::thread::sleep(Duration::from_millis(500));
+    sigint(&lp);
+    let out = wait(lp, Duration::from_secs(5));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep = json(&out);
+    assert_eq!(rep["exit_reason"], "signal", "{rep:#}");
+    assert_eq!(n(&rep, "steps"), 0.0);
+    assert_eq!(n(&rep, "zero_commands_attempted"), 3.0);
 }
