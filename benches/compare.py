@@ -2,10 +2,10 @@
 
 Measures, in one run, and prints as JSON:
   - the Python per-call cost of one proposed-controller step (`Proposed.step`, 2 joints),
-  - the same step written here in plain NumPy from SPEC §4 (not imported from tlsmc),
+  - the same step written here in plain NumPy from docs/model.md §4 (not imported from tlsmc),
   - a whole `sim1` (10 s, 10 000 samples, RK4 ×5 per sample) of the proposed controller through
     the Rust core, and
-  - the same `sim1` as a NumPy loop written here from SPEC §2, §4 and §6,
+  - the same `sim1` as a NumPy loop written here from docs/model.md §2, §4 and §6,
 and the ratios. Goals: ≤ 1.5 µs per step call; the Rust sim1 ≥ 1000× faster than the NumPy loop.
 The NumPy loop's result is also compared with the Rust run, so the two do the same work.
 
@@ -14,7 +14,7 @@ Run: python benches/compare.py [--quick]
 Measured (2-core shared machine, Python 3.11.7, NumPy 2.4.6, release build of the extension):
   2026-12-13 ~07:05 step call 0.64 µs (NumPy step 26.9 µs, 42×); sim1 Rust 5.6 ms, NumPy loop 2.71 s, 482×.
   2026-12-13 08:16  step call 0.66 µs (NumPy step 26.5 µs, 40×); sim1 Rust 4.9 ms, NumPy loop 2.42 s, 490×
-              (goal 1000× not met: the SPEC protocol's 50 000 sequential RK4 steps of the 2-DOF arm
+              (goal 1000× not met: the sampled-data protocol's 50 000 sequential RK4 steps of the 2-DOF arm
               alone take ~3.5 ms); NumPy loop and Rust agree to 8.3e-5 rad in e. See BENCHMARKS.md §2.
 """
 
@@ -32,9 +32,9 @@ import numpy as np
 import tlsmc
 
 
-# --- SPEC §4: the proposed controller, plain NumPy ------------------------------------------------
+# --- docs/model.md §4: the proposed controller, plain NumPy ------------------------------------------------
 class NumpyProposed:
-    """SPEC §4 with Table 2 defaults for the 2-DOF arm (explicit Euler adaptation after the torque)."""
+    """docs/model.md §4 with Table 2 defaults for the 2-DOF arm (explicit Euler adaptation after the torque)."""
 
     def __init__(self, ts: float = 1e-3, tau_max: float = 200.0) -> None:
         self.m_bar = np.array([0.01, 0.01])
@@ -77,7 +77,7 @@ class NumpyProposed:
         return tau
 
 
-# --- SPEC §2: the 2-DOF arm, plain NumPy -----------------------------------------------------------
+# --- docs/model.md §2: the 2-DOF arm, plain NumPy -----------------------------------------------------------
 L1, L2, M1, M2, A1, A2, G = 0.2, 0.1, 10.0, 5.0, 50.0, 50.0, 9.81
 
 
@@ -98,7 +98,7 @@ def arm_accel(theta: np.ndarray, w: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
 
 def numpy_sim1(duration: float = 10.0) -> np.ndarray:
-    """SPEC §6/§7 sim1 with the NumPy controller and RK4 plant; returns the error rows."""
+    """docs/model.md §6/§7 sim1 with the NumPy controller and RK4 plant; returns the error rows."""
     ts, sub = 1e-3, 5
     h = ts / sub
     ctrl = NumpyProposed()

@@ -5,7 +5,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo test (workspace)"
+# Each stage announces itself with its number and the time taken so far.
+SECONDS=0
+stage() { echo "== [$1/4] $2  (${SECONDS} s so far)"; }
+
+stage 1 "cargo test --workspace: Rust unit, integration and doc tests (the README example among them)"
 cargo test --workspace --locked
 
 VENV=${TLSMC_VENV:-.venv}
@@ -16,11 +20,12 @@ fi
 PY="$VENV/bin/python"
 # The console script the tests call (`tlsmc`) is the one just installed.
 export PATH="$PWD/$VENV/bin:$PATH"
-echo "== pip install .[dev] into $VENV (builds the extension with maturin)"
+stage 2 "pip install .[dev] into $VENV: compiles the extension with maturin (about a minute, silent)"
 "$PY" -m pip install --quiet --disable-pip-version-check --upgrade pip
 "$PY" -m pip install --quiet --disable-pip-version-check ".[dev]"
-echo "== pytest"
+stage 3 "pytest (from tests/)"
 # From tests/, so the installed package, not the source tree, is what gets imported.
 (cd tests && "../$PY" -m pytest -q -p no:cacheprovider)
-echo "== stubtest"
+stage 4 "stubtest: the hand-written stubs against the extension"
 "$PY" -m mypy.stubtest tlsmc._tlsmc
+echo "== all 4 stages passed in ${SECONDS} s"

@@ -10,7 +10,7 @@ import tlsmc
 
 def python_loop(sc: tlsmc.Scenario, kind: str, samples: int | None = None) -> dict[str, np.ndarray]:
     """Runs ``kind`` through ``sc`` one sample at a time from Python, with the bindings' sensor,
-    reference, disturbance and RK4 plant step, the way SPEC §6 says (and the core does)."""
+    reference, disturbance and RK4 plant step, the way docs/model.md §6 says (and the core does)."""
     raw = sc.raw
     ctrl = raw.controller(kind)
     sensor = raw.sensor()

@@ -21,7 +21,7 @@ def zeros(n: int) -> np.ndarray:
 
 
 def proposed_step_numpy(p: dict, state: dict, e: np.ndarray, e_dot: np.ndarray, acc_prev: np.ndarray, tdd: np.ndarray):
-    """SPEC §4, compact form, for checking the bindings hand the right inputs to the right law."""
+    """docs/model.md §4, compact form, for checking the bindings hand the right inputs to the right law."""
     r1 = p["p1"] / p["q1"]
     r2 = p["p2"] / p["q2"]
     k0v, k1v, k2v, tau_prev = state["k0v"], state["k1v"], state["k2v"], state["tau_prev"]
@@ -247,7 +247,7 @@ def test_telemetry_and_repr():
     assert set(tel) == {"s", "tde", "gains"}
     assert list(tel["gains"]) == ["Kc2"]
     np.testing.assert_array_equal(tel["s"], c.s)
-    assert "RLTDE controller, 1 joints" in repr(c)
+    assert "RLTDE controller, 1 joint," in repr(c)
     assert MLTDE().gain_names == ["M_bar"]
     assert PPPD().gain_names == ["rho"]
 

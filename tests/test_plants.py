@@ -11,7 +11,7 @@ from tlsmc import InputError, JointOne, ParameterError, PulseTrain, TwoLink
 
 
 def two_link_accel(p: dict, th: np.ndarray, w: np.ndarray, tau: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """SPEC §2 written out."""
+    """docs/model.md §2 written out."""
     l1, l2, m1, m2, a1, a2, g = (p[k] for k in ("l1", "l2", "m1", "m2", "a1", "a2", "g"))
     c2, s2 = math.cos(th[1]), math.sin(th[1])
     m11 = m2 * l2**2 + 2 * l1 * l2 * m2 * c2 + (m1 + m2) * l1**2
@@ -89,6 +89,6 @@ def test_plant_errors():
         arm.step([0, 0], [0, 0], [math.nan, 0], 0.0, 1e-3)
     with pytest.raises(ParameterError, match="`h` = 0"):
         arm.step([0, 0], [0, 0], [0, 0], 0.0, 0.0)
-    with pytest.raises(ParameterError, match="`disturbance` has 1 joints: must match the plant's 2"):
+    with pytest.raises(ParameterError, match="`disturbance` has 1 joint: must match the plant's 2"):
         arm.step([0, 0], [0, 0], [0, 0], 0.0, 1e-3, 1, PulseTrain(joints=1))
     assert "TwoLink(l1=0.2" in repr(arm)

@@ -67,7 +67,11 @@ def test_save_csv(result, tmp_path):
 def test_plot_returns_the_figure(result, tmp_path):
     fig = result.plot()
     assert isinstance(fig, Figure)
-    assert len(fig.axes) == 8  # 4 panels × 2 joints
+    # tracking, peak error, torque, sliding variable and each gain (K0, K1, K2), per joint.
+    assert len(fig.axes) == 7 * 2
+    assert fig.legends, "one legend for the figure"
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert all("(" in label for label in labels), labels  # every axis has its unit
     path = tmp_path / "r.png"
     fig.savefig(path)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

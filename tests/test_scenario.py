@@ -109,7 +109,7 @@ def test_a_scenario_built_from_parts():
     np.testing.assert_array_equal(sc.controller("rltde").params["tau_max"], [150.0, 150.0])
     r = tlsmc.Scenario(sc).run("Proposed")
     assert r.tau_d[1000, 0] == 5.0
-    with pytest.raises(ParameterError, match="`reference` has 1 joints: must match the plant's 2"):
+    with pytest.raises(ParameterError, match="`reference` has 1 joint: must match the plant's 2"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0, joints=1), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`Proposed` has 3 joints"):
         _tlsmc.Scenario(

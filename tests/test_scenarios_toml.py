@@ -195,7 +195,7 @@ def test_toml_text_is_plain_data():
     text = tlsmc.builtin("sim2").to_toml()
     assert text.startswith("# tlsmc scenario 'sim2'")
     assert "[controller.proposed]" in text
-    assert "pulses = [{ joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 }]" in text
+    assert "pulses = [\n    { joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 },\n]" in text
     import tomllib
 
     doc = tomllib.loads(text)

@@ -27,7 +27,7 @@ def test_shipped_scenario_loads_and_runs(path: Path) -> None:
 
 def test_boundary_layer_reading_beats_spec_experiment_for_the_proposed_controller() -> None:
     """docs/results.md: with sat(s/0.2) the proposed controller is best of the four in the
-    experiment; with SPEC's sgn(s) it is not."""
+    experiment; with the paper's sgn(s) it is not."""
     path = next(p for p in SCENARIOS if p.stem == "experiment-boundary-layer")
     bl = tlsmc.load(path).run_all()
     spec = tlsmc.builtin("experiment").run_all()

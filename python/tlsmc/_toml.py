@@ -10,9 +10,10 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["dumps"]
+__all__ = ["Commented", "dumps"]
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -53,6 +54,14 @@ def _float(x: float) -> str:
     return text
 
 
+@dataclass(frozen=True)
+class Commented:
+    """A value written as a commented-out line (``# key = value``): an option that is off, shown
+    with an example a user can switch on by removing the ``# ``."""
+
+    value: Any
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -69,22 +78,39 @@ def _value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-def dumps(doc: Mapping[str, Any], header: str = "") -> str:
+def dumps(doc: Mapping[str, Any], header: str = "", notes: Mapping[str, str] | None = None) -> str:
     """TOML text for ``doc``: top-level scalars first, then one ``[table]`` per mapping (nested
-    mappings as ``[table.sub]``)."""
+    mappings as ``[table.sub]``).
+
+    ``notes`` maps a dotted key (``"loop.ts"``) or table (``"loop"``) to a comment written above
+    it. A :class:`Commented` value is written as a commented-out line; a mapping whose values are
+    all :class:`Commented` becomes a commented-out table."""
+    notes = notes or {}
     lines: list[str] = [f"# {line}" if line else "#" for line in header.splitlines()]
     if lines:
         lines.append("")
 
+    def note(dotted: str) -> None:
+        lines.extend(f"# {line}" for line in notes.get(dotted, "").splitlines())
+
     def table(path: list[str], t: Mapping[str, Any]) -> None:
         scalars = [(k, v) for k, v in t.items() if not isinstance(v, Mapping)]
         subs = [(k, v) for k, v in t.items() if isinstance(v, Mapping)]
+        off = bool(scalars) and all(isinstance(v, Commented) for _, v in scalars)
         if path and (scalars or not subs):
-            lines.append(f"[{'.'.join(_key(p) for p in path)}]")
+            note(".".join(path))
+            lines.append(f"{'# ' if off else ''}[{'.'.join(_key(p) for p in path)}]")
         for k, v in scalars:
             if v is None:
                 continue
-            lines.append(f"{_key(k)} = {_value(v)}")
+            note(".".join([*path, k]))
+            if isinstance(v, Commented):
+                lines.append(f"# {_key(k)} = {_value(v.value)}")
+            elif isinstance(v, list) and v and all(isinstance(x, Mapping) for x in v):
+                # One inline table per line, so a long list stays readable.
+                lines.extend([f"{_key(k)} = [", *(f"    {_value(x)}," for x in v), "]"])
+            else:
+                lines.append(f"{_key(k)} = {_value(v)}")
         if scalars:
             lines.append("")
         for k, v in subs:

@@ -270,7 +270,7 @@ class BridgeConfig:
     startup_timeout : float
         How long to wait for the target's first state (s).
     window : (float, float)
-        Window of the MA/RMS tracking statistics (s), SPEC §6.
+        Window of the MA/RMS tracking statistics (s), docs/model.md §6.
     """
 
     controller: str = "Proposed"

@@ -29,7 +29,8 @@ def _add_reproduce(sub: SubParsers) -> None:
         "reproduce",
         help="Table 3 and Figs. 3-9, 11-15 of the paper from the built-in scenarios",
         description="Runs sim1, sim2 and experiment with all four controllers and a long run of the proposed "
-        "controller; prints Table 3 beside the paper's values; writes DIR/table3.json and PNG figures.",
+        "controller; prints Table 3 beside the paper's values; writes DIR/table3.json, every figure as PNG and SVG, "
+        "and DIR/index.html (the table and every figure on one page). The model: docs/model.md.",
     )
     p.add_argument("--out", default="tlsmc-out", metavar="DIR", help="output folder (default: tlsmc-out/)")
     p.add_argument(
@@ -39,7 +40,7 @@ def _add_reproduce(sub: SubParsers) -> None:
         metavar="S",
         help="length of the long run of Figs. 14-15 (default: 120)",
     )
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(handler=_reproduce)
 
 
@@ -53,19 +54,31 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _add_run(sub: SubParsers) -> None:
+    from tlsmc.scenarios import BUILTIN
+
     p = sub.add_parser(
         "run",
-        help="run a TOML scenario file",
-        description="Runs the controllers a scenario file lists; prints MA/RMS errors; writes per controller "
-        "NAME_CONTROLLER.npz (every signal) and .png, a comparison figure, and metrics.json to DIR.",
+        help="run a TOML scenario file or a built-in scenario",
+        description="Runs the controllers a scenario lists; prints MA/RMS errors; writes a folder of its own, "
+        "DIR/NAME/ (NAME: the file's name without .toml, or the built-in's name; never overwritten: an existing "
+        "folder gets the next free NAME-2, NAME-3, ... unless --overwrite), holding scenario.toml (exactly what ran, "
+        "every key), metrics.json, per controller CONTROLLER.npz (every signal) and a figure, comparison figures "
+        "(PNG and SVG) and index.html. The model: docs/model.md.",
     )
-    p.add_argument("file", metavar="FILE.toml", help="scenario file (see `tlsmc export sim1` for an example)")
-    p.add_argument("--out", default="tlsmc-out", metavar="DIR", help="output folder (default: tlsmc-out/)")
+    p.add_argument(
+        "file",
+        metavar="FILE.toml|NAME",
+        help=f"scenario file (start from `tlsmc export sim1`) or a built-in: {', '.join(BUILTIN)}",
+    )
+    p.add_argument(
+        "--out", default="tlsmc-out/runs", metavar="DIR", help="where the run's folder goes (default: tlsmc-out/runs/)"
+    )
+    p.add_argument("--overwrite", action="store_true", help="reuse DIR/NAME/ if it exists, replacing its files")
     p.add_argument(
         "--controller",
         action="append",
         metavar="NAME",
-        help="run only this controller (repeatable; default: the file's list)",
+        help="run only this controller (repeatable; default: the scenario's list)",
     )
     p.add_argument(
         "--window",
@@ -74,55 +87,190 @@ def _add_run(sub: SubParsers) -> None:
         metavar=("LO", "HI"),
         help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s)",
     )
-    p.add_argument("--csv", action="store_true", help="also write NAME_CONTROLLER.csv")
+    p.add_argument("--duration", type=float, metavar="S", help="built-in long runs only: length in s (default 600)")
+    p.add_argument("--seed", type=int, default=0, help="built-in long runs only: seed of the disturbance pulses")
+    p.add_argument("--csv", action="store_true", help="also write CONTROLLER.csv")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(handler=_run)
 
 
+def run_folder(parent: Path, name: str, *, overwrite: bool = False) -> Path:
+    """``parent/name``, or the first free ``parent/name-2``, ``name-3``, … if it exists (unless
+    ``overwrite``): a run never silently replaces another's files."""
+    folder = parent / name
+    if overwrite:
+        return folder
+    k = 2
+    while folder.exists():
+        folder = parent / f"{name}-{k}"
+        k += 1
+    return folder
+
+
+def _load_scenario(args: argparse.Namespace) -> tuple[Any, str]:
+    """The scenario ``args.file`` names (a file, else a built-in) and the run folder's name."""
+    from tlsmc._tlsmc import ScenarioError
+    from tlsmc.scenarios import BUILTIN, builtin, load
+
+    path = Path(args.file)
+    key = args.file.replace("_", "-").lower()
+    if path.exists() or (key not in BUILTIN and args.file.endswith(".toml")):
+        if args.duration is not None or args.seed != 0:
+            raise ScenarioError(f"{args.file}: --duration and --seed apply only to the built-in long runs")
+        return load(path), path.stem or "scenario"
+    if key not in BUILTIN:
+        raise ScenarioError(f"{args.file}: no such file, and not a built-in scenario ({', '.join(BUILTIN)})")
+    kw: dict[str, Any] = {"seed": args.seed}
+    if args.duration is not None:
+        kw["duration"] = args.duration
+    return builtin(key, **kw), key
+
+
+def _metrics_table(joints: int, rows: dict[str, Any]) -> list[str]:
+    """MA / RMS per controller and joint, at most 100 columns (blocks of four joints)."""
+    from tlsmc.reproduce import format_value
+
+    out = []
+    for lo in range(0, joints, 4):
+        js = range(lo, min(joints, lo + 4))
+        head = f"{'controller':<10}" + "".join(
+            f"{'J' + str(j + 1) + ' MA':>11}{'J' + str(j + 1) + ' RMS':>11}" for j in js
+        )
+        out += [head, "-" * len(head)]
+        for c, m in rows.items():
+            out.append(
+                f"{c:<10}" + "".join(f"{format_value(m.ma_deg[j]):>11}{format_value(m.rms_deg[j]):>11}" for j in js)
+            )
+    return out
+
+
 def _run(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from tlsmc.plotting import plot_errors
     from tlsmc.progress import ProgressBar
-    from tlsmc.scenarios import Scenario, load
+    from tlsmc.scenarios import Scenario, joints
 
-    sc = load(args.file)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
+    sc, stem = _load_scenario(args)
     names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
+    window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
+    parent = Path(args.out)
+    out = run_folder(parent, stem, overwrite=args.overwrite)
+    if out.name != stem:
+        print(f"{parent / stem}/ exists: writing to {out}/ instead (--overwrite reuses it)")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
     results = {}
-    metrics: dict[str, Any] = {}
-    print(f"{sc.name}: {sc.joints} joints, {sc.duration} s; MA / RMS error (deg) over {window[0]}-{window[1]} s")
-    with ProgressBar(len(names) + 1, f"tlsmc run {sc.name}") as bar:
+    metrics = {}
+    steps = len(names) + (0 if args.no_figures else 3)
+    with ProgressBar(steps, f"tlsmc run {sc.name}") as bar:
         for c in names:
             r = sc.run(c)
             results[c] = r
-            m = r.metrics(window)
-            metrics[c] = m.to_dict()
-            cells = "  ".join(f"J{j + 1} {m.ma_deg[j]:.4f} / {m.rms_deg[j]:.4f}" for j in range(r.joints))
-            print(f"  {c:<9} {cells}")
-            stem = out / f"{sc.name}_{c}"
-            r.save_npz(stem.with_suffix(".npz"))
+            metrics[c] = r.metrics(window)
+            r.save_npz(out / f"{c}.npz")
             if args.csv:
-                r.save_csv(stem.with_suffix(".csv"))
-            r.plot().savefig(stem.with_suffix(".png"), dpi=100)
+                r.save_csv(out / f"{c}.csv")
             bar.advance(note=c)
-        plot_errors(results, steady=window, title=f"{sc.name}: control errors").savefig(
-            out / f"{sc.name}_errors.png", dpi=100
-        )
-        bar.advance(note="errors figure")
-    (out / "metrics.json").write_text(json.dumps({sc.name: metrics}, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote results to {out}/")
+        figures = [] if args.no_figures else _run_figures(results, out, window, bar)
+    doc = {
+        "scenario": sc.name,
+        "source": str(args.file),
+        "joints": sc.joints,
+        "window_s": list(window),
+        "units": {"ma_deg": "degree", "rms_deg": "degree", "window_s": "second"},
+        "controllers": {c: m.to_dict() for c, m in metrics.items()},
+    }
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    _run_index(out, sc, args, metrics, window, figures)
+    span = f"{window[0]:g}-{window[1]:g} s"
+    print(f"{sc.name}: {joints(sc.joints)}, {sc.duration:g} s; MA and RMS tracking error (deg) over {span}")
+    for line in _metrics_table(sc.joints, metrics):
+        print(f"  {line}")
+    print(f"wrote {out}/; open {out / 'index.html'} to see it all")
     return 0
 
 
+def _run_figures(results: dict[str, Any], out: Path, window: tuple[float, ...], bar: Any) -> list[tuple[str, str]]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from tlsmc import plotting as p
+
+    lo, hi = window
+    figures: list[tuple[str, str]] = []
+
+    def save(fig: Any, name: str, caption: str) -> None:
+        p.save_figure(fig, out / name)
+        figures.append((f"{name}.png", caption))
+
+    save(
+        p.plot_errors(results, transient=(0.0, min(2.0, hi)), steady=(lo, hi), title="tracking errors"),
+        "errors",
+        f"Tracking errors: (a) the first seconds, (b) the peak error per 20 ms over {lo:g}–{hi:g} s, log scale.",
+    )
+    bar.advance(note="errors")
+    zoom = (lo + 0.5 * (hi - lo), min(hi, lo + 0.5 * (hi - lo) + 0.1))
+    save(
+        p.plot_torques(results, zoom=zoom, title="applied torques"),
+        "torques",
+        f"Applied torques: the whole run and {zoom[0]:g}–{zoom[1]:g} s sample by sample.",
+    )
+    bar.advance(note="torques")
+    sliding = [c for c in results if c in p.SLIDING]
+    if sliding:
+        save(p.plot_sliding(results, title="sliding variable"), "sliding", "Sliding variable s (PPPD has none).")
+    bar.advance(note="sliding")
+    for c, r in results.items():
+        save(r.plot(), c, f"{c}: tracking, error, torque, sliding variable and adapted gains.")
+    return figures
+
+
+def _run_index(
+    out: Path,
+    sc: Any,
+    args: argparse.Namespace,
+    metrics: dict[str, Any],
+    window: tuple[float, ...],
+    figures: list[tuple[str, str]],
+) -> None:
+    import html
+
+    from tlsmc.reproduce import format_value, write_index
+
+    head = "".join(f"<th>J{j + 1} MA</th><th>J{j + 1} RMS</th>" for j in range(sc.joints))
+    rows = "".join(
+        f"<tr><th>{html.escape(c)}</th>"
+        + "".join(
+            f"<td>{format_value(m.ma_deg[j])}</td><td>{format_value(m.rms_deg[j])}</td>" for j in range(sc.joints)
+        )
+        + "</tr>"
+        for c, m in metrics.items()
+    )
+    files = [("scenario.toml", "the scenario exactly as it ran, every key"), ("metrics.json", "the table above")]
+    files += [(f"{c}.npz", f"{c}: every recorded signal (NumPy)") for c in metrics]
+    if args.csv:
+        files += [(f"{c}.csv", f"{c}: every recorded signal (CSV)") for c in metrics]
+    write_index(
+        out,
+        title=f"tlsmc run {sc.name}",
+        intro=f"{args.file}: MA and RMS tracking error in degrees over {window[0]:g}–{window[1]:g} s.",
+        tables=f"<table>\n<tr><th>controller</th>{head}</tr>\n{rows}\n</table>",
+        figures=figures,
+        files=files,
+    )
+
+
 def _add_export(sub: SubParsers) -> None:
-    p = sub.add_parser("export", help="write a built-in scenario as a TOML file to start your own from")
-    p.add_argument("name", help="sim1, sim2, experiment or long-run")
+    from tlsmc.scenarios import BUILTIN
+
+    p = sub.add_parser(
+        "export",
+        help="write a built-in scenario as a TOML file to start your own from",
+        description="Writes every key of a built-in scenario with its value and a comment giving its unit and rule; "
+        "options that are off are written commented out. `tlsmc run FILE.toml` reads it back to the same scenario.",
+    )
+    p.add_argument("name", help=", ".join(BUILTIN))
     p.add_argument("--out", metavar="FILE", help="file to write (default: print to stdout)")
-    p.add_argument("--duration", type=float, help="long-run only: its length in s (default 600)")
-    p.add_argument("--seed", type=int, default=0, help="long-run only: seed of its disturbance pulses")
+    p.add_argument("--duration", type=float, help="long runs only: their length in s (default 600)")
+    p.add_argument("--seed", type=int, default=0, help="long runs only: seed of their disturbance pulses")
     p.set_defaults(handler=_export)
 
 

@@ -1,27 +1,42 @@
 """`tlsmc reproduce`: the paper's Table 3 and Figs. 3–9, 11–15 from this project's scenarios.
 
-The scenarios are SPEC §7's readings of a paper that gives no formulas for them, so the numbers
-differ from the paper's; what is compared is the ranking of the four controllers.
+The scenarios are readings (docs/model.md §7) of a paper that gives no formulas for them, so the
+numbers differ from the paper's; what is compared is the ranking of the four controllers. The
+output folder gets ``table3.json`` (ours beside the paper's, with window and units), every figure
+as PNG and SVG, and ``index.html``, one page with the table and every figure.
 """
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from tlsmc._tlsmc import TlsmcError
+from tlsmc._tlsmc import TlsmcError, __version__
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
-from tlsmc.scenarios import CONTROLLERS, builtin
+from tlsmc.scenarios import CONTROLLERS, Scenario, builtin
 
-__all__ = ["FIGURES", "PAPER_TABLE3", "Reproduction", "format_table", "reproduce"]
+__all__ = [
+    "BOUNDARY_LAYER_PHI",
+    "FIGURES",
+    "PAPER_TABLE3",
+    "FigureSpec",
+    "Reproduction",
+    "format_table",
+    "format_value",
+    "reproduce",
+    "table3_document",
+    "write_index",
+]
 
-#: The paper's Table 3 (SPEC §8): degrees over 5–8 s, per run, controller and joint.
+#: The paper's Table 3: degrees over 5–8 s, per run, controller and joint (docs/model.md §8).
 PAPER_TABLE3: dict[str, dict[str, dict[str, list[float]]]] = {
     "sim1": {
         "RLTDE": {"ma_deg": [0.4749, 0.2406], "rms_deg": [0.1417, 0.0694]},
@@ -46,107 +61,54 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, list[float]]]] = {
 RUNS: tuple[str, ...] = ("sim1", "sim2", "experiment")
 WINDOW = (5.0, 8.0)
 LONG_RUN_SECONDS = 120.0
+#: The boundary layer of the extra experiment run (the value of
+#: scenarios/experiment-boundary-layer.toml; docs/results.md).
+BOUNDARY_LAYER_PHI = 0.2
+
+#: How a number is printed in the tables: four decimals as in the paper; below half the last
+#: digit it is 0 (not 5e-324 or 0.0000).
+_TINY = 0.5e-4
+
+
+def format_value(x: float) -> str:
+    """A table value: four decimals, as the paper prints them; ``"0"`` below half the last digit."""
+    return "0" if abs(x) < _TINY else f"{x:.4f}"
 
 
 @dataclass
 class Reproduction:
     """Everything `reproduce` computed: results by run and controller, our Table 3, errors of
-    runs that failed, the long run and the figure files."""
+    runs that failed, the long run, the boundary-layer run and the files written."""
 
     results: dict[str, dict[str, Result]] = field(default_factory=dict)
     table: dict[str, dict[str, Any]] = field(default_factory=dict)
     failures: dict[str, dict[str, str]] = field(default_factory=dict)
     long_run: Result | None = None
+    boundary_layer: Result | None = None
     figures: list[Path] = field(default_factory=list)
+    captions: dict[str, str] = field(default_factory=dict)
 
 
-FigureBuilder = Callable[[Reproduction], Any]
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure `reproduce` draws: its file stem, the paper figure it stands for (or ``""``),
+    a one-line caption, and how to draw it."""
+
+    name: str
+    paper: str
+    caption: str
+    build: Callable[[Reproduction], Any]
 
 
-def _fig_builders() -> list[tuple[str, str, FigureBuilder]]:
-    from tlsmc import plotting as p
+def _res(rep: Reproduction, run: str, names: Sequence[str] = CONTROLLERS) -> dict[str, Result]:
+    chosen = {c: r for c, r in rep.results.get(run, {}).items() if c in names}
+    if not chosen:
+        raise RuntimeError(f"none of {', '.join(names)} completed {run}")
+    return chosen
 
-    def res(rep: Reproduction, run: str) -> dict[str, Result]:
-        if not rep.results[run]:
-            raise RuntimeError(f"no {run} run completed")
-        return dict(rep.results[run])
 
-    def first(rep: Reproduction, run: str) -> Result:
-        return next(iter(res(rep, run).values()))
-
-    def learners(rep: Reproduction, run: str, names: tuple[str, ...]) -> dict[str, Result]:
-        chosen = {c: r for c, r in res(rep, run).items() if c in names}
-        if not chosen:
-            raise RuntimeError(f"none of {names} completed {run}")
-        return chosen
-
-    sim1_learners = ("RLTDE", "MLTDE", "Proposed")
-    return [
-        (
-            "fig03_sim1_references.png",
-            "Fig. 3",
-            lambda r: p.plot_references(first(r, "sim1"), title="Fig. 3 — sim1 references"),
-        ),
-        (
-            "fig04_sim1_errors.png",
-            "Fig. 4",
-            lambda r: p.plot_errors(res(r, "sim1"), title="Fig. 4 — sim1 control errors"),
-        ),
-        (
-            "fig05_sim1_gains.png",
-            "Fig. 5",
-            lambda r: p.plot_gains(learners(r, "sim1", sim1_learners), title="Fig. 5 — sim1 gain learning"),
-        ),
-        (
-            "fig06_sim2_disturbance.png",
-            "Fig. 6",
-            lambda r: p.plot_disturbance(first(r, "sim2"), title="Fig. 6 — sim2 disturbance on joint 2"),
-        ),
-        (
-            "fig07_sim2_errors.png",
-            "Fig. 7",
-            lambda r: p.plot_errors(
-                res(r, "sim2"), steady=(5.5, 8.0), title="Fig. 7 — sim2 control errors (disturbance at 6.0–6.2 s)"
-            ),
-        ),
-        (
-            "fig08_sim2_gains.png",
-            "Fig. 8",
-            lambda r: p.plot_gains(learners(r, "sim2", sim1_learners), title="Fig. 8 — sim2 gain variation"),
-        ),
-        (
-            "fig09_sim2_torques.png",
-            "Fig. 9",
-            lambda r: p.plot_torques(res(r, "sim2"), title="Fig. 9 — sim2 control torques"),
-        ),
-        (
-            "fig11_experiment_errors.png",
-            "Fig. 11",
-            lambda r: p.plot_errors(res(r, "experiment"), title="Fig. 11 — experiment (joint-1 target) control errors"),
-        ),
-        (
-            "fig12_experiment_gains.png",
-            "Fig. 12",
-            lambda r: p.plot_gains(
-                learners(r, "experiment", ("RLTDE", "Proposed")), title="Fig. 12 — experiment gain learning"
-            ),
-        ),
-        (
-            "fig13_experiment_torques.png",
-            "Fig. 13",
-            lambda r: p.plot_torques(res(r, "experiment"), title="Fig. 13 — experiment control torques"),
-        ),
-        (
-            "fig14_long_run_error.png",
-            "Fig. 14",
-            lambda r: p.plot_long_run_error(_long(r), title="Fig. 14 — long-run control error"),
-        ),
-        (
-            "fig15_long_run_gains.png",
-            "Fig. 15",
-            lambda r: p.plot_long_run_gains(_long(r), title="Fig. 15 — long-run gains"),
-        ),
-    ]
+def _first(rep: Reproduction, run: str) -> Result:
+    return next(iter(_res(rep, run).values()))
 
 
 def _long(rep: Reproduction) -> Result:
@@ -155,21 +117,146 @@ def _long(rep: Reproduction) -> Result:
     return rep.long_run
 
 
-#: The figure files `reproduce` writes, with the paper figure each stands for.
+def _boundary(rep: Reproduction) -> tuple[Result, Result]:
+    plain = rep.results.get("experiment", {}).get("Proposed")
+    if plain is None or rep.boundary_layer is None:
+        raise RuntimeError("the experiment runs of the proposed controller did not complete")
+    return plain, rep.boundary_layer
+
+
+def _figures() -> tuple[FigureSpec, ...]:
+    from tlsmc import plotting as p
+
+    learners = ("RLTDE", "MLTDE", "Proposed")
+    log = "(b) the peak error per 20 ms over Table 3's 5–8 s window on a log scale"
+    return (
+        FigureSpec(
+            "fig03_sim1_references",
+            "Fig. 3",
+            "sim1: the desired joint angles (our reading of the paper's Fig. 3).",
+            lambda r: p.plot_references(_first(r, "sim1"), title="Fig. 3 — sim1: reference signals"),
+        ),
+        FigureSpec(
+            "fig04_sim1_errors",
+            "Fig. 4",
+            f"sim1: tracking errors of the four controllers; (a) the first 2 s, {log}.",
+            lambda r: p.plot_errors(_res(r, "sim1"), title="Fig. 4 — sim1: control errors"),
+        ),
+        FigureSpec(
+            "fig04s_sim1_sliding",
+            "",
+            "sim1: sliding variable s of the three sliding-mode controllers (each on its own manifold; "
+            "PPPD has none); (b) its peak per 20 ms on a log scale.",
+            lambda r: p.plot_sliding(_res(r, "sim1"), title="sim1: sliding variable"),
+        ),
+        FigureSpec(
+            "fig05_sim1_gains",
+            "Fig. 5",
+            "sim1: the learned gains with their units (RLTDE's robust gain, MLTDE's inertia, the proposed K0, K1, K2).",
+            lambda r: p.plot_gains(_res(r, "sim1", learners), title="Fig. 5 — sim1: gain learning"),
+        ),
+        FigureSpec(
+            "fig06_sim2_disturbance",
+            "Fig. 6",
+            "sim2: the disturbance, 100 N·m on joint 2 for 6.0 ≤ t < 6.2 s.",
+            lambda r: p.plot_disturbance(_first(r, "sim2"), title="Fig. 6 — sim2: disturbance torque"),
+        ),
+        FigureSpec(
+            "fig07_sim2_errors",
+            "Fig. 7",
+            f"sim2: tracking errors; (a) around the pulse, 5.8–7.5 s, {log}.",
+            lambda r: p.plot_errors(_res(r, "sim2"), transient=(5.8, 7.5), title="Fig. 7 — sim2: control errors"),
+        ),
+        FigureSpec(
+            "fig08_sim2_gains",
+            "Fig. 8",
+            "sim2: the learned gains through the pulse.",
+            lambda r: p.plot_gains(_res(r, "sim2", learners), title="Fig. 8 — sim2: gain variation"),
+        ),
+        FigureSpec(
+            "fig09_sim2_torques",
+            "Fig. 9",
+            "sim2: applied torques, the whole run and, sample by sample, 5.95–6.3 s around the pulse.",
+            lambda r: p.plot_torques(_res(r, "sim2"), zoom=(5.95, 6.3), title="Fig. 9 — sim2: control torques"),
+        ),
+        FigureSpec(
+            "fig11_experiment_errors",
+            "Fig. 11",
+            f"experiment (joint-1 target, 5760 ppr encoder): tracking errors; (a) the first 2 s, {log}.",
+            lambda r: p.plot_errors(_res(r, "experiment"), title="Fig. 11 — experiment: control errors"),
+        ),
+        FigureSpec(
+            "fig11s_experiment_sliding",
+            "",
+            "experiment: sliding variable s of the three sliding-mode controllers; (b) its peak per 20 ms, log scale.",
+            lambda r: p.plot_sliding(_res(r, "experiment"), title="experiment: sliding variable"),
+        ),
+        FigureSpec(
+            "fig12_experiment_gains",
+            "Fig. 12",
+            "experiment: the learned gains of RLTDE and the proposed controller.",
+            lambda r: p.plot_gains(
+                _res(r, "experiment", ("RLTDE", "Proposed")), title="Fig. 12 — experiment: gain learning"
+            ),
+        ),
+        FigureSpec(
+            "fig13_experiment_torques",
+            "Fig. 13",
+            "experiment: applied torques, the whole run and 7.0–7.1 s sample by sample (the chattering).",
+            lambda r: p.plot_torques(_res(r, "experiment"), title="Fig. 13 — experiment: control torques"),
+        ),
+        FigureSpec(
+            "fig13b_experiment_boundary_layer",
+            "",
+            "experiment, proposed controller: the paper's sgn(s) against the boundary layer "
+            f"sat(s/{BOUNDARY_LAYER_PHI:g}) (an option; scenarios/experiment-boundary-layer.toml).",
+            lambda r: p.plot_boundary_layer(
+                *_boundary(r), phi=BOUNDARY_LAYER_PHI, title="experiment: proposed controller with a boundary layer"
+            ),
+        ),
+        FigureSpec(
+            "fig14_long_run_error",
+            "Fig. 14",
+            "long-run: tracking error of the proposed controller under random disturbance pulses.",
+            lambda r: p.plot_long_run_error(_long(r), title="Fig. 14 — long run: control error"),
+        ),
+        FigureSpec(
+            "fig15_long_run_gains",
+            "Fig. 15",
+            "long-run: the proposed controller's gains; K0 levels off, K1 and K2 jump on the pulses and relax.",
+            lambda r: p.plot_long_run_gains(_long(r), title="Fig. 15 — long run: gain adaptation"),
+        ),
+    )
+
+
+#: The figures `reproduce` draws, in order: ``(file stem, paper figure or "")``.
 FIGURES: tuple[tuple[str, str], ...] = (
-    ("fig03_sim1_references.png", "Fig. 3"),
-    ("fig04_sim1_errors.png", "Fig. 4"),
-    ("fig05_sim1_gains.png", "Fig. 5"),
-    ("fig06_sim2_disturbance.png", "Fig. 6"),
-    ("fig07_sim2_errors.png", "Fig. 7"),
-    ("fig08_sim2_gains.png", "Fig. 8"),
-    ("fig09_sim2_torques.png", "Fig. 9"),
-    ("fig11_experiment_errors.png", "Fig. 11"),
-    ("fig12_experiment_gains.png", "Fig. 12"),
-    ("fig13_experiment_torques.png", "Fig. 13"),
-    ("fig14_long_run_error.png", "Fig. 14"),
-    ("fig15_long_run_gains.png", "Fig. 15"),
+    ("fig03_sim1_references", "Fig. 3"),
+    ("fig04_sim1_errors", "Fig. 4"),
+    ("fig04s_sim1_sliding", ""),
+    ("fig05_sim1_gains", "Fig. 5"),
+    ("fig06_sim2_disturbance", "Fig. 6"),
+    ("fig07_sim2_errors", "Fig. 7"),
+    ("fig08_sim2_gains", "Fig. 8"),
+    ("fig09_sim2_torques", "Fig. 9"),
+    ("fig11_experiment_errors", "Fig. 11"),
+    ("fig11s_experiment_sliding", ""),
+    ("fig12_experiment_gains", "Fig. 12"),
+    ("fig13_experiment_torques", "Fig. 13"),
+    ("fig13b_experiment_boundary_layer", ""),
+    ("fig14_long_run_error", "Fig. 14"),
+    ("fig15_long_run_gains", "Fig. 15"),
 )
+
+#: The formats every figure is written in.
+FORMATS: tuple[str, ...] = ("png", "svg")
+
+
+def _boundary_layer_scenario() -> Scenario:
+    doc = builtin("experiment").to_dict()
+    doc["name"] = "experiment-boundary-layer"
+    doc["controller"]["proposed"]["boundary_layer"] = [BOUNDARY_LAYER_PHI]
+    return Scenario.from_dict(doc, source="experiment with a boundary layer")
 
 
 def reproduce(
@@ -180,32 +267,45 @@ def reproduce(
     stream: TextIO | None = None,
     progress: bool = True,
 ) -> Reproduction:
-    """Runs sim1, sim2 and experiment with all four controllers and a long run of the proposed
-    controller; prints Table 3 beside the paper's; writes ``table3.json`` and the figures.
+    """Runs sim1, sim2 and experiment with all four controllers, the experiment once more with
+    the proposed controller's boundary layer, and a long run of the proposed controller; prints
+    Table 3 beside the paper's; writes ``table3.json``, the figures (PNG and SVG) and
+    ``index.html`` (the table and every figure on one page).
 
     Parameters
     ----------
     out : path
-        Output folder (created if missing).
+        Output folder (created if missing; files of an earlier reproduction are replaced).
     long_run_seconds : float
         Length of the long run of Figs. 14–15.
     figures : bool
-        Whether to write the PNG figures.
+        Whether to draw the figures.
     stream : TextIO, optional
-        Where the table is printed (stdout by default); the progress bar goes to stderr.
+        Where the table is printed (stdout by default); progress goes to stderr.
+    progress : bool
+        Whether to show each stage's progress on stderr.
     """
     stream = stream if stream is not None else sys.stdout
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     rep = Reproduction()
-    builders = _fig_builders() if figures else []
-    total = len(RUNS) * len(CONTROLLERS) + 1 + len(builders)
-    bar = ProgressBar(total, "tlsmc reproduce", stream=sys.stderr) if progress else None
-    try:
-        for run in RUNS:
-            sc = builtin(run)
-            rep.results[run] = {}
-            rep.table[run] = {}
+    builders = _figures() if figures else ()
+    stages = len(RUNS) + 1 + (1 if builders else 0)
+
+    def stage(i: int, what: str, total: int) -> ProgressBar | None:
+        return ProgressBar(total, f"tlsmc reproduce [{i}/{stages}] {what}", stream=sys.stderr) if progress else None
+
+    for i, run in enumerate(RUNS, start=1):
+        sc = builtin(run)
+        extra = run == "experiment"
+        bar = stage(
+            i,
+            f"{run}: {len(CONTROLLERS)} controllers" + (" + boundary layer" if extra else ""),
+            len(CONTROLLERS) + extra,
+        )
+        rep.results[run] = {}
+        rep.table[run] = {}
+        try:
             for c in CONTROLLERS:
                 try:
                     r = sc.run(c, progress=False)
@@ -216,95 +316,277 @@ def reproduce(
                     rep.results[run][c] = r
                     rep.table[run][c] = r.metrics(WINDOW).to_dict()
                 if bar:
-                    bar.advance(note=f"{run}/{c}")
-        try:
-            rep.long_run = builtin("long-run", duration=long_run_seconds).run("Proposed", progress=False)
-        except TlsmcError as e:
-            rep.failures.setdefault("long-run", {})["Proposed"] = str(e)
-        if bar:
-            bar.advance(note="long-run")
-        (out_dir / "table3.json").write_text(json.dumps(rep.table, indent=2) + "\n", encoding="utf-8")
-        if builders:
-            import matplotlib
-
-            matplotlib.use("Agg")
-        for name, _paper, build in builders:
-            try:
-                fig = build(rep)
-            except RuntimeError as e:
-                rep.failures.setdefault("figures", {})[name] = f"not drawn: a run it needs failed ({e!r})"
-            else:
-                path = out_dir / name
-                fig.savefig(path, dpi=100)
-                rep.figures.append(path)
+                    bar.advance(note=c)
+            if extra:
+                try:
+                    rep.boundary_layer = _boundary_layer_scenario().run("Proposed", progress=False)
+                except TlsmcError as e:
+                    rep.failures.setdefault("experiment-boundary-layer", {})["Proposed"] = str(e)
+                if bar:
+                    bar.advance(note="boundary layer")
+        finally:
             if bar:
-                bar.advance(note=name)
+                bar.close()
+    long_sc = builtin("long-run", duration=long_run_seconds)
+    bar = stage(len(RUNS) + 1, f"long-run: {long_run_seconds:g} s, Proposed", long_sc.samples)
+
+    def tick(done: int, _total: int) -> None:
+        if bar:
+            bar.update(done)
+
+    try:
+        rep.long_run = long_sc.run("Proposed", progress=tick if bar else False)
+    except TlsmcError as e:
+        rep.failures.setdefault("long-run", {})["Proposed"] = str(e)
     finally:
         if bar:
+            bar.update(long_sc.samples if rep.long_run is not None else bar.done)
             bar.close()
+    table_path = out_dir / "table3.json"
+    table_path.write_text(json.dumps(table3_document(rep.table), indent=2) + "\n", encoding="utf-8")
+    if builders:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from tlsmc.plotting import save_figure
+
+        bar = stage(
+            stages, f"figures: {len(builders)}, each as {' and '.join(f.upper() for f in FORMATS)}", len(builders)
+        )
+        try:
+            for fig_spec in builders:
+                try:
+                    fig = fig_spec.build(rep)
+                except RuntimeError as e:
+                    rep.failures.setdefault("figures", {})[fig_spec.name] = f"not drawn: a run it needs failed ({e})"
+                else:
+                    paths = save_figure(fig, out_dir / fig_spec.name, formats=FORMATS)
+                    rep.figures.extend(paths)
+                    rep.captions[fig_spec.name] = _caption(fig_spec, rep)
+                if bar:
+                    bar.advance(note=fig_spec.name)
+        finally:
+            if bar:
+                bar.close()
+    index = write_index(
+        out_dir,
+        title="tlsmc reproduce: the paper's Table 3 and figures",
+        intro=(
+            f"tlsmc {__version__}. Our runs of the paper's scenarios as we read them (docs/model.md §7) beside the "
+            "paper's numbers. Errors in degrees over 5 ≤ t ≤ 8 s. Each cell: the value and, in brackets, its rank "
+            "among the four controllers (1 = smallest error); a bold rank of ours agrees with the paper's."
+        ),
+        tables=_html_table3(rep.table),
+        figures=[(p.name, rep.captions[p.stem]) for p in rep.figures if p.suffix == ".png"],
+        files=[(table_path.name, "Table 3: ours beside the paper's, with the window and units (JSON)")],
+        failures=rep.failures,
+    )
     stream.write(format_table(rep.table))
     for run, fails in rep.failures.items():
         for what, msg in fails.items():
             stream.write(f"FAILED {run}/{what}: {msg}\n")
-    stream.write(f"wrote {out_dir / 'table3.json'} and {len(rep.figures)} figures to {out_dir}/\n")
+    stream.write(f"wrote {table_path}, {len(rep.figures)} figure files and {index} (open it in a browser)\n")
     return rep
 
 
-def _ranks(values: dict[str, float]) -> dict[str, int]:
+def _caption(fig: FigureSpec, rep: Reproduction) -> str:
+    text = f"{fig.paper}: {fig.caption}" if fig.paper else f"Not in the paper: {fig.caption}"
+    if fig.name == "fig13b_experiment_boundary_layer" and rep.boundary_layer is not None:
+        bl = rep.boundary_layer.metrics(WINDOW)
+        plain = rep.table["experiment"].get("Proposed", {})
+        if "ma_deg" in plain:
+            text += (
+                f" MA {format_value(plain['ma_deg'][0])}° → {format_value(bl.ma_deg[0])}°, "
+                f"RMS {format_value(plain['rms_deg'][0])}° → {format_value(bl.rms_deg[0])}° over 5–8 s."
+            )
+    return text
+
+
+def table3_document(ours: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """``table3.json``: per run and controller our MA/RMS and the paper's, with window and units.
+    A run that failed has ``"error"`` in place of ``"ours"``'s numbers."""
+    runs: dict[str, Any] = {}
+    for run, by_ctrl in PAPER_TABLE3.items():
+        mine = ours.get(run, {})
+        runs[run] = {
+            "joints": len(next(iter(by_ctrl.values()))["ma_deg"]),
+            "controllers": {
+                c: {"ours": mine.get(c, {"error": "not run"}), "paper": paper} for c, paper in by_ctrl.items()
+            },
+        }
+    return {
+        "description": "Table 3 of the paper beside ours: maximum absolute (MA) and root-mean-square (RMS) "
+        "tracking error per joint over the window (docs/model.md §6.2, §8).",
+        "window_s": list(WINDOW),
+        "units": {"ma_deg": "degree", "rms_deg": "degree", "window_s": "second"},
+        "tlsmc_version": __version__,
+        "runs": runs,
+    }
+
+
+def _ranks(values: Mapping[str, float]) -> dict[str, int]:
     order = sorted(values, key=lambda c: values[c])
     return {c: i + 1 for i, c in enumerate(order)}
 
 
-def format_table(
-    ours: dict[str, dict[str, Any]], paper: dict[str, dict[str, dict[str, list[float]]]] = PAPER_TABLE3
-) -> str:
-    """Table 3 as text: per run, controller and column, the paper's value and ours with each
-    one's rank among the four (1 = smallest error); ``=`` marks a column cell whose rank agrees.
-    After each run, how many columns agree on the whole ranking and on the best controller."""
+def _best(ranks: Mapping[str, int]) -> str:
+    return min(ranks, key=lambda c: ranks[c])
+
+
+@dataclass(frozen=True)
+class _Column:
+    """One column of Table 3 (a metric of a joint) of one run: values and ranks, paper and ours."""
+
+    metric: str
+    joint: int
+    paper: dict[str, float]
+    ours: dict[str, float]
+    paper_rank: dict[str, int]
+    ours_rank: dict[str, int]
+
+
+def _columns(run: str, ours: Mapping[str, Mapping[str, Any]]) -> list[_Column]:
+    by_ctrl = PAPER_TABLE3[run]
+    mine = ours.get(run, {})
+    joints = len(next(iter(by_ctrl.values()))["ma_deg"])
+    cols = []
+    for metric in ("ma_deg", "rms_deg"):
+        for j in range(joints):
+            paper = {c: v[metric][j] for c, v in by_ctrl.items()}
+            got = {c: float(v[metric][j]) for c, v in mine.items() if isinstance(v, dict) and metric in v}
+            ranks = _ranks(got) if len(got) == len(paper) else {}
+            cols.append(_Column(metric, j, paper, got, _ranks(paper), ranks))
+    return cols
+
+
+def _agreement(cols: Sequence[_Column]) -> tuple[int, int, str, str]:
+    whole = sum(1 for k in cols if k.ours_rank and k.ours_rank == k.paper_rank)
+    best = sum(1 for k in cols if k.ours_rank and _best(k.ours_rank) == _best(k.paper_rank))
+    paper_best = ", ".join(sorted({_best(k.paper_rank) for k in cols}))
+    ours_best = ", ".join(sorted({_best(k.ours_rank) for k in cols if k.ours_rank})) or "-"
+    return whole, best, paper_best, ours_best
+
+
+def format_table(ours: Mapping[str, Mapping[str, Any]]) -> str:
+    """Table 3 as text at most 100 columns wide: per run one row per controller and joint, MA and
+    RMS, each as the paper's value and ours with each one's rank among the four (1 = smallest
+    error) and a mark saying whether our rank is the paper's. After each run, how many columns
+    agree on the whole ranking and on the best controller."""
     enc = (getattr(sys.stdout, "encoding", None) or "ascii").lower()
-    agree_mark, differ_mark = ("✓", "✗") if "utf" in enc else ("=", "x")
+    agree, differ = ("✓", "✗") if "utf" in enc else ("=", "x")
     lines = [
-        "Table 3: tracking error in degrees over 5-8 s. Each cell: paper (rank) | ours (rank); "
-        f"{agree_mark} = same rank as the paper, {differ_mark} = different.",
+        "Table 3: tracking error in degrees over 5-8 s. Each cell: value (rank among the four,",
+        f"1 = smallest error); {agree} our rank is the paper's, {differ} it is not.",
     ]
-    for run, by_ctrl in paper.items():
-        mine = ours.get(run, {})
-        joints = len(next(iter(by_ctrl.values()))["ma_deg"])
-        cols = [(metric, j) for j in range(joints) for metric in ("ma_deg", "rms_deg")]
-        header = f"{run:<11}{'controller':<10}" + "".join(
-            f"{('J' + str(j + 1) + (' MA' if m == 'ma_deg' else ' RMS')):^31}" for m, j in cols
-        )
-        lines += ["", header, "-" * len(header)]
-        ranks_p: dict[tuple[str, int], dict[str, int]] = {}
-        ranks_o: dict[tuple[str, int], dict[str, int]] = {}
-        for m, j in cols:
-            ranks_p[(m, j)] = _ranks({c: v[m][j] for c, v in by_ctrl.items()})
-            ok = {c: v[m][j] for c, v in mine.items() if isinstance(v, dict) and m in v}
-            ranks_o[(m, j)] = _ranks(ok) if len(ok) == len(by_ctrl) else {}
-        for c in by_ctrl:
-            row = f"{'':<11}{c:<10}"
-            for m, j in cols:
-                pv = by_ctrl[c][m][j]
-                pr = ranks_p[(m, j)][c]
-                mv = mine.get(c, {})
-                if isinstance(mv, dict) and m in mv:
-                    orank = ranks_o[(m, j)].get(c)
-                    mark = "" if orank is None else (agree_mark if orank == pr else differ_mark)
-                    cell = f"{pv:>9.4f} ({pr}) | {mv[m][j]:>9.4f} ({orank or '-'}) {mark}"
-                else:
-                    cell = f"{pv:>9.4f} ({pr}) | {'failed':>13}"
-                row += f"{cell:<31}"
-            lines.append(row)
-        whole = sum(1 for k in cols if ranks_o[k] and ranks_o[k] == ranks_p[k])
-        best = sum(1 for k in cols if ranks_o[k] and _best(ranks_o[k]) == _best(ranks_p[k]))
-        lines.append(
-            f"{'':<11}ranking agrees with the paper in {whole} of {len(cols)} columns; "
-            f"the best controller agrees in {best} of {len(cols)} "
-            f"(paper's best: {', '.join(sorted({_best(ranks_p[k]) for k in cols}))}; "
-            f"ours: {', '.join(sorted({_best(ranks_o[k]) for k in cols if ranks_o[k]})) or '-'})"
-        )
+    for run in PAPER_TABLE3:
+        cols = _columns(run, ours)
+        by_metric = {m: [k for k in cols if k.metric == m] for m in ("ma_deg", "rms_deg")}
+        joints = len(by_metric["ma_deg"])
+        head = f"{run:<12}{'':<6}{'MA paper':>13}{'MA ours':>16}   {'RMS paper':>13}{'RMS ours':>16}"
+        lines += ["", head, "-" * len(head)]
+        for c in PAPER_TABLE3[run]:
+            for j in range(joints):
+                row = f"{(c if j == 0 else ''):<12}{('J' + str(j + 1)) if joints > 1 else '':<6}"
+                for m in ("ma_deg", "rms_deg"):
+                    k = by_metric[m][j]
+                    row += f"{format_value(k.paper[c]):>9} ({k.paper_rank[c]})"
+                    if c in k.ours:
+                        rank = k.ours_rank.get(c)
+                        mark = "" if rank is None else (agree if rank == k.paper_rank[c] else differ)
+                        row += f"{format_value(k.ours[c]):>10} ({rank or '-'}) {mark}"
+                    else:
+                        row += f"{'failed':>16}"
+                    row += "  " if m == "ma_deg" else ""
+                lines.append(row.rstrip())
+        whole, best, paper_best, ours_best = _agreement(cols)
+        lines.append(f"ranking as the paper's in {whole} of {len(cols)} columns; best controller as the paper's")
+        lines.append(f"in {best} of {len(cols)} (paper's best: {paper_best}; ours: {ours_best})")
     return "\n".join(lines) + "\n"
 
 
-def _best(ranks: dict[str, int]) -> str:
-    return min(ranks, key=lambda c: ranks[c])
+def _html_table3(ours: Mapping[str, Mapping[str, Any]]) -> str:
+    parts = []
+    for run in PAPER_TABLE3:
+        cols = _columns(run, ours)
+        head = "".join(
+            f"<th>J{k.joint + 1} {'MA' if k.metric == 'ma_deg' else 'RMS'}<br>paper</th>"
+            f"<th>J{k.joint + 1} {'MA' if k.metric == 'ma_deg' else 'RMS'}<br>ours</th>"
+            for k in cols
+        )
+        rows = []
+        for c in PAPER_TABLE3[run]:
+            cells = []
+            for k in cols:
+                cells.append(f"<td>{format_value(k.paper[c])} ({k.paper_rank[c]})</td>")
+                if c in k.ours:
+                    rank = k.ours_rank.get(c)
+                    shown = f"<b>{rank}</b>" if rank == k.paper_rank[c] else str(rank or "-")
+                    cells.append(f"<td>{format_value(k.ours[c])} ({shown})</td>")
+                else:
+                    cells.append("<td>failed</td>")
+            rows.append(f"<tr><th>{html.escape(c)}</th>{''.join(cells)}</tr>")
+        whole, best, paper_best, ours_best = _agreement(cols)
+        parts.append(
+            f"<h3>{html.escape(run)}</h3>\n<table>\n<tr><th>controller</th>{head}</tr>\n"
+            + "\n".join(rows)
+            + f"\n</table>\n<p>Ranking as the paper's in {whole} of {len(cols)} columns; best controller as the "
+            f"paper's in {best} of {len(cols)} (paper's best: {html.escape(paper_best)}; ours: "
+            f"{html.escape(ours_best)}).</p>"
+        )
+    return "\n".join(parts)
+
+
+_STYLE = """body { font-family: sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0; font-variant-numeric: tabular-nums; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+figure { margin: 2em 0; } img { max-width: 100%; border: 1px solid #eee; }
+figcaption { margin-top: 0.4em; } .fail { color: #a00; }"""
+
+
+def write_index(
+    folder: str | os.PathLike[str],
+    *,
+    title: str,
+    intro: str,
+    tables: str,
+    figures: Sequence[tuple[str, str]],
+    files: Sequence[tuple[str, str]] = (),
+    failures: Mapping[str, Mapping[str, str]] | None = None,
+) -> Path:
+    """Writes ``folder/index.html``: a title, an introduction, the tables (HTML), every figure
+    (``(png file, caption)``; linked to its SVG twin when there is one) and the other files with a
+    line each. Returns its path. Used by ``tlsmc reproduce`` and ``tlsmc run``."""
+    folder = Path(folder)
+    body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>"]
+    for run, fails in (failures or {}).items():
+        for what, msg in fails.items():
+            body.append(f'<p class="fail">FAILED {html.escape(run)}/{html.escape(what)}: {html.escape(msg)}</p>')
+    body += ["<h2>Tracking errors</h2>", tables, "<h2>Figures</h2>"]
+    listed = []
+    for png, caption in figures:
+        vector = [Path(png).with_suffix(f".{f}").name for f in FORMATS if f != "png"]
+        vector = [v for v in vector if (folder / v).exists()]
+        links = " ".join(f'<a href="{html.escape(v)}">{html.escape(Path(v).suffix[1:].upper())}</a>' for v in vector)
+        body.append(
+            f'<figure id="{html.escape(Path(png).stem)}"><a href="{html.escape(png)}">'
+            f'<img src="{html.escape(png)}" alt="{html.escape(caption)}"></a>'
+            f"<figcaption>{html.escape(caption)} {links}</figcaption></figure>"
+        )
+        listed += [png, *vector]
+    body.append("<h2>Files</h2><ul>")
+    for name, what in files:
+        body.append(f'<li><a href="{html.escape(name)}">{html.escape(name)}</a>: {html.escape(what)}</li>')
+    body.append(
+        "<li>" + ", ".join(f'<a href="{html.escape(n)}">{html.escape(n)}</a>' for n in listed) + ": the figures</li>"
+    )
+    body.append("</ul>")
+    body.append(f"<p><small>Written {time.strftime('%Y-%m-%d %H:%M:%S')} by tlsmc {__version__}.</small></p>")
+    page = (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(title)}</title>\n<style>\n{_STYLE}\n</style>\n</head>\n<body>\n"
+        + "\n".join(body)
+        + "\n</body>\n</html>\n"
+    )
+    path = folder / "index.html"
+    path.write_text(page, encoding="utf-8")
+    return path

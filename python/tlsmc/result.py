@@ -77,7 +77,8 @@ class Result:
         return len(self.t)
 
     def __repr__(self) -> str:
-        return f"<Result {self.scenario}/{self.controller}: {len(self)} samples, {self.joints} joints>"
+        joints = "1 joint" if self.joints == 1 else f"{self.joints} joints"
+        return f"<Result {self.scenario}/{self.controller}: {len(self)} samples, {joints}>"
 
     def signal(self, name: str) -> FloatArray:
         """One signal or gain by name (``"e"``, ``"tau"``, ``"K0"``, …)."""

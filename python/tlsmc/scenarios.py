@@ -1,4 +1,4 @@
-"""Scenarios: the built-in ones of SPEC §7 and TOML scenario files, and running them.
+"""Scenarios: the built-in ones of docs/model.md §7 and TOML scenario files, and running them.
 
 A scenario file is plain data, read with :mod:`tomllib`; nothing in it is executed. Every key
 is checked: unknown keys are refused, and an error names the file, the key and the rule. Sizes
@@ -53,7 +53,7 @@ import numpy as np
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, ScenarioError
-from tlsmc._toml import dumps
+from tlsmc._toml import Commented, dumps
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
 
@@ -72,7 +72,7 @@ __all__ = [
 #: The four controllers, in the order of the paper's Table 3.
 CONTROLLERS: tuple[str, ...] = ("RLTDE", "PPPD", "MLTDE", "Proposed")
 #: Names of the built-in scenarios.
-BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run")
+BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run", "long-run-bounded")
 
 _ControllerClass = type[_tlsmc.Proposed] | type[_tlsmc.RLTDE] | type[_tlsmc.MLTDE] | type[_tlsmc.PPPD]
 _CONTROLLER_CLASSES: dict[str, _ControllerClass] = {
@@ -258,7 +258,7 @@ class Scenario:
 
     def __repr__(self) -> str:
         names = ", ".join(self.controllers)
-        return f"<Scenario {self.name!r}: {self.joints} joints, {self.duration} s, controllers {names}>"
+        return f"<Scenario {self.name!r}: {joints(self.joints)}, {self.duration} s, controllers {names}>"
 
     @property
     def name(self) -> str:
@@ -369,8 +369,13 @@ class Scenario:
 
     def to_toml(self) -> str:
         """The scenario as the text of a TOML scenario file; :func:`load` reads it back to a
-        scenario that runs identically."""
-        return dumps(self.to_dict(), header=f"tlsmc scenario {self.name!r} (pulse joints are 0-based; angles in rad)")
+        scenario that runs identically.
+
+        Every key is written, each under a comment giving its meaning, unit and rule; options
+        that are off are written commented out (``# key = example``), so the file shows all a
+        user can set."""
+        header = _TOML_HEADER.format(name=self.name)
+        return dumps(_annotated(self.to_dict(), self.joints), header=header, notes=_notes(self.to_dict()))
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
@@ -603,21 +608,171 @@ def _read_poisson(
     return list(train.pulses)
 
 
+def joints(n: int) -> str:
+    """``"1 joint"``, ``"2 joints"``."""
+    return f"{n} joint" if n == 1 else f"{n} joints"
+
+
+# --- annotated export: every key with its meaning, unit and rule (docs/model.md) ------------------
+
+_TOML_HEADER = """tlsmc scenario {name!r}: every key with its value, unit and rule. Edit it, then
+  tlsmc run FILE.toml
+The equations behind the keys are in docs/model.md (section numbers below). Per-joint values are
+one number (every joint) or a list with one per joint. A commented-out key (# key = value) is an
+option that is off: remove the "# " to switch it on. A controller key left out takes its Table 2
+value. SI units: rad, rad/s, N·m, s."""
+
+#: Comment above each key of an exported scenario: meaning [unit]; rule (docs/model.md section).
+KEY_NOTES: dict[str, str] = {
+    "name": "scenario name, used in output file names; 1 to 200 characters",
+    "controllers": "the controllers `tlsmc run` runs; any of RLTDE, PPPD, MLTDE, Proposed",
+    "plant": "the plant (docs/model.md §2-3)",
+    "plant.model": '"two-link" (the 2-DOF arm of Appendix C) or "joint-one" (the joint-1 target)',
+    "plant.l1": "link 1 length [m]; > 0 (Table 1)",
+    "plant.l2": "link 2 length [m]; > 0 (Table 1)",
+    "plant.m1": "link 1 mass [kg]; > 0 (Table 1)",
+    "plant.m2": "link 2 mass [kg]; > 0 (Table 1)",
+    "plant.a1": "joint 1 viscous friction [N·m·s/rad]; >= 0 (Table 1)",
+    "plant.a2": "joint 2 viscous friction [N·m·s/rad]; >= 0 (Table 1)",
+    "plant.g": "gravitational acceleration [m/s²]; >= 0",
+    "plant.j": "joint inertia J [kg·m²]; > 0",
+    "plant.b": "viscous friction b [N·m·s/rad]; >= 0",
+    "plant.fc": "Coulomb friction level Fc [N·m]; >= 0",
+    "plant.omega_c": "velocity scale of the smoothed Coulomb friction Fc·tanh(θ̇/ω_c) [rad/s]; > 0",
+    "loop": "the sampled-data loop (docs/model.md §6)",
+    "loop.ts": "sample time Ts, also every controller's unless it sets its own [s]; 0 < ts <= 1",
+    "loop.substeps": "RK4 steps per sample (h = ts/substeps); integer in 1..=1000",
+    "loop.duration": "run length [s]; > 0, at most 10 million samples (duration/ts)",
+    "loop.tau_max": "actuator limit |τ| <= tau_max, also every controller's output limit [N·m]; per joint, > 0",
+    "initial": "the plant state at t = 0",
+    "initial.theta": "joint angles θ(0) [rad]; per joint",
+    "initial.theta_dot": "joint velocities θ̇(0) [rad/s]; per joint",
+    "reference": "desired angle amplitude·sin(omega·t + phase) + offset, per joint (docs/model.md §7)",
+    "reference.amplitude": "amplitude [rad]; per joint, finite",
+    "reference.omega": "angular frequency [rad/s]; per joint, finite",
+    "reference.phase": "phase [rad]; per joint, finite",
+    "reference.offset": "offset [rad]; per joint, finite",
+    "sensor": "what the controller measures (docs/model.md §6.1)",
+    "sensor.quantum": "encoder resolution [rad]; > 0 (or ppr = pulses per revolution instead, > 0)",
+    "sensor.cutoff_hz": "velocity low-pass cut-off f_c [Hz]; > 0, inf = no filter",
+    "disturbance": "disturbance torque τ_d (enters as in eq. (1), opposing τ) (docs/model.md §7)",
+    "disturbance.pulses": (
+        "rectangular pulses: joint (0-based), start [s] >= 0, width [s] > 0, amplitude [N·m];\n"
+        "each acts for start <= t < start + width; overlapping pulses add"
+    ),
+    "disturbance.poisson": "seeded random pulses (a Poisson process), added to `pulses`",
+    "disturbance.poisson.joint": "the joint they act on (0-based)",
+    "disturbance.poisson.rate": "mean arrivals per second [1/s]; > 0",
+    "disturbance.poisson.amplitude": "each pulse's amplitude is uniform in ±amplitude [N·m]; >= 0",
+    "disturbance.poisson.width": "each pulse's width is uniform in [min, max] [s]",
+    "disturbance.poisson.seed": "seed of the generator (the same pulses on every platform); integer >= 0",
+    "disturbance.poisson.duration": "pulses start within [0, duration) [s]; > 0; default: loop.duration",
+    "controller": "controller parameters; a key left out takes the value of Table 2 (docs/model.md §4-5)",
+    "controller.proposed": "the proposed controller, eqs. (3)-(17) (docs/model.md §4)",
+    "controller.proposed.m_bar": "nominal inertia M̄ of the TDE, eq. (8) [kg·m²]; per joint, > 0",
+    "controller.proposed.k0_bar": "nominal sliding gain k̄0, eq. (15) [1/s]; per joint, > 0",
+    "controller.proposed.k1_bar": "nominal driving gain k̄1, eq. (10) [1/s]; per joint, >= 0",
+    "controller.proposed.k2_bar": "nominal robust gain k̄2, eq. (11) [rad/s²]; per joint, >= 0",
+    "controller.proposed.eta0": "leakage rate η0 of ǩ0, eq. (16) [1/s]; per joint, >= 0, ts·η0 < 1",
+    "controller.proposed.eta1": "leakage rate η1 of ǩ1, eq. (14) [1/s]; per joint, >= 0, ts·η1 < 1",
+    "controller.proposed.eta2": "leakage rate η2 of ǩ2, eq. (14) [1/s]; per joint, >= 0, ts·η2 < 1",
+    "controller.proposed.xi_s": "excitation rate Ξs of ǩ1, ǩ2, eq. (14) [SI, as the law is written]; per joint, >= 0",
+    "controller.proposed.xi_e": "excitation rate Ξe of ǩ0, eq. (16) [SI, as the law is written]; per joint, >= 0",
+    "controller.proposed.xi_0": "damping rate Ξ0 of ǩ0, eq. (16) [SI, as the law is written]; per joint, >= 0",
+    "controller.proposed.p1": "manifold exponent r1 = p1/q1, eq. (4); odd integers, q1 < p1 < 2·q1",
+    "controller.proposed.q1": "manifold exponent r1 = p1/q1, eq. (4); odd integer",
+    "controller.proposed.p2": "learning-law exponent r2 = p2/q2, eq. (14); odd integers, p2 < q2",
+    "controller.proposed.q2": "learning-law exponent r2 = p2/q2, eq. (14); odd integer",
+    "controller.proposed.boundary_layer": (
+        "boundary layer φ: sgn(s) -> sat(s/φ) in (11) and (17) [rad/s]; per joint, > 0; off: sgn(s)"
+    ),
+    "controller.proposed.k0_var_max": "bound |ǩ0| <= k0_var_max [1/√s]; per joint, >= 0; off: unbounded",
+    "controller.proposed.k1_var_max": "bound |ǩ1| <= k1_var_max [1/s]; per joint, >= 0; off: unbounded",
+    "controller.proposed.k2_var_max": "bound |ǩ2| <= k2_var_max [rad/s²]; per joint, >= 0; off: unbounded",
+    "controller.rltde": "RLTDE, eq. (29) (docs/model.md §5.1)",
+    "controller.rltde.m_bar": "nominal inertia M̄ of the TDE [kg·m²]; per joint, > 0",
+    "controller.rltde.kc0": "sliding gain Kc0 [1/s]; per joint, > 0",
+    "controller.rltde.kc1": "driving gain Kc1 [1/s]; per joint, >= 0",
+    "controller.rltde.kc2_init": "start value of the learned robust gain k̂c2 [rad/s²]; per joint, >= 0",
+    "controller.rltde.chi": "sliding band χ of the switch sgn(max|s| - χ) [rad/s]; one number, > 0",
+    "controller.rltde.phi": "learning rate φ (φ·|s|/α is in rad/s³); per joint, >= 0",
+    "controller.rltde.alpha": "learning scale α [rad/s]; per joint, > 0",
+    "controller.rltde.kc2_max": "bound k̂c2 <= kc2_max [rad/s²]; per joint, >= 0; off: unbounded",
+    "controller.mltde": "MLTDE, eq. (30) (docs/model.md §5.2)",
+    "controller.mltde.m_bar_min": "lower bound and start value M̄⁻ of the learned inertia [kg·m²]; per joint, > 0",
+    "controller.mltde.k0": "error-dynamics gain K0 (ë + 2K0ė + K0²e = 0) [1/s]; per joint, > 0",
+    "controller.mltde.alpha": "learning rate α of M̄ [kg·m²·s²/rad²]; per joint, >= 0",
+    "controller.mltde.delta": "weight δ of s² in the learning law [1/s]; per joint, >= 0",
+    "controller.mltde.m_bar_max": "bound M̄ <= m_bar_max [kg·m²]; per joint, >= m_bar_min; off: unbounded",
+    "controller.pppd": "PPPD, eqs. (26)-(28) (docs/model.md §5.3)",
+    "controller.pppd.rho0": "initial error bound ρ0 [rad]; per joint, > rho_inf (Table 2: 60°)",
+    "controller.pppd.rho_inf": "final error bound ρ∞ [rad]; per joint, > 0 (Table 2: 0.287°)",
+    "controller.pppd.gamma": "decay rate γ of the bound [1/s]; one number, >= 0",
+    "controller.pppd.kappa": "undershoot κ; one number, 0 < kappa <= 1",
+    "controller.pppd.kv": "velocity gain Kv [N·m·s/rad]; per joint, >= 0",
+    "controller.pppd.kp": "position gain Kp [N·m/rad]; per joint, >= 0",
+    "controller.pppd.k_eps": "transformed-error gain Kε [N·m·rad]; per joint, >= 0",
+}
+for _c in ("proposed", "rltde", "mltde", "pppd"):
+    KEY_NOTES[f"controller.{_c}.ts"] = "sample time [s]; > 0; default: loop.ts"
+    KEY_NOTES[f"controller.{_c}.tau_max"] = "output limit [N·m]; per joint, > 0; default: loop.tau_max"
+
+#: Example values of options that are off by default (written commented out).
+_OPTION_EXAMPLES: dict[str, dict[str, float]] = {
+    "proposed": {"boundary_layer": 0.2, "k0_var_max": 1.0, "k1_var_max": 15.0, "k2_var_max": 15.0},
+    "rltde": {"kc2_max": 100.0},
+    "mltde": {"m_bar_max": 0.1},
+}
+_POISSON_EXAMPLE: dict[str, Any] = {"joint": 0, "rate": 0.2, "amplitude": 10.0, "width": [0.05, 0.5], "seed": 0}
+
+
+def _annotated(doc: dict[str, Any], n: int) -> dict[str, Any]:
+    """``doc`` with the keys it leaves to defaults or to options written commented out."""
+    out = dict(doc)
+    loop = doc["loop"]
+    ctrl: dict[str, Any] = {}
+    for key, table in doc["controller"].items():
+        t = dict(table)
+        t.setdefault("ts", Commented(loop["ts"]))
+        t.setdefault("tau_max", Commented(loop["tau_max"]))
+        for opt, example in _OPTION_EXAMPLES.get(key, {}).items():
+            t.setdefault(opt, Commented([example] * n))
+        ctrl[key] = t
+    out["controller"] = ctrl
+    dist = dict(doc["disturbance"])
+    dist.setdefault("poisson", {k: Commented(v) for k, v in {**_POISSON_EXAMPLE, "duration": loop["duration"]}.items()})
+    out["disturbance"] = dist
+    return out
+
+
+def _notes(doc: Mapping[str, Any]) -> dict[str, str]:
+    notes = dict(KEY_NOTES)
+    if doc["sensor"]["model"] == "ideal":
+        notes["sensor.model"] = (
+            '"ideal": the controller sees the plant state; for an encoder, write instead\n'
+            '  model = "encoder", quantum = <rad> (or ppr = <pulses per revolution>), cutoff_hz = <Hz>'
+        )
+    else:
+        notes["sensor.model"] = '"encoder": quantised angle, filtered difference velocity (or "ideal")'
+    return notes
+
+
 def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scenario:
-    """A built-in scenario of SPEC §7 as the core builds it.
+    """A built-in scenario of docs/model.md §7 as the core builds it.
 
     Parameters
     ----------
     name : str
-        ``"sim1"``, ``"sim2"``, ``"experiment"`` or ``"long-run"`` (``long_run`` also works).
+        ``"sim1"``, ``"sim2"``, ``"experiment"``, ``"long-run"`` or ``"long-run-bounded"``
+        (``long_run`` also works); see docs/model.md §7.
     duration : float, optional
-        Only for ``long-run``: its length in seconds (default 600).
+        Only for the long runs: length in seconds (default 600).
     seed : int
-        Only for ``long-run``: the seed of its random disturbance pulses.
+        Only for the long runs: the seed of the random disturbance pulses.
     """
     key = name.replace("_", "-").lower()
-    if key != "long-run" and (duration is not None or seed != 0):
-        raise ParameterError(f"parameters `duration` and `seed` apply only to long-run, not {name!r}")
+    if not key.startswith("long-run") and (duration is not None or seed != 0):
+        raise ParameterError(f"parameters `duration` and `seed` apply only to long-run(-bounded), not {name!r}")
     if key == "sim1":
         return Scenario(_tlsmc.sim1())
     if key == "sim2":
@@ -626,6 +781,8 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
         return Scenario(_tlsmc.experiment())
     if key == "long-run":
         return Scenario(_tlsmc.long_run(600.0 if duration is None else float(duration), seed))
+    if key == "long-run-bounded":
+        return Scenario(_tlsmc.long_run_bounded(600.0 if duration is None else float(duration), seed))
     raise ParameterError(f"parameter `name` = {name!r}: must be one of {', '.join(BUILTIN)}")
 
 

@@ -24,7 +24,7 @@ def add_target(sub: Any) -> None:
     """Registers ``tlsmc target`` (for :data:`tlsmc.cli.SUBCOMMANDS`)."""
     p = sub.add_parser(
         "target",
-        help="run the virtual joint-1 target (SPEC §3) in real time over UDP or a serial line",
+        help="run the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line",
         description="The virtual joint-1 target: 1 kHz RK4 plant, 5760 ppr encoder, a state frame every period, "
         "commands applied from the first substep after they arrive, a watchdog that ramps torque to zero. "
         "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout.",

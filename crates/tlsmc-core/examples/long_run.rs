@@ -1,4 +1,4 @@
-//! Gain evolution of the proposed controller over a long run with random pulses (SPEC §7
+//! Gain evolution of the proposed controller over a long run with random pulses (docs/model.md §7
 //! `long-run`, the paper's Figs. 14–15), the paper's unbounded laws beside the bounded option.
 //! `cargo run --release --example long_run -- [SECONDS=3600] [SEED=0] [WINDOW=300]`
 use tlsmc_core::scenario::{long_run, long_run_bounded, LONG_RUN_GAIN_BOUNDS};

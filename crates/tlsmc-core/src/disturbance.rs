@@ -1,5 +1,5 @@
 //! Disturbance torques `τ_d(t)`: rectangular pulses, one (`sim2`) or a seeded Poisson train
-//! (`long-run`, SPEC §7).
+//! (`long-run`, docs/model.md §7).
 
 use nalgebra::SVector;
 

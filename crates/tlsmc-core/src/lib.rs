@@ -1,6 +1,6 @@
 //! tlsmc-core: the two-level gain-learning nonlinear sliding mode controller of robot
-//! manipulators (SPEC §4), the RLTDE, MLTDE and PPPD controllers it is compared with (SPEC §5),
-//! the plants it was tested on (SPEC §2–3) and the sampled-data simulation (SPEC §6–7).
+//! manipulators (docs/model.md §4), the RLTDE, MLTDE and PPPD controllers it is compared with (docs/model.md §5),
+//! the plants it was tested on (docs/model.md §2–3) and the sampled-data simulation (docs/model.md §6–7).
 //!
 //! Everything is generic over the number of joints `N` and built on fixed-size nalgebra vectors,
 //! so a controller step and a plant step never touch the heap.
@@ -30,3 +30,9 @@ pub type TwoLinkMltde = Mltde<2>;
 pub type TwoLinkPppd = Pppd<2>;
 /// The paper's joint-1 experiment cases.
 pub type JointOneProposed = Proposed<1>;
+
+/// The README's Rust example, compiled and run by `cargo test` (`cargo test --doc`) so that it
+/// cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

@@ -1,4 +1,4 @@
-//! Elementwise helpers of SPEC §1: signed and absolute fractional powers, sign, saturation.
+//! Elementwise helpers of docs/model.md §1: signed and absolute fractional powers, sign, saturation.
 //!
 //! The paper's powers are ratios of odd integers. All powers of one base share a denominator, so
 //! a step takes one root of `|e|` and one of `|s|` and raises each to small integer powers. With
@@ -6,7 +6,7 @@
 
 use crate::error::{invalid, Result};
 
-/// `sgn(x)` with `sgn(0) = 0` (SPEC §1), and NaN kept out by the callers' input checks.
+/// `sgn(x)` with `sgn(0) = 0` (docs/model.md §1), and NaN kept out by the callers' input checks.
 #[inline]
 pub fn sgn(x: f64) -> f64 {
     if x > 0.0 {
@@ -83,7 +83,7 @@ pub struct FracPow {
 }
 
 impl FracPow {
-    /// `num/den` with `den > 0`. Used with the exponents of SPEC §1, all of which are ≥ 0.
+    /// `num/den` with `den > 0`. Used with the exponents of docs/model.md §1, all of which are ≥ 0.
     pub fn new(num: u32, den: u32) -> Self {
         Self {
             num,
@@ -141,7 +141,7 @@ fn powu(a: f64, n: u32) -> f64 {
     }
 }
 
-/// The four exponents of the proposed controller, validated against SPEC §1:
+/// The four exponents of the proposed controller, validated against docs/model.md §1:
 /// `p1, q1, p2, q2` positive odd integers, `q1 < p1 < 2 q1`, `p2 < q2`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Exponents {
@@ -161,7 +161,7 @@ pub struct Exponents {
 }
 
 impl Exponents {
-    /// Checks the SPEC §1 rules and prepares the powers.
+    /// Checks the docs/model.md §1 rules and prepares the powers.
     pub fn new(p1: u32, q1: u32, p2: u32, q2: u32) -> Result<Self> {
         const ODD: &str = "must be a positive odd integer";
         for (name, v) in [("p1", p1), ("q1", q1), ("p2", p2), ("q2", q2)] {

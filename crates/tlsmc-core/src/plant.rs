@@ -1,4 +1,4 @@
-//! Plants: the 2-DOF arm of Appendix C (SPEC §2), the joint-1 target (SPEC §3), and the RK4
+//! Plants: the 2-DOF arm of Appendix C (docs/model.md §2), the joint-1 target (docs/model.md §3), and the RK4
 //! integrator the sampled-data simulation and the virtual target share.
 #![allow(non_snake_case)]
 
@@ -302,7 +302,7 @@ impl TwoLink {
     }
 }
 
-/// Parameters of the joint-1 target; `Default` is SPEC §3.
+/// Parameters of the joint-1 target; `Default` is docs/model.md §3.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JointOneParams {
     /// Inertia (kg·m²).
@@ -326,7 +326,7 @@ impl Default for JointOneParams {
     }
 }
 
-/// The virtual joint-1 target of SPEC §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
+/// The virtual joint-1 target of docs/model.md §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointOne {
     p: JointOneParams,

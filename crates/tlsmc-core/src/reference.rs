@@ -1,4 +1,4 @@
-//! Desired trajectories with exact derivatives (SPEC §7 references are sinusoids).
+//! Desired trajectories with exact derivatives (docs/model.md §7 references are sinusoids).
 
 use nalgebra::SVector;
 

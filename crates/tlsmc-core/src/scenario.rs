@@ -1,4 +1,4 @@
-//! The scenarios of SPEC §7 as ready constructors, each with the four controllers' parameters
+//! The scenarios of docs/model.md §7 as ready constructors, each with the four controllers' parameters
 //! it runs them with, and [`AnyController`] to pick one by name.
 
 use core::f64::consts::PI;
@@ -167,9 +167,9 @@ impl<const N: usize, P: Plant<N>> Scenario<N, P> {
     }
 }
 
-/// Sample time of every SPEC scenario (s).
+/// Sample time of every built-in scenario, in s (docs/model.md §6).
 pub const TS: f64 = 1e-3;
-/// RK4 substeps per sample in every SPEC scenario.
+/// RK4 substeps per sample in every built-in scenario (docs/model.md §6).
 pub const SUBSTEPS: u32 = 5;
 
 /// `sim1`: the 2-DOF arm tracking `[0.6 sin(0.5πt), 0.5 cos(0.5πt)]` from `[0.1, 0.4]`, 10 s.
@@ -214,7 +214,7 @@ pub fn sim2() -> Scenario<2, TwoLink> {
 /// Controller parameters for the joint-1 target **[reading]**: the paper gives none.
 ///
 /// Every controller keeps its Table 2 joint-1 values except where the plant forces a change:
-/// - the TDE inertia `M̄ = 0.02` for the three TDE controllers (SPEC §7: `0 < M̄ < 2J`, and
+/// - the TDE inertia `M̄ = 0.02` for the three TDE controllers (docs/model.md §7: `0 < M̄ < 2J`, and
 ///   the same nominal inertia for all three keeps the comparison fair);
 /// - the output limit of the target, 30 N·m.
 pub fn joint1_controllers() -> ControllerSet<1> {
@@ -225,9 +225,9 @@ pub fn joint1_controllers() -> ControllerSet<1> {
     set
 }
 
-/// Torque limit of the joint-1 target (SPEC §3), N·m.
+/// Torque limit of the joint-1 target (docs/model.md §3), N·m.
 pub const JOINT1_TAU_MAX: f64 = 30.0;
-/// Velocity filter of the joint-1 scenarios (SPEC §7), Hz.
+/// Velocity filter of the joint-1 scenarios (docs/model.md §7), Hz.
 pub const JOINT1_CUTOFF_HZ: f64 = 50.0;
 
 /// `experiment`: the joint-1 target with a 5760 ppr encoder tracking `30° sin(0.3πt)`, 10 s.
@@ -254,7 +254,7 @@ pub fn experiment() -> Scenario<1, JointOne> {
     }
 }
 
-/// Rate, amplitude and width range of the `long-run` disturbance pulses (SPEC §7).
+/// Rate, amplitude and width range of the `long-run` disturbance pulses (docs/model.md §7).
 pub const LONG_RUN_RATE: f64 = 0.2;
 pub const LONG_RUN_AMPLITUDE: f64 = 10.0;
 pub const LONG_RUN_WIDTH: (f64, f64) = (0.05, 0.5);

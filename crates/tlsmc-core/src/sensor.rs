@@ -1,4 +1,4 @@
-//! Measurement models of SPEC §6: ideal sensors, or an incremental encoder with differenced,
+//! Measurement models of docs/model.md §6: ideal sensors, or an incremental encoder with differenced,
 //! low-pass-filtered velocity (what a real joint gives the controller).
 
 use core::f64::consts::PI;

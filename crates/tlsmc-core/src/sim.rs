@@ -1,4 +1,4 @@
-//! The sampled-data simulation of SPEC §6: zero-order hold, RK4 substeps, actuator limit,
+//! The sampled-data simulation of docs/model.md §6: zero-order hold, RK4 substeps, actuator limit,
 //! sensor model, and a record of every sample. One protocol for every controller.
 
 use nalgebra::SVector;

@@ -1,4 +1,4 @@
-//! Closed-loop runs of the SPEC §7 scenarios: every controller stays bounded with finite torque,
+//! Closed-loop runs of the docs/model.md §7 scenarios: every controller stays bounded with finite torque,
 //! and in `sim1` the proposed controller tracks best on both joints.
 
 use tlsmc_core::scenario::{experiment, sim1, sim2, ControllerKind};

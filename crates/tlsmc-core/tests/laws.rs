@@ -1,5 +1,5 @@
 //! Each control law pinned to values worked out by hand, and to an independent re-implementation
-//! (plain `f64` and `powf`, written from SPEC §4–5) over sequences of samples that visit e < 0,
+//! (plain `f64` and `powf`, written from docs/model.md §4–5) over sequences of samples that visit e < 0,
 //! e = 0, e > 0 and s = 0.
 #![allow(non_snake_case)]
 
@@ -56,7 +56,7 @@ fn proposed_first_step_by_hand() {
     assert!(close(k2v[0], 1.2, 1e-12));
 }
 
-/// SPEC §4 for one joint, written independently of the crate.
+/// docs/model.md §4 for one joint, written independently of the crate.
 struct ProposedModel {
     p: ProposedParams<1>,
     k0v: f64,

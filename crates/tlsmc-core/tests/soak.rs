@@ -1,4 +1,4 @@
-//! Long-run soak (issue 5): SPEC §7 `long-run` for 600 s with seeded random disturbance pulses.
+//! Long-run soak (issue 5): `long-run` (docs/model.md §7) for 600 s with seeded random disturbance pulses.
 //! Shows how each adapted gain of the paper's law evolves, and that the bounded option keeps
 //! every gain inside its bound with tracking no worse than 1.5× the unbounded run's RMS.
 

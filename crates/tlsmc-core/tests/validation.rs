@@ -76,7 +76,7 @@ fn proposed_parameter_rules() {
             },
             "parameter `k2_var_max[1]` = -1",
         ),
-        (ProposedParams { ts: 0.1, ..d }, "must satisfy Ts·η < 1"),
+        (ProposedParams { ts: 0.1, ..d }, "parameter `eta2[0]` = 35: must satisfy ts·η < 1"),
     ];
     for (p, want) in cases {
         let got = msg(Proposed::new(p));

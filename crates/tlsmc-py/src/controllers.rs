@@ -245,7 +245,12 @@ impl PyController {
     }
 
     fn __repr__(&self) -> String {
-        format!("<{} controller, {} joints, Ts = {} s>", self.name(), self.joints(), self.ts())
+        format!(
+            "<{} controller, {}, Ts = {} s>",
+            self.name(),
+            crate::convert::joint_count(self.joints()),
+            self.ts()
+        )
     }
 }
 
@@ -294,7 +299,7 @@ macro_rules! controller_class {
 }
 
 controller_class!(
-    /// The proposed two-level gain-learning nonlinear sliding mode controller (SPEC §4).
+    /// The proposed two-level gain-learning nonlinear sliding mode controller (docs/model.md §4).
     ///
     /// Keyword parameters default to the paper's Table 2; each per-joint value is a number or
     /// one value per joint, and the joint count comes from their lengths or `joints=` (2 if
@@ -308,7 +313,7 @@ controller_class!(
     build_proposed
 );
 controller_class!(
-    /// RLTDE: TDE sliding mode control with a learned robust gain (SPEC §5).
+    /// RLTDE: TDE sliding mode control with a learned robust gain (docs/model.md §5).
     PyRltde,
     "RLTDE",
     rltde_table,
@@ -318,7 +323,7 @@ controller_class!(
     build_rltde
 );
 controller_class!(
-    /// MLTDE: TDE control with a learned nominal inertia (SPEC §5).
+    /// MLTDE: TDE control with a learned nominal inertia (docs/model.md §5).
     PyMltde,
     "MLTDE",
     mltde_table,
@@ -328,7 +333,7 @@ controller_class!(
     build_mltde
 );
 controller_class!(
-    /// PPPD: prescribed-performance PD control (SPEC §5).
+    /// PPPD: prescribed-performance PD control (docs/model.md §5).
     PyPppd,
     "PPPD",
     pppd_table,

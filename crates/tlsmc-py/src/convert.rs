@@ -120,6 +120,15 @@ macro_rules! build_joints {
 }
 pub(crate) use build_joints;
 
+/// "1 joint", "2 joints": for messages and reprs.
+pub fn joint_count(n: usize) -> String {
+    if n == 1 {
+        "1 joint".to_owned()
+    } else {
+        format!("{n} joints")
+    }
+}
+
 pub fn bad_joint_count(n: usize) -> PyErr {
     errors::parameter("joints", format!("parameter `joints` = {n}: must be 1 to {MAX_JOINTS}"))
 }

@@ -25,7 +25,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::rt::{make_realtime, PyTarget};
     #[pymodule_export]
-    use crate::scenario::{experiment, long_run, sim1, sim2, PyRecord, PyScenario};
+    use crate::scenario::{experiment, long_run, long_run_bounded, sim1, sim2, PyRecord, PyScenario};
     #[pymodule_export]
     use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
     #[pymodule_export]

@@ -158,11 +158,14 @@ impl PyTwoLink {
 fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
     errors::parameter(
         "disturbance",
-        format!("parameter `disturbance` has {got} joints: must match the plant's {want}"),
+        format!(
+            "parameter `disturbance` has {}: must match the plant's {want}",
+            crate::convert::joint_count(got)
+        ),
     )
 }
 
-/// The virtual joint-1 target of SPEC §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
+/// The virtual joint-1 target of docs/model.md §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
 #[pyclass(module = "tlsmc._tlsmc", name = "JointOne", frozen)]
 #[derive(Clone, Debug)]
 pub struct PyJointOne {

@@ -31,7 +31,7 @@ fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
         .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
 }
 
-/// The virtual joint-1 target (SPEC §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
+/// The virtual joint-1 target (docs/model.md §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
 /// frame every period, commands applied from the first substep after they arrive, and a watchdog
 /// that ramps torque to zero when commands stop. Runs in its own thread; `run` blocks (with the
 /// interpreter released) until `duration`, `stop()` or Ctrl-C.

@@ -1,5 +1,5 @@
 //! Whole runs: `Scenario` (plant, reference, disturbance, loop, the four controllers' parameters),
-//! the built-in scenarios of SPEC §7, and `Record`, every signal of a run as NumPy arrays.
+//! the built-in scenarios of docs/model.md §7, and `Record`, every signal of a run as NumPy arrays.
 
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
@@ -174,7 +174,13 @@ where
 }
 
 fn mismatch(name: &str, got: usize, want: usize) -> PyErr {
-    errors::parameter(name, format!("parameter `{name}` has {got} joints: must match the plant's {want}"))
+    errors::parameter(
+        name,
+        format!(
+            "parameter `{name}` has {}: must match the plant's {want}",
+            crate::convert::joint_count(got)
+        ),
+    )
 }
 
 /// Checks a controller object sits in the slot of its own kind.
@@ -390,7 +396,12 @@ impl PyScenario {
     }
 
     fn __repr__(&self) -> String {
-        format!("<Scenario {:?}: {} joints, {} s>", self.name(), self.joints(), self.duration())
+        format!(
+            "<Scenario {:?}: {}, {} s>",
+            self.name(),
+            crate::convert::joint_count(self.joints()),
+            self.duration()
+        )
     }
 }
 
@@ -506,10 +517,10 @@ impl PyRecord {
 
     fn __repr__(&self) -> String {
         format!(
-            "<Record of {}: {} samples, {} joints>",
+            "<Record of {}: {} samples, {}>",
             self.controller(),
             self.__len__(),
-            self.joints()
+            crate::convert::joint_count(self.joints())
         )
     }
 }
@@ -544,5 +555,14 @@ pub fn experiment() -> PyScenario {
 pub fn long_run(duration: f64, seed: u64) -> PyResult<PyScenario> {
     Ok(PyScenario {
         inner: DynScenario::JointOne(core_scenario::long_run(duration, seed).py()?),
+    })
+}
+
+/// `long-run-bounded`: `long-run` with the proposed controller's gain bounds switched on.
+#[pyfunction]
+#[pyo3(signature = (duration = 600.0, seed = 0))]
+pub fn long_run_bounded(duration: f64, seed: u64) -> PyResult<PyScenario> {
+    Ok(PyScenario {
+        inner: DynScenario::JointOne(core_scenario::long_run_bounded(duration, seed).py()?),
     })
 }

@@ -204,7 +204,11 @@ impl PyPulseTrain {
     }
 
     fn __repr__(&self) -> String {
-        format!("<PulseTrain of {} pulses on {} joints>", self.__len__(), self.joints())
+        format!(
+            "<PulseTrain of {} pulses on {}>",
+            self.__len__(),
+            crate::convert::joint_count(self.joints())
+        )
     }
 }
 

@@ -1,5 +1,5 @@
 //! The 1 kHz controller loop: absolute deadlines phase-locked to the target's state frames, one
-//! controller step per received state (velocity from encoder positions, SPEC §6), a command back
+//! controller step per received state (velocity from encoder positions, docs/model.md §6), a command back
 //! every period, every step logged through a ring, zero torque on the way out.
 
 use std::io::{self, BufWriter, Write};
@@ -55,7 +55,7 @@ pub struct LoopConfig {
     pub watchdog_us: u32,
     /// How long to wait for the target's first state (ns).
     pub startup_timeout_ns: u64,
-    /// Window of the MA/RMS statistics (s), as SPEC §6.
+    /// Window of the MA/RMS statistics (s), as docs/model.md §6.
     pub window: (f64, f64),
 }
 

@@ -1,4 +1,4 @@
-//! The virtual joint-1 target (SPEC §3) in real time: integrates `JointOne` at 1 kHz with RK4
+//! The virtual joint-1 target (docs/model.md §3) in real time: integrates `JointOne` at 1 kHz with RK4
 //! substeps, sends its encoder position every period, applies each command from the first substep
 //! after it arrived, and guards itself with a watchdog that ramps torque to zero.
 

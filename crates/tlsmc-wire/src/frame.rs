@@ -101,7 +101,7 @@ pub struct StatePayload {
     /// Joint positions (rad), as the encoder reads them.
     pub theta: [f64; MAX_JOINTS],
     /// Joint velocities (rad/s) as the target estimates them (the reference loop ignores them and
-    /// differentiates `theta` itself, as SPEC §6 does).
+    /// differentiates `theta` itself, as docs/model.md §6 does).
     pub theta_dot: [f64; MAX_JOINTS],
     /// Torque actually applied over the last period (N·m), after limit and watchdog.
     pub tau: [f64; MAX_JOINTS],

@@ -1,4 +1,4 @@
-//! MLTDE: TDE control with a learned nominal inertia `M̄` (ref. [31], eq. (30), SPEC §5).
+//! MLTDE: TDE control with a learned nominal inertia `M̄` (ref. [31], eq. (30), docs/model.md §5).
 
 use nalgebra::SVector;
 

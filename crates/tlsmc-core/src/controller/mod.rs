@@ -149,7 +149,7 @@ impl<const N: usize> SampleState<N> {
         Ok(())
     }
 
-    /// The TDE acceleration `θ̈_{k−1} = (θ̇_k − θ̇_{k−1})/Ts`, zero at `k = 0` (SPEC §6).
+    /// The TDE acceleration `θ̈_{k−1} = (θ̇_k − θ̇_{k−1})/Ts`, zero at `k = 0` (docs/model.md §6).
     pub fn accel_prev(&self, theta_dot: &SVector<f64, N>) -> SVector<f64, N> {
         if self.k == 0 {
             SVector::zeros()

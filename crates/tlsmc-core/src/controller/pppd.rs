@@ -1,4 +1,4 @@
-//! PPPD: prescribed-performance PD control (ref. [48], eqs. (26)–(28), SPEC §5).
+//! PPPD: prescribed-performance PD control (ref. [48], eqs. (26)–(28), docs/model.md §5).
 
 use nalgebra::SVector;
 

@@ -1,4 +1,4 @@
-//! The proposed two-level gain-learning nonlinear sliding mode controller (eqs. (3)–(17), SPEC §4).
+//! The proposed two-level gain-learning nonlinear sliding mode controller (eqs. (3)–(17), docs/model.md §4).
 #![allow(non_snake_case)]
 
 use nalgebra::SVector;
@@ -8,7 +8,7 @@ use crate::error::{invalid, Result};
 use crate::math::{sat, sgn, Exponents};
 
 /// Parameters of [`Proposed`]. `Default` is the paper's Table 2 (joint values per
-/// [`per_joint`](super::per_joint)), the exponents of SPEC §1, `Ts = 1 ms` and a 200 N·m limit.
+/// [`per_joint`](super::per_joint)), the exponents of docs/model.md §1, `Ts = 1 ms` and a 200 N·m limit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProposedParams<const N: usize> {
     /// Nominal inertia `M̄` of the TDE, eq. (8) (diagonal).
@@ -100,7 +100,7 @@ pub(crate) struct JointLaw {
 }
 
 impl<const N: usize> Proposed<N> {
-    /// Validates `p` (SPEC §1 exponent rules, positive `M̄`, `k̄0`, `Ts`, limits, non-negative
+    /// Validates `p` (docs/model.md §1 exponent rules, positive `M̄`, `k̄0`, `Ts`, limits, non-negative
     /// gains and rates) and builds a controller at rest.
     pub fn new(p: ProposedParams<N>) -> Result<Self> {
         let x = Exponents::new(p.p1, p.q1, p.p2, p.q2)?;
@@ -131,13 +131,16 @@ impl<const N: usize> Proposed<N> {
             }
         }
         let sample = SampleState::new(p.ts, p.tau_max)?;
-        if sample.ts * max_entry(&p.eta2.sup(&p.eta1).sup(&p.eta0)) >= 1.0 {
-            return Err(invalid(
-                "ts",
-                None,
-                p.ts,
-                "must satisfy Ts·η < 1 for every leakage rate η (explicit Euler keeps its sign)",
-            ));
+        // The error names the leakage rate (η), the value a user set; ts is shared by the loop.
+        for (name, eta) in [("eta0", &p.eta0), ("eta1", &p.eta1), ("eta2", &p.eta2)] {
+            if let Some(i) = eta.iter().position(|&v| sample.ts * v >= 1.0) {
+                return Err(invalid(
+                    name,
+                    Some(i),
+                    eta[i],
+                    "must satisfy ts·η < 1 (explicit Euler over ts keeps the learned gain's sign): lower it or ts",
+                ));
+            }
         }
         Ok(Self {
             inv_m_bar: p.m_bar.map(f64::recip),
@@ -207,10 +210,6 @@ impl<const N: usize> Proposed<N> {
     }
 }
 
-fn max_entry<const N: usize>(v: &SVector<f64, N>) -> f64 {
-    v.iter().copied().fold(0.0, f64::max)
-}
-
 impl<const N: usize> Controller<N> for Proposed<N> {
     fn name(&self) -> &'static str {
         "Proposed"
@@ -231,7 +230,7 @@ impl<const N: usize> Controller<N> for Proposed<N> {
             next.s[i] = law.s;
             next.tde[i] = law.v_hat;
             next.gains[0][i] = law.K0;
-            // Explicit Euler over Ts after the torque (SPEC §4), eqs. (16) and (14).
+            // Explicit Euler over Ts after the torque (docs/model.md §4), eqs. (16) and (14).
             k0v[i] += ts * law.dk0_var;
             k1v[i] += ts * law.dk1_var;
             k2v[i] += ts * law.dk2_var;

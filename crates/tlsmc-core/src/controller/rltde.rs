@@ -1,4 +1,4 @@
-//! RLTDE: TDE sliding mode control with a learned robust gain (ref. [27], eq. (29), SPEC §5).
+//! RLTDE: TDE sliding mode control with a learned robust gain (ref. [27], eq. (29), docs/model.md §5).
 
 use nalgebra::SVector;
 
@@ -6,7 +6,7 @@ use super::{all_finite, non_negative, per_joint, positive, Controller, Measureme
 use crate::error::{invalid, Result};
 use crate::math::sgn;
 
-/// `|s|` is floored here where the law divides by it (SPEC §5).
+/// `|s|` is floored here where the law divides by it (docs/model.md §5).
 const S_FLOOR: f64 = 1e-9;
 
 /// Parameters of [`Rltde`]; `Default` is Table 2.

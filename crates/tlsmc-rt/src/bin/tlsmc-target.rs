@@ -1,4 +1,4 @@
-//! `tlsmc-target`: the virtual joint-1 target (SPEC §3) in real time over UDP or a serial line.
+//! `tlsmc-target`: the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line.
 //! Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`). `--serial pty` creates a
 //! pseudo-terminal and prints `serial-pty: /dev/pts/N` on stderr: the device a controller opens.
 
