@@ -101,3 +101,35 @@ def test_progress_bar_on_a_terminal_redraws_in_place():
     assert lines[1].startswith("job: stopped (2/5)")
     with pytest.raises(ValueError, match="total"):
         ProgressBar(-1, "x", stream=plain)
+
+
+def test_save_mcap_reads_back_every_row(result, tmp_path):
+    mcap_reader = pytest.importorskip("mcap.reader")
+    path = tmp_path / "r.mcap"
+    result.save_mcap(path)
+    channels = {**tlsmc.result.MCAP_CHANNELS, tlsmc.result.MCAP_GAINS: result.gain_names}
+    # Every recorded signal and gain is on exactly one channel.
+    on_channels = sorted(n for names in channels.values() for n in names)
+    assert on_channels == sorted([*tlsmc.result.SIGNALS, *result.gain_names])
+    rows: dict[str, list[dict]] = {topic: [] for topic in channels}
+    with path.open("rb") as f:
+        reader = mcap_reader.make_reader(f)
+        summary = reader.get_summary()
+        assert {c.topic for c in summary.channels.values()} == set(channels)
+        for schema in summary.schemas.values():
+            assert schema.encoding == "jsonschema"
+            assert json.loads(schema.data)["type"] == "object"
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["tlsmc"]["scenario"] == "sim2"
+        assert meta["tlsmc"]["controller"] == "Proposed"
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            assert channel.message_encoding == "json"
+            msg = json.loads(message.data)
+            assert message.log_time == round(msg["t"] * 1e9)
+            rows[channel.topic].append(msg)
+    for topic, names in channels.items():
+        got = rows[topic]
+        assert len(got) == len(result), topic
+        np.testing.assert_array_equal([m["t"] for m in got], result.t)
+        for n in names:
+            np.testing.assert_array_equal(np.array([m[n] for m in got]), result.signal(n), err_msg=f"{topic} {n}")

@@ -385,7 +385,8 @@ def reproduce(
     for run, fails in rep.failures.items():
         for what, msg in fails.items():
             stream.write(f"FAILED {run}/{what}: {msg}\n")
-    stream.write(f"wrote {table_path}, {len(rep.figures)} figure files and {index} (open it in a browser)\n")
+    stream.write(f"wrote table3.json and {len(rep.figures)} figure files to {out_dir}/\n")
+    stream.write(f"open {index} to see the table and every figure\n")
     return rep
 
 

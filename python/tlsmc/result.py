@@ -14,12 +14,22 @@ from tlsmc import _tlsmc
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["Metrics", "Result"]
+__all__ = ["MCAP_CHANNELS", "MCAP_GAINS", "Metrics", "Result"]
 
 FloatArray = NDArray[np.float64]
 
 #: Per-joint signals of a run, in the order they are saved (``t`` comes first, gains last).
 SIGNALS: tuple[str, ...] = tuple(n for n in _tlsmc.SIGNALS if n != "t")
+
+#: The MCAP channels of :meth:`Result.save_mcap`: one per signal family, each message one sample
+#: (``t`` and each signal as a list over the joints). ``/gains`` holds the controller's gains.
+MCAP_CHANNELS: dict[str, tuple[str, ...]] = {
+    "/state": ("theta", "theta_dot", "theta_measured", "theta_dot_measured"),
+    "/reference": ("theta_d", "e"),
+    "/command": ("tau", "tau_d"),
+    "/sliding": ("s", "tde"),
+}
+MCAP_GAINS = "/gains"
 
 
 @dataclass(frozen=True)
@@ -132,6 +142,72 @@ class Result:
         """One row per sample, one column per signal and joint (``theta_1``, ``K0_2``, …)."""
         names, data = self._columns()
         np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+
+    def save_mcap(self, path: str | os.PathLike[str]) -> None:
+        """Writes the run as an MCAP file (https://mcap.dev) that PlotJuggler and Foxglove open
+        directly: one channel per signal family (:data:`MCAP_CHANNELS`, and ``/gains``), JSON
+        messages with a JSON schema, one message per sample stamped with the sample time, and the
+        scenario, controller and units as metadata. Needs the optional ``mcap`` package
+        (``pip install 'tlsmc[mcap]'``).
+
+        Raises
+        ------
+        ImportError
+            If ``mcap`` is not installed.
+        """
+        try:
+            from mcap.writer import Writer
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("Result.save_mcap needs the optional `mcap` package: pip install 'tlsmc[mcap]'") from e
+        import json
+
+        from tlsmc import __version__
+
+        channels = {**MCAP_CHANNELS, MCAP_GAINS: self.gain_names}
+        arrays = {**{n: getattr(self, n) for n in SIGNALS}, **self.gains}
+        units = {
+            "t": "s",
+            "theta": "rad",
+            "theta_dot": "rad/s",
+            "theta_measured": "rad",
+            "theta_dot_measured": "rad/s",
+            "theta_d": "rad",
+            "e": "rad",
+            "tau": "N·m",
+            "tau_d": "N·m",
+            "s": "rad/s (PPPD: its transformed error, no unit)",
+            "tde": "rad/s²",
+        }
+        with open(path, "wb") as f:
+            w = Writer(f)
+            w.start(profile="", library=f"tlsmc {__version__}")
+            ids = {}
+            for topic, names in channels.items():
+                props = {
+                    n: {"type": "array", "items": {"type": "number"}, "description": units.get(n, "")} for n in names
+                }
+                schema = {
+                    "type": "object",
+                    "title": f"tlsmc{topic.replace('/', '.')}",
+                    "properties": {"t": {"type": "number", "description": "s"}, **props},
+                }
+                sid = w.register_schema(
+                    name=f"tlsmc{topic.replace('/', '.')}", encoding="jsonschema", data=json.dumps(schema).encode()
+                )
+                ids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            meta = {"scenario": self.scenario, "controller": self.controller, "joints": str(self.joints)}
+            meta["gains"] = ",".join(self.gain_names)
+            meta["units"] = json.dumps(units, ensure_ascii=False)
+            w.add_metadata("tlsmc", meta)
+            lists = {n: a.tolist() for n, a in arrays.items()}
+            for k, t in enumerate(self.t.tolist()):
+                stamp = round(t * 1e9)
+                for topic, names in channels.items():
+                    msg = {"t": t, **{n: lists[n][k] for n in names}}
+                    w.add_message(
+                        ids[topic], log_time=stamp, data=json.dumps(msg).encode(), publish_time=stamp, sequence=k
+                    )
+            w.finish()  # type: ignore[no-untyped-call]  # mcap leaves finish() unannotated
 
     def save_npz(self, path: str | os.PathLike[str]) -> None:
         """Every signal under its name (gains as ``gain_<name>``), plus ``scenario`` and
