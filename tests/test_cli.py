@@ -77,6 +77,17 @@ def test_each_run_gets_its_own_folder(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["mine", "mine-2", "mine-3"]
     assert (out / "mine" / "Proposed.npz").stat().st_mtime_ns >= before
     assert json.loads((out / "mine" / "metrics.json").read_text())["source"] == str(b / "mine.toml")
+    # ... but only a run folder, and what is left of the earlier run goes.
+    (out / "mine" / "RLTDE.npz").write_bytes(b"stale")
+    assert main(["run", str(a / "mine.toml"), *common, "--overwrite"]) == 0
+    assert not (out / "mine" / "RLTDE.npz").exists()
+    (out / "other").mkdir()
+    (out / "other" / "keep.txt").write_text("mine")
+    other = tmp_path / "other.toml"
+    other.write_text((a / "mine.toml").read_text())
+    assert main(["run", str(other), *common, "--overwrite"]) == 2
+    assert "is not a tlsmc run folder" in capsys.readouterr().err
+    assert (out / "other" / "keep.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize("name", tlsmc.BUILTIN)

@@ -145,6 +145,7 @@ def _metrics_table(joints: int, rows: dict[str, Any]) -> list[str]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from tlsmc._tlsmc import ScenarioError
     from tlsmc.progress import ProgressBar
     from tlsmc.scenarios import Scenario, joints
 
@@ -153,6 +154,14 @@ def _run(args: argparse.Namespace) -> int:
     window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
     parent = Path(args.out)
     out = run_folder(parent, stem, overwrite=args.overwrite)
+    if args.overwrite and out.exists():
+        if not (out / "scenario.toml").is_file():
+            raise ScenarioError(
+                f"--overwrite: {out}/ exists and is not a tlsmc run folder (no scenario.toml); not touched"
+            )
+        for old in out.iterdir():
+            if old.is_file():
+                old.unlink()  # a run folder holds only what `tlsmc run` wrote
     if out.name != stem:
         print(f"{parent / stem}/ exists: writing to {out}/ instead (--overwrite reuses it)")
     out.mkdir(parents=True, exist_ok=True)
