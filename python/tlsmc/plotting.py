@@ -403,6 +403,15 @@ def plot_boundary_layer(
     return fig
 
 
+def _shade_pulses(ax: Axes, result: Result) -> None:
+    """Shades the intervals where a disturbance acts, so reactions can be told from the rest."""
+    on = np.any(result.tau_d != 0, axis=1).astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], on, [0]])))
+    t = np.append(result.t, result.t[-1] + (result.t[1] - result.t[0] if len(result.t) > 1 else 0.0))
+    for lo, hi in zip(edges[::2], edges[1::2], strict=True):
+        ax.axvspan(t[lo], t[hi], color="tab:red", alpha=0.15, lw=0, zorder=0)
+
+
 def plot_long_run_error(result: Result, *, title: str = "Long-run control error") -> Figure:
     """Tracking error (deg) and disturbance torque of a long run (Fig. 14)."""
     fig, axes = _figure(2, 1, width=11.0, height=2.6)
@@ -410,24 +419,26 @@ def plot_long_run_error(result: Result, *, title: str = "Long-run control error"
     for j in range(result.joints):
         _line(axes[0, 0], result.t, _deg(result.e[:, j]), lw=0.6, color=color)
         _line(axes[1, 0], result.t, result.tau_d[:, j], lw=0.8, color="tab:red")
+    _shade_pulses(axes[0, 0], result)
     axes[0, 0].set_ylabel("$e_1$ (deg)")
     axes[1, 0].set_ylabel(r"$\tau_{d1}$ (N$\cdot$m)")
     axes[1, 0].set_xlabel("time (s)")
-    _legend(fig, [f"{result.controller}: error", "disturbance"], [color or "k", "tab:red"])
+    _legend(fig, [f"{result.controller}: error", "disturbance (shaded above while it acts)"], [color or "k", "tab:red"])
     _title(fig, title)
     return fig
 
 
 def plot_long_run_gains(result: Result, *, title: str = "Long-run gain adaptation") -> Figure:
-    """Every adapted gain of a long run with its unit (Fig. 15)."""
+    """Every adapted gain of a long run with its unit, the disturbance pulses shaded (Fig. 15)."""
     fig, axes = _figure(len(result.gain_names), 1, width=11.0, height=1.9)
     color = COLORS.get(result.controller)
     for i, g in enumerate(result.gain_names):
         ax: Axes = axes[i, 0]
         for j in range(result.joints):
             _line(ax, result.t, _gain_values(g, result.gains[g][:, j]), lw=0.8, color=color)
+        _shade_pulses(ax, result)
         ax.set_ylabel(_gain_label(g))
     axes[-1, 0].set_xlabel("time (s)")
-    _legend(fig, [result.controller], [color or "k"])
+    _legend(fig, [result.controller, "disturbance pulse acting"], [color or "k", "#f4c7c7"])
     _title(fig, title)
     return fig

@@ -202,7 +202,7 @@ def _figures() -> tuple[FigureSpec, ...]:
         FigureSpec(
             "fig13_experiment_torques",
             "Fig. 13",
-            "experiment: applied torques, the whole run and 7.0–7.1 s sample by sample (the chattering).",
+            "experiment: applied torques, the whole run and 7.0–7.1 s sample by sample (the ripple).",
             lambda r: p.plot_torques(_res(r, "experiment"), title="Fig. 13 — experiment: control torques"),
         ),
         FigureSpec(
@@ -217,13 +217,13 @@ def _figures() -> tuple[FigureSpec, ...]:
         FigureSpec(
             "fig14_long_run_error",
             "Fig. 14",
-            "long-run: tracking error of the proposed controller under random disturbance pulses.",
+            "long-run: tracking error of the proposed controller and the random disturbance pulses (shaded).",
             lambda r: p.plot_long_run_error(_long(r), title="Fig. 14 — long run: control error"),
         ),
         FigureSpec(
             "fig15_long_run_gains",
             "Fig. 15",
-            "long-run: the proposed controller's gains; K0 levels off, K1 and K2 jump on the pulses and relax.",
+            "long-run: the proposed controller's adapted gains K0, K1, K2 with their units; pulses shaded.",
             lambda r: p.plot_long_run_gains(_long(r), title="Fig. 15 — long run: gain adaptation"),
         ),
     )
