@@ -144,7 +144,7 @@ class Result:
         np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
     def save_mcap(self, path: str | os.PathLike[str]) -> None:
-        """Writes the run as an MCAP file (https://mcap.dev) that PlotJuggler and Foxglove open
+        """Writes the run as an MCAP file (the robotics log format) that PlotJuggler and Foxglove open
         directly: one channel per signal family (:data:`MCAP_CHANNELS`, and ``/gains``), JSON
         messages with a JSON schema, one message per sample stamped with the sample time, and the
         scenario, controller and units as metadata. Needs the optional ``mcap`` package
