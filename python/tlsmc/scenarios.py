@@ -624,7 +624,7 @@ value. SI units: rad, rad/s, N·m, s."""
 
 #: Comment above each key of an exported scenario: meaning [unit]; rule (docs/model.md section).
 KEY_NOTES: dict[str, str] = {
-    "name": "scenario name, used in output file names; 1 to 200 characters",
+    "name": "scenario name, shown in tables and figures; 1 to 200 characters",
     "controllers": "the controllers `tlsmc run` runs; any of RLTDE, PPPD, MLTDE, Proposed",
     "plant": "the plant (docs/model.md §2-3)",
     "plant.model": '"two-link" (the 2-DOF arm of Appendix C) or "joint-one" (the joint-1 target)',
