@@ -318,7 +318,8 @@ SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_export, _add_target, 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tlsmc",
-        description="Two-level gain-learning nonlinear sliding mode control of robot manipulators.",
+        description="Two-level gain-learning nonlinear sliding mode control of robot manipulators. "
+        "Every equation it implements, and how it reads the paper: docs/model.md.",
     )
     from tlsmc import __version__
 
