@@ -3,7 +3,7 @@
   scaling   run_batch on every core against one core (goal >= 1.8x on 2 cores);
   overhead  per-run cost of run_batch(workers=1) against a lone Scenario.run (goal <= 5 %);
   numba     run_batch against a Numba `prange` BASELINE of the same sim1 batch (PPPD on the 2-DOF
-            arm, masses scaled per run), written here from SPEC §2, §5 and §6 — the best a Python
+            arm, masses scaled per run), written here from docs/model.md §2, §5 and §6 — the best a Python
             user could write without tlsmc (goal: run_batch >= 2x its runs per second);
   ray       the Ray engine against the local engine at 10 000 runs (goal <= 10 % overhead);
   memory    peak resident memory of a 10^6-run metrics-only batch, in a fresh process (< 1 GiB).
@@ -87,7 +87,7 @@ def overhead(quick: bool) -> dict[str, Any]:
     }
 
 
-# --- BASELINE: the sim1 batch of PPPD in Numba, from SPEC §2 (plant), §5 (PPPD), §6 (loop) -------
+# --- BASELINE: the sim1 batch of PPPD in Numba, from docs/model.md §2 (plant), §5 (PPPD), §6 (loop) -------
 def _numba_batch() -> Any:
     import numba
 

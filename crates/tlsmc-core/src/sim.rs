@@ -1,4 +1,4 @@
-//! The sampled-data simulation of SPEC §6: zero-order hold, RK4 substeps, actuator limit,
+//! The sampled-data simulation of docs/model.md §6: zero-order hold, RK4 substeps, actuator limit,
 //! sensor model, and a record of every sample. One protocol for every controller.
 
 use nalgebra::SVector;
@@ -282,7 +282,7 @@ impl<const N: usize> Sink<N> for Accumulator<N> {
     }
 }
 
-/// The one sampled-data loop of SPEC §6, with the loop imperfections of [`Imperfections`]
+/// The one sampled-data loop of docs/model.md §6, with the loop imperfections of [`Imperfections`]
 /// (`crate::sensor`). Allocation-free; the sink decides what is kept.
 fn run_loop<const N: usize, P, C, R, D, S>(
     plant: &P,

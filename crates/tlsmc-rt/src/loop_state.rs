@@ -40,7 +40,7 @@ pub struct LoopConfig {
     pub watchdog_us: u32,
     /// How long to wait for the target's first state (ns).
     pub startup_timeout_ns: u64,
-    /// Window of the MA/RMS statistics (s), as SPEC §6.
+    /// Window of the MA/RMS statistics (s), as docs/model.md §6.
     pub window: (f64, f64),
 }
 
