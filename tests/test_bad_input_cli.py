@@ -117,7 +117,8 @@ def test_a_good_name_still_writes_inside_out(tmp_path: Path) -> None:
     proc = tlsmc_cmd("run", str(f), "--out", "out", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     written = files_under(tmp_path / "out")
-    assert Path("my-run_2.b_PPPD.npz") in written
+    # The run's folder is named after the file; its files after the controllers.
+    assert Path("s/PPPD.npz") in written
     assert files_under(tmp_path) - {Path("s.toml"), Path("out")} == {Path("out") / p for p in written}
 
 
@@ -230,7 +231,7 @@ def test_a_file_with_a_utf8_bom_is_read(tmp_path: Path) -> None:
     f.write_bytes(b"\xef\xbb\xbf" + f.read_bytes())
     proc = tlsmc_cmd("run", str(f), "--out", "out", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "out" / "sim1_PPPD.npz").exists()
+    assert (tmp_path / "out" / "s" / "PPPD.npz").exists()
 
 
 @pytest.mark.parametrize(

@@ -51,7 +51,9 @@ def test_prints_table_3_beside_the_paper_within_100_columns(reproduced):
         for v in by_ctrl.values():
             for x in v["ma_deg"] + v["rms_deg"]:
                 assert f"{x:.4f} (" in text, x
-    assert text.count("ranking as the paper's in") == 3
+    # Table 3 on Table 2 gains, then on the equal-effort gains (tlsmc/tuned/).
+    assert text.count("ranking as the paper's in") == 6
+    assert "Equal tuning effort" in text
     out, _ = reproduced
     widest = max((line for line in text.splitlines() if str(out) not in line), key=len)  # paths aside
     assert len(widest) <= 100, widest

@@ -223,6 +223,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"{parent / stem}/ exists: writing to {out}/ instead (--overwrite reuses it)")
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
+    # The header first, flushed: a long run shows at once what it is running.
+    print(f"{sc.name}: {joints(sc.joints)}, {sc.duration:g} s; {', '.join(names)}", flush=True)
     results = {}
     metrics = {}
     steps = len(names) + (0 if args.no_figures else 3)
@@ -246,8 +248,7 @@ def _run(args: argparse.Namespace) -> int:
     }
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     _run_index(out, sc, args, metrics, window, figures)
-    span = f"{window[0]:g}-{window[1]:g} s"
-    print(f"{sc.name}: {joints(sc.joints)}, {sc.duration:g} s; MA and RMS tracking error (deg) over {span}")
+    print(f"MA and RMS tracking error (deg) over {window[0]:g}-{window[1]:g} s")
     for line in _metrics_table(sc.joints, metrics):
         print(f"  {line}")
     print(f"wrote {out}/; open {out / 'index.html'} to see it all")

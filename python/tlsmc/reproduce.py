@@ -443,9 +443,6 @@ def equal_effort_table(retune_into: Path | None = None) -> dict[str, dict[str, A
     return out
 
 
-def _ranks(values: dict[str, float]) -> dict[str, int]:
-
-
 def _caption(fig: FigureSpec, rep: Reproduction) -> str:
     text = f"{fig.paper}: {fig.caption}" if fig.paper else f"Not in the paper: {fig.caption}"
     if fig.name == "fig13b_experiment_boundary_layer" and rep.boundary_layer is not None:
