@@ -46,6 +46,17 @@ pub enum Error {
     /// The simulated plant state left the finite numbers (the closed loop diverged).
     #[error("simulation diverged at t = {t} s: plant state `{name}{joint}` is not finite")]
     Diverged { name: &'static str, joint: Joint, t: f64 },
+    /// A chain description broke a rule when an arm model was built (joint counted from 0).
+    #[error("model joint {joint}: `{name}` = {value}: {rule}")]
+    InvalidModel {
+        joint: usize,
+        name: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+    /// A chain description has a different number of joints than the arm type built from it.
+    #[error("model has {got} moving joints but this arm is built for N = {expected}: the joint count must equal N")]
+    JointCount { expected: usize, got: usize },
 }
 
 pub type Result<T> = core::result::Result<T, Error>;

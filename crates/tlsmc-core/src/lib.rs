@@ -5,16 +5,19 @@
 //! Everything is generic over the number of joints `N` and built on fixed-size nalgebra vectors,
 //! so a controller step and a plant step never touch the heap.
 
+pub mod arm;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
 pub mod math;
 pub mod plant;
+pub mod rbd;
 pub mod reference;
 pub mod scenario;
 pub mod sensor;
 pub mod sim;
 
+pub use arm::{Arm, ArmOptions, Payload};
 pub use controller::{
     Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
 };

@@ -1,0 +1,381 @@
+//! The fixed-size serial-chain model and Featherstone's algorithms on it: RNEA (inverse
+//! dynamics, gravity, nonlinear effects), CRBA (mass matrix) and ABA (forward dynamics).
+//!
+//! Each joint frame is turned once, when the model is built, so that its axis is its local z.
+//! Then a joint's motion subspace is a unit vector, `Sᵀf` is one component and a revolute
+//! joint's rotation is `Rz(q)`: the per-step work is a few 3×3 products per joint.
+
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
+
+use super::spatial::{ArticulatedInertia, Force, Motion, RigidInertia, Transform};
+use super::spec::{ChainSpec, Inertia, JointKind, Placement};
+use crate::error::{Error, Result};
+
+/// One joint and its body, in the joint's z-axis frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Link {
+    /// Previous body frame → this joint's frame at `q = 0`.
+    tree: Transform,
+    prismatic: bool,
+    body: RigidInertia,
+}
+
+/// A serial chain of `N` revolute or prismatic joints under gravity, ready for the dynamics
+/// algorithms. Built once from a [`ChainSpec`]; every method after that is allocation-free.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Model<const N: usize> {
+    links: [Link; N],
+    /// Gravity in base coordinates (m/s²).
+    gravity: Vector3<f64>,
+    /// The spec's tip frame, in the last link's z-axis frame.
+    tip: Placement,
+}
+
+fn model_err(joint: usize, name: &'static str, value: f64, rule: &'static str) -> Error {
+    Error::InvalidModel { joint, name, value, rule }
+}
+
+/// A rotation whose third column is the unit vector `a`: exact for the coordinate axes.
+fn z_to(a: &Vector3<f64>) -> Matrix3<f64> {
+    let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
+    let cols = |c0: Vector3<f64>, c1: Vector3<f64>| Matrix3::from_columns(&[c0, c1, *a]);
+    if *a == z {
+        Matrix3::identity()
+    } else if *a == -z {
+        cols(y, x)
+    } else if *a == x {
+        cols(y, z)
+    } else if *a == -x {
+        cols(z, y)
+    } else if *a == y {
+        cols(z, x)
+    } else if *a == -y {
+        cols(x, z)
+    } else {
+        // a ≠ −z here, so the shortest rotation exists.
+        *Rotation3::rotation_between(&z, a).expect("axis is not −z").matrix()
+    }
+}
+
+/// Checks a rotation is orthonormal with det +1 (to 1e-9).
+fn check_rotation(joint: usize, name: &'static str, r: &Matrix3<f64>) -> Result<()> {
+    let err = (r.transpose() * r - Matrix3::identity()).amax();
+    if !r.iter().all(|v| v.is_finite()) || err > 1e-9 || r.determinant() < 0.0 {
+        return Err(model_err(joint, name, err, "must be a rotation (orthonormal, det = +1)"));
+    }
+    Ok(())
+}
+
+/// Checks mass properties: finite, mass ≥ 0, inertia symmetric and positive semi-definite.
+pub(crate) fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
+    if !(b.mass.is_finite() && b.mass >= 0.0) {
+        return Err(model_err(joint, "body.mass", b.mass, "must be finite and ≥ 0"));
+    }
+    if let Some(v) = b.com.iter().find(|v| !v.is_finite()) {
+        return Err(model_err(joint, "body.com", *v, "must be finite"));
+    }
+    if let Some(v) = b.inertia.iter().find(|v| !v.is_finite()) {
+        return Err(model_err(joint, "body.inertia", *v, "must be finite"));
+    }
+    let scale = b.inertia.amax().max(f64::MIN_POSITIVE);
+    let asym = (b.inertia - b.inertia.transpose()).amax();
+    if asym > 1e-12 * scale {
+        return Err(model_err(joint, "body.inertia", asym, "must be symmetric"));
+    }
+    let min_eig = b.inertia.symmetric_eigenvalues().min();
+    if min_eig < -1e-12 * scale {
+        return Err(model_err(joint, "body.inertia", min_eig, "must be positive semi-definite"));
+    }
+    Ok(())
+}
+
+impl<const N: usize> Model<N> {
+    /// Builds the model. Errors name the joint (from 0) and the rule: the spec must have `N`
+    /// joints, finite non-zero axes, rotations, and physical mass properties.
+    pub fn new(spec: &ChainSpec, gravity: Vector3<f64>) -> Result<Self> {
+        if spec.len() != N {
+            return Err(Error::JointCount {
+                expected: N,
+                got: spec.len(),
+            });
+        }
+        if N == 0 {
+            return Err(Error::JointCount { expected: 1, got: 0 });
+        }
+        if let Some(v) = gravity.iter().find(|v| !v.is_finite()) {
+            return Err(model_err(0, "gravity", *v, "must be finite"));
+        }
+        let mut links = [Link {
+            tree: Transform::IDENTITY,
+            prismatic: false,
+            body: RigidInertia::ZERO,
+        }; N];
+        // The previous link's turn: the spec's frames are in its joint frame, ours in its z frame.
+        let mut prev_turn = Matrix3::identity();
+        for (i, j) in spec.joints.iter().enumerate() {
+            let norm = j.axis.norm();
+            if !(norm.is_finite() && norm > 1e-12) {
+                return Err(model_err(i, "axis", norm, "must be finite and non-zero"));
+            }
+            check_rotation(i, "placement.rotation", &j.placement.rotation)?;
+            if let Some(v) = j.placement.translation.iter().find(|v| !v.is_finite()) {
+                return Err(model_err(i, "placement.translation", *v, "must be finite"));
+            }
+            check_inertia(i, &j.body)?;
+            let turn = z_to(&(j.axis / norm));
+            let rotation = prev_turn.transpose() * j.placement.rotation * turn;
+            let translation = prev_turn.transpose() * j.placement.translation;
+            let body = j.body.placed(&Placement::new(turn.transpose(), Vector3::zeros()));
+            links[i] = Link {
+                tree: Transform::from_placement(&rotation, &translation),
+                prismatic: j.kind == JointKind::Prismatic,
+                body: RigidInertia::from_com(body.mass, &body.com, &body.inertia),
+            };
+            prev_turn = turn;
+        }
+        check_rotation(N - 1, "tip.rotation", &spec.tip.rotation)?;
+        if let Some(v) = spec.tip.translation.iter().find(|v| !v.is_finite()) {
+            return Err(model_err(N - 1, "tip.translation", *v, "must be finite"));
+        }
+        let tip = Placement::new(prev_turn.transpose(), Vector3::zeros()).then(&spec.tip);
+        Ok(Self { links, gravity, tip })
+    }
+
+    pub fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    /// The same model with `payload` (given in the tip frame) rigidly added to the last body.
+    #[must_use]
+    pub fn with_payload(&self, payload: &Inertia) -> Self {
+        let mut m = *self;
+        let p = payload.placed(&self.tip);
+        let last = &mut m.links[N - 1].body;
+        *last = *last + RigidInertia::from_com(p.mass, &p.com, &p.inertia);
+        m
+    }
+
+    /// Total mass of the moving bodies (kg).
+    pub fn mass(&self) -> f64 {
+        self.links.iter().map(|l| l.body.m).sum()
+    }
+
+    /// Previous body → body `i` at joint position `q`.
+    #[inline]
+    fn joint_transform(link: &Link, q: f64) -> Transform {
+        let t = &link.tree;
+        if link.prismatic {
+            // xlt(q z) ∘ tree: the origin moves along the joint's z, seen from the parent.
+            Transform {
+                e: t.e,
+                r: t.r + t.e.row(2).transpose() * q,
+            }
+        } else {
+            // rot(Rz(q)ᵀ) ∘ tree: only the first two rows of E turn.
+            let (s, c) = q.sin_cos();
+            let (r0, r1) = (t.e.row(0), t.e.row(1));
+            let mut e = t.e;
+            e.set_row(0, &(r0 * c + r1 * s));
+            e.set_row(1, &(r1 * c - r0 * s));
+            Transform { e, r: t.r }
+        }
+    }
+
+    #[inline]
+    fn transforms(&self, q: &SVector<f64, N>) -> [Transform; N] {
+        core::array::from_fn(|i| Self::joint_transform(&self.links[i], q[i]))
+    }
+
+    /// `S q̇` for a joint along its local z.
+    #[inline]
+    fn along(prismatic: bool, x: f64) -> Motion {
+        let z = Vector3::new(0.0, 0.0, x);
+        if prismatic {
+            Motion::new(Vector3::zeros(), z)
+        } else {
+            Motion::new(z, Vector3::zeros())
+        }
+    }
+
+    /// `Sᵀ f`.
+    #[inline]
+    fn project(prismatic: bool, f: &Force) -> f64 {
+        if prismatic {
+            f.f.z
+        } else {
+            f.n.z
+        }
+    }
+
+    /// The base acceleration that stands for gravity (Featherstone's trick).
+    #[inline]
+    fn base_acceleration(&self) -> Motion {
+        Motion::new(Vector3::zeros(), -self.gravity)
+    }
+
+    /// Inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` (recursive Newton–Euler), as
+    /// Pinocchio's `rnea`.
+    pub fn inverse_dynamics(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>, qdd: &SVector<f64, N>) -> SVector<f64, N> {
+        let x = self.transforms(q);
+        let mut f = [Force::ZERO; N];
+        let mut v = Motion::ZERO;
+        let mut a = self.base_acceleration();
+        for i in 0..N {
+            let l = &self.links[i];
+            let vj = Self::along(l.prismatic, qd[i]);
+            v = x[i].apply_motion(&v) + vj;
+            a = x[i].apply_motion(&a) + Self::along(l.prismatic, qdd[i]) + v.cross_motion(&vj);
+            f[i] = l.body.apply(&a) + v.cross_force(&l.body.apply(&v));
+        }
+        let mut tau = SVector::zeros();
+        for i in (0..N).rev() {
+            tau[i] = Self::project(self.links[i].prismatic, &f[i]);
+            if i > 0 {
+                let up = x[i].apply_transpose_force(&f[i]);
+                f[i - 1] += up;
+            }
+        }
+        tau
+    }
+
+    /// `C(q, q̇) q̇ + g(q)`, as Pinocchio's `nonLinearEffects`.
+    pub fn nonlinear_effects(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N> {
+        self.inverse_dynamics(q, qd, &SVector::zeros())
+    }
+
+    /// `g(q)`, the torque that holds the arm still, as Pinocchio's `computeGeneralizedGravity`.
+    pub fn gravity_torque(&self, q: &SVector<f64, N>) -> SVector<f64, N> {
+        let x = self.transforms(q);
+        let mut f = [Force::ZERO; N];
+        let mut a = self.base_acceleration();
+        for i in 0..N {
+            a = x[i].apply_motion(&a);
+            f[i] = self.links[i].body.apply(&a);
+        }
+        let mut tau = SVector::zeros();
+        for i in (0..N).rev() {
+            tau[i] = Self::project(self.links[i].prismatic, &f[i]);
+            if i > 0 {
+                let up = x[i].apply_transpose_force(&f[i]);
+                f[i - 1] += up;
+            }
+        }
+        tau
+    }
+
+    /// The joint-space mass matrix `M(q)` (composite rigid bodies), symmetric positive definite
+    /// for a physical chain.
+    pub fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        let x = self.transforms(q);
+        let mut ic: [RigidInertia; N] = core::array::from_fn(|i| self.links[i].body);
+        for i in (1..N).rev() {
+            let up = ic[i].to_parent(&x[i]);
+            ic[i - 1] = ic[i - 1] + up;
+        }
+        let mut m = SMatrix::zeros();
+        for i in 0..N {
+            let mut f = ic[i].apply(&Self::along(self.links[i].prismatic, 1.0));
+            m[(i, i)] = Self::project(self.links[i].prismatic, &f);
+            for j in (0..i).rev() {
+                f = x[j + 1].apply_transpose_force(&f);
+                let mij = Self::project(self.links[j].prismatic, &f);
+                m[(i, j)] = mij;
+                m[(j, i)] = mij;
+            }
+        }
+        m
+    }
+
+    /// Forward dynamics `q̈ = M⁻¹(τ − C q̇ − g)` (articulated bodies), as Pinocchio's `aba`.
+    pub fn forward_dynamics(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>, tau: &SVector<f64, N>) -> SVector<f64, N> {
+        let x = self.transforms(q);
+        let mut c = [Motion::ZERO; N];
+        let mut ia: [ArticulatedInertia; N] = core::array::from_fn(|i| self.links[i].body.articulated());
+        let mut pa = [Force::ZERO; N];
+        let mut v = Motion::ZERO;
+        for i in 0..N {
+            let l = &self.links[i];
+            let vj = Self::along(l.prismatic, qd[i]);
+            v = x[i].apply_motion(&v) + vj;
+            c[i] = v.cross_motion(&vj);
+            pa[i] = v.cross_force(&l.body.apply(&v));
+        }
+        // U = IA S, D = Sᵀ U, u = τ − Sᵀ pA, per joint.
+        let mut us = [Force::ZERO; N];
+        let mut d_inv = [0.0; N];
+        let mut u = [0.0; N];
+        for i in (0..N).rev() {
+            let prismatic = self.links[i].prismatic;
+            let a = &ia[i];
+            let ui = if prismatic {
+                Force {
+                    n: a.b.column(2).into_owned(),
+                    f: a.c.column(2).into_owned(),
+                }
+            } else {
+                Force {
+                    n: a.a.column(2).into_owned(),
+                    f: a.b.row(2).transpose(),
+                }
+            };
+            let di = 1.0 / Self::project(prismatic, &ui);
+            u[i] = tau[i] - Self::project(prismatic, &pa[i]);
+            us[i] = ui;
+            d_inv[i] = di;
+            if i > 0 {
+                let mut art = ia[i];
+                art.a -= ui.n * ui.n.transpose() * di;
+                art.b -= ui.n * ui.f.transpose() * di;
+                art.c -= ui.f * ui.f.transpose() * di;
+                let ui_scaled = u[i] * di;
+                let p = pa[i]
+                    + art.apply(&c[i])
+                    + Force {
+                        n: ui.n * ui_scaled,
+                        f: ui.f * ui_scaled,
+                    };
+                let up_i = art.to_parent(&x[i]);
+                ia[i - 1] += up_i;
+                let up_p = x[i].apply_transpose_force(&p);
+                pa[i - 1] += up_p;
+            }
+        }
+        let mut qdd = SVector::zeros();
+        let mut a = self.base_acceleration();
+        for i in 0..N {
+            a = x[i].apply_motion(&a) + c[i];
+            let ui = &us[i];
+            qdd[i] = (u[i] - (ui.n.dot(&a.w) + ui.f.dot(&a.v))) * d_inv[i];
+            a = a + Self::along(self.links[i].prismatic, qdd[i]);
+        }
+        qdd
+    }
+
+    /// Kinetic energy `½ q̇ᵀ M q̇` of the moving bodies (J).
+    pub fn kinetic_energy(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
+        let x = self.transforms(q);
+        let mut v = Motion::ZERO;
+        let mut e = 0.0;
+        for i in 0..N {
+            let l = &self.links[i];
+            v = x[i].apply_motion(&v) + Self::along(l.prismatic, qd[i]);
+            e += 0.5 * v.dot(&l.body.apply(&v));
+        }
+        e
+    }
+
+    /// Potential energy `−Σ m_i gᵀ c_i` of the moving bodies in the base frame (J).
+    pub fn potential_energy(&self, q: &SVector<f64, N>) -> f64 {
+        let x = self.transforms(q);
+        let mut to_base = Transform::IDENTITY;
+        let mut e = 0.0;
+        for (xi, link) in x.iter().zip(&self.links) {
+            to_base = xi.compose(&to_base);
+            let body = &link.body;
+            // World position of the body's centre of mass: r + Eᵀ c.
+            let com = to_base.r + to_base.e.tr_mul(&body.com());
+            e -= body.m * self.gravity.dot(&com);
+        }
+        e
+    }
+}

@@ -1,0 +1,353 @@
+//! Spatial algebra (Featherstone, *Rigid Body Dynamics Algorithms*, ch. 2), written once: motion
+//! and force vectors, the transform between two body frames, rigid-body and articulated inertias.
+//!
+//! Vectors are `(angular, linear)`. A [`Transform`] `X = rot(E)·xlt(r)` takes motion vectors from
+//! a parent frame to a child frame whose origin is at `r` (parent coordinates) and whose axes are
+//! the rows of `E`. Everything is 3×3 blocks, so no 6×6 product is ever formed.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// A spatial motion vector (velocity or acceleration): angular `w`, linear `v` at the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    pub w: Vector3<f64>,
+    pub v: Vector3<f64>,
+}
+
+/// A spatial force vector: moment `n` about the origin, force `f`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Force {
+    pub n: Vector3<f64>,
+    pub f: Vector3<f64>,
+}
+
+impl Motion {
+    pub const ZERO: Self = Self {
+        w: Vector3::new(0.0, 0.0, 0.0),
+        v: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    #[inline]
+    pub fn new(w: Vector3<f64>, v: Vector3<f64>) -> Self {
+        Self { w, v }
+    }
+
+    /// `self ×m m`: the derivative of motion `m` in a frame moving with `self`.
+    #[inline]
+    #[must_use]
+    pub fn cross_motion(&self, m: &Motion) -> Motion {
+        Motion {
+            w: self.w.cross(&m.w),
+            v: self.w.cross(&m.v) + self.v.cross(&m.w),
+        }
+    }
+
+    /// `self ×f f`: the derivative of force `f` in a frame moving with `self`.
+    #[inline]
+    pub fn cross_force(&self, f: &Force) -> Force {
+        Force {
+            n: self.w.cross(&f.n) + self.v.cross(&f.f),
+            f: self.w.cross(&f.f),
+        }
+    }
+
+    /// The power `self · f`.
+    #[inline]
+    pub fn dot(&self, f: &Force) -> f64 {
+        self.w.dot(&f.n) + self.v.dot(&f.f)
+    }
+}
+
+impl core::ops::Add for Motion {
+    type Output = Motion;
+    #[inline]
+    fn add(self, o: Motion) -> Motion {
+        Motion {
+            w: self.w + o.w,
+            v: self.v + o.v,
+        }
+    }
+}
+
+impl Force {
+    pub const ZERO: Self = Self {
+        n: Vector3::new(0.0, 0.0, 0.0),
+        f: Vector3::new(0.0, 0.0, 0.0),
+    };
+}
+
+impl core::ops::Add for Force {
+    type Output = Force;
+    #[inline]
+    fn add(self, o: Force) -> Force {
+        Force {
+            n: self.n + o.n,
+            f: self.f + o.f,
+        }
+    }
+}
+
+impl core::ops::AddAssign for Force {
+    #[inline]
+    fn add_assign(&mut self, o: Force) {
+        self.n += o.n;
+        self.f += o.f;
+    }
+}
+
+/// `X = rot(E)·xlt(r)`: parent-frame motion to child-frame motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    /// Rows are the child axes in parent coordinates (the transpose of the child's orientation).
+    pub e: Matrix3<f64>,
+    /// Child origin in parent coordinates.
+    pub r: Vector3<f64>,
+}
+
+impl Transform {
+    pub const IDENTITY: Self = Self {
+        e: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+        r: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// The transform to a child frame placed at `translation` with orientation `rotation`
+    /// (child axes as columns, parent coordinates), as a URDF `<origin>` gives it.
+    pub fn from_placement(rotation: &Matrix3<f64>, translation: &Vector3<f64>) -> Self {
+        Self {
+            e: rotation.transpose(),
+            r: *translation,
+        }
+    }
+
+    /// `X m`.
+    #[inline]
+    pub fn apply_motion(&self, m: &Motion) -> Motion {
+        Motion {
+            w: self.e * m.w,
+            v: self.e * (m.v - self.r.cross(&m.w)),
+        }
+    }
+
+    /// `Xᵀ f`: a child-frame force in parent coordinates.
+    #[inline]
+    pub fn apply_transpose_force(&self, f: &Force) -> Force {
+        let fp = self.e.tr_mul(&f.f);
+        Force {
+            n: self.e.tr_mul(&f.n) + self.r.cross(&fp),
+            f: fp,
+        }
+    }
+
+    /// `self ∘ inner`: first `inner` (grandparent → parent), then `self` (parent → child).
+    #[inline]
+    #[must_use]
+    pub fn compose(&self, inner: &Transform) -> Transform {
+        Transform {
+            e: self.e * inner.e,
+            r: inner.r + inner.e.tr_mul(&self.r),
+        }
+    }
+}
+
+/// A rigid body's spatial inertia about a frame's origin: mass `m`, first moment `h = m·c`
+/// and rotational inertia `i` about the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidInertia {
+    pub m: f64,
+    pub h: Vector3<f64>,
+    pub i: Matrix3<f64>,
+}
+
+impl RigidInertia {
+    pub const ZERO: Self = Self {
+        m: 0.0,
+        h: Vector3::new(0.0, 0.0, 0.0),
+        i: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    /// From the mass, the centre of mass `com` and the rotational inertia `i_com` about it.
+    pub fn from_com(m: f64, com: &Vector3<f64>, i_com: &Matrix3<f64>) -> Self {
+        let cx = com.cross_matrix();
+        Self {
+            m,
+            h: com * m,
+            // Parallel axis: I_o = I_c + m (|c|² 1 − c cᵀ) = I_c − m c× c×.
+            i: i_com - cx * cx * m,
+        }
+    }
+
+    /// `I m`.
+    #[inline]
+    pub fn apply(&self, m: &Motion) -> Force {
+        Force {
+            n: self.i * m.w + self.h.cross(&m.v),
+            f: m.v * self.m - self.h.cross(&m.w),
+        }
+    }
+
+    /// `Xᵀ I X`: this child-frame inertia expressed in the parent frame.
+    #[must_use]
+    pub fn to_parent(&self, x: &Transform) -> RigidInertia {
+        let h_rot = x.e.tr_mul(&self.h);
+        let i_rot = x.e.tr_mul(&self.i) * x.e;
+        let h = h_rot + x.r * self.m;
+        let rx = x.r.cross_matrix();
+        RigidInertia {
+            m: self.m,
+            h,
+            i: i_rot - rx * h_rot.cross_matrix() - h.cross_matrix() * rx,
+        }
+    }
+
+    /// The articulated-inertia form `[[i, h×], [h×ᵀ, m 1]]`.
+    #[inline]
+    pub fn articulated(&self) -> ArticulatedInertia {
+        let hx = self.h.cross_matrix();
+        ArticulatedInertia {
+            a: self.i,
+            b: hx,
+            c: Matrix3::from_diagonal_element(self.m),
+        }
+    }
+
+    /// Centre of mass (undefined for a massless body: the origin is returned).
+    pub fn com(&self) -> Vector3<f64> {
+        if self.m > 0.0 {
+            self.h / self.m
+        } else {
+            Vector3::zeros()
+        }
+    }
+}
+
+impl core::ops::Add for RigidInertia {
+    type Output = RigidInertia;
+    #[inline]
+    fn add(self, o: RigidInertia) -> RigidInertia {
+        RigidInertia {
+            m: self.m + o.m,
+            h: self.h + o.h,
+            i: self.i + o.i,
+        }
+    }
+}
+
+/// A symmetric 6×6 inertia `[[a, b], [bᵀ, c]]` (a and c symmetric), as the articulated-body
+/// algorithm accumulates it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArticulatedInertia {
+    pub a: Matrix3<f64>,
+    pub b: Matrix3<f64>,
+    pub c: Matrix3<f64>,
+}
+
+impl ArticulatedInertia {
+    /// `I m`.
+    #[inline]
+    pub fn apply(&self, m: &Motion) -> Force {
+        Force {
+            n: self.a * m.w + self.b * m.v,
+            f: self.b.tr_mul(&m.w) + self.c * m.v,
+        }
+    }
+
+    /// `Xᵀ I X`: this child-frame inertia expressed in the parent frame.
+    #[inline]
+    #[must_use]
+    pub fn to_parent(&self, x: &Transform) -> ArticulatedInertia {
+        // Rotate, then shift by xlt(r): with P = r×,
+        // a' = a + P bᵀ − b P − P c P,  b' = b + P c,  c' = c.
+        let a = x.e.tr_mul(&self.a) * x.e;
+        let b = x.e.tr_mul(&self.b) * x.e;
+        let c = x.e.tr_mul(&self.c) * x.e;
+        let p = x.r.cross_matrix();
+        let pc = p * c;
+        let pbt = p * b.transpose();
+        ArticulatedInertia {
+            a: a + pbt + pbt.transpose() - pc * p,
+            b: b + pc,
+            c,
+        }
+    }
+}
+
+impl core::ops::AddAssign for ArticulatedInertia {
+    #[inline]
+    fn add_assign(&mut self, o: ArticulatedInertia) {
+        self.a += o.a;
+        self.b += o.b;
+        self.c += o.c;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix6, Rotation3, Vector6};
+
+    fn x6(x: &Transform) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&x.e);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&x.e);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-x.e * x.r.cross_matrix()));
+        m
+    }
+
+    fn sample() -> (Transform, RigidInertia) {
+        let rot = Rotation3::from_euler_angles(0.3, -1.1, 2.0);
+        let x = Transform::from_placement(rot.matrix(), &Vector3::new(0.2, -0.4, 0.7));
+        let i = Matrix3::new(0.3, 0.01, -0.02, 0.01, 0.2, 0.03, -0.02, 0.03, 0.25);
+        (x, RigidInertia::from_com(2.5, &Vector3::new(0.05, -0.1, 0.2), &i))
+    }
+
+    fn i6(a: &ArticulatedInertia) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&a.a);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&a.b);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&a.b.transpose());
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&a.c);
+        m
+    }
+
+    #[test]
+    fn block_forms_equal_the_6x6_matrices() {
+        let (x, inertia) = sample();
+        let m = Motion::new(Vector3::new(0.1, -2.0, 0.5), Vector3::new(1.0, 0.3, -0.7));
+        let f = Force {
+            n: Vector3::new(-0.4, 0.9, 1.5),
+            f: Vector3::new(2.0, -1.0, 0.25),
+        };
+        let mv = Vector6::new(m.w.x, m.w.y, m.w.z, m.v.x, m.v.y, m.v.z);
+        let fv = Vector6::new(f.n.x, f.n.y, f.n.z, f.f.x, f.f.y, f.f.z);
+        let xm = x.apply_motion(&m);
+        let want = x6(&x) * mv;
+        assert!((Vector6::new(xm.w.x, xm.w.y, xm.w.z, xm.v.x, xm.v.y, xm.v.z) - want).norm() < 1e-14);
+        let xf = x.apply_transpose_force(&f);
+        let want = x6(&x).transpose() * fv;
+        assert!((Vector6::new(xf.n.x, xf.n.y, xf.n.z, xf.f.x, xf.f.y, xf.f.z) - want).norm() < 1e-14);
+        // Rigid and articulated transforms agree with X^T I X.
+        let big = i6(&inertia.articulated());
+        let want = x6(&x).transpose() * big * x6(&x);
+        assert!((i6(&inertia.to_parent(&x).articulated()) - want).norm() < 1e-13);
+        assert!((i6(&inertia.articulated().to_parent(&x)) - want).norm() < 1e-13);
+        // I·m agrees in both forms.
+        let a = inertia.apply(&m);
+        let b = inertia.articulated().apply(&m);
+        assert!((a.n - b.n).norm() + (a.f - b.f).norm() < 1e-14);
+        // Composition: (X2 ∘ X1) m = X2 (X1 m).
+        let x2 = Transform::from_placement(Rotation3::from_euler_angles(-0.5, 0.2, 0.1).matrix(), &Vector3::new(0.0, 0.3, -0.1));
+        let c = x2.compose(&x).apply_motion(&m);
+        let d = x2.apply_motion(&x.apply_motion(&m));
+        assert!((c.w - d.w).norm() + (c.v - d.v).norm() < 1e-14);
+    }
+
+    #[test]
+    fn kinetic_energy_is_frame_independent() {
+        let (x, inertia) = sample();
+        let m = Motion::new(Vector3::new(0.1, -2.0, 0.5), Vector3::new(1.0, 0.3, -0.7));
+        let child = x.apply_motion(&m);
+        let e_child = child.dot(&inertia.apply(&child));
+        let e_parent = m.dot(&inertia.to_parent(&x).apply(&m));
+        assert!((e_child - e_parent).abs() < 1e-13 * e_child.abs());
+    }
+}
