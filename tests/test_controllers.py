@@ -102,12 +102,12 @@ def test_mismatched_lengths_name_the_parameter():
     assert info.value.parameter == "xi_s"
     with pytest.raises(ParameterError, match="`m_bar` has 2 values but `joints` says 3"):
         Proposed(m_bar=[0.01, 0.01], joints=3)
-    with pytest.raises(ParameterError, match=r"`joints` = 7: must be 1 to 6"):
-        Proposed(joints=7)
+    with pytest.raises(ParameterError, match=r"`joints` = 8: must be 1 to 7"):
+        Proposed(joints=8)
     with pytest.raises(ParameterError, match=r"`joints` = 0"):
         RLTDE(joints=0)
-    with pytest.raises(ParameterError, match=r"`m_bar` has 7 values"):
-        Proposed(m_bar=[0.01] * 7)
+    with pytest.raises(ParameterError, match=r"`m_bar` has 8 values"):
+        Proposed(m_bar=[0.01] * 8)
 
 
 def test_bad_values_name_parameter_value_and_rule():

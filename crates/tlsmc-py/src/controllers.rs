@@ -62,7 +62,7 @@ param_table!(
 );
 
 joints_enum!(
-    /// One of the four controllers with 1 to 6 joints.
+    /// One of the four controllers with 1 to 7 joints.
     DynController,
     AnyController
 );

@@ -8,14 +8,14 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
 use crate::errors;
 
-/// The joint counts the Python classes support (a 6-DOF arm is the paper's robot).
-pub const MAX_JOINTS: usize = 6;
+/// The joint counts the Python classes support (7: the Panda and the iiwa; the paper's robot has 6).
+pub const MAX_JOINTS: usize = 7;
 
 /// An enum with one variant per supported joint count over a const-generic core type.
 macro_rules! joints_enum {
     ($(#[$m:meta])* $name:ident, $core:ident) => {
         $(#[$m])*
-        // One value per Python object, never moved in a loop: boxing the six-joint variant would
+        // One value per Python object, never moved in a loop: boxing the seven-joint variant would
         // only add an indirection to every step.
         #[allow(clippy::large_enum_variant)]
         #[derive(Clone, Debug)]
@@ -26,6 +26,7 @@ macro_rules! joints_enum {
             J4($core<4>),
             J5($core<5>),
             J6($core<6>),
+            J7($core<7>),
         }
 
         impl $name {
@@ -38,6 +39,7 @@ macro_rules! joints_enum {
                     Self::J4(_) => 4,
                     Self::J5(_) => 5,
                     Self::J6(_) => 6,
+                    Self::J7(_) => 7,
                 }
             }
         }
@@ -78,6 +80,12 @@ macro_rules! joints_enum {
         impl $crate::convert::Pick<$core<6>> for $name {
             fn pick(&self) -> Option<&$core<6>> { if let Self::J6(x) = self { Some(x) } else { None } }
         }
+        impl From<$core<7>> for $name {
+            fn from(x: $core<7>) -> Self { Self::J7(x) }
+        }
+        impl $crate::convert::Pick<$core<7>> for $name {
+            fn pick(&self) -> Option<&$core<7>> { if let Self::J7(x) = self { Some(x) } else { None } }
+        }
     };
 }
 
@@ -88,7 +96,7 @@ pub trait Pick<T> {
 pub(crate) use joints_enum;
 
 /// `dispatch!(Enum, value, x => body)`: runs `body` with `x` bound to the inner value, whatever
-/// the joint count (the body is monomorphised six times).
+/// the joint count (the body is monomorphised seven times).
 macro_rules! dispatch {
     ($name:ident, $e:expr, $x:ident => $body:expr) => {
         match $e {
@@ -98,6 +106,7 @@ macro_rules! dispatch {
             $name::J4($x) => $body,
             $name::J5($x) => $body,
             $name::J6($x) => $body,
+            $name::J7($x) => $body,
         }
     };
 }
@@ -114,6 +123,7 @@ macro_rules! build_joints {
             4 => Ok($name::J4($f::<4>($($arg),*)?)),
             5 => Ok($name::J5($f::<5>($($arg),*)?)),
             6 => Ok($name::J6($f::<6>($($arg),*)?)),
+            7 => Ok($name::J7($f::<7>($($arg),*)?)),
             n => Err($crate::convert::bad_joint_count(n)),
         }
     };

@@ -39,7 +39,7 @@ macro_rules! on_scenario {
 }
 
 joints_enum!(
-    /// A run's record with 1 to 6 joints.
+    /// A run's record with 1 to 7 joints.
     DynRecord,
     Record
 );

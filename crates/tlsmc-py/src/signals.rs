@@ -1,5 +1,5 @@
 //! What goes around a controller in a run: the reference (`Sinusoid`), the disturbance
-//! (`PulseTrain`) and the measurement (`Sensor`), each for 1 to 6 joints.
+//! (`PulseTrain`) and the measurement (`Sensor`), each for 1 to 7 joints.
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
