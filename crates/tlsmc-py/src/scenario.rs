@@ -3,7 +3,7 @@
 
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -13,6 +13,7 @@ use tlsmc_core::reference::Sinusoid;
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
+use tlsmc_core::controller::Controller;
 use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
 
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
@@ -504,6 +505,15 @@ impl PyRecord {
         dispatch!(DynRecord, &self.inner, r => r.len())
     }
 
+    /// A record of a run driven from Python (a `MujocoPlant` loop): `signals` holds `t`
+    /// (shape `(samples,)`), every name of `SIGNALS` and each of the controller's gains (shape
+    /// `(samples, joints)`). The controller gives the name, joint count and gain names.
+    #[staticmethod]
+    fn from_signals(controller: PyRef<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let inner: DynRecord = dispatch!(DynController, &controller.inner, c => record_from(c, signals)?.into());
+        Ok(Self { inner })
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "<Record of {}: {} samples, {} joints>",
@@ -545,4 +555,48 @@ pub fn long_run(duration: f64, seed: u64) -> PyResult<PyScenario> {
     Ok(PyScenario {
         inner: DynScenario::JointOne(core_scenario::long_run(duration, seed).py()?),
     })
+}
+
+/// One signal of `signals` as rows of `N` values; it must have shape `(samples, N)`.
+fn rows<const N: usize>(signals: &Bound<'_, PyDict>, name: &str, samples: usize) -> PyResult<Vec<SVector<f64, N>>> {
+    let obj = signals
+        .get_item(name)?
+        .ok_or_else(|| errors::parameter("signals", format!("parameter `signals` has no `{name}`")))?;
+    let a: PyReadonlyArray2<'_, f64> = obj
+        .extract()
+        .map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
+    let v = a.as_array();
+    if v.shape() != [samples, N] {
+        return Err(errors::parameter(
+            "signals",
+            format!("signal `{name}` has shape {:?}: must be ({samples}, {N})", v.shape()),
+        ));
+    }
+    Ok(v.rows().into_iter().map(|r| SVector::from_iterator(r.iter().copied())).collect())
+}
+
+/// A record of `c`'s kind from arrays recorded outside the core's simulator.
+fn record_from<const N: usize>(c: &AnyController<N>, signals: &Bound<'_, PyDict>) -> PyResult<Record<N>> {
+    let t_obj = signals
+        .get_item("t")?
+        .ok_or_else(|| errors::parameter("signals", "parameter `signals` has no `t`"))?;
+    let t: PyReadonlyArray1<'_, f64> = t_obj
+        .extract()
+        .map_err(|_| errors::wrong_type("t", "a 1-D float64 array", &t_obj))?;
+    let mut r = Record::empty(c.name());
+    r.gain_names = c.gain_names();
+    r.t = t.as_array().to_vec();
+    let n = r.t.len();
+    r.theta = rows(signals, "theta", n)?;
+    r.theta_dot = rows(signals, "theta_dot", n)?;
+    r.theta_measured = rows(signals, "theta_measured", n)?;
+    r.theta_dot_measured = rows(signals, "theta_dot_measured", n)?;
+    r.theta_d = rows(signals, "theta_d", n)?;
+    r.e = rows(signals, "e", n)?;
+    r.tau = rows(signals, "tau", n)?;
+    r.tau_d = rows(signals, "tau_d", n)?;
+    r.s = rows(signals, "s", n)?;
+    r.tde = rows(signals, "tde", n)?;
+    r.gains = c.gain_names().iter().map(|g| rows(signals, g, n)).collect::<PyResult<_>>()?;
+    Ok(r)
 }

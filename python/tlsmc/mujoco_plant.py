@@ -1,0 +1,277 @@
+"""MuJoCo as a plant: a model file stepped by MuJoCo at the substep rate with the controller's
+torque held over each sample, and the Python sample loop that runs a scenario against it.
+
+MuJoCo is the optional extra ``tlsmc[mujoco]``; it is imported when a :class:`MujocoPlant` is
+made, never by ``import tlsmc``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tlsmc import _tlsmc
+from tlsmc._tlsmc import DivergedError, InputError, ParameterError, TlsmcError
+
+__all__ = ["MujocoPlant", "run_loop"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError as e:  # pragma: no cover - the dev extra installs it
+        raise ImportError("tlsmc.MujocoPlant needs MuJoCo's Python bindings: pip install 'tlsmc[mujoco]'") from e
+    return mujoco
+
+
+def _error(
+    cls: type[TlsmcError],
+    message: str,
+    *,
+    parameter: str | None = None,
+    joint: int | None = None,
+    value: float | None = None,
+    rule: str | None = None,
+    t: float | None = None,
+) -> TlsmcError:
+    """An exception carrying the same details as the ones the Rust bindings raise."""
+    err = cls(message)
+    err.parameter, err.joint, err.value, err.rule, err.t = parameter, joint, value, rule, t
+    return err
+
+
+class MujocoPlant:
+    """A serial arm simulated by MuJoCo, used like the built-in plants.
+
+    Every joint of the model must be a hinge or a slide (one degree of freedom each); their
+    order in the file is the joint order. The controller's torque goes in as generalised force
+    (``qfrc_applied``), so actuators in the file are left at zero control. MuJoCo's own
+    integrator, joint damping, armature, friction loss, joint limits and contacts all act: that
+    is the point of this backend.
+
+    Parameters
+    ----------
+    path : str or path-like
+        An MJCF file (or a URDF, which MuJoCo also compiles).
+    gravity : sequence of 3 floats, optional
+        Replaces the model's gravity (m/s²).
+
+    Attributes
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+        MuJoCo's model and state (``data`` is overwritten by every call).
+    joint_names : tuple of str
+    tau_max : numpy.ndarray
+        Per-joint torque limit from the file: a motor actuator's ``ctrlrange`` times its gear,
+        else the joint's ``actuatorfrcrange``, else ``inf``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, gravity: Sequence[float] | None = None) -> None:
+        mj = _mujoco()
+        self.path = Path(path)
+        try:
+            model = mj.MjModel.from_xml_path(str(self.path))
+        except ValueError as e:
+            raise _error(
+                ParameterError, f"{self.path}: MuJoCo cannot compile the model: {e}", parameter="path"
+            ) from None
+        names = []
+        for j in range(model.njnt):
+            name = mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) or f"joint {j}"
+            if int(model.jnt_type[j]) not in (int(mj.mjtJoint.mjJNT_HINGE), int(mj.mjtJoint.mjJNT_SLIDE)):
+                raise _error(
+                    ParameterError,
+                    f"{self.path}: joint {name!r}: must be a hinge or a slide (a serial arm on a fixed base)",
+                    parameter="path",
+                    rule="hinge or slide joints only",
+                )
+            names.append(name)
+        if not 1 <= model.nv <= _tlsmc.MAX_JOINTS:
+            raise _error(
+                ParameterError,
+                f"{self.path}: has {model.nv} joints: must be 1 to {_tlsmc.MAX_JOINTS}",
+                parameter="path",
+                rule=f"1 to {_tlsmc.MAX_JOINTS} joints",
+            )
+        if gravity is not None:
+            g = np.asarray(gravity, dtype=float)
+            if g.shape != (3,) or not np.all(np.isfinite(g)):
+                raise _error(ParameterError, "parameter `gravity`: must be 3 finite numbers", parameter="gravity")
+            model.opt.gravity[:] = g
+        self.model = model
+        self.data = mj.MjData(model)
+        self.joint_names: tuple[str, ...] = tuple(names)
+        self.tau_max: FloatArray = self._limits(mj)
+        self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
+        self._step = mj.mj_step
+        self._forward = mj.mj_forward
+
+    def _limits(self, mj: Any) -> FloatArray:
+        m = self.model
+        out = np.full(m.nv, math.inf)
+        for j in range(m.njnt):
+            if m.jnt_actfrclimited[j]:
+                out[m.jnt_dofadr[j]] = max(abs(m.jnt_actfrcrange[j, 0]), abs(m.jnt_actfrcrange[j, 1]))
+        for a in range(m.nu):
+            if int(m.actuator_trntype[a]) != int(mj.mjtTrn.mjTRN_JOINT) or not m.actuator_ctrllimited[a]:
+                continue
+            dof = m.jnt_dofadr[m.actuator_trnid[a, 0]]
+            out[dof] = max(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(m.actuator_gear[a, 0])
+        return out
+
+    def __repr__(self) -> str:
+        return f"MujocoPlant({str(self.path)!r}, joints={self.joints})"
+
+    @property
+    def joints(self) -> int:
+        return int(self.model.nv)
+
+    def _vector(self, name: str, v: Any) -> FloatArray:
+        a = np.asarray(v, dtype=float)
+        if a.shape != (self.joints,):
+            raise _error(
+                InputError,
+                f"input `{name}` has shape {a.shape}: must have one value per joint ({self.joints})",
+                parameter=name,
+            )
+        if not np.all(np.isfinite(a)):
+            i = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise _error(
+                InputError, f"input `{name}[{i}]` = {a[i]}: must be finite", parameter=name, joint=i, value=float(a[i])
+            )
+        return a
+
+    def _set(self, theta: Any, theta_dot: Any) -> None:
+        d = self.data
+        d.qpos[:] = self._vector("theta", theta)
+        d.qvel[:] = self._vector("theta_dot", theta_dot)
+        d.ctrl[:] = 0.0
+        d.act[:] = 0.0
+
+    def acceleration(self, theta: Any, theta_dot: Any, tau: Any, tau_d: Any = None) -> FloatArray:
+        """The joint accelerations MuJoCo computes at this state under ``tau + tau_d`` (rad/s²)."""
+        self._set(theta, theta_dot)
+        force = self._vector("tau", tau)
+        if tau_d is not None:
+            force = force + self._vector("tau_d", tau_d)
+        self.data.qfrc_applied[:] = force
+        self._forward(self.model, self.data)
+        out: FloatArray = self.data.qacc.copy()
+        return out
+
+    def step(
+        self,
+        theta: Any,
+        theta_dot: Any,
+        tau: Any,
+        t: float,
+        h: float,
+        substeps: int = 1,
+        disturbance: _tlsmc.PulseTrain | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """``substeps`` MuJoCo steps of length ``h`` from ``t`` with ``tau`` held (zero-order
+        hold), the same call signature as :meth:`tlsmc.TwoLink.step`. The disturbance, if any,
+        is evaluated at the start of each substep (MuJoCo holds applied forces over a step).
+
+        Raises
+        ------
+        DivergedError
+            If MuJoCo found the accelerations not finite or too large (it would otherwise
+            reset the state silently) or the state left the finite numbers.
+        """
+        if not (math.isfinite(h) and h > 0):
+            raise _error(ParameterError, f"parameter `h` = {h}: must be finite and > 0", parameter="h", value=h)
+        if not math.isfinite(t):
+            raise _error(InputError, f"input `t` = {t}: must be finite", parameter="t", value=t)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise _error(ParameterError, f"parameter `substeps` = {substeps!r}: must be an integer >= 1")
+        m, d = self.model, self.data
+        self._set(theta, theta_dot)
+        force = self._vector("tau", tau)
+        m.opt.timestep = h
+        warnings = int(d.warning[self._badqacc].number)
+        for i in range(substeps):
+            ti = t + i * h
+            d.time = ti
+            d.qfrc_applied[:] = force if disturbance is None else force + disturbance.at(ti)
+            self._step(m, d)
+            if int(d.warning[self._badqacc].number) != warnings or not (
+                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+            ):
+                raise _error(
+                    DivergedError,
+                    f"simulation diverged at t = {ti + h:.6g} s: MuJoCo found the accelerations not finite",
+                    parameter="theta_dot",
+                    t=ti + h,
+                )
+        return d.qpos.copy(), d.qvel.copy()
+
+
+def run_loop(
+    raw: _tlsmc.Scenario,
+    plant: Any,
+    kind: str,
+    progress: Callable[[int, int], object] | None = None,
+) -> _tlsmc.Record:
+    """Runs controller ``kind`` of scenario ``raw`` against ``plant`` one sample at a time in
+    Python, with the same protocol as the core's simulator: measure, reference, controller step
+    (in Rust), actuator limit, record, then the plant's ``step`` over one sample with the torque
+    held. ``progress(done, total)`` is called every 1000 samples.
+
+    Raises
+    ------
+    DivergedError, NumericalError, InputError
+        As a Rust run does; ``err.record`` holds the samples recorded before the error.
+    """
+    if plant.joints != raw.joints:
+        raise ParameterError(f"parameter `plant` has {plant.joints} joints: must match the scenario's {raw.joints}")
+    ctrl = raw.controller(kind)
+    sensor = raw.sensor()
+    ref = raw.reference
+    dist = raw.disturbance
+    ts, sub = raw.ts, raw.substeps
+    h = ts / sub
+    tau_max = raw.tau_max
+    theta, theta_dot = raw.theta0, raw.theta_dot0
+    n = raw.samples
+    names = ("theta", "theta_dot", "theta_measured", "theta_dot_measured", "theta_d", "e", "tau", "tau_d", "s", "tde")
+    gain_names = list(ctrl.gain_names)
+    cols: dict[str, FloatArray] = {k: np.empty((n, raw.joints)) for k in (*names, *gain_names)}
+    t_col = np.arange(n) * ts
+    done = 0
+
+    def record() -> _tlsmc.Record:
+        signals = {k: v[:done] for k, v in cols.items()}
+        signals["t"] = t_col[:done]
+        return _tlsmc.Record.from_signals(ctrl, signals)
+
+    try:
+        for k in range(n):
+            t = k * ts
+            y, y_dot = sensor.measure(theta, theta_dot)
+            rd, rd_dot, rd_ddot = ref.at(t)
+            command = ctrl.step(t, y, y_dot, rd, rd_dot, rd_ddot)
+            tau = np.clip(command, -tau_max, tau_max)
+            if not np.array_equal(tau, command):
+                ctrl.set_applied_torque(tau)
+            row = (theta, theta_dot, y, y_dot, rd, theta - rd, tau, dist.at(t), ctrl.s, ctrl.tde)
+            for name, v in zip(names, row, strict=True):
+                cols[name][k] = v
+            for g, v in ctrl.gains.items():
+                cols[g][k] = v
+            done = k + 1
+            theta, theta_dot = plant.step(theta, theta_dot, tau, t, h, sub, dist)
+            if progress is not None and done % 1000 == 0:
+                progress(done, n)
+    except TlsmcError as e:
+        e.record = record()
+        raise
+    return record()
