@@ -226,6 +226,25 @@ impl From<CoreError> for PyErr {
                         ..Details::default()
                     },
                 ),
+                Error::InvalidModel { joint: j, name, value, rule } => raise(
+                    parameter_error(py),
+                    message,
+                    &Details {
+                        parameter: Some(name),
+                        joint: Some(j),
+                        value: Some(value),
+                        rule: Some(rule),
+                        t: None,
+                    },
+                ),
+                Error::JointCount { .. } => raise(
+                    parameter_error(py),
+                    message,
+                    &Details {
+                        parameter: Some("joints"),
+                        ..Details::default()
+                    },
+                ),
                 // The core's enum is non-exhaustive: a variant added later still arrives as a
                 // TlsmcError with the core's message.
                 _ => raise(tlsmc_error(py), message, &Details::default()),

@@ -3,6 +3,7 @@
 //! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
 //! target of tlsmc-rt), errors.
 
+mod arm;
 mod controllers;
 mod convert;
 mod errors;
@@ -18,6 +19,8 @@ use pyo3::prelude::*;
 mod _tlsmc {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use crate::arm::PyArm;
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
     #[pymodule_export]

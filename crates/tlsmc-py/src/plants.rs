@@ -37,7 +37,7 @@ macro_rules! plain_dict {
 /// `substeps` RK4 steps of length `h` from `t` with `tau` held, as the simulation does between
 /// two samples; the disturbance (if any) is evaluated at every stage.
 #[allow(clippy::too_many_arguments)]
-fn integrate<'py, const N: usize, P: Plant<N>>(
+pub(crate) fn integrate<'py, const N: usize, P: Plant<N>>(
     py: Python<'py>,
     plant: &P,
     theta: &Bound<'py, PyAny>,
@@ -155,7 +155,7 @@ impl PyTwoLink {
     }
 }
 
-fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
+pub(crate) fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
     errors::parameter(
         "disturbance",
         format!("parameter `disturbance` has {got} joints: must match the plant's {want}"),

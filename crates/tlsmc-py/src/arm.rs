@@ -1,0 +1,374 @@
+//! `Arm`: any serial arm (from a URDF file or a list of joints) as a Python plant, with the
+//! core's rigid-body algorithms (mass matrix, nonlinear effects, inverse and forward dynamics).
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
+use tlsmc_core::{Arm, ArmOptions, Payload};
+
+use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Pair, MAX_JOINTS};
+use crate::errors::{self, CoreResult};
+use crate::plants::integrate;
+use crate::signals::PyPulseTrain;
+
+joints_enum!(
+    /// An arm with 1 to 7 joints.
+    DynArm,
+    Arm
+);
+
+/// A serial arm on a fixed base: `M(θ)θ̈ + C(θ, θ̇)θ̇ + g(θ) + bθ̇ + Fc·tanh(θ̇/ω_c) + τ_d = sat(τ)`.
+#[pyclass(module = "tlsmc._tlsmc", name = "Arm", frozen)]
+#[derive(Clone, Debug)]
+pub struct PyArm {
+    pub inner: DynArm,
+    pub names: Vec<String>,
+    /// Where the model came from (a file path), for messages and `repr`.
+    pub source: String,
+}
+
+fn float(d: &Bound<'_, PyDict>, key: &str, where_: &str, default: Option<f64>) -> PyResult<f64> {
+    match d.get_item(key)? {
+        None => default.ok_or_else(|| errors::parameter(key, format!("{where_}: `{key}` is required"))),
+        Some(v) => v
+            .extract::<f64>()
+            .map_err(|_| errors::parameter(key, format!("{where_}: `{key}` must be a number"))),
+    }
+}
+
+fn vec3(d: &Bound<'_, PyDict>, key: &str, where_: &str, default: [f64; 3]) -> PyResult<Vector3<f64>> {
+    match d.get_item(key)? {
+        None => Ok(Vector3::from(default)),
+        Some(v) => v
+            .extract::<[f64; 3]>()
+            .map(Vector3::from)
+            .map_err(|_| errors::parameter(key, format!("{where_}: `{key}` must be 3 numbers"))),
+    }
+}
+
+fn mat3(obj: &Bound<'_, PyAny>, key: &str, where_: &str) -> PyResult<Matrix3<f64>> {
+    let rows: [[f64; 3]; 3] = obj
+        .extract()
+        .map_err(|_| errors::parameter(key, format!("{where_}: `{key}` must be a 3×3 matrix (3 rows of 3 numbers)")))?;
+    Ok(Matrix3::from_fn(|i, j| rows[i][j]))
+}
+
+/// Mass properties from `mass`, `com` and `inertia` (3×3 about the centre of mass; default 0).
+fn inertia(d: &Bound<'_, PyDict>, where_: &str) -> PyResult<Inertia> {
+    let inertia = match d.get_item("inertia")? {
+        None => Matrix3::zeros(),
+        Some(v) => mat3(&v, "inertia", where_)?,
+    };
+    Ok(Inertia {
+        mass: float(d, "mass", where_, Some(0.0))?,
+        com: vec3(d, "com", where_, [0.0; 3])?,
+        inertia,
+    })
+}
+
+/// A frame from `xyz` and either `rpy` (URDF's fixed-axis roll, pitch, yaw) or `rotation` (3×3).
+fn placement(d: &Bound<'_, PyDict>, where_: &str) -> PyResult<Placement> {
+    let xyz = vec3(d, "xyz", where_, [0.0; 3])?;
+    match (d.get_item("rpy")?, d.get_item("rotation")?) {
+        (Some(_), Some(_)) => Err(errors::parameter("rpy", format!("{where_}: give `rpy` or `rotation`, not both"))),
+        (None, Some(r)) => Ok(Placement::new(mat3(&r, "rotation", where_)?, xyz)),
+        (rpy, None) => {
+            let rpy = match rpy {
+                None => [0.0; 3],
+                Some(v) => v
+                    .extract::<[f64; 3]>()
+                    .map_err(|_| errors::parameter("rpy", format!("{where_}: `rpy` must be 3 numbers")))?,
+            };
+            Ok(Placement::from_xyz_rpy(xyz.into(), rpy))
+        }
+    }
+}
+
+const JOINT_KEYS: &[&str] = &[
+    "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower",
+    "upper", "velocity",
+];
+
+fn check_keys(d: &Bound<'_, PyDict>, allowed: &[&str], where_: &str) -> PyResult<()> {
+    for k in d.keys() {
+        let k: String = k.extract()?;
+        if !allowed.contains(&k.as_str()) {
+            return Err(errors::parameter(
+                &k,
+                format!("{where_}: unknown key `{k}` (allowed: {})", allowed.join(", ")),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn joint_spec(i: usize, d: &Bound<'_, PyDict>) -> PyResult<JointSpec> {
+    let where_ = format!("joints[{i}]");
+    check_keys(d, JOINT_KEYS, &where_)?;
+    let name = match d.get_item("name")? {
+        None => format!("joint{}", i + 1),
+        Some(v) => v.extract::<String>().map_err(|_| errors::parameter("name", format!("{where_}: `name` must be a string")))?,
+    };
+    let kind = match d.get_item("type")? {
+        None => JointKind::Revolute,
+        Some(v) => match v.extract::<String>().as_deref() {
+            Ok("revolute" | "continuous") => JointKind::Revolute,
+            Ok("prismatic") => JointKind::Prismatic,
+            _ => {
+                return Err(errors::parameter(
+                    "type",
+                    format!("{where_}: `type` must be \"revolute\", \"continuous\" or \"prismatic\""),
+                ))
+            }
+        },
+    };
+    let inf = f64::INFINITY;
+    Ok(JointSpec {
+        name,
+        kind,
+        axis: vec3(d, "axis", &where_, [0.0, 0.0, 1.0])?,
+        placement: placement(d, &where_)?,
+        body: inertia(d, &where_)?,
+        damping: float(d, "damping", &where_, Some(0.0))?,
+        friction: float(d, "friction", &where_, Some(0.0))?,
+        effort: float(d, "effort", &where_, Some(inf))?,
+        lower: float(d, "lower", &where_, Some(-inf))?,
+        upper: float(d, "upper", &where_, Some(inf))?,
+        velocity: float(d, "velocity", &where_, Some(inf))?,
+    })
+}
+
+/// The payload option: `{"mass", "com", "inertia", "t_on"}` in the tip frame.
+fn payload(obj: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Payload>> {
+    let Some(d) = obj else { return Ok(None) };
+    check_keys(d, &["mass", "com", "inertia", "t_on"], "payload")?;
+    Ok(Some(Payload {
+        inertia: inertia(d, "payload")?,
+        t_on: float(d, "t_on", "payload", Some(f64::NEG_INFINITY))?,
+    }))
+}
+
+fn options(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velocity: f64) -> PyResult<ArmOptions> {
+    if gravity.iter().any(|g| !g.is_finite()) {
+        return Err(errors::parameter("gravity", "parameter `gravity`: must be 3 finite numbers"));
+    }
+    Ok(ArmOptions {
+        gravity: Vector3::from(gravity),
+        payload: payload(payload_)?,
+        coulomb_velocity,
+    })
+}
+
+fn new_arm<const N: usize>(spec: &ChainSpec, options: ArmOptions) -> PyResult<Arm<N>> {
+    Arm::<N>::new(spec, options).py()
+}
+
+impl PyArm {
+    /// Builds the arm of `spec`; `source` names it in errors.
+    pub fn build(spec: &ChainSpec, options: ArmOptions, source: String) -> PyResult<Self> {
+        let n = spec.len();
+        if !(1..=MAX_JOINTS).contains(&n) {
+            return Err(errors::parameter(
+                "joints",
+                format!("{source}: the chain has {n} moving joints: must be 1 to {MAX_JOINTS}"),
+            ));
+        }
+        // A closure, so that the `?` inside `build_joints!` stops here and the error gets its source.
+        let inner = (|| build_joints!(DynArm, n, new_arm(spec, options)))().map_err(|e: PyErr| {
+            Python::attach(|py| {
+                let msg = format!("{source}: {}", e.value(py));
+                let err = PyErr::from_type(e.get_type(py), msg);
+                for attr in ["parameter", "joint", "value", "rule"] {
+                    if let Ok(v) = e.value(py).getattr(attr) {
+                        let _ = err.value(py).setattr(attr, v);
+                    }
+                }
+                err
+            })
+        })?;
+        Ok(Self {
+            inner,
+            names: spec.joints.iter().map(|j| j.name.clone()).collect(),
+            source,
+        })
+    }
+}
+
+fn matrix<'py, const N: usize>(py: Python<'py>, m: &SMatrix<f64, N, N>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((N, N), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+fn finite<const N: usize>(name: &str, v: &SVector<f64, N>) -> PyResult<()> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(errors::input(name, format!("input `{name}[{i}]` = {}: must be finite", v[i]))),
+        None => Ok(()),
+    }
+}
+
+/// One per-joint input, checked finite.
+fn vin<const N: usize>(name: &'static str, obj: &Bound<'_, PyAny>) -> PyResult<SVector<f64, N>> {
+    let v = input_vec::<N>(name, obj)?;
+    finite(name, &v)?;
+    Ok(v)
+}
+
+#[pymethods]
+impl PyArm {
+    /// An arm from a list of joints, base to tip: each a dict with `name`, `type` ("revolute",
+    /// "continuous" or "prismatic"), `axis`, the joint frame in the previous body's frame
+    /// (`xyz` and `rpy` or `rotation`), the body it moves in the joint frame (`mass`, `com`,
+    /// `inertia` about the centre of mass), and `damping`, `friction`, `effort`, `lower`,
+    /// `upper`, `velocity`. `tip` places the payload frame in the last joint's frame.
+    #[new]
+    #[pyo3(signature = (joints, *, tip = None, gravity = [0.0, 0.0, -9.81], payload = None, coulomb_velocity = 0.01))]
+    fn new(
+        joints: Vec<Bound<'_, PyDict>>,
+        tip: Option<&Bound<'_, PyDict>>,
+        gravity: [f64; 3],
+        payload: Option<&Bound<'_, PyDict>>,
+        coulomb_velocity: f64,
+    ) -> PyResult<Self> {
+        let joints = joints.iter().enumerate().map(|(i, d)| joint_spec(i, d)).collect::<PyResult<Vec<_>>>()?;
+        let tip = match tip {
+            None => Placement::IDENTITY,
+            Some(d) => {
+                check_keys(d, &["xyz", "rpy", "rotation"], "tip")?;
+                placement(d, "tip")?
+            }
+        };
+        let spec = ChainSpec { joints, tip };
+        Self::build(&spec, options(gravity, payload, coulomb_velocity)?, "Arm".to_owned())
+    }
+
+    #[getter]
+    fn joints(&self) -> usize {
+        self.inner.joints()
+    }
+
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+
+    /// Effort limits from the model (N·m or N); `inf` where it gives none.
+    #[getter]
+    fn tau_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.tau_max()))
+    }
+
+    /// Viscous friction per joint from the model.
+    #[getter]
+    fn damping<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.damping()))
+    }
+
+    /// Coulomb friction level per joint from the model.
+    #[getter]
+    fn friction<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.friction()))
+    }
+
+    /// The joint-space mass matrix `M(θ)` (composite rigid bodies), shape `(joints, joints)`.
+    fn mass_matrix<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(matrix(py, &a.mass_matrix(&vin("theta", theta)?))))
+    }
+
+    /// Coriolis, centrifugal and gravity torques `C(θ, θ̇)θ̇ + g(θ)` (Pinocchio's `nle`).
+    fn nonlinear_effects<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nonlinear_effects(&vin("theta", theta)?, &vin("theta_dot", theta_dot)?))))
+    }
+
+    /// Gravity torques `g(θ)`.
+    fn gravity_torque<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.gravity_torque(&vin("theta", theta)?))))
+    }
+
+    /// `τ = M(θ)θ̈ + C(θ, θ̇)θ̇ + g(θ)` (recursive Newton–Euler; rigid body only, as Pinocchio's `rnea`).
+    fn inverse_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        theta_ddot: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(
+            py,
+            &a.inverse_dynamics(&vin("theta", theta)?, &vin("theta_dot", theta_dot)?, &vin("theta_ddot", theta_ddot)?)
+        )))
+    }
+
+    /// `θ̈` under joint torques `tau` (articulated bodies; rigid body only, as Pinocchio's `aba`).
+    fn forward_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(
+            py,
+            &a.forward_dynamics(&vin("theta", theta)?, &vin("theta_dot", theta_dot)?, &vin("tau", tau)?)
+        )))
+    }
+
+    /// `θ̈` of the plant: friction, the effort limits and the disturbance `tau_d` included
+    /// (payload as at `t = 0`).
+    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
+    fn acceleration<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        tau_d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => {
+            let d = match tau_d {
+                None => SVector::zeros(),
+                Some(v) => vin("tau_d", v)?,
+            };
+            Ok(array(py, &a.acceleration_at(0.0, &vin("theta", theta)?, &vin("theta_dot", theta_dot)?, &vin("tau", tau)?, &d)))
+        })
+    }
+
+    /// `substeps` RK4 steps of length `h` from `t` with `tau` held, as a whole run does between
+    /// two samples (the payload switches on when its time comes).
+    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        t: f64,
+        h: f64,
+        substeps: u32,
+        disturbance: Option<&Bound<'py, PyPulseTrain>>,
+    ) -> PyResult<Pair<'py>> {
+        let d = disturbance.map(Bound::get);
+        dispatch!(DynArm, &self.inner, a => {
+            let dist = match d {
+                None => None,
+                Some(p) => Some(
+                    crate::convert::Pick::pick(&p.inner)
+                        .ok_or_else(|| crate::plants::disturbance_mismatch(p.inner.joints(), self.joints()))?,
+                ),
+            };
+            integrate(py, a, theta, theta_dot, tau, t, h, substeps, dist)
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Arm({}, joints={})", self.source, self.joints())
+    }
+}
