@@ -161,6 +161,10 @@ fn bad_specs_are_named() {
     s.joints[1].body.inertia = Matrix3::from_diagonal(&Vector3::new(0.1, -0.01, 0.1));
     assert!(err(&s).ends_with("must be positive semi-definite"), "{}", err(&s));
     let mut s = spec.clone();
+    s.joints[6].body = Inertia::point(1.0, Vector3::zeros());
+    s.joints[6].axis = Vector3::z();
+    assert!(err(&s).starts_with("model joint 6: `mass matrix pivot` = "), "{}", err(&s));
+    let mut s = spec.clone();
     s.joints[0].axis = Vector3::zeros();
     assert_eq!(err(&s), "model joint 0: `axis` = 0: must be finite and non-zero");
     let mut s = spec.clone();

@@ -89,8 +89,8 @@ fn placement(d: &Bound<'_, PyDict>, where_: &str) -> PyResult<Placement> {
 }
 
 const JOINT_KEYS: &[&str] = &[
-    "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower",
-    "upper", "velocity",
+    "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower", "upper",
+    "velocity",
 ];
 
 fn check_keys(d: &Bound<'_, PyDict>, allowed: &[&str], where_: &str) -> PyResult<()> {
@@ -111,7 +111,9 @@ fn joint_spec(i: usize, d: &Bound<'_, PyDict>) -> PyResult<JointSpec> {
     check_keys(d, JOINT_KEYS, &where_)?;
     let name = match d.get_item("name")? {
         None => format!("joint{}", i + 1),
-        Some(v) => v.extract::<String>().map_err(|_| errors::parameter("name", format!("{where_}: `name` must be a string")))?,
+        Some(v) => v
+            .extract::<String>()
+            .map_err(|_| errors::parameter("name", format!("{where_}: `name` must be a string")))?,
     };
     let kind = match d.get_item("type")? {
         None => JointKind::Revolute,
@@ -232,7 +234,11 @@ impl PyArm {
         payload: Option<&Bound<'_, PyDict>>,
         coulomb_velocity: f64,
     ) -> PyResult<Self> {
-        let joints = joints.iter().enumerate().map(|(i, d)| joint_spec(i, d)).collect::<PyResult<Vec<_>>>()?;
+        let joints = joints
+            .iter()
+            .enumerate()
+            .map(|(i, d)| joint_spec(i, d))
+            .collect::<PyResult<Vec<_>>>()?;
         let tip = match tip {
             None => Placement::IDENTITY,
             Some(d) => {

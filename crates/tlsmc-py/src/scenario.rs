@@ -8,12 +8,12 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use tlsmc_core::controller::Controller;
 use tlsmc_core::disturbance::PulseTrain;
 use tlsmc_core::reference::Sinusoid;
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
-use tlsmc_core::controller::Controller;
 use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
 
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
@@ -562,9 +562,7 @@ fn rows<const N: usize>(signals: &Bound<'_, PyDict>, name: &str, samples: usize)
     let obj = signals
         .get_item(name)?
         .ok_or_else(|| errors::parameter("signals", format!("parameter `signals` has no `{name}`")))?;
-    let a: PyReadonlyArray2<'_, f64> = obj
-        .extract()
-        .map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
+    let a: PyReadonlyArray2<'_, f64> = obj.extract().map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
     let v = a.as_array();
     if v.shape() != [samples, N] {
         return Err(errors::parameter(

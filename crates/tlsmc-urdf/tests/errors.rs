@@ -69,8 +69,7 @@ fn each_broken_rule_is_named() {
         (robot(&[(r#"type="revolute""#, r#"type="ball""#)], ""), tip("l2"), "arm.urdf: joint `j1` (line 3): unknown joint type \"ball\" (revolute, continuous, prismatic or fixed)"),
         (robot(&[(r#"type="revolute""#, r#"type="floating""#)], ""), tip("l2"), "arm.urdf: joint `j1` (line 3): type \"floating\" is not supported: only a fixed-base serial chain (revolute, continuous, prismatic, fixed)"),
         (robot(&[(r#"type="revolute""#, r#"type="planar""#)], ""), tip("l2"), "arm.urdf: joint `j1` (line 3): type \"planar\" is not supported: only a fixed-base serial chain (revolute, continuous, prismatic, fixed)"),
-        (robot(&[(r#"<mass value="1"/>"#, r#"<mass value="0"/>"#)], ""), tip("l2"), "arm.urdf: link `l1` (line 7): mass = 0: must be > 0 (leave out <inertial> for a massless link)"),
-        (robot(&[(r#"<mass value="1"/>"#, r#"<mass value="-2"/>"#)], ""), tip("l2"), "arm.urdf: link `l1` (line 7): mass = -2: must be > 0 (leave out <inertial> for a massless link)"),
+        (robot(&[(r#"<mass value="1"/>"#, r#"<mass value="-2"/>"#)], ""), tip("l2"), "arm.urdf: link `l1` (line 7): mass = -2: must be finite and ≥ 0"),
         (robot(&[(r#"ixx="0.1" ixy="0""#, r#"ixx="0.1" ixy="0.5""#)], ""), tip("l2"), "arm.urdf: link `l1` (line 7): inertia is not positive semi-definite (smallest eigenvalue -4e-1); zero is allowed for a point mass"),
         (robot(&[], r#"<joint name="j3" type="fixed"><parent link="base"/><child link="l2"/></joint>"#), tip("l2"), "arm.urdf: joint `j3` (line 24): link `l2` already has parent joint `j2`: not a tree"),
         (robot(&[], r#"<link name="loose"/>"#), tip("l2"), "arm.urdf: robot: must have exactly one root link (one without a parent joint), found: base, loose"),
@@ -112,17 +111,23 @@ fn a_cycle_is_not_a_tree() {
 
 #[test]
 fn a_missing_file_is_named() {
-    let e = tlsmc_urdf::load("/nonexistent/arm.urdf", &Options::default()).unwrap_err().to_string();
+    let e = tlsmc_urdf::load("/nonexistent/arm.urdf", &Options::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("/nonexistent/arm.urdf: cannot read:"), "{e}");
 }
 
 #[test]
 fn arm_errors_name_the_joint() {
     let spec = parse_str(&robot(&[], ""), "arm.urdf", &tip("l2")).unwrap();
-    let e = tlsmc_urdf::arm::<3>(&spec, "arm.urdf", tlsmc_core::ArmOptions::default()).unwrap_err().to_string();
+    let e = tlsmc_urdf::arm::<3>(&spec, "arm.urdf", tlsmc_core::ArmOptions::default())
+        .unwrap_err()
+        .to_string();
     assert_eq!(e, "arm.urdf: chain: has 2 moving joints (j1, j2); this arm is built for 3");
     let mut bad = spec.clone();
     bad.joints[1].damping = -1.0;
-    let e = tlsmc_urdf::arm::<2>(&bad, "arm.urdf", tlsmc_core::ArmOptions::default()).unwrap_err().to_string();
+    let e = tlsmc_urdf::arm::<2>(&bad, "arm.urdf", tlsmc_core::ArmOptions::default())
+        .unwrap_err()
+        .to_string();
     assert_eq!(e, "arm.urdf: joint `j2`: `damping` = -1: must be finite and ≥ 0");
 }

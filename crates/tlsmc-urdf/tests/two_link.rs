@@ -71,7 +71,12 @@ fn sim1_runs_are_the_built_in_ones() {
         if kind == ControllerKind::Mltde {
             assert!(rel(&a, &b) < 1e-10, "MLTDE: {}", rel(&a, &b));
         } else {
-            assert!(rel(&a, &b) <= 3.0 * spread, "{}: {} vs nudge spread {spread}", kind.name(), rel(&a, &b));
+            assert!(
+                rel(&a, &b) <= 3.0 * spread,
+                "{}: {} vs nudge spread {spread}",
+                kind.name(),
+                rel(&a, &b)
+            );
         }
     }
 }

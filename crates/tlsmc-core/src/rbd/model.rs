@@ -138,7 +138,36 @@ impl<const N: usize> Model<N> {
             return Err(model_err(N - 1, "tip.translation", *v, "must be finite"));
         }
         let tip = Placement::new(prev_turn.transpose(), Vector3::zeros()).then(&spec.tip);
-        Ok(Self { links, gravity, tip })
+        let model = Self { links, gravity, tip };
+        model.check_moves_mass()?;
+        Ok(model)
+    }
+
+    /// Refuses a chain whose mass matrix is singular at `q = 0` (a joint that moves no mass,
+    /// such as a last joint turning a massless body about its own axis), naming the first such
+    /// joint: its Cholesky pivot is not positive.
+    fn check_moves_mass(&self) -> Result<()> {
+        let mut m = self.mass_matrix(&SVector::zeros());
+        let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
+        for i in 0..N {
+            let pivot = m[(i, i)];
+            if pivot.is_nan() || pivot <= 1e-12 * scale {
+                return Err(model_err(
+                    i,
+                    "mass matrix pivot",
+                    pivot,
+                    "must be > 0: this joint moves no mass or inertia (the mass matrix is singular at q = 0)",
+                ));
+            }
+            // Eliminate column i below and right (outer-product Cholesky on the lower part).
+            for r in i + 1..N {
+                let f = m[(r, i)] / pivot;
+                for c in i + 1..=r {
+                    m[(r, c)] -= f * m[(c, i)];
+                }
+            }
+        }
+        Ok(())
     }
 
     pub fn gravity(&self) -> Vector3<f64> {
