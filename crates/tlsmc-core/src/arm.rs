@@ -176,6 +176,31 @@ impl<const N: usize> Arm<N> {
         self.model.forward_dynamics(theta, theta_dot, tau)
     }
 
+    /// A diagonal nominal inertia `M̄` for the time-delay-estimation controllers, from the mass
+    /// matrix at `theta` (a home pose): `M̄_i = c·M_ii`, with `c = 1/λ_max(M⁻¹ diag M)` so the
+    /// eigenvalues of `M⁻¹M̄` lie in (0, 1], inside TDE's stability condition `‖1 − M⁻¹M̄‖ < 1`
+    /// even where the joints are strongly coupled (`c = 1` for a decoupled arm). `c` is the
+    /// smallest eigenvalue of `M` scaled to a unit diagonal.
+    pub fn nominal_inertia(&self, theta: &SVector<f64, N>) -> SVector<f64, N> {
+        let m = self.model.mass_matrix(theta);
+        let d = m.diagonal();
+        let inv_sqrt = d.map(|v| 1.0 / v.sqrt());
+        let unit = SMatrix::<f64, N, N>::from_fn(|i, j| m[(i, j)] * inv_sqrt[i] * inv_sqrt[j]);
+        // λ_min(unit) ∈ (0, 1] (its diagonal is 1) by bisection: the largest c with unit − c·1
+        // still positive definite.
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..60 {
+            let c = 0.5 * (lo + hi);
+            let shifted = unit - SMatrix::<f64, N, N>::identity() * c;
+            if crate::rbd::model::first_non_positive_pivot(&shifted, 0.0).is_none() {
+                lo = c;
+            } else {
+                hi = c;
+            }
+        }
+        d * lo
+    }
+
     /// Joint friction `b θ̇ + Fc·tanh(θ̇/ω_c)`.
     #[inline]
     pub fn friction_torque(&self, theta_dot: &SVector<f64, N>) -> SVector<f64, N> {

@@ -89,6 +89,25 @@ pub(crate) fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
     Ok(())
 }
 
+/// Cholesky (outer-product form) of a symmetric `m`: the first pivot `≤ floor`, if any, with
+/// its index. `None` means `m` is positive definite.
+pub(crate) fn first_non_positive_pivot<const N: usize>(m: &SMatrix<f64, N, N>, floor: f64) -> Option<(usize, f64)> {
+    let mut m = *m;
+    for i in 0..N {
+        let pivot = m[(i, i)];
+        if pivot.is_nan() || pivot <= floor {
+            return Some((i, pivot));
+        }
+        for r in i + 1..N {
+            let f = m[(r, i)] / pivot;
+            for c in i + 1..=r {
+                m[(r, c)] -= f * m[(c, i)];
+            }
+        }
+    }
+    None
+}
+
 impl<const N: usize> Model<N> {
     /// Builds the model. Errors name the joint (from 0) and the rule: the spec must have `N`
     /// joints, finite non-zero axes, rotations, and physical mass properties.
@@ -147,27 +166,17 @@ impl<const N: usize> Model<N> {
     /// such as a last joint turning a massless body about its own axis), naming the first such
     /// joint: its Cholesky pivot is not positive.
     fn check_moves_mass(&self) -> Result<()> {
-        let mut m = self.mass_matrix(&SVector::zeros());
+        let m = self.mass_matrix(&SVector::zeros());
         let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
-        for i in 0..N {
-            let pivot = m[(i, i)];
-            if pivot.is_nan() || pivot <= 1e-12 * scale {
-                return Err(model_err(
-                    i,
-                    "mass matrix pivot",
-                    pivot,
-                    "must be > 0: this joint moves no mass or inertia (the mass matrix is singular at q = 0)",
-                ));
-            }
-            // Eliminate column i below and right (outer-product Cholesky on the lower part).
-            for r in i + 1..N {
-                let f = m[(r, i)] / pivot;
-                for c in i + 1..=r {
-                    m[(r, c)] -= f * m[(c, i)];
-                }
-            }
+        match first_non_positive_pivot(&m, 1e-12 * scale) {
+            None => Ok(()),
+            Some((i, pivot)) => Err(model_err(
+                i,
+                "mass matrix pivot",
+                pivot,
+                "must be > 0: this joint moves no mass or inertia (the mass matrix is singular at q = 0)",
+            )),
         }
-        Ok(())
     }
 
     pub fn gravity(&self) -> Vector3<f64> {
