@@ -7,8 +7,8 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::SVector;
 use tlsmc_core::disturbance::PulseTrain;
-use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::rbd::Model;
+use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::scenario::{ControllerKind, ControllerSet};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::{Arm, ArmOptions, Controller, Measurement, Plant, Proposed, Scenario, SimConfig, State};
@@ -65,7 +65,11 @@ fn bench_arm<const N: usize>(c: &mut Criterion, name: &str, model: &Model<N>) {
 fn rigid_body(c: &mut Criterion) {
     let g = nalgebra::Vector3::new(0.0, 0.0, -9.81);
     bench_arm(c, "ur5", &Model::<6>::new(&spec("ur5/ur5.urdf", None), g).unwrap());
-    bench_arm(c, "panda", &Model::<7>::new(&spec("panda/panda.urdf", Some("panda_hand")), g).unwrap());
+    bench_arm(
+        c,
+        "panda",
+        &Model::<7>::new(&spec("panda/panda.urdf", Some("panda_hand")), g).unwrap(),
+    );
     bench_arm(c, "iiwa", &Model::<7>::new(&spec("iiwa/iiwa.urdf", None), g).unwrap());
 }
 
@@ -82,7 +86,13 @@ fn panda_track() -> Scenario<7, Arm<7>> {
     Scenario {
         name: "panda-track (bench)".into(),
         plant: arm,
-        reference: Sinusoid::new(SVector::repeat(0.3), SVector::repeat(0.5 * core::f64::consts::PI), SVector::zeros(), home).unwrap(),
+        reference: Sinusoid::new(
+            SVector::repeat(0.3),
+            SVector::repeat(0.5 * core::f64::consts::PI),
+            SVector::zeros(),
+            home,
+        )
+        .unwrap(),
         disturbance: PulseTrain::none(),
         config: SimConfig {
             ts: 1e-3,
@@ -124,7 +134,12 @@ fn closed_loop(c: &mut Criterion) {
     let x = State::new(rec.theta[5000], rec.theta_dot[5000]);
     let tau = rec.tau[5000];
     c.bench_function("plant/panda advance (one 1 ms sample, 5 RK4 substeps)", |b| {
-        b.iter(|| black_box(s.plant.advance(black_box(&x), black_box(&tau), &mut |_| SVector::zeros(), 5.0, 2e-4, 5)));
+        b.iter(|| {
+            black_box(
+                s.plant
+                    .advance(black_box(&x), black_box(&tau), &mut |_| SVector::zeros(), 5.0, 2e-4, 5),
+            )
+        });
     });
     let mut group = c.benchmark_group("sim/panda-track 10 s");
     group.sample_size(10);

@@ -256,19 +256,35 @@ impl ArticulatedInertia {
     #[must_use]
     pub fn to_parent(&self, x: &Transform) -> ArticulatedInertia {
         // Rotate, then shift by xlt(r): with P = r×,
-        // a' = a + P bᵀ − b P − P c P,  b' = b + P c,  c' = c.
-        let a = x.e.tr_mul(&self.a) * x.e;
-        let b = x.e.tr_mul(&self.b) * x.e;
-        let c = x.e.tr_mul(&self.c) * x.e;
-        let p = x.r.cross_matrix();
-        let pc = p * c;
-        let pbt = p * b.transpose();
+        // a' = a + P bᵀ + (P bᵀ)ᵀ − P c P,  b' = b + P c,  c' = c,
+        // where P c P = −P (P c)ᵀ because c is symmetric. Skew products are cross products.
+        let a = rotate_symmetric(&self.a, &x.e);
+        let b = x.e.tr_mul(&(self.b * x.e));
+        let c = rotate_symmetric(&self.c, &x.e);
+        let pc = cross_columns(&x.r, &c);
+        let pbt = cross_columns(&x.r, &b.transpose());
+        let pcp = cross_columns(&x.r, &pc.transpose());
         ArticulatedInertia {
-            a: a + pbt + pbt.transpose() - pc * p,
+            a: a + pbt + pbt.transpose() + pcp,
             b: b + pc,
             c,
         }
     }
+}
+
+/// `Eᵀ A E` for a symmetric `A`: six entries computed, three mirrored.
+#[inline]
+fn rotate_symmetric(a: &Matrix3<f64>, e: &Matrix3<f64>) -> Matrix3<f64> {
+    let t = a * e;
+    let d = |i: usize, j: usize| e.column(i).dot(&t.column(j));
+    let (m00, m01, m02, m11, m12, m22) = (d(0, 0), d(0, 1), d(0, 2), d(1, 1), d(1, 2), d(2, 2));
+    Matrix3::new(m00, m01, m02, m01, m11, m12, m02, m12, m22)
+}
+
+/// `r× M`, column by column.
+#[inline]
+fn cross_columns(r: &Vector3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_columns(&[r.cross(&m.column(0)), r.cross(&m.column(1)), r.cross(&m.column(2))])
 }
 
 impl core::ops::AddAssign for ArticulatedInertia {

@@ -1,0 +1,56 @@
+// Pinocchio's C++ RNEA, CRBA and ABA on the shipped arms, timed like benches/dynamics.rs (64
+// pseudo-random states in turn), for the side-by-side figures in BENCHMARKS.md. Built and run
+// by run.sh, never by the test suite.
+#include <chrono>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/model.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/parsers/urdf.hpp>
+
+using namespace pinocchio;
+
+template <class F>
+double ns_per_call(F&& f) {
+  // Best of 7 batches of 100k calls: the least disturbed by the other load on the machine.
+  double best = 1e30;
+  for (int rep = 0; rep < 7; ++rep) {
+    auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < 100000; ++k) f(k);
+    auto t1 = std::chrono::steady_clock::now();
+    best = std::min(best, std::chrono::duration<double, std::nano>(t1 - t0).count() / 100000.0);
+  }
+  return best;
+}
+
+int main(int argc, char** argv) {
+  for (int a = 1; a + 1 < argc; a += 2) {
+    std::string name = argv[a], path = argv[a + 1];
+    Model full;
+    pinocchio::urdf::buildModel(path, full);
+    std::vector<JointIndex> locked;
+    for (JointIndex j = 1; j < (JointIndex)full.njoints; ++j)
+      if (full.names[j].find("finger") != std::string::npos) locked.push_back(j);
+    Model model = locked.empty() ? full : buildReducedModel(full, locked, neutral(full));
+    Data data(model);
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-3.0, 3.0);
+    std::vector<Eigen::VectorXd> q, v, x;
+    for (int i = 0; i < 64; ++i) {
+      Eigen::VectorXd a(model.nv), b(model.nv), c(model.nv);
+      for (int j = 0; j < model.nv; ++j) { a[j] = u(rng); b[j] = u(rng); c[j] = u(rng); }
+      q.push_back(a); v.push_back(b); x.push_back(c);
+    }
+    double sink = 0;
+    double t_rnea = ns_per_call([&](int k) { sink += rnea(model, data, q[k & 63], v[k & 63], x[k & 63])[0]; });
+    double t_crba = ns_per_call([&](int k) { sink += crba(model, data, q[k & 63])(0, 0); });
+    double t_aba = ns_per_call([&](int k) { sink += aba(model, data, q[k & 63], v[k & 63], x[k & 63])[0]; });
+    std::printf("%s (%d joints): rnea %.0f ns, crba %.0f ns, aba %.0f ns (sink %g)\n", name.c_str(), model.nv, t_rnea, t_crba, t_aba, sink);
+  }
+  return 0;
+}
