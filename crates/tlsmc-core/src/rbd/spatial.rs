@@ -189,13 +189,13 @@ impl RigidInertia {
     #[must_use]
     pub fn to_parent(&self, x: &Transform) -> RigidInertia {
         let h_rot = x.e.tr_mul(&self.h);
-        let i_rot = x.e.tr_mul(&self.i) * x.e;
         let h = h_rot + x.r * self.m;
+        // i' = Eᵀ i E − r×(Eᵀh)× − h'× r×, the skew products as cross products.
         let rx = x.r.cross_matrix();
         RigidInertia {
             m: self.m,
             h,
-            i: i_rot - rx * h_rot.cross_matrix() - h.cross_matrix() * rx,
+            i: rotate_symmetric(&self.i, &x.e) - cross_columns(&x.r, &h_rot.cross_matrix()) - cross_columns(&h, &rx),
         }
     }
 
