@@ -1,4 +1,5 @@
 # Hand-written stubs of the Rust extension (crates/tlsmc-py); checked by `python -m mypy.stubtest tlsmc._tlsmc`.
+import os
 from collections.abc import Callable, Sequence
 from typing import Any, Final, final
 
@@ -11,6 +12,7 @@ _PerJoint = float | Sequence[float] | NDArray[Any]
 _Vector = Sequence[float] | NDArray[Any] | float
 
 __all__ = [
+    "Arm",
     "FRAME_LEN",
     "LOG_COLUMNS",
     "MAX_JOINTS",
@@ -311,6 +313,55 @@ class Sensor:
     def joints(self) -> int: ...
 
 @final
+class Arm:
+    def __new__(
+        cls,
+        joints: Sequence[dict[str, Any]],
+        *,
+        tip: dict[str, Any] | None = None,
+        gravity: Sequence[float] = ...,
+        payload: dict[str, Any] | None = None,
+        coulomb_velocity: float = 0.01,
+    ) -> Arm: ...
+    @staticmethod
+    def from_urdf(
+        path: str | os.PathLike[str],
+        *,
+        base: str | None = None,
+        tip: str | None = None,
+        locked: dict[str, float] | None = None,
+        gravity: Sequence[float] = ...,
+        payload: dict[str, Any] | None = None,
+        coulomb_velocity: float = 0.01,
+    ) -> Arm: ...
+    @property
+    def joints(self) -> int: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def tau_max(self) -> _Array: ...
+    @property
+    def damping(self) -> _Array: ...
+    @property
+    def friction(self) -> _Array: ...
+    def mass_matrix(self, theta: _Vector) -> _Array: ...
+    def nonlinear_effects(self, theta: _Vector, theta_dot: _Vector) -> _Array: ...
+    def gravity_torque(self, theta: _Vector) -> _Array: ...
+    def inverse_dynamics(self, theta: _Vector, theta_dot: _Vector, theta_ddot: _Vector) -> _Array: ...
+    def forward_dynamics(self, theta: _Vector, theta_dot: _Vector, tau: _Vector) -> _Array: ...
+    def acceleration(self, theta: _Vector, theta_dot: _Vector, tau: _Vector, tau_d: _Vector | None = None) -> _Array: ...
+    def step(
+        self,
+        theta: _Vector,
+        theta_dot: _Vector,
+        tau: _Vector,
+        t: float,
+        h: float,
+        substeps: int = 1,
+        disturbance: PulseTrain | None = None,
+    ) -> tuple[_Array, _Array]: ...
+
+@final
 class Record:
     @property
     def controller(self) -> str: ...
@@ -331,7 +382,7 @@ class Scenario:
     def __new__(
         cls,
         name: str,
-        plant: TwoLink | JointOne,
+        plant: TwoLink | JointOne | Arm,
         reference: Sinusoid,
         *,
         theta0: _PerJoint,
@@ -356,7 +407,7 @@ class Scenario:
     @property
     def joints(self) -> int: ...
     @property
-    def plant(self) -> TwoLink | JointOne: ...
+    def plant(self) -> TwoLink | JointOne | Arm: ...
     @property
     def reference(self) -> Sinusoid: ...
     @property

@@ -4,11 +4,13 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
 use tlsmc_core::{Arm, ArmOptions, Payload};
+use tlsmc_urdf::UrdfError;
 
 use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Pair, MAX_JOINTS};
 use crate::errors::{self, CoreResult};
@@ -89,8 +91,8 @@ fn placement(d: &Bound<'_, PyDict>, where_: &str) -> PyResult<Placement> {
 }
 
 const JOINT_KEYS: &[&str] = &[
-    "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower",
-    "upper", "velocity",
+    "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower", "upper",
+    "velocity",
 ];
 
 fn check_keys(d: &Bound<'_, PyDict>, allowed: &[&str], where_: &str) -> PyResult<()> {
@@ -111,7 +113,9 @@ fn joint_spec(i: usize, d: &Bound<'_, PyDict>) -> PyResult<JointSpec> {
     check_keys(d, JOINT_KEYS, &where_)?;
     let name = match d.get_item("name")? {
         None => format!("joint{}", i + 1),
-        Some(v) => v.extract::<String>().map_err(|_| errors::parameter("name", format!("{where_}: `name` must be a string")))?,
+        Some(v) => v
+            .extract::<String>()
+            .map_err(|_| errors::parameter("name", format!("{where_}: `name` must be a string")))?,
     };
     let kind = match d.get_item("type")? {
         None => JointKind::Revolute,
@@ -152,7 +156,7 @@ fn payload(obj: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Payload>> {
     }))
 }
 
-fn options(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velocity: f64) -> PyResult<ArmOptions> {
+fn options_of(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velocity: f64) -> PyResult<ArmOptions> {
     if gravity.iter().any(|g| !g.is_finite()) {
         return Err(errors::parameter("gravity", "parameter `gravity`: must be 3 finite numbers"));
     }
@@ -165,6 +169,28 @@ fn options(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velo
 
 fn new_arm<const N: usize>(spec: &ChainSpec, options: ArmOptions) -> PyResult<Arm<N>> {
     Arm::<N>::new(spec, options).py()
+}
+
+/// A URDF error as Python sees it: `FileNotFoundError`/`OSError` for a file that cannot be
+/// read, else a `ParameterError` on `path` whose message names the file, the element and the rule.
+fn urdf_error(e: UrdfError) -> PyErr {
+    match e {
+        UrdfError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(e.to_string()),
+        UrdfError::Io { .. } => PyOSError::new_err(e.to_string()),
+        UrdfError::Invalid { ref rule, .. } => {
+            let rule = rule.clone();
+            let err = errors::parameter("path", e.to_string());
+            Python::attach(|py| {
+                let _ = err.value(py).setattr("rule", rule);
+            });
+            err
+        }
+        other => errors::parameter("path", other.to_string()),
+    }
+}
+
+fn urdf_arm<const N: usize>(spec: &ChainSpec, source: &str, options: ArmOptions) -> PyResult<Arm<N>> {
+    tlsmc_urdf::arm::<N>(spec, source, options).map_err(urdf_error)
 }
 
 impl PyArm {
@@ -232,7 +258,11 @@ impl PyArm {
         payload: Option<&Bound<'_, PyDict>>,
         coulomb_velocity: f64,
     ) -> PyResult<Self> {
-        let joints = joints.iter().enumerate().map(|(i, d)| joint_spec(i, d)).collect::<PyResult<Vec<_>>>()?;
+        let joints = joints
+            .iter()
+            .enumerate()
+            .map(|(i, d)| joint_spec(i, d))
+            .collect::<PyResult<Vec<_>>>()?;
         let tip = match tip {
             None => Placement::IDENTITY,
             Some(d) => {
@@ -241,7 +271,51 @@ impl PyArm {
             }
         };
         let spec = ChainSpec { joints, tip };
-        Self::build(&spec, options(gravity, payload, coulomb_velocity)?, "Arm".to_owned())
+        Self::build(&spec, options_of(gravity, payload, coulomb_velocity)?, "Arm".to_owned())
+    }
+
+    /// The serial chain of a URDF file from link `base` (default: the root) to link `tip`
+    /// (default: the end of the chain when it is unique; a hand with fingers needs it). Joints
+    /// off the chain are locked at `locked[name]` (default 0) and their bodies lumped into the
+    /// body they hang from. Effort limits become `tau_max`; `<dynamics damping friction>` the
+    /// joint friction.
+    #[staticmethod]
+    #[pyo3(signature = (
+        path, *, base = None, tip = None, locked = None, gravity = [0.0, 0.0, -9.81], payload = None,
+        coulomb_velocity = 0.01
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_urdf(
+        path: std::path::PathBuf,
+        base: Option<String>,
+        tip: Option<String>,
+        locked: Option<std::collections::BTreeMap<String, f64>>,
+        gravity: [f64; 3],
+        payload: Option<&Bound<'_, PyDict>>,
+        coulomb_velocity: f64,
+    ) -> PyResult<Self> {
+        let options = tlsmc_urdf::Options {
+            base,
+            tip,
+            locked: locked.unwrap_or_default().into_iter().collect(),
+            max_joints: Some(MAX_JOINTS),
+        };
+        let spec = tlsmc_urdf::load(&path, &options).map_err(urdf_error)?;
+        let source = path.display().to_string();
+        let arm_options = options_of(gravity, payload, coulomb_velocity)?;
+        let n = spec.len();
+        if !(1..=MAX_JOINTS).contains(&n) {
+            return Err(errors::parameter(
+                "path",
+                format!("{source}: the chain has {n} moving joints: must be 1 to {MAX_JOINTS}"),
+            ));
+        }
+        let inner = build_joints!(DynArm, n, urdf_arm(&spec, &source, arm_options))?;
+        Ok(Self {
+            inner,
+            names: spec.joints.iter().map(|j| j.name.clone()).collect(),
+            source,
+        })
     }
 
     #[getter]

@@ -226,7 +226,12 @@ impl From<CoreError> for PyErr {
                         ..Details::default()
                     },
                 ),
-                Error::InvalidModel { joint: j, name, value, rule } => raise(
+                Error::InvalidModel {
+                    joint: j,
+                    name,
+                    value,
+                    rule,
+                } => raise(
                     parameter_error(py),
                     message,
                     &Details {

@@ -8,14 +8,15 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use tlsmc_core::controller::Controller;
 use tlsmc_core::disturbance::PulseTrain;
 use tlsmc_core::reference::Sinusoid;
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
-use tlsmc_core::controller::Controller;
-use tlsmc_core::{AnyController, JointOne, Plant, State, TwoLink};
+use tlsmc_core::{AnyController, Arm, JointOne, Plant, State, TwoLink};
 
+use crate::arm::{DynArm, PyArm};
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
 use crate::convert::{array, dispatch, joints_enum, param_vec, Pick};
 use crate::errors::{self, CoreError, CoreResult};
@@ -28,13 +29,25 @@ use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPuls
 pub enum DynScenario {
     TwoLink(Scenario<2, TwoLink>),
     JointOne(Scenario<1, JointOne>),
+    /// An arm from a model file, with the Python object it was made from (names, source).
+    Arm(DynArmScenario, PyArm),
 }
+
+/// A scenario whose plant is an [`Arm`] with `N` joints.
+pub type ArmScenario<const N: usize> = Scenario<N, Arm<N>>;
+
+joints_enum!(
+    /// A scenario of an arm with 1 to 7 joints.
+    DynArmScenario,
+    ArmScenario
+);
 
 macro_rules! on_scenario {
     ($e:expr, $s:ident => $body:expr) => {
         match $e {
             DynScenario::TwoLink($s) => $body,
             DynScenario::JointOne($s) => $body,
+            DynScenario::Arm(a, _) => dispatch!(DynArmScenario, a, $s => $body),
         }
     };
 }
@@ -276,8 +289,24 @@ impl PyScenario {
                 sensor,
                 &controllers,
             )?)
+        } else if let Ok(p) = plant.cast::<PyArm>() {
+            let p = p.get();
+            let inner: DynArmScenario = dispatch!(DynArm, &p.inner, a => assemble(
+                name,
+                *a,
+                reference,
+                d,
+                loop_,
+                tau_max,
+                theta0,
+                theta_dot0,
+                sensor,
+                &controllers,
+            )?
+            .into());
+            DynScenario::Arm(inner, p.clone())
         } else {
-            return Err(errors::wrong_type("plant", "a TwoLink or a JointOne", plant));
+            return Err(errors::wrong_type("plant", "a TwoLink, a JointOne or an Arm", plant));
         };
         Ok(Self { inner })
     }
@@ -314,18 +343,20 @@ impl PyScenario {
 
     #[getter]
     fn joints(&self) -> usize {
-        match self.inner {
+        match &self.inner {
             DynScenario::TwoLink(_) => 2,
             DynScenario::JointOne(_) => 1,
+            DynScenario::Arm(a, _) => a.joints(),
         }
     }
 
-    /// The plant: a `TwoLink` or a `JointOne`.
+    /// The plant: a `TwoLink`, a `JointOne` or an `Arm`.
     #[getter]
     fn plant(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         Ok(match &self.inner {
             DynScenario::TwoLink(s) => Py::new(py, PyTwoLink { inner: s.plant })?.into_any(),
             DynScenario::JointOne(s) => Py::new(py, PyJointOne { inner: s.plant })?.into_any(),
+            DynScenario::Arm(_, p) => Py::new(py, p.clone())?.into_any(),
         })
     }
 
@@ -562,9 +593,7 @@ fn rows<const N: usize>(signals: &Bound<'_, PyDict>, name: &str, samples: usize)
     let obj = signals
         .get_item(name)?
         .ok_or_else(|| errors::parameter("signals", format!("parameter `signals` has no `{name}`")))?;
-    let a: PyReadonlyArray2<'_, f64> = obj
-        .extract()
-        .map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
+    let a: PyReadonlyArray2<'_, f64> = obj.extract().map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
     let v = a.as_array();
     if v.shape() != [samples, N] {
         return Err(errors::parameter(

@@ -47,7 +47,10 @@ pub enum UrdfError {
 pub fn load(path: impl AsRef<Path>, options: &Options) -> Result<ChainSpec, UrdfError> {
     let path = path.as_ref();
     let file = path.display().to_string();
-    let xml = std::fs::read_to_string(path).map_err(|source| UrdfError::Io { file: file.clone(), source })?;
+    let xml = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+        file: file.clone(),
+        source,
+    })?;
     parse_str(&xml, &file, options)
 }
 
@@ -57,7 +60,10 @@ pub fn parse_str(xml: &str, source_name: &str, options: &Options) -> Result<Chai
         file: source_name.to_owned(),
         message: e.to_string(),
     })?;
-    let cx = Cx { file: source_name, doc: &doc };
+    let cx = Cx {
+        file: source_name,
+        doc: &doc,
+    };
     let robot = read_robot(&cx)?;
     robot.chain(&cx, options)
 }
@@ -68,12 +74,17 @@ pub fn arm<const N: usize>(spec: &ChainSpec, source_name: &str, options: ArmOpti
     Arm::new(spec, options).map_err(|e| {
         let (element, rule) = match e {
             tlsmc_core::Error::InvalidModel { joint, name, value, rule } => (
-                spec.joints.get(joint).map_or_else(|| format!("joint {joint}"), |j| format!("joint `{}`", j.name)),
+                spec.joints
+                    .get(joint)
+                    .map_or_else(|| format!("joint {joint}"), |j| format!("joint `{}`", j.name)),
                 format!("`{name}` = {value}: {rule}"),
             ),
             tlsmc_core::Error::JointCount { expected, got } => (
                 "chain".to_owned(),
-                format!("has {got} moving joints ({}); this arm is built for {expected}", spec.joint_names().join(", ")),
+                format!(
+                    "has {got} moving joints ({}); this arm is built for {expected}",
+                    spec.joint_names().join(", ")
+                ),
             ),
             other => ("options".to_owned(), other.to_string()),
         };
@@ -184,7 +195,10 @@ fn number(cx: &Cx, node: roxmltree::Node, attr: &str, default: Option<f64>) -> R
 fn origin(cx: &Cx, parent: roxmltree::Node) -> Result<Placement, UrdfError> {
     match child(parent, "origin") {
         None => Ok(Placement::IDENTITY),
-        Some(o) => Ok(Placement::from_xyz_rpy(numbers(cx, o, "xyz", [0.0; 3])?, numbers(cx, o, "rpy", [0.0; 3])?)),
+        Some(o) => Ok(Placement::from_xyz_rpy(
+            numbers(cx, o, "xyz", [0.0; 3])?,
+            numbers(cx, o, "rpy", [0.0; 3])?,
+        )),
     }
 }
 
@@ -197,7 +211,10 @@ fn read_inertial(cx: &Cx, link: roxmltree::Node) -> Result<Inertia, UrdfError> {
     let mass_node = child(inertial, "mass").ok_or_else(|| cx.err(&what, "<inertial> needs <mass>"))?;
     let mass = number(cx, mass_node, "value", None)?;
     if !(mass.is_finite() && mass > 0.0) {
-        return Err(cx.err(&what, format!("mass = {mass}: must be > 0 (leave out <inertial> for a massless link)")));
+        return Err(cx.err(
+            &what,
+            format!("mass = {mass}: must be > 0 (leave out <inertial> for a massless link)"),
+        ));
     }
     let i = child(inertial, "inertia").ok_or_else(|| cx.err(&what, "<inertial> needs <inertia>"))?;
     let get = |a: &str| number(cx, i, a, None);
@@ -224,7 +241,10 @@ fn read_inertial(cx: &Cx, link: roxmltree::Node) -> Result<Inertia, UrdfError> {
 
 fn read_joint(cx: &Cx, j: roxmltree::Node) -> Result<UJoint, UrdfError> {
     let what = cx.describe(j);
-    let name = j.attribute("name").ok_or_else(|| cx.err(&what, "a joint needs a `name`"))?.to_owned();
+    let name = j
+        .attribute("name")
+        .ok_or_else(|| cx.err(&what, "a joint needs a `name`"))?
+        .to_owned();
     let ty = j.attribute("type").unwrap_or("");
     let kind = match ty {
         "revolute" => Kind::Revolute,
@@ -232,9 +252,17 @@ fn read_joint(cx: &Cx, j: roxmltree::Node) -> Result<UJoint, UrdfError> {
         "prismatic" => Kind::Prismatic,
         "fixed" => Kind::Fixed,
         "floating" | "planar" => {
-            return Err(cx.err(&what, format!("type \"{ty}\" is not supported: only a fixed-base serial chain (revolute, continuous, prismatic, fixed)")));
+            return Err(cx.err(
+                &what,
+                format!("type \"{ty}\" is not supported: only a fixed-base serial chain (revolute, continuous, prismatic, fixed)"),
+            ));
         }
-        _ => return Err(cx.err(&what, format!("unknown joint type \"{ty}\" (revolute, continuous, prismatic or fixed)"))),
+        _ => {
+            return Err(cx.err(
+                &what,
+                format!("unknown joint type \"{ty}\" (revolute, continuous, prismatic or fixed)"),
+            ))
+        }
     };
     let link_of = |tag: &str| -> Result<String, UrdfError> {
         child(j, tag)
@@ -274,7 +302,10 @@ fn read_joint(cx: &Cx, j: roxmltree::Node) -> Result<UJoint, UrdfError> {
     let mimic = match child(j, "mimic") {
         None => None,
         Some(m) => Some(Mimic {
-            joint: m.attribute("joint").ok_or_else(|| cx.err(&what, "<mimic> needs `joint`"))?.to_owned(),
+            joint: m
+                .attribute("joint")
+                .ok_or_else(|| cx.err(&what, "<mimic> needs `joint`"))?
+                .to_owned(),
             multiplier: number(cx, m, "multiplier", Some(1.0))?,
             offset: number(cx, m, "offset", Some(0.0))?,
         }),
@@ -307,7 +338,9 @@ fn read_robot(cx: &Cx) -> Result<Robot, UrdfError> {
     for node in root.children().filter(roxmltree::Node::is_element) {
         match node.tag_name().name() {
             "link" => {
-                let name = node.attribute("name").ok_or_else(|| cx.err(cx.describe(node), "a link needs a `name`"))?;
+                let name = node
+                    .attribute("name")
+                    .ok_or_else(|| cx.err(cx.describe(node), "a link needs a `name`"))?;
                 links.push((name.to_owned(), read_inertial(cx, node)?));
             }
             "joint" => joints.push(read_joint(cx, node)?),
@@ -352,7 +385,9 @@ impl Walk<'_, '_, '_, '_> {
 
     /// Does the subtree below `link` hold a moving joint?
     fn has_moving_below(&self, link: &str) -> bool {
-        self.children(link).iter().any(|&k| self.moving(k) || self.has_moving_below(&self.robot.joints[k].child))
+        self.children(link)
+            .iter()
+            .any(|&k| self.moving(k) || self.has_moving_below(&self.robot.joints[k].child))
     }
 
     /// The child of the last moving joint below `base`, when the moving joints form one path.
@@ -379,7 +414,10 @@ impl Walk<'_, '_, '_, '_> {
                     let names: Vec<&str> = many.iter().map(|&k| self.robot.joints[k].name.as_str()).collect();
                     return Err(self.cx.err(
                         format!("link `{at}`"),
-                        format!("the tree branches here (joints {}): give `tip` to choose the chain", names.join(", ")),
+                        format!(
+                            "the tree branches here (joints {}): give `tip` to choose the chain",
+                            names.join(", ")
+                        ),
                     ));
                 }
             }
@@ -399,7 +437,9 @@ impl Walk<'_, '_, '_, '_> {
         }
         let Some(m) = &j.mimic else { return Ok(0.0) };
         let Some(&master) = self.joint_index.get(m.joint.as_str()) else {
-            return Err(self.cx.err(&j.what, format!("mimics `{}`, which is not a joint of this robot", m.joint)));
+            return Err(self
+                .cx
+                .err(&j.what, format!("mimics `{}`, which is not a joint of this robot", m.joint)));
         };
         if self.path.contains(&master) && self.moving(master) {
             return Err(self.cx.err(
@@ -431,7 +471,11 @@ impl Robot {
     fn chain(&self, cx: &Cx, options: &Options) -> Result<ChainSpec, UrdfError> {
         let link_index: HashMap<&str, usize> = self.links.iter().enumerate().map(|(i, (n, _))| (n.as_str(), i)).collect();
         if link_index.len() != self.links.len() {
-            let dup = self.links.iter().find(|(n, _)| self.links.iter().filter(|(m, _)| m == n).count() > 1).unwrap();
+            let dup = self
+                .links
+                .iter()
+                .find(|(n, _)| self.links.iter().filter(|(m, _)| m == n).count() > 1)
+                .unwrap();
             return Err(cx.err(format!("link `{}`", dup.0), "is defined twice"));
         }
         let mut parent_joint: HashMap<&str, usize> = HashMap::new();
@@ -449,16 +493,27 @@ impl Robot {
             if let Some(prev) = parent_joint.insert(j.child.as_str(), k) {
                 return Err(cx.err(
                     &j.what,
-                    format!("link `{}` already has parent joint `{}`: not a tree", j.child, self.joints[prev].name),
+                    format!(
+                        "link `{}` already has parent joint `{}`: not a tree",
+                        j.child, self.joints[prev].name
+                    ),
                 ));
             }
             children.entry(j.parent.as_str()).or_default().push(k);
         }
-        let roots: Vec<&str> = self.links.iter().map(|(n, _)| n.as_str()).filter(|n| !parent_joint.contains_key(n)).collect();
+        let roots: Vec<&str> = self
+            .links
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .filter(|n| !parent_joint.contains_key(n))
+            .collect();
         if roots.len() != 1 {
             return Err(cx.err(
                 "robot",
-                format!("must have exactly one root link (one without a parent joint), found: {}", roots.join(", ")),
+                format!(
+                    "must have exactly one root link (one without a parent joint), found: {}",
+                    roots.join(", ")
+                ),
             ));
         }
         // Every link hangs from the root (a cycle would leave some unreached).
@@ -530,7 +585,11 @@ impl Robot {
                 let names: Vec<&str> = on_path.iter().map(|&k| self.joints[k].name.as_str()).collect();
                 return Err(cx.err(
                     "chain",
-                    format!("{} moving joints ({}) are more than this build supports ({max})", on_path.len(), names.join(", ")),
+                    format!(
+                        "{} moving joints ({}) are more than this build supports ({max})",
+                        on_path.len(),
+                        names.join(", ")
+                    ),
                 ));
             }
         }
@@ -539,7 +598,10 @@ impl Robot {
             if let Some(m) = &j.mimic {
                 return Err(cx.err(
                     &j.what,
-                    format!("mimics `{}`: mimic joints on the chain are not supported (lock it or choose another tip)", m.joint),
+                    format!(
+                        "mimics `{}`: mimic joints on the chain are not supported (lock it or choose another tip)",
+                        m.joint
+                    ),
                 ));
             }
             let bad = |what: &str, v: f64| cx.err(&j.what, format!("{what} = {v}: must be finite and ≥ 0"));
@@ -565,7 +627,11 @@ impl Robot {
             if walk.moving(k) {
                 joints.push(JointSpec {
                     name: j.name.clone(),
-                    kind: if j.kind == Kind::Prismatic { JointKind::Prismatic } else { JointKind::Revolute },
+                    kind: if j.kind == Kind::Prismatic {
+                        JointKind::Prismatic
+                    } else {
+                        JointKind::Revolute
+                    },
                     axis: j.axis,
                     placement: placement.then(&j.origin),
                     body: walk.lump(&j.child)?,
