@@ -14,6 +14,7 @@ from tlsmc._tlsmc import (
     MLTDE,
     PPPD,
     RLTDE,
+    Arm,
     Controller,
     DivergedError,
     InputError,
@@ -33,6 +34,16 @@ from tlsmc._tlsmc import (
 from tlsmc.result import Metrics, Result
 from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, experiment, load, long_run, sim1, sim2
 
+
+def __getattr__(name: str) -> object:
+    # MuJoCo is an optional extra: `tlsmc.MujocoPlant` imports it only when first used.
+    if name == "MujocoPlant":
+        from tlsmc.mujoco_plant import MujocoPlant
+
+        return MujocoPlant
+    raise AttributeError(f"module 'tlsmc' has no attribute {name!r}")
+
+
 __all__ = [
     "BUILTIN",
     "CONTROLLERS",
@@ -40,11 +51,13 @@ __all__ = [
     "MLTDE",
     "PPPD",
     "RLTDE",
+    "Arm",
     "Controller",
     "DivergedError",
     "InputError",
     "JointOne",
     "Metrics",
+    "MujocoPlant",
     "NumericalError",
     "ParameterError",
     "Proposed",

@@ -12,7 +12,6 @@ _PerJoint = float | Sequence[float] | NDArray[Any]
 _Vector = Sequence[float] | NDArray[Any] | float
 
 __all__ = [
-    "Arm",
     "FRAME_LEN",
     "LOG_COLUMNS",
     "MAX_JOINTS",
@@ -25,6 +24,7 @@ __all__ = [
     "STATUS_NO_COMMAND",
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
+    "Arm",
     "Controller",
     "DivergedError",
     "Frame",
@@ -349,7 +349,9 @@ class Arm:
     def gravity_torque(self, theta: _Vector) -> _Array: ...
     def inverse_dynamics(self, theta: _Vector, theta_dot: _Vector, theta_ddot: _Vector) -> _Array: ...
     def forward_dynamics(self, theta: _Vector, theta_dot: _Vector, tau: _Vector) -> _Array: ...
-    def acceleration(self, theta: _Vector, theta_dot: _Vector, tau: _Vector, tau_d: _Vector | None = None) -> _Array: ...
+    def acceleration(
+        self, theta: _Vector, theta_dot: _Vector, tau: _Vector, tau_d: _Vector | None = None
+    ) -> _Array: ...
     def step(
         self,
         theta: _Vector,

@@ -124,7 +124,9 @@ class MujocoPlant:
             if int(m.actuator_trntype[a]) != int(mj.mjtTrn.mjTRN_JOINT) or not m.actuator_ctrllimited[a]:
                 continue
             dof = m.jnt_dofadr[m.actuator_trnid[a, 0]]
-            out[dof] = max(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(m.actuator_gear[a, 0])
+            out[dof] = max(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(
+                m.actuator_gear[a, 0]
+            )
         return out
 
     def __repr__(self) -> str:
@@ -133,6 +135,83 @@ class MujocoPlant:
     @property
     def joints(self) -> int:
         return int(self.model.nv)
+
+    def arm(self) -> _tlsmc.Arm:
+        """The model's rigid bodies as a :class:`tlsmc.Arm` (our own dynamics of the same file):
+        joint frames, axes, masses, centres of mass and inertias read from MuJoCo's compiled
+        model at ``qpos = 0``, bodies without a joint lumped into the joint body they hang on,
+        ``damping`` → damping, ``frictionloss`` → Coulomb friction (smoothed), limits and
+        ``tau_max`` as here. What an Arm has no place for is left out and makes the two
+        differ: ``armature``, joint springs, contacts and limit constraints.
+
+        Raises
+        ------
+        ParameterError
+            If the joints are not one serial chain, or a joint's ``ref`` is not 0.
+        """
+        mj = _mujoco()
+        m = self.model
+        d = mj.MjData(m)
+        if np.any(m.qpos0 != 0.0):
+            raise _error(ParameterError, f"{self.path}: a joint has ref != 0: Arm needs qpos0 = 0", parameter="path")
+        d.qpos[:] = 0.0
+        mj.mj_kinematics(m, d)
+        mj.mj_comPos(m, d)
+        owner = np.full(m.nbody, -1)  # index of the joint moving each body (-1: the fixed base)
+        for b in range(1, m.nbody):
+            parent = owner[m.body_parentid[b]]
+            if m.body_jntnum[b] > 1:
+                raise _error(ParameterError, f"{self.path}: body {b} has several joints: must be a serial chain")
+            if m.body_jntnum[b] == 1:
+                j = m.body_jntadr[b]
+                if j != parent + 1:
+                    raise _error(
+                        ParameterError, f"{self.path}: joint {self.joint_names[j]!r} is not next on a serial chain"
+                    )
+                owner[b] = j
+            else:
+                owner[b] = parent
+        frames = []  # joint frames in the world: (rotation, origin)
+        for j in range(m.njnt):
+            b = m.jnt_bodyid[j]
+            frames.append((d.xmat[b].reshape(3, 3).copy(), d.xanchor[j].copy()))
+        joints = []
+        for j in range(m.njnt):
+            rot, org = frames[j]
+            prot, porg = frames[j - 1] if j > 0 else (np.eye(3), np.zeros(3))
+            mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
+            for b in np.flatnonzero(owner == j).tolist():
+                mb = float(m.body_mass[b])
+                c = rot.T @ (d.xipos[b] - org)
+                r = rot.T @ d.ximat[b].reshape(3, 3)
+                inertia_c = r @ np.diag(m.body_inertia[b]) @ r.T
+                mass += mb
+                first += mb * c
+                # Inertia about the joint origin (parallel axis), summed; shifted back below.
+                second += inertia_c + mb * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+            com = first / mass if mass > 0 else np.zeros(3)
+            inertia = second - mass * (np.dot(com, com) * np.eye(3) - np.outer(com, com))
+            kind = "revolute" if int(m.jnt_type[j]) == int(mj.mjtJoint.mjJNT_HINGE) else "prismatic"
+            dof = m.jnt_dofadr[j]
+            lower, upper = m.jnt_range[j] if m.jnt_limited[j] else (-math.inf, math.inf)
+            joints.append(
+                {
+                    "name": self.joint_names[j],
+                    "type": kind,
+                    "axis": m.jnt_axis[j].tolist(),
+                    "xyz": (prot.T @ (org - porg)).tolist(),
+                    "rotation": (prot.T @ rot).tolist(),
+                    "mass": mass,
+                    "com": com.tolist(),
+                    "inertia": ((inertia + inertia.T) / 2).tolist(),
+                    "damping": float(m.dof_damping[dof]),
+                    "friction": float(m.dof_frictionloss[dof]),
+                    "effort": float(self.tau_max[dof]),
+                    "lower": float(lower),
+                    "upper": float(upper),
+                }
+            )
+        return _tlsmc.Arm(joints, gravity=m.opt.gravity.tolist())
 
     def _vector(self, name: str, v: Any) -> FloatArray:
         a = np.asarray(v, dtype=float)
@@ -245,7 +324,7 @@ def run_loop(
     names = ("theta", "theta_dot", "theta_measured", "theta_dot_measured", "theta_d", "e", "tau", "tau_d", "s", "tde")
     gain_names = list(ctrl.gain_names)
     cols: dict[str, FloatArray] = {k: np.empty((n, raw.joints)) for k in (*names, *gain_names)}
-    t_col = np.arange(n) * ts
+    t_col: FloatArray = np.arange(n, dtype=np.float64) * ts
     done = 0
 
     def record() -> _tlsmc.Record:

@@ -47,7 +47,7 @@ import os
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -56,6 +56,9 @@ from tlsmc._tlsmc import ParameterError, ScenarioError
 from tlsmc._toml import dumps
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
+
+if TYPE_CHECKING:
+    from tlsmc.mujoco_plant import MujocoPlant
 
 __all__ = [
     "BUILTIN",
@@ -71,8 +74,10 @@ __all__ = [
 
 #: The four controllers, in the order of the paper's Table 3.
 CONTROLLERS: tuple[str, ...] = ("RLTDE", "PPPD", "MLTDE", "Proposed")
+#: The built-in scenarios on the shipped arm models (see :func:`arm_track`).
+ARM_BUILTIN: tuple[str, ...] = ("ur5-track", "panda-track", "panda-payload")
 #: Names of the built-in scenarios.
-BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run")
+BUILTIN: tuple[str, ...] = ("sim1", "sim2", "experiment", "long-run", *ARM_BUILTIN)
 
 _ControllerClass = type[_tlsmc.Proposed] | type[_tlsmc.RLTDE] | type[_tlsmc.MLTDE] | type[_tlsmc.PPPD]
 _CONTROLLER_CLASSES: dict[str, _ControllerClass] = {
@@ -241,10 +246,21 @@ class Scenario:
         The controllers :meth:`run_all` runs (default all four, in Table 3's order).
     """
 
-    def __init__(self, raw: _tlsmc.Scenario, *, controllers: Iterable[str] = CONTROLLERS) -> None:
+    def __init__(
+        self,
+        raw: _tlsmc.Scenario,
+        *,
+        controllers: Iterable[str] = CONTROLLERS,
+        plant: MujocoPlant | None = None,
+        plant_table: Mapping[str, Any] | None = None,
+    ) -> None:
         if not isinstance(raw, _tlsmc.Scenario):
             raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.Scenario, got {type(raw).__name__}")
         self.raw = raw
+        #: A plant stepped from Python (a :class:`tlsmc.MujocoPlant`) instead of ``raw.plant``;
+        #: ``raw.plant`` is then its rigid-body model, the source of ``M̄``.
+        self.plant = plant
+        self._plant_table = dict(plant_table) if plant_table is not None else None
         names = []
         for c in controllers:
             canon = _CANONICAL.get(str(c).lower())
@@ -304,6 +320,8 @@ class Scenario:
         KeyboardInterrupt
             On Ctrl-C (checked every 1000 samples).
         """
+        if self.plant is not None:
+            return self._run_python(controller, progress)
         show = progress if isinstance(progress, bool) else progress is None and self.samples >= AUTO_PROGRESS_SAMPLES
         if callable(progress) and not isinstance(progress, bool):
             return Result(self.raw.run(controller, progress), self.name)
@@ -313,6 +331,18 @@ class Scenario:
                 bar.update(len(record))
             return Result(record, self.name)
         return Result(self.raw.run(controller), self.name)
+
+    def _run_python(self, controller: str, progress: ProgressArg) -> Result:
+        """The run loop in Python against ``self.plant`` (the controller step stays in Rust)."""
+        from tlsmc.mujoco_plant import run_loop
+
+        callback = progress if callable(progress) and not isinstance(progress, bool) else None
+        if progress is True:
+            with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
+                record = run_loop(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
+                bar.update(len(record))
+            return Result(record, self.name)
+        return Result(run_loop(self.raw, self.plant, controller, callback), self.name)
 
     def run_all(self, controllers: Iterable[str] | None = None, *, progress: ProgressArg = None) -> dict[str, Result]:
         """Runs each controller (default: this scenario's list) and returns the results by name."""
@@ -325,7 +355,6 @@ class Scenario:
         """The scenario as the plain data of a scenario file (every value explicit)."""
         raw = self.raw
         plant = raw.plant
-        model = "two-link" if isinstance(plant, _tlsmc.TwoLink) else "joint-one"
         ref = raw.reference
         sensor: dict[str, Any]
         if raw.quantum is None:
@@ -349,7 +378,7 @@ class Scenario:
         return {
             "name": raw.name,
             "controllers": list(self.controllers),
-            "plant": {"model": model, **{k: float(v) for k, v in plant.params.items()}},
+            "plant": self._plant_dict(plant),
             "loop": {"ts": raw.ts, "substeps": raw.substeps, "duration": raw.duration, "tau_max": tau_max},
             "initial": {"theta": _tolist(raw.theta0), "theta_dot": _tolist(raw.theta_dot0)},
             "reference": {
@@ -366,6 +395,16 @@ class Scenario:
             },
             "controller": controllers,
         }
+
+    def _plant_dict(self, plant: Any) -> dict[str, Any]:
+        if self._plant_table is not None:
+            return dict(self._plant_table)
+        if isinstance(plant, _tlsmc.Arm):
+            raise ParameterError(
+                "this scenario's Arm was built in Python, not read from a file: it has no [plant] table"
+            )
+        model = "two-link" if isinstance(plant, _tlsmc.TwoLink) else "joint-one"
+        return {"model": model, **{k: float(v) for k, v in plant.params.items()}}
 
     def to_toml(self) -> str:
         """The scenario as the text of a TOML scenario file; :func:`load` reads it back to a
@@ -434,13 +473,20 @@ class Scenario:
         if not isinstance(plant_t, dict):
             r.fail("plant", 'this table is required (with model = "two-link" or "joint-one")')
         model = plant_t.get("model")
-        if model not in _PLANTS:
-            r.fail("plant.model", f"must be one of {', '.join(_PLANTS)}", model)
-        plant_cls, n = _PLANTS[model]
-        plant_keys = list(plant_cls().params)
-        r.known(plant_t, "plant", ["model", *plant_keys])
-        plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
-        plant = _build(r, "plant", lambda: plant_cls(**plant_kw))
+        python_plant: MujocoPlant | None = None
+        plant_table: dict[str, Any] | None = None
+        plant: Any
+        if model in _MODEL_PLANTS:
+            plant, python_plant, plant_table = _read_model_plant(r, plant_t)
+            n = plant.joints
+        else:
+            if model not in _PLANTS:
+                r.fail("plant.model", f"must be one of {', '.join([*_PLANTS, *_MODEL_PLANTS])}", model)
+            plant_cls, n = _PLANTS[model]
+            plant_keys = list(plant_cls().params)
+            r.known(plant_t, "plant", ["model", *plant_keys])
+            plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
+            plant = _build(r, "plant", lambda: plant_cls(**plant_kw))
 
         loop_t = r.table(doc, "loop", "", ["ts", "substeps", "duration", "tau_max"], required=True)
         ts = r.number(loop_t, "ts", "loop", default=1e-3, positive=True, hi=1.0)
@@ -527,14 +573,87 @@ class Scenario:
                 **built,
             ),
         )
-        return cls(raw, controllers=controllers)
+        return cls(raw, controllers=controllers, plant=python_plant, plant_table=plant_table)
+
+
+_MODEL_PLANTS = ("urdf", "mujoco")
+
+
+def _model_path(r: _Reader, plant_t: Mapping[str, Any]) -> Path:
+    """``plant.path``, relative to the scenario file's folder (or absolute)."""
+    path = plant_t.get("path")
+    if not isinstance(path, str) or not path:
+        r.fail("plant.path", "must be the path of the model file (relative to this file)", path)
+    p = Path(path)
+    if not p.is_absolute() and r.source.endswith(".toml"):
+        p = Path(r.source).parent / p
+    if not p.is_file():
+        r.fail("plant.path", f"no such file: {p}", path)
+    return p
+
+
+def _read_model_plant(r: _Reader, plant_t: Mapping[str, Any]) -> tuple[_tlsmc.Arm, MujocoPlant | None, dict[str, Any]]:
+    """``[plant] model = "urdf"`` (our own dynamics) or ``"mujoco"`` (MuJoCo steps the plant;
+    the scenario's ``raw.plant`` is then the file's rigid bodies as an Arm). Returns the Arm,
+    the MuJoCo plant if any, and the table as ``to_dict`` writes it back (absolute path)."""
+    model = plant_t["model"]
+    keys = ["model", "path", "gravity"]
+    if model == "urdf":
+        keys += ["base", "tip", "locked", "payload"]
+    r.known(plant_t, "plant", keys)
+    path = _model_path(r, plant_t)
+    table: dict[str, Any] = {"model": model, "path": str(path.resolve())}
+    gravity = [0.0, 0.0, -9.81]
+    if "gravity" in plant_t:
+        g = r.vector(plant_t, "gravity", "plant", 3, default=None)
+        if not isinstance(g, list):
+            r.fail("plant.gravity", "must be a list of 3 numbers (m/s²)", g)
+        gravity = g
+        table["gravity"] = g
+    if model == "mujoco":
+        from tlsmc.mujoco_plant import MujocoPlant
+
+        mj = _build(r, "plant", lambda: MujocoPlant(path, gravity=gravity if "gravity" in plant_t else None))
+        return _build(r, "plant", mj.arm), mj, table
+    kw: dict[str, Any] = {"gravity": gravity}
+    for key in ("base", "tip"):
+        if key in plant_t:
+            v = plant_t[key]
+            if not isinstance(v, str) or not v:
+                r.fail(f"plant.{key}", "must be a link name", v)
+            kw[key] = table[key] = v
+    if "locked" in plant_t:
+        locked = plant_t["locked"]
+        if not isinstance(locked, dict):
+            r.fail("plant.locked", "must be a table of joint name = position (rad or m)", locked)
+        kw["locked"] = table["locked"] = {k: r.number(locked, k, "plant.locked") for k in locked}
+    if "payload" in plant_t:
+        pt = r.table(plant_t, "payload", "plant", ["mass", "com", "inertia", "t_on"], required=True)
+        payload: dict[str, Any] = {"mass": r.number(pt, "mass", "plant.payload", lo=0.0)}
+        if "com" in pt:
+            payload["com"] = r.vector(pt, "com", "plant.payload", 3, default=None)
+        if "inertia" in pt:
+            rows = pt["inertia"]
+            if not (
+                isinstance(rows, list) and len(rows) == 3 and all(isinstance(x, list) and len(x) == 3 for x in rows)
+            ):
+                r.fail(
+                    "plant.payload.inertia",
+                    "must be a 3×3 matrix: 3 lists of 3 numbers (kg·m², about the centre of mass)",
+                    rows,
+                )
+            payload["inertia"] = [[r.to_float("plant.payload.inertia", x) for x in row] for row in rows]
+        payload["t_on"] = r.number(pt, "t_on", "plant.payload", default=-math.inf)
+        kw["payload"] = table["payload"] = payload
+    arm = _build(r, "plant", lambda: _tlsmc.Arm.from_urdf(path, **kw))
+    return arm, None, table
 
 
 def _build(r: _Reader, table: str, make: Callable[[], Any]) -> Any:
     """Calls a binding constructor, turning its error into one that names the file and table."""
     try:
         return make()
-    except (ParameterError, ValueError, TypeError) as e:
+    except (ParameterError, ValueError, TypeError, OSError) as e:
         raise ScenarioError(f"{r.source}: [{table}]: {e}") from e
 
 
@@ -626,7 +745,68 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
         return Scenario(_tlsmc.experiment())
     if key == "long-run":
         return Scenario(_tlsmc.long_run(600.0 if duration is None else float(duration), seed))
+    if key in ARM_BUILTIN:
+        return arm_track(key)
     raise ParameterError(f"parameter `name` = {name!r}: must be one of {', '.join(BUILTIN)}")
+
+
+MODELS = Path(__file__).parent / "models"
+"""The robot models shipped with tlsmc (see ``models/README.md`` there)."""
+
+# Joint-space sinusoids about a home pose, inside the joint limits, every joint moving at its own
+# frequency. Home poses: the Panda's "ready" pose of franka_ros, the UR5's arm-up pose.
+_ARMS: dict[str, dict[str, Any]] = {
+    "ur5": {
+        "plant": {"model": "urdf", "path": "ur5/ur5.urdf"},
+        "home": [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966, -1.5707963267948966, 0.0],
+        "amplitude": [0.5, 0.4, 0.4, 0.5, 0.5, 0.6],
+        "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0],
+    },
+    "panda": {
+        "plant": {"model": "urdf", "path": "panda/panda.urdf", "tip": "panda_hand"},
+        "home": [0.0, -0.7853981633974483, 0.0, -2.356194490192345, 0.0, 1.5707963267948966, 0.7853981633974483],
+        "amplitude": [0.4, 0.3, 0.4, 0.3, 0.5, 0.4, 0.5],
+        "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2],
+    },
+}
+#: The unknown load of ``panda-payload``: 2.5 kg, 10 cm beyond the hand frame, from t = 5 s.
+PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
+
+
+def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
+    """``M̄`` for the TDE controllers: the diagonal of the arm's mass matrix at its home pose
+    (without any payload), the joint's own inertia there with the rest of the arm."""
+    return [float(v) for v in np.diag(arm.mass_matrix(np.asarray(list(home), dtype=float)))]
+
+
+def arm_track(name: str) -> Scenario:
+    """A built-in scenario on a shipped arm: ``"ur5-track"``, ``"panda-track"`` or
+    ``"panda-payload"`` (``panda-track`` with :data:`PANDA_PAYLOAD` switched on at 5 s).
+
+    Every joint tracks ``amplitude·sin(ω t) + home`` from rest at ``home`` for 10 s at 1 kHz
+    (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
+    controllers, except ``M̄`` of RLTDE and Proposed and ``M̄_min`` of MLTDE, which are
+    :func:`arm_m_bar` of the model (Table 2's gains of the TDE controllers are accelerations
+    per unit error, so they carry over once ``M̄`` is the arm's; PPPD's are torques, kept as
+    Table 2 says). A first choice, not a tuning.
+    """
+    arm_key = name.split("-")[0]
+    spec = _ARMS[arm_key]
+    plant = dict(spec["plant"], path=str(MODELS / spec["plant"]["path"]))
+    if name == "panda-payload":
+        plant["payload"] = PANDA_PAYLOAD
+    kw = {k: v for k, v in plant.items() if k in ("base", "tip")}
+    m_bar = arm_m_bar(_tlsmc.Arm.from_urdf(plant["path"], **kw), spec["home"])
+    arm = _tlsmc.Arm.from_urdf(plant["path"], **kw)
+    doc = {
+        "name": name,
+        "plant": plant,
+        "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0, "tau_max": _tolist(arm.tau_max)},
+        "initial": {"theta": spec["home"]},
+        "reference": {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]},
+        "controller": {"proposed": {"m_bar": m_bar}, "rltde": {"m_bar": m_bar}, "mltde": {"m_bar_min": m_bar}},
+    }
+    return Scenario.from_dict(doc, source=f"<built-in {name}>")
 
 
 def sim1() -> Scenario:
