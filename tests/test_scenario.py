@@ -119,7 +119,7 @@ def test_a_scenario_built_from_parts():
         _tlsmc.Scenario(
             "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, rltde=tlsmc.Proposed()
         )
-    with pytest.raises(TypeError, match="parameter `plant`: expected a TwoLink or a JointOne"):
+    with pytest.raises(TypeError, match="parameter `plant`: expected a TwoLink, a JointOne or an Arm"):
         _tlsmc.Scenario("x", "arm", Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`duration` = 1000000000000: must give at most 100 million samples"):
         _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1e12, tau_max=1.0)

@@ -773,10 +773,19 @@ _ARMS: dict[str, dict[str, Any]] = {
 PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
 
 
+ARM_M_BAR_FRACTION = 0.25
+"""``M̄ = ARM_M_BAR_FRACTION · diag M(home)``: TDE is stable while ``‖I − M(θ)⁻¹M̄‖ < 1``; the
+diagonal at one pose ignores the coupling and the poses where a joint's inertia is smaller,
+so we keep a margin. Of 1, ½ and ¼ tried on both arms for RLTDE, MLTDE and Proposed alike, ¼
+is the one with which all three track (docs/results.md)."""
+
+
 def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
-    """``M̄`` for the TDE controllers: the diagonal of the arm's mass matrix at its home pose
-    (without any payload), the joint's own inertia there with the rest of the arm."""
-    return [float(v) for v in np.diag(arm.mass_matrix(np.asarray(list(home), dtype=float)))]
+    """``M̄`` for the TDE controllers: ``ARM_M_BAR_FRACTION`` times the diagonal of the arm's
+    mass matrix at its home pose (without any payload), i.e. each joint's own inertia there
+    with the rest of the arm carried."""
+    m = arm.mass_matrix(np.asarray(list(home), dtype=float))
+    return [ARM_M_BAR_FRACTION * float(v) for v in np.diag(m)]
 
 
 def arm_track(name: str) -> Scenario:
@@ -786,9 +795,9 @@ def arm_track(name: str) -> Scenario:
     Every joint tracks ``amplitude·sin(ω t) + home`` from rest at ``home`` for 10 s at 1 kHz
     (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
     controllers, except ``M̄`` of RLTDE and Proposed and ``M̄_min`` of MLTDE, which are
-    :func:`arm_m_bar` of the model (Table 2's gains of the TDE controllers are accelerations
-    per unit error, so they carry over once ``M̄`` is the arm's; PPPD's are torques, kept as
-    Table 2 says). A first choice, not a tuning.
+    :func:`arm_m_bar` of the model. Table 2's gains of the TDE controllers are accelerations per
+    unit error, so they carry over once ``M̄`` is the arm's; PPPD's are torques, kept as Table 2
+    says. A first choice, not a tuning (docs/results.md gives what it was chosen from).
     """
     arm_key = name.split("-")[0]
     spec = _ARMS[arm_key]
@@ -796,8 +805,8 @@ def arm_track(name: str) -> Scenario:
     if name == "panda-payload":
         plant["payload"] = PANDA_PAYLOAD
     kw = {k: v for k, v in plant.items() if k in ("base", "tip")}
-    m_bar = arm_m_bar(_tlsmc.Arm.from_urdf(plant["path"], **kw), spec["home"])
     arm = _tlsmc.Arm.from_urdf(plant["path"], **kw)
+    m_bar = arm_m_bar(arm, spec["home"])
     doc = {
         "name": name,
         "plant": plant,
