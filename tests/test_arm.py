@@ -206,7 +206,7 @@ def test_bad_urdf_files_raise_naming_file_element_and_rule(tmp_path, body, match
 
 
 def test_unreadable_and_malformed_urdf(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nothing.urdf"):
+    with pytest.raises(FileNotFoundError, match=r"nothing\.urdf"):
         Arm.from_urdf(tmp_path / "nothing.urdf")
     bad = tmp_path / "broken.urdf"
     bad.write_text("<robot><link name='a'></robot>")
@@ -306,7 +306,8 @@ def test_every_controller_keeps_the_builtin_arms_bounded(name):
     ref = sc.raw.reference
     if name.startswith("panda"):
         lo, hi = lower_upper["panda"]
-        assert np.all(ref.offset - ref.amplitude > lo) and np.all(ref.offset + ref.amplitude < hi)
+        assert np.all(ref.offset - ref.amplitude > lo)
+        assert np.all(ref.offset + ref.amplitude < hi)
     assert np.all(ref.amplitude > 0)
     for c in ("RLTDE", "MLTDE", "Proposed"):
         r = sc.run(c)

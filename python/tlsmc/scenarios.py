@@ -774,7 +774,7 @@ PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.
 
 
 ARM_M_BAR_FRACTION = 0.25
-"""``M̄ = ARM_M_BAR_FRACTION · diag M(home)``: TDE is stable while ``‖I − M(θ)⁻¹M̄‖ < 1``; the
+"""``M̄ = ARM_M_BAR_FRACTION · diag M(home)``: TDE is stable while ``‖I - M(θ)⁻¹M̄‖ < 1``; the
 diagonal at one pose ignores the coupling and the poses where a joint's inertia is smaller,
 so we keep a margin. Of 1, ½ and ¼ tried on both arms for RLTDE, MLTDE and Proposed alike, ¼
 is the one with which all three track (docs/results.md)."""
