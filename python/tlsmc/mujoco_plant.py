@@ -240,7 +240,8 @@ class MujocoPlant:
         self._set(theta, theta_dot)
         force = self._vector("tau", tau)
         if tau_d is not None:
-            force = force + self._vector("tau_d", tau_d)
+            # A disturbance opposes the motor, as in every plant: M θ̈ + … + τ_d = τ.
+            force = force - self._vector("tau_d", tau_d)
         self.data.qfrc_applied[:] = force
         self._forward(self.model, self.data)
         out: FloatArray = self.data.qacc.copy()
@@ -258,7 +259,8 @@ class MujocoPlant:
     ) -> tuple[FloatArray, FloatArray]:
         """``substeps`` MuJoCo steps of length ``h`` from ``t`` with ``tau`` held (zero-order
         hold), the same call signature as :meth:`tlsmc.TwoLink.step`. The disturbance, if any,
-        is evaluated at the start of each substep (MuJoCo holds applied forces over a step).
+        is evaluated at the start of each substep (MuJoCo holds applied forces over a step) and
+        opposes the torque, as in every plant (``M θ̈ + … + τ_d = τ``).
 
         Raises
         ------
@@ -280,7 +282,7 @@ class MujocoPlant:
         for i in range(substeps):
             ti = t + i * h
             d.time = ti
-            d.qfrc_applied[:] = force if disturbance is None else force + disturbance.at(ti)
+            d.qfrc_applied[:] = force if disturbance is None else force - disturbance.at(ti)
             self._step(m, d)
             if int(d.warning[self._badqacc].number) != warnings or not (
                 np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
