@@ -93,7 +93,10 @@ def main() -> None:
     # Both loops track the same reference: how far apart they end up (integrators differ).
     e_rust = tlsmc.Scenario(sc.raw).run(kind).e
     e_mj = sc.run(kind).e
-    out["max_abs_e_deg"] = {"rust": float(np.rad2deg(np.abs(e_rust).max())), "mujoco": float(np.rad2deg(np.abs(e_mj).max()))}
+    out["max_abs_e_deg"] = {
+        "rust": float(np.rad2deg(np.abs(e_rust).max())),
+        "mujoco": float(np.rad2deg(np.abs(e_mj).max())),
+    }
     print(json.dumps(out, indent=2))
 
 

@@ -309,16 +309,27 @@ def test_every_controller_keeps_the_builtin_arms_bounded(name):
         assert np.all(ref.offset - ref.amplitude > lo)
         assert np.all(ref.offset + ref.amplitude < hi)
     assert np.all(ref.amplitude > 0)
-    for c in ("RLTDE", "MLTDE", "Proposed"):
+    np.testing.assert_allclose(sc.controller("PPPD").params["rho_inf"], 10 * tlsmc.PPPD().params["rho_inf"][0])
+    for c in tlsmc.CONTROLLERS:
         r = sc.run(c)
         assert np.all(np.abs(r.tau) <= sc.raw.tau_max), c
         # Tracking: every joint within 15° of its reference all run long (measured: ≤ 11°).
         assert np.max(np.abs(r.e)) < np.deg2rad(15.0), c
 
 
-@pytest.mark.xfail(reason="PPPD with Table 2's torque gains does not track the 6- and 7-DOF arms (docs/results.md)")
-@pytest.mark.parametrize("name", ["ur5-track", "panda-track"])
-def test_pppd_with_table_2_gains_tracks_the_builtin_arms(name):
-    r = tlsmc.builtin(name).run("PPPD")
-    assert np.all(np.isfinite(r.theta))
-    assert np.max(np.abs(r.e)) < np.deg2rad(15.0)
+def test_pppd_with_table_2_final_bound_oscillates_on_the_panda():
+    # Why the arm scenarios widen PPPD's rho_inf: with Table 2's 0.287° its wrist joints oscillate
+    # with a growing amplitude (docs/results.md). Pinned so a change of PPPD or of the arms
+    # that removes the need shows up here.
+    raw = tlsmc.builtin("panda-track").raw
+    table2 = tlsmc._tlsmc.Scenario(
+        "x",
+        raw.plant,
+        raw.reference,
+        theta0=raw.theta0,
+        duration=3.0,
+        tau_max=raw.tau_max,
+        pppd=tlsmc.PPPD(joints=7, tau_max=raw.tau_max),
+    )
+    e = tlsmc.Scenario(table2).run("PPPD").e
+    assert np.max(np.abs(e[2000:, 4:])) > np.deg2rad(30.0)

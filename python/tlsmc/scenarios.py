@@ -780,6 +780,12 @@ so we keep a margin. Of 1, ½ and ¼ tried on both arms for RLTDE, MLTDE and Pro
 is the one with which all three track (docs/results.md)."""
 
 
+ARM_RHO_INF_FACTOR = 10.0
+"""PPPD's final error bound ``rho_inf`` on the arms: 10 × Table 2's (2.87° instead of 0.287°). With
+Table 2's, PPPD's effective gain, which grows like ``1/rho`` as the funnel closes, drives both
+arms' light wrist joints into a growing oscillation within the first second (docs/results.md)."""
+
+
 def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
     """``M̄`` for the TDE controllers: ``ARM_M_BAR_FRACTION`` times the diagonal of the arm's
     mass matrix at its home pose (without any payload), i.e. each joint's own inertia there
@@ -795,9 +801,10 @@ def arm_track(name: str) -> Scenario:
     Every joint tracks ``amplitude·sin(ω t) + home`` from rest at ``home`` for 10 s at 1 kHz
     (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
     controllers, except ``M̄`` of RLTDE and Proposed and ``M̄_min`` of MLTDE, which are
-    :func:`arm_m_bar` of the model. Table 2's gains of the TDE controllers are accelerations per
-    unit error, so they carry over once ``M̄`` is the arm's; PPPD's are torques, kept as Table 2
-    says. A first choice, not a tuning (docs/results.md gives what it was chosen from).
+    :func:`arm_m_bar` of the model (Table 2's gains of the TDE controllers are accelerations per
+    unit error, so they carry over once ``M̄`` is the arm's), and PPPD's ``rho_inf``, widened by
+    :data:`ARM_RHO_INF_FACTOR`. A first choice, not a tuning (docs/results.md lists every value
+    tried, for each controller).
     """
     arm_key = name.split("-")[0]
     spec = _ARMS[arm_key]
@@ -813,7 +820,12 @@ def arm_track(name: str) -> Scenario:
         "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0, "tau_max": _tolist(arm.tau_max)},
         "initial": {"theta": spec["home"]},
         "reference": {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]},
-        "controller": {"proposed": {"m_bar": m_bar}, "rltde": {"m_bar": m_bar}, "mltde": {"m_bar_min": m_bar}},
+        "controller": {
+            "proposed": {"m_bar": m_bar},
+            "rltde": {"m_bar": m_bar},
+            "mltde": {"m_bar_min": m_bar},
+            "pppd": {"rho_inf": _tolist(ARM_RHO_INF_FACTOR * _tlsmc.PPPD(joints=arm.joints).params["rho_inf"])},
+        },
     }
     return Scenario.from_dict(doc, source=f"<built-in {name}>")
 
