@@ -279,20 +279,25 @@ class MujocoPlant:
         force = self._vector("tau", tau)
         m.opt.timestep = h
         warnings = int(d.warning[self._badqacc].number)
-        for i in range(substeps):
-            ti = t + i * h
-            d.time = ti
-            d.qfrc_applied[:] = force if disturbance is None else force - disturbance.at(ti)
-            self._step(m, d)
-            if int(d.warning[self._badqacc].number) != warnings or not (
-                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-            ):
-                raise _error(
-                    DivergedError,
-                    f"simulation diverged at t = {ti + h:.6g} s: MuJoCo found the accelerations not finite",
-                    parameter="theta_dot",
-                    t=ti + h,
-                )
+        d.time = t
+        if disturbance is None or len(disturbance) == 0:
+            d.qfrc_applied[:] = force
+            self._step(m, d, substeps)  # the force is constant over the sample: one call
+        else:
+            for i in range(substeps):
+                d.qfrc_applied[:] = force - disturbance.at(t + i * h)
+                self._step(m, d)
+        # MuJoCo resets the state on a bad acceleration and counts a warning; checked once per
+        # sample (a reset state is finite, so the count is what tells).
+        if int(d.warning[self._badqacc].number) != warnings or not (
+            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        ):
+            raise _error(
+                DivergedError,
+                f"simulation diverged in the sample from t = {t:.6g} s: MuJoCo found the accelerations not finite",
+                parameter="theta_dot",
+                t=t + substeps * h,
+            )
         return d.qpos.copy(), d.qvel.copy()
 
 
