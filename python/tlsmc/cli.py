@@ -119,7 +119,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _add_export(sub: SubParsers) -> None:
     p = sub.add_parser("export", help="write a built-in scenario as a TOML file to start your own from")
-    p.add_argument("name", help="sim1, sim2, experiment or long-run")
+    p.add_argument("name", help="sim1, sim2, experiment, long-run, ur5-track, panda-track or panda-payload")
     p.add_argument("--out", metavar="FILE", help="file to write (default: print to stdout)")
     p.add_argument("--duration", type=float, help="long-run only: its length in s (default 600)")
     p.add_argument("--seed", type=int, default=0, help="long-run only: seed of its disturbance pulses")
