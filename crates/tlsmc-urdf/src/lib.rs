@@ -210,11 +210,9 @@ fn read_inertial(cx: &Cx, link: roxmltree::Node) -> Result<Inertia, UrdfError> {
     let frame = origin(cx, inertial)?;
     let mass_node = child(inertial, "mass").ok_or_else(|| cx.err(&what, "<inertial> needs <mass>"))?;
     let mass = number(cx, mass_node, "value", None)?;
-    if !(mass.is_finite() && mass > 0.0) {
-        return Err(cx.err(
-            &what,
-            format!("mass = {mass}: must be > 0 (leave out <inertial> for a massless link)"),
-        ));
+    // Zero is allowed: the published UR5, Panda and iiwa files give massless links that way.
+    if !(mass.is_finite() && mass >= 0.0) {
+        return Err(cx.err(&what, format!("mass = {mass}: must be finite and ≥ 0")));
     }
     let i = child(inertial, "inertia").ok_or_else(|| cx.err(&what, "<inertial> needs <inertia>"))?;
     let get = |a: &str| number(cx, i, a, None);
@@ -467,7 +465,116 @@ impl Walk<'_, '_, '_, '_> {
     }
 }
 
+impl Walk<'_, '_, '_, '_> {
+    /// The chain's joint specs, base to tip, from the chosen path.
+    fn build(&self) -> Result<ChainSpec, UrdfError> {
+        let mut joints = Vec::with_capacity(self.path.len());
+        // The current body's frame (the base, then each moving joint's child) to where we are.
+        let mut placement = Placement::IDENTITY;
+        for &k in &self.path {
+            let j = &self.robot.joints[k];
+            if self.moving(k) {
+                joints.push(JointSpec {
+                    name: j.name.clone(),
+                    kind: if j.kind == Kind::Prismatic {
+                        JointKind::Prismatic
+                    } else {
+                        JointKind::Revolute
+                    },
+                    axis: j.axis,
+                    placement: placement.then(&j.origin),
+                    body: self.lump(&j.child)?,
+                    damping: j.damping,
+                    friction: j.friction,
+                    effort: j.effort,
+                    lower: j.lower,
+                    upper: j.upper,
+                    velocity: j.velocity,
+                });
+                placement = Placement::IDENTITY;
+            } else {
+                placement = placement.then(&held(j, self.hold(k)?));
+            }
+        }
+        Ok(ChainSpec { joints, tip: placement })
+    }
+}
+
+/// The rules a moving chain joint must keep beyond URDF's own.
+fn check_chain_joint(cx: &Cx, j: &UJoint) -> Result<(), UrdfError> {
+    if let Some(m) = &j.mimic {
+        return Err(cx.err(
+            &j.what,
+            format!(
+                "mimics `{}`: mimic joints on the chain are not supported (lock it or choose another tip)",
+                m.joint
+            ),
+        ));
+    }
+    let bad = |what: &str, v: f64| cx.err(&j.what, format!("{what} = {v}: must be finite and ≥ 0"));
+    if !(j.damping.is_finite() && j.damping >= 0.0) {
+        return Err(bad("dynamics damping", j.damping));
+    }
+    if !(j.friction.is_finite() && j.friction >= 0.0) {
+        return Err(bad("dynamics friction", j.friction));
+    }
+    if j.effort.is_nan() || j.effort <= 0.0 {
+        return Err(cx.err(&j.what, format!("limit effort = {}: must be > 0", j.effort)));
+    }
+    if j.velocity.is_nan() || j.velocity <= 0.0 {
+        return Err(cx.err(&j.what, format!("limit velocity = {}: must be > 0", j.velocity)));
+    }
+    Ok(())
+}
+
 impl Robot {
+    /// Every link hangs from the root (a cycle of joints would leave some unreached).
+    fn check_reachable(
+        &self,
+        cx: &Cx,
+        root: &str,
+        parent_joint: &HashMap<&str, usize>,
+        children: &HashMap<&str, Vec<usize>>,
+    ) -> Result<(), UrdfError> {
+        let mut reached = 0;
+        let mut stack = vec![root];
+        while let Some(l) = stack.pop() {
+            reached += 1;
+            stack.extend(children.get(l).into_iter().flatten().map(|&k| self.joints[k].child.as_str()));
+        }
+        if reached != self.links.len() {
+            let lost = self.links.iter().map(|(n, _)| n.as_str()).find(|n| {
+                let mut at = *n;
+                let mut steps = 0;
+                while let Some(&k) = parent_joint.get(at) {
+                    at = self.joints[k].parent.as_str();
+                    steps += 1;
+                    if steps > self.joints.len() {
+                        return true;
+                    }
+                }
+                false
+            });
+            return Err(cx.err(format!("link `{}`", lost.unwrap_or("?")), "is on a cycle of joints: not a tree"));
+        }
+        Ok(())
+    }
+
+    /// The joints `options` locks, by name, checked.
+    fn locked(&self, cx: &Cx, options: &Options, joint_index: &HashMap<&str, usize>) -> Result<HashMap<&str, f64>, UrdfError> {
+        let mut locked: HashMap<&str, f64> = HashMap::new();
+        for (name, q) in &options.locked {
+            let Some(&k) = joint_index.get(name.as_str()) else {
+                return Err(cx.err(format!("locked joint `{name}`"), "is not a joint of this robot"));
+            };
+            if !q.is_finite() {
+                return Err(cx.err(&self.joints[k].what, format!("locked at {q}: must be finite")));
+            }
+            locked.insert(self.joints[k].name.as_str(), *q);
+        }
+        Ok(locked)
+    }
+
     fn chain(&self, cx: &Cx, options: &Options) -> Result<ChainSpec, UrdfError> {
         let link_index: HashMap<&str, usize> = self.links.iter().enumerate().map(|(i, (n, _))| (n.as_str(), i)).collect();
         if link_index.len() != self.links.len() {
@@ -516,38 +623,8 @@ impl Robot {
                 ),
             ));
         }
-        // Every link hangs from the root (a cycle would leave some unreached).
-        let mut reached = 0;
-        let mut stack = vec![roots[0]];
-        while let Some(l) = stack.pop() {
-            reached += 1;
-            stack.extend(children.get(l).into_iter().flatten().map(|&k| self.joints[k].child.as_str()));
-        }
-        if reached != self.links.len() {
-            let lost = self.links.iter().map(|(n, _)| n.as_str()).find(|n| {
-                let mut at = *n;
-                let mut steps = 0;
-                while let Some(&k) = parent_joint.get(at) {
-                    at = self.joints[k].parent.as_str();
-                    steps += 1;
-                    if steps > self.joints.len() {
-                        return true;
-                    }
-                }
-                false
-            });
-            return Err(cx.err(format!("link `{}`", lost.unwrap_or("?")), "is on a cycle of joints: not a tree"));
-        }
-        let mut locked: HashMap<&str, f64> = HashMap::new();
-        for (name, q) in &options.locked {
-            let Some(&k) = joint_index.get(name.as_str()) else {
-                return Err(cx.err(format!("locked joint `{name}`"), "is not a joint of this robot"));
-            };
-            if !q.is_finite() {
-                return Err(cx.err(&self.joints[k].what, format!("locked at {q}: must be finite")));
-            }
-            locked.insert(self.joints[k].name.as_str(), *q);
-        }
+        self.check_reachable(cx, roots[0], &parent_joint, &children)?;
+        let locked = self.locked(cx, options, &joint_index)?;
         let mut walk = Walk {
             robot: self,
             cx,
@@ -594,59 +671,9 @@ impl Robot {
             }
         }
         for &k in &on_path {
-            let j = &self.joints[k];
-            if let Some(m) = &j.mimic {
-                return Err(cx.err(
-                    &j.what,
-                    format!(
-                        "mimics `{}`: mimic joints on the chain are not supported (lock it or choose another tip)",
-                        m.joint
-                    ),
-                ));
-            }
-            let bad = |what: &str, v: f64| cx.err(&j.what, format!("{what} = {v}: must be finite and ≥ 0"));
-            if !(j.damping.is_finite() && j.damping >= 0.0) {
-                return Err(bad("dynamics damping", j.damping));
-            }
-            if !(j.friction.is_finite() && j.friction >= 0.0) {
-                return Err(bad("dynamics friction", j.friction));
-            }
-            if j.effort.is_nan() || j.effort <= 0.0 {
-                return Err(cx.err(&j.what, format!("limit effort = {}: must be > 0", j.effort)));
-            }
-            if j.velocity.is_nan() || j.velocity <= 0.0 {
-                return Err(cx.err(&j.what, format!("limit velocity = {}: must be > 0", j.velocity)));
-            }
+            check_chain_joint(cx, &self.joints[k])?;
         }
 
-        let mut joints = Vec::with_capacity(on_path.len());
-        // The current body's frame (the base, then each moving joint's child) to where we are.
-        let mut placement = Placement::IDENTITY;
-        for &k in &walk.path {
-            let j = &self.joints[k];
-            if walk.moving(k) {
-                joints.push(JointSpec {
-                    name: j.name.clone(),
-                    kind: if j.kind == Kind::Prismatic {
-                        JointKind::Prismatic
-                    } else {
-                        JointKind::Revolute
-                    },
-                    axis: j.axis,
-                    placement: placement.then(&j.origin),
-                    body: walk.lump(&j.child)?,
-                    damping: j.damping,
-                    friction: j.friction,
-                    effort: j.effort,
-                    lower: j.lower,
-                    upper: j.upper,
-                    velocity: j.velocity,
-                });
-                placement = Placement::IDENTITY;
-            } else {
-                placement = placement.then(&held(j, walk.hold(k)?));
-            }
-        }
-        Ok(ChainSpec { joints, tip: placement })
+        walk.build()
     }
 }

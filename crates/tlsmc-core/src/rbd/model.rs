@@ -89,6 +89,25 @@ pub(crate) fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
     Ok(())
 }
 
+/// Cholesky (outer-product form) of a symmetric `m`: the first pivot `≤ floor`, if any, with
+/// its index. `None` means `m` is positive definite.
+pub(crate) fn first_non_positive_pivot<const N: usize>(m: &SMatrix<f64, N, N>, floor: f64) -> Option<(usize, f64)> {
+    let mut m = *m;
+    for i in 0..N {
+        let pivot = m[(i, i)];
+        if pivot.is_nan() || pivot <= floor {
+            return Some((i, pivot));
+        }
+        for r in i + 1..N {
+            let f = m[(r, i)] / pivot;
+            for c in i + 1..=r {
+                m[(r, c)] -= f * m[(c, i)];
+            }
+        }
+    }
+    None
+}
+
 impl<const N: usize> Model<N> {
     /// Builds the model. Errors name the joint (from 0) and the rule: the spec must have `N`
     /// joints, finite non-zero axes, rotations, and physical mass properties.
@@ -138,7 +157,26 @@ impl<const N: usize> Model<N> {
             return Err(model_err(N - 1, "tip.translation", *v, "must be finite"));
         }
         let tip = Placement::new(prev_turn.transpose(), Vector3::zeros()).then(&spec.tip);
-        Ok(Self { links, gravity, tip })
+        let model = Self { links, gravity, tip };
+        model.check_moves_mass()?;
+        Ok(model)
+    }
+
+    /// Refuses a chain whose mass matrix is singular at `q = 0` (a joint that moves no mass,
+    /// such as a last joint turning a massless body about its own axis), naming the first such
+    /// joint: its Cholesky pivot is not positive.
+    fn check_moves_mass(&self) -> Result<()> {
+        let m = self.mass_matrix(&SVector::zeros());
+        let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
+        match first_non_positive_pivot(&m, 1e-12 * scale) {
+            None => Ok(()),
+            Some((i, pivot)) => Err(model_err(
+                i,
+                "mass matrix pivot",
+                pivot,
+                "must be > 0: this joint moves no mass or inertia (the mass matrix is singular at q = 0)",
+            )),
+        }
     }
 
     pub fn gravity(&self) -> Vector3<f64> {
