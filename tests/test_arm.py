@@ -219,7 +219,12 @@ def test_unreadable_and_malformed_urdf(tmp_path):
 
 
 def test_arm_from_a_joint_list_and_its_errors():
-    arm = Arm([{"name": "a", "axis": [0, 0, 1], "mass": 1.0, "com": [0.5, 0, 0]}, {"xyz": [1, 0, 0], "mass": 2.0}])
+    arm = Arm(
+        [
+            {"name": "a", "axis": [0, 0, 1], "mass": 1.0, "com": [0.5, 0, 0]},
+            {"xyz": [1, 0, 0], "mass": 2.0, "com": [0.3, 0, 0]},
+        ]
+    )
     assert arm.joint_names == ["a", "joint2"]
     # A horizontal two-link chain about vertical axes feels no gravity.
     np.testing.assert_allclose(arm.gravity_torque([0.3, 0.2]), 0.0, atol=1e-12)
@@ -294,7 +299,14 @@ def test_every_controller_keeps_the_builtin_arms_bounded(name):
     sc = tlsmc.builtin(name)
     assert sc.joints == (6 if name.startswith("ur5") else 7)
     home = sc.raw.theta0
-    m_bar = 0.25 * np.diag(sc.raw.plant.mass_matrix(home))
+    m = sc.raw.plant.mass_matrix(home)
+    m_bar = sc.raw.plant.nominal_inertia(home)
+    # M̄ = c·diag M with every eigenvalue of M⁻¹M̄ in (0, 1]: TDE's stability condition at home.
+    c = m_bar / np.diag(m)
+    np.testing.assert_allclose(c, c[0], rtol=1e-12)
+    eig = np.linalg.eigvals(np.linalg.solve(m, np.diag(m_bar))).real
+    assert eig.min() > 0
+    assert eig.max() == pytest.approx(1.0, abs=1e-9)
     np.testing.assert_allclose(sc.controller("Proposed").params["m_bar"], m_bar, rtol=1e-15)
     np.testing.assert_allclose(sc.controller("MLTDE").params["m_bar_min"], m_bar, rtol=1e-15)
     lower_upper = {

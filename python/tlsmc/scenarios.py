@@ -773,13 +773,6 @@ _ARMS: dict[str, dict[str, Any]] = {
 PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
 
 
-ARM_M_BAR_FRACTION = 0.25
-"""``M̄ = ARM_M_BAR_FRACTION · diag M(home)``: TDE is stable while ``‖I - M(θ)⁻¹M̄‖ < 1``; the
-diagonal at one pose ignores the coupling and the poses where a joint's inertia is smaller,
-so we keep a margin. Of 1, ½ and ¼ tried on both arms for RLTDE, MLTDE and Proposed alike, ¼
-is the one with which all three track (docs/results.md)."""
-
-
 ARM_RHO_INF_FACTOR = 10.0
 """PPPD's final error bound ``rho_inf`` on the arms: 10 × Table 2's (2.87° instead of 0.287°). With
 Table 2's, PPPD's effective gain, which grows like ``1/rho`` as the funnel closes, drives both
@@ -787,11 +780,12 @@ arms' light wrist joints into a growing oscillation within the first second (doc
 
 
 def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
-    """``M̄`` for the TDE controllers: ``ARM_M_BAR_FRACTION`` times the diagonal of the arm's
-    mass matrix at its home pose (without any payload), i.e. each joint's own inertia there
-    with the rest of the arm carried."""
-    m = arm.mass_matrix(np.asarray(list(home), dtype=float))
-    return [ARM_M_BAR_FRACTION * float(v) for v in np.diag(m)]
+    """``M̄`` for the TDE controllers: :meth:`tlsmc.Arm.nominal_inertia` at the home pose
+    (without any payload), ``c · diag M(home)`` with ``c`` the smallest eigenvalue of ``M(home)``
+    scaled to a unit diagonal. TDE is stable while ``‖I - M(θ)⁻¹M̄‖ < 1``; the plain diagonal
+    breaks that where joints are coupled, ``c`` (0.33 on the UR5, 0.26 on the Panda at home)
+    keeps every eigenvalue of ``M⁻¹M̄`` in (0, 1] there."""
+    return [float(v) for v in arm.nominal_inertia(np.asarray(list(home), dtype=float))]
 
 
 def arm_track(name: str) -> Scenario:

@@ -361,6 +361,13 @@ impl PyArm {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nonlinear_effects(&vin("theta", theta)?, &vin("theta_dot", theta_dot)?))))
     }
 
+    /// A diagonal `M̄` for the time-delay-estimation controllers from the mass matrix at `theta`
+    /// (a home pose): `c·diag M(θ)` with `c` the smallest eigenvalue of `M` scaled to a unit
+    /// diagonal, so that `‖1 − M⁻¹M̄‖ < 1` there even where the joints are coupled.
+    fn nominal_inertia<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nominal_inertia(&vin("theta", theta)?))))
+    }
+
     /// Gravity torques `g(θ)`.
     fn gravity_torque<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.gravity_torque(&vin("theta", theta)?))))

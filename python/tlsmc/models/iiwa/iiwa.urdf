@@ -1,7 +1,12 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- From pybullet 3.2.7 (PyPI sdist), examples/pybullet/gym/pybullet_data/kuka_iiwa/model.urdf; visuals and collisions removed, and the <inertial> of each zero-mass link (massless either way); nothing else changed. zlib licence: see LICENSE beside this file. -->
+<!-- From pybullet 3.2.7 (PyPI sdist), examples/pybullet/gym/pybullet_data/kuka_iiwa/model.urdf; visuals and collisions removed, nothing else changed. zlib licence: see LICENSE beside this file. -->
 <robot name="lbr_iiwa">
   <link name="lbr_iiwa_link_0">
+    <inertial>
+      <origin rpy="0 0 0" xyz="-0.1 0 0.07" />
+      <mass value="0.0" />
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.03" />
+    </inertial>
   </link>
   <joint name="lbr_iiwa_joint_1" type="revolute">
     <parent link="lbr_iiwa_link_0" />

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- From example-robot-data 6.0.0 (PyPI), robots/panda_description/urdf/panda.urdf; visuals and collisions removed, and the <inertial> of each zero-mass link (massless either way); nothing else changed. Apache-2.0: see LICENSE beside this file. -->
+<!-- From example-robot-data 6.0.0 (PyPI), robots/panda_description/urdf/panda.urdf; visuals and collisions removed, nothing else changed. Apache-2.0: see LICENSE beside this file. -->
 <robot name="panda">
   <link name="panda_link0">
     <inertial>
@@ -121,6 +121,11 @@
     <dynamics D="1" K="7000" damping="0.003" friction="0.0" mu_coulomb="0" mu_viscous="16" />
   </joint>
   <link name="panda_link8">
+    <inertial>
+      <mass value="0" />
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+    </inertial>
   </link>
   <joint name="panda_joint8" type="fixed">
     <origin rpy="0 0 0" xyz="0 0 0.107" />
@@ -140,6 +145,11 @@
     </inertial>
   </link>
   <link name="panda_hand_tcp">
+    <inertial>
+      <mass value="0" />
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+    </inertial>
   </link>
   <joint name="panda_hand_tcp_joint" type="fixed">
     <origin rpy="0 0 0" xyz="0 0 0.1034" />

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- From example-robot-data 6.0.0 (PyPI), robots/ur_description/urdf/ur5_robot.urdf; visuals, collisions, gazebo and transmission tags removed, and the <inertial> of each zero-mass link (massless either way); nothing else changed. BSD licence: see LICENSE beside this file. -->
+<!-- From example-robot-data 6.0.0 (PyPI), robots/ur_description/urdf/ur5_robot.urdf; visuals, collisions, gazebo and transmission tags removed, nothing else changed. BSD licence: see LICENSE-example-robot-data beside this file. -->
 <robot name="ur5">
   <link name="base_link">
     <inertial>
@@ -104,8 +104,18 @@
     <origin rpy="0.0 0.0 1.57079632679" xyz="0.0 0.0823 0.0" />
   </joint>
   <link name="ee_link">
+    <inertial>
+      <mass value="0" />
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+    </inertial>
   </link>
   <link name="base">
+    <inertial>
+      <mass value="0" />
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+    </inertial>
   </link>
   <joint name="base_link-base_fixed_joint" type="fixed">
     <origin rpy="0 0 -3.14159265359" xyz="0 0 0" />
@@ -113,6 +123,11 @@
     <child link="base" />
   </joint>
   <link name="tool0">
+    <inertial>
+      <mass value="0" />
+      <origin rpy="0 0 0" xyz="0 0 0" />
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0" />
+    </inertial>
   </link>
   <joint name="wrist_3_link-tool0_fixed_joint" type="fixed">
     <origin rpy="-1.57079632679 0 0" xyz="0 0.0823 0" />
