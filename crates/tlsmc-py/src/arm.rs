@@ -251,6 +251,7 @@ impl PyArm {
     /// `upper`, `velocity`. `tip` places the payload frame in the last joint's frame.
     #[new]
     #[pyo3(signature = (joints, *, tip = None, gravity = [0.0, 0.0, -9.81], payload = None, coulomb_velocity = 0.01))]
+    #[allow(clippy::needless_pass_by_value)] // PyO3 hands arguments over by value
     fn new(
         joints: Vec<Bound<'_, PyDict>>,
         tip: Option<&Bound<'_, PyDict>>,
@@ -284,7 +285,8 @@ impl PyArm {
         path, *, base = None, tip = None, locked = None, gravity = [0.0, 0.0, -9.81], payload = None,
         coulomb_velocity = 0.01
     ))]
-    #[allow(clippy::too_many_arguments)]
+    // PyO3 hands arguments over by value.
+    #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
     fn from_urdf(
         path: std::path::PathBuf,
         base: Option<String>,

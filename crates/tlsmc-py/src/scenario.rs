@@ -540,7 +540,8 @@ impl PyRecord {
     /// (shape `(samples,)`), every name of `SIGNALS` and each of the controller's gains (shape
     /// `(samples, joints)`). The controller gives the name, joint count and gain names.
     #[staticmethod]
-    fn from_signals(controller: PyRef<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
+    fn from_signals(controller: &Bound<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let controller = controller.borrow();
         let inner: DynRecord = dispatch!(DynController, &controller.inner, c => record_from(c, signals)?.into());
         Ok(Self { inner })
     }
