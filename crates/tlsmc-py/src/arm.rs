@@ -4,11 +4,13 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
 use tlsmc_core::{Arm, ArmOptions, Payload};
+use tlsmc_urdf::UrdfError;
 
 use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Pair, MAX_JOINTS};
 use crate::errors::{self, CoreResult};
@@ -154,7 +156,7 @@ fn payload(obj: Option<&Bound<'_, PyDict>>) -> PyResult<Option<Payload>> {
     }))
 }
 
-fn options(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velocity: f64) -> PyResult<ArmOptions> {
+fn options_of(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velocity: f64) -> PyResult<ArmOptions> {
     if gravity.iter().any(|g| !g.is_finite()) {
         return Err(errors::parameter("gravity", "parameter `gravity`: must be 3 finite numbers"));
     }
@@ -167,6 +169,28 @@ fn options(gravity: [f64; 3], payload_: Option<&Bound<'_, PyDict>>, coulomb_velo
 
 fn new_arm<const N: usize>(spec: &ChainSpec, options: ArmOptions) -> PyResult<Arm<N>> {
     Arm::<N>::new(spec, options).py()
+}
+
+/// A URDF error as Python sees it: `FileNotFoundError`/`OSError` for a file that cannot be
+/// read, else a `ParameterError` on `path` whose message names the file, the element and the rule.
+fn urdf_error(e: UrdfError) -> PyErr {
+    match e {
+        UrdfError::Io { ref source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(e.to_string()),
+        UrdfError::Io { .. } => PyOSError::new_err(e.to_string()),
+        UrdfError::Invalid { ref rule, .. } => {
+            let rule = rule.clone();
+            let err = errors::parameter("path", e.to_string());
+            Python::attach(|py| {
+                let _ = err.value(py).setattr("rule", rule);
+            });
+            err
+        }
+        other => errors::parameter("path", other.to_string()),
+    }
+}
+
+fn urdf_arm<const N: usize>(spec: &ChainSpec, source: &str, options: ArmOptions) -> PyResult<Arm<N>> {
+    tlsmc_urdf::arm::<N>(spec, source, options).map_err(urdf_error)
 }
 
 impl PyArm {
@@ -227,6 +251,7 @@ impl PyArm {
     /// `upper`, `velocity`. `tip` places the payload frame in the last joint's frame.
     #[new]
     #[pyo3(signature = (joints, *, tip = None, gravity = [0.0, 0.0, -9.81], payload = None, coulomb_velocity = 0.01))]
+    #[allow(clippy::needless_pass_by_value)] // PyO3 hands arguments over by value
     fn new(
         joints: Vec<Bound<'_, PyDict>>,
         tip: Option<&Bound<'_, PyDict>>,
@@ -247,7 +272,52 @@ impl PyArm {
             }
         };
         let spec = ChainSpec { joints, tip };
-        Self::build(&spec, options(gravity, payload, coulomb_velocity)?, "Arm".to_owned())
+        Self::build(&spec, options_of(gravity, payload, coulomb_velocity)?, "Arm".to_owned())
+    }
+
+    /// The serial chain of a URDF file from link `base` (default: the root) to link `tip`
+    /// (default: the end of the chain when it is unique; a hand with fingers needs it). Joints
+    /// off the chain are locked at `locked[name]` (default 0) and their bodies lumped into the
+    /// body they hang from. Effort limits become `tau_max`; `<dynamics damping friction>` the
+    /// joint friction.
+    #[staticmethod]
+    #[pyo3(signature = (
+        path, *, base = None, tip = None, locked = None, gravity = [0.0, 0.0, -9.81], payload = None,
+        coulomb_velocity = 0.01
+    ))]
+    // PyO3 hands arguments over by value.
+    #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
+    fn from_urdf(
+        path: std::path::PathBuf,
+        base: Option<String>,
+        tip: Option<String>,
+        locked: Option<std::collections::BTreeMap<String, f64>>,
+        gravity: [f64; 3],
+        payload: Option<&Bound<'_, PyDict>>,
+        coulomb_velocity: f64,
+    ) -> PyResult<Self> {
+        let options = tlsmc_urdf::Options {
+            base,
+            tip,
+            locked: locked.unwrap_or_default().into_iter().collect(),
+            max_joints: Some(MAX_JOINTS),
+        };
+        let spec = tlsmc_urdf::load(&path, &options).map_err(urdf_error)?;
+        let source = path.display().to_string();
+        let arm_options = options_of(gravity, payload, coulomb_velocity)?;
+        let n = spec.len();
+        if !(1..=MAX_JOINTS).contains(&n) {
+            return Err(errors::parameter(
+                "path",
+                format!("{source}: the chain has {n} moving joints: must be 1 to {MAX_JOINTS}"),
+            ));
+        }
+        let inner = build_joints!(DynArm, n, urdf_arm(&spec, &source, arm_options))?;
+        Ok(Self {
+            inner,
+            names: spec.joints.iter().map(|j| j.name.clone()).collect(),
+            source,
+        })
     }
 
     #[getter]
@@ -291,6 +361,13 @@ impl PyArm {
         theta_dot: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nonlinear_effects(&vin("theta", theta)?, &vin("theta_dot", theta_dot)?))))
+    }
+
+    /// A diagonal `M̄` for the time-delay-estimation controllers from the mass matrix at `theta`
+    /// (a home pose): `c·diag M(θ)` with `c` the smallest eigenvalue of `M` scaled to a unit
+    /// diagonal, so that `‖1 − M⁻¹M̄‖ < 1` there even where the joints are coupled.
+    fn nominal_inertia<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nominal_inertia(&vin("theta", theta)?))))
     }
 
     /// Gravity torques `g(θ)`.

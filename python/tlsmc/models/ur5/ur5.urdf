@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- From example-robot-data 6.0.0 (PyPI), robots/ur_description/urdf/ur5_robot.urdf; visuals, collisions, gazebo and transmission tags removed, nothing else changed. BSD licence: see LICENSE beside this file. -->
+<!-- From example-robot-data 6.0.0 (PyPI), robots/ur_description/urdf/ur5_robot.urdf; visuals, collisions, gazebo and transmission tags removed, nothing else changed. BSD licence: see LICENSE-example-robot-data beside this file. -->
 <robot name="ur5">
   <link name="base_link">
     <inertial>
