@@ -158,7 +158,8 @@ def test_a_mujoco_scenario_file_runs_in_the_python_loop(tmp_path):
     assert np.max(np.abs(ours.e - r.e)) < np.deg2rad(2.0)
 
 
-def test_a_diverging_mujoco_run_raises_with_its_record(tmp_path):
+def test_a_diverging_mujoco_run_raises_with_its_record(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working folder
     sc = mujoco_scenario(tmp_path)
     raw = sc.raw
     wild = _tlsmc.Scenario(
