@@ -216,10 +216,18 @@ def test_export_round_trip_shows_every_key(name):
     sections = _sections(text)
     tables = [[], ["plant"], ["loop"], ["initial"], ["reference"], ["sensor"], ["disturbance"]]
     tables += [["disturbance", "poisson"], *(["controller", c] for c in ("proposed", "rltde", "mltde", "pppd"))]
+    tables += [["actuator"]]
+    if doc["plant"]["model"] in ("two-link", "joint-one"):
+        tables += [["plant", "scale"], ["plant", "payload"]]
+    elif doc["plant"]["model"] == "urdf":
+        tables += [["plant", "payload"]]
     for path in tables:
         if path in ([], ["disturbance"]):
             subtables = {k for k, v in (doc if not path else doc["disturbance"]).items() if isinstance(v, dict)}
-            subtables |= {"poisson"} if path else set()
+            # Optional tables, written commented out; [montecarlo] is described in docs/tuning.md.
+            subtables |= {"poisson"} if path else {"actuator", "montecarlo"}
+        elif path == ["plant"]:
+            subtables = {"scale", "payload", "locked"}
         else:
             subtables = set()
         if path == ["sensor"] and doc["sensor"]["model"] == "ideal":

@@ -398,8 +398,8 @@ def reproduce(
     for run, fails in rep.failures.items():
         for what, msg in fails.items():
             stream.write(f"FAILED {run}/{what}: {msg}\n")
-    stream.write("\nEqual tuning effort (every controller tuned by `tlsmc tune`, 300 trials, seed 0, on sim1 for ")
-    stream.write("sim1/sim2 and on experiment):\n")
+    stream.write("\nEqual tuning effort: every controller tuned by `tlsmc tune` (300 trials, seed 0),\n")
+    stream.write("on sim1 for sim1 and sim2, on experiment for experiment:\n")
     stream.write(format_table(tuned))
     stream.write(f"wrote table3.json, table3_tuned.json and {len(rep.figures)} figure files to {out_dir}/\n")
     stream.write(f"open {index} to see the table and every figure\n")

@@ -23,7 +23,7 @@ use tlsmc_core::{Error, Plant, Record};
 use crate::controllers::{mltde_table, pppd_table, proposed_table, rltde_table};
 use crate::convert::MAX_JOINTS;
 use crate::errors::{self, CoreError};
-use crate::scenario::{on_scenario, DynRecord, DynScenario, PyRecord, PyScenario};
+use crate::scenario::{on_scenario, DynArmScenario, DynRecord, DynScenario, PyRecord, PyScenario};
 
 /// The scenario options a run may override, by their dotted scenario-file keys. Any other key
 /// is a parameter of the run's controller (`k0_bar`), or `controller.<name>.<parameter>`.

@@ -3,6 +3,7 @@
 //! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
 //! target of tlsmc-rt), errors.
 
+mod arm;
 mod batch;
 mod control;
 mod controllers;
@@ -20,6 +21,8 @@ use pyo3::prelude::*;
 mod _tlsmc {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use crate::arm::PyArm;
     #[pymodule_export]
     use crate::batch::run_batch;
     #[pymodule_export]
