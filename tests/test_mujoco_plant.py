@@ -168,8 +168,8 @@ def test_a_diverging_mujoco_run_raises_with_its_record(tmp_path, monkeypatch):
         raw.reference,
         theta0=raw.theta0,
         duration=1.0,
-        tau_max=1e300,
-        pppd=tlsmc.PPPD(joints=7, kp=1e300, tau_max=1e300),
+        tau_max=1e12,
+        pppd=tlsmc.PPPD(joints=7, kp=1e12, tau_max=1e12),  # the largest gains the rules allow
     )
     with pytest.raises(DivergedError, match="MuJoCo found the accelerations not finite") as info:
         run_loop(wild, sc.plant, "PPPD")

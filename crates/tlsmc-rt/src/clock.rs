@@ -60,15 +60,18 @@ mod tests {
     #[test]
     fn waits_reach_their_deadline_and_not_much_more() {
         let start = now_ns();
-        let mut worst = 0;
-        for k in 1..=20u64 {
+        let mut late = [0u64; 20];
+        for (k, l) in (1..=20u64).zip(late.iter_mut()) {
             let d = start + k * 1_000_000;
             let woke = wait_until(d, 100_000);
             assert!(woke >= d);
-            worst = worst.max(woke - d);
+            *l = woke - d;
         }
-        // Generous: a shared 2-core box; this only proves the wait is absolute, not late by periods.
-        assert!(worst < 5_000_000, "woke {worst} ns late");
+        // The median, not the worst: this VM stalls a whole process for 3-90 ms now and then, which
+        // makes one or two waits late whatever the code does. A relative (drifting) wait would make
+        // every later wait later still, and the median shows that.
+        late.sort_unstable();
+        assert!(late[10] < 2_000_000, "median wait {} ns late (all: {late:?})", late[10]);
         assert!(now_ns() - start >= 20_000_000);
     }
 }
