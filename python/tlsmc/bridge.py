@@ -165,6 +165,9 @@ def run_bridge(
         config = BridgeConfig(**kwargs)
     elif kwargs:
         raise TypeError("give either `config` or its fields as keywords, not both")
+    if not (isinstance(priority, int) and 1 <= priority <= 99):
+        # Checked even when real time is not asked for: a bad value is refused, not ignored.
+        raise _tlsmc.ParameterError(f"priority {priority}: must be in 1..=99")
     rt: Any = _tlsmc.make_realtime(priority, "tlsmc bridge") if realtime else "not requested (realtime=False)"
     st = config.loop_state(link.describe())
     gc_was_enabled = gc.isenabled()

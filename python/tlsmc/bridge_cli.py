@@ -12,6 +12,7 @@ from typing import Any
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.target import print_stdout
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -32,13 +33,23 @@ def add_bridge(sub: Any) -> None:
     p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
     p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
     p.add_argument("--controller", default="proposed", help="proposed, rltde, mltde or pppd (default proposed)")
-    p.add_argument("--duration", type=float, default=d.duration, metavar="S", help="run length (s, default 10)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=d.duration,
+        metavar="S",
+        help="run length (s, default 10, at most 3600: every row is kept in memory)",
+    )
     p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv (every sample)")
     p.add_argument("--phase-us", type=float, default=d.phase_us, help="deadline after a state's arrival (µs)")
     p.add_argument("--spin-us", type=float, default=d.spin_us, help="spin before each deadline (µs)")
-    p.add_argument("--stale-periods", type=int, default=d.stale_periods, help="periods without a state: target stale")
+    p.add_argument(
+        "--stale-periods", type=int, default=d.stale_periods, help="periods without a state: target stale (1..100000)"
+    )
     p.add_argument("--watchdog-us", type=int, default=d.watchdog_us, help="watchdog timeout sent with commands")
-    p.add_argument("--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s)")
+    p.add_argument(
+        "--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s, at most 3600)"
+    )
     p.add_argument(
         "--engine",
         choices=("python", "rust"),
@@ -66,6 +77,11 @@ def main_bridge(args: Any) -> int:
     if (args.target is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --target udp://HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
+    if args.out:
+        # Checked (made and probed for writing) before any work: a bad --out must not lose the run.
+        from tlsmc.cli import output_dir
+
+        output_dir(args.out)
     config = BridgeConfig(
         controller=args.controller,
         duration=args.duration,
@@ -134,5 +150,5 @@ def _report(args: Any, result: BridgeResult | int) -> int:
         return result
     if args.out:
         result.save(args.out)
-    print(json.dumps(result.report, indent=2), flush=True)
+    print_stdout(json.dumps(result.report, indent=2))
     return 3 if result.report["exit_reason"] == "stale_target" else 0

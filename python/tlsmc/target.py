@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -17,7 +18,21 @@ from typing import Any
 
 from tlsmc._tlsmc import Target
 
-__all__ = ["add_target", "main_target"]
+__all__ = ["add_target", "main_target", "print_stdout"]
+
+
+def print_stdout(text: str) -> None:
+    """Prints ``text`` on stdout; a reader that went away (``| head -c1``: EPIPE) is not an error.
+
+    Files are written before this is called, so nothing is lost. stdout is pointed at /dev/null
+    so that the interpreter's own flush at exit raises nothing either.
+    """
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 def add_target(sub: Any) -> None:
@@ -37,15 +52,18 @@ def add_target(sub: Any) -> None:
         help="a tty device, or `pty` to create a pseudo-terminal (its path is printed on stderr as `serial-pty: PATH`)",
     )
     p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until stopped)")
+    p.add_argument(
+        "--duration", type=float, metavar="S", help="stop after S seconds (at most 604800; default: run until stopped)"
+    )
     p.add_argument(
         "--watchdog-periods",
         type=int,
         default=3,
         metavar="N",
-        help="no valid command for N periods ramps torque to zero (default 3; a command may ask for another timeout)",
+        help="no valid command for N periods ramps torque to zero (1..1000, default 3; a command may ask for another "
+        "timeout, at most 1 s): torque is zero at most 1.1 s after the last valid command",
     )
-    p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, default 2)")
+    p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, 0..100, default 2)")
     p.add_argument("--spin-us", type=int, default=50, help="spin this long before each tick (µs, default 50)")
     p.add_argument(
         "--cmd-spin-us",
@@ -59,6 +77,20 @@ def add_target(sub: Any) -> None:
     p.set_defaults(handler=main_target)
 
 
+def _unwritable(path: Path) -> str | None:
+    """Why ``path`` cannot be the output file (``None`` if it can): checked by opening it to append."""
+    if path.is_dir():
+        return "is a directory: must be a file name"
+    if not path.parent.is_dir():
+        return f"the folder {path.parent} does not exist"
+    try:
+        with path.open("a", encoding="utf-8"):
+            pass
+    except OSError as e:
+        return f"cannot write there ({e.strerror or e})"
+    return None
+
+
 def _sigterm_as_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 
@@ -68,6 +100,12 @@ def main_target(args: argparse.Namespace) -> int:
     if args.udp is None and args.serial is None:
         print("tlsmc target: error: give --udp HOST:PORT --peer HOST:PORT, or --serial PATH|pty", file=sys.stderr)
         return 2
+    if args.json:
+        # Checked before the run: a bad path must not lose the counters at the end.
+        problem = _unwritable(Path(args.json))
+        if problem:
+            print(f"tlsmc target: error: --json {args.json}: {problem}", file=sys.stderr)
+            return 2
     try:
         target = Target(
             udp=args.udp,
@@ -104,7 +142,7 @@ def main_target(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     text = json.dumps(report, indent=2)
-    print(text, flush=True)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")
+    print_stdout(text)
     return 0

@@ -10,6 +10,7 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
+use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::log::{Row, LOG_WIDTH};
 use tlsmc_rt::loop_state::Sent;
@@ -24,13 +25,16 @@ fn us_to_ns(option: &str, us: f64, rule: &str) -> PyResult<u64> {
     if us.is_finite() && (0.0..=1e9).contains(&us) {
         Ok((us * 1e3).round() as u64)
     } else {
-        Err(RtError(Error::config(option, us, rule)).into())
+        Err(RtError(Error::config(option, Num(us), rule)).into())
     }
 }
 
 fn int_in<T: TryFrom<i64>>(option: &str, v: i64, rule: &str) -> PyResult<T> {
     T::try_from(v).map_err(|_| RtError(Error::config(option, v, rule)).into())
 }
+
+/// Longest run of a loop driven from Python (s): its log is kept in memory.
+const MAX_KEPT_DURATION_S: f64 = 3600.0;
 
 /// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s).
 #[allow(clippy::too_many_arguments)]
@@ -51,9 +55,24 @@ fn loop_config(
             "must be one of Proposed, RLTDE, MLTDE, PPPD",
         )))
     })?;
+    // Every row is kept in memory here (the binary streams its log to a file instead): a day's
+    // run would hold 8 GB. Longer runs are refused, naming the option.
+    if duration > MAX_KEPT_DURATION_S && duration.is_finite() && duration <= tlsmc_rt::loop_state::MAX_DURATION_S {
+        let mb_per_hour = 3.6e6 * (LOG_WIDTH * 8) as f64 / 1e6;
+        return Err(RtError(Error::config(
+            "duration",
+            Num(duration),
+            format!(
+                "must be in (0, {MAX_KEPT_DURATION_S}] s for a loop run from Python, which keeps every log row in memory \
+                 ({} B per step, {mb_per_hour:.0} MB per hour); tlsmc-rt --log streams longer runs to a file",
+                LOG_WIDTH * 8
+            ),
+        ))
+        .into());
+    }
     let startup_rule = "must be in (0, 3600] s";
     if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= 3600.0) {
-        return Err(RtError(Error::config("startup_timeout", startup_timeout, startup_rule)).into());
+        return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), startup_rule)).into());
     }
     let cfg = LoopConfig {
         kind,
@@ -316,6 +335,9 @@ pub fn run_loop<'py>(
     let mut link: Box<dyn Transport + Send> = match (udp, serial) {
         (Some(target), None) => {
             let (local, peer) = (addr("bind", bind)?, addr("udp", target)?);
+            if peer.port() == 0 {
+                return Err(RtError(Error::config("udp", target, "the target's port must be in 1..=65535")).into());
+            }
             Box::new(Udp::bind(local, peer).map_err(|e| RtError(Error::io(format!("cannot bind UDP {local}"), e)))?)
         }
         (None, Some(path)) => {

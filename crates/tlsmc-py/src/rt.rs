@@ -13,7 +13,9 @@ use pyo3::prelude::*;
 use tlsmc_rt::target::{run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
-use crate::errors;
+use tlsmc_rt::Error;
+
+use crate::errors::{self, RtError};
 
 /// The link a target speaks on; `Send`, so it can move to the target's thread.
 type Link = Box<dyn Transport + Send>;
@@ -61,45 +63,24 @@ impl PyTarget {
         serial: Option<&str>,
         baud_rate: u32,
         duration: Option<f64>,
-        watchdog_periods: u32,
+        watchdog_periods: i64,
         ramp_ms: f64,
-        spin_us: u64,
-        cmd_spin_us: u64,
+        spin_us: i64,
+        cmd_spin_us: i64,
         realtime: bool,
         priority: i32,
     ) -> PyResult<Self> {
-        if let Some(d) = duration {
-            if !(d.is_finite() && d > 0.0) {
-                return Err(errors::parameter(
-                    "duration",
-                    format!("parameter `duration` = {d}: must be a number of seconds > 0"),
-                ));
-            }
+        use tlsmc_rt::target::{ramp_rule, watchdog_periods_rule, MAX_RAMP_MS};
+        let bad = |name: &str, v: &dyn std::fmt::Display, rule: &str| PyErr::from(RtError(Error::config(name, v, rule)));
+        // Checked here before any conversion (a huge value must not wrap or saturate into a valid
+        // one); `TargetConfig::check` then holds every rule and maximum.
+        if !(ramp_ms.is_finite() && (0.0..=MAX_RAMP_MS).contains(&ramp_ms)) {
+            return Err(bad("ramp_ms", &tlsmc_core::error::Num(ramp_ms), &ramp_rule()));
         }
-        if watchdog_periods == 0 {
-            return Err(errors::parameter(
-                "watchdog_periods",
-                "parameter `watchdog_periods` = 0: must be an integer >= 1",
-            ));
-        }
-        if !(ramp_ms.is_finite() && ramp_ms >= 0.0) {
-            return Err(errors::parameter(
-                "ramp_ms",
-                format!("parameter `ramp_ms` = {ramp_ms}: must be a number of ms >= 0"),
-            ));
-        }
-        if spin_us > 1000 {
-            return Err(errors::parameter(
-                "spin_us",
-                format!("parameter `spin_us` = {spin_us}: must be in 0..=1000"),
-            ));
-        }
-        if cmd_spin_us > 500 {
-            return Err(errors::parameter(
-                "cmd_spin_us",
-                format!("parameter `cmd_spin_us` = {cmd_spin_us}: must be in 0..=500"),
-            ));
-        }
+        let watchdog_periods =
+            u32::try_from(watchdog_periods).map_err(|_| bad("watchdog_periods", &watchdog_periods, &watchdog_periods_rule()))?;
+        let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, "must be an integer in 0..=1000 µs"))?;
+        let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, "must be an integer in 0..=500 µs"))?;
         if !(1..=99).contains(&priority) {
             return Err(errors::parameter(
                 "priority",
@@ -109,11 +90,12 @@ impl PyTarget {
         let cfg = TargetConfig {
             duration,
             watchdog_periods,
-            ramp_ns: (ramp_ms * 1e6) as u64,
-            spin_ns: spin_us * 1000,
-            cmd_spin_ns: cmd_spin_us * 1000,
+            ramp_ns: (ramp_ms * 1e6).round() as u64,
+            spin_ns: spin_us.saturating_mul(1000),
+            cmd_spin_ns: cmd_spin_us.saturating_mul(1000),
             ..TargetConfig::default()
         };
+        cfg.check(str::to_string).map_err(|e| PyErr::from(RtError(e)))?;
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
             (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
@@ -124,6 +106,12 @@ impl PyTarget {
                     "peer",
                     peer.ok_or_else(|| errors::parameter("peer", "parameter `peer` is required with `udp`"))?,
                 )?;
+                if peer.port() == 0 {
+                    return Err(errors::parameter(
+                        "peer",
+                        format!("parameter `peer` = {peer}: the port must be in 1..=65535"),
+                    ));
+                }
                 Box::new(Udp::bind(local, peer).map_err(|e| PyOSError::new_err(format!("cannot bind UDP {local}: {e}")))?)
             }
             (None, Some("pty")) => {

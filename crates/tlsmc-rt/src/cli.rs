@@ -94,6 +94,14 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
             let peer: SocketAddr = peer_s
                 .parse()
                 .map_err(|_| Error::config(format!("--{udp_peer}"), peer_s, "not an IP:PORT address"))?;
+            if peer.port() == 0 {
+                // Every send to port 0 would fail: refused here, not counted as send errors for a whole run.
+                return Err(Error::config(
+                    format!("--{udp_peer}"),
+                    peer_s,
+                    "the peer's port must be in 1..=65535",
+                ));
+            }
             let u = Udp::bind(local, peer).map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))?;
             Ok(Box::new(u))
         }
@@ -114,14 +122,51 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
     }
 }
 
-/// Prints `v` on stdout and, if asked, writes it to `path` too.
+/// Checks an output file given by `flag` before any work starts: not a folder, in a folder that
+/// exists, and open-able for writing (an existing file is kept until the run replaces it).
+pub fn check_output(flag: &str, path: &Path) -> Result<()> {
+    let shown = path.display();
+    if path.is_dir() {
+        return Err(Error::config(flag, shown, "is a directory: must be a file name"));
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(Error::config(
+            flag,
+            shown,
+            format!("the folder {} does not exist", parent.display()),
+        ));
+    }
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .map(drop)
+        .map_err(|e| Error::config(flag, shown, format!("cannot write there ({e})")))
+}
+
+/// Writes `text` and a newline on stdout. A reader that went away (`| head -c1`: EPIPE) is not an
+/// error: it read what it wanted, and files were written before.
+pub fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Error::io("cannot write to stdout", e)),
+        _ => Ok(()),
+    }
+}
+
+/// Writes `v` to `path` if asked — first, so nothing on stdout's side can lose it — then prints
+/// it on stdout.
 pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<()> {
     let text = serde_json::to_string_pretty(v).map_err(|e| Error::io("cannot format the report", e.into()))?;
-    println!("{text}");
     if let Some(p) = path {
         std::fs::write(p, format!("{text}\n")).map_err(|e| Error::io(format!("cannot write {}", p.display()), e))?;
     }
-    Ok(())
+    print_stdout(&text)
 }
 
 #[cfg(test)]
@@ -155,6 +200,11 @@ mod tests {
         assert_eq!(msg(open_link(&a, "bind", "peer", false)), "--peer: ADDR is required with --udp");
         let a = args(&["--udp", "x", "--peer", "nonsense"]).unwrap();
         assert!(msg(open_link(&a, "bind", "peer", false)).contains("--peer nonsense: not an IP:PORT"));
+        let a = args(&["--udp", "127.0.0.1:0", "--peer", "127.0.0.1:0"]).unwrap();
+        assert_eq!(
+            msg(open_link(&a, "udp", "peer", false)),
+            "--peer 127.0.0.1:0: the peer's port must be in 1..=65535"
+        );
         let a = args(&["--serial", "/nonexistent/tty"]).unwrap();
         let e = open_link(&a, "bind", "peer", false).err().unwrap();
         assert_eq!(e.io_kind(), Some(std::io::ErrorKind::NotFound));

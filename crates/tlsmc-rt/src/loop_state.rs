@@ -19,9 +19,14 @@ use crate::error::{Error, Result};
 use crate::log::Row;
 use crate::report::{ExitReason, LoopReport};
 use crate::transport::Event;
+use tlsmc_core::error::Num;
 
 /// The longest run a loop accepts (s): a day.
 pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Longest `stale_periods` (100 s at 1 kHz): a longer wait is no stale detection at all.
+pub const MAX_STALE_PERIODS: u32 = 100_000;
+/// Longest `startup_timeout` (s).
+pub const MAX_STARTUP_TIMEOUT_S: f64 = 3600.0;
 
 /// How the loop runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,7 +80,7 @@ impl LoopConfig {
         if !(self.duration.is_finite() && self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
             return Err(Error::config(
                 "duration",
-                self.duration,
+                Num(self.duration),
                 format!("must be in (0, {MAX_DURATION_S}] s"),
             ));
         }
@@ -85,11 +90,11 @@ impl LoopConfig {
         if self.spin_ns > self.period_ns {
             return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, "must be in [0, 1000] µs"));
         }
-        if !(1..=100_000).contains(&self.stale_periods) {
+        if !(1..=MAX_STALE_PERIODS).contains(&self.stale_periods) {
             return Err(Error::config(
                 "stale_periods",
                 self.stale_periods,
-                "must be an integer in 1..=100000",
+                format!("must be an integer in 1..={MAX_STALE_PERIODS}"),
             ));
         }
         if self.watchdog_us > 1_000_000 {
@@ -99,11 +104,11 @@ impl LoopConfig {
                 "must be an integer in 0..=1000000 µs",
             ));
         }
-        if self.startup_timeout_ns == 0 || self.startup_timeout_ns > 3_600_000_000_000 {
+        if self.startup_timeout_ns == 0 || self.startup_timeout_ns as f64 > MAX_STARTUP_TIMEOUT_S * 1e9 {
             return Err(Error::config(
                 "startup_timeout",
-                self.startup_timeout_ns as f64 * 1e-9,
-                "must be in (0, 3600] s",
+                Num(self.startup_timeout_ns as f64 * 1e-9),
+                format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s"),
             ));
         }
         let (lo, hi) = self.window;

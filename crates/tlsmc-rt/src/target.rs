@@ -62,6 +62,69 @@ impl Default for TargetConfig {
 /// The most substeps a period may have (the per-substep command table is fixed-size).
 pub const MAX_SUBSTEPS: usize = 50;
 
+/// Longest default watchdog timeout (periods): 1 s at 1 kHz, the longest a command may ask for
+/// (`watchdog_max_us`), so no setting keeps a torque applied for longer after the last command.
+pub const MAX_WATCHDOG_PERIODS: u32 = 1000;
+/// Longest watchdog ramp to zero torque (ms): with [`MAX_WATCHDOG_PERIODS`], torque is at zero
+/// at most 1.1 s after the last valid command, whatever the settings.
+pub const MAX_RAMP_MS: f64 = 100.0;
+/// Longest `duration` (s), one week (without one the target runs until stopped).
+pub const MAX_TARGET_DURATION_S: f64 = 604_800.0;
+
+impl TargetConfig {
+    /// Checks every value a user can set against its rule and documented maximum; `name` spells
+    /// the option as the caller does (`--ramp-ms` on the command line, `ramp_ms` in Python).
+    pub fn check(&self, name: impl Fn(&str) -> String) -> crate::Result<()> {
+        use crate::Error;
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0 && d <= MAX_TARGET_DURATION_S) {
+                return Err(Error::config(name("duration"), tlsmc_core::error::Num(d), duration_rule()));
+            }
+        }
+        if !(1..=MAX_WATCHDOG_PERIODS).contains(&self.watchdog_periods) {
+            return Err(Error::config(
+                name("watchdog_periods"),
+                self.watchdog_periods,
+                watchdog_periods_rule(),
+            ));
+        }
+        let ramp_ms = self.ramp_ns as f64 / 1e6;
+        if ramp_ms > MAX_RAMP_MS {
+            return Err(Error::config(name("ramp_ms"), tlsmc_core::error::Num(ramp_ms), ramp_rule()));
+        }
+        if self.spin_ns > 1_000_000 {
+            return Err(Error::config(
+                name("spin_us"),
+                self.spin_ns / 1000,
+                "must be an integer in 0..=1000 µs",
+            ));
+        }
+        if self.cmd_spin_ns > 500_000 {
+            return Err(Error::config(
+                name("cmd_spin_us"),
+                self.cmd_spin_ns / 1000,
+                "must be an integer in 0..=500 µs",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The rule of the target's `duration`.
+pub fn duration_rule() -> String {
+    format!("must be a number of seconds in (0, {MAX_TARGET_DURATION_S}]")
+}
+
+/// The rule of the target's `watchdog_periods`.
+pub fn watchdog_periods_rule() -> String {
+    format!("must be an integer in 1..={MAX_WATCHDOG_PERIODS} (periods)")
+}
+
+/// The rule of the target's `ramp_ms`.
+pub fn ramp_rule() -> String {
+    format!("must be a number of milliseconds in [0, {MAX_RAMP_MS}]")
+}
+
 /// Why the target stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TargetExit {

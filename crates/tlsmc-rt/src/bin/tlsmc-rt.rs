@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use tlsmc_core::scenario::ControllerKind;
-use tlsmc_rt::cli::{emit_json, open_link, Args};
+use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, Args};
 use tlsmc_rt::control::run_loop;
 use tlsmc_rt::log::{spawn_logger, LOG_WIDTH};
-use tlsmc_rt::loop_state::MAX_DURATION_S;
+use tlsmc_rt::loop_state::{MAX_DURATION_S, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S};
 use tlsmc_rt::ring::ring;
 use tlsmc_rt::rtsys::{alloc_count, make_realtime, stop_flag};
 use tlsmc_rt::{Error, ExitReason, LoopConfig};
@@ -21,6 +21,8 @@ const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:POR
        [--controller proposed|rltde|mltde|pppd] [--duration 10] [--log samples.csv] [--report report.json]
        [--phase-us 150] [--spin-us 400] [--stale-periods 10] [--watchdog-us 3000] [--startup-timeout 5]
        [--no-rt] [--priority 80]
+limits: --duration ≤ 86400 s, --stale-periods 1..=100000, --startup-timeout ≤ 3600 s, --watchdog-us 1000..=1000000
+stdout: the JSON report (written to --report first; a closed stdout is not an error)
 exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target";
 
 const FLAGS: &[&str] = &[
@@ -45,7 +47,7 @@ const FLAGS: &[&str] = &[
 fn run() -> Result<ExitCode, Error> {
     let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
     if args.has("help") {
-        println!("{USAGE}");
+        print_stdout(USAGE)?;
         return Ok(ExitCode::SUCCESS);
     }
     args.only(FLAGS)?;
@@ -72,11 +74,13 @@ fn run() -> Result<ExitCode, Error> {
     })? {
         cfg.watchdog_us = v;
     }
-    if let Some(v) = args.get::<u32>("stale-periods", "must be an integer ≥ 1", |v| *v >= 1)? {
+    let stale_rule = format!("must be an integer in 1..={MAX_STALE_PERIODS}");
+    if let Some(v) = args.get::<u32>("stale-periods", &stale_rule, |v| (1..=MAX_STALE_PERIODS).contains(v))? {
         cfg.stale_periods = v;
     }
-    if let Some(s) = args.get::<f64>("startup-timeout", "must be a number of seconds in (0, 3600]", |s| {
-        s.is_finite() && *s > 0.0 && *s <= 3600.0
+    let startup_rule = format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]");
+    if let Some(s) = args.get::<f64>("startup-timeout", &startup_rule, |s| {
+        s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
     })? {
         cfg.startup_timeout_ns = (s * 1e9) as u64;
     }
@@ -85,6 +89,12 @@ fn run() -> Result<ExitCode, Error> {
         .unwrap_or(80);
     let report_path = args.str("report").map(PathBuf::from);
     let log_path = args.str("log").map(PathBuf::from);
+    // Output paths are checked before any work: a bad one must not lose a whole run.
+    for (flag, p) in [("--report", &report_path), ("--log", &log_path)] {
+        if let Some(p) = p {
+            check_output(flag, p)?;
+        }
+    }
 
     let mut link = open_link(&args, "bind", "udp", false)?;
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;

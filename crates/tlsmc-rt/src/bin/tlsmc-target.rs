@@ -5,13 +5,18 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use tlsmc_rt::cli::{emit_json, open_link, Args};
+use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, Args};
 use tlsmc_rt::rtsys::{make_realtime, stop_flag};
-use tlsmc_rt::target::{run_target, TargetConfig};
+use tlsmc_rt::target::{
+    duration_rule, ramp_rule, run_target, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
+};
 use tlsmc_rt::Error;
 
 const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600] | --serial pty)
-       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--cmd-spin-us 100] [--json PATH] [--no-rt] [--priority 80]";
+       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--cmd-spin-us 100] [--json PATH] [--no-rt] [--priority 80]
+limits: --duration ≤ 604800 s; --watchdog-periods 1..=1000 (no valid command for that long ramps torque to zero;
+       a command may ask for at most 1 s); --ramp-ms 0..=100: torque is zero at most 1.1 s after the last command
+stdout: the counters as JSON (written to --json first; a closed stdout is not an error)";
 
 const FLAGS: &[&str] = &[
     "udp",
@@ -32,19 +37,22 @@ const FLAGS: &[&str] = &[
 fn run() -> Result<(), Error> {
     let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
     if args.has("help") {
-        println!("{USAGE}");
-        return Ok(());
+        return print_stdout(USAGE);
     }
     args.only(FLAGS)?;
     let mut cfg = TargetConfig {
-        duration: args.get::<f64>("duration", "must be a number of seconds > 0", |d| d.is_finite() && *d > 0.0)?,
+        duration: args.get::<f64>("duration", &duration_rule(), |d| {
+            d.is_finite() && *d > 0.0 && *d <= MAX_TARGET_DURATION_S
+        })?,
         ..TargetConfig::default()
     };
-    if let Some(n) = args.get::<u32>("watchdog-periods", "must be an integer ≥ 1", |n| *n >= 1)? {
+    if let Some(n) = args.get::<u32>("watchdog-periods", &watchdog_periods_rule(), |n| {
+        (1..=MAX_WATCHDOG_PERIODS).contains(n)
+    })? {
         cfg.watchdog_periods = n;
     }
-    if let Some(ms) = args.get::<f64>("ramp-ms", "must be a number of milliseconds ≥ 0", |m| m.is_finite() && *m >= 0.0)? {
-        cfg.ramp_ns = (ms * 1e6) as u64;
+    if let Some(ms) = args.get::<f64>("ramp-ms", &ramp_rule(), |m| m.is_finite() && (0.0..=MAX_RAMP_MS).contains(m))? {
+        cfg.ramp_ns = (ms * 1e6).round() as u64;
     }
     if let Some(us) = args.get::<u64>("spin-us", "must be an integer in 0..=1000 µs", |v| *v <= 1000)? {
         cfg.spin_ns = us * 1000;
@@ -52,10 +60,14 @@ fn run() -> Result<(), Error> {
     if let Some(us) = args.get::<u64>("cmd-spin-us", "must be an integer in 0..=500 µs", |v| *v <= 500)? {
         cfg.cmd_spin_ns = us * 1000;
     }
+    cfg.check(|n| format!("--{}", n.replace('_', "-")))?;
     let priority = args
         .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
         .unwrap_or(80);
     let json = args.str("json").map(PathBuf::from);
+    if let Some(p) = &json {
+        check_output("--json", p)?;
+    }
     let mut link = open_link(&args, "udp", "peer", true)?;
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     eprintln!("tlsmc-target: {} ready", link.describe());
