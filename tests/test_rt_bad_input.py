@@ -47,41 +47,29 @@ def refused(*args: str, expect: str) -> None:
 
 
 def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) -> None:
-    tp, lp = free_port(), free_port()
     counters = tmp_path / "target.json"
-    target = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "20", "--no-rt"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert target.stderr is not None
-        assert "ready" in target.stderr.readline()
-        for engine in ("python", "rust"):
+    for engine in ("python", "rust"):
+        # A fresh target for each run: a second run against one target is not in control (item 2).
+        tp, lp = free_port(), free_port()
+        target = subprocess.Popen(
+            [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "20", "--no-rt"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert target.stderr is not None
+            assert "ready" in target.stderr.readline()
             out = tmp_path / engine
-            r = closed_stdout(
-                "bridge",
-                "--engine",
-                engine,
-                "--target",
-                f"udp://{LO}:{tp}",
-                "--bind",
-                f"{LO}:{lp}",
-                "--duration",
-                "0.3",
-                "--no-rt",
-                "--out",
-                str(out),
-            )
-            assert r.returncode in (0, 3), r.stderr
-            assert "Traceback" not in r.stderr, r.stderr
-            assert "BrokenPipe" not in r.stderr, r.stderr
-            report = json.loads((out / "report.json").read_text())
-            assert report["steps"] > 0
-    finally:
-        target.kill()
-        target.communicate(timeout=10)
+            link = ["--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{lp}"]
+            r = closed_stdout("bridge", "--engine", engine, *link, "--duration", "0.3", "--no-rt", "--out", str(out))
+        finally:
+            target.kill()
+            target.communicate(timeout=10)
+        assert r.returncode in (0, 3), r.stderr  # 3: stale on a loaded machine; not what is tested here
+        assert "Traceback" not in r.stderr, r.stderr
+        assert "BrokenPipe" not in r.stderr, r.stderr
+        assert json.loads((out / "report.json").read_text())["steps"] > 0
     r = closed_stdout(
         "target", "--udp", f"{LO}:{free_port()}", "--peer", f"{LO}:{free_port()}", "--duration", "0.2",
         "--no-rt", "--json", str(counters),
@@ -168,3 +156,51 @@ def test_a_day_long_bridge_run_is_refused_and_an_hour_starts_at_once(engine: str
     assert r.returncode == 2, r.stderr
     assert "no valid state" in r.stderr, r.stderr
     assert time.monotonic() - t0 < 30
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: str, tmp_path: Path) -> None:
+    """A target that stays up still holds the first run's sequence numbers, so it drops the second
+    run's commands as stale and keeps its watchdog on: that run must not end as a plain success."""
+    tp, lp = free_port(), free_port()
+    target = subprocess.Popen(
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60", "--no-rt"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert target.stderr is not None
+        assert "ready" in target.stderr.readline()
+        codes = []
+        for k, duration in enumerate(("2", "1")):
+            link = ["--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{lp}"]
+            r = subprocess.run(
+                [
+                    *TLSMC,
+                    "bridge",
+                    "--engine",
+                    engine,
+                    *link,
+                    "--duration",
+                    duration,
+                    "--no-rt",
+                    "--out",
+                    str(tmp_path / str(k)),
+                ],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            codes.append((r.returncode, r.stderr))
+        first = json.loads((tmp_path / "0" / "report.json").read_text())
+        second = json.loads((tmp_path / "1" / "report.json").read_text())
+    finally:
+        target.kill()
+        target.communicate(timeout=10)
+    assert codes[0][0] == 0, codes[0][1]
+    assert first["in_control"], first
+    assert codes[1][0] == 4, codes[1][1]
+    assert "watchdog was on in" in codes[1][1]
+    assert not second["in_control"]
+    assert second["watchdog_states"] > 0.05 * second["steps"]

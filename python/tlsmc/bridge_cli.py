@@ -26,7 +26,8 @@ def add_bridge(sub: Any) -> None:
         description="The Python bridge: runs one of the four controllers (experiment's joint-1 parameters) at "
         "1 kHz against a target (e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
         "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
-        "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered.",
+        "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
+        "target's watchdog was on for more than 5 % of the steps (it did not apply our commands).",
     )
     p.add_argument("--target", metavar="udp://HOST:PORT", help="the target's UDP address")
     p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address (default 127.0.0.1:0)")
@@ -151,4 +152,14 @@ def _report(args: Any, result: BridgeResult | int) -> int:
     if args.out:
         result.save(args.out)
     print_stdout(json.dumps(result.report, indent=2))
-    return 3 if result.report["exit_reason"] == "stale_target" else 0
+    report = result.report
+    if report["exit_reason"] == "stale_target":
+        return 3
+    if not report["in_control"]:
+        print(
+            f"tlsmc bridge: the target's watchdog was on in {report['watchdog_states']} states of "
+            f"{report['steps']} steps: it did not apply our commands ({report['in_control_rule']})",
+            file=sys.stderr,
+        )
+        return 4
+    return 0

@@ -308,6 +308,7 @@ impl LoopState {
         self.watchdog_on = wd;
         self.rep.last_target_status = Some(p.status);
         if wd {
+            self.rep.watchdog_states += 1;
             // The target did not apply what we sent; the TDE must know what it did apply.
             self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
         }
@@ -630,6 +631,7 @@ mod tests {
             st.on_event(state(seq, 0.0, s, u64::from(seq) * PERIOD));
         }
         assert_eq!(st.report().watchdog_trips, 2);
+        assert_eq!(st.report().watchdog_states, 3);
         let j = st.report().to_json("bridge");
         assert_eq!(j["role"], "bridge");
         assert_eq!(j["target_last_status"]["names"], serde_json::json!(["watchdog"]));

@@ -39,6 +39,10 @@ pub fn status_names(s: Status) -> Vec<&'static str> {
     .collect()
 }
 
+/// Largest fraction of the steps during which the target may report its watchdog (it did not
+/// apply our commands) for a run to count as in control; above it the CLIs exit 4.
+pub const MAX_WATCHDOG_FRACTION: f64 = 0.05;
+
 /// What the loop measured; written as JSON by [`LoopReport::to_json`].
 #[derive(Clone, Debug)]
 pub struct LoopReport {
@@ -57,6 +61,8 @@ pub struct LoopReport {
     pub states_lost: u64,
     pub drops: DropCounters,
     pub watchdog_trips: u64,
+    /// Valid states received while the target reported its watchdog (our commands not applied).
+    pub watchdog_states: u64,
     /// The status of the last state the target sent (its watchdog, limit, no-command bits).
     pub last_target_status: Option<Status>,
     pub controller_errors: u64,
@@ -101,6 +107,7 @@ impl LoopReport {
             states_lost: 0,
             drops: DropCounters::default(),
             watchdog_trips: 0,
+            watchdog_states: 0,
             last_target_status: None,
             controller_errors: 0,
             commands_sent: 0,
@@ -119,6 +126,12 @@ impl LoopReport {
             last_tau: None,
             rt: serde_json::Value::Null,
         }
+    }
+
+    /// Whether the target applied our commands for all but at most [`MAX_WATCHDOG_FRACTION`] of
+    /// the steps (a run whose commands the target dropped, e.g. as stale, is not a success).
+    pub fn in_control(&self) -> bool {
+        self.watchdog_states as f64 <= MAX_WATCHDOG_FRACTION * self.steps as f64
     }
 
     /// The JSON report; `role` is `"loop"` (tlsmc-rt) or `"bridge"` (Python).
@@ -141,6 +154,9 @@ impl LoopReport {
             "states_lost": self.states_lost,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
+            "watchdog_states": self.watchdog_states,
+            "in_control": self.in_control(),
+            "in_control_rule": format!("the target's watchdog on for at most {} % of the steps", MAX_WATCHDOG_FRACTION * 100.0),
             "target_last_status": self.last_target_status.map(|s| serde_json::json!({
                 "bits": s.bits(),
                 "names": status_names(s),

@@ -23,7 +23,8 @@ const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:POR
        [--no-rt] [--priority 80]
 limits: --duration ≤ 86400 s, --stale-periods 1..=100000, --startup-timeout ≤ 3600 s, --watchdog-us 1000..=1000000
 stdout: the JSON report (written to --report first; a closed stdout is not an error)
-exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target";
+exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target,
+       4 the target's watchdog was on for more than 5 % of the steps (our commands not applied)";
 
 const FLAGS: &[&str] = &[
     "udp",
@@ -122,6 +123,13 @@ fn run() -> Result<ExitCode, Error> {
     report.log_rows_written = rows;
     emit_json(&report.to_json("loop"), report_path.as_ref())?;
     Ok(match report.exit_reason {
+        ExitReason::Duration | ExitReason::Signal if !report.in_control() => {
+            eprintln!(
+                "tlsmc-rt: the target's watchdog was on in {} states of {} steps: it did not apply our commands",
+                report.watchdog_states, report.steps
+            );
+            ExitCode::from(4)
+        }
         ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
         ExitReason::StaleTarget => {
             eprintln!(
