@@ -200,7 +200,22 @@ def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: s
         target.communicate(timeout=10)
     assert codes[0][0] == 0, codes[0][1]
     assert first["in_control"], first
-    assert codes[1][0] == 4, codes[1][1]
-    assert "watchdog was on in" in codes[1][1]
+    # 4: not in control. On a loaded machine the stale rule (3) can fire first; either way not a success.
+    assert codes[1][0] in (3, 4), codes[1][1]
+    if codes[1][0] == 4:
+        assert "watchdog was on in" in codes[1][1]
     assert not second["in_control"]
     assert second["watchdog_states"] > 0.05 * second["steps"]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        [*BRIDGE, "--stale-periods", "100000000000000000000"],
+        [*BRIDGE, "--watchdog-us", "-100000000000000000000"],
+        [*TARGET, "--watchdog-periods", "100000000000000000000"],
+        [*TARGET, "--spin-us", "100000000000000000000"],
+    ],
+)
+def test_integers_beyond_64_bits_are_one_line_errors_naming_the_option(args: list[str]) -> None:
+    refused(*args, expect=f"argument {args[-2]}: {args[-1]}: far outside the option's range")

@@ -12,7 +12,7 @@ from typing import Any
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import print_stdout
+from tlsmc.target import int_arg, print_stdout
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -32,7 +32,7 @@ def add_bridge(sub: Any) -> None:
     p.add_argument("--target", metavar="udp://HOST:PORT", help="the target's UDP address")
     p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address (default 127.0.0.1:0)")
     p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
-    p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
     p.add_argument("--controller", default="proposed", help="proposed, rltde, mltde or pppd (default proposed)")
     p.add_argument(
         "--duration",
@@ -45,9 +45,12 @@ def add_bridge(sub: Any) -> None:
     p.add_argument("--phase-us", type=float, default=d.phase_us, help="deadline after a state's arrival (µs)")
     p.add_argument("--spin-us", type=float, default=d.spin_us, help="spin before each deadline (µs)")
     p.add_argument(
-        "--stale-periods", type=int, default=d.stale_periods, help="periods without a state: target stale (1..100000)"
+        "--stale-periods",
+        type=int_arg,
+        default=d.stale_periods,
+        help="periods without a state: target stale (1..100000)",
     )
-    p.add_argument("--watchdog-us", type=int, default=d.watchdog_us, help="watchdog timeout sent with commands")
+    p.add_argument("--watchdog-us", type=int_arg, default=d.watchdog_us, help="watchdog timeout sent with commands")
     p.add_argument(
         "--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s, at most 3600)"
     )
@@ -58,7 +61,7 @@ def add_bridge(sub: Any) -> None:
         help="which loop drives the link: this Python bridge (default) or tlsmc-rt's Rust loop; same report and log",
     )
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority (default 80)")
+    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
     p.set_defaults(handler=main_bridge)
 
 

@@ -18,7 +18,19 @@ from typing import Any
 
 from tlsmc._tlsmc import Target
 
-__all__ = ["add_target", "main_target", "print_stdout"]
+__all__ = ["add_target", "int_arg", "main_target", "print_stdout"]
+
+
+def int_arg(text: str) -> int:
+    """An integer option (argparse ``type=``): one the loop's 64-bit integers can hold, so that
+    its own rule, with its range, is what refuses it (not an ``OverflowError`` traceback)."""
+    v = int(text)
+    if not -(2**63) <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"{text}: far outside the option's range (see --help)")
+    return v
+
+
+int_arg.__name__ = "int"  # argparse's message for a non-number stays "invalid int value: 'x'"
 
 
 def print_stdout(text: str) -> None:
@@ -51,29 +63,29 @@ def add_target(sub: Any) -> None:
         metavar="PATH",
         help="a tty device, or `pty` to create a pseudo-terminal (its path is printed on stderr as `serial-pty: PATH`)",
     )
-    p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
     p.add_argument(
         "--duration", type=float, metavar="S", help="stop after S seconds (at most 604800; default: run until stopped)"
     )
     p.add_argument(
         "--watchdog-periods",
-        type=int,
+        type=int_arg,
         default=3,
         metavar="N",
         help="no valid command for N periods ramps torque to zero (1..1000, default 3; a command may ask for another "
         "timeout, at most 1 s): torque is zero at most 1.1 s after the last valid command",
     )
     p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, 0..100, default 2)")
-    p.add_argument("--spin-us", type=int, default=50, help="spin this long before each tick (µs, default 50)")
+    p.add_argument("--spin-us", type=int_arg, default=50, help="spin this long before each tick (µs, default 50)")
     p.add_argument(
         "--cmd-spin-us",
-        type=int,
+        type=int_arg,
         default=100,
         help="also spin ± this long around when commands have been arriving (µs, default 100; 0: off)",
     )
     p.add_argument("--json", metavar="PATH", help="also write the counters to PATH")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority (default 80)")
+    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
     p.set_defaults(handler=main_target)
 
 
