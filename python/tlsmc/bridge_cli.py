@@ -12,6 +12,7 @@ from typing import Any
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.target import int_arg, print_stdout
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -25,20 +26,34 @@ def add_bridge(sub: Any) -> None:
         description="The Python bridge: runs one of the four controllers (experiment's joint-1 parameters) at "
         "1 kHz against a target (e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
         "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
-        "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered.",
+        "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
+        "target's watchdog was on for more than 5 % of the steps (it did not apply our commands).",
     )
     p.add_argument("--target", metavar="udp://HOST:PORT", help="the target's UDP address")
     p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address (default 127.0.0.1:0)")
     p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
-    p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
     p.add_argument("--controller", default="proposed", help="proposed, rltde, mltde or pppd (default proposed)")
-    p.add_argument("--duration", type=float, default=d.duration, metavar="S", help="run length (s, default 10)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=d.duration,
+        metavar="S",
+        help="run length (s, default 10, at most 3600: every row is kept in memory)",
+    )
     p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv (every sample)")
     p.add_argument("--phase-us", type=float, default=d.phase_us, help="deadline after a state's arrival (µs)")
     p.add_argument("--spin-us", type=float, default=d.spin_us, help="spin before each deadline (µs)")
-    p.add_argument("--stale-periods", type=int, default=d.stale_periods, help="periods without a state: target stale")
-    p.add_argument("--watchdog-us", type=int, default=d.watchdog_us, help="watchdog timeout sent with commands")
-    p.add_argument("--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s)")
+    p.add_argument(
+        "--stale-periods",
+        type=int_arg,
+        default=d.stale_periods,
+        help="periods without a state: target stale (1..100000)",
+    )
+    p.add_argument("--watchdog-us", type=int_arg, default=d.watchdog_us, help="watchdog timeout sent with commands")
+    p.add_argument(
+        "--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s, at most 3600)"
+    )
     p.add_argument(
         "--engine",
         choices=("python", "rust"),
@@ -46,7 +61,7 @@ def add_bridge(sub: Any) -> None:
         help="which loop drives the link: this Python bridge (default) or tlsmc-rt's Rust loop; same report and log",
     )
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority (default 80)")
+    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
     p.set_defaults(handler=main_bridge)
 
 
@@ -66,6 +81,11 @@ def main_bridge(args: Any) -> int:
     if (args.target is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --target udp://HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
+    if args.out:
+        # Checked (made and probed for writing) before any work: a bad --out must not lose the run.
+        from tlsmc.cli import output_dir
+
+        output_dir(args.out)
     config = BridgeConfig(
         controller=args.controller,
         duration=args.duration,
@@ -134,5 +154,15 @@ def _report(args: Any, result: BridgeResult | int) -> int:
         return result
     if args.out:
         result.save(args.out)
-    print(json.dumps(result.report, indent=2), flush=True)
-    return 3 if result.report["exit_reason"] == "stale_target" else 0
+    print_stdout(json.dumps(result.report, indent=2))
+    report = result.report
+    if report["exit_reason"] == "stale_target":
+        return 3
+    if not report["in_control"]:
+        print(
+            f"tlsmc bridge: the target's watchdog was on in {report['watchdog_states']} states of "
+            f"{report['steps']} steps: it did not apply our commands ({report['in_control_rule']})",
+            file=sys.stderr,
+        )
+        return 4
+    return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -17,7 +18,33 @@ from typing import Any
 
 from tlsmc._tlsmc import Target
 
-__all__ = ["add_target", "main_target"]
+__all__ = ["add_target", "int_arg", "main_target", "print_stdout"]
+
+
+def int_arg(text: str) -> int:
+    """An integer option (argparse ``type=``): one the loop's 64-bit integers can hold, so that
+    its own rule, with its range, is what refuses it (not an ``OverflowError`` traceback)."""
+    v = int(text)
+    if not -(2**63) <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"{text}: far outside the option's range (see --help)")
+    return v
+
+
+int_arg.__name__ = "int"  # argparse's message for a non-number stays "invalid int value: 'x'"
+
+
+def print_stdout(text: str) -> None:
+    """Prints ``text`` on stdout; a reader that went away (``| head -c1``: EPIPE) is not an error.
+
+    Files are written before this is called, so nothing is lost. stdout is pointed at /dev/null
+    so that the interpreter's own flush at exit raises nothing either.
+    """
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 def add_target(sub: Any) -> None:
@@ -36,27 +63,44 @@ def add_target(sub: Any) -> None:
         metavar="PATH",
         help="a tty device, or `pty` to create a pseudo-terminal (its path is printed on stderr as `serial-pty: PATH`)",
     )
-    p.add_argument("--baud", type=int, default=921_600, help="serial baud rate (default 921600)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: run until stopped)")
+    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
+    p.add_argument(
+        "--duration", type=float, metavar="S", help="stop after S seconds (at most 604800; default: run until stopped)"
+    )
     p.add_argument(
         "--watchdog-periods",
-        type=int,
+        type=int_arg,
         default=3,
         metavar="N",
-        help="no valid command for N periods ramps torque to zero (default 3; a command may ask for another timeout)",
+        help="no valid command for N periods ramps torque to zero (1..1000, default 3; a command may ask for another "
+        "timeout, at most 1 s): torque is zero at most 1.1 s after the last valid command",
     )
-    p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, default 2)")
-    p.add_argument("--spin-us", type=int, default=50, help="spin this long before each tick (µs, default 50)")
+    p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, 0..100, default 2)")
+    p.add_argument("--spin-us", type=int_arg, default=50, help="spin this long before each tick (µs, default 50)")
     p.add_argument(
         "--cmd-spin-us",
-        type=int,
+        type=int_arg,
         default=100,
         help="also spin ± this long around when commands have been arriving (µs, default 100; 0: off)",
     )
     p.add_argument("--json", metavar="PATH", help="also write the counters to PATH")
     p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int, default=80, help="SCHED_FIFO priority (default 80)")
+    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
     p.set_defaults(handler=main_target)
+
+
+def _unwritable(path: Path) -> str | None:
+    """Why ``path`` cannot be the output file (``None`` if it can): checked by opening it to append."""
+    if path.is_dir():
+        return "is a directory: must be a file name"
+    if not path.parent.is_dir():
+        return f"the folder {path.parent} does not exist"
+    try:
+        with path.open("a", encoding="utf-8"):
+            pass
+    except OSError as e:
+        return f"cannot write there ({e.strerror or e})"
+    return None
 
 
 def _sigterm_as_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -68,6 +112,12 @@ def main_target(args: argparse.Namespace) -> int:
     if args.udp is None and args.serial is None:
         print("tlsmc target: error: give --udp HOST:PORT --peer HOST:PORT, or --serial PATH|pty", file=sys.stderr)
         return 2
+    if args.json:
+        # Checked before the run: a bad path must not lose the counters at the end.
+        problem = _unwritable(Path(args.json))
+        if problem:
+            print(f"tlsmc target: error: --json {args.json}: {problem}", file=sys.stderr)
+            return 2
     try:
         target = Target(
             udp=args.udp,
@@ -104,7 +154,7 @@ def main_target(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     text = json.dumps(report, indent=2)
-    print(text, flush=True)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")
+    print_stdout(text)
     return 0
