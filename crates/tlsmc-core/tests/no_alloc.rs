@@ -1,9 +1,5 @@
 //! Proves the hot paths never touch the heap: a counting global allocator watches 10,000 steps
 //! of each controller and of the plant integration. A positive control shows it counts.
-#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
 use nalgebra::{SVector, Vector1, Vector2};
 use tlsmc_core::plant::rk4_step;
@@ -11,35 +7,10 @@ use tlsmc_core::reference::Trajectory;
 use tlsmc_core::scenario::{experiment, sim1, sim2, ControllerKind};
 use tlsmc_core::{Controller, Measurement, Plant, State};
 
-struct Counting;
-
-thread_local! {
-    // Per thread, so tests running in parallel do not see each other's allocations.
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+mod common {
+    pub mod counting;
 }
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_during(f: impl FnOnce()) -> u64 {
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    ALLOCATIONS.with(Cell::get) - before
-}
+use common::counting::allocations_during;
 
 #[test]
 fn the_counter_counts() {

@@ -1,7 +1,8 @@
 //! `tlsmc._tlsmc`: the Python face of tlsmc-core. Conversion code only; every law, plant and
-//! simulation step is the core's. One file per area: controllers, plants, signals (reference,
-//! disturbance, sensor), scenario (runs and records), wire (the frame codec), rt (the virtual
-//! target of tlsmc-rt), errors.
+//! simulation step is the core's. One file per area: controllers, plants (the built-in ones) and
+//! arm (any serial arm from a URDF), signals (reference, disturbance, sensor), scenario (runs and
+//! records), batch (many runs on every core), wire (the frame codec), rt (the virtual target of
+//! tlsmc-rt), control (the loop state machine both real-time loops run), errors.
 
 mod arm;
 mod batch;

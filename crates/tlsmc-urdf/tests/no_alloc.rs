@@ -1,10 +1,6 @@
 //! A 7-joint arm's hot path never touches the heap: a counting global allocator watches every
 //! controller's step with the Panda's `advance` (5 RK4 substeps, payload switched on mid-way)
 //! and the rigid-body functions. A positive control shows it counts.
-#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
 use nalgebra::{SVector, Vector3};
 use tlsmc_core::rbd::Inertia;
@@ -12,34 +8,9 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::scenario::{ControllerKind, ControllerSet};
 use tlsmc_core::{Arm, ArmOptions, Controller, Measurement, Payload, Plant, State};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_during(f: impl FnOnce()) -> u64 {
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    ALLOCATIONS.with(Cell::get) - before
-}
+#[path = "../../tlsmc-core/tests/common/counting.rs"]
+mod counting;
+use counting::allocations_during;
 
 #[test]
 fn the_counter_counts() {
