@@ -238,8 +238,10 @@ def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
             f"{LO}:{lp}",
             "--duration",
             "20",
+            # A second without states: this test is about Ctrl-C, and this VM can stall a
+            # process for ~100 ms now and then, which a shorter limit would call a stale target.
             "--stale-periods",
-            "100",
+            "1000",
             "--out",
             str(tmp_path),
         )
@@ -253,7 +255,7 @@ def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
             if q.poll() is None:
                 q.kill()
                 q.wait(10)
-    assert code == 0, err
+    assert code == 0, (err, out)
     rep, tgt = json.loads(out), json.loads(tout)
     assert rep["exit_reason"] == "signal"
     assert 300 < rep["steps"] < 20_000
