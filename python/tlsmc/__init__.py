@@ -30,6 +30,7 @@ from tlsmc._tlsmc import (
     TlsmcError,
     TwoLink,
     __version__,
+    search_space,
 )
 from tlsmc.batch import BatchResult, run_batch
 from tlsmc.result import Metrics, Result
@@ -78,6 +79,7 @@ __all__ = [
     "load",
     "long_run",
     "run_batch",
+    "search_space",
     "sim1",
     "sim2",
 ]

@@ -6,10 +6,12 @@ sets ``RAY_USAGE_STATS_ENABLED=0`` before importing Ray, starts a local Ray (das
 address answers before any run is sent.
 
 Each task carries :data:`CHUNK` runs (Ray's per-task overhead is about a millisecond; a sim1 run
-is about 5 ms, so a chunk of hundreds keeps the overhead well under 1 %). Scenarios travel as
-scenario-file text, which reads back to a scenario that runs bit for bit the same; every
-worker runs its chunk with the local engine on one thread, so the numbers equal the local
-engine's exactly.
+is about 5 ms, so a chunk of hundreds keeps the overhead well under 1 %), or
+:data:`CHUNK_RECORDS` with ``keep="records"`` (a 10 s sim1 record is about 2 MiB). Scenarios
+travel as scenario-file text, which reads back to a scenario that runs bit for bit the same;
+every worker runs its chunk with the local engine on one thread, so the numbers equal the
+local engine's exactly. Records come back as their signal arrays and are rebuilt into
+records on the driver with the run's own controller (its name, gains, sample time and limit).
 
 Workers need tlsmc importable. Either install it on every node (the same version as the
 driver: ``pip install tlsmc`` into the nodes' Python, or a shared environment as on a single
@@ -28,10 +30,13 @@ from typing import Any
 
 from tlsmc._tlsmc import ParameterError
 
-__all__ = ["CHUNK", "connect", "run_batch_ray"]
+__all__ = ["CHUNK", "CHUNK_RECORDS", "connect", "run_batch_ray"]
 
 CHUNK = 500
-"""Runs per Ray task."""
+"""Runs per Ray task (metrics only)."""
+CHUNK_RECORDS = 16
+"""Runs per Ray task with ``keep="records"``: a task's result stays tens of MiB, not a GiB,
+while its runs (16 × about 5 ms for sim1) still dwarf Ray's millisecond per task."""
 CONNECT_TIMEOUT = 5.0
 """Seconds an address has to accept a TCP connection before it is declared not answering."""
 
@@ -60,10 +65,12 @@ def connect(address: str | None = None) -> Any:
         import ray
     except ImportError as e:
         raise ParameterError("engine 'ray' needs Ray: pip install 'tlsmc[ray]'") from e
+    if address is not None:
+        # Even with Ray already initialised: an address given must answer.
+        _check_address(address)
     if ray.is_initialized():
         return ray
     if address is not None:
-        _check_address(address)
         ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
     else:
         ray.init(
@@ -79,7 +86,42 @@ def _run_chunk(texts: list[str], chunk: list[tuple[int, str, Any]], keep: str, w
 
     scenarios = {i: Scenario.from_toml_string(texts[i], source=f"scenario {i}") for i in {c[0] for c in chunk}}
     table = run_batch([(scenarios[i], c, o) for i, c, o in chunk], workers=1, keep=keep, window=window, progress=False)
-    return table.columns
+    columns = dict(table.columns)
+    if table.records is not None:
+        # A record crosses as its signal arrays (what Record.from_signals reads back).
+        columns["records"] = [None if r is None else _signals(r) for r in table.records]
+    return columns
+
+
+def _signals(result: Any) -> dict[str, Any]:
+    from tlsmc._tlsmc import SIGNALS
+
+    return {"t": result.t, **{n: getattr(result, n) for n in SIGNALS if n != "t"}, **result.gains}
+
+
+def _controller(run: Any) -> Any:
+    """The controller a run builds (its overrides applied), for rebuilding its record."""
+    from tlsmc.batch import _CANONICAL, SCENARIO_OPTIONS
+    from tlsmc.scenarios import Scenario
+
+    raw = run[0].raw if isinstance(run[0], Scenario) else run[0]
+    name = _CANONICAL[run[1].lower()]
+    overrides = run[2] if len(run) == 3 else None
+    if overrides:
+        prefix = f"controller.{name.lower()}."
+        keyed = {
+            k if k in SCENARIO_OPTIONS or k.startswith("controller.") else prefix + k: v for k, v in overrides.items()
+        }
+        raw = raw.variant(keyed)
+    return raw.controller(name)
+
+
+def _records(runs: Sequence[Any], signals: list[dict[str, Any] | None]) -> list[Any]:
+    from tlsmc._tlsmc import Record
+
+    return [
+        None if s is None else Record.from_signals(_controller(run), s) for run, s in zip(runs, signals, strict=True)
+    ]
 
 
 def run_batch_ray(
@@ -90,13 +132,12 @@ def run_batch_ray(
     address: str | None,
     progress: bool | Callable[[int, int], object] | None,
 ) -> dict[str, Any]:
-    """Runs ``runs`` as Ray tasks of :data:`CHUNK` runs; returns the table's columns in order."""
+    """Runs ``runs`` as Ray tasks of :data:`CHUNK` runs (:data:`CHUNK_RECORDS` with records);
+    returns the table's columns in order, with the records rebuilt when ``keep="records"``."""
     from tlsmc.batch import _concat
     from tlsmc.progress import ProgressBar
     from tlsmc.scenarios import Scenario
 
-    if keep != "metrics":
-        raise ParameterError('engine "ray" keeps metrics only: use keep="metrics" (records stay on the workers)')
     texts: list[str] = []
     index: dict[int, int] = {}
     items: list[tuple[int, str, Any]] = []
@@ -111,7 +152,8 @@ def run_batch_ray(
     ray = connect(address)
     task = ray.remote(num_cpus=1)(_run_chunk)
     texts_ref = ray.put(texts)
-    chunks = [items[i : i + CHUNK] for i in range(0, len(items), CHUNK)]
+    size = CHUNK_RECORDS if keep == "records" else CHUNK
+    chunks = [items[i : i + size] for i in range(0, len(items), size)]
     refs = [task.remote(texts_ref, c, keep, window) for c in chunks]
     total = len(items)
     show = progress if isinstance(progress, bool) else progress is None and total >= 100
@@ -136,4 +178,7 @@ def run_batch_ray(
         raise
     if bar is not None:
         bar.close()
-    return _concat(parts)
+    columns = _concat(parts)
+    if "records" in columns:
+        columns["records"] = _records(runs, columns["records"])
+    return columns

@@ -208,6 +208,11 @@ def montecarlo(
     s = int(seed if seed is not None else spec.get("seed", 0))
     if s < 0:
         raise ParameterError(f"parameter `seed` = {s}: must be >= 0")
+    for key in spec:
+        if key not in DISTRIBUTIONS and key not in _OTHER_KEYS:
+            raise ParameterError(
+                f"parameter `spec`: `{key}` is unknown; must be one of {', '.join([*_OTHER_KEYS, *DISTRIBUTIONS])}"
+            )
     for key in DISTRIBUTIONS:
         if key in spec:
             _check_range("montecarlo", key, list(spec[key]))
@@ -218,6 +223,10 @@ def montecarlo(
         )
     names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else scenario.controllers
     window = tuple(spec.get("window", (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)))
+    if engine == "ray":
+        from tlsmc.engine_ray import connect
+
+        connect(address)  # a Ray address that does not answer fails here, before any run
     variants = draw_variants(spec, n, s)
     batch: list[Run] = [(scenario, c, v) for v in variants for c in names]
     table = run_batch(

@@ -3,7 +3,9 @@ budget on a training scenario, then judged on held-out scenarios it was not tune
 
 Needs the ``tune`` extra (``pip install tlsmc[tune]``); Optuna is imported only when tuning.
 Trials are evaluated in batches through :func:`tlsmc.run_batch` (ask-and-tell), so every core
-works. The search spaces are :data:`SEARCH_SPACES`; the objectives :data:`OBJECTIVES`.
+works. The search spaces are :data:`SEARCH_SPACES` (declared in the Rust core beside each
+controller's parameters); the objectives :data:`OBJECTIVES`, optionally taken over Monte Carlo
+variants of the training scenario (:data:`VARIANT_STATS`).
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tlsmc._tlsmc import ParameterError
+from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
 from tlsmc.batch import BatchResult, Run, run_batch
+from tlsmc.scenarios import CONTROLLERS
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -30,6 +33,7 @@ __all__ = [
     "FAILED",
     "OBJECTIVES",
     "SEARCH_SPACES",
+    "VARIANT_STATS",
     "TuneReport",
     "check_search_space",
     "held_out",
@@ -39,48 +43,10 @@ __all__ = [
 
 #: Each controller's search space: parameter -> (low, high) factor on the scenario's value of
 #: that parameter, sampled log-uniformly (a per-joint parameter keeps its ratio between joints).
-#: Every tunable gain, rate and nominal value of the law is in; the loop's `ts` and `tau_max`,
-#: integer exponents and optional bounds are not. Ranges span 1/10..10 around the defaults
-#: except where a validation rule or the meaning of the parameter limits them: the TDE nominal
-#: inertia (1/5..5: far below it the TDE loop is unstable by construction), RLTDE's `alpha`
-#: (an angle in (0, π/2]: at most ×1), PPPD's `rho_inf` (must stay below `rho0`) and `kappa` (in (0, 1]).
-SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {
-    "Proposed": {
-        "m_bar": (0.2, 5.0),
-        "k0_bar": (0.1, 10.0),
-        "k1_bar": (0.1, 10.0),
-        "k2_bar": (0.1, 10.0),
-        "eta0": (0.1, 10.0),
-        "eta1": (0.1, 10.0),
-        "eta2": (0.1, 10.0),
-        "xi_s": (0.1, 10.0),
-        "xi_e": (0.1, 10.0),
-        "xi_0": (0.1, 10.0),
-    },
-    "RLTDE": {
-        "m_bar": (0.2, 5.0),
-        "kc0": (0.1, 10.0),
-        "kc1": (0.1, 10.0),
-        "kc2_init": (0.1, 10.0),
-        "chi": (0.1, 10.0),
-        "phi": (0.1, 10.0),
-        "alpha": (0.1, 1.0),
-    },
-    "MLTDE": {
-        "m_bar_min": (0.2, 5.0),
-        "k0": (0.1, 10.0),
-        "alpha": (0.1, 10.0),
-        "delta": (0.1, 10.0),
-    },
-    "PPPD": {
-        "rho_inf": (0.2, 5.0),
-        "gamma": (0.1, 10.0),
-        "kappa": (0.1, 1.0),
-        "kv": (0.1, 10.0),
-        "kp": (0.1, 10.0),
-        "k_eps": (0.1, 10.0),
-    },
-}
+#: Declared once, in the Rust core beside each controller's parameters (``*_SEARCH_SPACE`` in
+#: ``tlsmc_core::controller``, with why each range is what it is); read here through
+#: :func:`tlsmc._tlsmc.search_space`.
+SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {c: search_space(c) for c in CONTROLLERS}
 
 FAILED = 1e3
 """Objective of a failed run (diverged, refused): far above any run that finished (degrees)."""
@@ -127,6 +93,23 @@ def objective_values(table: BatchResult, objective: str, tau_max: np.ndarray) ->
     return out
 
 
+#: How a trial's objective is taken over Monte Carlo variants (``variants`` > 0): the median,
+#: 95th percentile (linear interpolation), mean or worst of the per-variant objectives, a failed
+#: variant counting as :data:`FAILED`.
+VARIANT_STATS: dict[str, Callable[[np.ndarray], float]] = {
+    "median": lambda v: float(np.median(v)),
+    "p95": lambda v: float(np.percentile(v, 95)),
+    "mean": lambda v: float(np.mean(v)),
+    "worst": lambda v: float(np.max(v)),
+}
+MAX_VARIANTS = 10_000
+
+
+def _over_variants(values: np.ndarray, n: int, stat: str) -> np.ndarray:
+    """Per-run objectives, ``n`` consecutive variants per trial, reduced to one per trial."""
+    return np.array([VARIANT_STATS[stat](row) for row in values.reshape(-1, n)])
+
+
 def _defaults(scenario: Scenario, controller: str) -> dict[str, Any]:
     return dict(scenario.raw.controller(controller).params)
 
@@ -148,6 +131,12 @@ def check_search_space(
             raise ParameterError(
                 f"search space of {controller}: `{name}` is not one of its parameters ({', '.join(defaults)})"
             )
+        if not (
+            isinstance(rng, tuple | list)
+            and len(rng) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in rng)
+        ):
+            raise ParameterError(f"search space of {controller}: `{name}` = {rng!r}: must be (low, high) factors")
         lo, hi = float(rng[0]), float(rng[1])
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
             raise ParameterError(f"search space of {controller}: `{name}` = {rng}: must be finite with 0 < low <= high")
@@ -211,6 +200,14 @@ class TuneReport:
     seed: int
     objective: str
     results: dict[str, TuneResult]
+    variants: int = 0
+    variant_stat: str = "median"
+
+    def objective_text(self) -> str:
+        """The objective as the report states it (with its Monte Carlo reduction, if any)."""
+        if not self.variants:
+            return f"`{self.objective}`"
+        return f"{self.variant_stat} of `{self.objective}` over {self.variants} Monte Carlo variants"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -218,6 +215,8 @@ class TuneReport:
             "trials": self.trials,
             "seed": self.seed,
             "objective": self.objective,
+            "variants": self.variants,
+            "variant_stat": self.variant_stat if self.variants else None,
             "sampler": "optuna TPESampler(seed, constant_liar=True), batches evaluated by run_batch",
             "controllers": {
                 c: {
@@ -236,7 +235,8 @@ class TuneReport:
         lines = [
             f"# Equal-effort tuning on {self.scenario}",
             "",
-            f"{self.trials} trials per controller, seed {self.seed}, objective `{self.objective}` (lower is better).",
+            f"{self.trials} trials per controller, seed {self.seed}, objective {self.objective_text()} "
+            "(lower is better; held-out scenarios: one nominal run each).",
             "",
         ]
         held = sorted({h for r in self.results.values() for h in r.held_out})
@@ -277,6 +277,8 @@ def tune(
     batch: int = 16,
     spaces: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
     held: Sequence[tuple[str, Scenario]] | None = None,
+    variants: int = 0,
+    variant_stat: str = "median",
     engine: str = "local",
     address: str | None = None,
     workers: int | None = None,
@@ -292,7 +294,7 @@ def tune(
     trials : int
         Trials per controller (the same for each).
     seed : int
-        Seed of every controller's sampler.
+        Seed of every controller's sampler (and of the Monte Carlo variants).
     objective : str
         A key of :data:`OBJECTIVES`.
     batch : int
@@ -301,8 +303,26 @@ def tune(
         Search spaces replacing :data:`SEARCH_SPACES` (checked by :func:`check_search_space`).
     held : sequence of (label, Scenario), optional
         Held-out scenarios (default: :func:`held_out`).
+    variants : int
+        0 (default): a trial is one run of the training scenario. N > 0: a trial is N runs, on N
+        variants drawn with ``seed`` from the scenario's ``[montecarlo]`` table (the same
+        variants for every trial and controller), scored by ``variant_stat`` of their
+        objectives. The default and tuned training scores are taken the same way; held-out
+        scenarios are one nominal run each.
+    variant_stat : str
+        A key of :data:`VARIANT_STATS`: ``median`` (default), ``p95``, ``mean`` or ``worst``.
+    engine, address, workers
+        As for :func:`tlsmc.run_batch`.
+
+    Raises
+    ------
+    ParameterError
+        Before any run: an unknown controller, objective, statistic or search-space parameter,
+        a range its validation rule refuses, bad ``trials``/``batch``/``variants``, variants
+        without a ``[montecarlo]`` table, or a Ray address that does not answer.
     """
-    from tlsmc.scenarios import CONTROLLERS, Scenario
+    from tlsmc.montecarlo import DISTRIBUTIONS, draw_variants
+    from tlsmc.scenarios import Scenario
 
     if objective not in OBJECTIVES:
         raise ParameterError(f"parameter `objective` = {objective!r}: must be one of {', '.join(OBJECTIVES)}")
@@ -310,20 +330,47 @@ def tune(
         raise ParameterError(f"parameter `trials` = {trials!r}: must be an integer >= 1")
     if not 1 <= batch <= 4096:
         raise ParameterError(f"parameter `batch` = {batch}: must be in 1..=4096")
+    if isinstance(variants, bool) or not isinstance(variants, int) or not 0 <= variants <= MAX_VARIANTS:
+        raise ParameterError(f"parameter `variants` = {variants!r}: must be an integer in 0..={MAX_VARIANTS}")
+    if variant_stat not in VARIANT_STATS:
+        raise ParameterError(f"parameter `variant_stat` = {variant_stat!r}: must be one of {', '.join(VARIANT_STATS)}")
+    if engine not in ("local", "ray"):
+        raise ParameterError(f'parameter `engine` = {engine!r}: must be "local" or "ray"')
     names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else CONTROLLERS
     all_spaces = dict(SEARCH_SPACES)
     if spaces is not None:
         for c in spaces:
             if c not in SEARCH_SPACES:
-                raise ParameterError(f"parameter `spaces`: unknown controller {c!r}")
+                raise ParameterError(
+                    f"parameter `spaces`: unknown controller {c!r}: must be one of {', '.join(SEARCH_SPACES)}"
+                )
         all_spaces.update({c: dict(v) for c, v in spaces.items()})
     checked = {c: check_search_space(scenario, c, all_spaces[c]) for c in names}
+    draws: list[dict[str, Any]] = [{}]
+    if variants:
+        spec = scenario.montecarlo or {}
+        if not any(k in spec for k in DISTRIBUTIONS):
+            raise ParameterError(
+                f"parameter `variants` = {variants}: scenario {scenario.name!r} has no [montecarlo] distributions "
+                f"to draw variants from (give one of {', '.join(DISTRIBUTIONS)})"
+            )
+        draws = draw_variants(spec, variants, seed)
     held = list(held) if held is not None else held_out(scenario)
     window = (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)
     kw: dict[str, Any] = {"window": window, "engine": engine, "address": address}
     if engine == "local":
         kw["workers"] = workers
+    else:
+        from tlsmc.engine_ray import connect
+
+        connect(address)  # a Ray address that does not answer fails here, before any run
     tau_max = np.asarray(scenario.raw.tau_max, dtype=float)
+
+    def score(params: list[dict[str, Any] | None]) -> np.ndarray:
+        # Each trial's runs are its variants, consecutive; with no variants, one nominal run.
+        runs: list[Run] = [(scenario, c, {**(p or {}), **d}) for p in params for d in draws]
+        values = _score(runs, objective, tau_max, **kw)
+        return _over_variants(values, len(draws), variant_stat) if variants else values
 
     import optuna
 
@@ -338,13 +385,12 @@ def tune(
         while len(history) < trials:
             asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
             factors = [{p: t.suggest_float(p, lo, hi, log=True) for p, (lo, hi) in space.items()} for t in asked]
-            runs: list[Run] = [(scenario, c, _overrides(defaults, f)) for f in factors]
-            for t, v in zip(asked, _score(runs, objective, tau_max, **kw), strict=True):
+            for t, v in zip(asked, score([_overrides(defaults, f) for f in factors]), strict=True):
                 study.tell(t, float(v))
                 history.append(float(v))
         best = dict(study.best_params)
         tuned = _overrides(defaults, best)
-        scores = _score([(scenario, c, None), (scenario, c, tuned)], objective, tau_max, **kw)
+        scores = score([None, tuned])
         held_scores: dict[str, dict[str, float]] = {}
         for label, h in held:
             h_tau = np.asarray(h.raw.tau_max, dtype=float)
@@ -353,7 +399,7 @@ def tune(
             held_scores[label] = {"default": float(hv[0]), "tuned": float(hv[1])}
         params = {**defaults, **{k: v for k, v in tuned.items()}}
         results[c] = TuneResult(c, params, best, history, float(scores[0]), float(scores[1]), held_scores)
-    return TuneReport(scenario.name, trials, seed, objective, results)
+    return TuneReport(scenario.name, trials, seed, objective, results, variants, variant_stat)
 
 
 def tuned_scenario(scenario: Scenario, result: TuneResult) -> Scenario:
@@ -417,6 +463,20 @@ def add_tune(sub: Any) -> None:
     p.add_argument("--trials", type=int, default=300, help="trials per controller (default 300)")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampler (default 0)")
     p.add_argument("--objective", default="rms+chattering", choices=list(OBJECTIVES), help="what is minimised")
+    p.add_argument(
+        "--variants",
+        type=int,
+        default=0,
+        metavar="N",
+        help="score each trial over N Monte Carlo variants drawn (with --seed) from SCENARIO's [montecarlo] "
+        "table instead of one nominal run (default 0: nominal)",
+    )
+    p.add_argument(
+        "--variant-stat",
+        default="median",
+        choices=list(VARIANT_STATS),
+        help="with --variants: the statistic of the per-variant objectives that is minimised (default median)",
+    )
     p.add_argument("--batch", type=int, default=16, help="trials evaluated per batch (default 16)")
     p.add_argument("--out", default="tlsmc-tune", metavar="DIR", help="output folder")
     p.add_argument("--engine", choices=("local", "ray"), default="local")
@@ -439,6 +499,8 @@ def _tune_cli(args: argparse.Namespace) -> int:
         seed=args.seed,
         objective=args.objective,
         batch=args.batch,
+        variants=args.variants,
+        variant_stat=args.variant_stat,
         engine=args.engine,
         address=args.address,
     )

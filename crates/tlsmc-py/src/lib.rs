@@ -13,6 +13,7 @@ mod errors;
 mod plants;
 mod rt;
 mod scenario;
+mod search;
 mod signals;
 mod wire;
 
@@ -36,6 +37,8 @@ mod _tlsmc {
     use crate::rt::{make_realtime, PyTarget};
     #[pymodule_export]
     use crate::scenario::{experiment, long_run, long_run_bounded, sim1, sim2, PyRecord, PyScenario};
+    #[pymodule_export]
+    use crate::search::search_space;
     #[pymodule_export]
     use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
     #[pymodule_export]

@@ -679,6 +679,9 @@ fn record_from<const N: usize>(c: &AnyController<N>, signals: &Bound<'_, PyDict>
         .map_err(|_| errors::wrong_type("t", "a 1-D float64 array", &t_obj))?;
     let mut r = Record::empty(c.name());
     r.gain_names = c.gain_names();
+    // The torque metrics (chattering per second, saturation) need the run's loop.
+    r.ts = c.sample_time();
+    r.tau_max = c.torque_limit();
     r.t = t.as_array().to_vec();
     let n = r.t.len();
     r.theta = rows(signals, "theta", n)?;

@@ -35,6 +35,18 @@ impl<const N: usize> Default for MltdeParams<N> {
     }
 }
 
+use super::SearchRange;
+
+/// The search space of [`Mltde`] (see [`SearchRange`]): ×1/10..×10 around the scenario's value,
+/// except the inertia's floor and start `m_bar_min` (×1/5..×5, as for the other TDE controllers).
+/// Not tuned: `ts`, `tau_max`, the optional bound `m_bar_max`.
+pub const MLTDE_SEARCH_SPACE: &[SearchRange] = &[
+    SearchRange::new("m_bar_min", 0.2, 5.0),
+    SearchRange::new("k0", 0.1, 10.0),
+    SearchRange::new("alpha", 0.1, 10.0),
+    SearchRange::new("delta", 0.1, 10.0),
+];
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mltde<const N: usize> {
     p: MltdeParams<N>,

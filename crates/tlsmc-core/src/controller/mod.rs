@@ -6,14 +6,31 @@ mod pppd;
 mod proposed;
 mod rltde;
 
-pub use mltde::{Mltde, MltdeParams};
-pub use pppd::{Pppd, PppdParams};
-pub use proposed::{Proposed, ProposedParams};
-pub use rltde::{Rltde, RltdeParams};
+pub use mltde::{Mltde, MltdeParams, MLTDE_SEARCH_SPACE};
+pub use pppd::{Pppd, PppdParams, PPPD_SEARCH_SPACE};
+pub use proposed::{Proposed, ProposedParams, PROPOSED_SEARCH_SPACE};
+pub use rltde::{Rltde, RltdeParams, RLTDE_SEARCH_SPACE};
 
 use nalgebra::SVector;
 
 use crate::error::{check_non_negative, check_positive, check_sample_time, Error, Joint, Result};
+
+/// One parameter's range in a controller's search space for equal-effort tuning (`tlsmc tune`):
+/// the scenario's value of `name` times a factor drawn log-uniformly from `low..=high` (a
+/// per-joint parameter keeps its ratio between joints). Each controller declares its space
+/// beside its parameters; a test builds every controller at both ends of every range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SearchRange {
+    pub name: &'static str,
+    pub low: f64,
+    pub high: f64,
+}
+
+impl SearchRange {
+    pub const fn new(name: &'static str, low: f64, high: f64) -> Self {
+        Self { name, low, high }
+    }
+}
 
 /// What a controller reads at sample `k`: measured joint positions and velocities.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -45,6 +45,20 @@ impl<const N: usize> Default for PppdParams<N> {
     }
 }
 
+use super::SearchRange;
+
+/// The search space of [`Pppd`] (see [`SearchRange`]): ×1/10..×10 around the scenario's value,
+/// except `rho_inf` (×1/5..×5, staying below `rho0`) and `kappa` (×1/10..×1: it must stay in
+/// (0, 1], and Table 2's is 1). Not tuned: `rho0` (the prescribed start bound), `ts`, `tau_max`.
+pub const PPPD_SEARCH_SPACE: &[SearchRange] = &[
+    SearchRange::new("rho_inf", 0.2, 5.0),
+    SearchRange::new("gamma", 0.1, 10.0),
+    SearchRange::new("kappa", 0.1, 1.0),
+    SearchRange::new("kv", 0.1, 10.0),
+    SearchRange::new("kp", 0.1, 10.0),
+    SearchRange::new("k_eps", 0.1, 10.0),
+];
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pppd<const N: usize> {
     p: PppdParams<N>,

@@ -71,6 +71,25 @@ impl<const N: usize> Default for ProposedParams<N> {
     }
 }
 
+use super::SearchRange;
+
+/// The search space of [`Proposed`] (see [`SearchRange`]): every gain, rate and nominal value of
+/// the law, ×1/10..×10 around the scenario's value, except the TDE's nominal inertia, ×1/5..×5
+/// as for RLTDE and MLTDE (far below it the TDE loop is unstable by construction). Not tuned: the
+/// loop's `ts` and `tau_max`, the integer exponents, the optional boundary layer and gain bounds.
+pub const PROPOSED_SEARCH_SPACE: &[SearchRange] = &[
+    SearchRange::new("m_bar", 0.2, 5.0),
+    SearchRange::new("k0_bar", 0.1, 10.0),
+    SearchRange::new("k1_bar", 0.1, 10.0),
+    SearchRange::new("k2_bar", 0.1, 10.0),
+    SearchRange::new("eta0", 0.1, 10.0),
+    SearchRange::new("eta1", 0.1, 10.0),
+    SearchRange::new("eta2", 0.1, 10.0),
+    SearchRange::new("xi_s", 0.1, 10.0),
+    SearchRange::new("xi_e", 0.1, 10.0),
+    SearchRange::new("xi_0", 0.1, 10.0),
+];
+
 /// The proposed controller. Build it with [`Proposed::new`]; step it once per sample.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Proposed<const N: usize> {
