@@ -60,6 +60,7 @@ __all__ = [
     "reseal",
     "run_batch",
     "run_loop",
+    "search_space",
     "sim1",
     "sim2",
 ]

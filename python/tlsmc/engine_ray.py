@@ -10,8 +10,8 @@ is about 5 ms, so a chunk of hundreds keeps the overhead well under 1 %), or
 :data:`CHUNK_RECORDS` with ``keep="records"`` (a 10 s sim1 record is about 2 MiB). Scenarios
 travel as scenario-file text, which reads back to a scenario that runs bit for bit the same;
 every worker runs its chunk with the local engine on one thread, so the numbers equal the
-local engine's exactly. Records come back as their signal arrays and are rebuilt into
-records on the driver with the run's own controller (its name, gains, sample time and limit).
+local engine's exactly. Records come back as their signal arrays and are rebuilt on the driver
+(with the controller's name and gains and the loop's sample time and actuator limit).
 
 Workers need tlsmc importable. Either install it on every node (the same version as the
 driver: ``pip install tlsmc`` into the nodes' Python, or a shared environment as on a single
@@ -100,20 +100,16 @@ def _signals(result: Any) -> dict[str, Any]:
 
 
 def _controller(run: Any) -> Any:
-    """The controller a run builds (its overrides applied), for rebuilding its record."""
-    from tlsmc.batch import _CANONICAL, SCENARIO_OPTIONS
+    """A controller carrying what a run's record holds besides its signals: the controller's name,
+    gain names and joint count, and the loop's sample time and actuator limit (which overrides
+    cannot change, and which the torque metrics of the record use)."""
+    from tlsmc.batch import _CANONICAL, _CLASSES
     from tlsmc.scenarios import Scenario
 
     raw = run[0].raw if isinstance(run[0], Scenario) else run[0]
     name = _CANONICAL[run[1].lower()]
-    overrides = run[2] if len(run) == 3 else None
-    if overrides:
-        prefix = f"controller.{name.lower()}."
-        keyed = {
-            k if k in SCENARIO_OPTIONS or k.startswith("controller.") else prefix + k: v for k, v in overrides.items()
-        }
-        raw = raw.variant(keyed)
-    return raw.controller(name)
+    params = {**raw.controller(name).params, "ts": raw.ts, "tau_max": raw.tau_max}
+    return _CLASSES[name](**params)
 
 
 def _records(runs: Sequence[Any], signals: list[dict[str, Any] | None]) -> list[Any]:
