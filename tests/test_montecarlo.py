@@ -79,6 +79,22 @@ def test_impossible_distributions_are_refused_when_read():
         tlsmc.Scenario.from_toml_string(SMALL.replace("friction = [0.5, 1.5]", "friction = [1.5, 0.5]"))
 
 
+def test_distributions_beyond_the_scenarios_rules_are_refused_before_any_run(small):
+    # Each end is built: a mass factor the plant's envelope refuses names the key and the rule.
+    with pytest.raises(tlsmc.ScenarioError, match=r"`montecarlo\.mass` = \[0\.8, 1e\+300\].*`m1` .*within"):
+        tlsmc.Scenario.from_toml_string(SMALL.replace("mass = [0.8, 1.2]", "mass = [0.8, 1e300]"))
+    # Each end alone is a valid plant; together (m2·mass + payload) they are not.
+    combo = {"mass": [1.0, 0.9e11], "payload": [0.0, 6e11]}
+    for key in combo:
+        montecarlo(small, spec={key: combo[key]}, runs=1, controllers=["PPPD"], progress=False)
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.mass.*montecarlo\.payload.*`m2`"):
+        montecarlo(small, spec=combo, runs=1, progress=False)
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.mass.*impossible plant"):
+        montecarlo(small, spec={"mass": [-0.5, 1.0]}, runs=1, progress=False)
+    with pytest.raises(tlsmc.ParameterError, match=r"`spec`: `mas` is unknown; must be one of runs, seed"):
+        montecarlo(small, spec={"mass": [0.9, 1.1], "mas": [0.5, 1.0]}, runs=1, progress=False)
+
+
 def test_command_writes_rows_summary_and_box_plots(tmp_path):
     path = tmp_path / "small.toml"
     path.write_text(SMALL)

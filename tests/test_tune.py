@@ -171,6 +171,21 @@ def test_command_writes_tuned_files_report_and_figure(small, tmp_path):
     assert "| RLTDE |" in (out / "tune_report.md").read_text()
 
 
+def test_command_refuses_bad_input_before_any_run(small, tmp_path, capsys):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    cases = [
+        (["--controllers", "LQR"], r"`controllers` entry 'LQR': must be one of"),
+        (["--variants", "3"], r"`variants` = 3: scenario 'tune-small' has no \[montecarlo\] distributions"),
+        (["--trials", "0"], r"`trials` = 0: must be an integer >= 1"),
+    ]
+    for extra, message in cases:
+        assert main(["tune", str(path), "--trials", "2", "--out", str(out), *extra]) == 2
+        assert re.search(message, capsys.readouterr().err), extra
+        assert not out.exists()
+
+
 def test_command_tunes_over_variants(tmp_path):
     path = tmp_path / "small_mc.toml"
     path.write_text(SMALL + MC)

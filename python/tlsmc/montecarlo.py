@@ -40,7 +40,15 @@ from tlsmc.batch import METRIC_NAMES, BatchResult, Run, run_batch
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario, _Reader
 
-__all__ = ["DISTRIBUTIONS", "MonteCarlo", "draw_variants", "montecarlo", "read_montecarlo", "summarise"]
+__all__ = [
+    "DISTRIBUTIONS",
+    "MonteCarlo",
+    "check_distributions",
+    "draw_variants",
+    "montecarlo",
+    "read_montecarlo",
+    "summarise",
+]
 
 #: ``[montecarlo]`` key -> (override key, kind, lowest allowed, lowest exclusive?).
 DISTRIBUTIONS: dict[str, tuple[str, str, float, bool]] = {
@@ -86,6 +94,35 @@ def _check_range(source: str, key: str, value: Any) -> list[float]:
     return vals
 
 
+_PLANT_KEYS = ("mass", "length", "friction", "payload", "payload_radius")
+
+
+def check_distributions(raw: Any, spec: Mapping[str, Any], source: str) -> None:
+    """Builds the scenario at the ends of every distribution, and at every corner of the plant's
+    (a plant's rules bound products: a mass times a payload), so a range the scenario's rules
+    refuse (a mass beyond the plant's envelope, an encoder resolution the sensor refuses) is an
+    error naming the key and the rule before any run. Raises :class:`ScenarioError`."""
+    checks: list[tuple[list[str], dict[str, Any]]] = []
+    for key in DISTRIBUTIONS:  # each key alone first, so an error names just that key
+        if key in spec:
+            values = spec[key] if DISTRIBUTIONS[key][1] == "choice" else sorted({spec[key][0], spec[key][1]})
+            checks += [([key], {key: v}) for v in values]
+    plant = [k for k in _PLANT_KEYS if k in spec]
+    corners: list[dict[str, Any]] = [{}]
+    for key in plant:
+        corners = [{**c, key: e} for c in corners for e in sorted({min(spec[key]), max(spec[key])})]
+    if len(plant) > 1:
+        checks += [(plant, c) for c in corners]
+    for keys, at in checks:
+        overrides = {DISTRIBUTIONS[k][0]: at[k] for k in at}
+        try:
+            raw.variant(overrides)
+        except ValueError as e:
+            shown = ", ".join(f"`montecarlo.{k}` = {spec[k]!r}" for k in keys)
+            point = ", ".join(f"{k} = {at[k]!r}" for k in at)
+            raise ScenarioError(f"{source}: {shown}: the scenario at {point} breaks a rule: {e}") from e
+
+
 def read_montecarlo(r: _Reader, table: Any, joints: int, raw: Any) -> dict[str, Any]:
     """Checks a ``[montecarlo]`` table (for :meth:`Scenario.from_dict`); returns it as plain data."""
     if not isinstance(table, dict):
@@ -107,6 +144,7 @@ def read_montecarlo(r: _Reader, table: Any, joints: int, raw: Any) -> dict[str, 
             out[key] = [int(v) for v in vals] if DISTRIBUTIONS[key][1] == "integers" else vals
     if "payload" in out and joints == 1 and "payload_radius" not in out:
         r.fail("montecarlo.payload", "a single joint's payload needs `payload_radius` (m) too")
+    check_distributions(raw, out, r.source)
     return out
 
 
@@ -201,6 +239,7 @@ def montecarlo(
     """
     from tlsmc.scenarios import Scenario
 
+    given = spec is not None  # a scenario file's table was checked when the file was read
     spec = dict(spec if spec is not None else (scenario.montecarlo or {}))
     n = int(runs if runs is not None else spec.get("runs", 100))
     if not 1 <= n <= MAX_RUNS:
@@ -216,6 +255,8 @@ def montecarlo(
     for key in DISTRIBUTIONS:
         if key in spec:
             _check_range("montecarlo", key, list(spec[key]))
+    if given:
+        check_distributions(scenario.raw, spec, "montecarlo")
     if not any(key in spec for key in DISTRIBUTIONS):
         raise ParameterError(
             f"scenario {scenario.name!r} has no [montecarlo] distributions: nothing would vary "
