@@ -455,13 +455,14 @@ def add_tune(sub: Any) -> None:
         "tune",
         help="tune every controller with the same Optuna budget; judge on held-out scenarios",
         description="Tunes each controller's parameters (search spaces: tlsmc.tune.SEARCH_SPACES, docs/tuning.md) "
-        "with the same Optuna sampler, seed and number of trials on SCENARIO, then scores default and tuned "
-        "gains on held-out scenarios. Needs tlsmc[tune].",
+        "with the same Optuna sampler, seed and number of trials on SCENARIO (each trial one nominal run, or "
+        "a statistic over --variants Monte Carlo variants of SCENARIO's [montecarlo] table), then scores "
+        "default and tuned gains on held-out scenarios. Needs tlsmc[tune].",
     )
     p.add_argument("scenario", metavar="SCENARIO", help="training scenario: a .toml file or a built-in name")
     p.add_argument("--controllers", default="all", help="comma-separated names, or all (default)")
     p.add_argument("--trials", type=int, default=300, help="trials per controller (default 300)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every sampler (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every sampler and of the variants (default 0)")
     p.add_argument("--objective", default="rms+chattering", choices=list(OBJECTIVES), help="what is minimised")
     p.add_argument(
         "--variants",
