@@ -13,7 +13,7 @@ import tlsmc
 from tlsmc.batch import run_batch
 from tlsmc.cli import main
 from tlsmc.montecarlo import draw_variants
-from tlsmc.tune import SEARCH_SPACES, VARIANT_STATS, _overrides, check_search_space, objective_values, tune
+from tlsmc.tune import FAILED, SEARCH_SPACES, VARIANT_STATS, _overrides, check_search_space, objective_values, tune
 
 pytest.importorskip("optuna")
 
@@ -109,6 +109,14 @@ def test_bad_spaces_are_refused_before_any_run(small):
         tune(small, controllers=["LQR"])
     with pytest.raises(tlsmc.ParameterError, match=r"`engine` = 'rey'"):
         tune(small, engine="rey")
+
+
+def test_a_failed_run_scores_failed_quietly(small, recwarn):
+    t = run_batch([(small, "PPPD", {"plant.scale.mass": -1.0}), (small, "PPPD")], window=(0.0, 1.0), progress=False)
+    v = objective_values(t, "rms+chattering", np.asarray(small.raw.tau_max))
+    assert v[0] == FAILED
+    assert 0 < v[1] < FAILED
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 
 def test_bad_monte_carlo_objectives_are_refused_before_any_run(small, small_mc):

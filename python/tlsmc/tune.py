@@ -14,6 +14,7 @@ import argparse
 import copy
 import json
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,7 +89,10 @@ OBJECTIVES: dict[str, Callable[[BatchResult, np.ndarray], np.ndarray]] = {
 
 def objective_values(table: BatchResult, objective: str, tau_max: np.ndarray) -> np.ndarray:
     """The objective of every row of a batch table; failed or non-finite rows score FAILED."""
-    v = OBJECTIVES[objective](table, np.asarray(tau_max, dtype=float))
+    with warnings.catch_warnings():
+        # A failed row is all NaN ("mean of empty slice"); it is scored FAILED just below.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        v = OBJECTIVES[objective](table, np.asarray(tau_max, dtype=float))
     out: np.ndarray = np.where(table.ok & np.isfinite(v), v, FAILED)
     return out
 
