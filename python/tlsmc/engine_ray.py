@@ -59,7 +59,14 @@ def _check_address(address: str) -> None:
 
 def connect(address: str | None = None) -> Any:
     """The ``ray`` module, initialised: an existing connection, the cluster at ``address``, or a
-    new local Ray on 127.0.0.1 with the dashboard off."""
+    new local Ray on 127.0.0.1 with the dashboard off.
+
+    Raises
+    ------
+    ParameterError
+        If Ray is not installed, or ``address`` is given and does not accept a connection
+        within :data:`CONNECT_TIMEOUT` (checked even when Ray is already initialised).
+    """
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
     try:
         import ray
