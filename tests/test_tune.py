@@ -101,6 +101,8 @@ def test_bad_spaces_are_refused_before_any_run(small):
         tune(small, spaces={"LQR": {}})
     with pytest.raises(tlsmc.ParameterError, match=r"`k0_bar` = 5.0: must be \(low, high\) factors"):
         check_search_space(small, "Proposed", {"k0_bar": 5.0})
+    with pytest.raises(tlsmc.ParameterError, match=r"search space of MLTDE: empty"):
+        tune(small, controllers=["MLTDE"], spaces={"MLTDE": {}})
     with pytest.raises(tlsmc.ParameterError, match=r"`p1` is not a tunable number"):
         check_search_space(small, "Proposed", {"p1": (0.5, 2.0)})
     with pytest.raises(tlsmc.ParameterError, match=r"search space of PPPD: `kappa` × 10 breaks a validation rule"):

@@ -129,6 +129,8 @@ def check_search_space(
     if controller not in SEARCH_SPACES and controller not in CONTROLLERS:
         raise ParameterError(f"controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     defaults = _defaults(scenario, controller)
+    if not space:
+        raise ParameterError(f"search space of {controller}: empty; every trial would run the same gains")
     out = {}
     for name, rng in space.items():
         if name not in defaults:
