@@ -303,22 +303,44 @@ impl<const N: usize> Model<N> {
 
     /// The joint-space mass matrix `M(q)` (composite rigid bodies), symmetric positive definite
     /// for a physical chain.
+    ///
+    /// One pass from the tip: at body `i`, `Fᵢ = Iᶜᵢ Sᵢ` joins the columns of the bodies beyond
+    /// it, row `i` is `Sᵢᵀ F` over those columns, and then the composite inertia and every column
+    /// move one frame towards the base together. The columns' transforms are independent of
+    /// each other, so they overlap instead of waiting on one another as a column-by-column walk
+    /// to the base would.
     pub fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N> {
         let x = self.transforms(q);
-        let mut ic: [RigidInertia; N] = core::array::from_fn(|i| self.links[i].body);
-        for i in (1..N).rev() {
-            let up = ic[i].to_parent(&x[i]);
-            ic[i - 1] = ic[i - 1] + up;
-        }
+        let mut ic = self.links.map(|l| l.body);
+        // f[k]: column k's force (k ≥ i), in body i's frame.
+        let mut f = [Force::ZERO; N];
         let mut m = SMatrix::zeros();
+        for i in (0..N).rev() {
+            let prismatic = self.links[i].prismatic;
+            f[i] = ic[i].apply_z(prismatic);
+            for k in i..N {
+                m[(i, k)] = Self::project(prismatic, &f[k]);
+            }
+            if i == 1 {
+                // Body 0 needs only S₀ᵀ X₁ᵀ f of each column, not the whole force.
+                let p0 = self.links[0].prismatic;
+                for k in 1..N {
+                    m[(0, k)] = x[1].project_transpose_force(p0, &f[k]);
+                }
+                ic[0] = ic[0] + ic[1].to_parent(&x[1]);
+                m[(0, 0)] = Self::project(p0, &ic[0].apply_z(p0));
+                break;
+            }
+            if i > 0 {
+                ic[i - 1] = ic[i - 1] + ic[i].to_parent(&x[i]);
+                for fk in &mut f[i..] {
+                    *fk = x[i].apply_transpose_force(fk);
+                }
+            }
+        }
         for i in 0..N {
-            let mut f = ic[i].apply(&Self::along(self.links[i].prismatic, 1.0));
-            m[(i, i)] = Self::project(self.links[i].prismatic, &f);
-            for j in (0..i).rev() {
-                f = x[j + 1].apply_transpose_force(&f);
-                let mij = Self::project(self.links[j].prismatic, &f);
-                m[(i, j)] = mij;
-                m[(j, i)] = mij;
+            for k in i + 1..N {
+                m[(k, i)] = m[(i, k)];
             }
         }
         m

@@ -138,6 +138,20 @@ impl Transform {
         }
     }
 
+    /// `Sᵀ Xᵀ f` for a joint along the parent's local z (a rotation unless `prismatic`): one
+    /// component of [`Self::apply_transpose_force`].
+    #[inline]
+    pub fn project_transpose_force(&self, prismatic: bool, f: &Force) -> f64 {
+        let e = &self.e;
+        if prismatic {
+            e.column(2).dot(&f.f)
+        } else {
+            // (Eᵀn)_z + (r × Eᵀf)_z.
+            let (fx, fy) = (e.column(0).dot(&f.f), e.column(1).dot(&f.f));
+            e.column(2).dot(&f.n) + self.r.x * fy - self.r.y * fx
+        }
+    }
+
     /// `self ∘ inner`: first `inner` (grandparent → parent), then `self` (parent → child).
     #[inline]
     #[must_use]
@@ -186,16 +200,44 @@ impl RigidInertia {
     }
 
     /// `Xᵀ I X`: this child-frame inertia expressed in the parent frame.
+    #[inline]
     #[must_use]
     pub fn to_parent(&self, x: &Transform) -> RigidInertia {
         let h_rot = x.e.tr_mul(&self.h);
-        let h = h_rot + x.r * self.m;
-        // i' = Eᵀ i E − r×(Eᵀh)× − h'× r×, the skew products as cross products.
-        let rx = x.r.cross_matrix();
+        let r = x.r;
+        // Moving the origin by r: i' = Eᵀ i E − r×h× − h×r× − m r×r× with h = Eᵀh, which with
+        // a×b× = b aᵀ − (a·b) 1 is Eᵀ i E + 2 (r·u) 1 − (r uᵀ + u rᵀ) for u = h + m r / 2.
+        let u = h_rot + r * (0.5 * self.m);
+        let ru = 2.0 * r.dot(&u);
+        let rot = rotate_symmetric(&self.i, &x.e);
+        let (d0, d1, d2) = (ru - 2.0 * r.x * u.x, ru - 2.0 * r.y * u.y, ru - 2.0 * r.z * u.z);
+        let o01 = r.x * u.y + u.x * r.y;
+        let o02 = r.x * u.z + u.x * r.z;
+        let o12 = r.y * u.z + u.y * r.z;
         RigidInertia {
             m: self.m,
-            h,
-            i: rotate_symmetric(&self.i, &x.e) - cross_columns(&x.r, &h_rot.cross_matrix()) - cross_columns(&h, &rx),
+            h: h_rot + r * self.m,
+            i: rot + Matrix3::new(d0, -o01, -o02, -o01, d1, -o12, -o02, -o12, d2),
+        }
+    }
+
+    /// `I S` for a unit motion along the local z: the rotation (`prismatic` false) or the
+    /// translation.
+    #[inline]
+    pub fn apply_z(&self, prismatic: bool) -> Force {
+        let h = &self.h;
+        if prismatic {
+            // n = h × z, f = m z.
+            Force {
+                n: Vector3::new(h.y, -h.x, 0.0),
+                f: Vector3::new(0.0, 0.0, self.m),
+            }
+        } else {
+            // n = i z, f = −h × z.
+            Force {
+                n: self.i.column(2).into_owned(),
+                f: Vector3::new(-h.y, h.x, 0.0),
+            }
         }
     }
 
@@ -272,12 +314,25 @@ impl ArticulatedInertia {
     }
 }
 
-/// `Eᵀ A E` for a symmetric `A`: six entries computed, three mirrored.
+/// `Eᵀ A E` for a symmetric `A` in 33 products rather than 45: with `g = A₂₂`, `A = g 1 + P + Pᵀ`
+/// where `P = e₀ p₀ᵀ + e₁ p₁ᵀ` takes the first two rows of `A − g 1` (their diagonal halved), so
+/// `Eᵀ A E = g 1 + Q + Qᵀ` with `Q = Eᵀe₀ (Eᵀp₀)ᵀ + Eᵀe₁ (Eᵀp₁)ᵀ` (E orthonormal).
 #[inline]
 fn rotate_symmetric(a: &Matrix3<f64>, e: &Matrix3<f64>) -> Matrix3<f64> {
-    let t = a * e;
-    let d = |i: usize, j: usize| e.column(i).dot(&t.column(j));
-    let (m00, m01, m02, m11, m12, m22) = (d(0, 0), d(0, 1), d(0, 2), d(1, 1), d(1, 2), d(2, 2));
+    let g = a[(2, 2)];
+    let p0 = Vector3::new(0.5 * (a[(0, 0)] - g), a[(0, 1)], a[(0, 2)]);
+    let (p1y, p1z) = (0.5 * (a[(1, 1)] - g), a[(1, 2)]);
+    // Eᵀp₀, Eᵀp₁ and the rows e₀ᵀE, e₁ᵀE of E.
+    let w0 = e.tr_mul(&p0);
+    let w1 = Vector3::new(
+        e[(1, 0)] * p1y + e[(2, 0)] * p1z,
+        e[(1, 1)] * p1y + e[(2, 1)] * p1z,
+        e[(1, 2)] * p1y + e[(2, 2)] * p1z,
+    );
+    let (r0, r1) = (e.row(0), e.row(1));
+    let q = |i: usize, j: usize| r0[i] * w0[j] + r1[i] * w1[j];
+    let (m00, m11, m22) = (g + 2.0 * q(0, 0), g + 2.0 * q(1, 1), g + 2.0 * q(2, 2));
+    let (m01, m02, m12) = (q(0, 1) + q(1, 0), q(0, 2) + q(2, 0), q(1, 2) + q(2, 1));
     Matrix3::new(m00, m01, m02, m01, m11, m12, m02, m12, m22)
 }
 
