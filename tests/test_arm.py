@@ -10,7 +10,7 @@ import pytest
 
 import tlsmc
 from tlsmc import Arm, ParameterError, ScenarioError
-from tlsmc.scenarios import MODELS
+from tlsmc.scenarios import MODELS, PPPD_OMEGA, PPPD_OMEGA_EPS
 
 pin = pytest.importorskip("pinocchio")
 mujoco = pytest.importorskip("mujoco")
@@ -321,7 +321,14 @@ def test_every_controller_keeps_the_builtin_arms_bounded(name):
         assert np.all(ref.offset - ref.amplitude > lo)
         assert np.all(ref.offset + ref.amplitude < hi)
     assert np.all(ref.amplitude > 0)
-    np.testing.assert_allclose(sc.controller("PPPD").params["rho_inf"], 10 * tlsmc.PPPD().params["rho_inf"][0])
+    # PPPD: Table 2's funnel, torque gains from M_ii at home (the rule of arm_pppd_gains, which
+    # crates/tlsmc-urdf/tests/arms.rs's closed-loop test writes out the same way).
+    pppd = sc.controller("PPPD").params
+    m_ii, w, w_eps = np.diag(m), PPPD_OMEGA, PPPD_OMEGA_EPS
+    np.testing.assert_allclose(pppd["rho_inf"], tlsmc.PPPD().params["rho_inf"][0])
+    np.testing.assert_allclose(pppd["kp"], m_ii * w**2, rtol=1e-12)
+    np.testing.assert_allclose(pppd["kv"], m_ii * 2 * w, rtol=1e-12)
+    np.testing.assert_allclose(pppd["k_eps"], m_ii * (w_eps * pppd["rho_inf"]) ** 2 / 4, rtol=1e-12)
     for c in tlsmc.CONTROLLERS:
         r = sc.run(c)
         assert np.all(np.abs(r.tau) <= sc.raw.tau_max), c
@@ -329,10 +336,10 @@ def test_every_controller_keeps_the_builtin_arms_bounded(name):
         assert np.max(np.abs(r.e)) < np.deg2rad(15.0), c
 
 
-def test_pppd_with_table_2_final_bound_oscillates_on_the_panda():
-    # Why the arm scenarios widen PPPD's rho_inf: with Table 2's 0.287° its wrist joints oscillate
-    # with a growing amplitude (docs/results.md). Pinned so a change of PPPD or of the arms
-    # that removes the need shows up here.
+def test_pppd_with_table_2_gains_oscillates_on_the_panda():
+    # Why the arm scenarios scale PPPD's torque gains to the arm: with Table 2's (set for the
+    # paper's 2-DOF arm) its wrist joints oscillate with a growing amplitude (docs/results.md).
+    # Pinned so a change of PPPD or of the arms that removes the need shows up here.
     raw = tlsmc.builtin("panda-track").raw
     table2 = tlsmc._tlsmc.Scenario(
         "x",

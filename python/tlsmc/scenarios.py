@@ -1080,10 +1080,32 @@ _ARMS: dict[str, dict[str, Any]] = {
 PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
 
 
-ARM_RHO_INF_FACTOR = 10.0
-"""PPPD's final error bound ``rho_inf`` on the arms: 10 × Table 2's (2.87° instead of 0.287°). With
-Table 2's, PPPD's effective gain, which grows like ``1/rho`` as the funnel closes, drives both
-arms' light wrist joints into a growing oscillation within the first second (docs/results.md)."""
+PPPD_OMEGA = 40.0
+"""PPPD's PD bandwidth on the arms [rad/s] (:func:`arm_pppd_gains`): about Table 2's on the paper's
+joint 2 (45 rad/s, damping ratio 1.1), critically damped."""
+PPPD_OMEGA_EPS = 200.0
+"""The bandwidth [rad/s] of PPPD's funnel term near its final bound on the arms
+(:func:`arm_pppd_gains`): 0.2 rad per 1 ms sample, well inside the sampled loop's limit."""
+
+
+def arm_pppd_gains(arm: _tlsmc.Arm, home: Iterable[float]) -> dict[str, list[float]]:
+    """PPPD's torque gains on an arm, per joint from ``M_ii``, the mass matrix diagonal at the home
+    pose (the joint's inertia with the others held): ``kp = M_ii ω²``, ``kv = 2 M_ii ω`` (a
+    critically damped PD at ``ω =`` :data:`PPPD_OMEGA`) and ``k_eps = M_ii (ω_ε ρ∞)² / 4``, which
+    makes the funnel term's stiffness near its final bound, ``4 k_eps / ρ∞²``, equal to
+    ``M_ii ω_ε²`` (``ω_ε =`` :data:`PPPD_OMEGA_EPS`). The prescribed performance itself (``ρ0``,
+    ``ρ∞``, ``γ``, ``κ``) stays Table 2's. Table 2's ``kp``, ``kv``, ``k_eps`` are torques chosen for
+    the paper's 2-DOF arm (joint inertias 0.85 and 0.05 kg·m²); this turns the same kind of
+    closed loop into torques for another arm, as ``M̄`` does for the TDE controllers."""
+    theta = np.asarray(list(home), dtype=float)
+    m = np.diag(arm.mass_matrix(theta))
+    rho_inf = _tlsmc.PPPD(joints=arm.joints).params["rho_inf"]
+    w, w_eps = PPPD_OMEGA, PPPD_OMEGA_EPS
+    return {
+        "kp": _tolist(m * w**2),
+        "kv": _tolist(m * 2.0 * w),
+        "k_eps": _tolist(m * (w_eps * rho_inf) ** 2 / 4.0),
+    }
 
 
 def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
@@ -1103,9 +1125,9 @@ def arm_track(name: str) -> Scenario:
     (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
     controllers, except ``M̄`` of RLTDE and Proposed and ``M̄_min`` of MLTDE, which are
     :func:`arm_m_bar` of the model (Table 2's gains of the TDE controllers are accelerations per
-    unit error, so they carry over once ``M̄`` is the arm's), and PPPD's ``rho_inf``, widened by
-    :data:`ARM_RHO_INF_FACTOR`. A first choice, not a tuning (docs/results.md lists every value
-    tried, for each controller).
+    unit error, so they carry over once ``M̄`` is the arm's), and PPPD's torque gains ``kp``, ``kv``,
+    ``k_eps``, which are :func:`arm_pppd_gains` of the model. A first choice, not a tuning
+    (docs/results.md lists every value tried, for each controller).
     """
     arm_key = name.split("-")[0]
     spec = _ARMS[arm_key]
@@ -1125,7 +1147,7 @@ def arm_track(name: str) -> Scenario:
             "proposed": {"m_bar": m_bar},
             "rltde": {"m_bar": m_bar},
             "mltde": {"m_bar_min": m_bar},
-            "pppd": {"rho_inf": _tolist(ARM_RHO_INF_FACTOR * _tlsmc.PPPD(joints=arm.joints).params["rho_inf"])},
+            "pppd": arm_pppd_gains(arm, spec["home"]),
         },
     }
     return Scenario.from_dict(doc, source=f"<built-in {name}>")

@@ -1,5 +1,5 @@
 //! Times RNEA, CRBA and ABA on the shipped arms exactly as benches/pinocchio/bench.cpp times
-//! Pinocchio (64 pseudo-random states in turn, best of 7 batches of 100k calls), so the two can be
+//! Pinocchio (64 pseudo-random states in turn, best of BATCHES batches of CALLS calls), so the two can be
 //! run one after the other and compared line by line: `cargo run --release -p tlsmc-urdf --example
 //! time_dynamics`. The criterion figures come from benches/dynamics.rs.
 use std::hint::black_box;
@@ -8,14 +8,17 @@ use std::time::Instant;
 use nalgebra::{SVector, Vector3};
 use tlsmc_core::rbd::Model;
 
+/// Best of `BATCHES` batches of `CALLS` calls (environment; default 7 × 100k), as bench.cpp.
 fn ns_per_call(mut f: impl FnMut(usize)) -> f64 {
+    let env = |name: &str, default: usize| std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default);
+    let (batches, calls) = (env("BATCHES", 7), env("CALLS", 100_000));
     let mut best = f64::INFINITY;
-    for _ in 0..7 {
+    for _ in 0..batches {
         let t0 = Instant::now();
-        for k in 0..100_000 {
+        for k in 0..calls {
             f(k);
         }
-        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / 100_000.0);
+        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / calls as f64);
     }
     best
 }

@@ -167,12 +167,14 @@ const HOME: [f64; 7] = [0.0, -PI / 4.0, 0.0, -3.0 * PI / 4.0, 0.0, PI / 2.0, PI 
 /// Gains, a first honest choice (equal tuning comes later):
 /// - the three TDE controllers keep Table 2's gains (acceleration units, so they carry over)
 ///   with `M̄` = [`Arm::nominal_inertia`] at `HOME` (MLTDE starts its learned inertia there);
-/// - PPPD's gains are torques, so they are set per joint from `M_ii` of `M(HOME)`: a critically
-///   damped PD at 40 rad/s (`kp = M_ii ω²`, `kv = 2 M_ii ω`) and the funnel gain
-///   `kε = M_ii (ω_ε ρ∞)²/4` with ω_ε = 200 rad/s, which bounds the funnel term's stiffness
-///   `4 kε/ρ∞²` near the final bound to `M_ii ω_ε²`, well inside the 1 kHz loop. (Table 2's
-///   values, scaled by inertia, leave the wrists too soft to stay in the funnel, and a stiffer
-///   funnel term goes unstable at 1 kHz on these lightly damped joints: both measured.)
+/// - PPPD keeps Table 2's funnel (`ρ0`, `ρ∞`, `γ`, `κ`); its gains are torques, so they are set
+///   per joint from `M_ii` of `M(HOME)` by the rule the built-in arm scenarios use
+///   (`tlsmc.scenarios.arm_pppd_gains`, docs/results.md): a critically damped PD at
+///   ω = 40 rad/s (`kp = M_ii ω²`, `kv = 2 M_ii ω`) and the funnel gain `kε = M_ii (ω_ε ρ∞)²/4`
+///   with ω_ε = 200 rad/s, which makes the funnel term's stiffness `4 kε/ρ∞²` near the final
+///   bound `M_ii ω_ε²`, well inside the 1 kHz loop. (Table 2's values, set for the paper's 2-DOF
+///   arm, let the Panda's wrists oscillate with a growing amplitude; a stiffer funnel term goes
+///   unstable at 1 kHz on these lightly damped joints: both measured.)
 fn panda_track(arm: &Arm<7>) -> Scenario<7, Arm<7>> {
     let home = SVector::<f64, 7>::from_column_slice(&HOME);
     let diag = arm.mass_matrix(&home).diagonal();

@@ -1,8 +1,9 @@
-// Pinocchio's C++ RNEA, CRBA and ABA on the shipped arms, timed like benches/dynamics.rs (64
+// Pinocchio's C++ RNEA, CRBA and ABA on the shipped arms, timed like examples/time_dynamics.rs (64
 // pseudo-random states in turn), for the side-by-side figures in BENCHMARKS.md. Built and run
 // by run.sh, never by the test suite.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <string>
 #include <vector>
@@ -15,15 +16,22 @@
 
 using namespace pinocchio;
 
+// Best of BATCHES batches of CALLS calls (environment; default 7 x 100k): the batch least
+// disturbed by the other load on the machine. Many short batches resist a busy machine better.
+static long env_or(const char* name, long fallback) {
+  const char* v = std::getenv(name);
+  return v ? std::atol(v) : fallback;
+}
+
 template <class F>
 double ns_per_call(F&& f) {
-  // Best of 7 batches of 100k calls: the least disturbed by the other load on the machine.
+  const long batches = env_or("BATCHES", 7), calls = env_or("CALLS", 100000);
   double best = 1e30;
-  for (int rep = 0; rep < 7; ++rep) {
+  for (long rep = 0; rep < batches; ++rep) {
     auto t0 = std::chrono::steady_clock::now();
-    for (int k = 0; k < 100000; ++k) f(k);
+    for (long k = 0; k < calls; ++k) f(static_cast<int>(k));
     auto t1 = std::chrono::steady_clock::now();
-    best = std::min(best, std::chrono::duration<double, std::nano>(t1 - t0).count() / 100000.0);
+    best = std::min(best, std::chrono::duration<double, std::nano>(t1 - t0).count() / static_cast<double>(calls));
   }
   return best;
 }
