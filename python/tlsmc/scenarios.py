@@ -1096,7 +1096,21 @@ def arm_pppd_gains(arm: _tlsmc.Arm, home: Iterable[float]) -> dict[str, list[flo
     ``M_ii ω_ε²`` (``ω_ε =`` :data:`PPPD_OMEGA_EPS`). The prescribed performance itself (``ρ0``,
     ``ρ∞``, ``γ``, ``κ``) stays Table 2's. Table 2's ``kp``, ``kv``, ``k_eps`` are torques chosen for
     the paper's 2-DOF arm (joint inertias 0.85 and 0.05 kg·m²); this turns the same kind of
-    closed loop into torques for another arm, as ``M̄`` does for the TDE controllers."""
+    closed loop into torques for another arm, as ``M̄`` does for the TDE controllers.
+
+    Parameters
+    ----------
+    arm : tlsmc.Arm
+        The arm, without any payload.
+    home : iterable of float
+        The home pose [rad] where ``M_ii`` is read.
+
+    Returns
+    -------
+    dict
+        ``{"kp": [...], "kv": [...], "k_eps": [...]}``, one value per joint, as a scenario's
+        ``[controller.pppd]`` table takes them.
+    """
     theta = np.asarray(list(home), dtype=float)
     m = np.diag(arm.mass_matrix(theta))
     rho_inf = _tlsmc.PPPD(joints=arm.joints).params["rho_inf"]
