@@ -334,7 +334,7 @@ def test_pppd_with_table_2_final_bound_oscillates_on_the_panda():
     # with a growing amplitude (docs/results.md). Pinned so a change of PPPD or of the arms
     # that removes the need shows up here.
     raw = tlsmc.builtin("panda-track").raw
-    table2 = tlsmc._tlsmc.Scenario(
+    table2 = tlsmc._tlsmc.RawScenario(
         "x",
         raw.plant,
         raw.reference,

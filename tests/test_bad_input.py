@@ -75,7 +75,7 @@ def test_a_parameter_that_is_not_real_numbers_is_refused_by_name(what: str, valu
     with pytest.raises((TypeError, ParameterError), match="`amplitude`"):
         Sinusoid(value, 1.0, joints=2)
     with pytest.raises((TypeError, ParameterError), match="`theta0`"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=value, duration=1.0, tau_max=1.0)
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=value, duration=1.0, tau_max=1.0)
 
 
 @pytest.mark.parametrize(("what", "value"), NOT_REAL_VECTORS, ids=[w for w, _ in NOT_REAL_VECTORS])
@@ -242,19 +242,21 @@ def test_long_run_with_an_absurd_duration_is_refused_at_once() -> None:
 @pytest.mark.parametrize("substeps", [1001, 10**9, 2**32 - 1])
 def test_absurd_substeps_are_refused_naming_the_rule(substeps: int) -> None:
     with pytest.raises(ParameterError, match=r"`substeps` = \d+: must be in 1\.\.=1000"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=10.0, tau_max=1.0, substeps=substeps)
+        _tlsmc.RawScenario(
+            "x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=10.0, tau_max=1.0, substeps=substeps
+        )
 
 
 def test_a_run_whose_record_would_not_fit_in_memory_is_refused() -> None:
     # 9e7 samples of a 2-joint record: ~19 GB preallocated before the first step.
     with pytest.raises(ParameterError, match=r"`duration` = 90000: the run's record would take more than 4 GB"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
     with pytest.raises(ParameterError, match="`duration`"):
         tlsmc.long_run(2e5)
 
 
 def test_the_longest_allowed_run_is_still_accepted() -> None:
-    sc = _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=1e4, tau_max=1.0, substeps=1000)
+    sc = _tlsmc.RawScenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=1e4, tau_max=1.0, substeps=1000)
     assert sc.samples == 10_000_000
     assert math.isclose(tlsmc.long_run(3600.0).duration, 3600.0)
 
@@ -265,7 +267,7 @@ def test_the_longest_allowed_run_is_still_accepted() -> None:
 def test_scalar_arguments_of_a_scenario_are_real_numbers(key: str, value: Any) -> None:
     kw: dict[str, Any] = {"theta0": 0.0, "duration": 1.0, "tau_max": 1.0, key: value}
     with pytest.raises(TypeError, match=f"'{key}'"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), **kw)
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(0.1, 1.0), **kw)
     if key != "duration" and key != "substeps":
         with pytest.raises(TypeError, match=f"'{key}'"):
             Sensor(**{key: value, "joints": 1})

@@ -162,7 +162,7 @@ def test_a_diverging_mujoco_run_raises_with_its_record(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working folder
     sc = mujoco_scenario(tmp_path)
     raw = sc.raw
-    wild = _tlsmc.Scenario(
+    wild = _tlsmc.RawScenario(
         "wild",
         raw.plant,
         raw.reference,

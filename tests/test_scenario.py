@@ -94,7 +94,7 @@ def test_python_loop_matches_the_rust_run_sample_for_sample(name, kind):
 
 
 def test_a_scenario_built_from_parts():
-    sc = _tlsmc.Scenario(
+    sc = _tlsmc.RawScenario(
         "mine",
         TwoLink(m2=4.0),
         Sinusoid([0.3, 0.2], 1.0),
@@ -110,22 +110,22 @@ def test_a_scenario_built_from_parts():
     r = tlsmc.Scenario(sc).run("Proposed")
     assert r.tau_d[1000, 0] == 5.0
     with pytest.raises(ParameterError, match="`reference` has 1 joint: must match the plant's 2"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0, joints=1), theta0=0.0, duration=1.0, tau_max=1.0)
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(1.0, 1.0, joints=1), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`Proposed` has 3 joints"):
-        _tlsmc.Scenario(
+        _tlsmc.RawScenario(
             "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, proposed=tlsmc.Proposed(joints=3)
         )
     with pytest.raises(TypeError, match="parameter `rltde`: expected a RLTDE controller, got Proposed"):
-        _tlsmc.Scenario(
+        _tlsmc.RawScenario(
             "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, rltde=tlsmc.Proposed()
         )
     with pytest.raises(TypeError, match="parameter `plant`: expected a TwoLink, a JointOne or an Arm"):
-        _tlsmc.Scenario("x", "arm", Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0)
+        _tlsmc.RawScenario("x", "arm", Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0)
     with pytest.raises(ParameterError, match="`duration` = 1000000000000: must give at most 100 million samples"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1e12, tau_max=1.0)
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1e12, tau_max=1.0)
     with pytest.raises(ParameterError, match="`substeps` = 0"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, substeps=0)
-    mismatched = _tlsmc.Scenario(
+        _tlsmc.RawScenario("x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, substeps=0)
+    mismatched = _tlsmc.RawScenario(
         "x", TwoLink(), Sinusoid(1.0, 1.0), theta0=0.0, duration=1.0, tau_max=1.0, proposed=tlsmc.Proposed(ts=2e-3)
     )
     with pytest.raises(ParameterError, match="controller sample time must equal"):
@@ -134,7 +134,7 @@ def test_a_scenario_built_from_parts():
 
 def test_a_diverging_run_raises_diverged_error():
     # An absurd gain with no real torque limit throws the arm out of the finite numbers.
-    sc = _tlsmc.Scenario(
+    sc = _tlsmc.RawScenario(
         "unstable",
         TwoLink(),
         Sinusoid(0.5, 1.0),
@@ -150,7 +150,7 @@ def test_a_diverging_run_raises_diverged_error():
     assert isinstance(info.value, ArithmeticError)
     assert (info.value.parameter, info.value.joint, info.value.t) == ("theta", 0, 0.002)
     # A law that overflows is refused at the step, naming the state that blew up.
-    sc = _tlsmc.Scenario(
+    sc = _tlsmc.RawScenario(
         "overflow",
         tlsmc.JointOne(),
         Sinusoid(0.5, 1.0, joints=1),

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 import tlsmc
 from tlsmc import ScenarioError, _tlsmc
-from tlsmc.scenarios import MAX_FILE_BYTES, Scenario
+from tlsmc.scenario_file import MAX_FILE_BYTES
+from tlsmc.scenarios import Scenario
 
 
 @pytest.mark.parametrize("name", ["sim1", "sim2", "experiment", "long-run"])
@@ -96,7 +97,7 @@ omega = 1.0
             r"\[controller.proposed\]: parameter `m_bar\[0\]` = -1: must be finite and > 0",
         ),
         ("[controller.proposed]\nmbar = 0.01", r"`controller.proposed.mbar`: unknown key"),
-        ("[controller.lqr]\nk = 1", r"`controller.lqr`: unknown key \(allowed here: proposed, rltde, mltde, pppd\)"),
+        ("[controller.lqr]\nk = 1", r"`controller.lqr`: unknown key \(allowed here: rltde, pppd, mltde, proposed\)"),
         ("[controller.proposed]\np1 = 1000001", r"`controller.proposed.p1` = 1000001: must be an integer in 1..=999"),
         ("[controller.proposed]\np1 = 5.0", r"`controller.proposed.p1` = 5.0: must be an integer"),
         ('[sensor]\nmodel = "camera"', r"`sensor.model` = 'camera': must be \"ideal\" or \"encoder\""),
@@ -219,7 +220,7 @@ positive = st.floats(min_value=1e-6, max_value=1e3, allow_nan=False)
 )
 def test_any_valid_scenario_survives_the_round_trip(amplitude, omega, theta0, m2, k1_bar, boundary, pulses, encoder):
     quantum, cutoff = encoder if encoder else (None, float("inf"))
-    raw = _tlsmc.Scenario(
+    raw = _tlsmc.RawScenario(
         "prop",
         _tlsmc.TwoLink(m2=m2),
         _tlsmc.Sinusoid(amplitude, omega),

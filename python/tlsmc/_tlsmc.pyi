@@ -12,9 +12,13 @@ _PerJoint = float | Sequence[float] | NDArray[Any]
 _Vector = Sequence[float] | NDArray[Any] | float
 
 __all__ = [
+    "BUILTIN",
+    "CONTROLLERS",
+    "CONTROLLER_CLASSES",
     "FRAME_LEN",
     "LOG_COLUMNS",
     "MAX_JOINTS",
+    "MAX_SUBSTEPS",
     "METRIC_NAMES",
     "MLTDE",
     "PPPD",
@@ -38,8 +42,8 @@ __all__ = [
     "ParameterError",
     "Proposed",
     "PulseTrain",
+    "RawScenario",
     "Record",
-    "Scenario",
     "ScenarioError",
     "Sensor",
     "Sinusoid",
@@ -49,23 +53,23 @@ __all__ = [
     "TlsmcError",
     "TwoLink",
     "__version__",
+    "builtin",
     "crc32",
     "decode",
     "encode_command",
     "encode_state",
-    "experiment",
-    "long_run",
-    "long_run_bounded",
     "make_realtime",
     "reseal",
     "run_batch",
     "run_loop",
-    "sim1",
-    "sim2",
 ]
 
 __version__: Final[str]
 MAX_JOINTS: Final[int]
+MAX_SUBSTEPS: Final[int]
+BUILTIN: Final[tuple[str, ...]]
+CONTROLLERS: Final[tuple[str, ...]]
+CONTROLLER_CLASSES: Final[dict[str, type[Proposed] | type[RLTDE] | type[MLTDE] | type[PPPD]]]
 SIGNALS: Final[list[str]]
 METRIC_NAMES: Final[list[str]]
 SCENARIO_OPTIONS: Final[list[str]]
@@ -392,7 +396,7 @@ class Record:
     def from_signals(controller: Controller, signals: dict[str, _Array]) -> Record: ...
 
 @final
-class Scenario:
+class RawScenario:
     def __new__(
         cls,
         name: str,
@@ -412,7 +416,7 @@ class Scenario:
         rltde: Controller | None = None,
         mltde: Controller | None = None,
         pppd: Controller | None = None,
-    ) -> Scenario: ...
+    ) -> RawScenario: ...
     def run(self, controller: str, progress: Callable[[int, int], object] | None = None) -> Record: ...
     def controller(self, kind: str) -> Controller: ...
     def sensor(self) -> Sensor: ...
@@ -444,7 +448,7 @@ class Scenario:
     def quantum(self) -> float | None: ...
     @property
     def cutoff_hz(self) -> float: ...
-    def variant(self, overrides: dict[str, Any]) -> Scenario: ...
+    def variant(self, overrides: dict[str, Any]) -> RawScenario: ...
     @property
     def measurement_delay(self) -> int: ...
     @property
@@ -464,11 +468,7 @@ def run_batch(
     window: tuple[float, float] = ...,
     progress: Callable[[int, int], object] | None = None,
 ) -> dict[str, Any]: ...
-def sim1() -> Scenario: ...
-def sim2() -> Scenario: ...
-def experiment() -> Scenario: ...
-def long_run(duration: float = 600.0, seed: int = 0) -> Scenario: ...
-def long_run_bounded(duration: float = 600.0, seed: int = 0) -> Scenario: ...
+def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> RawScenario: ...
 
 # --- the wire codec (crates/tlsmc-wire, docs/protocol.md) ---------------------------------------
 

@@ -38,7 +38,8 @@ from tlsmc._tlsmc import ParameterError, ScenarioError
 from tlsmc.batch import METRIC_NAMES, BatchResult, Run, run_batch
 
 if TYPE_CHECKING:
-    from tlsmc.scenarios import Scenario, _Reader
+    from tlsmc.scenario_file import Reader
+    from tlsmc.scenarios import Scenario
 
 __all__ = ["DISTRIBUTIONS", "MonteCarlo", "draw_variants", "montecarlo", "read_montecarlo", "summarise"]
 
@@ -86,7 +87,7 @@ def _check_range(source: str, key: str, value: Any) -> list[float]:
     return vals
 
 
-def read_montecarlo(r: _Reader, table: Any, joints: int, raw: Any) -> dict[str, Any]:
+def read_montecarlo(r: Reader, table: Any, joints: int, raw: Any) -> dict[str, Any]:
     """Checks a ``[montecarlo]`` table (for :meth:`Scenario.from_dict`); returns it as plain data."""
     if not isinstance(table, dict):
         r.fail("montecarlo", "must be a table", table)

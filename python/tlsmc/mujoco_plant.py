@@ -302,7 +302,7 @@ class MujocoPlant:
 
 
 def run_loop(
-    raw: _tlsmc.Scenario,
+    raw: _tlsmc.RawScenario,
     plant: Any,
     kind: str,
     progress: Callable[[int, int], object] | None = None,

@@ -15,14 +15,16 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from tlsmc.result import FloatArray, Result
+if TYPE_CHECKING:
+    # Annotations only: result.py imports this module (lazily) to plot, not the other way round.
+    from tlsmc.result import FloatArray, Result
 
 __all__ = [
     "COLORS",
@@ -59,7 +61,7 @@ GAINS: dict[str, tuple[str, str, float]] = {
 #: Controllers with a sliding variable ``s`` (PPPD records its transformed error instead).
 SLIDING = ("RLTDE", "MLTDE", "Proposed")
 
-Results = Mapping[str, Result]
+Results = Mapping[str, "Result"]
 
 _MAX_POINTS = 3000
 _GRID: dict[str, Any] = {"alpha": 0.3, "lw": 0.6}

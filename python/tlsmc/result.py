@@ -1,4 +1,4 @@
-"""The result of one run: every recorded signal as a NumPy array, Table 3 metrics, saving."""
+"""The result of one run: its record's signals as NumPy arrays, Table 3 metrics, figures, saving."""
 
 from __future__ import annotations
 
@@ -66,7 +66,8 @@ class Metrics:
 
 
 class Result:
-    """Every sample of one run of one controller through one scenario.
+    """The result of one run of one controller through one scenario: its record (every sample,
+    :attr:`record`) as NumPy arrays, with its metrics, figures and files.
 
     Arrays have shape ``(samples, joints)``; ``t`` has shape ``(samples,)``. Row ``k`` is time
     ``t[k] = k * ts``. ``theta``/``theta_dot`` are the true plant state, ``theta_measured`` and
@@ -89,7 +90,8 @@ class Result:
     tde: FloatArray
 
     def __init__(self, record: _tlsmc.Record, scenario: str) -> None:
-        self._record = record
+        #: The run's record as the core made it (what an error's ``record`` holds, too).
+        self.record = record
         self.scenario = scenario
         self.controller: str = record.controller
         self.joints: int = record.joints
@@ -137,7 +139,7 @@ class Result:
             If the window is not finite, is reversed, or holds no samples.
         """
         lo, hi = (float(window[0]), float(window[1]))
-        m = self._record.metrics((lo, hi))
+        m = self.record.metrics((lo, hi))
         per_joint = {name: m[name] for name in _tlsmc.METRIC_NAMES}
         return Metrics(samples=int(m["samples"]), window=(lo, hi), **per_joint)
 

@@ -41,6 +41,12 @@ impl ControllerKind {
     pub fn parse(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(name))
     }
+
+    /// The rule a controller name follows, for the error that refuses one:
+    /// `"must be one of RLTDE, PPPD, MLTDE, Proposed"`.
+    pub fn rule() -> String {
+        format!("must be one of {}", Self::ALL.map(Self::name).join(", "))
+    }
 }
 
 /// The parameters of all four controllers for one scenario.

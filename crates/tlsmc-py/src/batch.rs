@@ -23,7 +23,8 @@ use tlsmc_core::{Error, Plant, Record};
 use crate::controllers::{mltde_table, pppd_table, proposed_table, rltde_table};
 use crate::convert::MAX_JOINTS;
 use crate::errors::{self, CoreError};
-use crate::scenario::{on_scenario, DynArmScenario, DynRecord, DynScenario, PyRecord, PyScenario};
+use crate::record::{DynRecord, PyRecord};
+use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyScenario};
 
 /// The scenario options a run may override, by their dotted scenario-file keys. Any other key
 /// is a parameter of the run's controller (`k0_bar`), or `controller.<name>.<parameter>`.
@@ -291,7 +292,7 @@ fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Boun
     on_scenario!(s, s => apply_overrides(s, kind, overrides))
 }
 
-/// The scenario of a run entry: a `tlsmc._tlsmc.Scenario` or anything with one as `.raw`.
+/// The scenario of a run entry: a `tlsmc._tlsmc.RawScenario` or anything with one as `.raw`.
 fn scenario_of<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyScenario>> {
     if let Ok(s) = obj.cast::<PyScenario>() {
         return Ok(s.clone());
@@ -307,12 +308,8 @@ fn parse_kind(i: usize, name: &Bound<'_, PyAny>) -> PyResult<ControllerKind> {
     let text: String = name
         .extract()
         .map_err(|_| errors::wrong_type("controller", "a controller name", name))?;
-    ControllerKind::parse(&text).ok_or_else(|| {
-        errors::parameter(
-            "controller",
-            format!("run {i}: controller {text:?}: must be one of Proposed, RLTDE, MLTDE, PPPD"),
-        )
-    })
+    ControllerKind::parse(&text)
+        .ok_or_else(|| errors::parameter("controller", format!("run {i}: controller {text:?}: {}", ControllerKind::rule())))
 }
 
 /// The runs as jobs, and the distinct scenario names they refer to.

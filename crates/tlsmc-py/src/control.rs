@@ -52,7 +52,7 @@ fn loop_config(
         PyErr::from(RtError(Error::config(
             "controller",
             format!("{controller:?}"),
-            "must be one of Proposed, RLTDE, MLTDE, PPPD",
+            ControllerKind::rule(),
         )))
     })?;
     // Every row is kept in memory here (the binary streams its log to a file instead): a day's

@@ -254,6 +254,21 @@ impl PyController {
     }
 }
 
+/// `{name: class}` of the four controllers in Table 3's order (`CONTROLLER_CLASSES`).
+pub fn classes(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for kind in ControllerKind::ALL {
+        let class = match kind {
+            ControllerKind::Proposed => py.get_type::<PyProposed>(),
+            ControllerKind::Rltde => py.get_type::<PyRltde>(),
+            ControllerKind::Mltde => py.get_type::<PyMltde>(),
+            ControllerKind::Pppd => py.get_type::<PyPppd>(),
+        };
+        d.set_item(kind.name(), class)?;
+    }
+    Ok(d)
+}
+
 /// The Python object for a controller, of the subclass its kind belongs to.
 pub fn wrap(py: Python<'_>, inner: DynController) -> PyResult<Py<PyAny>> {
     let base = PyController { inner };

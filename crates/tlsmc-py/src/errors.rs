@@ -13,127 +13,109 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 use tlsmc_core::error::Joint;
 use tlsmc_core::Error;
 
-/// One exception class of the module: its name and its doc (its second base is passed to `get`).
+/// The exception classes of the module, indexing [`CLASSES`].
+#[derive(Clone, Copy)]
+enum Class {
+    Tlsmc,
+    Parameter,
+    Input,
+    Numerical,
+    Diverged,
+    #[allow(dead_code)] // raised by the Python scenario reader only
+    Scenario,
+    Frame,
+    Startup,
+}
+
+/// One exception class: its name, the built-in it also subclasses (`TlsmcError`: only
+/// `Exception`) and its doc.
 struct Spec {
     name: &'static str,
+    builtin: fn(Python<'_>) -> Bound<'_, PyType>,
     doc: &'static str,
 }
 
-const TLSMC_ERROR: Spec = Spec {
-    name: "TlsmcError",
-    doc: "Base class of every error tlsmc raises.",
-};
-const PARAMETER_ERROR: Spec = Spec {
-    name: "ParameterError",
-    doc: "A parameter broke its rule (or has the wrong number of joints); the message names it, its value and the rule.",
-};
-const INPUT_ERROR: Spec = Spec {
-    name: "InputError",
-    doc: "A step was given a non-finite or wrongly sized measurement or reference, or a time before the previous step's.",
-};
-const NUMERICAL_ERROR: Spec = Spec {
-    name: "NumericalError",
-    doc: "A step's torque or adapted gain came out not finite; the step was refused and the controller kept its state.",
-};
-const DIVERGED_ERROR: Spec = Spec {
-    name: "DivergedError",
-    doc: "The simulated plant state left the finite numbers: the closed loop diverged.",
-};
-const SCENARIO_ERROR: Spec = Spec {
-    name: "ScenarioError",
-    doc: "A scenario file or table is malformed; the message names the file, the key and the rule.",
-};
-const FRAME_ERROR: Spec = Spec {
-    name: "FrameError",
-    doc: "Bytes are not a valid wire frame, or values cannot be sent as one; `reason` names the check \
-          that failed (length, magic, crc, version, kind, joints, flags, non_finite, padding).",
-};
+/// Every exception class, in the order of [`Class`]: the one table they are made and registered from.
+const CLASSES: [Spec; 8] = [
+    Spec {
+        name: "TlsmcError",
+        builtin: |py| py.get_type::<PyException>(),
+        doc: "Base class of every error tlsmc raises.",
+    },
+    Spec {
+        name: "ParameterError",
+        builtin: |py| py.get_type::<PyValueError>(),
+        doc: "A parameter broke its rule (or has the wrong number of joints); the message names it, its value and the rule.",
+    },
+    Spec {
+        name: "InputError",
+        builtin: |py| py.get_type::<PyValueError>(),
+        doc: "A step was given a non-finite or wrongly sized measurement or reference, or a time before the previous step's.",
+    },
+    Spec {
+        name: "NumericalError",
+        builtin: |py| py.get_type::<PyArithmeticError>(),
+        doc: "A step's torque or adapted gain came out not finite; the step was refused and the controller kept its state.",
+    },
+    Spec {
+        name: "DivergedError",
+        builtin: |py| py.get_type::<PyArithmeticError>(),
+        doc: "The simulated plant state left the finite numbers: the closed loop diverged.",
+    },
+    Spec {
+        name: "ScenarioError",
+        builtin: |py| py.get_type::<PyValueError>(),
+        doc: "A scenario file or table is malformed; the message names the file, the key and the rule.",
+    },
+    Spec {
+        name: "FrameError",
+        builtin: |py| py.get_type::<PyValueError>(),
+        doc: "Bytes are not a valid wire frame, or values cannot be sent as one; `reason` names the check \
+              that failed (length, magic, crc, version, kind, joints, flags, non_finite, padding).",
+    },
+    Spec {
+        name: "StartupError",
+        builtin: |py| py.get_type::<PyTimeoutError>(),
+        doc: "A controller loop's target sent no valid state frame within the start-up timeout.",
+    },
+];
 
-const STARTUP_ERROR: Spec = Spec {
-    name: "StartupError",
-    doc: "A controller loop's target sent no valid state frame within the start-up timeout.",
-};
+static TYPES: [PyOnceLock<Py<PyType>>; CLASSES.len()] = [const { PyOnceLock::new() }; CLASSES.len()];
 
-static TLSMC: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static PARAMETER: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static INPUT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static NUMERICAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static DIVERGED: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static SCENARIO: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static FRAME: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-static STARTUP: PyOnceLock<Py<PyType>> = PyOnceLock::new();
-
-fn make_type<'py>(py: Python<'py>, spec: &Spec, bases: &Bound<'py, PyTuple>) -> PyResult<Py<PyType>> {
-    let ns = PyDict::new(py);
-    ns.set_item("__module__", "tlsmc._tlsmc")?;
-    ns.set_item("__doc__", spec.doc)?;
-    let ty = py.import("builtins")?.getattr("type")?.call1((spec.name, bases, ns))?;
-    Ok(ty.cast_into::<PyType>()?.unbind())
+/// The class `c`.
+fn class(py: Python<'_>, c: Class) -> PyResult<Bound<'_, PyType>> {
+    class_at(py, c as usize)
 }
 
-fn get<'py>(
-    py: Python<'py>,
-    cell: &'static PyOnceLock<Py<PyType>>,
-    spec: &Spec,
-    builtin: Bound<'py, PyType>,
-) -> PyResult<Bound<'py, PyType>> {
-    let ty = cell.get_or_try_init(py, || {
-        let bases = PyTuple::new(py, [tlsmc_error(py)?, builtin])?;
-        make_type(py, spec, &bases)
+/// The class of `CLASSES[i]`, made on first use with `type(name, bases, namespace)`.
+fn class_at(py: Python<'_>, i: usize) -> PyResult<Bound<'_, PyType>> {
+    let spec = &CLASSES[i];
+    let ty = TYPES[i].get_or_try_init(py, || {
+        let builtin = (spec.builtin)(py);
+        let is_base = i == Class::Tlsmc as usize;
+        let bases = if is_base {
+            PyTuple::new(py, [builtin])?
+        } else {
+            PyTuple::new(py, [class(py, Class::Tlsmc)?, builtin])?
+        };
+        let ns = PyDict::new(py);
+        ns.set_item("__module__", "tlsmc._tlsmc")?;
+        ns.set_item("__doc__", spec.doc)?;
+        if is_base {
+            // A whole run that stops on an error sets `record` to the samples it recorded before it.
+            ns.set_item("record", py.None())?;
+        }
+        let ty = py.import("builtins")?.getattr("type")?.call1((spec.name, bases, ns))?;
+        Ok::<_, PyErr>(ty.cast_into::<PyType>()?.unbind())
     })?;
     Ok(ty.bind(py).clone())
-}
-
-pub fn tlsmc_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    let ty = TLSMC.get_or_try_init(py, || {
-        let bases = PyTuple::new(py, [py.get_type::<PyException>()])?;
-        let ty = make_type(py, &TLSMC_ERROR, &bases)?;
-        // A whole run that stops on an error sets `record` to the samples it recorded before it.
-        ty.bind(py).setattr("record", py.None())?;
-        Ok::<_, PyErr>(ty)
-    })?;
-    Ok(ty.bind(py).clone())
-}
-
-pub fn parameter_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &PARAMETER, &PARAMETER_ERROR, py.get_type::<PyValueError>())
-}
-
-pub fn input_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &INPUT, &INPUT_ERROR, py.get_type::<PyValueError>())
-}
-
-pub fn numerical_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &NUMERICAL, &NUMERICAL_ERROR, py.get_type::<PyArithmeticError>())
-}
-
-pub fn diverged_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &DIVERGED, &DIVERGED_ERROR, py.get_type::<PyArithmeticError>())
-}
-
-pub fn scenario_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &SCENARIO, &SCENARIO_ERROR, py.get_type::<PyValueError>())
-}
-
-pub fn frame_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &FRAME, &FRAME_ERROR, py.get_type::<PyValueError>())
-}
-
-pub fn startup_error(py: Python<'_>) -> PyResult<Bound<'_, PyType>> {
-    get(py, &STARTUP, &STARTUP_ERROR, py.get_type::<PyTimeoutError>())
 }
 
 /// Adds every exception class to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
-    m.add(TLSMC_ERROR.name, tlsmc_error(py)?)?;
-    m.add(PARAMETER_ERROR.name, parameter_error(py)?)?;
-    m.add(INPUT_ERROR.name, input_error(py)?)?;
-    m.add(NUMERICAL_ERROR.name, numerical_error(py)?)?;
-    m.add(DIVERGED_ERROR.name, diverged_error(py)?)?;
-    m.add(SCENARIO_ERROR.name, scenario_error(py)?)?;
-    m.add(FRAME_ERROR.name, frame_error(py)?)?;
-    m.add(STARTUP_ERROR.name, startup_error(py)?)?;
+    for (i, spec) in CLASSES.iter().enumerate() {
+        m.add(spec.name, class_at(m.py(), i)?)?;
+    }
     Ok(())
 }
 
@@ -185,7 +167,7 @@ impl From<CoreError> for PyErr {
                     value,
                     rule,
                 } => raise(
-                    parameter_error(py),
+                    class(py, Class::Parameter),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -196,7 +178,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::NonFiniteInput { name, joint: j, value, t } => raise(
-                    input_error(py),
+                    class(py, Class::Input),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -207,7 +189,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::TimeWentBackwards { t, .. } => raise(
-                    input_error(py),
+                    class(py, Class::Input),
                     message,
                     &Details {
                         parameter: Some("t"),
@@ -218,7 +200,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::NonFiniteOutput { name, joint: j, t } => raise(
-                    numerical_error(py),
+                    class(py, Class::Numerical),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -228,7 +210,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::Diverged { name, joint: j, t } => raise(
-                    diverged_error(py),
+                    class(py, Class::Diverged),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -243,7 +225,7 @@ impl From<CoreError> for PyErr {
                     value,
                     rule,
                 } => raise(
-                    parameter_error(py),
+                    class(py, Class::Parameter),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -254,7 +236,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::JointCount { .. } => raise(
-                    parameter_error(py),
+                    class(py, Class::Parameter),
                     message,
                     &Details {
                         parameter: Some("joints"),
@@ -263,7 +245,7 @@ impl From<CoreError> for PyErr {
                 ),
                 // The core's enum is non-exhaustive: a variant added later still arrives as a
                 // TlsmcError with the core's message.
-                _ => raise(tlsmc_error(py), message, &Details::default()),
+                _ => raise(class(py, Class::Tlsmc), message, &Details::default()),
             }
         })
     }
@@ -288,7 +270,7 @@ pub fn parameter(name: &str, message: impl Into<String>) -> PyErr {
             parameter: Some(name),
             ..Details::default()
         };
-        raise(parameter_error(py), message.into(), &d)
+        raise(class(py, Class::Parameter), message.into(), &d)
     })
 }
 
@@ -299,7 +281,7 @@ pub fn input(name: &str, message: impl Into<String>) -> PyErr {
             parameter: Some(name),
             ..Details::default()
         };
-        raise(input_error(py), message.into(), &d)
+        raise(class(py, Class::Input), message.into(), &d)
     })
 }
 
@@ -319,7 +301,7 @@ pub fn wrong_type_input(name: &str, expected: &str, got: &Bound<'_, PyAny>) -> P
 /// whose `reason` is the check's stable name (the drop counter it lands in) and whose message is
 /// the codec's own.
 pub fn frame(py: Python<'_>, reason: &'static str, message: String) -> PyErr {
-    let err = raise(frame_error(py), message, &Details::default());
+    let err = raise(class(py, Class::Frame), message, &Details::default());
     if let Err(e) = err.value(py).setattr("reason", reason) {
         return e;
     }
@@ -341,9 +323,9 @@ impl From<RtError> for PyErr {
                 None => PyOSError::new_err(message),
             },
             tlsmc_rt::Error::Config { option, .. } => parameter(&option, message),
-            tlsmc_rt::Error::NoState { .. } => Python::attach(|py| raise(startup_error(py), message, &Details::default())),
+            tlsmc_rt::Error::NoState { .. } => Python::attach(|py| raise(class(py, Class::Startup), message, &Details::default())),
             tlsmc_rt::Error::Core(e) => CoreError(e).into(),
-            _ => Python::attach(|py| raise(tlsmc_error(py), message, &Details::default())),
+            _ => Python::attach(|py| raise(class(py, Class::Tlsmc), message, &Details::default())),
         }
     }
 }

@@ -1,8 +1,9 @@
 //! `tlsmc._tlsmc`: the Python face of tlsmc-core. Conversion code only; every law, plant and
 //! simulation step is the core's. One file per area: controllers, plants (the built-in ones) and
 //! arm (any serial arm from a URDF), signals (reference, disturbance, sensor), scenario (runs and
-//! records), batch (many runs on every core), wire (the frame codec), rt (the virtual target of
-//! tlsmc-rt), control (the loop state machine both real-time loops run), errors.
+//! the built-ins), record (a run's samples), batch (many runs on every core), wire (the frame
+//! codec), rt (the virtual target of tlsmc-rt), control (the loop state machine both real-time
+//! loops run), errors (the exceptions, and the one mapping to them).
 
 mod arm;
 mod batch;
@@ -11,6 +12,7 @@ mod controllers;
 mod convert;
 mod errors;
 mod plants;
+mod record;
 mod rt;
 mod scenario;
 mod signals;
@@ -33,9 +35,11 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::plants::{PyJointOne, PyTwoLink};
     #[pymodule_export]
+    use crate::record::PyRecord;
+    #[pymodule_export]
     use crate::rt::{make_realtime, PyTarget};
     #[pymodule_export]
-    use crate::scenario::{experiment, long_run, long_run_bounded, sim1, sim2, PyRecord, PyScenario};
+    use crate::scenario::{builtin, PyScenario};
     #[pymodule_export]
     use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
     #[pymodule_export]
@@ -45,7 +49,15 @@ mod _tlsmc {
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         crate::errors::register(m)?;
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
-        m.add("SIGNALS", crate::scenario::SIGNALS.to_vec())?;
+        m.add("SIGNALS", crate::record::SIGNALS.to_vec())?;
+        m.add("MAX_SUBSTEPS", tlsmc_core::sim::MAX_SUBSTEPS)?;
+        m.add("BUILTIN", pyo3::types::PyTuple::new(m.py(), crate::scenario::BUILTIN)?)?;
+        // The four controllers by name, in Table 3's order, and the class of each.
+        m.add(
+            "CONTROLLERS",
+            pyo3::types::PyTuple::new(m.py(), tlsmc_core::ControllerKind::ALL.map(tlsmc_core::ControllerKind::name))?,
+        )?;
+        m.add("CONTROLLER_CLASSES", crate::controllers::classes(m.py())?)?;
         m.add("METRIC_NAMES", tlsmc_core::metrics::METRIC_NAMES.to_vec())?;
         m.add("SCENARIO_OPTIONS", crate::batch::SCENARIO_OPTIONS.to_vec())?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -6,12 +6,12 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use tlsmc_core::disturbance::Disturbance;
+use tlsmc_core::disturbance::{Disturbance, PulseTrain};
 use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 
-use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param};
+use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param, Pick};
 use crate::errors::{self, CoreResult};
-use crate::signals::{DynPulseTrain, PyPulseTrain};
+use crate::signals::PyPulseTrain;
 
 /// Sets the `f64` fields of a plain (joint-count free) parameter struct from keywords.
 macro_rules! plain_table {
@@ -46,7 +46,7 @@ pub(crate) fn integrate<'py, const N: usize, P: Plant<N>>(
     t: f64,
     h: f64,
     substeps: u32,
-    disturbance: Option<&tlsmc_core::disturbance::PulseTrain<N>>,
+    disturbance: Option<&PulseTrain<N>>,
 ) -> PyResult<Pair<'py>> {
     let mut x = State::new(input_vec::<N>("theta", theta)?, input_vec::<N>("theta_dot", theta_dot)?);
     let tau: SVector<f64, N> = input_vec("tau", tau)?;
@@ -79,90 +79,6 @@ fn zero_or<const N: usize>(name: &'static str, v: Option<&Bound<'_, PyAny>>) -> 
     v.map_or_else(|| Ok(SVector::zeros()), |v| input_vec(name, v))
 }
 
-/// The 2-DOF arm of the paper's Appendix C; keyword parameters default to Table 1.
-#[pyclass(module = "tlsmc._tlsmc", name = "TwoLink", frozen)]
-#[derive(Clone, Debug)]
-pub struct PyTwoLink {
-    pub inner: TwoLink,
-}
-
-#[pymethods]
-impl PyTwoLink {
-    #[new]
-    #[pyo3(signature = (**params))]
-    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let kwargs = kwargs_list(params)?;
-        let mut p = TwoLinkParams::default();
-        plain_table!("TwoLink", p, &kwargs, [l1, l2, m1, m2, a1, a2, g]);
-        Ok(Self {
-            inner: TwoLink::new(p).py()?,
-        })
-    }
-
-    #[getter]
-    #[allow(clippy::unused_self)]
-    fn joints(&self) -> usize {
-        2
-    }
-
-    /// The parameters as keyword arguments of this class.
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.inner.params();
-        plain_dict!(py, p, [l1, l2, m1, m2, a1, a2, g])
-    }
-
-    /// Joint acceleration for the given state, applied torque and disturbance torque.
-    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
-    fn acceleration<'py>(
-        &self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-        theta_dot: &Bound<'py, PyAny>,
-        tau: &Bound<'py, PyAny>,
-        tau_d: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let a = self.inner.acceleration(
-            &input_vec("theta", theta)?,
-            &input_vec("theta_dot", theta_dot)?,
-            &input_vec("tau", tau)?,
-            &zero_or("tau_d", tau_d)?,
-        );
-        Ok(array(py, &a))
-    }
-
-    /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
-    /// `(theta, theta_dot)` after them.
-    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-        theta_dot: &Bound<'py, PyAny>,
-        tau: &Bound<'py, PyAny>,
-        t: f64,
-        h: f64,
-        substeps: u32,
-        disturbance: Option<&Bound<'py, PyPulseTrain>>,
-    ) -> PyResult<Pair<'py>> {
-        let d = match disturbance.map(|d| &d.get().inner) {
-            None => None,
-            Some(DynPulseTrain::J2(d)) => Some(d),
-            Some(other) => return Err(disturbance_mismatch(other.joints(), 2)),
-        };
-        integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
-    }
-
-    fn __repr__(&self) -> String {
-        let p = self.inner.params();
-        format!(
-            "TwoLink(l1={}, l2={}, m1={}, m2={}, a1={}, a2={}, g={})",
-            p.l1, p.l2, p.m1, p.m2, p.a1, p.a2, p.g
-        )
-    }
-}
-
 pub(crate) fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
     errors::parameter(
         "disturbance",
@@ -173,79 +89,108 @@ pub(crate) fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
     )
 }
 
-/// The virtual joint-1 target of docs/model.md §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
-#[pyclass(module = "tlsmc._tlsmc", name = "JointOne", frozen)]
-#[derive(Clone, Debug)]
-pub struct PyJointOne {
-    pub inner: JointOne,
+/// A plant of the paper as a Python class: keyword parameters (the core's defaults), `params`,
+/// `acceleration` and `step`. One definition for both, so they cannot drift apart.
+macro_rules! plant_class {
+    ($(#[$m:meta])* $rust:ident, $pyname:literal, $core:ident, $params:ident, $n:literal, [$($field:ident),*]) => {
+        $(#[$m])*
+        #[pyclass(module = "tlsmc._tlsmc", name = $pyname, frozen)]
+        #[derive(Clone, Debug)]
+        pub struct $rust {
+            pub inner: $core,
+        }
+
+        #[pymethods]
+        impl $rust {
+            #[new]
+            #[pyo3(signature = (**params))]
+            fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+                let kwargs = kwargs_list(params)?;
+                let mut p = $params::default();
+                plain_table!($pyname, p, &kwargs, [$($field),*]);
+                Ok(Self {
+                    inner: $core::new(p).py()?,
+                })
+            }
+
+            #[getter]
+            #[allow(clippy::unused_self)]
+            fn joints(&self) -> usize {
+                $n
+            }
+
+            /// The parameters as keyword arguments of this class.
+            #[getter]
+            fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let p = self.inner.params();
+                plain_dict!(py, p, [$($field),*])
+            }
+
+            /// Joint acceleration for the given state, applied torque and disturbance torque.
+            #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
+            fn acceleration<'py>(
+                &self,
+                py: Python<'py>,
+                theta: &Bound<'py, PyAny>,
+                theta_dot: &Bound<'py, PyAny>,
+                tau: &Bound<'py, PyAny>,
+                tau_d: Option<&Bound<'py, PyAny>>,
+            ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                let a = self.inner.acceleration(
+                    &input_vec::<$n>("theta", theta)?,
+                    &input_vec("theta_dot", theta_dot)?,
+                    &input_vec("tau", tau)?,
+                    &zero_or("tau_d", tau_d)?,
+                );
+                Ok(array(py, &a))
+            }
+
+            /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
+            /// `(theta, theta_dot)` after them.
+            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+            #[allow(clippy::too_many_arguments)]
+            fn step<'py>(
+                &self,
+                py: Python<'py>,
+                theta: &Bound<'py, PyAny>,
+                theta_dot: &Bound<'py, PyAny>,
+                tau: &Bound<'py, PyAny>,
+                t: f64,
+                h: f64,
+                substeps: u32,
+                disturbance: Option<&Bound<'py, PyPulseTrain>>,
+            ) -> PyResult<Pair<'py>> {
+                let d = match disturbance.map(|d| &d.get().inner) {
+                    None => None,
+                    Some(d) => Some(Pick::<PulseTrain<$n>>::pick(d).ok_or_else(|| disturbance_mismatch(d.joints(), $n))?),
+                };
+                integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
+            }
+
+            fn __repr__(&self) -> String {
+                let p = self.inner.params();
+                let fields: &[String] = &[$(format!("{}={}", stringify!($field), p.$field)),*];
+                format!("{}({})", $pyname, fields.join(", "))
+            }
+        }
+    };
 }
 
-#[pymethods]
-impl PyJointOne {
-    #[new]
-    #[pyo3(signature = (**params))]
-    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let kwargs = kwargs_list(params)?;
-        let mut p = JointOneParams::default();
-        plain_table!("JointOne", p, &kwargs, [j, b, fc, omega_c]);
-        Ok(Self {
-            inner: JointOne::new(p).py()?,
-        })
-    }
-
-    #[getter]
-    #[allow(clippy::unused_self)]
-    fn joints(&self) -> usize {
-        1
-    }
-
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.inner.params();
-        plain_dict!(py, p, [j, b, fc, omega_c])
-    }
-
-    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
-    fn acceleration<'py>(
-        &self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-        theta_dot: &Bound<'py, PyAny>,
-        tau: &Bound<'py, PyAny>,
-        tau_d: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let a = self.inner.acceleration(
-            &input_vec("theta", theta)?,
-            &input_vec("theta_dot", theta_dot)?,
-            &input_vec("tau", tau)?,
-            &zero_or("tau_d", tau_d)?,
-        );
-        Ok(array(py, &a))
-    }
-
-    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        theta: &Bound<'py, PyAny>,
-        theta_dot: &Bound<'py, PyAny>,
-        tau: &Bound<'py, PyAny>,
-        t: f64,
-        h: f64,
-        substeps: u32,
-        disturbance: Option<&Bound<'py, PyPulseTrain>>,
-    ) -> PyResult<Pair<'py>> {
-        let d = match disturbance.map(|d| &d.get().inner) {
-            None => None,
-            Some(DynPulseTrain::J1(d)) => Some(d),
-            Some(other) => return Err(disturbance_mismatch(other.joints(), 1)),
-        };
-        integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
-    }
-
-    fn __repr__(&self) -> String {
-        let p = self.inner.params();
-        format!("JointOne(j={}, b={}, fc={}, omega_c={})", p.j, p.b, p.fc, p.omega_c)
-    }
-}
+plant_class!(
+    /// The 2-DOF arm of the paper's Appendix C; keyword parameters default to Table 1.
+    PyTwoLink,
+    "TwoLink",
+    TwoLink,
+    TwoLinkParams,
+    2,
+    [l1, l2, m1, m2, a1, a2, g]
+);
+plant_class!(
+    /// The virtual joint-1 target of docs/model.md §3: `J θ̈ + b θ̇ + Fc·tanh(θ̇/ω_c) + τ_d = τ`.
+    PyJointOne,
+    "JointOne",
+    JointOne,
+    JointOneParams,
+    1,
+    [j, b, fc, omega_c]
+);

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
-use pyo3::exceptions::{PyOSError, PyRuntimeError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use tlsmc_rt::target::{run_target, TargetConfig};
@@ -15,7 +15,7 @@ use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
 use tlsmc_rt::Error;
 
-use crate::errors::{self, RtError};
+use crate::errors::{CoreResult, RtError};
 
 /// The link a target speaks on; `Send`, so it can move to the target's thread.
 type Link = Box<dyn Transport + Send>;
@@ -30,7 +30,27 @@ fn json_to_py(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> {
 
 fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
     s.parse()
-        .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
+        .map_err(|_| RtError(Error::config(name, format!("{s:?}"), "not an IP:PORT address")).into())
+}
+
+/// A real-time priority of SCHED_FIFO: 1 to 99.
+fn check_priority(priority: i32) -> PyResult<()> {
+    if (1..=99).contains(&priority) {
+        Ok(())
+    } else {
+        Error::config("priority", priority, "must be in 1..=99").pyerr()
+    }
+}
+
+/// `return Error::….pyerr()`: a refusal raised through the one mapping to Python's exceptions.
+trait Raise {
+    fn pyerr<T>(self) -> PyResult<T>;
+}
+
+impl Raise for Error {
+    fn pyerr<T>(self) -> PyResult<T> {
+        Err(RtError(self).into())
+    }
 }
 
 /// The virtual joint-1 target (docs/model.md §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
@@ -71,6 +91,7 @@ impl PyTarget {
         priority: i32,
     ) -> PyResult<Self> {
         use tlsmc_rt::target::{ramp_rule, watchdog_periods_rule, MAX_RAMP_MS};
+        // Every refusal is a tlsmc_rt::Error, turned into Python's exception by the one mapping.
         let bad = |name: &str, v: &dyn std::fmt::Display, rule: &str| PyErr::from(RtError(Error::config(name, v, rule)));
         // Checked here before any conversion (a huge value must not wrap or saturate into a valid
         // one); `TargetConfig::check` then holds every rule and maximum.
@@ -81,12 +102,7 @@ impl PyTarget {
             u32::try_from(watchdog_periods).map_err(|_| bad("watchdog_periods", &watchdog_periods, &watchdog_periods_rule()))?;
         let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, "must be an integer in 0..=1000 µs"))?;
         let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, "must be an integer in 0..=500 µs"))?;
-        if !(1..=99).contains(&priority) {
-            return Err(errors::parameter(
-                "priority",
-                format!("parameter `priority` = {priority}: must be in 1..=99"),
-            ));
-        }
+        check_priority(priority)?;
         let cfg = TargetConfig {
             duration,
             watchdog_periods,
@@ -95,38 +111,39 @@ impl PyTarget {
             cmd_spin_ns: cmd_spin_us.saturating_mul(1000),
             ..TargetConfig::default()
         };
-        cfg.check(str::to_string).map_err(|e| PyErr::from(RtError(e)))?;
+        cfg.check(str::to_string).py()?;
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
-            (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
-            (None, None) => return Err(errors::parameter("udp", "give `udp` (with `peer`) or `serial`")),
+            (Some(_), Some(_)) => return Error::usage("serial", "give one of `udp` or `serial`, not both").pyerr(),
+            (None, None) => return Error::usage("udp", "give `udp` (with `peer`) or `serial`").pyerr(),
             (Some(local), None) => {
                 let local = address("udp", local)?;
-                let peer = address(
-                    "peer",
-                    peer.ok_or_else(|| errors::parameter("peer", "parameter `peer` is required with `udp`"))?,
-                )?;
+                let peer = address("peer", peer.ok_or_else(|| RtError(Error::usage("peer", "is required with `udp`")))?)?;
                 if peer.port() == 0 {
-                    return Err(errors::parameter(
-                        "peer",
-                        format!("parameter `peer` = {peer}: the port must be in 1..=65535"),
-                    ));
+                    return Error::config("peer", peer, "the port must be in 1..=65535").pyerr();
                 }
-                Box::new(Udp::bind(local, peer).map_err(|e| PyOSError::new_err(format!("cannot bind UDP {local}: {e}")))?)
+                Box::new(
+                    Udp::bind(local, peer)
+                        .map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))
+                        .py()?,
+                )
             }
             (None, Some("pty")) => {
-                let (s, name) = Serial::open_pty().map_err(|e| PyOSError::new_err(format!("cannot create a pseudo-terminal: {e}")))?;
+                let (s, name) = Serial::open_pty()
+                    .map_err(|e| Error::io("cannot create a pseudo-terminal", e))
+                    .py()?;
                 pty_path = Some(name.display().to_string());
                 Box::new(s)
             }
             (None, Some(path)) => {
                 let b = baud(baud_rate).ok_or_else(|| {
-                    errors::parameter(
+                    RtError(Error::config(
                         "baud_rate",
-                        format!("parameter `baud_rate` = {baud_rate}: not a supported rate (e.g. 115200, 921600, 2000000)"),
-                    )
+                        baud_rate,
+                        "not a supported rate (e.g. 115200, 921600, 2000000)",
+                    ))
                 })?;
-                Box::new(Serial::open(Path::new(path), b).map_err(|e| PyOSError::new_err(e.to_string()))?)
+                Box::new(Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e)).py()?)
             }
         };
         let describe = link.describe();
@@ -159,7 +176,8 @@ impl PyTarget {
                 let rep = run_target(&cfg, link.as_mut(), &stop, rt);
                 (link, rep.to_json().to_string())
             })
-            .map_err(|e| PyOSError::new_err(format!("cannot start the target thread: {e}")))?;
+            .map_err(|e| Error::io("cannot start the target thread", e))
+            .py()?;
         let mut interrupted = None;
         loop {
             if handle.is_finished() {
@@ -220,12 +238,7 @@ impl PyTarget {
 #[pyfunction]
 #[pyo3(signature = (priority = 80, who = "tlsmc"))]
 pub fn make_realtime(py: Python<'_>, priority: i32, who: &str) -> PyResult<Py<PyAny>> {
-    if !(1..=99).contains(&priority) {
-        return Err(errors::parameter(
-            "priority",
-            format!("parameter `priority` = {priority}: must be in 1..=99"),
-        ));
-    }
+    check_priority(priority)?;
     let text = tlsmc_rt::rtsys::make_realtime(priority, who).to_json().to_string();
     json_to_py(py, &text)
 }

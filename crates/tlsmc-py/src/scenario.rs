@@ -1,16 +1,13 @@
-//! Whole runs: `Scenario` (plant, reference, disturbance, loop, the four controllers' parameters),
-//! the built-in scenarios of docs/model.md §7, and `Record`, every signal of a run as NumPy arrays.
+//! Whole runs: `RawScenario` (plant, reference, disturbance, loop, the four controllers'
+//! parameters) and the built-in scenarios of docs/model.md §7. A run's `Record` is in record.rs.
 
 use nalgebra::SVector;
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::PyArray1;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use tlsmc_core::controller::Controller;
 use tlsmc_core::disturbance::PulseTrain;
-use tlsmc_core::metrics::METRIC_NAMES;
 use tlsmc_core::reference::Sinusoid;
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
@@ -22,6 +19,7 @@ use crate::controllers::{store_in_set, wrap, DynController, PyController};
 use crate::convert::{array, dispatch, joints_enum, param_vec, Count, Pick, Real};
 use crate::errors::{self, CoreError, CoreResult};
 use crate::plants::{PyJointOne, PyTwoLink};
+use crate::record::{DynRecord, PyRecord};
 use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
 
 /// A scenario of either plant (the plant fixes the joint count).
@@ -54,17 +52,11 @@ macro_rules! on_scenario {
 }
 pub(crate) use on_scenario;
 
-joints_enum!(
-    /// A run's record with 1 to 7 joints.
-    DynRecord,
-    Record
-);
-
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
     ControllerKind::parse(name).ok_or_else(|| {
         errors::parameter(
             "controller",
-            format!("parameter `controller` = {name:?}: must be one of Proposed, RLTDE, MLTDE, PPPD"),
+            format!("parameter `controller` = {name:?}: {}", ControllerKind::rule()),
         )
     })
 }
@@ -123,9 +115,10 @@ where
     })
 }
 
-/// A closed-loop experiment: plant, reference, disturbance, sensor, loop timing, and the
-/// parameters of all four controllers. Build one, or take a built-in (`sim1()`, …).
-#[pyclass(module = "tlsmc._tlsmc", name = "Scenario", frozen)]
+/// The part of a scenario the core runs (`tlsmc.Scenario.raw`): plant, reference, disturbance,
+/// sensor, loop timing, and the parameters of all four controllers. Build one, or take a
+/// built-in (`builtin("sim1")`, …).
+#[pyclass(module = "tlsmc._tlsmc", name = "RawScenario", frozen)]
 #[derive(Clone, Debug)]
 pub struct PyScenario {
     pub inner: DynScenario,
@@ -471,7 +464,7 @@ impl PyScenario {
 
     fn __repr__(&self) -> String {
         format!(
-            "<Scenario {:?}: {}, {} s>",
+            "<RawScenario {:?}: {}, {} s>",
             self.name(),
             crate::convert::joints_text(self.joints()),
             self.duration()
@@ -479,218 +472,38 @@ impl PyScenario {
     }
 }
 
-/// Every sample of one run: arrays of shape `(samples, joints)` (`t`: `(samples,)`).
-#[pyclass(module = "tlsmc._tlsmc", name = "Record", frozen)]
-pub struct PyRecord {
-    pub inner: DynRecord,
-}
+/// The built-in scenarios of docs/model.md §7 the core defines, by the name `builtin` takes.
+pub const BUILTIN: &[&str] = &["sim1", "sim2", "experiment", "long-run", "long-run-bounded"];
 
-fn column<'py, const N: usize>(py: Python<'py>, rows: &[SVector<f64, N>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let mut flat = Vec::with_capacity(rows.len() * N);
-    for r in rows {
-        flat.extend_from_slice(r.as_slice());
-    }
-    let a = Array2::from_shape_vec((rows.len(), N), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    Ok(a.into_pyarray(py))
-}
-
-fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-    let rows = match name {
-        "t" => return Ok(PyArray1::from_slice(py, &r.t).into_any()),
-        "theta" => &r.theta,
-        "theta_dot" => &r.theta_dot,
-        "theta_measured" => &r.theta_measured,
-        "theta_dot_measured" => &r.theta_dot_measured,
-        "theta_d" => &r.theta_d,
-        "e" => &r.e,
-        "tau" => &r.tau,
-        "tau_d" => &r.tau_d,
-        "s" => &r.s,
-        "tde" => &r.tde,
-        other => {
-            return match r.gain_names.iter().position(|g| *g == other) {
-                Some(i) => Ok(column(py, &r.gains[i])?.into_any()),
-                None => Err(errors::parameter(
-                    "signal",
-                    format!(
-                        "parameter `signal` = {other:?}: must be one of {}, or a gain name ({})",
-                        SIGNALS.join(", "),
-                        r.gain_names.join(", ")
-                    ),
-                )),
-            };
-        }
-    };
-    Ok(column(py, rows)?.into_any())
-}
-
-/// The recorded signals besides the gains, in order.
-pub const SIGNALS: &[&str] = &[
-    "t",
-    "theta",
-    "theta_dot",
-    "theta_measured",
-    "theta_dot_measured",
-    "theta_d",
-    "e",
-    "tau",
-    "tau_d",
-    "s",
-    "tde",
-];
-
-fn metrics_dict<'py, const N: usize>(py: Python<'py>, r: &Record<N>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
-    let m = r.metrics(window).py()?;
-    let d = PyDict::new(py);
-    for (name, v) in METRIC_NAMES.iter().zip(m.fields()) {
-        d.set_item(*name, array(py, v))?;
-    }
-    d.set_item("samples", m.samples)?;
-    Ok(d)
-}
-
-#[pymethods]
-impl PyRecord {
-    /// The controller that ran.
-    #[getter]
-    fn controller(&self) -> &'static str {
-        dispatch!(DynRecord, &self.inner, r => r.controller)
-    }
-
-    #[getter]
-    fn gain_names(&self) -> Vec<&'static str> {
-        dispatch!(DynRecord, &self.inner, r => r.gain_names.to_vec())
-    }
-
-    #[getter]
-    fn joints(&self) -> usize {
-        self.inner.joints()
-    }
-
-    /// Names accepted by `signal`, gains last.
-    #[getter]
-    fn signal_names(&self) -> Vec<&'static str> {
-        let mut names = SIGNALS.to_vec();
-        names.extend(self.gain_names());
-        names
-    }
-
-    /// One recorded signal (or gain) by name, as a new array.
-    fn signal<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        dispatch!(DynRecord, &self.inner, r => signal(py, r, name))
-    }
-
-    /// Every metric over `lo ≤ t ≤ hi` (names in `METRIC_NAMES`, formulas in docs/metrics.md):
-    /// a dict of per-joint arrays plus `samples`.
-    #[pyo3(signature = (window = (5.0, 8.0)))]
-    fn metrics<'py>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
-        dispatch!(DynRecord, &self.inner, r => metrics_dict(py, r, window))
-    }
-
-    fn __len__(&self) -> usize {
-        dispatch!(DynRecord, &self.inner, r => r.len())
-    }
-
-    /// A record of a run driven from Python (a `MujocoPlant` loop): `signals` holds `t`
-    /// (shape `(samples,)`), every name of `SIGNALS` and each of the controller's gains (shape
-    /// `(samples, joints)`). The controller gives the name, joint count and gain names.
-    #[staticmethod]
-    fn from_signals(controller: &Bound<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let controller = controller.borrow();
-        let inner: DynRecord = dispatch!(DynController, &controller.inner, c => record_from(c, signals)?.into());
-        Ok(Self { inner })
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "<Record of {}: {} samples, {}>",
-            self.controller(),
-            self.__len__(),
-            crate::convert::joints_text(self.joints())
-        )
-    }
-}
-
-/// `sim1`: the 2-DOF arm tracking `[0.6 sin(0.5πt), 0.5 cos(0.5πt)]` from `[0.1, 0.4]`, 10 s.
+/// A built-in scenario by name (`BUILTIN`): `sim1`, the 2-DOF arm tracking
+/// `[0.6 sin(0.5πt), 0.5 cos(0.5πt)]` from `[0.1, 0.4]`, 10 s; `sim2`, `sim1` with
+/// `τ_d2 = 100 N·m` for `6.0 ≤ t < 6.2 s`; `experiment`, the joint-1 target with a 5760 ppr
+/// encoder tracking `30° sin(0.3πt)`, 10 s; `long-run`, `experiment` for `duration` s (default
+/// 600) with seeded random disturbance pulses; `long-run-bounded`, `long-run` with the proposed
+/// controller's gain bounds switched on. `duration` and `seed` apply to the long runs only.
 #[pyfunction]
-pub fn sim1() -> PyScenario {
-    PyScenario {
-        inner: DynScenario::TwoLink(core_scenario::sim1()),
-    }
-}
-
-/// `sim2`: `sim1` with `τ_d2 = 100 N·m` for `6.0 ≤ t < 6.2 s`.
-#[pyfunction]
-pub fn sim2() -> PyScenario {
-    PyScenario {
-        inner: DynScenario::TwoLink(core_scenario::sim2()),
-    }
-}
-
-/// `experiment`: the joint-1 target with a 5760 ppr encoder tracking `30° sin(0.3πt)`, 10 s.
-#[pyfunction]
-pub fn experiment() -> PyScenario {
-    PyScenario {
-        inner: DynScenario::JointOne(core_scenario::experiment()),
-    }
-}
-
-/// `long-run`: `experiment` for `duration` s with seeded random disturbance pulses.
-#[pyfunction]
-#[pyo3(signature = (duration = 600.0, seed = 0))]
-pub fn long_run(duration: f64, seed: u64) -> PyResult<PyScenario> {
-    Ok(PyScenario {
-        inner: DynScenario::JointOne(core_scenario::long_run(duration, seed).py()?),
-    })
-}
-
-/// `long-run-bounded`: `long-run` with the proposed controller's gain bounds switched on.
-#[pyfunction]
-#[pyo3(signature = (duration = 600.0, seed = 0))]
-pub fn long_run_bounded(duration: f64, seed: u64) -> PyResult<PyScenario> {
-    Ok(PyScenario {
-        inner: DynScenario::JointOne(core_scenario::long_run_bounded(duration, seed).py()?),
-    })
-}
-
-/// One signal of `signals` as rows of `N` values; it must have shape `(samples, N)`.
-fn rows<const N: usize>(signals: &Bound<'_, PyDict>, name: &str, samples: usize) -> PyResult<Vec<SVector<f64, N>>> {
-    let obj = signals
-        .get_item(name)?
-        .ok_or_else(|| errors::parameter("signals", format!("parameter `signals` has no `{name}`")))?;
-    let a: PyReadonlyArray2<'_, f64> = obj.extract().map_err(|_| errors::wrong_type(name, "a 2-D float64 array", &obj))?;
-    let v = a.as_array();
-    if v.shape() != [samples, N] {
+#[pyo3(signature = (name, *, duration = None, seed = 0))]
+pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyScenario> {
+    let long = name.starts_with("long-run");
+    if !long && (duration.is_some() || seed != 0) {
         return Err(errors::parameter(
-            "signals",
-            format!("signal `{name}` has shape {:?}: must be ({samples}, {N})", v.shape()),
+            "duration",
+            format!("parameters `duration` and `seed` apply only to long-run(-bounded), not {name:?}"),
         ));
     }
-    Ok(v.rows().into_iter().map(|r| SVector::from_iterator(r.iter().copied())).collect())
-}
-
-/// A record of `c`'s kind from arrays recorded outside the core's simulator.
-fn record_from<const N: usize>(c: &AnyController<N>, signals: &Bound<'_, PyDict>) -> PyResult<Record<N>> {
-    let t_obj = signals
-        .get_item("t")?
-        .ok_or_else(|| errors::parameter("signals", "parameter `signals` has no `t`"))?;
-    let t: PyReadonlyArray1<'_, f64> = t_obj
-        .extract()
-        .map_err(|_| errors::wrong_type("t", "a 1-D float64 array", &t_obj))?;
-    let mut r = Record::empty(c.name());
-    r.gain_names = c.gain_names();
-    r.t = t.as_array().to_vec();
-    let n = r.t.len();
-    r.theta = rows(signals, "theta", n)?;
-    r.theta_dot = rows(signals, "theta_dot", n)?;
-    r.theta_measured = rows(signals, "theta_measured", n)?;
-    r.theta_dot_measured = rows(signals, "theta_dot_measured", n)?;
-    r.theta_d = rows(signals, "theta_d", n)?;
-    r.e = rows(signals, "e", n)?;
-    r.tau = rows(signals, "tau", n)?;
-    r.tau_d = rows(signals, "tau_d", n)?;
-    r.s = rows(signals, "s", n)?;
-    r.tde = rows(signals, "tde", n)?;
-    r.gains = c.gain_names().iter().map(|g| rows(signals, g, n)).collect::<PyResult<_>>()?;
-    Ok(r)
+    let duration = duration.unwrap_or(600.0);
+    let inner = match name {
+        "sim1" => DynScenario::TwoLink(core_scenario::sim1()),
+        "sim2" => DynScenario::TwoLink(core_scenario::sim2()),
+        "experiment" => DynScenario::JointOne(core_scenario::experiment()),
+        "long-run" => DynScenario::JointOne(core_scenario::long_run(duration, seed).py()?),
+        "long-run-bounded" => DynScenario::JointOne(core_scenario::long_run_bounded(duration, seed).py()?),
+        _ => {
+            return Err(errors::parameter(
+                "name",
+                format!("parameter `name` = {name:?}: must be one of {}", BUILTIN.join(", ")),
+            ))
+        }
+    };
+    Ok(PyScenario { inner })
 }

@@ -1,32 +1,37 @@
 //! What a real-time process asks of the OS: locked memory, SCHED_FIFO, no timer slack, signal
 //! flags; and an allocation counter that proves the loop does not allocate after start-up.
 
+use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-/// What [`make_realtime`] obtained, for the report.
-#[derive(Clone, Debug)]
+use crate::{Error, Result};
+
+/// What [`make_realtime`] obtained, for the report: each request granted, or the OS's refusal
+/// (an [`Error::Io`] naming the call, with its errno's kind).
+#[derive(Debug)]
 pub struct RtStatus {
-    pub mlockall: Result<(), String>,
-    pub sched_fifo: Result<i32, String>,
-    pub timerslack: Result<(), String>,
+    pub mlockall: Result<()>,
+    pub sched_fifo: Result<i32>,
+    pub timerslack: Result<()>,
 }
 
 /// Locks memory, switches the calling thread to SCHED_FIFO at `priority` and sets its timer slack
 /// to 1 ns, each when permitted; prints a clear warning to stderr for each that is refused.
 pub fn make_realtime(priority: i32, who: &str) -> RtStatus {
     use nix::sys::mman::{mlockall, MlockAllFlags};
-    let mlock = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(|e| e.to_string());
+    let os = |what: &'static str| move |e: nix::Error| Error::io(what, io::Error::from(e));
+    let mlock = mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(os("mlockall"));
     if let Err(e) = &mlock {
-        eprintln!("{who}: warning: mlockall refused ({e}); page faults may add latency");
+        eprintln!("{who}: warning: {}; page faults may add latency", refusal(e));
     }
     let fifo = set_fifo(priority);
     if let Err(e) = &fifo {
-        eprintln!("{who}: warning: SCHED_FIFO priority {priority} refused ({e}); running at normal priority, expect more jitter");
+        eprintln!("{who}: warning: {}; running at normal priority, expect more jitter", refusal(e));
     }
-    let slack = nix::sys::prctl::set_timerslack(1).map_err(|e| e.to_string());
+    let slack = nix::sys::prctl::set_timerslack(1).map_err(os("timer slack"));
     if let Err(e) = &slack {
-        eprintln!("{who}: warning: cannot set timer slack ({e})");
+        eprintln!("{who}: warning: {}", refusal(e));
     }
     RtStatus {
         mlockall: mlock,
@@ -35,29 +40,37 @@ pub fn make_realtime(priority: i32, who: &str) -> RtStatus {
     }
 }
 
+/// `"<call> refused (<reason>)"`: how a refused request reads in a warning and a report.
+fn refusal(e: &Error) -> String {
+    match e {
+        Error::Io { what, source } => format!("{what} refused ({source})"),
+        other => format!("refused ({other})"),
+    }
+}
+
 impl RtStatus {
     pub fn to_json(&self) -> serde_json::Value {
-        let r = |v: &Result<(), String>| match v {
+        let r = |v: &Result<()>| match v {
             Ok(()) => serde_json::json!("ok"),
-            Err(e) => serde_json::json!(format!("refused: {e}")),
+            Err(e) => serde_json::json!(refusal(e)),
         };
         serde_json::json!({
             "mlockall": r(&self.mlockall),
-            "sched_fifo": match &self.sched_fifo { Ok(p) => serde_json::json!(format!("ok, priority {p}")), Err(e) => serde_json::json!(format!("refused: {e}")) },
+            "sched_fifo": match &self.sched_fifo { Ok(p) => serde_json::json!(format!("ok, priority {p}")), Err(e) => serde_json::json!(refusal(e)) },
             "timerslack_1ns": r(&self.timerslack),
         })
     }
 }
 
 #[allow(unsafe_code)]
-fn set_fifo(priority: i32) -> Result<i32, String> {
+fn set_fifo(priority: i32) -> Result<i32> {
     let param = libc::sched_param { sched_priority: priority };
     // SAFETY: sched_setscheduler reads `param` only; pid 0 is the calling thread.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &raw const param) };
     if rc == 0 {
         Ok(priority)
     } else {
-        Err(std::io::Error::last_os_error().to_string())
+        Err(Error::io(format!("SCHED_FIFO priority {priority}"), io::Error::last_os_error()))
     }
 }
 

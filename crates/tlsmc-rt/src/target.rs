@@ -59,8 +59,8 @@ impl Default for TargetConfig {
     }
 }
 
-/// The most substeps a period may have (the per-substep command table is fixed-size).
-pub const MAX_SUBSTEPS: usize = 50;
+/// The most substeps a period may have: the core's one maximum.
+pub const MAX_SUBSTEPS: usize = tlsmc_core::sim::MAX_SUBSTEPS as usize;
 
 /// Longest default watchdog timeout (periods): 1 s at 1 kHz, the longest a command may ask for
 /// (`watchdog_max_us`), so no setting keeps a torque applied for longer after the last command.
@@ -254,7 +254,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
     };
     let mut x = State::new(Vector1::new(0.0), Vector1::new(0.0));
     // Commands by the substep index they take effect at; index `substeps` is the next period's 0.
-    let mut pending: [Option<Arrived>; MAX_SUBSTEPS + 1] = [None; MAX_SUBSTEPS + 1];
+    // Allocated once, here, before the first period.
+    let mut pending: Vec<Option<Arrived>> = vec![None; substeps + 1];
     let mut current: Option<Arrived> = None;
     let mut applied = 0.0f64;
     let mut tripped = false;
