@@ -38,14 +38,8 @@ _CHUNK = {"metrics": 4096, "records": 64}
 """Runs handed to Rust at a time: large enough that the pool never idles long at a chunk's end
 (one run's worth per core), small enough that a chunk's inputs and records stay small."""
 
-_CANONICAL = {c.lower(): c for c in ("Proposed", "RLTDE", "MLTDE", "PPPD")}
-_CLASSES: dict[str, Any] = {
-    "Proposed": _tlsmc.Proposed,
-    "RLTDE": _tlsmc.RLTDE,
-    "MLTDE": _tlsmc.MLTDE,
-    "PPPD": _tlsmc.PPPD,
-}
-_PARAMS: dict[str, frozenset[str]] = {c: frozenset(cls.parameter_names) for c, cls in _CLASSES.items()}
+_CANONICAL = {c.lower(): c for c in _tlsmc.CONTROLLERS}
+_PARAMS: dict[str, frozenset[str]] = {c: frozenset(cls.parameter_names) for c, cls in _tlsmc.CONTROLLER_CLASSES.items()}
 
 FloatArray = NDArray[np.float64]
 ProgressArg = bool | Callable[[int, int], object] | None
@@ -79,7 +73,7 @@ def check_runs(runs: Iterable[Run]) -> None:
         name = run[1]
         controller = _CANONICAL.get(name.lower()) if isinstance(name, str) else None
         if controller is None:
-            raise ParameterError(f"run {i}: controller {name!r}: must be one of Proposed, RLTDE, MLTDE, PPPD")
+            raise ParameterError(f"run {i}: controller {name!r}: must be one of {', '.join(_tlsmc.CONTROLLERS)}")
         overrides = run[2] if len(run) == 3 else None
         if overrides is None:
             continue

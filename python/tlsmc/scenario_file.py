@@ -560,7 +560,7 @@ value. SI units: rad, rad/s, N·m, s."""
 #: Comment above each key of an exported scenario: meaning [unit]; rule (docs/model.md section).
 KEY_NOTES: dict[str, str] = {
     "name": "scenario name, shown in tables and figures; 1 to 200 characters",
-    "controllers": "the controllers `tlsmc run` runs; any of RLTDE, PPPD, MLTDE, Proposed",
+    "controllers": f"the controllers `tlsmc run` runs; any of {', '.join(_tlsmc.CONTROLLERS)}",
     "plant": "the plant (docs/model.md §2-3)",
     "plant.model": (
         '"two-link" (the 2-DOF arm of Appendix C), "joint-one" (the joint-1 target), "urdf" (any serial arm,\n'
@@ -676,7 +676,7 @@ KEY_NOTES.update(
         "actuator.delay": "torque (actuation) delay [samples]; integer in 0..=64",
     }
 )
-for _c in ("proposed", "rltde", "mltde", "pppd"):
+for _c in _TABLES:
     KEY_NOTES[f"controller.{_c}.ts"] = "sample time [s]; > 0; default: loop.ts"
     KEY_NOTES[f"controller.{_c}.tau_max"] = "output limit [N·m]; per joint, > 0; default: loop.tau_max"
 

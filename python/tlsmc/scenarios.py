@@ -321,13 +321,14 @@ def joints(n: int) -> str:
 
 
 def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scenario:
-    """A built-in scenario of docs/model.md §7 as the core builds it.
+    """A built-in scenario by name: the core's of docs/model.md §7, or one on a shipped arm.
 
     Parameters
     ----------
     name : str
-        ``"sim1"``, ``"sim2"``, ``"experiment"``, ``"long-run"`` or ``"long-run-bounded"``
-        (``long_run`` also works); see docs/model.md §7.
+        One of :data:`BUILTIN`: ``"sim1"``, ``"sim2"``, ``"experiment"``, ``"long-run"`` or
+        ``"long-run-bounded"`` (built by the core, ``tlsmc._tlsmc.builtin``; ``long_run`` also
+        works), or ``"ur5-track"``, ``"panda-track"``, ``"panda-payload"`` (:func:`arm_track`).
     duration : float, optional
         Only for the long runs: length in seconds (default 600).
     seed : int

@@ -33,7 +33,7 @@ impl<const N: usize> SimConfig<N> {
     pub fn validate(&self) -> Result<()> {
         check_sample_time(self.ts)?;
         if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
-            return Err(invalid("substeps", None, f64::from(self.substeps), "must be in 1..=1000"));
+            return Err(invalid("substeps", None, f64::from(self.substeps), SUBSTEPS_RULE));
         }
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return Err(invalid("duration", None, self.duration, "must be finite and > 0"));
@@ -80,9 +80,17 @@ impl<const N: usize> SimConfig<N> {
 pub const MAX_SAMPLES: usize = 100_000_000;
 /// ... and this what it may take in memory (bytes), whatever the joint count.
 pub const MAX_RECORD_BYTES: f64 = 4e9;
+/// The one literal of [`MAX_SUBSTEPS`], so that its rule's text is made from it.
+macro_rules! max_substeps {
+    () => {
+        1000
+    };
+}
 /// The most RK4 substeps per sample: `h = Ts/1000` is far finer than RK4 needs, and it bounds a
 /// sample's work so that a Ctrl-C (checked every 1000 samples) is honoured within ~0.1 s.
-pub const MAX_SUBSTEPS: u32 = 1000;
+pub const MAX_SUBSTEPS: u32 = max_substeps!();
+/// The rule `substeps` follows.
+pub const SUBSTEPS_RULE: &str = concat!("must be in 1..=", max_substeps!());
 
 /// Every sample of a run, column by column (row `k` is time `t = k·Ts`).
 #[derive(Clone, Debug, PartialEq)]

@@ -15,7 +15,7 @@ use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
 use tlsmc_rt::Error;
 
-use crate::errors::{CoreResult, RtError};
+use crate::errors::{self, CoreResult, RtError};
 
 /// The link a target speaks on; `Send`, so it can move to the target's thread.
 type Link = Box<dyn Transport + Send>;
@@ -30,7 +30,7 @@ fn json_to_py(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> {
 
 fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
     s.parse()
-        .map_err(|_| RtError(Error::config(name, format!("{s:?}"), "not an IP:PORT address")).into())
+        .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
 }
 
 /// A real-time priority of SCHED_FIFO: 1 to 99.
@@ -38,18 +38,10 @@ fn check_priority(priority: i32) -> PyResult<()> {
     if (1..=99).contains(&priority) {
         Ok(())
     } else {
-        Error::config("priority", priority, "must be in 1..=99").pyerr()
-    }
-}
-
-/// `return Error::….pyerr()`: a refusal raised through the one mapping to Python's exceptions.
-trait Raise {
-    fn pyerr<T>(self) -> PyResult<T>;
-}
-
-impl Raise for Error {
-    fn pyerr<T>(self) -> PyResult<T> {
-        Err(RtError(self).into())
+        Err(errors::parameter(
+            "priority",
+            format!("parameter `priority` = {priority}: must be in 1..=99"),
+        ))
     }
 }
 
@@ -114,13 +106,19 @@ impl PyTarget {
         cfg.check(str::to_string).py()?;
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
-            (Some(_), Some(_)) => return Error::usage("serial", "give one of `udp` or `serial`, not both").pyerr(),
-            (None, None) => return Error::usage("udp", "give `udp` (with `peer`) or `serial`").pyerr(),
+            (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
+            (None, None) => return Err(errors::parameter("udp", "give `udp` (with `peer`) or `serial`")),
             (Some(local), None) => {
                 let local = address("udp", local)?;
-                let peer = address("peer", peer.ok_or_else(|| RtError(Error::usage("peer", "is required with `udp`")))?)?;
+                let peer = address(
+                    "peer",
+                    peer.ok_or_else(|| errors::parameter("peer", "parameter `peer` is required with `udp`"))?,
+                )?;
                 if peer.port() == 0 {
-                    return Error::config("peer", peer, "the port must be in 1..=65535").pyerr();
+                    return Err(errors::parameter(
+                        "peer",
+                        format!("parameter `peer` = {peer}: the port must be in 1..=65535"),
+                    ));
                 }
                 Box::new(
                     Udp::bind(local, peer)
@@ -137,11 +135,10 @@ impl PyTarget {
             }
             (None, Some(path)) => {
                 let b = baud(baud_rate).ok_or_else(|| {
-                    RtError(Error::config(
+                    errors::parameter(
                         "baud_rate",
-                        baud_rate,
-                        "not a supported rate (e.g. 115200, 921600, 2000000)",
-                    ))
+                        format!("parameter `baud_rate` = {baud_rate}: not a supported rate (e.g. 115200, 921600, 2000000)"),
+                    )
                 })?;
                 Box::new(Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e)).py()?)
             }
