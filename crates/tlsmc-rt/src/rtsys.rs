@@ -158,7 +158,27 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[cfg(test)]
 mod tests {
-    use super::alloc_count;
+    use super::{alloc_count, RtStatus};
+    use crate::Error;
+
+    #[test]
+    fn a_refusal_keeps_its_call_and_errno_kind_and_reads_the_same_in_the_report() {
+        let eperm = || std::io::Error::from_raw_os_error(libc::EPERM);
+        let status = RtStatus {
+            mlockall: Err(Error::io("mlockall", eperm())),
+            sched_fifo: Ok(80),
+            timerslack: Err(Error::io("timer slack", eperm())),
+        };
+        assert_eq!(
+            status.mlockall.as_ref().unwrap_err().io_kind(),
+            Some(std::io::ErrorKind::PermissionDenied)
+        );
+        let json = status.to_json();
+        let refused = format!("mlockall refused ({})", eperm());
+        assert_eq!(json["mlockall"], refused.as_str());
+        assert_eq!(json["sched_fifo"], "ok, priority 80");
+        assert_eq!(json["timerslack_1ns"], format!("timer slack refused ({})", eperm()).as_str());
+    }
 
     #[test]
     fn the_counter_sees_an_allocation_and_ignores_unarmed_threads() {
