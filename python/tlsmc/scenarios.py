@@ -302,7 +302,7 @@ class Scenario:
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
         """Reads a TOML scenario file. Raises :class:`ScenarioError` naming the file, the key and
         the rule for anything wrong in it."""
-        return cls.from_toml_string(scenario_file.read_text(path), source=str(path))
+        return cls.from_toml_string(scenario_file.read_text(path), source=str(Path(path)))
 
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> Scenario:
