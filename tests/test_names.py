@@ -48,6 +48,23 @@ def test_the_substep_maximum_is_the_cores_everywhere() -> None:
     assert tlsmc.Scenario.from_dict(doc).raw.substeps == MAX_SUBSTEPS
 
 
+def test_the_readers_name_and_delay_caps_are_the_bindings() -> None:
+    from tlsmc import scenario_file
+
+    assert scenario_file.MAX_NAME == _tlsmc.MAX_NAME == 200
+    assert scenario_file.MAX_DELAY == _tlsmc.MAX_DELAY == 64
+    doc = tlsmc.experiment().to_dict()
+    doc["sensor"]["delay"] = _tlsmc.MAX_DELAY + 1
+    with pytest.raises(ScenarioError, match=rf"`sensor.delay` = 65: must be an integer in 0..={_tlsmc.MAX_DELAY}"):
+        tlsmc.Scenario.from_dict(doc)
+    doc["sensor"]["delay"] = _tlsmc.MAX_DELAY
+    assert tlsmc.Scenario.from_dict(doc).raw.measurement_delay == _tlsmc.MAX_DELAY
+    with pytest.raises(ParameterError, match="at most 200 characters"):
+        _tlsmc.RawScenario(
+            "x" * 201, _tlsmc.JointOne(), _tlsmc.Sinusoid(0.1, 1.0, joints=1), theta0=0.0, duration=1.0, tau_max=1.0
+        )
+
+
 def test_a_target_that_cannot_bind_raises_oserror_with_the_errno() -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))

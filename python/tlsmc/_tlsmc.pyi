@@ -17,7 +17,9 @@ __all__ = [
     "CONTROLLER_CLASSES",
     "FRAME_LEN",
     "LOG_COLUMNS",
+    "MAX_DELAY",
     "MAX_JOINTS",
+    "MAX_NAME",
     "MAX_SUBSTEPS",
     "METRIC_NAMES",
     "MLTDE",
@@ -67,6 +69,8 @@ __all__ = [
 __version__: Final[str]
 MAX_JOINTS: Final[int]
 MAX_SUBSTEPS: Final[int]
+MAX_DELAY: Final[int]
+MAX_NAME: Final[int]
 BUILTIN: Final[tuple[str, ...]]
 CONTROLLERS: Final[tuple[str, ...]]
 CONTROLLER_CLASSES: Final[dict[str, type[Proposed] | type[RLTDE] | type[MLTDE] | type[PPPD]]]

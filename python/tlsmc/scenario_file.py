@@ -42,7 +42,10 @@ MAX_SUBSTEPS: int = _tlsmc.MAX_SUBSTEPS
 MAX_PULSES = 100_000
 MAX_EXPONENT = 999
 """Largest exponent numerator or denominator (``p1, q1, p2, q2``) a file may set."""
-MAX_NAME = 200
+MAX_NAME: int = _tlsmc.MAX_NAME
+"""Longest scenario name (characters): the bindings' one maximum."""
+MAX_DELAY: int = _tlsmc.MAX_DELAY
+"""Longest measurement or torque delay (samples): the core's one maximum."""
 NAME_RULE = (
     f"must be 1 to {MAX_NAME} letters, digits, '.', '_' or '-', start with a letter or digit, "
     "not end with '.', and not be a reserved device name (CON, NUL, COM1, ...): "
@@ -322,13 +325,13 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     for k in loop_options:
         if k in sens_t:
             if k in ("delay", "noise_seed"):
-                hi = 64 if k == "delay" else 2**64 - 1
+                hi = MAX_DELAY if k == "delay" else 2**64 - 1
                 options[f"sensor.{k}"] = r.integer(sens_t, k, "sensor", default=None, lo=0, hi=hi)
             else:
                 options[f"sensor.{k}"] = r.number(sens_t, k, "sensor", lo=0.0)
     act_t = r.table(doc, "actuator", "", ["delay"], required=False)
     if "delay" in act_t:
-        options["actuator.delay"] = r.integer(act_t, "delay", "actuator", default=None, lo=0, hi=64)
+        options["actuator.delay"] = r.integer(act_t, "delay", "actuator", default=None, lo=0, hi=MAX_DELAY)
     if sensor_model == "ideal":
         r.known(sens_t, "sensor", ["model", *loop_options])
     elif sensor_model == "encoder":
@@ -559,7 +562,7 @@ value. SI units: rad, rad/s, N·m, s."""
 
 #: Comment above each key of an exported scenario: meaning [unit]; rule (docs/model.md section).
 KEY_NOTES: dict[str, str] = {
-    "name": "scenario name, shown in tables and figures; 1 to 200 characters",
+    "name": f"scenario name, shown in tables and figures; 1 to {MAX_NAME} characters",
     "controllers": f"the controllers `tlsmc run` runs; any of {', '.join(_tlsmc.CONTROLLERS)}",
     "plant": "the plant (docs/model.md §2-3)",
     "plant.model": (
@@ -660,7 +663,7 @@ KEY_NOTES.update(
         "plant.payload": "a point mass the controllers are not told of, carried from t = 0",
         "plant.payload.mass": "payload mass [kg]; >= 0 (two-link: at the tip of link 2)",
         "plant.payload.radius": "joint-one only: the payload's distance from the axis [m]; >= 0",
-        "sensor.delay": "measurement delay [samples]; integer in 0..=64",
+        "sensor.delay": f"measurement delay [samples]; integer in 0..={MAX_DELAY}",
         "sensor.noise_theta": "standard deviation of white noise on the measured angle [rad]; >= 0",
         "sensor.noise_theta_dot": "standard deviation of white noise on the measured velocity [rad/s]; >= 0",
         "sensor.noise_seed": "seed of the measurement noise (the same noise on every platform); integer >= 0",
@@ -673,7 +676,7 @@ KEY_NOTES.update(
         "plant.payload.inertia": "urdf: the payload's inertia about its centre of mass [kg·m²]; 3×3, symmetric",
         "plant.payload.t_on": "urdf: when the payload is switched on [s]; default: from the start",
         "actuator": "the actuator between controller and plant",
-        "actuator.delay": "torque (actuation) delay [samples]; integer in 0..=64",
+        "actuator.delay": f"torque (actuation) delay [samples]; integer in 0..={MAX_DELAY}",
     }
 )
 for _c in _TABLES:

@@ -51,6 +51,8 @@ mod _tlsmc {
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
         m.add("SIGNALS", crate::record::SIGNALS.to_vec())?;
         m.add("MAX_SUBSTEPS", tlsmc_core::sim::MAX_SUBSTEPS)?;
+        m.add("MAX_DELAY", tlsmc_core::sensor::MAX_DELAY)?;
+        m.add("MAX_NAME", crate::scenario::MAX_NAME)?;
         m.add("BUILTIN", pyo3::types::PyTuple::new(m.py(), crate::scenario::BUILTIN)?)?;
         // The four controllers by name, in Table 3's order, and the class of each.
         m.add(

@@ -247,7 +247,6 @@ impl PyScenario {
         mltde: Option<PyRef<'_, PyController>>,
         pppd: Option<PyRef<'_, PyController>>,
     ) -> PyResult<Self> {
-        const MAX_NAME: usize = 200;
         if name.chars().count() > MAX_NAME {
             return Err(errors::parameter(
                 "name",
@@ -471,6 +470,9 @@ impl PyScenario {
         )
     }
 }
+
+/// Longest scenario name (characters): names become file-name stems (`MAX_NAME`).
+pub const MAX_NAME: usize = 200;
 
 /// The built-in scenarios of docs/model.md §7 the core defines, by the name `builtin` takes.
 pub const BUILTIN: &[&str] = &["sim1", "sim2", "experiment", "long-run", "long-run-bounded"];
