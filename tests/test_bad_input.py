@@ -275,6 +275,25 @@ def test_scalar_arguments_of_a_scenario_are_real_numbers(key: str, value: Any) -
         Sensor(quantum=True, joints=1)
 
 
+@pytest.mark.parametrize("value", [True, np.True_, 1j, "0.5"])
+def test_the_time_and_step_of_a_call_are_real_numbers(value: Any) -> None:
+    # PyO3's own float conversion takes True as 1.0: a time of `True` is a typo, not a second.
+    z2, z1 = np.zeros(2), np.zeros(1)
+    with pytest.raises(TypeError, match="'t'"):
+        tlsmc.Proposed().step(value, z2, z2, z2, z2, z2)
+    with pytest.raises(TypeError, match="'t'"):
+        TwoLink().step(z2, z2, z2, value, 1e-4)
+    with pytest.raises(TypeError, match="'h'"):
+        TwoLink().step(z2, z2, z2, 0.0, value)
+    with pytest.raises(TypeError, match="'t'"):
+        Sinusoid(0.1, 1.0).at(value)
+    with pytest.raises(TypeError, match="'t'"):
+        tlsmc.PulseTrain([(0, 0.0, 0.1, 1.0)], joints=1).at(value)
+    with pytest.raises(TypeError, match="'substeps'"):
+        TwoLink().step(z2, z2, z2, 0.0, 1e-4, True)
+    assert tlsmc.JointOne().step(z1, z1, z1, np.float32(0.5), 1e-3)[0].shape == (1,)
+
+
 def test_a_plant_step_caps_its_substeps() -> None:
     z = np.zeros(2)
     with pytest.raises(ParameterError, match=r"`substeps` = 1000000000: must be in 1\.\.=1000"):

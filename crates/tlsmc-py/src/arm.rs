@@ -12,7 +12,7 @@ use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
 use tlsmc_core::{Arm, ArmOptions, Payload};
 use tlsmc_urdf::UrdfError;
 
-use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Pair, MAX_JOINTS};
+use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Count, Pair, Real, MAX_JOINTS};
 use crate::errors::{self, CoreResult};
 use crate::plants::integrate;
 use crate::signals::PyPulseTrain;
@@ -425,7 +425,7 @@ impl PyArm {
 
     /// `substeps` RK4 steps of length `h` from `t` with `tau` held, as a whole run does between
     /// two samples (the payload switches on when its time comes).
-    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &self,
@@ -433,9 +433,9 @@ impl PyArm {
         theta: &Bound<'py, PyAny>,
         theta_dot: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
-        t: f64,
-        h: f64,
-        substeps: u32,
+        t: Real,
+        h: Real,
+        substeps: Count,
         disturbance: Option<&Bound<'py, PyPulseTrain>>,
     ) -> PyResult<Pair<'py>> {
         let d = disturbance.map(Bound::get);
@@ -447,7 +447,7 @@ impl PyArm {
                         .ok_or_else(|| crate::plants::disturbance_mismatch(p.inner.joints(), self.joints()))?,
                 ),
             };
-            integrate(py, a, theta, theta_dot, tau, t, h, substeps, dist)
+            integrate(py, a, theta, theta_dot, tau, t.0, h.0, substeps.0, dist)
         })
     }
 

@@ -12,7 +12,9 @@ use tlsmc_core::{
     RltdeParams,
 };
 
-use crate::convert::{array, build_joints, dispatch, infer_joints, input_vec, joint_count_opt, joints_enum, kwargs_list, param_table};
+use crate::convert::{
+    array, build_joints, dispatch, infer_joints, input_vec, joint_count_opt, joints_enum, kwargs_list, param_table, Real,
+};
 use crate::errors::{self, CoreResult};
 
 param_table!(
@@ -160,14 +162,14 @@ impl PyController {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        t: f64,
+        t: Real,
         theta: &Bound<'py, PyAny>,
         theta_dot: &Bound<'py, PyAny>,
         theta_d: &Bound<'py, PyAny>,
         theta_d_dot: &Bound<'py, PyAny>,
         theta_d_ddot: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        dispatch!(DynController, &mut self.inner, c => step_n(py, c, t, theta, theta_dot, theta_d, theta_d_dot, theta_d_ddot))
+        dispatch!(DynController, &mut self.inner, c => step_n(py, c, t.0, theta, theta_dot, theta_d, theta_d_dot, theta_d_ddot))
     }
 
     /// Back to the state before the first step; parameters are kept.

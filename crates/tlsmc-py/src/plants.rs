@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use tlsmc_core::disturbance::{Disturbance, PulseTrain};
 use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 
-use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param, Pick};
+use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Count, Pair, Param, Pick, Real};
 use crate::errors::{self, CoreResult};
 use crate::signals::PyPulseTrain;
 
@@ -147,7 +147,7 @@ macro_rules! plant_class {
 
             /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
             /// `(theta, theta_dot)` after them.
-            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = 1, disturbance = None))]
+            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None))]
             #[allow(clippy::too_many_arguments)]
             fn step<'py>(
                 &self,
@@ -155,16 +155,16 @@ macro_rules! plant_class {
                 theta: &Bound<'py, PyAny>,
                 theta_dot: &Bound<'py, PyAny>,
                 tau: &Bound<'py, PyAny>,
-                t: f64,
-                h: f64,
-                substeps: u32,
+                t: Real,
+                h: Real,
+                substeps: Count,
                 disturbance: Option<&Bound<'py, PyPulseTrain>>,
             ) -> PyResult<Pair<'py>> {
                 let d = match disturbance.map(|d| &d.get().inner) {
                     None => None,
                     Some(d) => Some(Pick::<PulseTrain<$n>>::pick(d).ok_or_else(|| disturbance_mismatch(d.joints(), $n))?),
                 };
-                integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
+                integrate(py, &self.inner, theta, theta_dot, tau, t.0, h.0, substeps.0, d)
             }
 
             fn __repr__(&self) -> String {

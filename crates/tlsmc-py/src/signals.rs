@@ -74,9 +74,9 @@ impl PySinusoid {
     }
 
     /// `(theta_d, theta_d_dot, theta_d_ddot)` at time `t`.
-    fn at<'py>(&self, py: Python<'py>, t: f64) -> Triple<'py> {
+    fn at<'py>(&self, py: Python<'py>, t: Real) -> Triple<'py> {
         dispatch!(DynSinusoid, &self.inner, s => {
-            let r = s.at(t);
+            let r = s.at(t.0);
             (array(py, &r.theta), array(py, &r.theta_dot), array(py, &r.theta_ddot))
         })
     }
@@ -197,8 +197,8 @@ impl PyPulseTrain {
     }
 
     /// The disturbance torque at time `t` (N·m per joint).
-    fn at<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyArray1<f64>> {
-        dispatch!(DynPulseTrain, &self.inner, d => array(py, &d.at(t)))
+    fn at<'py>(&self, py: Python<'py>, t: Real) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynPulseTrain, &self.inner, d => array(py, &d.at(t.0)))
     }
 
     /// The pulses, sorted by start, as `(joint, start, width, amplitude)`.
