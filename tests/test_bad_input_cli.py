@@ -245,6 +245,17 @@ def test_non_utf8_and_binary_files_are_one_line_errors(tmp_path: Path, data: byt
     one_line_error(proc, "run", "s.toml")
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_fifo_or_a_folder_as_the_scenario_file_is_a_one_line_error(tmp_path: Path) -> None:
+    # Reading a FIFO with nobody writing would wait for ever (the timeout below fails the test).
+    os.mkfifo(tmp_path / "pipe.toml")
+    proc = tlsmc_cmd("run", str(tmp_path / "pipe.toml"), "--out", "out", cwd=tmp_path, timeout=30)
+    one_line_error(proc, "run", "pipe.toml", "not a regular file")
+    (tmp_path / "dir.toml").mkdir()
+    proc = tlsmc_cmd("run", str(tmp_path / "dir.toml"), "--out", "out", cwd=tmp_path, timeout=30)
+    one_line_error(proc, "run", "dir.toml")
+
+
 # --- item 8: Ctrl-C stops the heaviest run a file may ask for -------------------------------
 
 

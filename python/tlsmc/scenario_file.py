@@ -11,6 +11,7 @@ import functools
 import math
 import os
 import re
+import stat
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -205,11 +206,17 @@ class Parts(NamedTuple):
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
-    """The text of a scenario file, refused if it is unreadable, too large or not UTF-8."""
+    """The text of a scenario file, refused if it is unreadable, not a regular file, too large
+    or not UTF-8."""
     p = Path(path)
     source = str(p)
     try:
-        with p.open("rb") as f:
+        # Opened without blocking and checked before reading: a FIFO or a terminal given as a
+        # scenario would otherwise wait for a writer for ever.
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise ScenarioError(f"{source}: not a regular file")
             data = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise ScenarioError(f"{source}: cannot read: {e.strerror or e}") from e
