@@ -110,13 +110,14 @@ def _controller(run: Any) -> Any:
     """A controller carrying what a run's record holds besides its signals: the controller's name,
     gain names and joint count, and the loop's sample time and actuator limit (which overrides
     cannot change, and which the torque metrics of the record use)."""
-    from tlsmc.batch import _CANONICAL, _CLASSES
+    from tlsmc._tlsmc import CONTROLLER_CLASSES
+    from tlsmc.batch import _CANONICAL
     from tlsmc.scenarios import Scenario
 
     raw = run[0].raw if isinstance(run[0], Scenario) else run[0]
     name = _CANONICAL[run[1].lower()]
     params = {**raw.controller(name).params, "ts": raw.ts, "tau_max": raw.tau_max}
-    return _CLASSES[name](**params)
+    return CONTROLLER_CLASSES[name](**params)
 
 
 def _records(runs: Sequence[Any], signals: list[dict[str, Any] | None]) -> list[Any]:
