@@ -45,6 +45,7 @@ def garbage(data: bytes) -> bytes:
         ack=f.ack,
         ack_delay_us=f.ack_delay_us,
         timestamp_us=f.timestamp_us,
+        run=f.run,
     )
 
 
@@ -63,7 +64,7 @@ def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, b
             b[40] ^= 0x10
             out, what = bytes(b), "corrupted"
         elif kind == "version" and n == f[1] and out is not None:
-            out, what = w.reseal(out[:4] + b"\x02" + out[5:]), "reversioned"
+            out, what = w.reseal(out[:4] + bytes([w.PROTOCOL_VERSION + 1]) + out[5:]), "reversioned"
         elif kind == "foreign" and n == f[1]:
             foreign, what = True, "foreign"
         elif kind == "garbage" and n == f[1] and out is not None:

@@ -441,7 +441,7 @@ def test_foreign_corrupted_and_wrong_version_frames_are_dropped_counted_and_ctrl
             bad_crc = bytearray(good)
             bad_crc[30] ^= 0x40
             proxy.inject(bytes(bad_crc))
-            proxy.inject(w.reseal(good[:4] + b"\x02" + good[5:]))
+            proxy.inject(w.reseal(good[:4] + bytes([w.PROTOCOL_VERSION + 1]) + good[5:]))
             time.sleep(0.01)
     time.sleep(0.2)
     sent_before = len(proxy.commands)

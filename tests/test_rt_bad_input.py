@@ -158,56 +158,6 @@ def test_a_day_long_bridge_run_is_refused_and_an_hour_starts_at_once(engine: str
     assert time.monotonic() - t0 < 30
 
 
-@pytest.mark.parametrize("engine", ["python", "rust"])
-def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: str, tmp_path: Path) -> None:
-    """A target that stays up still holds the first run's sequence numbers, so it drops the second
-    run's commands as stale and keeps its watchdog on: that run must not end as a plain success."""
-    tp, lp = free_port(), free_port()
-    target = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60", "--no-rt"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert target.stderr is not None
-        assert "ready" in target.stderr.readline()
-        codes = []
-        for k, duration in enumerate(("2", "1")):
-            link = ["--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{lp}"]
-            r = subprocess.run(
-                [
-                    *TLSMC,
-                    "bridge",
-                    "--engine",
-                    engine,
-                    *link,
-                    "--duration",
-                    duration,
-                    "--no-rt",
-                    "--out",
-                    str(tmp_path / str(k)),
-                ],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
-            codes.append((r.returncode, r.stderr))
-        first = json.loads((tmp_path / "0" / "report.json").read_text())
-        second = json.loads((tmp_path / "1" / "report.json").read_text())
-    finally:
-        target.kill()
-        target.communicate(timeout=10)
-    assert codes[0][0] == 0, codes[0][1]
-    assert first["in_control"], first
-    # 4: not in control. On a loaded machine the stale rule (3) can fire first; either way not a success.
-    assert codes[1][0] in (3, 4), codes[1][1]
-    if codes[1][0] == 4:
-        assert "watchdog was on in" in codes[1][1]
-    assert not second["in_control"]
-    assert second["watchdog_states"] > 0.05 * second["steps"]
-
-
 @pytest.mark.parametrize(
     "args",
     [

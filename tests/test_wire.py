@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 import tlsmc._tlsmc as w
 from tlsmc._tlsmc import FrameError, TlsmcError
 
-HEADER = struct.Struct("<4sBBBBIIIQ")
+HEADER = struct.Struct("<4sBBBBIIIQI")
 
 
 def state(**kw: object) -> bytes:
@@ -28,6 +28,7 @@ def state(**kw: object) -> bytes:
         "ack": 6,
         "ack_delay_us": 120,
         "timestamp_us": 1_234_567_890_123,
+        "run": 0xA1B2C3D4,
     }
     args.update(kw)
     return w.encode_state(**args)  # type: ignore[arg-type]
@@ -46,41 +47,41 @@ def reason_of(data: bytes) -> str:
 
 
 def test_constants_are_the_protocol_documents():
-    assert w.FRAME_LEN == 176
-    assert w.PROTOCOL_VERSION == 1
+    assert w.FRAME_LEN == 180
+    assert w.PROTOCOL_VERSION == 2
     assert (w.STATUS_WATCHDOG, w.STATUS_TORQUE_LIMITED, w.STATUS_NO_COMMAND, w.STATUS_DROPPED) == (1, 2, 4, 8)
     assert w.crc32(b"123456789") == 0xCBF43926
 
 
 def test_state_bytes_follow_the_documented_layout():
     b = state()
-    assert len(b) == 176
-    magic, version, kind, joints, flags, seq, ack, delay, ts = HEADER.unpack_from(b)
-    assert (magic, version, kind, joints, flags) == (b"TLSM", 1, 1, 1, w.STATUS_TORQUE_LIMITED)
-    assert (seq, ack, delay, ts) == (7, 6, 120, 1_234_567_890_123)
-    assert struct.unpack_from("<d", b, 28) == (0.5,)
-    assert struct.unpack_from("<d", b, 76) == (-1.25,)
-    assert struct.unpack_from("<d", b, 124) == (3.0,)
+    assert len(b) == 180
+    magic, version, kind, joints, flags, seq, ack, delay, ts, run = HEADER.unpack_from(b)
+    assert (magic, version, kind, joints, flags) == (b"TLSM", 2, 1, 1, w.STATUS_TORQUE_LIMITED)
+    assert (seq, ack, delay, ts, run) == (7, 6, 120, 1_234_567_890_123, 0xA1B2C3D4)
+    assert struct.unpack_from("<d", b, 32) == (0.5,)
+    assert struct.unpack_from("<d", b, 80) == (-1.25,)
+    assert struct.unpack_from("<d", b, 128) == (3.0,)
     # Unused joint slots are zero; the CRC is zlib's CRC-32 of the bytes before it.
-    assert b[36:76] == bytes(40)
-    assert b[84:124] == bytes(40)
-    assert b[132:172] == bytes(40)
-    assert struct.unpack_from("<I", b, 172) == (zlib.crc32(b[:172]),)
+    assert b[40:80] == bytes(40)
+    assert b[88:128] == bytes(40)
+    assert b[136:176] == bytes(40)
+    assert struct.unpack_from("<I", b, 176) == (zlib.crc32(b[:176]),)
 
 
 def test_command_bytes_follow_the_documented_layout():
-    b = w.encode_command(seq=1, tau=[1.0, -2.0, 3.0, -4.0, 5.0, -6.0], watchdog_us=3000, timestamp_us=5)
-    _, _, kind, joints, flags, seq, ack, _, ts = HEADER.unpack_from(b)
-    assert (kind, joints, flags, seq, ack, ts) == (2, 6, 0, 1, 0, 5)
-    assert struct.unpack_from("<6d", b, 28) == (1.0, -2.0, 3.0, -4.0, 5.0, -6.0)
-    assert struct.unpack_from("<I", b, 76) == (3000,)
-    assert b[80:172] == bytes(92)
+    b = w.encode_command(seq=1, tau=[1.0, -2.0, 3.0, -4.0, 5.0, -6.0], watchdog_us=3000, timestamp_us=5, run=9)
+    _, _, kind, joints, flags, seq, ack, _, ts, run = HEADER.unpack_from(b)
+    assert (kind, joints, flags, seq, ack, ts, run) == (2, 6, 0, 1, 0, 5, 9)
+    assert struct.unpack_from("<6d", b, 32) == (1.0, -2.0, 3.0, -4.0, 5.0, -6.0)
+    assert struct.unpack_from("<I", b, 80) == (3000,)
+    assert b[84:176] == bytes(92)
 
 
 def test_round_trip_of_both_kinds():
     f = w.decode(state())
     assert (f.kind, f.seq, f.ack, f.ack_delay_us, f.joints) == ("state", 7, 6, 120, 1)
-    assert f.timestamp_us == 1_234_567_890_123
+    assert (f.timestamp_us, f.run) == (1_234_567_890_123, 0xA1B2C3D4)
     assert (f.theta, f.theta_dot, f.tau, f.status, f.watchdog_us) == ((0.5,), (-1.25,), (3.0,), 2, None)
     assert f.to_bytes() == state()
     assert f == w.decode(state())
@@ -96,43 +97,44 @@ def test_round_trip_of_both_kinds():
         None,
     )
     assert "command seq=9" in repr(c)
+    assert c.run == 1, "a command's run id defaults to 1 (0 is what a state says for none)"
 
 
 def test_every_decode_error_is_named():
     good = state()
     cases = {
-        "length": [good[:175], b"", good + b"\x00", bytes(1000)],
+        "length": [good[:179], b"", good + b"\x00", bytes(1000), good[:176]],
         "magic": [edit(good, 0, b"X", seal=False)],
         "crc": [
             edit(good, 30, bytes([good[30] ^ 0x40]), seal=False),
-            edit(good, 175, bytes([good[175] ^ 1]), seal=False),
+            edit(good, 179, bytes([good[179] ^ 1]), seal=False),
         ],
-        "version": [edit(good, 4, b"\x02"), edit(good, 4, b"\x00")],
+        "version": [edit(good, 4, b"\x03"), edit(good, 4, b"\x01"), edit(good, 4, b"\x00")],
         "kind": [edit(good, 5, b"\x03"), edit(good, 5, b"\x00")],
         "joints": [edit(good, 6, b"\x00"), edit(good, 6, b"\x07")],
         "flags": [edit(good, 7, b"\x10")],
-        "non_finite": [edit(good, 28, struct.pack("<d", math.nan)), edit(good, 124, struct.pack("<d", -math.inf))],
-        "padding": [edit(good, 36, b"\x01")],
+        "non_finite": [edit(good, 32, struct.pack("<d", math.nan)), edit(good, 128, struct.pack("<d", -math.inf))],
+        "padding": [edit(good, 40, b"\x01")],
     }
     for reason, frames in cases.items():
         for data in frames:
             assert reason_of(data) == reason, (reason, data[:8])
     cmd = w.encode_command(seq=1, tau=[1.0])
     assert reason_of(edit(cmd, 7, b"\x01")) == "flags"
-    assert reason_of(edit(cmd, 171, b"\x09")) == "padding"
+    assert reason_of(edit(cmd, 175, b"\x09")) == "padding"
 
 
 def test_decode_errors_are_value_errors_with_the_codecs_message():
-    with pytest.raises(ValueError, match="frame is 3 bytes, must be exactly 176") as e:
+    with pytest.raises(ValueError, match="frame is 3 bytes, must be exactly 180") as e:
         w.decode(b"abc")
     assert isinstance(e.value, TlsmcError)
     assert isinstance(e.value, FrameError)
-    with pytest.raises(FrameError, match="protocol version 2, this side speaks 1"):
-        w.decode(edit(state(), 4, b"\x02"))
+    with pytest.raises(FrameError, match="protocol version 1, this side speaks 2"):
+        w.decode(edit(state(), 4, b"\x01"))
     with pytest.raises(FrameError, match=r"bad CRC: frame says 0x[0-9a-f]{8}, bytes give 0x[0-9a-f]{8}"):
         w.decode(edit(state(), 40, b"\x01", seal=False))
     with pytest.raises(FrameError, match=r"theta_dot\[0\] is not a finite number"):
-        w.decode(edit(state(), 76, struct.pack("<d", math.inf)))
+        w.decode(edit(state(), 80, struct.pack("<d", math.inf)))
     with pytest.raises(FrameError, match="frame is 10 bytes"):
         w.reseal(bytes(10))
 
@@ -172,32 +174,41 @@ u32 = st.integers(0, 2**32 - 1)
     delay=u32,
     ts=st.integers(0, 2**64 - 1),
     status=st.integers(0, 15),
+    run=u32,
 )
-def test_state_round_trip_property(n, data, seq, ack, delay, ts, status):
+def test_state_round_trip_property(n, data, seq, ack, delay, ts, status, run):
     vecs = [data.draw(st.lists(finite, min_size=n, max_size=n)) for _ in range(3)]
     theta, theta_dot, tau = vecs
     b = w.encode_state(
-        seq=seq, theta=theta, theta_dot=theta_dot, tau=tau, status=status, ack=ack, ack_delay_us=delay, timestamp_us=ts
+        seq=seq,
+        theta=theta,
+        theta_dot=theta_dot,
+        tau=tau,
+        status=status,
+        ack=ack,
+        ack_delay_us=delay,
+        timestamp_us=ts,
+        run=run,
     )
     f = w.decode(b)
-    assert (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.status, f.joints) == (seq, ack, delay, ts, status, n)
+    assert (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.status, f.joints, f.run) == (seq, ack, delay, ts, status, n, run)
     assert [f.theta, f.theta_dot, f.tau] == [tuple(v) for v in vecs]
     assert f.to_bytes() == b
 
 
-@given(tau=st.lists(finite, min_size=1, max_size=6), seq=u32, wd=u32)
-def test_command_round_trip_property(tau, seq, wd):
-    f = w.decode(w.encode_command(seq=seq, tau=tau, watchdog_us=wd))
-    assert (f.seq, f.tau, f.watchdog_us) == (seq, tuple(tau), wd)
+@given(tau=st.lists(finite, min_size=1, max_size=6), seq=u32, wd=u32, run=u32)
+def test_command_round_trip_property(tau, seq, wd, run):
+    f = w.decode(w.encode_command(seq=seq, tau=tau, watchdog_us=wd, run=run))
+    assert (f.seq, f.tau, f.watchdog_us, f.run) == (seq, tuple(tau), wd, run)
 
 
 def frames_like(draw_bytes: st.SearchStrategy[bytes]) -> st.SearchStrategy[bytes]:
     """Arbitrary bytes, and bytes that get past the early checks (right length, magic, CRC)."""
-    frame_sized = st.binary(min_size=176, max_size=176)
+    frame_sized = st.binary(min_size=180, max_size=180)
     with_magic = frame_sized.map(lambda b: b"TLSM" + b[4:])
     sealed = with_magic.map(w.reseal)
-    sealed_v1 = sealed.map(lambda b: w.reseal(b[:4] + b"\x01" + b[5:]))
-    return st.one_of(draw_bytes, frame_sized, with_magic, sealed, sealed_v1)
+    sealed_v2 = sealed.map(lambda b: w.reseal(b[:4] + b"\x02" + b[5:]))
+    return st.one_of(draw_bytes, frame_sized, with_magic, sealed, sealed_v2)
 
 
 @settings(max_examples=500)
@@ -213,7 +224,7 @@ def test_arbitrary_bytes_raise_nothing_but_frame_error(data):
     else:
         # A frame that decodes is canonical: it encodes back to the same bytes, CRC included.
         assert f.to_bytes() == data
-        assert struct.unpack_from("<I", data, 172) == (zlib.crc32(data[:172]),)
+        assert struct.unpack_from("<I", data, 176) == (zlib.crc32(data[:176]),)
 
 
 @settings(max_examples=200)
@@ -223,13 +234,13 @@ def test_the_stream_decoder_takes_any_bytes(chunks):
     for c in chunks:
         for item in d.feed(c):
             assert isinstance(item, w.Frame | FrameError)
-    assert 0 <= d.buffered < 176
+    assert 0 <= d.buffered < w.FRAME_LEN
 
 
 @given(
     seqs=st.lists(st.integers(1, 1000), min_size=1, max_size=6),
     noise=st.lists(st.binary(max_size=50), min_size=7, max_size=7),
-    split=st.integers(1, 175),
+    split=st.integers(1, 179),
 )
 def test_the_stream_decoder_finds_frames_between_noise(seqs, noise, split):
     # Noise without the magic in it: every frame must be found, in order, whatever the chunking.

@@ -160,8 +160,9 @@ def _report(args: Any, result: BridgeResult | int) -> int:
         return 3
     if not report["in_control"]:
         print(
-            f"tlsmc bridge: the target's watchdog was on in {report['watchdog_states']} states of "
-            f"{report['steps']} steps: it did not apply our commands ({report['in_control_rule']})",
+            f"tlsmc bridge: the target did not follow our run in {report['states_not_ours']} states of "
+            f"{report['steps']} steps (its watchdog on in {report['watchdog_states']}): it did not apply "
+            f"our commands ({report['in_control_rule']})",
             file=sys.stderr,
         )
         return 4

@@ -159,6 +159,12 @@ impl PyLoopState {
         })
     }
 
+    /// This run's id, sent in every command (docs/protocol.md).
+    #[getter]
+    fn run_id(&self) -> u32 {
+        self.inner.run_id()
+    }
+
     /// Whether the first state has come (it fixes the deadline grid and t = 0).
     #[getter]
     fn started(&self) -> bool {

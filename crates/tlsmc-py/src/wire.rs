@@ -55,7 +55,7 @@ fn to_bytes<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyBytes>> {
 /// A State frame (target → controller) as bytes: positions, velocities and applied torques, one
 /// per joint (1 to 6, the same count for all three), and the status bits.
 #[pyfunction]
-#[pyo3(signature = (*, seq, theta, theta_dot, tau, status = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0))]
+#[pyo3(signature = (*, seq, theta, theta_dot, tau, status = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 0))]
 // PyO3 extracts a Python sequence into an owned Vec; the function only reads it.
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
 pub fn encode_state(
@@ -68,6 +68,7 @@ pub fn encode_state(
     ack: u32,
     ack_delay_us: u32,
     timestamp_us: u64,
+    run: u32,
 ) -> PyResult<Bound<'_, PyBytes>> {
     let n = theta.len();
     if theta_dot.len() != n || tau.len() != n {
@@ -94,6 +95,7 @@ pub fn encode_state(
         ack,
         ack_delay_us,
         timestamp_us,
+        run,
         joints: n as u8,
         payload: Payload::State(StatePayload {
             theta: slots(py, "theta", &theta)?,
@@ -108,8 +110,8 @@ pub fn encode_state(
 /// A Command frame (controller → target) as bytes: one torque per joint (1 to 6) and how long the
 /// target may act on it without a newer one (`watchdog_us`; 0: the target's default).
 #[pyfunction]
-#[pyo3(signature = (*, seq, tau, watchdog_us = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0))]
-#[allow(clippy::needless_pass_by_value)]
+#[pyo3(signature = (*, seq, tau, watchdog_us = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 1, end = false))]
+#[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
 pub fn encode_command(
     py: Python<'_>,
     seq: u32,
@@ -118,16 +120,20 @@ pub fn encode_command(
     ack: u32,
     ack_delay_us: u32,
     timestamp_us: u64,
+    run: u32,
+    end: bool,
 ) -> PyResult<Bound<'_, PyBytes>> {
     let f = Frame {
         seq,
         ack,
         ack_delay_us,
         timestamp_us,
+        run,
         joints: tau.len().min(255) as u8,
         payload: Payload::Command(CommandPayload {
             tau: slots(py, "tau", &tau)?,
             watchdog_us,
+            end,
         }),
     };
     to_bytes(py, &f)
@@ -153,7 +159,7 @@ pub fn reseal<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyBytes>
     Ok(PyBytes::new(py, &b))
 }
 
-/// CRC-32/IEEE (zlib's) of `data`, as the frame's last four bytes hold it for bytes 0..172.
+/// CRC-32/IEEE (zlib's) of `data`, as the frame's last four bytes hold it for bytes 0..176.
 #[pyfunction]
 pub fn crc32(data: &[u8]) -> u32 {
     tlsmc_wire::crc32(data)
@@ -205,6 +211,12 @@ impl PyFrame {
         self.inner.timestamp_us
     }
 
+    /// Command: the controller's run id. State: the run whose commands the target follows (0: none).
+    #[getter]
+    fn run(&self) -> u32 {
+        self.inner.run
+    }
+
     #[getter]
     fn joints(&self) -> u8 {
         self.inner.joints
@@ -252,6 +264,15 @@ impl PyFrame {
         match &self.inner.payload {
             Payload::State(_) => None,
             Payload::Command(c) => Some(c.watchdog_us),
+        }
+    }
+
+    /// Command: whether it is its run's last (`COMMAND_END`). State: `None`.
+    #[getter]
+    fn end(&self) -> Option<bool> {
+        match &self.inner.payload {
+            Payload::State(_) => None,
+            Payload::Command(c) => Some(c.end),
         }
     }
 

@@ -3,7 +3,8 @@
 
 use std::io;
 
-use tlsmc_wire::{DecodeError, Frame, Kind};
+pub use tlsmc_wire::MAX_SEQ_JUMP;
+use tlsmc_wire::{DecodeError, Frame, Kind, Refused};
 
 use crate::transport::Event;
 
@@ -25,10 +26,23 @@ pub enum Dropped {
     SeqJump,
     /// A well-formed state whose values no joint can have ([`plausible`]).
     OutOfRange,
+    /// Target only: a command of a run that has ended (a newer run took over).
+    OldRun,
+    /// Target only: a command of another run while the current one is in control.
+    OtherRun,
 }
 
-/// The largest sequence step accepted as "frames lost on the way": one second at 1 kHz.
-pub const MAX_SEQ_JUMP: i64 = 1000;
+impl From<Refused> for Dropped {
+    fn from(r: Refused) -> Self {
+        match r {
+            Refused::Stale => Self::Stale,
+            Refused::SeqJump => Self::SeqJump,
+            Refused::OldRun => Self::OldRun,
+            Refused::OtherRun => Self::OtherRun,
+        }
+    }
+}
+
 /// Physical ranges a state must lie in (|θ| rad, |θ̇| rad/s, |τ| N·m): far beyond any joint,
 /// so only garbage that passed the CRC fails them.
 pub const MAX_ABS_THETA: f64 = 1e3;
@@ -77,6 +91,10 @@ pub struct DropCounters {
     pub seq_jump: u64,
     /// A state outside the physical ranges ([`plausible`]).
     pub out_of_range: u64,
+    /// A command of a run that has ended.
+    pub old_run: u64,
+    /// A command of another run while the current one is in control.
+    pub other_run: u64,
     /// Bytes a serial link skipped while looking for a frame start.
     pub serial_skipped_bytes: u64,
 }
@@ -102,6 +120,8 @@ impl DropCounters {
             Dropped::Stale => &mut self.stale,
             Dropped::SeqJump => &mut self.seq_jump,
             Dropped::OutOfRange => &mut self.out_of_range,
+            Dropped::OldRun => &mut self.old_run,
+            Dropped::OtherRun => &mut self.other_run,
         };
         *c += 1;
     }
@@ -113,7 +133,15 @@ impl DropCounters {
 
     /// Every dropped frame (not the skipped bytes).
     pub fn total(&self) -> u64 {
-        self.invalid() + self.wrong_peer + self.wrong_kind + self.joints_mismatch + self.stale + self.seq_jump + self.out_of_range
+        self.invalid()
+            + self.wrong_peer
+            + self.wrong_kind
+            + self.joints_mismatch
+            + self.stale
+            + self.seq_jump
+            + self.out_of_range
+            + self.old_run
+            + self.other_run
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -135,6 +163,8 @@ impl DropCounters {
             "stale": self.stale,
             "seq_jump": self.seq_jump,
             "out_of_range": self.out_of_range,
+            "old_run": self.old_run,
+            "other_run": self.other_run,
             "serial_skipped_bytes": self.serial_skipped_bytes,
         })
     }
@@ -171,6 +201,7 @@ mod tests {
                 ack: 0,
                 ack_delay_us: 0,
                 timestamp_us: 0,
+                run: 0,
                 joints,
                 payload,
             },
@@ -200,9 +231,11 @@ mod tests {
         c.note(Dropped::Stale);
         c.note(Dropped::SeqJump);
         c.note(Dropped::OutOfRange);
+        c.note(Refused::OldRun.into());
+        c.note(Refused::OtherRun.into());
         assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
-        assert_eq!((c.seq_jump, c.out_of_range), (1, 1));
-        assert_eq!((c.invalid(), c.total()), (1, 7));
+        assert_eq!((c.seq_jump, c.out_of_range, c.old_run, c.other_run), (1, 1, 1, 1));
+        assert_eq!((c.invalid(), c.total()), (1, 9));
     }
 
     #[test]

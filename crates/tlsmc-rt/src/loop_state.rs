@@ -12,9 +12,9 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
-use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
+use tlsmc_wire::{encode, next_seq, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN};
 
-use crate::counters::{classify, plausible, Dropped, MAX_SEQ_JUMP};
+use crate::counters::{classify, plausible, Dropped};
 use crate::error::{Error, Result};
 use crate::log::Row;
 use crate::report::{ExitReason, LoopReport};
@@ -134,9 +134,22 @@ pub enum Sent {
     Failed(io::ErrorKind),
 }
 
+/// A fresh run id: random (std's per-process random hash keys, no clock), never 0, which a state
+/// uses for "no run".
+fn fresh_run_id() -> u32 {
+    use std::hash::BuildHasher;
+    let h = std::collections::hash_map::RandomState::new().hash_one(0x746c_736d_u32);
+    match (h ^ (h >> 32)) as u32 {
+        0 => 1,
+        r => r,
+    }
+}
+
 /// One run's state: everything a received frame or a deadline touches.
 pub struct LoopState {
     cfg: LoopConfig,
+    /// This run's id, in every command; the target's states name the run they follow.
+    run_id: u32,
     ctrl: AnyController<1>,
     sensor: Sensor<1>,
     reference: Sinusoid<1>,
@@ -146,6 +159,8 @@ pub struct LoopState {
     seq_out: u32,
     /// Sequence number of the first state (t = 0); `None` until it came.
     seq0: Option<u32>,
+    /// The states' sequence rule (stale, wild jumps, losses).
+    seq_in: SeqGate,
     last_seq: u32,
     last_theta: f64,
     last_ack: u32,
@@ -174,15 +189,20 @@ impl LoopState {
         let ts = cfg.period_ns as f64 * 1e-9;
         let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
         let rows_expected = (cfg.duration / ts).round() as u64;
+        let run_id = fresh_run_id();
+        let mut rep = LoopReport::new(cfg, link.into(), rows_expected);
+        rep.run_id = run_id;
         Ok(Self {
             cfg: *cfg,
+            run_id,
             ctrl,
             sensor,
             reference: scenario.reference,
             ts,
-            rep: LoopReport::new(cfg, link.into(), rows_expected),
+            rep,
             seq_out: 0,
             seq0: None,
+            seq_in: SeqGate::default(),
             last_seq: 0,
             last_theta: 0.0,
             last_ack: 0,
@@ -201,6 +221,11 @@ impl LoopState {
 
     pub fn config(&self) -> &LoopConfig {
         &self.cfg
+    }
+
+    /// This run's id, sent in every command (never 0).
+    pub fn run_id(&self) -> u32 {
+        self.run_id
     }
 
     /// The first state has arrived (and fixed the deadline grid and t = 0).
@@ -274,6 +299,14 @@ impl LoopState {
             self.rep.drops.note(Dropped::OutOfRange);
             return None;
         }
+        // Stale and wild jumps refused (one wild frame must not lock out the real target's).
+        let lost = match self.seq_in.admit(f.seq) {
+            Ok(lost) => lost,
+            Err(why) => {
+                self.rep.drops.note(why.into());
+                return None;
+            }
+        };
         let seq0 = match self.seq0 {
             None => {
                 // The first state fixes the deadline grid's phase and t = 0.
@@ -282,19 +315,9 @@ impl LoopState {
                 f.seq
             }
             Some(seq0) => {
-                let d = seq_delta(f.seq, self.last_seq);
-                if d <= 0 {
-                    self.rep.drops.note(Dropped::Stale);
-                    return None;
-                }
-                if d > MAX_SEQ_JUMP {
-                    // No loss burst explains it; taken, it would lock out the real peer's frames.
-                    self.rep.drops.note(Dropped::SeqJump);
-                    return None;
-                }
-                if d > 1 {
-                    self.rep.states_lost += d.unsigned_abs() - 1;
-                    self.bridge_gap(d, &p);
+                if lost > 0 {
+                    self.rep.states_lost += u64::from(lost);
+                    self.bridge_gap(i64::from(lost) + 1, &p);
                 }
                 seq0
             }
@@ -307,8 +330,16 @@ impl LoopState {
         }
         self.watchdog_on = wd;
         self.rep.last_target_status = Some(p.status);
+        // The target applied our command only if it names our run: run 0 is none (before our
+        // first command arrived, after its watchdog tripped), another is another controller's.
+        let ours = f.run == self.run_id && !wd;
+        if !ours {
+            self.rep.states_not_ours += 1;
+        }
         if wd {
             self.rep.watchdog_states += 1;
+        }
+        if !ours {
             // The target did not apply what we sent; the TDE must know what it did apply.
             self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
         }
@@ -360,7 +391,7 @@ impl LoopState {
         ])
     }
 
-    /// `d − 1` states (at most [`MAX_SEQ_JUMP`]) between the last one and this were lost. The
+    /// `d − 1` states (at most [`tlsmc_wire::MAX_SEQ_JUMP`]) between the last one and this were lost. The
     /// velocity filter expects one position per period: it is given the straight line between the
     /// two it has for the samples that never came. (The controller is stepped on
     /// received states only. Stepping it through the gap, or telling its TDE the torque the target
@@ -396,7 +427,7 @@ impl LoopState {
         self.new_states = 0;
         self.no_state_run = 0;
         let ack_delay = (wake.saturating_sub(self.last_state_at) / 1000).min(u64::from(u32::MAX)) as u32;
-        let frame = self.command(self.tau, ack_delay, wake);
+        let frame = self.command(self.tau, ack_delay, wake, false);
         self.cmd_sent_at[(self.seq_out % 256) as usize] = wake;
         Some(frame)
     }
@@ -443,10 +474,11 @@ impl LoopState {
         self.rep.exit_reason = reason;
     }
 
-    /// A zero-torque command for the way out (stamped `now`), counted as attempted.
+    /// A zero-torque command for the way out (stamped `now`), counted as attempted. It ends the
+    /// run (`end`): the target applies it and is free for the next run at once.
     pub fn zero_command(&mut self, now: u64) -> [u8; FRAME_LEN] {
         self.rep.zero_commands_attempted += 1;
-        self.command(0.0, 0, now)
+        self.command(0.0, 0, now, true)
     }
 
     /// How a zero-torque command went out.
@@ -476,11 +508,12 @@ impl LoopState {
         &mut self.rep
     }
 
-    fn command(&mut self, tau: f64, ack_delay_us: u32, now: u64) -> [u8; FRAME_LEN] {
+    fn command(&mut self, tau: f64, ack_delay_us: u32, now: u64, end: bool) -> [u8; FRAME_LEN] {
         self.seq_out = next_seq(self.seq_out);
         let mut c = CommandPayload {
             tau: [0.0; 6],
             watchdog_us: self.cfg.watchdog_us,
+            end,
         };
         // A refused step sends 0 (see on_state), so τ is finite here; the clamp keeps it
         // encodable whatever happens.
@@ -490,6 +523,7 @@ impl LoopState {
             ack: if self.started() { self.last_seq } else { 0 },
             ack_delay_us,
             timestamp_us: now / 1000,
+            run: self.run_id,
             joints: 1,
             payload: Payload::Command(c),
         };
@@ -503,11 +537,16 @@ impl LoopState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tlsmc_wire::decode;
+    use tlsmc_wire::{decode, MAX_SEQ_JUMP};
 
     const PERIOD: u64 = 1_000_000;
 
     fn state(seq: u32, theta: f64, status: Status, at_ns: u64) -> Event {
+        state_of(0, seq, theta, status, at_ns)
+    }
+
+    /// A state of a target that follows run `run`.
+    fn state_of(run: u32, seq: u32, theta: f64, status: Status, at_ns: u64) -> Event {
         let mut p = StatePayload {
             status,
             ..StatePayload::default()
@@ -520,6 +559,7 @@ mod tests {
                 ack: 0,
                 ack_delay_us: 0,
                 timestamp_us: 0,
+                run,
                 joints: 1,
                 payload: Payload::State(p),
             },
@@ -584,7 +624,8 @@ mod tests {
         // The zero torque on the way out is counted and is the last word.
         let z = decode(&st.zero_command(0)).unwrap();
         st.on_zero_sent(Sent::Failed(io::ErrorKind::ConnectionRefused));
-        assert!(matches!(z.payload, Payload::Command(c) if c.tau[0] == 0.0));
+        assert!(matches!(z.payload, Payload::Command(c) if c.tau[0] == 0.0 && c.end));
+        assert!(!c.end, "only the way out ends the run");
         let j = st.report().to_json("loop");
         assert_eq!(j["zero_commands_attempted"], 1);
         assert_eq!(j["zero_commands_sent"], 0);
@@ -657,6 +698,34 @@ mod tests {
         st.on_event(state(102 + MAX_SEQ_JUMP as u32, 0.0, Status::empty(), 4 * PERIOD))
             .unwrap();
         assert_eq!(st.report().states_lost, 1 + MAX_SEQ_JUMP as u64 - 1);
+    }
+
+    #[test]
+    fn commands_carry_the_run_id_and_states_of_another_run_are_not_control() {
+        let mut st = machine(1.0);
+        let me = st.run_id();
+        assert_ne!(me, 0);
+        assert_ne!(me, machine(1.0).run_id(), "two runs, two ids");
+        // Before our first command arrives the target follows no run (0): not ours, and counted
+        // (a start costs a state or two of a run's 5 %).
+        st.on_event(state_of(0, 1, 0.0, Status::NO_COMMAND, PERIOD));
+        let cmd = decode(&st.on_deadline(st.deadline()).unwrap()).unwrap();
+        assert_eq!(cmd.run, me);
+        for seq in 2..=40 {
+            st.on_event(state_of(me, seq, 0.0, Status::empty(), u64::from(seq) * PERIOD));
+        }
+        // A tripped watchdog names our run or none: not ours either way.
+        st.on_event(state_of(me, 41, 0.0, Status::WATCHDOG, 41 * PERIOD));
+        let rep = st.report();
+        assert_eq!((rep.states_not_ours, rep.watchdog_states, rep.in_control()), (2, 1, true));
+        // The target now applies another run's commands: not ours, not control.
+        for seq in 42..=60 {
+            st.on_event(state_of(me ^ 1, seq, 0.0, Status::empty(), u64::from(seq) * PERIOD));
+        }
+        let j = st.report().to_json("loop");
+        assert_eq!((j["states_not_ours"].as_u64(), j["in_control"].as_bool()), (Some(21), Some(false)));
+        assert_eq!(j["run_id"].as_u64(), Some(u64::from(me)));
+        assert_eq!(st.zero_command(0)[28..32], me.to_le_bytes());
     }
 
     #[test]

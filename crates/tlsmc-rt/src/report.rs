@@ -39,14 +39,17 @@ pub fn status_names(s: Status) -> Vec<&'static str> {
     .collect()
 }
 
-/// Largest fraction of the steps during which the target may report its watchdog (it did not
-/// apply our commands) for a run to count as in control; above it the CLIs exit 4.
+/// Largest fraction of the steps during which the target may not follow our run (its watchdog
+/// on, or its states naming no run or another: it did not apply our commands) for a run to count
+/// as in control; above it the CLIs exit 4.
 pub const MAX_WATCHDOG_FRACTION: f64 = 0.05;
 
 /// What the loop measured; written as JSON by [`LoopReport::to_json`].
 #[derive(Clone, Debug)]
 pub struct LoopReport {
     pub controller: &'static str,
+    /// This run's id, in every command it sent (docs/protocol.md).
+    pub run_id: u32,
     pub link: String,
     pub exit_reason: ExitReason,
     pub cycles: u64,
@@ -63,6 +66,9 @@ pub struct LoopReport {
     pub watchdog_trips: u64,
     /// Valid states received while the target reported its watchdog (our commands not applied).
     pub watchdog_states: u64,
+    /// Valid states that did not name our run (the target followed no run or another one, or
+    /// its watchdog was on): our command was not what it applied.
+    pub states_not_ours: u64,
     /// The status of the last state the target sent (its watchdog, limit, no-command bits).
     pub last_target_status: Option<Status>,
     pub controller_errors: u64,
@@ -93,6 +99,7 @@ impl LoopReport {
     pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64) -> Self {
         Self {
             controller: cfg.kind.name(),
+            run_id: 0,
             link,
             exit_reason: ExitReason::Duration,
             cycles: 0,
@@ -108,6 +115,7 @@ impl LoopReport {
             drops: DropCounters::default(),
             watchdog_trips: 0,
             watchdog_states: 0,
+            states_not_ours: 0,
             last_target_status: None,
             controller_errors: 0,
             commands_sent: 0,
@@ -129,9 +137,10 @@ impl LoopReport {
     }
 
     /// Whether the target applied our commands for all but at most [`MAX_WATCHDOG_FRACTION`] of
-    /// the steps (a run whose commands the target dropped, e.g. as stale, is not a success).
+    /// the steps (a run whose commands the target dropped, or ignored for another run's, is not
+    /// a success).
     pub fn in_control(&self) -> bool {
-        self.watchdog_states as f64 <= MAX_WATCHDOG_FRACTION * self.steps as f64
+        self.states_not_ours as f64 <= MAX_WATCHDOG_FRACTION * self.steps as f64
     }
 
     /// The JSON report; `role` is `"loop"` (tlsmc-rt) or `"bridge"` (Python).
@@ -140,6 +149,7 @@ impl LoopReport {
         serde_json::json!({
             "role": role,
             "controller": self.controller,
+            "run_id": self.run_id,
             "link": self.link,
             "exit_reason": self.exit_reason.name(),
             "cycles": self.cycles,
@@ -155,8 +165,12 @@ impl LoopReport {
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
             "watchdog_states": self.watchdog_states,
+            "states_not_ours": self.states_not_ours,
             "in_control": self.in_control(),
-            "in_control_rule": format!("the target's watchdog on for at most {} % of the steps", MAX_WATCHDOG_FRACTION * 100.0),
+            "in_control_rule": format!(
+                "the target following our run (its run id ours, its watchdog off) in all but at most {} % of the steps",
+                MAX_WATCHDOG_FRACTION * 100.0
+            ),
             "target_last_status": self.last_target_status.map(|s| serde_json::json!({
                 "bits": s.bits(),
                 "names": status_names(s),

@@ -8,10 +8,10 @@ use nalgebra::Vector1;
 use tlsmc_core::plant::{rk4_step, JointOne, State};
 use tlsmc_core::scenario::{JOINT1_TAU_MAX, SUBSTEPS, TS};
 use tlsmc_core::sensor::PAPER_ENCODER_PPR;
-use tlsmc_wire::{encode, next_seq, seq_delta, Frame, Kind, Payload, StatePayload, Status, FRAME_LEN};
+use tlsmc_wire::{encode, next_seq, Frame, Kind, Payload, RunGate, StatePayload, Status, FRAME_LEN};
 
 use crate::clock::{now_ns, wait_until};
-use crate::counters::{classify, DropCounters, Dropped, IoErrors, MAX_SEQ_JUMP};
+use crate::counters::{classify, DropCounters, IoErrors};
 use crate::rtsys::stopped;
 use crate::stats::Histogram;
 use crate::transport::{receive, Received, Transport};
@@ -158,6 +158,10 @@ pub struct TargetReport {
     pub commands_lost: u64,
     /// Sequence number of the last accepted command.
     pub last_command_seq: Option<u32>,
+    /// The run whose commands the target follows (docs/protocol.md), if any.
+    pub run_id: Option<u32>,
+    /// Runs the target has followed, one after the other.
+    pub runs: u64,
     pub drops: DropCounters,
     pub watchdog_trips: u64,
     /// Longest time from the last valid command to torque at zero, over all trips (µs).
@@ -190,6 +194,8 @@ impl TargetReport {
             "commands_applied": self.commands_applied,
             "commands_lost": self.commands_lost,
             "last_command_seq": self.last_command_seq,
+            "run_id": self.run_id,
+            "runs": self.runs,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
             "zero_torque_after_us_max": self.zero_torque_after_us_max,
@@ -236,6 +242,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         commands_applied: 0,
         commands_lost: 0,
         last_command_seq: None,
+        run_id: None,
+        runs: 0,
         drops: DropCounters::default(),
         watchdog_trips: 0,
         zero_torque_after_us_max: None,
@@ -261,6 +269,11 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
     let mut ramp_step = 0.0f64;
     let mut zero_noted = true;
     let mut last_cmd_seq: u32 = 0;
+    // Which run's commands are followed, and their sequence (one run at a time; a new one only
+    // once no run is in control).
+    let mut gate = RunGate::default();
+    // The current run sent its last command (`end`): a new run may start without the watchdog.
+    let mut released = false;
     let mut last_cmd_at: u64 = 0;
     let mut any_cmd = false;
     let mut dropped_since_state = false;
@@ -293,20 +306,14 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 Some((a, _)) if now < a => Some(a.min(spin_from)),
                 _ => Some(spin_from),
             };
-            let (frame, at_ns) = match receive(link, wait, spin_from.max(now)) {
-                Received::Event(ev) => match classify(ev, Kind::Command, 1) {
-                    // Only a newer command counts (wrapping comparison of seq).
-                    Ok((f, _)) if any_cmd && seq_delta(f.seq, last_cmd_seq) <= 0 => {
-                        rep.drops.note(Dropped::Stale);
-                        dropped_since_state = true;
-                        continue;
-                    }
-                    // A jump no loss burst explains: taken, it would lock out the real loop's commands.
-                    Ok((f, _)) if any_cmd && seq_delta(f.seq, last_cmd_seq) > MAX_SEQ_JUMP => {
-                        rep.drops.note(Dropped::SeqJump);
-                        dropped_since_state = true;
-                        continue;
-                    }
+            let (frame, at_ns, admitted) = match receive(link, wait, spin_from.max(now)) {
+                // Only a newer command of the run in control counts (stale, wild jumps, ended
+                // runs and a second controller refused); a new run once none is in control.
+                Received::Event(ev) => match classify(ev, Kind::Command, 1).and_then(|(f, at)| {
+                    gate.admit(f.run, f.seq, !any_cmd || tripped || released)
+                        .map(|a| (f, at, a))
+                        .map_err(Into::into)
+                }) {
                     Ok(accepted) => accepted,
                     Err(why) => {
                         rep.drops.note(why);
@@ -343,8 +350,12 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 at_ns,
                 timeout_ns,
             });
-            if any_cmd {
-                rep.commands_lost += seq_delta(frame.seq, last_cmd_seq).unsigned_abs() - 1;
+            rep.commands_lost += u64::from(admitted.lost);
+            released = c.end;
+            if admitted.new_run {
+                // A new run starts as any command after a trip does: applied from its arrival.
+                rep.runs = gate.runs();
+                rep.run_id = gate.run();
             }
             rep.last_command_seq = Some(frame.seq);
             any_cmd = true;
@@ -445,6 +456,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 0
             },
             timestamp_us: now / 1000,
+            // The run whose commands are applied now: none once tripped or ended.
+            run: if tripped || released { 0 } else { gate.run().unwrap_or(0) },
             joints: 1,
             payload: Payload::State(p),
         };

@@ -307,10 +307,12 @@ mod tests {
             ack: 0,
             ack_delay_us: 0,
             timestamp_us: 1,
+            run: 1,
             joints: 1,
             payload: Payload::Command(CommandPayload {
                 tau: [1.5, 0.0, 0.0, 0.0, 0.0, 0.0],
                 watchdog_us: 0,
+                end: false,
             }),
         };
         encode(&f, &mut b).unwrap();

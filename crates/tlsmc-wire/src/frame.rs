@@ -7,11 +7,11 @@ use crate::crc::crc32;
 /// First four bytes of every frame.
 pub const MAGIC: [u8; 4] = *b"TLSM";
 /// Protocol version this crate speaks.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// Joints a frame can carry (a 6-DOF arm).
 pub const MAX_JOINTS: usize = 6;
 /// Bytes before the payload.
-pub const HEADER_LEN: usize = 28;
+pub const HEADER_LEN: usize = 32;
 /// Payload bytes: three `f64` per joint slot.
 pub const PAYLOAD_LEN: usize = 3 * 8 * MAX_JOINTS;
 /// Offset of the CRC, which covers every byte before it.
@@ -27,6 +27,7 @@ const OFF_SEQ: usize = 8;
 const OFF_ACK: usize = 12;
 const OFF_ACK_DELAY: usize = 16;
 const OFF_TIMESTAMP: usize = 20;
+const OFF_RUN: usize = 28;
 const OFF_A: usize = HEADER_LEN;
 const OFF_B: usize = HEADER_LEN + 8 * MAX_JOINTS;
 const OFF_C: usize = HEADER_LEN + 16 * MAX_JOINTS;
@@ -108,6 +109,10 @@ pub struct StatePayload {
     pub status: Status,
 }
 
+/// Flag bit of a command: the last command of its run (the target applies it and is then free
+/// for a new run at once, without waiting for its watchdog).
+pub const COMMAND_END: u8 = 0x01;
+
 /// What a controller sends every period.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CommandPayload {
@@ -115,6 +120,8 @@ pub struct CommandPayload {
     pub tau: [f64; MAX_JOINTS],
     /// How long the target may hold this command without a newer valid one (µs); 0: the target's default.
     pub watchdog_us: u32,
+    /// The run ends with this command ([`COMMAND_END`] in `flags`).
+    pub end: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,6 +151,9 @@ pub struct Frame {
     pub ack_delay_us: u32,
     /// The sender's monotonic clock when it sent this frame (µs).
     pub timestamp_us: u64,
+    /// Which run the frame belongs to. Command: the controller's run id, drawn at random when its
+    /// run starts (never 0). State: the run whose commands the target follows (0: none yet).
+    pub run: u32,
     /// Joints in use, `1..=MAX_JOINTS`.
     pub joints: u8,
     pub payload: Payload,
@@ -182,7 +192,7 @@ pub enum DecodeError {
     Kind { found: u8 },
     /// A joint count outside `1..=MAX_JOINTS`.
     Joints { found: u8 },
-    /// A flag bit this version does not define (any bit at all in a command).
+    /// A flag bit this version does not define (in a command, any but [`COMMAND_END`]).
     Flags { found: u8 },
     /// A used joint's value is NaN or infinite.
     NonFinite { field: Field, joint: u8 },
@@ -284,6 +294,7 @@ pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) -> Result<(), EncodeErro
     put_u32(out, OFF_ACK, frame.ack);
     put_u32(out, OFF_ACK_DELAY, frame.ack_delay_us);
     out[OFF_TIMESTAMP..OFF_TIMESTAMP + 8].copy_from_slice(&frame.timestamp_us.to_le_bytes());
+    put_u32(out, OFF_RUN, frame.run);
     match &frame.payload {
         Payload::State(s) => {
             check_finite(Field::Theta, &s.theta, n)?;
@@ -296,6 +307,7 @@ pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) -> Result<(), EncodeErro
         }
         Payload::Command(c) => {
             check_finite(Field::Tau, &c.tau, n)?;
+            out[OFF_FLAGS] = if c.end { COMMAND_END } else { 0 };
             put_joints(out, OFF_A, &c.tau, n);
             put_u32(out, OFF_WATCHDOG, c.watchdog_us);
         }
@@ -363,13 +375,17 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
             })
         }
         Kind::Command => {
-            if flags != 0 {
+            if flags & !COMMAND_END != 0 {
                 return Err(DecodeError::Flags { found: flags });
             }
             let tau = get_joints(b, OFF_A, n, Field::Tau)?;
             let watchdog_us = get_u32(b, OFF_WATCHDOG);
             zeros(b, OFF_WATCHDOG + 4, CRC_OFFSET)?;
-            Payload::Command(CommandPayload { tau, watchdog_us })
+            Payload::Command(CommandPayload {
+                tau,
+                watchdog_us,
+                end: flags == COMMAND_END,
+            })
         }
     };
     Ok(Frame {
@@ -377,6 +393,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
         ack: get_u32(b, OFF_ACK),
         ack_delay_us: get_u32(b, OFF_ACK_DELAY),
         timestamp_us: get_u64(b, OFF_TIMESTAMP),
+        run: get_u32(b, OFF_RUN),
         joints,
         payload,
     })
@@ -398,6 +415,7 @@ mod tests {
             ack: 6,
             ack_delay_us: 120,
             timestamp_us: 1_234_567_890_123,
+            run: 0xA1B2_C3D4,
             joints: 1,
             payload: Payload::State(StatePayload {
                 theta: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -414,10 +432,12 @@ mod tests {
             ack: 0,
             ack_delay_us: 0,
             timestamp_us: 5,
+            run: 9,
             joints: 6,
             payload: Payload::Command(CommandPayload {
                 tau: [1.0, -2.0, 3.0, -4.0, 5.0, -6.0],
                 watchdog_us: 3000,
+                end: false,
             }),
         }
     }
@@ -430,23 +450,25 @@ mod tests {
 
     #[test]
     fn layout_is_the_documented_one() {
-        assert_eq!(FRAME_LEN, 176);
+        assert_eq!(FRAME_LEN, 180);
         let b = bytes(&state());
         assert_eq!(&b[..4], b"TLSM");
-        assert_eq!(b[4..8], [1, 1, 1, 0x02]);
+        assert_eq!(b[4..8], [2, 1, 1, 0x02]);
         assert_eq!(b[8..12], 7u32.to_le_bytes());
         assert_eq!(b[12..16], 6u32.to_le_bytes());
         assert_eq!(b[16..20], 120u32.to_le_bytes());
         assert_eq!(b[20..28], 1_234_567_890_123u64.to_le_bytes());
-        assert_eq!(b[28..36], 0.5f64.to_le_bytes());
-        assert_eq!(b[76..84], (-1.25f64).to_le_bytes());
-        assert_eq!(b[124..132], 3.0f64.to_le_bytes());
-        assert_eq!(b[172..176], crc32(&b[..172]).to_le_bytes());
+        assert_eq!(b[28..32], 0xA1B2_C3D4u32.to_le_bytes());
+        assert_eq!(b[32..40], 0.5f64.to_le_bytes());
+        assert_eq!(b[80..88], (-1.25f64).to_le_bytes());
+        assert_eq!(b[128..136], 3.0f64.to_le_bytes());
+        assert_eq!(b[176..180], crc32(&b[..176]).to_le_bytes());
         let c = bytes(&command());
         assert_eq!(c[5], 2);
-        assert_eq!(c[68..76], (-6.0f64).to_le_bytes());
-        assert_eq!(c[76..80], 3000u32.to_le_bytes());
-        assert!(c[80..172].iter().all(|&x| x == 0));
+        assert_eq!(c[28..32], 9u32.to_le_bytes());
+        assert_eq!(c[72..80], (-6.0f64).to_le_bytes());
+        assert_eq!(c[80..84], 3000u32.to_le_bytes());
+        assert!(c[84..176].iter().all(|&x| x == 0));
     }
 
     #[test]
@@ -459,11 +481,11 @@ mod tests {
     #[test]
     fn each_fault_has_its_own_error() {
         let good = bytes(&state());
-        assert_eq!(decode(&good[..175]), Err(DecodeError::Length { len: 175 }));
+        assert_eq!(decode(&good[..179]), Err(DecodeError::Length { len: 179 }));
         assert_eq!(decode(&[]), Err(DecodeError::Length { len: 0 }));
         let mut long = [0u8; FRAME_LEN + 1];
         long[..FRAME_LEN].copy_from_slice(&good);
-        assert_eq!(decode(&long), Err(DecodeError::Length { len: 177 }));
+        assert_eq!(decode(&long), Err(DecodeError::Length { len: 181 }));
 
         let mut b = good;
         b[0] = b'X';
@@ -473,7 +495,7 @@ mod tests {
         b[30] ^= 0x40;
         assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
         let mut b = good;
-        b[175] ^= 1;
+        b[179] ^= 1;
         assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
 
         let edit = |at: usize, v: u8| {
@@ -482,16 +504,17 @@ mod tests {
             reseal(&mut b);
             decode(&b)
         };
-        assert_eq!(edit(4, 2), Err(DecodeError::Version { found: 2 }));
+        assert_eq!(edit(4, 1), Err(DecodeError::Version { found: 1 }));
+        assert_eq!(edit(4, 3), Err(DecodeError::Version { found: 3 }));
         assert_eq!(edit(5, 3), Err(DecodeError::Kind { found: 3 }));
         assert_eq!(edit(5, 0), Err(DecodeError::Kind { found: 0 }));
         assert_eq!(edit(6, 0), Err(DecodeError::Joints { found: 0 }));
         assert_eq!(edit(6, 7), Err(DecodeError::Joints { found: 7 }));
         assert_eq!(edit(7, 0x10), Err(DecodeError::Flags { found: 0x10 }));
-        assert_eq!(edit(36, 1), Err(DecodeError::Padding { offset: 36 }));
+        assert_eq!(edit(40, 1), Err(DecodeError::Padding { offset: 40 }));
 
         let mut b = good;
-        b[28..36].copy_from_slice(&f64::NAN.to_le_bytes());
+        b[32..40].copy_from_slice(&f64::NAN.to_le_bytes());
         reseal(&mut b);
         assert_eq!(
             decode(&b),
@@ -501,7 +524,7 @@ mod tests {
             })
         );
         let mut b = good;
-        b[124..132].copy_from_slice(&f64::NEG_INFINITY.to_le_bytes());
+        b[128..136].copy_from_slice(&f64::NEG_INFINITY.to_le_bytes());
         reseal(&mut b);
         assert_eq!(
             decode(&b),
@@ -513,13 +536,24 @@ mod tests {
 
         let c = bytes(&command());
         let mut b = c;
-        b[7] = 1;
+        b[7] = 2;
         reseal(&mut b);
-        assert_eq!(decode(&b), Err(DecodeError::Flags { found: 1 }));
+        assert_eq!(decode(&b), Err(DecodeError::Flags { found: 2 }));
+        // The end-of-run bit is a command's only flag.
         let mut b = c;
-        b[171] = 9;
+        b[7] = COMMAND_END;
         reseal(&mut b);
-        assert_eq!(decode(&b), Err(DecodeError::Padding { offset: 171 }));
+        assert!(matches!(
+            decode(&b),
+            Ok(Frame {
+                payload: Payload::Command(CommandPayload { end: true, .. }),
+                ..
+            })
+        ));
+        let mut b = c;
+        b[175] = 9;
+        reseal(&mut b);
+        assert_eq!(decode(&b), Err(DecodeError::Padding { offset: 175 }));
     }
 
     #[test]
@@ -555,7 +589,7 @@ mod tests {
     fn errors_read_well() {
         extern crate std;
         use std::string::ToString;
-        assert_eq!(DecodeError::Length { len: 3 }.to_string(), "frame is 3 bytes, must be exactly 176");
+        assert_eq!(DecodeError::Length { len: 3 }.to_string(), "frame is 3 bytes, must be exactly 180");
         assert_eq!(
             DecodeError::NonFinite {
                 field: Field::ThetaDot,
@@ -566,7 +600,7 @@ mod tests {
         );
         assert_eq!(
             DecodeError::Version { found: 9 }.to_string(),
-            "protocol version 9, this side speaks 1"
+            "protocol version 9, this side speaks 2"
         );
     }
 }

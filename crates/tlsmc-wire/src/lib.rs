@@ -2,7 +2,8 @@
 //!
 //! A frame is [`FRAME_LEN`] bytes, little-endian, CRC-32 protected; its layout and the meaning of
 //! each field are in `docs/protocol.md`. [`encode`] writes one, [`decode`] reads one and never
-//! panics, [`StreamDecoder`] finds frames in a byte stream. `no_std`, no allocation, no dependencies.
+//! panics, [`StreamDecoder`] finds frames in a byte stream, [`SeqGate`] and [`RunGate`] are the
+//! one rule for which frames of which run a receiver takes. `no_std`, no allocation, no dependencies.
 #![no_std]
 
 mod crc;
@@ -12,8 +13,8 @@ mod stream;
 
 pub use crc::crc32;
 pub use frame::{
-    decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, CRC_OFFSET,
-    FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, VERSION,
+    decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, COMMAND_END,
+    CRC_OFFSET, FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, VERSION,
 };
-pub use seq::{next_seq, seq_delta};
+pub use seq::{next_seq, seq_delta, Admitted, Refused, RunGate, SeqGate, MAX_SEQ_JUMP, RETIRED_RUNS};
 pub use stream::StreamDecoder;

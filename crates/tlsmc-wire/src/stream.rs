@@ -103,10 +103,12 @@ mod tests {
             ack: seq.wrapping_sub(1),
             ack_delay_us: 0,
             timestamp_us: u64::from(seq) * 1000,
+            run: 1,
             joints: 1,
             payload: Payload::Command(CommandPayload {
                 tau: [f64::from(seq), 0.0, 0.0, 0.0, 0.0, 0.0],
                 watchdog_us: 3000,
+                end: false,
             }),
         };
         let mut b = [0; FRAME_LEN];

@@ -1,5 +1,6 @@
-//! The fuzz seed frames were written by a separate Python script from docs/protocol.md's layout
-//! and zlib's CRC-32: decoding them checks the codec against an independent implementation.
+//! The fuzz seed frames were written by a separate Python script (fuzz/seeds.py) from
+//! docs/protocol.md's layout and zlib's CRC-32: decoding them checks the codec against an
+//! independent implementation.
 
 use std::path::PathBuf;
 
@@ -17,15 +18,15 @@ fn python_built_frames_decode_to_what_was_written() {
     let b = seed("state_1joint");
     let f = decode(&b).unwrap();
     assert_eq!(
-        (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.joints),
-        (7, 6, 120, 1_234_567_890_123, 1)
+        (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.run, f.joints),
+        (7, 6, 120, 1_234_567_890_123, 0xA1B2_C3D4, 1)
     );
     let Payload::State(s) = f.payload else { panic!("not a state") };
     assert_eq!((s.theta[0], s.theta_dot[0], s.tau[0]), (0.5, -1.25, 3.0));
     assert_eq!(s.status, Status::TORQUE_LIMITED);
 
     let f = decode(&seed("command_6joint")).unwrap();
-    assert_eq!((f.seq, f.timestamp_us, f.joints), (u32::MAX, 1 << 63, 6));
+    assert_eq!((f.seq, f.timestamp_us, f.run, f.joints), (u32::MAX, 1 << 63, u32::MAX, 6));
     let Payload::Command(c) = f.payload else { panic!("not a command") };
     assert_eq!(c.tau, [30.0, -30.0, 1e-9, -1e9, 0.0, 7.0]);
     assert_eq!(c.watchdog_us, 0);

@@ -34,8 +34,9 @@ fn frame() -> impl Strategy<Value = Frame> {
         any::<u32>(),
         any::<u64>(),
         any::<bool>(),
+        any::<u32>(),
     )
-        .prop_flat_map(|(n, seq, ack, ack_delay_us, timestamp_us, is_state)| {
+        .prop_flat_map(|(n, seq, ack, ack_delay_us, timestamp_us, is_state, run)| {
             let payload = if is_state {
                 (joints_vec(n), joints_vec(n), joints_vec(n), 0u8..=Status::ALL.bits())
                     .prop_map(|(theta, theta_dot, tau, bits)| {
@@ -48,8 +49,8 @@ fn frame() -> impl Strategy<Value = Frame> {
                     })
                     .boxed()
             } else {
-                (joints_vec(n), any::<u32>())
-                    .prop_map(|(tau, watchdog_us)| Payload::Command(CommandPayload { tau, watchdog_us }))
+                (joints_vec(n), any::<u32>(), any::<bool>())
+                    .prop_map(|(tau, watchdog_us, end)| Payload::Command(CommandPayload { tau, watchdog_us, end }))
                     .boxed()
             };
             payload.prop_map(move |payload| Frame {
@@ -57,6 +58,7 @@ fn frame() -> impl Strategy<Value = Frame> {
                 ack,
                 ack_delay_us,
                 timestamp_us,
+                run,
                 joints: n as u8,
                 payload,
             })
@@ -141,5 +143,44 @@ proptest! {
             }
         });
         prop_assert!(d.buffered() < FRAME_LEN);
+    }
+}
+
+mod gate_rules;
+
+/// A sequence step as a receiver meets them: mostly small, sometimes reordered or wild.
+fn seq_step() -> impl Strategy<Value = u32> {
+    prop_oneof![
+        4 => 1u32..3,
+        1 => 990u32..1010,
+        1 => Just(0u32),
+        1 => (1u32 << 31) - 2..(1u32 << 31) + 2,
+        1 => any::<u32>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn a_sequence_refuses_stale_frames_and_wild_jumps(start in any::<u32>(), steps in proptest::collection::vec(seq_step(), 1..200)) {
+        let mut g = tlsmc_wire::SeqGate::default();
+        let mut seq = start;
+        for s in steps {
+            seq = seq.wrapping_add(s);
+            gate_rules::seq_step(&mut g, seq);
+        }
+    }
+
+    #[test]
+    fn a_target_follows_one_run_at_a_time(events in proptest::collection::vec((0u32..12, seq_step(), any::<bool>()), 1..300)) {
+        // Few run ids, so old, current and new runs all come back often.
+        let mut g = tlsmc_wire::RunGate::default();
+        let mut seq = [1u32; 12];
+        for (run, step, idle) in events {
+            let r = run as usize;
+            seq[r] = seq[r].wrapping_add(step);
+            gate_rules::run_step(&mut g, run, seq[r], idle);
+        }
     }
 }

@@ -24,7 +24,7 @@ const USAGE: &str = "usage: tlsmc-rt (--udp 127.0.0.1:PORT [--bind 127.0.0.1:POR
 limits: --duration ≤ 86400 s, --stale-periods 1..=100000, --startup-timeout ≤ 3600 s, --watchdog-us 1000..=1000000
 stdout: the JSON report (written to --report first; a closed stdout is not an error)
 exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target,
-       4 the target's watchdog was on for more than 5 % of the steps (our commands not applied)";
+       4 the target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps";
 
 const FLAGS: &[&str] = &[
     "udp",
@@ -125,8 +125,8 @@ fn run() -> Result<ExitCode, Error> {
     Ok(match report.exit_reason {
         ExitReason::Duration | ExitReason::Signal if !report.in_control() => {
             eprintln!(
-                "tlsmc-rt: the target's watchdog was on in {} states of {} steps: it did not apply our commands",
-                report.watchdog_states, report.steps
+                "tlsmc-rt: the target did not follow our run in {} states of {} steps (its watchdog on in {}): it did not apply our commands",
+                report.states_not_ours, report.steps, report.watchdog_states
             );
             ExitCode::from(4)
         }

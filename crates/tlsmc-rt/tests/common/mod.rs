@@ -101,7 +101,7 @@ pub enum Fault {
     DropBurst { at: u64, len: u64 },
     /// Flip one payload byte of frame `at` (its CRC then fails).
     CorruptCrc { at: u64 },
-    /// Set the version byte of frame `at` to 2 and fix the CRC (a well-formed frame of another version).
+    /// Set the version byte of frame `at` to one this side does not speak and fix the CRC (a well-formed frame of another version).
     WrongVersion { at: u64 },
     /// Also send a copy of frame `at` from a stranger's socket (another port).
     Foreign { at: u64 },
@@ -141,7 +141,7 @@ fn apply(faults: &[Fault], n: u64, b: &mut [u8; FRAME_LEN], t: &mut Tally, forei
                 t.corrupted += 1;
             }
             Fault::WrongVersion { at } if at == n => {
-                b[4] = 2;
+                b[4] = tlsmc_wire::VERSION + 1;
                 reseal(b);
                 t.reversioned += 1;
             }
