@@ -93,13 +93,15 @@ def test_consecutive_runs_against_a_target_that_stays_up_are_each_in_control(eng
             rep = json.loads((out / "report.json").read_text())
             assert r.returncode == 0, (r.stderr, rep)
             # A start costs a state or two before our first command arrives.
-            assert rep["in_control"] and rep["states_not_ours"] <= 3, rep
+            assert rep["in_control"], rep
+            assert rep["states_not_ours"] <= 3, rep
             assert (rep["exit_reason"], rep["steps"]) == ("duration", 1500)
             reports.append(rep)
     finally:
         _, tgt, _ = stop(target)
     first, second = (r["run_id"] for r in reports)
-    assert first != second and 0 not in (first, second)
+    assert first != second
+    assert 0 not in (first, second)
     # The target followed both runs, the second from its own seq 1, and refused nothing of either.
     assert (tgt["runs"], tgt["run_id"]) == (2, second), tgt
     d = tgt["dropped"]

@@ -120,7 +120,10 @@ def test_every_decode_error_is_named():
         for data in frames:
             assert reason_of(data) == reason, (reason, data[:8])
     cmd = w.encode_command(seq=1, tau=[1.0])
-    assert reason_of(edit(cmd, 7, b"\x01")) == "flags"
+    assert reason_of(edit(cmd, 7, b"\x02")) == "flags"
+    # The end-of-run bit is a command's one flag.
+    assert w.decode(edit(cmd, 7, b"\x01")).end is True
+    assert w.decode(w.encode_command(seq=2, tau=[0.0], end=True)).to_bytes()[7] == 1
     assert reason_of(edit(cmd, 175, b"\x09")) == "padding"
 
 
@@ -191,7 +194,8 @@ def test_state_round_trip_property(n, data, seq, ack, delay, ts, status, run):
         run=run,
     )
     f = w.decode(b)
-    assert (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.status, f.joints, f.run) == (seq, ack, delay, ts, status, n, run)
+    assert (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.run) == (seq, ack, delay, ts, run)
+    assert (f.status, f.joints) == (status, n)
     assert [f.theta, f.theta_dot, f.tau] == [tuple(v) for v in vecs]
     assert f.to_bytes() == b
 

@@ -39,7 +39,9 @@ def named():
         "state_no_command": frame(1, 1, 0x04, 1, 0, 0, 1000, 0, [0.0], [0.0], [0.0]),
         "command_1joint": frame(2, 1, 0, 2, 1, 80, 2000, 0x00000001, [12.5], watchdog_us=3000),
         "command_end": frame(2, 1, 0x01, 3001, 3000, 40, 3_000_000, 0x5EED, [0.0], watchdog_us=3000),
-        "command_6joint": frame(2, 6, 0, 0xFFFFFFFF, 0, 0, 1 << 63, 0xFFFFFFFF, [30.0, -30.0, 1e-9, -1e9, 0.0, 7.0], watchdog_us=0),
+        "command_6joint": frame(
+            2, 6, 0, 0xFFFFFFFF, 0, 0, 1 << 63, 0xFFFFFFFF, [30.0, -30.0, 1e-9, -1e9, 0.0, 7.0], watchdog_us=0
+        ),
     }
 
 
@@ -71,14 +73,17 @@ def main():
     s1, c1 = seeds["state_1joint"], seeds["command_1joint"]
     (CORPUS / "decode" / "torn_then_whole").write_bytes(s1[:100] + s1)
     (CORPUS / "decode" / "two_frames_with_noise").write_bytes(b"\x00TL\xff" + s1 + b"TLS" + c1)
+
     # The gate fuzzer's events (6 bytes: run | idle << 4, big step bit, u32 step): a run in
     # control, a second controller refused, the first ending, the second taking over, late
     # frames of the first, wild jumps and reorders.
-    ev = lambda run, idle, step, big=False: bytes([run | (0x10 if idle else 0), 0x80 if big else 0]) + struct.pack("<I", step)  # noqa: E731
+    def ev(run, idle, step, big=False):
+        return bytes([run | (0x10 if idle else 0), 0x80 if big else 0]) + struct.pack("<I", step)
+
     gate = {
         "one_run": b"".join(ev(1, k == 0, 1) for k in range(20)),
-        "takeover": ev(1, True, 5) + ev(1, False, 1) + ev(2, False, 1) + ev(2, True, 1) + ev(1, True, 1) + ev(2, False, 1),
-        "jumps": ev(3, True, 1) + ev(3, False, 1001, True) + ev(3, False, 1000, True) + ev(3, False, 0x7FFFFFFF, True),
+        "takeover": b"".join(ev(*e) for e in [(1, True, 5), (1, False, 1), (2, False, 1), (2, True, 1), (1, True, 1)]),
+        "jumps": ev(3, True, 1) + ev(3, False, 1001, True) + ev(3, False, 1000, True) + ev(3, False, 2**31 - 1, True),
         "reorder": ev(4, True, 10) + ev(4, False, 0) + ev(4, False, 0xFFFFFFFF, True) + ev(4, False, 2),
         "many_runs": b"".join(ev(k % 16, True, 1) for k in range(40)),
     }
