@@ -1,6 +1,7 @@
 """Property tests from Python (issue 5), mirroring crates/tlsmc-core/tests/properties.rs: over
-sequences of finite measurements and references in a wide plausible range (±10 rad, ±100 rad/s,
-±10³ rad/s²) every controller's torque is finite and within its limit and every adapted gain is
+sequences of finite measurements and references in a wide plausible range (±10 rad with a tracking
+error within ±1 rad, ±100 rad/s, ±10³ rad/s²; a larger held error can make law (16) run away,
+docs/safety.md) every controller's torque is finite and within its limit and every adapted gain is
 finite; with gain bounds set, the proposed controller's gains stay inside them."""
 
 from __future__ import annotations
@@ -26,7 +27,14 @@ def sample(p: float = 10.0, v: float = 100.0, a: float = 1e3) -> st.SearchStrate
     return st.tuples(row(pos), row(vel), row(pos), row(vel), row(acc)).map(np.array)
 
 
-sequences = st.lists(sample(), min_size=1, max_size=40)
+def within_1_rad(v: np.ndarray) -> np.ndarray:
+    """The measured position moved to within ±1 rad of the reference (θ ± 20 rad apart become ± 1)."""
+    v = v.copy()
+    v[0] = v[2] + (v[0] - v[2]) / 20.0
+    return v
+
+
+sequences = st.lists(sample().map(within_1_rad), min_size=1, max_size=40)
 
 
 @settings(max_examples=60, deadline=None)

@@ -2,8 +2,10 @@
 //! controller's torque is finite and inside its limit, every adapted gain is finite, and with
 //! gain bounds set the gains stay inside them.
 //!
-//! "Wide" has two tiers. Up to ±10 rad of position, ±100 rad/s and ±10³ rad/s² every step of
-//! the paper's laws succeeds. Far beyond (±10³ rad, ±10⁴ rad/s) the paper's unbounded sliding-gain
+//! "Wide" has two tiers. Up to ±10 rad of position, a tracking error up to ±1 rad, ±100 rad/s
+//! and ±10³ rad/s², every step of the paper's laws succeeds. (A larger error held for tens of
+//! samples is already enough for law (16) to run away: docs/safety.md gives the measured
+//! threshold; a ±10 rad error drawn here made `k1_var` overflow at step 36.) Far beyond (±10³ rad, ±10⁴ rad/s) the paper's unbounded sliding-gain
 //! law (16) can run away (ǩ0 → −∞ makes K0 = k̄0 + ǩ0² and |s| grow together) until a gain
 //! overflows: then the step is refused with `NonFiniteOutput` and the controller keeps its last
 //! finite state, never a NaN torque. With the gain bounds set, every step succeeds at any range.
@@ -76,7 +78,13 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     #[test]
-    fn torque_is_finite_and_limited_and_gains_finite(seq in sequence(10.0, 100.0, 1e3)) {
+    fn torque_is_finite_and_limited_and_gains_finite(seq in sequence(10.0, 100.0, 1e3).prop_map(|mut seq| {
+        // The tracking error within ±1 rad (below the runaway threshold of law (16)).
+        for (y, r) in &mut seq {
+            y.theta = r.theta + (y.theta - r.theta) / 20.0;
+        }
+        seq
+    })) {
         let set = ControllerSet::<2>::default();
         for kind in ControllerKind::ALL {
             check_run(&mut set.build(kind).unwrap(), &seq)?;
