@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for a bounded time (seconds per target, default 30) against the corpus
-# kept in the repo: the scenario-file reader (fuzz/corpus/) and the wire decoder
-# (crates/tlsmc-wire/fuzz/corpus/). New inputs go to a scratch folder, so a CI run leaves the tree as it was;
+# kept in the repo: the scenario-file reader (fuzz/corpus/), the wire decoder and the sequence and
+# run rules (crates/tlsmc-wire/fuzz/corpus/), and the controller loop's state machine
+# (fuzz/loop, corpus fuzz/corpus/loop_state). New inputs go to a scratch folder, so a CI run leaves the tree as it was;
 # a crash fails the run and leaves its input in the scratch folder (printed by libFuzzer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,3 +23,13 @@ if ! bash crates/tlsmc-wire/fuzz/run.sh "$SECONDS_PER_TARGET" >"$scratch/wire.lo
     exit 1
 fi
 grep -E "^Done [0-9]+ runs|fuzzing done" "$scratch/wire.log"
+
+echo "== fuzz: the loop's state machine (cargo-fuzz), ${SECONDS_PER_TARGET} s"
+mkdir -p "$scratch/loop_state"
+if ! RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir fuzz/loop --sanitizer none loop_state "$scratch/loop_state" \
+    fuzz/corpus/loop_state -- -max_total_time="$SECONDS_PER_TARGET" -max_len=2000 >"$scratch/loop.log" 2>&1; then
+    tail -n 40 "$scratch/loop.log"
+    echo "loop fuzzing failed (full log: $scratch/loop.log)"
+    exit 1
+fi
+grep -E "^Done [0-9]+ runs" "$scratch/loop.log"
