@@ -66,7 +66,9 @@ def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) ->
         finally:
             target.kill()
             target.communicate(timeout=10)
-        assert r.returncode in (0, 3), r.stderr  # 3: stale on a loaded machine; not what is tested here
+        # 3 (stale) or 4 (not in control: its watchdog tripped by stalls) on a loaded machine: not
+        # what is tested here.
+        assert r.returncode in (0, 3, 4), r.stderr
         assert "Traceback" not in r.stderr, r.stderr
         assert "BrokenPipe" not in r.stderr, r.stderr
         assert json.loads((out / "report.json").read_text())["steps"] > 0

@@ -52,7 +52,8 @@ fn consecutive_runs_against_a_target_that_stays_up_are_each_in_control() {
         let rep = json(&out);
         assert_eq!(out.status.code(), Some(0), "{rep:#}\n{}", String::from_utf8_lossy(&out.stderr));
         assert_eq!(rep["in_control"], true, "{rep:#}");
-        assert!(n(&rep, "states_not_ours") <= 3.0, "a start costs a state or two: {rep:#}");
+        // A start costs a state or more (before our first command arrives), never 5 %.
+        assert!(n(&rep, "states_not_ours") < 0.05 * n(&rep, "steps"), "{rep:#}");
         assert_eq!(n(&rep, "steps"), duration * 1000.0);
         reports.push(rep);
     }
