@@ -498,7 +498,9 @@ def test_an_exception_in_the_loop_sends_zero_torque_and_propagates():
         link.close()
     assert gc.isenabled()
     taus = [w.decode(b).tau[0] for b in link.sent]
-    assert len(taus) > 200
+    # 300 states came before the exception; a loaded machine makes the Python loop miss some
+    # deadlines (no command for those periods), so only "well under way" is asked here.
+    assert len(taus) > 100
     assert taus[-3:] == [0.0, 0.0, 0.0]
     assert any(t != 0.0 for t in taus[:-3])
     rep = target.report
