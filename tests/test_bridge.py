@@ -422,7 +422,7 @@ def test_bridge_killed_mid_run_trips_the_target_watchdog_to_zero_torque(spawn, t
     code, tgt, _ = target.finish(signal.SIGTERM)
     assert code == 0
     assert tgt["commands_applied"] > 300, tgt
-    assert tgt["watchdog_trips"] >= 1
+    assert tgt["watchdog_trips_controller_left"] == 1, tgt  # the killed bridge's silence
     assert tgt["final"]["watchdog_tripped"] is True
     assert tgt["final"]["tau"] == 0.0
     # Zero torque within the watchdog (3 periods), its ramp (2 ms) and one period.

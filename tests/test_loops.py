@@ -175,7 +175,9 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     spoiled_cmds = [q for q in up["spoiled"] if q < tgt["last_command_seq"]]
     assert len(spoiled_cmds) >= 150  # about one in ten of ~2250 commands: the faults were injected
     assert tgt["commands_lost"] == len(spoiled_cmds), tgt
-    assert tgt["watchdog_trips"] >= 2, tgt
+    # The burst trips the watchdog mid-run; the loop's leaving is counted apart.
+    assert tgt["watchdog_trips"] >= 1, tgt
+    assert tgt["watchdog_trips_controller_left"] == 1, tgt
     assert tgt["zero_torque_after_us_max"] <= 6000, tgt
     assert tgt["final"]["tau"] == 0.0
 

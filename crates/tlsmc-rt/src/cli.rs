@@ -1,12 +1,196 @@
-//! Command-line plumbing the two binaries share: flag parsing with errors that name the flag, the
-//! transport choice, and writing a JSON report.
+//! Command-line plumbing the two binaries share: the one table of each binary's options (names,
+//! defaults, help; `tlsmc bridge` and `tlsmc target` spell and default them the same, which a
+//! test checks), flag parsing with errors that name the flag, the transport choice, the real-time
+//! mode, and writing a JSON report.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use tlsmc_core::scenario::ControllerKind;
+
 use crate::error::{Error, Result};
+use crate::loop_state::{LoopConfig, MAX_DURATION_S, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S};
+use crate::rtsys::make_realtime;
 use crate::transport::{baud, Serial, Transport, Udp};
+
+/// One command-line option: the single definition its parser, `--help` and the docs follow.
+pub struct Opt {
+    pub name: &'static str,
+    /// What the value looks like (`HOST:PORT`); empty for a switch.
+    pub value: &'static str,
+    /// The default, as typed; empty when there is none.
+    pub default: &'static str,
+    pub help: &'static str,
+}
+
+const fn opt(name: &'static str, value: &'static str, default: &'static str, help: &'static str) -> Opt {
+    Opt {
+        name,
+        value,
+        default,
+        help,
+    }
+}
+
+/// Old spellings still accepted, each with the one that replaces it (listed as deprecated in `--help`).
+pub const DEPRECATED: &[(&str, &str)] = &[("no-rt", "--rt off")];
+
+/// The options of `tlsmc-rt` (and of `tlsmc bridge`, which adds `--engine`).
+pub const LOOP_OPTIONS: &[Opt] = &[
+    opt("udp", "HOST:PORT", "", "the target's UDP address"),
+    opt("bind", "HOST:PORT", "127.0.0.1:0", "local UDP address"),
+    opt("serial", "PATH", "", "a serial device instead of UDP"),
+    opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "controller",
+        "NAME",
+        "proposed",
+        "proposed, rltde, mltde or pppd (experiment's joint-1 parameters)",
+    ),
+    opt(
+        "duration",
+        "S",
+        "10",
+        "run length in target samples (s; at most 86400, 3600 from Python)",
+    ),
+    opt(
+        "window",
+        "START,END",
+        "5,8",
+        "window of the MA/RMS tracking error (s); a run shorter than END is warned about",
+    ),
+    opt("phase-us", "US", "150", "deadline after a state's expected arrival (µs, 0..=900)"),
+    opt(
+        "spin-us",
+        "US",
+        "400",
+        "spin instead of sleeping this long before each deadline (µs, 0..=1000)",
+    ),
+    opt(
+        "stale-periods",
+        "N",
+        "10",
+        "periods without a state: the target is stale, zero torque and stop (1..=100000)",
+    ),
+    opt(
+        "watchdog-us",
+        "US",
+        "3000",
+        "watchdog timeout asked of the target with every command (µs, 1000..=1000000)",
+    ),
+    opt(
+        "startup-timeout",
+        "S",
+        "5",
+        "wait this long for the target's first state (s, at most 3600)",
+    ),
+    opt(RT_OPTION.name, RT_OPTION.value, RT_OPTION.default, RT_OPTION.help),
+    opt(
+        PRIORITY_OPTION.name,
+        PRIORITY_OPTION.value,
+        PRIORITY_OPTION.default,
+        PRIORITY_OPTION.help,
+    ),
+    opt("out", "DIR", "", "write DIR/report.json and DIR/samples.csv"),
+    opt("report", "PATH", "", "write the JSON report to PATH"),
+    opt("log", "PATH", "", "write every step to PATH as CSV (columns: docs/bridge.md)"),
+    opt(
+        "mcap",
+        "PATH",
+        "",
+        "write every step to PATH as MCAP, one channel per signal family (PlotJuggler, Foxglove)",
+    ),
+    opt("help", "", "", "print this help"),
+];
+
+/// The options of `tlsmc-target` (and of `tlsmc target`).
+pub const TARGET_OPTIONS: &[Opt] = &[
+    opt("udp", "HOST:PORT", "", "address to bind"),
+    opt("peer", "HOST:PORT", "", "with --udp: the only address commands are accepted from"),
+    opt(
+        "serial",
+        "PATH",
+        "",
+        "a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
+    ),
+    opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "duration",
+        "S",
+        "",
+        "stop after S seconds (at most 604800; default: run until stopped)",
+    ),
+    opt(
+        "watchdog-periods",
+        "N",
+        "3",
+        "no valid command for N periods ramps torque to zero (1..=1000; a command may ask for another timeout, at most 1 s)",
+    ),
+    opt(
+        "ramp-ms",
+        "MS",
+        "2",
+        "watchdog ramp to zero torque (ms, 0..=100): zero at most 1.1 s after the last command",
+    ),
+    opt(
+        "spin-us",
+        "US",
+        "50",
+        "while a controller is sending, spin this long before each tick (µs, 0..=1000); idle, sleep",
+    ),
+    opt(
+        "cmd-spin-us",
+        "US",
+        "100",
+        "while a controller is sending, also spin ± this long around when its commands arrive (µs, 0..=500; 0: off)",
+    ),
+    opt("json", "PATH", "", "also write the counters to PATH"),
+    opt(RT_OPTION.name, RT_OPTION.value, RT_OPTION.default, RT_OPTION.help),
+    opt(
+        PRIORITY_OPTION.name,
+        PRIORITY_OPTION.value,
+        PRIORITY_OPTION.default,
+        PRIORITY_OPTION.help,
+    ),
+    opt("help", "", "", "print this help"),
+];
+
+const RT_OPTION: Opt = opt(
+    "rt",
+    "MODE",
+    "auto",
+    "real-time privileges: auto (ask for SCHED_FIFO at --priority, locked memory and 1 ns timer slack; \
+     warn for each refused) or off; what was granted is in the report",
+);
+const PRIORITY_OPTION: Opt = opt("priority", "N", "80", "SCHED_FIFO priority with --rt auto (1..=99)");
+
+/// `--help`: `synopsis`, one line per option with its default, the deprecated spellings, `footer`.
+pub fn usage(synopsis: &str, opts: &[Opt], footer: &str) -> String {
+    use std::fmt::Write;
+    let mut s = format!("{synopsis}\n\noptions:\n");
+    let col = |name: &str, value: &str| {
+        if value.is_empty() {
+            format!("--{name}")
+        } else {
+            format!("--{name} {value}")
+        }
+    };
+    let width = opts.iter().map(|o| col(o.name, o.value).len()).max().unwrap_or(0) + 2;
+    for o in opts {
+        let default = if o.default.is_empty() {
+            String::new()
+        } else {
+            format!(" (default: {})", o.default)
+        };
+        let _ = writeln!(s, "  {:width$}{}{default}", col(o.name, o.value), o.help);
+    }
+    s += "deprecated:\n";
+    for (old, new) in DEPRECATED {
+        let _ = writeln!(s, "  {:width$}same as {new}", col(old, ""));
+    }
+    s + footer
+}
 
 /// Parsed flags: `--name value` pairs and bare `--name` switches, in order.
 pub struct Args {
@@ -42,8 +226,26 @@ impl Args {
         Ok(Self { items })
     }
 
-    /// Rejects any flag not in `known`.
+    /// Splits `argv` for the options `opts` (and [`DEPRECATED`] ones) and rejects any other flag.
+    pub fn parse_for(argv: impl IntoIterator<Item = String>, opts: &[Opt]) -> Result<Self> {
+        let mut switches: Vec<&str> = opts.iter().filter(|o| o.value.is_empty()).map(|o| o.name).collect();
+        switches.extend(DEPRECATED.iter().map(|(old, _)| *old));
+        let a = Self::parse(argv, &switches)?;
+        if !a.has("help") {
+            let known: Vec<&str> = opts.iter().map(|o| o.name).collect();
+            a.only(&known)?;
+        }
+        Ok(a)
+    }
+
+    /// Rejects any flag not in `known` (or [`DEPRECATED`]).
     pub fn only(&self, known: &[&str]) -> Result<()> {
+        if let Some((n, _)) = self.items.iter().find(|(n, _)| DEPRECATED.iter().any(|(old, _)| old == n)) {
+            let new = DEPRECATED.iter().find(|(old, _)| old == n).map_or("", |(_, new)| *new);
+            eprintln!("warning: --{n} is deprecated: use {new}");
+        }
+        let known: Vec<&str> = known.iter().copied().chain(DEPRECATED.iter().map(|(old, _)| *old)).collect();
+        let known = known.as_slice();
         match self.items.iter().find(|(n, _)| !known.contains(&n.as_str())) {
             Some((n, _)) => Err(Error::usage(
                 format!("--{n}"),
@@ -74,6 +276,122 @@ impl Args {
             },
         }
     }
+}
+
+/// The loop's configuration from its flags (each absent one at [`LOOP_OPTIONS`]' default, which is
+/// [`LoopConfig::default`]'s: a test checks it).
+pub fn loop_config(args: &Args) -> Result<LoopConfig> {
+    let mut cfg = LoopConfig::default();
+    if let Some(name) = args.str("controller") {
+        cfg.kind = ControllerKind::parse(name)
+            .ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
+    }
+    if let Some(d) = args.get::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
+        d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
+    })? {
+        cfg.duration = d;
+    }
+    if let Some(w) = args.str("window") {
+        cfg.window = parse_window(w).ok_or_else(|| Error::config("--window", w, WINDOW_RULE))?;
+    }
+    let us =
+        |name: &str, lo: u64, hi: u64| args.get::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
+    if let Some(v) = us("phase-us", 0, 900)? {
+        cfg.phase_ns = v * 1000;
+    }
+    if let Some(v) = us("spin-us", 0, 1000)? {
+        cfg.spin_ns = v * 1000;
+    }
+    if let Some(v) = args.get::<u32>("watchdog-us", "must be an integer in 1000..=1000000 µs", |v| {
+        (1000..=1_000_000).contains(v)
+    })? {
+        cfg.watchdog_us = v;
+    }
+    let stale_rule = format!("must be an integer in 1..={MAX_STALE_PERIODS}");
+    if let Some(v) = args.get::<u32>("stale-periods", &stale_rule, |v| (1..=MAX_STALE_PERIODS).contains(v))? {
+        cfg.stale_periods = v;
+    }
+    let startup_rule = format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]");
+    if let Some(s) = args.get::<f64>("startup-timeout", &startup_rule, |s| {
+        s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
+    })? {
+        cfg.startup_timeout_ns = (s * 1e9).round() as u64;
+    }
+    Ok(cfg)
+}
+
+/// The rule of `--window`.
+pub const WINDOW_RULE: &str = "must be START,END: two times in seconds, 0 ≤ START ≤ END";
+
+/// `START,END` (s) as `(START, END)`, if two finite times with 0 ≤ START ≤ END.
+pub fn parse_window(text: &str) -> Option<(f64, f64)> {
+    let (a, b) = text.split_once(',')?;
+    let (a, b): (f64, f64) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
+    (a.is_finite() && b.is_finite() && 0.0 <= a && a <= b).then_some((a, b))
+}
+
+/// Whether to ask the OS for real-time privileges (`--rt`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RtMode {
+    /// Ask for each; a refusal is a warning (the run goes on, with more jitter).
+    Auto,
+    /// Ask for nothing.
+    Off,
+}
+
+impl RtMode {
+    /// `--rt` (default `auto`; the deprecated `--no-rt` is `off`).
+    pub fn from_args(args: &Args) -> Result<Self> {
+        match (args.str("rt"), args.has("no-rt")) {
+            (Some("off") | None, true) | (Some("off"), false) => Ok(Self::Off),
+            (Some("auto") | None, false) => Ok(Self::Auto),
+            (Some(m), _) => Err(Error::config("--rt", m, "must be auto or off (--no-rt is --rt off)")),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Off => "off",
+        }
+    }
+
+    /// Applies the mode to the calling thread and says so on stderr (as `who`); returns the
+    /// report's `realtime` entry: what was asked for and what the OS granted.
+    pub fn apply(self, priority: i32, who: &str) -> serde_json::Value {
+        let granted = match self {
+            Self::Off => {
+                eprintln!("{who}: real time off (--rt off): normal priority, memory not locked");
+                serde_json::Value::Null
+            }
+            Self::Auto => {
+                let st = make_realtime(priority, who);
+                let j = st.to_json();
+                if st.mlockall.is_ok() && st.sched_fifo.is_ok() {
+                    eprintln!("{who}: real time (--rt auto): SCHED_FIFO priority {priority}, memory locked");
+                }
+                j
+            }
+        };
+        rt_report(self.name(), priority, granted)
+    }
+}
+
+/// The report's `realtime` entry: the mode asked for (`requested`), the priority, and what the
+/// OS granted (`mlockall`, `sched_fifo`, `timerslack_1ns`; absent with `off`).
+pub fn rt_report(mode: &str, priority: i32, granted: serde_json::Value) -> serde_json::Value {
+    let mut j = serde_json::json!({ "requested": mode, "priority": priority });
+    if let (Some(m), serde_json::Value::Object(g)) = (j.as_object_mut(), granted) {
+        m.extend(g);
+    }
+    j
+}
+
+/// `--priority` (default 80).
+pub fn priority(args: &Args) -> Result<i32> {
+    Ok(args
+        .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
+        .unwrap_or(80))
 }
 
 /// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
@@ -179,6 +497,50 @@ mod tests {
 
     fn msg<T>(r: Result<T>) -> String {
         r.err().unwrap().to_string()
+    }
+
+    #[test]
+    fn the_help_tables_defaults_are_the_configs() {
+        // Every default `--help` shows, given explicitly, changes nothing.
+        let mut argv = Vec::new();
+        for o in LOOP_OPTIONS.iter().filter(|o| !o.default.is_empty() && !o.value.is_empty()) {
+            argv.push(format!("--{}", o.name));
+            argv.push(o.default.to_string());
+        }
+        let a = Args::parse_for(argv, LOOP_OPTIONS).unwrap();
+        assert_eq!(loop_config(&a).unwrap(), LoopConfig::default());
+        assert_eq!(RtMode::from_args(&a).unwrap(), RtMode::Auto);
+        assert_eq!(priority(&a).unwrap(), 80);
+        let t = crate::target::TargetConfig::default();
+        let d = |n: &str| TARGET_OPTIONS.iter().find(|o| o.name == n).unwrap().default.parse::<f64>().unwrap();
+        assert_eq!(d("watchdog-periods"), f64::from(t.watchdog_periods));
+        assert_eq!(d("ramp-ms"), t.ramp_ns as f64 / 1e6);
+        assert_eq!(d("spin-us"), t.spin_ns as f64 / 1e3);
+        assert_eq!(d("cmd-spin-us"), t.cmd_spin_ns as f64 / 1e3);
+        let help = usage("usage: x", LOOP_OPTIONS, "");
+        for o in LOOP_OPTIONS {
+            assert!(help.contains(&format!("  --{} ", o.name)), "{}", o.name);
+        }
+        assert!(help.contains("--spin-us US") && help.contains("(default: 400)"));
+        assert!(help.contains("--no-rt") && help.contains("same as --rt off"));
+    }
+
+    #[test]
+    fn window_rt_mode_and_deprecated_spellings() {
+        let a = |v: &[&str]| Args::parse_for(v.iter().map(|x| (*x).to_string()), LOOP_OPTIONS);
+        assert_eq!(loop_config(&a(&["--window", "1,4.5"]).unwrap()).unwrap().window, (1.0, 4.5));
+        for bad in ["4,1", "1", "x,2", "-1,2", "1,inf"] {
+            assert_eq!(
+                msg(loop_config(&a(&["--window", bad]).unwrap())),
+                format!("--window {bad}: {WINDOW_RULE}")
+            );
+        }
+        assert_eq!(RtMode::from_args(&a(&["--no-rt"]).unwrap()).unwrap(), RtMode::Off);
+        assert_eq!(RtMode::from_args(&a(&["--rt", "off"]).unwrap()).unwrap(), RtMode::Off);
+        assert!(msg(RtMode::from_args(&a(&["--rt", "on"]).unwrap())).starts_with("--rt on: must be auto or off"));
+        assert!(msg(a(&["--bogus", "1"])).starts_with("--bogus: unknown flag"));
+        let j = rt_report("off", 80, serde_json::Value::Null);
+        assert_eq!(j, serde_json::json!({"requested": "off", "priority": 80}));
     }
 
     #[test]

@@ -154,6 +154,8 @@ pub struct LoopState {
     /// The torque of the last step, sent at the next deadline.
     tau: f64,
     watchdog_on: bool,
+    /// The target has acknowledged one of this run's commands.
+    commanded: bool,
     sq_sum: f64,
     last_state_at: u64,
     deadline: u64,
@@ -174,13 +176,14 @@ impl LoopState {
         let ts = cfg.period_ns as f64 * 1e-9;
         let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
         let rows_expected = (cfg.duration / ts).round() as u64;
+        let gain_names = ctrl.gain_names();
         Ok(Self {
             cfg: *cfg,
             ctrl,
             sensor,
             reference: scenario.reference,
             ts,
-            rep: LoopReport::new(cfg, link.into(), rows_expected),
+            rep: LoopReport::new(cfg, link.into(), rows_expected, gain_names),
             seq_out: 0,
             seq0: None,
             last_seq: 0,
@@ -189,6 +192,7 @@ impl LoopState {
             cmd_sent_at: [0; 256],
             tau: 0.0,
             watchdog_on: false,
+            commanded: false,
             sq_sum: 0.0,
             last_state_at: 0,
             deadline: 0,
@@ -197,6 +201,11 @@ impl LoopState {
             no_state_run: 0,
             give_up_at: None,
         })
+    }
+
+    /// Names of the controller's adapted gains, the log's `gain1`… in order.
+    pub fn gain_names(&self) -> &'static [&'static str] {
+        self.ctrl.gain_names()
     }
 
     pub fn config(&self) -> &LoopConfig {
@@ -302,9 +311,7 @@ impl LoopState {
         let t = f64::from(f.seq.wrapping_sub(seq0)) * self.ts;
         let theta = p.theta[0];
         let wd = p.status.contains(Status::WATCHDOG);
-        if wd && !self.watchdog_on {
-            self.rep.watchdog_trips += 1;
-        }
+        self.note_watchdog(f.ack, wd);
         self.watchdog_on = wd;
         self.rep.last_target_status = Some(p.status);
         if wd {
@@ -330,6 +337,7 @@ impl LoopState {
             self.sq_sum += e_deg * e_deg;
             self.rep.rms_deg = (self.sq_sum / self.rep.window_samples as f64).sqrt();
         }
+        let tel = self.telemetry_row();
         let mut rtt = f64::NAN;
         if f.ack != 0 && f.ack != self.last_ack {
             let sent = self.cmd_sent_at[(f.ack % 256) as usize];
@@ -357,7 +365,33 @@ impl LoopState {
             f64::from(p.status.bits()),
             (at as f64 - self.deadline as f64) / 1000.0,
             rtt,
+            tel[0],
+            tel[1],
+            tel[2],
+            tel[3],
+            tel[4],
         ])
+    }
+
+    /// Counts a rising edge of the target's watchdog: a trip once the target has acknowledged a
+    /// command of this run, else one left from before it (start-up).
+    fn note_watchdog(&mut self, ack: u32, wd: bool) {
+        self.commanded |= ack != 0 && self.seq_out != 0 && seq_delta(ack, 0) > 0 && seq_delta(self.seq_out, ack) >= 0;
+        if wd && !self.watchdog_on {
+            if self.commanded {
+                self.rep.watchdog_trips += 1;
+            } else {
+                self.rep.watchdog_trips_startup += 1;
+            }
+        }
+    }
+
+    /// The last step's `s`, `tde` and up to three gains (unused ones empty), for the log row.
+    fn telemetry_row(&self) -> [f64; 5] {
+        let tel = self.ctrl.telemetry();
+        let used = self.ctrl.gain_names().len();
+        let gain = |i: usize| if i < used { tel.gains[i][0] } else { f64::NAN };
+        [tel.s[0], tel.tde[0], gain(0), gain(1), gain(2)]
     }
 
     /// `d − 1` states (at most [`MAX_SEQ_JUMP`]) between the last one and this were lost. The
@@ -621,20 +655,70 @@ mod tests {
     #[test]
     fn the_watchdog_is_counted_per_trip_and_the_targets_last_status_kept() {
         let mut st = machine(1.0);
+        // A watchdog left on from before this run (no command of ours applied yet): start-up.
+        st.on_event(state(1, 0.0, Status::WATCHDOG, PERIOD));
+        let d = st.deadline();
+        st.on_deadline(d).unwrap();
+        st.on_sent(Sent::Yes, d);
+        st.after_cycle(d);
         for (seq, s) in [
-            (1, Status::empty()),
-            (2, Status::WATCHDOG),
+            (2, Status::empty()),
             (3, Status::WATCHDOG),
-            (4, Status::empty()),
-            (5, Status::WATCHDOG),
+            (4, Status::WATCHDOG),
+            (5, Status::empty()),
+            (6, Status::WATCHDOG),
         ] {
-            st.on_event(state(seq, 0.0, s, u64::from(seq) * PERIOD));
+            let Event::Frame { mut frame, at_ns } = state(seq, 0.0, s, u64::from(seq) * PERIOD) else {
+                unreachable!()
+            };
+            frame.ack = 1; // the target applied our command 1
+            st.on_event(Event::Frame { frame, at_ns });
         }
         assert_eq!(st.report().watchdog_trips, 2);
-        assert_eq!(st.report().watchdog_states, 3);
+        assert_eq!(st.report().watchdog_trips_startup, 1);
+        assert_eq!(st.report().watchdog_states, 4);
         let j = st.report().to_json("bridge");
         assert_eq!(j["role"], "bridge");
+        assert_eq!(j["watchdog_trips_startup"], 1);
         assert_eq!(j["target_last_status"]["names"], serde_json::json!(["watchdog"]));
+    }
+
+    #[test]
+    fn each_row_carries_the_sliding_variable_and_the_named_gains() {
+        let cfg = LoopConfig {
+            duration: 1.0,
+            ..LoopConfig::default()
+        };
+        let mut st = LoopState::new(&cfg, "test").unwrap();
+        assert_eq!(st.gain_names(), ["K0", "K1", "K2"]);
+        let row = st.on_event(state(1, 0.01, Status::empty(), PERIOD)).unwrap();
+        let col = |n: &str| row[crate::log::LOG_COLUMNS.iter().position(|c| *c == n).unwrap()];
+        let tel = st.ctrl.telemetry();
+        assert_eq!(col("s"), tel.s[0]);
+        assert_eq!(
+            (col("gain1"), col("gain2"), col("gain3")),
+            (tel.gains[0][0], tel.gains[1][0], tel.gains[2][0])
+        );
+        assert!(col("s").is_finite() && col("s") != 0.0);
+        // PPPD has one gain: the unused columns are empty.
+        let mut st = machine(1.0);
+        let row = st.on_event(state(1, 0.01, Status::empty(), PERIOD)).unwrap();
+        assert!(row[14].is_finite() && row[15].is_nan() && row[16].is_nan());
+    }
+
+    #[test]
+    fn a_run_shorter_than_the_window_is_warned_about() {
+        use crate::report::window_warning;
+        assert!(window_warning(5.0, (5.0, 8.0)).unwrap().contains("ends before the tracking window"));
+        assert!(window_warning(6.0, (5.0, 8.0)).unwrap().contains("cover 5–5.999 s only"));
+        assert_eq!(window_warning(8.001, (5.0, 8.0)), None);
+        assert_eq!(window_warning(5.0, (1.0, 4.0)), None);
+        let st = machine(5.0);
+        assert!(st.report().to_json("loop")["tracking"]["warning"]
+            .as_str()
+            .unwrap()
+            .contains("no MA/RMS"));
+        assert!(machine(10.0).report().to_json("loop")["tracking"]["warning"].is_null());
     }
 
     #[test]

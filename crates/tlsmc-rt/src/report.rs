@@ -43,6 +43,27 @@ pub fn status_names(s: Status) -> Vec<&'static str> {
 /// apply our commands) for a run to count as in control; above it the CLIs exit 4.
 pub const MAX_WATCHDOG_FRACTION: f64 = 0.05;
 
+/// Why the tracking statistics will be missing or partial for a run of `duration` s with the
+/// MA/RMS `window` (s), if they will: printed at the start of the run and kept in the report.
+pub fn window_warning(duration: f64, window: (f64, f64)) -> Option<String> {
+    // The last sample is at duration − Ts.
+    let last = duration - tlsmc_core::scenario::TS;
+    let slack = 1e-9 * (1.0 + window.1.abs());
+    let (lo, hi) = window;
+    if last < lo - slack {
+        Some(format!(
+            "the run ({duration} s) ends before the tracking window ({lo}–{hi} s) starts: no MA/RMS \
+             (a longer --duration, or --window START,END inside the run)"
+        ))
+    } else if last < hi - slack {
+        Some(format!(
+            "the run ({duration} s) ends inside the tracking window ({lo}–{hi} s): MA/RMS cover {lo}–{last} s only"
+        ))
+    } else {
+        None
+    }
+}
+
 /// What the loop measured; written as JSON by [`LoopReport::to_json`].
 #[derive(Clone, Debug)]
 pub struct LoopReport {
@@ -60,7 +81,11 @@ pub struct LoopReport {
     pub rtt_us: Histogram,
     pub states_lost: u64,
     pub drops: DropCounters,
+    /// Rising edges of the target's watchdog after it applied a command of this run.
     pub watchdog_trips: u64,
+    /// Rising edges seen before the target applied any command of this run (a watchdog left
+    /// tripped by an earlier run): not a fault of this one.
+    pub watchdog_trips_startup: u64,
     /// Valid states received while the target reported its watchdog (our commands not applied).
     pub watchdog_states: u64,
     /// The status of the last state the target sent (its watchdog, limit, no-command bits).
@@ -80,6 +105,10 @@ pub struct LoopReport {
     /// `None` when the process allocator does not count (see [`crate::rtsys::alloc_count`]).
     pub allocations_in_loop: Option<u64>,
     pub window: (f64, f64),
+    /// Run length (s), for the window warning.
+    pub duration: f64,
+    /// Names of the controller's adapted gains (the log's `gain1`… in order).
+    pub gain_names: &'static [&'static str],
     pub window_samples: u64,
     pub ma_deg: f64,
     pub rms_deg: f64,
@@ -90,7 +119,7 @@ pub struct LoopReport {
 }
 
 impl LoopReport {
-    pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64) -> Self {
+    pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64, gain_names: &'static [&'static str]) -> Self {
         Self {
             controller: cfg.kind.name(),
             link,
@@ -107,6 +136,7 @@ impl LoopReport {
             states_lost: 0,
             drops: DropCounters::default(),
             watchdog_trips: 0,
+            watchdog_trips_startup: 0,
             watchdog_states: 0,
             last_target_status: None,
             controller_errors: 0,
@@ -120,6 +150,8 @@ impl LoopReport {
             log_rows_written: None,
             allocations_in_loop: None,
             window: cfg.window,
+            duration: cfg.duration,
+            gain_names,
             window_samples: 0,
             ma_deg: 0.0,
             rms_deg: 0.0,
@@ -154,6 +186,7 @@ impl LoopReport {
             "states_lost": self.states_lost,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
+            "watchdog_trips_startup": self.watchdog_trips_startup,
             "watchdog_states": self.watchdog_states,
             "in_control": self.in_control(),
             "in_control_rule": format!("the target's watchdog on for at most {} % of the steps", MAX_WATCHDOG_FRACTION * 100.0),
@@ -173,6 +206,7 @@ impl LoopReport {
                 "rows_pushed": self.steps - self.log_rows_dropped.min(self.steps),
                 "rows_dropped": self.log_rows_dropped,
                 "rows_written": self.log_rows_written,
+                "gains": self.gain_names,
             },
             "allocations_in_loop": self.allocations_in_loop,
             "tracking": {
@@ -181,6 +215,7 @@ impl LoopReport {
                 "samples": self.window_samples,
                 "ma_deg": tracked.then_some(self.ma_deg),
                 "rms_deg": tracked.then_some(self.rms_deg),
+                "warning": window_warning(self.duration, self.window),
             },
             "last_tau": self.last_tau,
             "realtime": self.rt,

@@ -68,6 +68,10 @@ pub const MAX_WATCHDOG_PERIODS: u32 = 1000;
 /// Longest watchdog ramp to zero torque (ms): with [`MAX_WATCHDOG_PERIODS`], torque is at zero
 /// at most 1.1 s after the last valid command, whatever the settings.
 pub const MAX_RAMP_MS: f64 = 100.0;
+/// No valid command for this long (ns): no controller is sending, the target is idle. It stops
+/// spinning (sleeps to each tick), and a watchdog trip that no command followed within it is
+/// counted as the controller leaving (`watchdog_trips_controller_left`), not as a dropout.
+pub const IDLE_NS: u64 = 1_000_000_000;
 /// Longest `duration` (s), one week (without one the target runs until stopped).
 pub const MAX_TARGET_DURATION_S: f64 = 604_800.0;
 
@@ -159,7 +163,11 @@ pub struct TargetReport {
     /// Sequence number of the last accepted command.
     pub last_command_seq: Option<u32>,
     pub drops: DropCounters,
+    /// Trips after which commands resumed within [`IDLE_NS`]: dropouts of a running controller.
     pub watchdog_trips: u64,
+    /// Trips no command followed within [`IDLE_NS`]: the controller stopped sending (the end of a
+    /// run), not a fault.
+    pub watchdog_trips_controller_left: u64,
     /// Longest time from the last valid command to torque at zero, over all trips (µs).
     pub zero_torque_after_us_max: Option<f64>,
     pub late_ticks: u64,
@@ -177,6 +185,8 @@ pub struct TargetReport {
     pub last_command_tau: Option<f64>,
     pub watchdog_tripped_at_exit: bool,
     pub rt: serde_json::Value,
+    /// The spin settings used (`spin_us`, `cmd_spin_us`, idle behaviour).
+    pub spin: serde_json::Value,
 }
 
 impl TargetReport {
@@ -192,6 +202,7 @@ impl TargetReport {
             "last_command_seq": self.last_command_seq,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
+            "watchdog_trips_controller_left": self.watchdog_trips_controller_left,
             "zero_torque_after_us_max": self.zero_torque_after_us_max,
             "late_ticks": self.late_ticks,
             "tick_late_us": self.tick_late_us.summary(),
@@ -208,6 +219,7 @@ impl TargetReport {
                 "watchdog_tripped": self.watchdog_tripped_at_exit,
             },
             "realtime": self.rt,
+            "spin": self.spin,
         })
     }
 }
@@ -238,6 +250,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         last_command_seq: None,
         drops: DropCounters::default(),
         watchdog_trips: 0,
+        watchdog_trips_controller_left: 0,
         zero_torque_after_us_max: None,
         late_ticks: 0,
         tick_late_us: Histogram::new(20_000),
@@ -251,6 +264,11 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         last_command_tau: None,
         watchdog_tripped_at_exit: false,
         rt,
+        spin: serde_json::json!({
+            "spin_us": cfg.spin_ns / 1000,
+            "cmd_spin_us": cfg.cmd_spin_ns / 1000,
+            "idle": format!("no command for {} s: no spinning, sleeps to each tick", IDLE_NS / 1_000_000_000),
+        }),
     };
     let mut x = State::new(Vector1::new(0.0), Vector1::new(0.0));
     // Commands by the substep index they take effect at; index `substeps` is the next period's 0.
@@ -272,14 +290,19 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
     let ticks_limit = cfg.duration.map(|d| (d / (cfg.period_ns as f64 * 1e-9)).round() as u64);
     let mut tick_start = t0 - cfg.period_ns;
     let mut cmd_offset_ns: Option<u64> = None;
+    // When the last trip happened, until a command or the idle time settles what it was.
+    let mut trip_at: Option<u64> = None;
 
     loop {
         let tick = t0 + rep.ticks * cfg.period_ns;
         // Receive until the tick, noting arrival times: block until just before it, then spin
         // with non-blocking receives so a command arriving at the last moment is stamped exactly.
-        let spin_from = tick.saturating_sub(cfg.spin_ns);
+        // Spin only while a controller is sending: idle, a spinning target only burns a core.
+        let active = any_cmd && tick.saturating_sub(last_cmd_at) < IDLE_NS;
+        let spin_from = if active { tick.saturating_sub(cfg.spin_ns) } else { tick };
         let window = match (cfg.cmd_spin_ns, cmd_offset_ns) {
             (0, _) | (_, None) => None,
+            _ if !active => None,
             (w, Some(off)) => Some((tick_start + off.saturating_sub(w), tick_start + off + w)),
         };
         loop {
@@ -346,6 +369,13 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             if any_cmd {
                 rep.commands_lost += seq_delta(frame.seq, last_cmd_seq).unsigned_abs() - 1;
             }
+            if let Some(at) = trip_at.take() {
+                if at_ns.saturating_sub(at) < IDLE_NS {
+                    rep.watchdog_trips += 1;
+                } else {
+                    rep.watchdog_trips_controller_left += 1;
+                }
+            }
             rep.last_command_seq = Some(frame.seq);
             any_cmd = true;
             last_cmd_seq = frame.seq;
@@ -386,7 +416,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             if let Some(a) = current {
                 if !tripped && sub_start > a.at_ns && sub_start - a.at_ns > a.timeout_ns {
                     tripped = true;
-                    rep.watchdog_trips += 1;
+                    trip_at = Some(sub_start);
                     ramp_step = applied.abs() * h_ns as f64 / cfg.ramp_ns.max(1) as f64;
                     zero_noted = false;
                 }
@@ -474,6 +504,10 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
     rep.final_theta_dot = x.theta_dot[0];
     rep.final_tau = applied;
     rep.watchdog_tripped_at_exit = tripped;
+    if trip_at.is_some() {
+        // No command came after the last trip: the controller had stopped sending.
+        rep.watchdog_trips_controller_left += 1;
+    }
     rep.drops.serial_skipped_bytes = link.skipped_bytes();
     rep
 }

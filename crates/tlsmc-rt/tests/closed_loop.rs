@@ -250,8 +250,9 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
     let spoiled_cmds = up.spoiled.iter().filter(|&&q| q < last_cmd).count();
     assert!(spoiled_cmds >= 200, "{up:?}");
     assert_eq!(n(&tgt, "commands_lost"), spoiled_cmds as f64, "{tgt:#}");
-    // The burst outlasts the 3 ms watchdog: a trip mid-run, one more when the loop stops.
-    assert!(n(&tgt, "watchdog_trips") >= 2.0, "{tgt:#}");
+    // The burst outlasts the 3 ms watchdog: a trip mid-run, and one when the loop stops (counted apart).
+    assert!(n(&tgt, "watchdog_trips") >= 1.0, "{tgt:#}");
+    assert_eq!(n(&tgt, "watchdog_trips_controller_left"), 1.0, "{tgt:#}");
     assert!(n(&rep, "watchdog_trips") >= 1.0, "the loop must see the WATCHDOG flag: {rep:#}");
     // Zero torque within watchdog (3 ms) + ramp (2 ms) + one period for the tick it falls in.
     assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
@@ -367,7 +368,8 @@ fn killing_the_loop_trips_the_target_watchdog_to_zero_torque() {
     let tout = wait(target, Duration::from_secs(10));
     let tgt = json(&tout);
     assert!(n(&tgt, "commands_applied") > 300.0, "{tgt:#}");
-    assert!(n(&tgt, "watchdog_trips") >= 1.0, "{tgt:#}");
+    // The killed loop's silence is the controller leaving, not a dropout.
+    assert_eq!(n(&tgt, "watchdog_trips_controller_left"), 1.0, "{tgt:#}");
     assert_eq!(tgt["final"]["watchdog_tripped"], true);
     assert_eq!(n(&tgt, "final.tau"), 0.0);
     assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");

@@ -5,41 +5,24 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, Args};
-use tlsmc_rt::rtsys::{make_realtime, stop_flag};
+use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, usage, Args, RtMode, TARGET_OPTIONS};
+use tlsmc_rt::rtsys::stop_flag;
 use tlsmc_rt::target::{
     duration_rule, ramp_rule, run_target, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
 };
 use tlsmc_rt::Error;
 
-const USAGE: &str = "usage: tlsmc-target (--udp 127.0.0.1:PORT --peer 127.0.0.1:PORT | --serial /dev/pts/N [--baud 921600] | --serial pty)
-       [--duration S] [--watchdog-periods 3] [--ramp-ms 2] [--spin-us 50] [--cmd-spin-us 100] [--json PATH] [--no-rt] [--priority 80]
-limits: --duration ≤ 604800 s; --watchdog-periods 1..=1000 (no valid command for that long ramps torque to zero;
-       a command may ask for at most 1 s); --ramp-ms 0..=100: torque is zero at most 1.1 s after the last command
-stdout: the counters as JSON (written to --json first; a closed stdout is not an error)";
+const SYNOPSIS: &str = "usage: tlsmc-target (--udp HOST:PORT --peer HOST:PORT | --serial PATH [--baud N] | --serial pty) [options]
 
-const FLAGS: &[&str] = &[
-    "udp",
-    "peer",
-    "serial",
-    "baud",
-    "duration",
-    "watchdog-periods",
-    "ramp-ms",
-    "spin-us",
-    "cmd-spin-us",
-    "json",
-    "no-rt",
-    "priority",
-    "help",
-];
+The virtual joint-1 target in real time. The same options, names and defaults as `tlsmc target`.";
+
+const FOOTER: &str = "stdout: the counters as JSON (written to --json first; a closed stdout is not an error)";
 
 fn run() -> Result<(), Error> {
-    let args = Args::parse(std::env::args().skip(1), &["no-rt", "help"])?;
+    let args = Args::parse_for(std::env::args().skip(1), TARGET_OPTIONS)?;
     if args.has("help") {
-        return print_stdout(USAGE);
+        return print_stdout(&usage(SYNOPSIS, TARGET_OPTIONS, FOOTER));
     }
-    args.only(FLAGS)?;
     let mut cfg = TargetConfig {
         duration: args.get::<f64>("duration", &duration_rule(), |d| {
             d.is_finite() && *d > 0.0 && *d <= MAX_TARGET_DURATION_S
@@ -61,9 +44,8 @@ fn run() -> Result<(), Error> {
         cfg.cmd_spin_ns = us * 1000;
     }
     cfg.check(|n| format!("--{}", n.replace('_', "-")))?;
-    let priority = args
-        .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
-        .unwrap_or(80);
+    let rt_mode = RtMode::from_args(&args)?;
+    let priority = priority(&args)?;
     let json = args.str("json").map(PathBuf::from);
     if let Some(p) = &json {
         check_output("--json", p)?;
@@ -71,11 +53,7 @@ fn run() -> Result<(), Error> {
     let mut link = open_link(&args, "udp", "peer", true)?;
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     eprintln!("tlsmc-target: {} ready", link.describe());
-    let rt = if args.has("no-rt") {
-        serde_json::json!("not requested (--no-rt)")
-    } else {
-        make_realtime(priority, "tlsmc-target").to_json()
-    };
+    let rt = rt_mode.apply(priority, "tlsmc-target");
     let report = run_target(&cfg, link.as_mut(), &stop, rt);
     emit_json(&report.to_json(), json.as_ref())
 }
@@ -84,7 +62,7 @@ fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("tlsmc-target: {e}\n{USAGE}");
+            eprintln!("tlsmc-target: {e}\n(tlsmc-target --help lists the options)");
             ExitCode::from(2)
         }
     }
