@@ -594,7 +594,7 @@ def test_configuration_and_usage_errors_are_named(capsys):
             parse_udp_target(bad)
     assert main(["bridge"]) == 2
     assert main(["bridge", "--target", "udp://127.0.0.1:9", "--serial", "/dev/null"]) == 2
-    assert "give one of --target" in capsys.readouterr().err
+    assert "give one of --udp" in capsys.readouterr().err
     assert main(["bridge", "--target", "http://x"]) == 2
     assert "must be udp://HOST:PORT" in capsys.readouterr().err
     assert main(["target"]) == 2

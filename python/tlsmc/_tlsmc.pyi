@@ -49,6 +49,7 @@ __all__ = [
     "TlsmcError",
     "TwoLink",
     "__version__",
+    "cli_help",
     "crc32",
     "decode",
     "encode_command",
@@ -62,6 +63,7 @@ __all__ = [
     "run_loop",
     "sim1",
     "sim2",
+    "write_loop_mcap",
 ]
 
 __version__: Final[str]
@@ -572,7 +574,7 @@ class LoopState:
         controller: str = "Proposed",
         duration: float = 10.0,
         phase_us: float = 150.0,
-        spin_us: float = 200.0,
+        spin_us: float = 400.0,
         stale_periods: int = 10,
         watchdog_us: int = 3000,
         startup_timeout: float = 5.0,
@@ -587,6 +589,10 @@ class LoopState:
     def steps_expected(self) -> int: ...
     @property
     def spin_ns(self) -> int: ...
+    @property
+    def window_warning(self) -> str | None: ...
+    @property
+    def gain_names(self) -> list[str]: ...
     def discard(self, n: int = 1) -> None: ...
     def begin_startup(self, now: int) -> int: ...
     def check_startup(self, now: int) -> None: ...
@@ -619,3 +625,5 @@ def run_loop(
     realtime: bool = True,
     priority: int = 80,
 ) -> tuple[dict[str, Any], NDArray[np.float64]]: ...
+def write_loop_mcap(path: str | os.PathLike[str], log: NDArray[np.float64], controller: str) -> None: ...
+def cli_help(which: str) -> str: ...

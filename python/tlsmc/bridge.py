@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import LoopState, StartupError
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.target import rt_report
 
 __all__ = [
     "LOG_COLUMNS",
@@ -80,7 +81,7 @@ class BridgeConfig:
     controller: str = "Proposed"
     duration: float = 10.0
     phase_us: float = 150.0
-    spin_us: float = 200.0
+    spin_us: float = 400.0
     stale_periods: int = 10
     watchdog_us: int = 3000
     startup_timeout: float = 5.0
@@ -109,14 +110,30 @@ class BridgeResult:
         """Writes ``report.json`` and ``samples.csv`` (header :data:`LOG_COLUMNS`) into ``out``."""
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)
-        (d / "report.json").write_text(json.dumps(self.report, indent=2) + "\n", encoding="utf-8")
+        self.save_report(d / "report.json")
+        self.save_csv(d / "samples.csv")
+
+    def save_report(self, path: str | os.PathLike[str]) -> None:
+        """Writes the JSON report to ``path``."""
+        Path(path).write_text(json.dumps(self.report, indent=2) + "\n", encoding="utf-8")
+
+    def save_csv(self, path: str | os.PathLike[str]) -> None:
+        """Writes every step to ``path`` as CSV, header :data:`LOG_COLUMNS` (an empty field: no
+        value that step), as ``tlsmc-rt --log`` does."""
         fmt = ["%.17g"] * len(LOG_COLUMNS)
         for i in (1, 2, 9):
             fmt[i] = "%d"
-        with (d / "samples.csv").open("w", encoding="utf-8") as f:
+        with Path(path).open("w", encoding="utf-8") as f:
             f.write(",".join(LOG_COLUMNS) + "\n")
             for row in self.log:
                 f.write(",".join("" if math.isnan(v) else (fm % v) for fm, v in zip(fmt, row, strict=True)) + "\n")
+
+    def save_mcap(self, path: str | os.PathLike[str]) -> None:
+        """Writes every step to ``path`` as MCAP, the file ``tlsmc-rt --mcap`` writes (tlsmc-rt's
+        writer, through the bindings): channels ``/state``, ``/reference``, ``/command``,
+        ``/sliding``, ``/gains`` (named after the controller's gains) and ``/counters``, JSON
+        messages with JSON schemas, stamped with the sample time. PlotJuggler and Foxglove open it."""
+        _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"])
 
 
 def run_bridge(
@@ -168,7 +185,8 @@ def run_bridge(
     if not (isinstance(priority, int) and 1 <= priority <= 99):
         # Checked even when real time is not asked for: a bad value is refused, not ignored.
         raise _tlsmc.ParameterError(f"priority {priority}: must be in 1..=99")
-    rt: Any = _tlsmc.make_realtime(priority, "tlsmc bridge") if realtime else "not requested (realtime=False)"
+    granted = _tlsmc.make_realtime(priority, "tlsmc bridge") if realtime else None
+    rt = rt_report("auto" if realtime else "off", priority, granted)
     st = config.loop_state(link.describe())
     gc_was_enabled = gc.isenabled()
     try:

@@ -2,23 +2,44 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
+import math
 import signal
 import socket
 import sys
+from pathlib import Path
 from typing import Any
 
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import int_arg, print_stdout
+from tlsmc.target import add_rt_options, check_output_file, int_arg, print_stdout, rt_mode
 
-__all__ = ["add_bridge", "main_bridge"]
+__all__ = ["add_bridge", "main_bridge", "window_arg"]
+
+
+def window_arg(text: str) -> tuple[float, float]:
+    """``START,END`` (s) for ``--window`` (argparse ``type=``): the rule tlsmc-rt's is."""
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        lo = hi = math.nan
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be START,END: two times in seconds, 0 ≤ START ≤ END")
+    return lo, hi
+
+
+window_arg.__name__ = "window"
 
 
 def add_bridge(sub: Any) -> None:
-    """Registers ``tlsmc bridge`` (for :data:`tlsmc.cli.SUBCOMMANDS`)."""
+    """Registers ``tlsmc bridge`` (for :data:`tlsmc.cli.SUBCOMMANDS`).
+
+    Its options are tlsmc-rt's (``tlsmc-rt --help``, ``tlsmc._tlsmc.cli_help("loop")``): the same
+    names, order and defaults, which tests/test_cli_parity.py checks; only ``--engine`` is its own.
+    """
     d = BridgeConfig()
     p = sub.add_parser(
         "bridge",
@@ -27,41 +48,85 @@ def add_bridge(sub: Any) -> None:
         "1 kHz against a target (e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
         "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
         "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
-        "target's watchdog was on for more than 5 % of the steps (it did not apply our commands).",
+        "target's watchdog was on for more than 5 % of the steps (it did not apply our commands). The same "
+        "options, names and defaults as tlsmc-rt (docs/bridge.md).",
     )
-    p.add_argument("--target", metavar="udp://HOST:PORT", help="the target's UDP address")
-    p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address (default 127.0.0.1:0)")
+    dflt = " (default: %(default)s)"
+    p.add_argument("--udp", metavar="HOST:PORT", help="the target's UDP address")
+    p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address" + dflt)
     p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
-    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
-    p.add_argument("--controller", default="proposed", help="proposed, rltde, mltde or pppd (default proposed)")
+    p.add_argument("--baud", type=int_arg, default=921_600, metavar="N", help="serial baud rate" + dflt)
+    p.add_argument(
+        "--controller",
+        default="proposed",
+        metavar="NAME",
+        help="proposed, rltde, mltde or pppd (experiment's joint-1 parameters)" + dflt,
+    )
     p.add_argument(
         "--duration",
         type=float,
         default=d.duration,
         metavar="S",
-        help="run length (s, default 10, at most 3600: every row is kept in memory)",
+        help="run length in target samples (s; at most 3600 here: every row is kept in memory)" + dflt,
     )
-    p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv (every sample)")
-    p.add_argument("--phase-us", type=float, default=d.phase_us, help="deadline after a state's arrival (µs)")
-    p.add_argument("--spin-us", type=float, default=d.spin_us, help="spin before each deadline (µs)")
+    p.add_argument(
+        "--window",
+        type=window_arg,
+        default=",".join(f"{v:g}" for v in d.window),
+        metavar="START,END",
+        help="window of the MA/RMS tracking error (s); a run shorter than END is warned about" + dflt,
+    )
+    p.add_argument(
+        "--phase-us",
+        type=float,
+        default=d.phase_us,
+        metavar="US",
+        help="deadline after a state's expected arrival (µs)" + dflt,
+    )
+    p.add_argument(
+        "--spin-us",
+        type=float,
+        default=d.spin_us,
+        metavar="US",
+        help="spin instead of sleeping this long before each deadline (µs, 0..1000)" + dflt,
+    )
     p.add_argument(
         "--stale-periods",
         type=int_arg,
         default=d.stale_periods,
-        help="periods without a state: target stale (1..100000)",
+        metavar="N",
+        help="periods without a state: the target is stale, zero torque and stop (1..100000)" + dflt,
     )
-    p.add_argument("--watchdog-us", type=int_arg, default=d.watchdog_us, help="watchdog timeout sent with commands")
     p.add_argument(
-        "--startup-timeout", type=float, default=d.startup_timeout, help="wait for the first state (s, at most 3600)"
+        "--watchdog-us",
+        type=int_arg,
+        default=d.watchdog_us,
+        metavar="US",
+        help="watchdog timeout asked of the target with every command (µs)" + dflt,
+    )
+    p.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=d.startup_timeout,
+        metavar="S",
+        help="wait this long for the target's first state (s, at most 3600)" + dflt,
+    )
+    add_rt_options(p)
+    p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv")
+    p.add_argument("--report", metavar="PATH", help="write the JSON report to PATH")
+    p.add_argument("--log", metavar="PATH", help="write every step to PATH as CSV (columns: docs/bridge.md)")
+    p.add_argument(
+        "--mcap",
+        metavar="PATH",
+        help="write every step to PATH as MCAP, one channel per signal family (PlotJuggler, Foxglove)",
     )
     p.add_argument(
         "--engine",
         choices=("python", "rust"),
         default="python",
-        help="which loop drives the link: this Python bridge (default) or tlsmc-rt's Rust loop; same report and log",
+        help="which loop drives the link: this Python bridge or tlsmc-rt's Rust loop; same report and log" + dflt,
     )
-    p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
+    p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     p.set_defaults(handler=main_bridge)
 
 
@@ -69,23 +134,51 @@ def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _host_port(flag: str, text: str) -> tuple[str, int]:
+def _host_port(flag: str, text: str, peer: bool = False) -> tuple[str, int]:
+    """``HOST:PORT``; a peer's port must be in 1..65535 (every send to port 0 would fail)."""
     host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) < 65536:
-        raise ParameterError(f"{flag} {text!r}: must be HOST:PORT")
+    if not sep or not host or not port.isdigit() or not int(peer) <= int(port) < 65536:
+        rule = "must be HOST:PORT" + (" with a port in 1..65535" if peer else "")
+        raise ParameterError(f"{flag} {text!r}: {rule}")
     return host, int(port)
+
+
+def _target_address(args: Any) -> str | None:
+    """``--udp HOST:PORT``, or the deprecated ``--target udp://HOST:PORT`` (a warning)."""
+    if args.target is None:
+        return str(args.udp) if args.udp is not None else None
+    print("tlsmc bridge: warning: --target udp://HOST:PORT is deprecated: use --udp HOST:PORT", file=sys.stderr)
+    if args.udp is not None:
+        raise ParameterError("--target: give --udp HOST:PORT only (--target is its deprecated spelling)")
+    host, port = parse_udp_target(args.target)
+    return f"{host}:{port}"
+
+
+def _outputs(args: Any) -> dict[str, Path]:
+    """The files to write, checked before any work: ``--report``, ``--log``, ``--mcap``, and
+    ``--out DIR``'s report.json and samples.csv where those are not given."""
+    files: dict[str, Path] = {}
+    if args.out:
+        # Made and probed for writing before any work: a bad --out must not lose the run.
+        from tlsmc.cli import output_dir
+
+        d = output_dir(args.out)
+        files = {"report": d / "report.json", "log": d / "samples.csv"}
+    for flag in ("report", "log", "mcap"):
+        path = getattr(args, flag)
+        if path:
+            check_output_file(f"--{flag}", Path(path))
+            files[flag] = Path(path)
+    return files
 
 
 def main_bridge(args: Any) -> int:
     """Runs the bridge as the CLI asks; returns the exit code."""
-    if (args.target is None) == (args.serial is None):
-        print("tlsmc bridge: error: give one of --target udp://HOST:PORT or --serial PATH", file=sys.stderr)
+    udp = _target_address(args)
+    if (udp is None) == (args.serial is None):
+        print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
-    if args.out:
-        # Checked (made and probed for writing) before any work: a bad --out must not lose the run.
-        from tlsmc.cli import output_dir
-
-        output_dir(args.out)
+    files = _outputs(args)
     config = BridgeConfig(
         controller=args.controller,
         duration=args.duration,
@@ -94,13 +187,18 @@ def main_bridge(args: Any) -> int:
         stale_periods=args.stale_periods,
         watchdog_us=args.watchdog_us,
         startup_timeout=args.startup_timeout,
+        window=args.window,
     )
+    warning = config.loop_state().window_warning
+    if warning is not None:
+        print(f"tlsmc bridge: warning: {warning}", file=sys.stderr)
+    realtime = rt_mode(args, "tlsmc bridge") == "auto"
     if args.engine == "rust":
-        return _report(args, _run_rust(args, config))
+        return _report(files, _run_rust(args, udp, config, realtime))
     link: Link
     try:
-        if args.target is not None:
-            link = UdpLink(parse_udp_target(args.target), _host_port("--bind", args.bind))
+        if udp is not None:
+            link = UdpLink(_host_port("--udp", udp, peer=True), _host_port("--bind", args.bind))
         else:
             link = SerialLink(args.serial, args.baud)
     except (OSError, ImportError) as e:
@@ -110,21 +208,21 @@ def main_bridge(args: Any) -> int:
     try:
         print(f"tlsmc bridge: {config.controller} on {link.describe()}", file=sys.stderr, flush=True)
         try:
-            result = run_bridge(link, config, realtime=not args.no_rt, priority=args.priority)
+            result = run_bridge(link, config, realtime=realtime, priority=args.priority)
         except StartupError as e:
             print(f"tlsmc bridge: error: {e}", file=sys.stderr)
             return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
         link.close()
-    return _report(args, result)
+    return _report(files, result)
 
 
-def _run_rust(args: Any, config: BridgeConfig) -> BridgeResult | int:
+def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) -> BridgeResult | int:
     """The same run by tlsmc-rt's Rust loop (its own thread, timing and I/O), through the bindings."""
     where: dict[str, Any]
-    if args.target is not None:
-        host, port = parse_udp_target(args.target)
+    if udp is not None:
+        host, port = _host_port("--udp", udp, peer=True)
         bind_host, bind_port = _host_port("--bind", args.bind)
         try:
             where = {
@@ -139,7 +237,7 @@ def _run_rust(args: Any, config: BridgeConfig) -> BridgeResult | int:
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         print(f"tlsmc bridge: {config.controller} on {where} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(**where, **dataclasses.asdict(config), realtime=not args.no_rt, priority=args.priority)
+        report, log = run_loop(**where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority)
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
@@ -148,12 +246,16 @@ def _run_rust(args: Any, config: BridgeConfig) -> BridgeResult | int:
     return BridgeResult(report, log)
 
 
-def _report(args: Any, result: BridgeResult | int) -> int:
+def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
     """Writes the files, prints the report; the exit code."""
     if isinstance(result, int):
         return result
-    if args.out:
-        result.save(args.out)
+    if "report" in files:
+        result.save_report(files["report"])
+    if "log" in files:
+        result.save_csv(files["log"])
+    if "mcap" in files:
+        result.save_mcap(files["mcap"])
     print_stdout(json.dumps(result.report, indent=2))
     report = result.report
     if report["exit_reason"] == "stale_target":

@@ -16,9 +16,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from tlsmc._tlsmc import Target
+from tlsmc._tlsmc import ParameterError, Target
 
-__all__ = ["add_target", "int_arg", "main_target", "print_stdout"]
+__all__ = ["add_rt_options", "add_target", "check_output_file", "int_arg", "main_target", "print_stdout", "rt_mode"]
 
 
 def int_arg(text: str) -> int:
@@ -47,23 +47,74 @@ def print_stdout(text: str) -> None:
         os.close(devnull)
 
 
+def add_rt_options(p: argparse.ArgumentParser) -> None:
+    """``--rt MODE``, ``--priority N`` and the deprecated ``--no-rt``: as tlsmc-rt's binaries spell them."""
+    p.add_argument(
+        "--rt",
+        choices=("auto", "off"),
+        default="auto",
+        metavar="MODE",
+        help="real-time privileges: auto (ask for SCHED_FIFO at --priority, locked memory and 1 ns timer slack; "
+        "warn for each refused) or off; what was granted is in the report (default: %(default)s)",
+    )
+    p.add_argument(
+        "--priority",
+        type=int_arg,
+        default=80,
+        metavar="N",
+        help="SCHED_FIFO priority with --rt auto (1..99) (default: %(default)s)",
+    )
+    p.add_argument("--no-rt", action="store_true", help="deprecated: same as --rt off")
+
+
+def rt_mode(args: argparse.Namespace, who: str) -> str:
+    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``), said on stderr."""
+    if args.no_rt:
+        print(f"{who}: warning: --no-rt is deprecated: use --rt off", file=sys.stderr)
+    mode = "off" if args.no_rt else str(args.rt)
+    if mode == "off":
+        print(f"{who}: real time off (--rt off): normal priority, memory not locked", file=sys.stderr)
+    else:
+        print(
+            f"{who}: real time (--rt auto): asking for SCHED_FIFO priority {args.priority} and locked memory",
+            file=sys.stderr,
+        )
+    return mode
+
+
+def rt_report(mode: str, priority: int, granted: Any) -> dict[str, Any]:
+    """A report's ``realtime`` entry: the mode asked for, the priority, what the OS granted (as
+    tlsmc-rt's ``cli::rt_report``)."""
+    return {"requested": mode, "priority": priority, **(granted if isinstance(granted, dict) else {})}
+
+
+def check_output_file(flag: str, path: Path) -> None:
+    """An output file, checked before the run (a bad path must not lose it at the end)."""
+    problem = _unwritable(path)
+    if problem:
+        raise ParameterError(f"{flag} {path}: {problem}")
+
+
 def add_target(sub: Any) -> None:
-    """Registers ``tlsmc target`` (for :data:`tlsmc.cli.SUBCOMMANDS`)."""
+    """Registers ``tlsmc target`` (for :data:`tlsmc.cli.SUBCOMMANDS`): the options of
+    ``tlsmc-target --help`` (``tlsmc._tlsmc.cli_help("target")``), same names and defaults."""
     p = sub.add_parser(
         "target",
         help="run the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line",
         description="The virtual joint-1 target: 1 kHz RK4 plant, 5760 ppr encoder, a state frame every period, "
         "commands applied from the first substep after they arrive, a watchdog that ramps torque to zero. "
-        "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout.",
+        "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout. "
+        "The same options, names and defaults as tlsmc-target.",
     )
-    p.add_argument("--udp", metavar="HOST:PORT", help="address to bind (e.g. 127.0.0.1:9000)")
+    dflt = " (default: %(default)s)"
+    p.add_argument("--udp", metavar="HOST:PORT", help="address to bind")
     p.add_argument("--peer", metavar="HOST:PORT", help="with --udp: the only address commands are accepted from")
     p.add_argument(
         "--serial",
         metavar="PATH",
-        help="a tty device, or `pty` to create a pseudo-terminal (its path is printed on stderr as `serial-pty: PATH`)",
+        help="a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
     )
-    p.add_argument("--baud", type=int_arg, default=921_600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int_arg, default=921_600, metavar="N", help="serial baud rate" + dflt)
     p.add_argument(
         "--duration", type=float, metavar="S", help="stop after S seconds (at most 604800; default: run until stopped)"
     )
@@ -72,20 +123,33 @@ def add_target(sub: Any) -> None:
         type=int_arg,
         default=3,
         metavar="N",
-        help="no valid command for N periods ramps torque to zero (1..1000, default 3; a command may ask for another "
-        "timeout, at most 1 s): torque is zero at most 1.1 s after the last valid command",
+        help="no valid command for N periods ramps torque to zero (1..1000; a command may ask for another "
+        "timeout, at most 1 s)" + dflt,
     )
-    p.add_argument("--ramp-ms", type=float, default=2.0, help="watchdog ramp to zero torque (ms, 0..100, default 2)")
-    p.add_argument("--spin-us", type=int_arg, default=50, help="spin this long before each tick (µs, default 50)")
+    p.add_argument(
+        "--ramp-ms",
+        type=float,
+        default=2.0,
+        metavar="MS",
+        help="watchdog ramp to zero torque (ms, 0..100): zero at most 1.1 s after the last command" + dflt,
+    )
+    p.add_argument(
+        "--spin-us",
+        type=int_arg,
+        default=50,
+        metavar="US",
+        help="while a controller is sending, spin this long before each tick (µs, 0..1000); idle, sleep" + dflt,
+    )
     p.add_argument(
         "--cmd-spin-us",
         type=int_arg,
         default=100,
-        help="also spin ± this long around when commands have been arriving (µs, default 100; 0: off)",
+        metavar="US",
+        help="while a controller is sending, also spin ± this long around when its commands arrive "
+        "(µs, 0..500; 0: off)" + dflt,
     )
     p.add_argument("--json", metavar="PATH", help="also write the counters to PATH")
-    p.add_argument("--no-rt", action="store_true", help="do not ask for SCHED_FIFO and locked memory")
-    p.add_argument("--priority", type=int_arg, default=80, help="SCHED_FIFO priority (default 80)")
+    add_rt_options(p)
     p.set_defaults(handler=main_target)
 
 
@@ -118,6 +182,7 @@ def main_target(args: argparse.Namespace) -> int:
         if problem:
             print(f"tlsmc target: error: --json {args.json}: {problem}", file=sys.stderr)
             return 2
+    mode = rt_mode(args, "tlsmc target")
     try:
         target = Target(
             udp=args.udp,
@@ -129,7 +194,7 @@ def main_target(args: argparse.Namespace) -> int:
             ramp_ms=args.ramp_ms,
             spin_us=args.spin_us,
             cmd_spin_us=args.cmd_spin_us,
-            realtime=not args.no_rt,
+            realtime=mode == "auto",
             priority=args.priority,
         )
     except OverflowError as e:
@@ -153,6 +218,7 @@ def main_target(args: argparse.Namespace) -> int:
             raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+    report["realtime"] = rt_report(mode, args.priority, report.get("realtime"))
     text = json.dumps(report, indent=2)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")

@@ -12,6 +12,7 @@ use pyo3::types::PyBytes;
 
 use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
+use tlsmc_rt::cli::RtMode;
 use tlsmc_rt::log::{Row, LOG_WIDTH};
 use tlsmc_rt::loop_state::Sent;
 use tlsmc_rt::transport::Event;
@@ -125,7 +126,7 @@ fn kind_of(err: &Bound<'_, PyAny>) -> io::ErrorKind {
 #[pymethods]
 impl PyLoopState {
     #[new]
-    #[pyo3(signature = (*, controller = "Proposed", duration = 10.0, phase_us = 150.0, spin_us = 200.0,
+    #[pyo3(signature = (*, controller = "Proposed", duration = 10.0, phase_us = 150.0, spin_us = 400.0,
         stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0, window = (5.0, 8.0), link = ""))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -181,6 +182,20 @@ impl PyLoopState {
     #[getter]
     fn spin_ns(&self) -> u64 {
         self.inner.config().spin_ns
+    }
+
+    /// Why the tracking statistics will be missing or partial (a run shorter than the window's
+    /// end), or `None`; the report's `tracking.warning`.
+    #[getter]
+    fn window_warning(&self) -> Option<String> {
+        let c = self.inner.config();
+        tlsmc_rt::report::window_warning(c.duration, c.window)
+    }
+
+    /// Names of the controller's adapted gains (the log's `gain1`, … in order).
+    #[getter]
+    fn gain_names(&self) -> Vec<&'static str> {
+        self.inner.gain_names().to_vec()
     }
 
     /// Counts `n` frames that queued before the loop was ready (old, not used).
@@ -354,11 +369,8 @@ pub fn run_loop<'py>(
     let handle = std::thread::Builder::new()
         .name("tlsmc-loop".into())
         .spawn(move || {
-            let rt = if realtime {
-                tlsmc_rt::rtsys::make_realtime(priority, "tlsmc loop").to_json()
-            } else {
-                "not requested (realtime=False)".into()
-            };
+            let mode = if realtime { RtMode::Auto } else { RtMode::Off };
+            let rt = mode.apply(priority, "tlsmc loop");
             let r = tlsmc_rt::control::run_loop(&cfg, link.as_mut(), &stop2, &mut tx, rt);
             drop(tx);
             r
@@ -384,4 +396,43 @@ pub fn run_loop<'py>(
     let flat: Vec<f64> = rows.iter().flatten().copied().collect();
     let a = Array2::from_shape_vec((rows.len(), LOG_WIDTH), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok((report, a.into_pyarray(py)))
+}
+
+/// Writes a loop's log (`LoopState.log()` or `run_loop`'s, columns `LOG_COLUMNS`) as MCAP: the
+/// channels `tlsmc-rt --mcap` writes (tlsmc-rt's `log::MCAP_CHANNELS`, one per signal family,
+/// JSON schemas), `/gains` named after `controller`'s gains.
+#[pyfunction]
+pub fn write_loop_mcap(py: Python<'_>, path: std::path::PathBuf, log: numpy::PyReadonlyArray2<'_, f64>, controller: &str) -> PyResult<()> {
+    use tlsmc_core::Controller;
+    let a = log.as_array();
+    if a.ncols() != LOG_WIDTH {
+        return Err(RtError(Error::config(
+            "log",
+            format!("{} columns", a.ncols()),
+            format!("must have the {LOG_WIDTH} LOG_COLUMNS"),
+        ))
+        .into());
+    }
+    let kind = ControllerKind::parse(controller).ok_or_else(|| {
+        PyErr::from(RtError(Error::config(
+            "controller",
+            format!("{controller:?}"),
+            "must be one of Proposed, RLTDE, MLTDE, PPPD",
+        )))
+    })?;
+    let gains = tlsmc_core::scenario::experiment().controllers.build(kind).py()?.gain_names();
+    let rows: Vec<Row> = a.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
+    py.detach(|| tlsmc_rt::log::write_mcap(&path, &rows, kind.name(), gains))?;
+    Ok(())
+}
+
+/// The `--help` text of `tlsmc-rt` (`which = "loop"`) or `tlsmc-target` (`"target"`), from the
+/// option table the binaries parse with (the Python CLI is checked against it).
+#[pyfunction]
+pub fn cli_help(which: &str) -> PyResult<String> {
+    match which {
+        "loop" => Ok(tlsmc_rt::cli::loop_help()),
+        "target" => Ok(tlsmc_rt::cli::target_help()),
+        _ => Err(RtError(Error::config("which", format!("{which:?}"), "must be \"loop\" or \"target\"")).into()),
+    }
 }

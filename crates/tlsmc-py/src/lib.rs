@@ -27,6 +27,8 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::batch::run_batch;
     #[pymodule_export]
+    use crate::control::{cli_help, write_loop_mcap};
+    #[pymodule_export]
     use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};

@@ -165,6 +165,31 @@ const RT_OPTION: Opt = opt(
 );
 const PRIORITY_OPTION: Opt = opt("priority", "N", "80", "SCHED_FIFO priority with --rt auto (1..=99)");
 
+/// `tlsmc-rt --help`.
+pub fn loop_help() -> String {
+    usage(
+        "usage: tlsmc-rt (--udp HOST:PORT [--bind HOST:PORT] | --serial PATH [--baud N]) [options]
+
+Runs one of the four controllers at 1 kHz against a joint-1 target and prints its JSON report.
+The same options, names and defaults as `tlsmc bridge` (docs/bridge.md).",
+        LOOP_OPTIONS,
+        "stdout: the JSON report (written to --report first; a closed stdout is not an error)
+exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target,
+       4 the target's watchdog was on for more than 5 % of the steps (our commands not applied)",
+    )
+}
+
+/// `tlsmc-target --help`.
+pub fn target_help() -> String {
+    usage(
+        "usage: tlsmc-target (--udp HOST:PORT --peer HOST:PORT | --serial PATH [--baud N] | --serial pty) [options]
+
+The virtual joint-1 target in real time. The same options, names and defaults as `tlsmc target`.",
+        TARGET_OPTIONS,
+        "stdout: the counters as JSON (written to --json first; a closed stdout is not an error)",
+    )
+}
+
 /// `--help`: `synopsis`, one line per option with its default, the deprecated spellings, `footer`.
 pub fn usage(synopsis: &str, opts: &[Opt], footer: &str) -> String {
     use std::fmt::Write;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use tlsmc_core::Controller;
-use tlsmc_rt::cli::{check_output, emit_json, loop_config, open_link, print_stdout, priority, usage, Args, RtMode, LOOP_OPTIONS};
+use tlsmc_rt::cli::{check_output, emit_json, loop_config, loop_help, open_link, print_stdout, priority, Args, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::control::run_loop;
 use tlsmc_rt::log::{spawn_logger, McapLog, LOG_WIDTH};
 use tlsmc_rt::report::window_warning;
@@ -17,23 +17,10 @@ use tlsmc_rt::{Error, ExitReason};
 #[global_allocator]
 static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
-const SYNOPSIS: &str = "usage: tlsmc-rt (--udp HOST:PORT [--bind HOST:PORT] | --serial PATH [--baud N]) [options]
-
-Runs one of the four controllers at 1 kHz against a joint-1 target and prints its JSON report.
-The same options, names and defaults as `tlsmc bridge` (docs/bridge.md).";
-
-const FOOTER: &str = "stdout: the JSON report (written to --report first; a closed stdout is not an error)
-exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target,
-       4 the target's watchdog was on for more than 5 % of the steps (our commands not applied)";
-
-fn help() -> String {
-    usage(SYNOPSIS, LOOP_OPTIONS, FOOTER)
-}
-
 fn run() -> Result<ExitCode, Error> {
     let args = Args::parse_for(std::env::args().skip(1), LOOP_OPTIONS)?;
     if args.has("help") {
-        print_stdout(&help())?;
+        print_stdout(&loop_help())?;
         return Ok(ExitCode::SUCCESS);
     }
     let cfg = loop_config(&args)?;

@@ -5,23 +5,17 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, usage, Args, RtMode, TARGET_OPTIONS};
+use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, target_help, Args, RtMode, TARGET_OPTIONS};
 use tlsmc_rt::rtsys::stop_flag;
 use tlsmc_rt::target::{
     duration_rule, ramp_rule, run_target, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
 };
 use tlsmc_rt::Error;
 
-const SYNOPSIS: &str = "usage: tlsmc-target (--udp HOST:PORT --peer HOST:PORT | --serial PATH [--baud N] | --serial pty) [options]
-
-The virtual joint-1 target in real time. The same options, names and defaults as `tlsmc target`.";
-
-const FOOTER: &str = "stdout: the counters as JSON (written to --json first; a closed stdout is not an error)";
-
 fn run() -> Result<(), Error> {
     let args = Args::parse_for(std::env::args().skip(1), TARGET_OPTIONS)?;
     if args.has("help") {
-        return print_stdout(&usage(SYNOPSIS, TARGET_OPTIONS, FOOTER));
+        return print_stdout(&target_help());
     }
     let mut cfg = TargetConfig {
         duration: args.get::<f64>("duration", &duration_rule(), |d| {

@@ -1,0 +1,290 @@
+"""One command line for both loops and both targets: `tlsmc bridge --help` against `tlsmc-rt --help`
+and `tlsmc target --help` against `tlsmc-target --help` (names, order, defaults); and what a run
+of either engine says and writes: no real watchdog trip on a clean run, the window warning, the
+real-time mode used, and an MCAP log read back with the `mcap` reader, row for row the CSV log."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tlsmc._tlsmc as w
+from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
+
+TLSMC = [sys.executable, "-m", "tlsmc.cli"]
+LO = "127.0.0.1"
+# Options only one side has, each with its reason: the bridge chooses its engine.
+ONLY_PYTHON = {"engine"}
+
+
+def parse_help(text: str) -> dict[str, tuple[str | None, bool]]:
+    """``{name: (default or None, deprecated)}`` from a --help text, in the order listed: one entry per
+    option line (`  --name VALUE  help (default: X)`; argparse may put the help on the next lines).
+    An option is deprecated if it is listed under `deprecated:` or its help says so."""
+    entries: dict[str, list] = {}
+    in_deprecated = False
+    current: str | None = None
+    for line in text.splitlines():
+        m = re.match(r"^  (?:-\w, )?--([a-z][a-z-]*)", line)
+        if m:
+            current = m.group(1)
+            entries[current] = [line, in_deprecated]
+        elif current is not None and line.startswith("    "):
+            entries[current][0] += " " + line.strip()
+        else:
+            current = None
+            if line and not line.startswith(" "):
+                in_deprecated = line.startswith("deprecated:")
+    out: dict[str, tuple[str | None, bool]] = {}
+    for name, (entry, dep) in entries.items():
+        d = re.search(r"\(default: ([^)]*)\)", entry)
+        out[name] = (d.group(1) if d else None, dep or "deprecated: same as" in entry)
+    return out
+
+
+def same_default(a: str | None, b: str | None) -> bool:
+    if a is None or b is None:
+        return a == b
+    try:
+        return [float(x) for x in a.split(",")] == [float(x) for x in b.split(",")]
+    except ValueError:
+        return a == b
+
+
+def python_help(cmd: str) -> str:
+    env = {**os.environ, "COLUMNS": "250"}  # one option a line where it fits: nothing to unwrap
+    out = subprocess.run([*TLSMC, cmd, "--help"], capture_output=True, text=True, env=env, timeout=60, check=True)
+    return out.stdout
+
+
+@pytest.mark.parametrize(("cmd", "rust"), [("bridge", "loop"), ("target", "target")])
+def test_python_and_rust_help_list_the_same_options_and_defaults(cmd, rust):
+    py = parse_help(python_help(cmd))
+    rs = parse_help(w.cli_help(rust))
+    assert len(rs) >= 10, rs
+    assert len(py) >= 10, py
+    current_py = [n for n, (_, dep) in py.items() if not dep and n not in ONLY_PYTHON]
+    current_rs = [n for n, (_, dep) in rs.items() if not dep]
+    # argparse lists its own --help first; the rest in the same order.
+    assert sorted(current_py) == sorted(current_rs)
+    assert [n for n in current_py if n != "help"] == [n for n in current_rs if n != "help"]
+    for name in current_rs:
+        if name == "help":
+            continue
+        assert same_default(py[name][0], rs[name][0]), (name, py[name][0], rs[name][0])
+    # Old spellings: every one the Rust side keeps, the Python side keeps, listed as deprecated.
+    for name, (_, dep) in rs.items():
+        if dep:
+            assert py.get(name, (None, False))[1], name
+
+
+def test_the_bridge_config_defaults_are_the_loops():
+    # The dataclass the bridge and `--engine rust` run with is tlsmc-rt's LoopConfig::default.
+    rs = parse_help(w.cli_help("loop"))
+    d = BridgeConfig()
+    for name, value in [
+        ("duration", d.duration),
+        ("phase-us", d.phase_us),
+        ("spin-us", d.spin_us),
+        ("stale-periods", d.stale_periods),
+        ("watchdog-us", d.watchdog_us),
+        ("startup-timeout", d.startup_timeout),
+    ]:
+        assert same_default(rs[name][0], str(value)), name
+    assert same_default(rs["window"][0], ",".join(map(str, d.window)))
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((LO, 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_run_shorter_than_the_window_is_warned_about_before_it_starts():
+    assert "ends before the tracking window (5–8 s)" in BridgeConfig(duration=5.0).loop_state().window_warning
+    assert "cover 5–5.999 s only" in BridgeConfig(duration=6.0).loop_state().window_warning
+    assert BridgeConfig(duration=10.0).loop_state().window_warning is None
+    assert BridgeConfig(duration=3.0, window=(1.0, 2.5)).loop_state().window_warning is None
+    # No target: the run fails at start-up, but the warning was said first.
+    r = subprocess.run(
+        [
+            *TLSMC,
+            "bridge",
+            "--udp",
+            f"{LO}:{free_port()}",
+            "--duration",
+            "5",
+            "--startup-timeout",
+            "0.3",
+            "--rt",
+            "off",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "tlsmc bridge: warning: the run (5 s) ends before the tracking window (5–8 s) starts: no MA/RMS" in r.stderr
+
+
+def test_old_spellings_still_work_and_say_they_are_deprecated():
+    r = subprocess.run(
+        [*TLSMC, "bridge", "--target", f"udp://{LO}:{free_port()}", "--startup-timeout", "0.2", "--no-rt"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "--target udp://HOST:PORT is deprecated: use --udp HOST:PORT" in r.stderr
+    assert "--no-rt is deprecated: use --rt off" in r.stderr
+    assert "no valid state from the target" in r.stderr
+    r = subprocess.run(
+        [*TLSMC, "bridge", "--udp", f"{LO}:0", "--rt", "off"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2
+    assert "--udp '127.0.0.1:0': must be HOST:PORT with a port in 1..65535" in r.stderr
+
+
+def read_csv(path: Path) -> np.ndarray:
+    lines = path.read_text().splitlines()
+    assert lines[0].split(",") == list(LOG_COLUMNS)
+    return np.array([[float(x) if x else math.nan for x in line.split(",")] for line in lines[1:]])
+
+
+def read_mcap(path: Path) -> tuple[dict[str, list[dict]], dict[str, dict[str, str]]]:
+    reader_mod = pytest.importorskip("mcap.reader")
+    by_topic: dict[str, list[dict]] = {}
+    with path.open("rb") as f:
+        reader = reader_mod.make_reader(f)
+        for schema in reader.get_summary().schemas.values():
+            assert schema.encoding == "jsonschema"
+            assert json.loads(schema.data)["type"] == "object"
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert channel.message_encoding == "json"
+            msg = json.loads(message.data)
+            assert message.log_time == round(msg["t"] * 1e9)
+            by_topic.setdefault(channel.topic, []).append(msg)
+    return by_topic, meta
+
+
+# The channel layout both loops write (tlsmc-rt's log::MCAP_CHANNELS), as a user reads it.
+CHANNELS = {
+    "/state": ["theta", "theta_dot"],
+    "/reference": ["theta_d", "e_deg"],
+    "/command": ["tau_cmd", "tau_applied"],
+    "/sliding": ["s", "tde"],
+    "/gains": ["gain1", "gain2", "gain3"],
+    "/counters": ["state_seq", "cycle", "status", "arrival_vs_deadline_us", "rtt_us"],
+}
+
+
+def check_mcap_against_csv(mcap: Path, csv: Path, gains: list[str]) -> None:
+    log = read_csv(csv)
+    by_topic, meta = read_mcap(mcap)
+    assert set(by_topic) == set(CHANNELS)
+    assert meta["tlsmc"]["gains"] == ",".join(gains)
+    assert meta["tlsmc"]["columns"] == ",".join(LOG_COLUMNS)
+    for topic, cols in CHANNELS.items():
+        msgs = by_topic[topic]
+        assert len(msgs) == len(log), topic
+        np.testing.assert_array_equal([m["t"] for m in msgs], log[:, 0])
+        fields = gains if topic == "/gains" else cols
+        for field, col in zip(fields, cols, strict=False):
+            got = np.array([math.nan if m[field] is None else m[field] for m in msgs], dtype=float)
+            np.testing.assert_array_equal(got, log[:, LOG_COLUMNS.index(col)], err_msg=f"{topic} {field}")
+        assert all(len(m) == len(fields) + 1 for m in msgs), topic
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_row(engine, tmp_path):
+    tp, lp = free_port(), free_port()
+    target = subprocess.Popen(
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert target.stderr is not None
+        head = []
+        for _ in range(20):
+            head.append(target.stderr.readline())
+            if "ready" in head[-1]:
+                break
+        run = subprocess.run(
+            [
+                *TLSMC,
+                "bridge",
+                "--engine",
+                engine,
+                "--udp",
+                f"{LO}:{tp}",
+                "--bind",
+                f"{LO}:{lp}",
+                "--controller",
+                "rltde",
+                "--duration",
+                "3",
+                "--window",
+                "1,2.5",
+                # Generous, so that a stall of this shared VM is no trip: the clean run is the point.
+                "--watchdog-us",
+                "200000",
+                "--stale-periods",
+                "1000",
+                "--log",
+                str(tmp_path / "s.csv"),
+                "--mcap",
+                str(tmp_path / "s.mcap"),
+                "--report",
+                str(tmp_path / "r.json"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        # Past the target's 1 s idle time: its trip after the bridge left is settled as that.
+        time.sleep(1.3)
+        target.send_signal(signal.SIGINT)
+        tout, terr = target.communicate(timeout=20)
+        terr = "".join(head) + terr
+    finally:
+        if target.poll() is None:
+            target.kill()
+            target.wait()
+    assert run.returncode == 0, run.stderr
+    rep = json.loads(run.stdout)
+    tgt = json.loads(tout)
+    assert json.loads((tmp_path / "r.json").read_text()) == rep
+    assert rep["exit_reason"] == "duration"
+    assert (rep["watchdog_trips"], rep["watchdog_trips_startup"]) == (0, 0), rep
+    assert tgt["watchdog_trips"] == 0, tgt
+    assert tgt["watchdog_trips_controller_left"] == 1, tgt
+    # The window option: 1–2.5 s, no warning.
+    tr = rep["tracking"]
+    assert (tr["window_s"], tr["samples"], tr["warning"]) == ([1.0, 2.5], 1501, None)
+    assert "warning: the run" not in run.stderr
+    # Real time: what was asked for and what was granted, in both reports and on stderr.
+    for r in (rep, tgt):
+        assert r["realtime"]["requested"] == "auto", r["realtime"]
+        assert r["realtime"]["priority"] == 80
+        assert "sched_fifo" in r["realtime"], r["realtime"]
+    assert "real time (--rt auto)" in run.stderr
+    assert "real time (--rt auto)" in terr
+    assert tgt["spin"]["spin_us"] == 50
+    assert tgt["spin"]["cmd_spin_us"] == 100
+    assert rep["log"]["gains"] == ["Kc2"]
+    assert len(read_csv(tmp_path / "s.csv")) == rep["steps"] == 3000
+    check_mcap_against_csv(tmp_path / "s.mcap", tmp_path / "s.csv", ["Kc2"])
