@@ -177,7 +177,8 @@ fn safety_settings_have_documented_maxima() {
     assert!(out.status.success(), "{}", stderr(&out));
     let help = String::from_utf8_lossy(&Command::new(TARGET).arg("--help").output().unwrap().stdout).into_owned();
     assert!(
-        help.contains("--watchdog-periods 1..=1000") && help.contains("--ramp-ms 0..=100"),
+        help.lines().any(|l| l.contains("--watchdog-periods N") && l.contains("(1..=1000;"))
+            && help.lines().any(|l| l.contains("--ramp-ms MS") && l.contains("(ms, 0..=100)")),
         "{help}"
     );
 }
