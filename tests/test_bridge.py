@@ -229,8 +229,8 @@ def test_udp_experiment_10s_through_the_bridge_tracks_like_the_offline_simulatio
             [
                 *TLSMC,
                 "bridge",
-                "--target",
-                f"udp://{LO}:{tp}",
+                "--udp",
+                f"{LO}:{tp}",
                 "--bind",
                 f"{LO}:{bp}",
                 "--controller",
@@ -375,8 +375,8 @@ def start_behind_proxy(spawn, relay, tmp_path: Path, controller: str, *extra: st
     target.wait_line("ready")
     bridge = spawn(
         "bridge",
-        "--target",
-        f"udp://{LO}:{proxy.front_port}",
+        "--udp",
+        f"{LO}:{proxy.front_port}",
         "--bind",
         f"{LO}:{bp}",
         "--controller",
@@ -413,7 +413,7 @@ def test_bridge_killed_mid_run_trips_the_target_watchdog_to_zero_torque(spawn, t
     tp, bp = free_port(), free_port()
     target = spawn("target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{bp}", "--duration", "60")
     target.wait_line("ready")
-    bridge = spawn("bridge", "--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{bp}", "--controller", "pppd")
+    bridge = spawn("bridge", "--udp", f"{LO}:{tp}", "--bind", f"{LO}:{bp}", "--controller", "pppd")
     bridge.wait_line("tlsmc bridge: pppd")
     time.sleep(1.2)
     bridge.p.kill()

@@ -218,10 +218,12 @@ def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_
     )
     try:
         assert target.stderr is not None
+        # Read up to the real-time line, which follows "ready" (communicate() below reads the pipe
+        # itself, past whatever readline buffered).
         head = []
         for _ in range(20):
             head.append(target.stderr.readline())
-            if "ready" in head[-1]:
+            if "real time" in head[-1]:
                 break
         run = subprocess.run(
             [

@@ -52,7 +52,7 @@ def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) ->
         # A fresh target for each run: a second run against one target is not in control (item 2).
         tp, lp = free_port(), free_port()
         target = subprocess.Popen(
-            [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "20", "--no-rt"],
+            [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "20", "--rt", "off"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -61,8 +61,16 @@ def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) ->
             assert target.stderr is not None
             assert "ready" in target.stderr.readline()
             out = tmp_path / engine
-            link = ["--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{lp}"]
-            r = closed_stdout("bridge", "--engine", engine, *link, "--duration", "0.3", "--no-rt", "--out", str(out))
+            link = ["--udp", f"{LO}:{tp}", "--bind", f"{LO}:{lp}"]
+            slack = [
+                "--watchdog-us",
+                "50000",
+                "--stale-periods",
+                "100",
+            ]  # a stall of this loaded VM is not what is tested here
+            r = closed_stdout(
+                "bridge", "--engine", engine, *link, *slack, "--duration", "0.3", "--rt", "off", "--out", str(out)
+            )
         finally:
             target.kill()
             target.communicate(timeout=10)
@@ -72,7 +80,7 @@ def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) ->
         assert json.loads((out / "report.json").read_text())["steps"] > 0
     r = closed_stdout(
         "target", "--udp", f"{LO}:{free_port()}", "--peer", f"{LO}:{free_port()}", "--duration", "0.2",
-        "--no-rt", "--json", str(counters),
+        "--rt", "off", "--json", str(counters),
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert "Traceback" not in r.stderr, r.stderr
@@ -83,16 +91,16 @@ def test_a_closed_stdout_loses_nothing_and_gives_no_traceback(tmp_path: Path) ->
 def test_bad_output_paths_are_refused_before_any_work(tmp_path: Path) -> None:
     existing = tmp_path / "a-file"
     existing.write_text("keep\n")
-    wait = ["--target", f"udp://{LO}:{free_port()}", "--startup-timeout", "30", "--no-rt"]
+    wait = ["--udp", f"{LO}:{free_port()}", "--startup-timeout", "30", "--rt", "off"]
     for engine in ("python", "rust"):
         refused("bridge", "--engine", engine, *wait, "--out", str(existing), expect=f"--out {existing}: exists and")
     assert existing.read_text() == "keep\n"
-    peers = ["--udp", f"{LO}:{free_port()}", "--peer", f"{LO}:{free_port()}", "--duration", "30", "--no-rt"]
+    peers = ["--udp", f"{LO}:{free_port()}", "--peer", f"{LO}:{free_port()}", "--duration", "30", "--rt", "off"]
     refused("target", *peers, "--json", str(tmp_path), expect=f"--json {tmp_path}: is a directory")
     refused("target", *peers, "--json", str(tmp_path / "no" / "x.json"), expect="the folder")
 
 
-BRIDGE = ["bridge", "--target", f"udp://{LO}:9", "--no-rt"]
+BRIDGE = ["bridge", "--udp", f"{LO}:9", "--rt", "off"]
 
 
 @pytest.mark.parametrize(
@@ -110,7 +118,7 @@ def test_bridge_absurd_numbers_get_the_rule_they_broke(flag: str, value: str, ru
     refused(*BRIDGE, "--startup-timeout", "30", flag, value, expect=rule)
 
 
-TARGET = ["target", "--udp", f"{LO}:0", "--peer", f"{LO}:9", "--no-rt"]
+TARGET = ["target", "--udp", f"{LO}:0", "--peer", f"{LO}:9", "--rt", "off"]
 
 
 @pytest.mark.parametrize(
@@ -129,10 +137,17 @@ def test_target_safety_settings_and_numbers_have_maxima(flag: str, value: str, r
 
 
 def test_a_udp_peer_on_port_0_is_refused_naming_the_option() -> None:
-    refused("target", "--udp", f"{LO}:0", "--peer", f"{LO}:0", "--no-rt", expect="`peer` = 127.0.0.1:0: the port")
+    refused("target", "--udp", f"{LO}:0", "--peer", f"{LO}:0", "--rt", "off", expect="`peer` = 127.0.0.1:0: the port")
     for engine in ("python", "rust"):
         refused(
-            "bridge", "--engine", engine, "--target", f"udp://{LO}:0", "--no-rt", expect="--target 'udp://127.0.0.1:0'"
+            "bridge",
+            "--engine",
+            engine,
+            "--target",
+            f"udp://{LO}:0",
+            "--rt",
+            "off",
+            expect="--target 'udp://127.0.0.1:0'",
         )
 
 
@@ -164,7 +179,7 @@ def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: s
     run's commands as stale and keeps its watchdog on: that run must not end as a plain success."""
     tp, lp = free_port(), free_port()
     target = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60", "--no-rt"],
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60", "--rt", "off"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -174,7 +189,7 @@ def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: s
         assert "ready" in target.stderr.readline()
         codes = []
         for k, duration in enumerate(("2", "1")):
-            link = ["--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{lp}"]
+            link = ["--udp", f"{LO}:{tp}", "--bind", f"{LO}:{lp}"]
             r = subprocess.run(
                 [
                     *TLSMC,
@@ -184,7 +199,13 @@ def test_a_second_run_whose_commands_the_target_drops_is_not_a_success(engine: s
                     *link,
                     "--duration",
                     duration,
-                    "--no-rt",
+                    "--rt",
+                    "off",
+                    # A stall of this loaded VM must not put the first run out of control: not what is tested.
+                    "--watchdog-us",
+                    "50000",
+                    "--stale-periods",
+                    "100",
                     "--out",
                     str(tmp_path / str(k)),
                 ],

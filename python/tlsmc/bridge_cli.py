@@ -15,7 +15,7 @@ from typing import Any
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import add_rt_options, check_output_file, int_arg, print_stdout, rt_mode
+from tlsmc.target import add_rt_options, check_output_file, int_arg, print_stdout, rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge", "window_arg"]
 
@@ -192,7 +192,9 @@ def main_bridge(args: Any) -> int:
     warning = config.loop_state().window_warning
     if warning is not None:
         print(f"tlsmc bridge: warning: {warning}", file=sys.stderr)
-    realtime = rt_mode(args, "tlsmc bridge") == "auto"
+    mode = rt_mode(args, "tlsmc bridge")
+    say_rt(mode, args.priority, "tlsmc bridge")
+    realtime = mode == "auto"
     if args.engine == "rust":
         return _report(files, _run_rust(args, udp, config, realtime))
     link: Link

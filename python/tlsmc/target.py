@@ -18,7 +18,16 @@ from typing import Any
 
 from tlsmc._tlsmc import ParameterError, Target
 
-__all__ = ["add_rt_options", "add_target", "check_output_file", "int_arg", "main_target", "print_stdout", "rt_mode"]
+__all__ = [
+    "add_rt_options",
+    "add_target",
+    "check_output_file",
+    "int_arg",
+    "main_target",
+    "print_stdout",
+    "rt_mode",
+    "say_rt",
+]
 
 
 def int_arg(text: str) -> int:
@@ -68,18 +77,19 @@ def add_rt_options(p: argparse.ArgumentParser) -> None:
 
 
 def rt_mode(args: argparse.Namespace, who: str) -> str:
-    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``), said on stderr."""
+    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``, with a warning)."""
     if args.no_rt:
         print(f"{who}: warning: --no-rt is deprecated: use --rt off", file=sys.stderr)
-    mode = "off" if args.no_rt else str(args.rt)
+    return "off" if args.no_rt else str(args.rt)
+
+
+def say_rt(mode: str, priority: int, who: str) -> None:
+    """Says on stderr what real time is asked for (the report says what was granted)."""
     if mode == "off":
-        print(f"{who}: real time off (--rt off): normal priority, memory not locked", file=sys.stderr)
+        print(f"{who}: real time off (--rt off): normal priority, memory not locked", file=sys.stderr, flush=True)
     else:
-        print(
-            f"{who}: real time (--rt auto): asking for SCHED_FIFO priority {args.priority} and locked memory",
-            file=sys.stderr,
-        )
-    return mode
+        msg = f"{who}: real time (--rt auto): asking for SCHED_FIFO priority {priority} and locked memory"
+        print(msg, file=sys.stderr, flush=True)
 
 
 def rt_report(mode: str, priority: int, granted: Any) -> dict[str, Any]:
@@ -207,6 +217,7 @@ def main_target(args: argparse.Namespace) -> int:
         # Machine-readable for scripts and tests: the device a controller opens.
         print(f"serial-pty: {target.pty_path}", file=sys.stderr, flush=True)
     print(f"tlsmc target: {target.link} ready", file=sys.stderr, flush=True)
+    say_rt(mode, args.priority, "tlsmc target")
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     report: dict[str, Any] | None
     try:
