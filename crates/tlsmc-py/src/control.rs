@@ -402,6 +402,7 @@ pub fn run_loop<'py>(
 /// channels `tlsmc-rt --mcap` writes (tlsmc-rt's `log::MCAP_CHANNELS`, one per signal family,
 /// JSON schemas), `/gains` named after `controller`'s gains.
 #[pyfunction]
+#[allow(clippy::needless_pass_by_value)] // PyO3 extracts arguments by value
 pub fn write_loop_mcap(py: Python<'_>, path: std::path::PathBuf, log: numpy::PyReadonlyArray2<'_, f64>, controller: &str) -> PyResult<()> {
     use tlsmc_core::Controller;
     let a = log.as_array();
