@@ -4,7 +4,7 @@ creates, --link serial) for --duration s (default 60); prints one JSON document:
 load, and the bridge's and the target's timing figures. Goal (issue 4): period jitter p99 ≤ 300 µs.
 
 Run: python benches/bridge_jitter.py [--duration 60] [--controller proposed] [--link udp|serial]
-     [--watchdog-us 3000] [--spin-us 200] [--phase-us 150] [--stale-periods 10] [--no-rt]
+     [--watchdog-us 3000] [--spin-us 400] [--phase-us 150] [--stale-periods 10] [--rt auto|off]
 
 Results and their discussion: BENCHMARKS.md §4.
 """
@@ -62,12 +62,11 @@ def main() -> int:
     ap.add_argument("--spin-us", type=float, default=BridgeConfig.spin_us)
     ap.add_argument("--phase-us", type=float, default=BridgeConfig.phase_us)
     ap.add_argument("--stale-periods", type=int, default=BridgeConfig.stale_periods)
-    ap.add_argument("--no-rt", action="store_true", help="bridge and target at normal priority")
+    ap.add_argument("--rt", choices=("auto", "off"), default="auto", help="off: bridge and target at normal priority")
     args = ap.parse_args()
 
     tlsmc = [sys.executable, "-m", "tlsmc.cli", "target", "--duration", str(args.duration + 30)]
-    if args.no_rt:
-        tlsmc.append("--no-rt")
+    tlsmc += ["--rt", args.rt]
     link: Link
     if args.link == "udp":
         tp, bp = free_port(), free_port()
@@ -96,7 +95,7 @@ def main() -> int:
             spin_us=args.spin_us,
             phase_us=args.phase_us,
             stale_periods=args.stale_periods,
-            realtime=not args.no_rt,
+            realtime=args.rt == "auto",
         )
     finally:
         load_after = loadavg()

@@ -290,3 +290,26 @@ def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_
     assert rep["log"]["gains"] == ["Kc2"]
     assert len(read_csv(tmp_path / "s.csv")) == rep["steps"] == 3000
     check_mcap_against_csv(tmp_path / "s.mcap", tmp_path / "s.csv", ["Kc2"])
+
+
+def test_bad_window_rt_and_mcap_input_is_refused_naming_it(tmp_path):
+    for args, expect in [
+        (["--window", "8,5"], "argument --window: '8,5': must be START,END: two times in seconds, 0 ≤ START ≤ END"),
+        (["--window", "x"], "argument --window: 'x': must be START,END"),
+        (["--rt", "on"], "argument --rt: invalid choice: 'on'"),
+    ]:
+        r = subprocess.run([*TLSMC, "bridge", "--udp", f"{LO}:9", *args], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert expect in r.stderr, r.stderr
+    missing = tmp_path / "no" / "x.mcap"
+    r = subprocess.run(
+        [*TLSMC, "bridge", "--udp", f"{LO}:9", "--mcap", str(missing)], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2, r.stderr
+    assert f"--mcap {missing}: the folder" in r.stderr, r.stderr
+    with pytest.raises(w.ParameterError, match="log 3 columns: must have the 17 LOG_COLUMNS"):
+        w.write_loop_mcap(tmp_path / "a.mcap", np.zeros((2, 3)), "Proposed")
+    with pytest.raises(w.ParameterError, match='controller "PID": must be one of'):
+        w.write_loop_mcap(tmp_path / "a.mcap", np.zeros((2, len(LOG_COLUMNS))), "PID")
+    with pytest.raises(w.ParameterError, match="which"):
+        w.cli_help("bridge")
