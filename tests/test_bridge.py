@@ -498,7 +498,9 @@ def test_an_exception_in_the_loop_sends_zero_torque_and_propagates():
         link.close()
     assert gc.isenabled()
     taus = [w.decode(b).tau[0] for b in link.sent]
-    assert len(taus) > 200
+    # One command per deadline with a new state: at normal priority on a loaded machine several
+    # of the 300 states can fall between two deadlines (146 and 200 commands seen at load 10).
+    assert len(taus) > 100
     assert taus[-3:] == [0.0, 0.0, 0.0]
     assert any(t != 0.0 for t in taus[:-3])
     rep = target.report

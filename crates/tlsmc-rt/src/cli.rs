@@ -368,9 +368,10 @@ impl RtMode {
     /// `--rt` (default `auto`; the deprecated `--no-rt` is `off`).
     pub fn from_args(args: &Args) -> Result<Self> {
         match (args.str("rt"), args.has("no-rt")) {
-            (Some("off") | None, true) | (Some("off"), false) => Ok(Self::Off),
-            (Some("auto") | None, false) => Ok(Self::Auto),
-            (Some(m), _) => Err(Error::config("--rt", m, "must be auto or off (--no-rt is --rt off)")),
+            (None, true) | (Some("off"), false) => Ok(Self::Off),
+            (None | Some("auto"), false) => Ok(Self::Auto),
+            (Some(_), true) => Err(Error::usage("--no-rt", "give --rt MODE only (--no-rt is its deprecated spelling)")),
+            (Some(m), false) => Err(Error::config("--rt", m, "must be auto or off")),
         }
     }
 
@@ -562,7 +563,8 @@ mod tests {
         }
         assert_eq!(RtMode::from_args(&a(&["--no-rt"]).unwrap()).unwrap(), RtMode::Off);
         assert_eq!(RtMode::from_args(&a(&["--rt", "off"]).unwrap()).unwrap(), RtMode::Off);
-        assert!(msg(RtMode::from_args(&a(&["--rt", "on"]).unwrap())).starts_with("--rt on: must be auto or off"));
+        assert_eq!(msg(RtMode::from_args(&a(&["--rt", "on"]).unwrap())), "--rt on: must be auto or off");
+        assert!(msg(RtMode::from_args(&a(&["--rt", "auto", "--no-rt"]).unwrap())).starts_with("--no-rt: give --rt MODE only"));
         assert!(msg(a(&["--bogus", "1"])).starts_with("--bogus: unknown flag"));
         let j = rt_report("off", 80, serde_json::Value::Null);
         assert_eq!(j, serde_json::json!({"requested": "off", "priority": 80}));
