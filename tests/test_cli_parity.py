@@ -82,7 +82,8 @@ def test_python_and_rust_help_list_the_same_options_and_defaults(cmd, rust):
     for name in current_rs:
         if name == "help":
             continue
-        assert same_default(py[name][0], rs[name][0]), (name, py[name][0], rs[name][0])
+        # Written the same, character for character ("10", not "10.0").
+        assert py[name][0] == rs[name][0], (name, py[name][0], rs[name][0])
     # Old spellings: every one the Rust side keeps, the Python side keeps, listed as deprecated.
     for name, (_, dep) in rs.items():
         if dep:

@@ -52,6 +52,7 @@ def add_bridge(sub: Any) -> None:
         "options, names and defaults as tlsmc-rt (docs/bridge.md).",
     )
     dflt = " (default: %(default)s)"
+    dflt_g = " (default: %(default)g)"  # 10, not 10.0: as tlsmc-rt's --help writes it
     p.add_argument("--udp", metavar="HOST:PORT", help="the target's UDP address")
     p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address" + dflt)
     p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
@@ -67,7 +68,7 @@ def add_bridge(sub: Any) -> None:
         type=float,
         default=d.duration,
         metavar="S",
-        help="run length in target samples (s; at most 3600 here: every row is kept in memory)" + dflt,
+        help="run length in target samples (s; at most 3600 here: every row is kept in memory)" + dflt_g,
     )
     p.add_argument(
         "--window",
@@ -81,14 +82,14 @@ def add_bridge(sub: Any) -> None:
         type=float,
         default=d.phase_us,
         metavar="US",
-        help="deadline after a state's expected arrival (µs)" + dflt,
+        help="deadline after a state's expected arrival (µs)" + dflt_g,
     )
     p.add_argument(
         "--spin-us",
         type=float,
         default=d.spin_us,
         metavar="US",
-        help="spin instead of sleeping this long before each deadline (µs, 0..1000)" + dflt,
+        help="spin instead of sleeping this long before each deadline (µs, 0..1000)" + dflt_g,
     )
     p.add_argument(
         "--stale-periods",
@@ -109,7 +110,7 @@ def add_bridge(sub: Any) -> None:
         type=float,
         default=d.startup_timeout,
         metavar="S",
-        help="wait this long for the target's first state (s, at most 3600)" + dflt,
+        help="wait this long for the target's first state (s, at most 3600)" + dflt_g,
     )
     add_rt_options(p)
     p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv")

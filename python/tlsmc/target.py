@@ -117,6 +117,7 @@ def add_target(sub: Any) -> None:
         "The same options, names and defaults as tlsmc-target.",
     )
     dflt = " (default: %(default)s)"
+    dflt_g = " (default: %(default)g)"  # 10, not 10.0: as tlsmc-rt's --help writes it
     p.add_argument("--udp", metavar="HOST:PORT", help="address to bind")
     p.add_argument("--peer", metavar="HOST:PORT", help="with --udp: the only address commands are accepted from")
     p.add_argument(
@@ -141,7 +142,7 @@ def add_target(sub: Any) -> None:
         type=float,
         default=2.0,
         metavar="MS",
-        help="watchdog ramp to zero torque (ms, 0..100): zero at most 1.1 s after the last command" + dflt,
+        help="watchdog ramp to zero torque (ms, 0..100): zero at most 1.1 s after the last command" + dflt_g,
     )
     p.add_argument(
         "--spin-us",
