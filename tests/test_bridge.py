@@ -229,8 +229,8 @@ def test_udp_experiment_10s_through_the_bridge_tracks_like_the_offline_simulatio
             [
                 *TLSMC,
                 "bridge",
-                "--target",
-                f"udp://{LO}:{tp}",
+                "--udp",
+                f"{LO}:{tp}",
                 "--bind",
                 f"{LO}:{bp}",
                 "--controller",
@@ -375,8 +375,8 @@ def start_behind_proxy(spawn, relay, tmp_path: Path, controller: str, *extra: st
     target.wait_line("ready")
     bridge = spawn(
         "bridge",
-        "--target",
-        f"udp://{LO}:{proxy.front_port}",
+        "--udp",
+        f"{LO}:{proxy.front_port}",
         "--bind",
         f"{LO}:{bp}",
         "--controller",
@@ -413,7 +413,7 @@ def test_bridge_killed_mid_run_trips_the_target_watchdog_to_zero_torque(spawn, t
     tp, bp = free_port(), free_port()
     target = spawn("target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{bp}", "--duration", "60")
     target.wait_line("ready")
-    bridge = spawn("bridge", "--target", f"udp://{LO}:{tp}", "--bind", f"{LO}:{bp}", "--controller", "pppd")
+    bridge = spawn("bridge", "--udp", f"{LO}:{tp}", "--bind", f"{LO}:{bp}", "--controller", "pppd")
     bridge.wait_line("tlsmc bridge: pppd")
     time.sleep(1.2)
     bridge.p.kill()
@@ -422,7 +422,7 @@ def test_bridge_killed_mid_run_trips_the_target_watchdog_to_zero_torque(spawn, t
     code, tgt, _ = target.finish(signal.SIGTERM)
     assert code == 0
     assert tgt["commands_applied"] > 300, tgt
-    assert tgt["watchdog_trips"] >= 1
+    assert tgt["watchdog_trips_controller_left"] == 1, tgt  # the killed bridge's silence
     assert tgt["final"]["watchdog_tripped"] is True
     assert tgt["final"]["tau"] == 0.0
     # Zero torque within the watchdog (3 periods), its ramp (2 ms) and one period.
@@ -498,8 +498,8 @@ def test_an_exception_in_the_loop_sends_zero_torque_and_propagates():
         link.close()
     assert gc.isenabled()
     taus = [w.decode(b).tau[0] for b in link.sent]
-    # 300 states came before the exception; a loaded machine makes the Python loop miss some
-    # deadlines (no command for those periods), so only "well under way" is asked here.
+    # One command per deadline with a new state: at normal priority on a loaded machine several
+    # of the 300 states can fall between two deadlines (146 and 200 commands seen at load 10).
     assert len(taus) > 100
     assert taus[-3:] == [0.0, 0.0, 0.0]
     assert any(t != 0.0 for t in taus[:-3])
@@ -596,7 +596,7 @@ def test_configuration_and_usage_errors_are_named(capsys):
             parse_udp_target(bad)
     assert main(["bridge"]) == 2
     assert main(["bridge", "--target", "udp://127.0.0.1:9", "--serial", "/dev/null"]) == 2
-    assert "give one of --target" in capsys.readouterr().err
+    assert "give one of --udp" in capsys.readouterr().err
     assert main(["bridge", "--target", "http://x"]) == 2
     assert "must be udp://HOST:PORT" in capsys.readouterr().err
     assert main(["target"]) == 2

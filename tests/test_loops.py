@@ -115,8 +115,8 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
                 "bridge",
                 "--engine",
                 engine,
-                "--target",
-                f"udp://{LO}:{front}",
+                "--udp",
+                f"{LO}:{front}",
                 "--bind",
                 f"{LO}:{lp}",
                 "--controller",
@@ -175,7 +175,9 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     spoiled_cmds = [q for q in up["spoiled"] if q < tgt["last_command_seq"]]
     assert len(spoiled_cmds) >= 150  # about one in ten of ~2250 commands: the faults were injected
     assert tgt["commands_lost"] == len(spoiled_cmds), tgt
-    assert tgt["watchdog_trips"] >= 2, tgt
+    # The burst trips the watchdog mid-run; the loop's leaving is counted apart.
+    assert tgt["watchdog_trips"] >= 1, tgt
+    assert tgt["watchdog_trips_controller_left"] == 1, tgt
     assert tgt["zero_torque_after_us_max"] <= 6000, tgt
     assert tgt["final"]["tau"] == 0.0
 
@@ -195,8 +197,8 @@ def bridge(engine: str, target_port: int, *extra: str) -> subprocess.Popen[str]:
         "bridge",
         "--engine",
         engine,
-        "--target",
-        f"udp://{LO}:{target_port}",
+        "--udp",
+        f"{LO}:{target_port}",
         "--bind",
         f"{LO}:{free_port()}",
         *extra,
@@ -232,8 +234,8 @@ def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
             "bridge",
             "--engine",
             engine,
-            "--target",
-            f"udp://{LO}:{tp}",
+            "--udp",
+            f"{LO}:{tp}",
             "--bind",
             f"{LO}:{lp}",
             "--duration",
