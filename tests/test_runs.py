@@ -32,7 +32,7 @@ def free_port() -> int:
 
 def start_target(tp: int, lp: int, duration: float = 60) -> subprocess.Popen[str]:
     p = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--no-rt"],
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--rt", "off"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         stdin=subprocess.DEVNULL,
@@ -61,8 +61,8 @@ def bridge(engine: str, tp: int, lp: int, *extra: str) -> list[str]:
         "bridge",
         "--engine",
         engine,
-        "--target",
-        f"udp://{LO}:{tp}",
+        "--udp",
+        f"{LO}:{tp}",
         "--bind",
         f"{LO}:{lp}",
         # This VM stalls a process for ~100 ms now and then (docs/safety.md): a 3 ms watchdog
@@ -71,7 +71,8 @@ def bridge(engine: str, tp: int, lp: int, *extra: str) -> list[str]:
         "100000",
         "--stale-periods",
         "1000",
-        "--no-rt",
+        "--rt",
+        "off",
         *extra,
     ]
 

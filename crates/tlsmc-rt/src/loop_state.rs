@@ -702,6 +702,7 @@ mod tests {
         st.on_deadline(d).unwrap();
         st.on_sent(Sent::Yes, d);
         st.after_cycle(d);
+        let ours = st.report().run_id;
         for (seq, s) in [
             (2, Status::empty()),
             (3, Status::WATCHDOG),
@@ -709,7 +710,9 @@ mod tests {
             (5, Status::empty()),
             (6, Status::WATCHDOG),
         ] {
-            let Event::Frame { mut frame, at_ns } = state(seq, 0.0, s, u64::from(seq) * PERIOD) else {
+            // The target names our run while it applies our commands, and none once its watchdog is on.
+            let run = if s.contains(Status::WATCHDOG) { 0 } else { ours };
+            let Event::Frame { mut frame, at_ns } = state_of(run, seq, 0.0, s, u64::from(seq) * PERIOD) else {
                 unreachable!()
             };
             frame.ack = 1; // the target applied our command 1

@@ -51,7 +51,8 @@ fn a_closed_stdout_loses_no_report_and_panics_neither_binary() {
             s(b),
             s("--duration"),
             s(0.3),
-            s("--no-rt"),
+            s("--rt"),
+            s("off"),
             s("--json"),
             s(json_path.display()),
         ],
@@ -71,7 +72,8 @@ fn a_closed_stdout_loses_no_report_and_panics_neither_binary() {
             s(free_addr()),
             s("--startup-timeout"),
             s(30),
-            s("--no-rt"),
+            s("--rt"),
+            s("off"),
             s("--report"),
             s(report_path.display()),
         ],
@@ -97,7 +99,7 @@ fn bad_output_paths_are_refused_before_any_work() {
     let (missing, dir) = (missing.display().to_string(), dir.display().to_string());
     let peer = free_addr().to_string();
     // A 30 s start-up wait that must never begin.
-    let run = ["--udp", &peer, "--startup-timeout", "30", "--no-rt"];
+    let run = ["--udp", &peer, "--startup-timeout", "30", "--rt", "off"];
     refused(
         LOOP,
         &[&run[..], &["--report", &missing]].concat(),
@@ -111,7 +113,7 @@ fn bad_output_paths_are_refused_before_any_work() {
     let (a, b) = (free_addr().to_string(), free_addr().to_string());
     refused(
         TARGET,
-        &["--udp", &a, "--peer", &b, "--duration", "30", "--no-rt", "--json", &missing],
+        &["--udp", &a, "--peer", &b, "--duration", "30", "--rt", "off", "--json", &missing],
         &format!("--json {missing}: the folder"),
     );
 }
@@ -120,7 +122,7 @@ fn bad_output_paths_are_refused_before_any_work() {
 fn absurd_numbers_get_the_rule_they_broke() {
     let peer = free_addr().to_string();
     let lp = |flag: &str, v: &str, rule: &str| {
-        refused(LOOP, &["--udp", &peer, "--no-rt", flag, v], &format!("{flag} {v}: {rule}"));
+        refused(LOOP, &["--udp", &peer, "--rt", "off", flag, v], &format!("{flag} {v}: {rule}"));
     };
     lp("--startup-timeout", "1e300", "must be a number of seconds in (0, 3600]");
     lp("--duration", "1e12", "must be a number of seconds in (0, 86400]");
@@ -133,7 +135,7 @@ fn absurd_numbers_get_the_rule_they_broke() {
     let tg = |flag: &str, v: &str, rule: &str| {
         refused(
             TARGET,
-            &["--udp", &a, "--peer", &b, "--no-rt", flag, v],
+            &["--udp", &a, "--peer", &b, "--rt", "off", flag, v],
             &format!("{flag} {v}: {rule}"),
         );
     };
@@ -149,7 +151,7 @@ fn safety_settings_have_documented_maxima() {
     let tg = |flag: &str, v: &str, rule: &str| {
         refused(
             TARGET,
-            &["--udp", &a, "--peer", &b, "--no-rt", flag, v],
+            &["--udp", &a, "--peer", &b, "--rt", "off", flag, v],
             &format!("{flag} {v}: {rule}"),
         );
     };
@@ -164,7 +166,8 @@ fn safety_settings_have_documented_maxima() {
             &a,
             "--peer",
             &b,
-            "--no-rt",
+            "--rt",
+            "off",
             "--duration",
             "0.05",
             "--ramp-ms",
@@ -187,13 +190,13 @@ fn safety_settings_have_documented_maxima() {
 fn a_udp_peer_on_port_0_is_refused_naming_the_option() {
     refused(
         LOOP,
-        &["--udp", "127.0.0.1:0", "--no-rt"],
+        &["--udp", "127.0.0.1:0", "--rt", "off"],
         "--udp 127.0.0.1:0: the peer's port must be in 1..=65535",
     );
     let a = free_addr().to_string();
     refused(
         TARGET,
-        &["--udp", &a, "--peer", "127.0.0.1:0", "--no-rt"],
+        &["--udp", &a, "--peer", "127.0.0.1:0", "--rt", "off"],
         "--peer 127.0.0.1:0: the peer's port must be in 1..=65535",
     );
 }

@@ -418,7 +418,7 @@ fn bad_usage_is_named() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--peer: ADDR is required with --udp"));
     let out = std::process::Command::new(LOOP)
-        .args(["--udp", &free_addr().to_string(), "--startup-timeout", "0.2", "--no-rt"])
+        .args(["--udp", &free_addr().to_string(), "--startup-timeout", "0.2", "--rt", "off"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -436,7 +436,10 @@ fn bad_usage_is_named() {
 fn sigint_before_the_first_state_stops_the_loop_with_a_report() {
     let _g = serial_guard();
     // No target: the loop is still waiting for its first state when SIGINT comes.
-    let lp = spawn(LOOP, &[s("--udp"), s(free_addr()), s("--startup-timeout"), s(30), s("--no-rt")]);
+    let lp = spawn(
+        LOOP,
+        &[s("--udp"), s(free_addr()), s("--startup-timeout"), s(30), s("--rt"), s("off")],
+    );
     std::thread::sleep(Duration::from_millis(500));
     sigint(&lp);
     let out = wait(lp, Duration::from_secs(5));

@@ -23,7 +23,16 @@ fn consecutive_runs_against_a_target_that_stays_up_are_each_in_control() {
     let (t_addr, l_addr) = (free_addr(), free_addr());
     let target = spawn(
         TARGET,
-        &[s("--udp"), s(t_addr), s("--peer"), s(l_addr), s("--duration"), s(120), s("--no-rt")],
+        &[
+            s("--udp"),
+            s(t_addr),
+            s("--peer"),
+            s(l_addr),
+            s("--duration"),
+            s(120),
+            s("--rt"),
+            s("off"),
+        ],
     );
     let mut reports = Vec::new();
     for duration in [1.5, 1.0] {
@@ -44,7 +53,8 @@ fn consecutive_runs_against_a_target_that_stays_up_are_each_in_control() {
                     // followed at once only because this one's last command ended it.
                     s("--watchdog-us"),
                     s(1_000_000),
-                    s("--no-rt"),
+                    s("--rt"),
+                    s("off"),
                 ],
             ),
             Duration::from_secs(60),
@@ -77,7 +87,16 @@ fn sigterm_stops_the_loop(with_target: bool) {
     let target = with_target.then(|| {
         spawn(
             TARGET,
-            &[s("--udp"), s(t_addr), s("--peer"), s(l_addr), s("--duration"), s(60), s("--no-rt")],
+            &[
+                s("--udp"),
+                s(t_addr),
+                s("--peer"),
+                s(l_addr),
+                s("--duration"),
+                s(60),
+                s("--rt"),
+                s("off"),
+            ],
         )
     });
     let report = tmp(&format!("sigterm-{with_target}.json"));
@@ -100,7 +119,8 @@ fn sigterm_stops_the_loop(with_target: bool) {
             s(100_000),
             s("--report"),
             s(report.display()),
-            s("--no-rt"),
+            s("--rt"),
+            s("off"),
         ],
     );
     std::thread::sleep(Duration::from_millis(1500));
