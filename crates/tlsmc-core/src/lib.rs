@@ -17,6 +17,7 @@ pub mod reference;
 pub mod scenario;
 pub mod sensor;
 pub mod sim;
+pub mod sim_lanes;
 
 pub use arm::{Arm, ArmOptions, Payload};
 pub use controller::{

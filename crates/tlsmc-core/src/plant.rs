@@ -4,6 +4,8 @@
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
 
+use crate::sim_lanes::{Lanes, Pair};
+
 use crate::error::{check_non_negative, check_positive, Result};
 
 /// A rigid-body plant with `N` joints: `M(θ)θ̈ + h(θ, θ̇) + τ_d = τ`, solved for `θ̈`.
@@ -43,6 +45,27 @@ pub trait Plant<const N: usize> {
         }
         x
     }
+
+    /// [`Plant::advance`] of `L` independent runs at once (lane `l`: `plants[l]` from `x[l]`
+    /// under `tau[l]`, disturbance `tau_d(l, t)`), each lane the same numbers as its own
+    /// `advance`. Override it to interleave the lanes' arithmetic: one run's RK4 is a serial
+    /// chain of dependent operations that leaves most of a core idle, and `L` chains side by side
+    /// fill it (as [`TwoLink`] does). The default runs the lanes one after another.
+    fn advance_lanes<const L: usize, D>(
+        plants: [&Self; L],
+        x: &[State<N>; L],
+        tau: &[SVector<f64, N>; L],
+        tau_d: &mut D,
+        t: f64,
+        h: f64,
+        substeps: u32,
+    ) -> [State<N>; L]
+    where
+        Self: Sized,
+        D: FnMut(usize, f64) -> SVector<f64, N>,
+    {
+        core::array::from_fn(|l| plants[l].advance(&x[l], &tau[l], &mut |t| tau_d(l, t), t, h, substeps))
+    }
 }
 
 /// Joint positions and velocities.
@@ -80,50 +103,126 @@ where
     D: FnMut(f64) -> SVector<f64, N>,
     F: FnMut(&SVector<f64, N>, &SVector<f64, N>, &SVector<f64, N>, &SVector<f64, N>) -> SVector<f64, N>,
 {
+    let d = rk4_disturbance(tau_d, t, h);
+    let (theta, theta_dot) = rk4_tableau(x.theta, x.theta_dot, h, SVector::zeros(), |i, delta, theta_dot| {
+        accel(&delta, &(x.theta + delta), &theta_dot, &d[i])
+    });
+    State { theta, theta_dot }
+}
+
+/// The disturbance at the four stage times `t, t + h/2, t + h/2, t + h` (three calls).
+#[inline(always)]
+fn rk4_disturbance<V: Copy, D: FnMut(f64) -> V>(tau_d: &mut D, t: f64, h: f64) -> [V; 4] {
     let d0 = tau_d(t);
     let d_mid = tau_d(t + 0.5 * h);
     let d1 = tau_d(t + h);
-    let mut stage =
-        |delta: SVector<f64, N>, theta_dot: &SVector<f64, N>, d: &SVector<f64, N>| accel(&delta, &(x.theta + delta), theta_dot, d);
+    [d0, d_mid, d_mid, d1]
+}
 
-    let k1v = x.theta_dot;
-    let k1a = stage(SVector::zeros(), &x.theta_dot, &d0);
-    let k2v = x.theta_dot + k1a * (0.5 * h);
-    let k2a = stage(k1v * (0.5 * h), &k2v, &d_mid);
-    let k3v = x.theta_dot + k2a * (0.5 * h);
-    let k3a = stage(k2v * (0.5 * h), &k3v, &d_mid);
-    let k4v = x.theta_dot + k3a * h;
-    let k4a = stage(k3v * h, &k4v, &d1);
+/// The classical RK4 tableau, once for every state type (a joint vector, or joints of several
+/// runs in lanes): `stage(i, δθ, θ̇)` is the acceleration of stage `i` at `θ + δθ` and `θ̇`.
+/// Returns the new `(θ, θ̇)`.
+#[inline(always)]
+fn rk4_tableau<V, F>(theta: V, theta_dot: V, h: f64, zero: V, mut stage: F) -> (V, V)
+where
+    V: Copy + core::ops::Add<Output = V> + core::ops::Mul<f64, Output = V>,
+    F: FnMut(usize, V, V) -> V,
+{
+    let k1v = theta_dot;
+    let k1a = stage(0, zero, theta_dot);
+    let k2v = theta_dot + k1a * (0.5 * h);
+    let k2a = stage(1, k1v * (0.5 * h), k2v);
+    let k3v = theta_dot + k2a * (0.5 * h);
+    let k3a = stage(2, k2v * (0.5 * h), k3v);
+    let k4v = theta_dot + k3a * h;
+    let k4a = stage(3, k3v * h, k4v);
+    (
+        theta + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0),
+        theta_dot + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * (h / 6.0),
+    )
+}
 
-    State {
-        theta: x.theta + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0),
-        theta_dot: x.theta_dot + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * (h / 6.0),
+/// How [`sin_cos_shifted`] gets `sin δ` and `cos δ − 1` for a shift `δ`.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Shift {
+    /// `δ = 0` (RK4's first stage): nothing to add.
+    Zero,
+    /// Two terms of the Taylor series, for |δ| ≤ 1e-3 rad (5 rad/s at the scenarios' 0.2 ms substep).
+    Two,
+    /// Three terms, for |δ| ≤ 1e-2 rad (50 rad/s).
+    Three,
+    /// A fresh `sin_cos(θ + δ)`.
+    Exact,
+}
+
+impl Shift {
+    /// The series stop where the first dropped term is below 1e-17.
+    #[inline(always)]
+    fn of(delta: f64) -> Self {
+        if delta == 0.0 {
+            Self::Zero
+        } else if delta.abs() <= 1e-3 {
+            Self::Two
+        } else if delta.abs() <= 1e-2 {
+            Self::Three
+        } else {
+            Self::Exact
+        }
     }
 }
 
-/// `(sin(θ + δ), cos(θ + δ))` from `(sin θ, cos θ)`: angle addition with short Taylor series
-/// for a small `δ`, a fresh `sin_cos` otherwise. The series stop where the first dropped term is
-/// below 1e-17: two terms for |δ| ≤ 1e-3 rad (5 rad/s at the scenarios' 0.2 ms substep), three for
-/// |δ| ≤ 1e-2 rad (50 rad/s).
-#[inline]
-fn sin_cos_shifted(theta: f64, sin: f64, cos: f64, delta: f64) -> (f64, f64) {
+/// `(sin(θ + δ), cos(θ + δ))` from `(sin θ, cos θ)`, lane by lane: angle addition with short
+/// Taylor series for a small `δ` (see [`Shift`]), a fresh `sin_cos` otherwise.
+#[inline(always)]
+fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>, delta: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
     // The reciprocals are constants, so no division is left on the stage's critical path.
-    let d2 = delta * delta;
-    let (sin_d, cos_d_m1) = if delta == 0.0 {
-        // RK4's first stage: nothing to add.
-        return (sin, cos);
-    } else if delta.abs() <= 1e-3 {
+    #[inline(always)]
+    fn two<const L: usize>(delta: Lanes<L>, d2: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
         (delta * (1.0 - d2 * (1.0 / 6.0)), -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0)))
-    } else if delta.abs() <= 1e-2 {
+    }
+    #[inline(always)]
+    fn three<const L: usize>(delta: Lanes<L>, d2: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
         (
             delta * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0))),
             -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0))),
         )
+    }
+    let mut shift = [Shift::Zero; L];
+    let (mut three_somewhere, mut three_everywhere, mut fix) = (false, true, false);
+    for (s, d) in shift.iter_mut().zip(delta.0) {
+        *s = Shift::of(d);
+        three_somewhere |= *s == Shift::Three;
+        three_everywhere &= *s == Shift::Three;
+        fix |= matches!(*s, Shift::Zero | Shift::Exact);
+    }
+    let d2 = delta * delta;
+    // Series of one kind for every lane (always so for one run); else both, picked lane by lane.
+    let (sin_d, cos_d_m1) = if !three_somewhere {
+        two(delta, d2)
+    } else if three_everywhere {
+        three(delta, d2)
     } else {
-        return (theta + delta).sin_cos();
+        let (mut a, b) = (two(delta, d2), three(delta, d2));
+        for l in 0..L {
+            if shift[l] == Shift::Three {
+                (a.0 .0[l], a.1 .0[l]) = (b.0 .0[l], b.1 .0[l]);
+            }
+        }
+        a
     };
     // cos δ − 1 is kept apart so the sums do not lose the small terms.
-    (sin + (sin * cos_d_m1 + cos * sin_d), cos + (cos * cos_d_m1 - sin * sin_d))
+    let mut s = sin + (sin * cos_d_m1 + cos * sin_d);
+    let mut c = cos + (cos * cos_d_m1 - sin * sin_d);
+    if fix {
+        for l in 0..L {
+            match shift[l] {
+                Shift::Zero => (s.0[l], c.0[l]) = (sin.0[l], cos.0[l]),
+                Shift::Exact => (s.0[l], c.0[l]) = (theta.0[l] + delta.0[l]).sin_cos(),
+                Shift::Two | Shift::Three => {}
+            }
+        }
+    }
+    (s, c)
 }
 
 /// Checks a physical parameter is strictly positive and inside the parameter envelope (a
@@ -191,64 +290,111 @@ impl TwoLink {
 
     /// The mass matrix `M(θ)` of eq. (25).
     pub fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64> {
-        self.mass_matrix_from_trig(theta[1].cos())
+        let [m11, m12, m22] = Self::mass_matrix_from_trig(&TwoLinkLanes::of([self]), Lanes([theta[1].cos()])).map(|m| m.0[0]);
+        Matrix2::new(m11, m12, m12, m22)
     }
 
     /// `C(θ,θ̇)θ̇ + g(θ) + f(θ̇)` of eq. (25).
     pub fn bias(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Vector2<f64> {
         let (s1, c1) = theta[0].sin_cos();
         let (s2, c2) = theta[1].sin_cos();
-        self.bias_from_trig(c1, c1 * c2 - s1 * s2, s2, theta_dot)
+        let w = Pair([Lanes([theta_dot[0]]), Lanes([theta_dot[1]])]);
+        let b = Self::bias_from_trig(&TwoLinkLanes::of([self]), Lanes([c1]), Lanes([c1 * c2 - s1 * s2]), Lanes([s2]), w);
+        Vector2::new(b.0[0].0[0], b.0[1].0[0])
     }
 
     /// `bias` given `cos θ1`, `cos(θ1+θ2)` and `sin θ2`, so the plant step takes two `sin_cos`.
-    #[inline]
-    fn bias_from_trig(&self, c1: f64, c12: f64, s2: f64, theta_dot: &Vector2<f64>) -> Vector2<f64> {
-        let TwoLinkParams { l1, l2, m1, m2, a1, a2, g } = self.p;
-        let (w1, w2) = (theta_dot[0], theta_dot[1]);
+    #[inline(always)]
+    fn bias_from_trig<const L: usize>(p: &TwoLinkLanes<L>, c1: Lanes<L>, c12: Lanes<L>, s2: Lanes<L>, theta_dot: Pair<L>) -> Pair<L> {
+        let TwoLinkLanes { l1, l2, m1, m2, a1, a2, g } = *p;
+        let [w1, w2] = theta_dot.0;
         let h = m2 * l1 * l2 * s2;
-        let coriolis = Vector2::new(-h * w2 * (w2 + 2.0 * w1), h * w1 * w1);
-        let gravity = Vector2::new(m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12);
-        let friction = Vector2::new(a1 * w1, a2 * w2);
+        let coriolis = Pair([-h * w2 * (w2 + 2.0 * w1), h * w1 * w1]);
+        let gravity = Pair([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12]);
+        let friction = Pair([a1 * w1, a2 * w2]);
         coriolis + gravity + friction
     }
 
-    /// `M(θ)` given `cos θ2`.
-    #[inline]
-    fn mass_matrix_from_trig(&self, c2: f64) -> Matrix2<f64> {
-        let TwoLinkParams { l1, l2, m1, m2, .. } = self.p;
+    /// `M(θ)` given `cos θ2`, as `[m11, m12, m22]`.
+    #[inline(always)]
+    fn mass_matrix_from_trig<const L: usize>(p: &TwoLinkLanes<L>, c2: Lanes<L>) -> [Lanes<L>; 3] {
+        let TwoLinkLanes { l1, l2, m1, m2, .. } = *p;
         let m22 = m2 * l2 * l2;
         let m12 = m22 + l1 * l2 * m2 * c2;
         let m11 = m22 + 2.0 * l1 * l2 * m2 * c2 + (m1 + m2) * l1 * l1;
-        Matrix2::new(m11, m12, m12, m22)
+        [m11, m12, m22]
+    }
+
+    /// `θ̈` given `sin, cos` of both joint angles.
+    #[inline(always)]
+    fn acceleration_from_trig<const L: usize>(
+        p: &TwoLinkLanes<L>,
+        (s1, c1): (Lanes<L>, Lanes<L>),
+        (s2, c2): (Lanes<L>, Lanes<L>),
+        theta_dot: Pair<L>,
+        tau: Pair<L>,
+        tau_d: Pair<L>,
+    ) -> Pair<L> {
+        let [m11, m12, m22] = Self::mass_matrix_from_trig(p, c2);
+        let b = Self::bias_from_trig(p, c1, c1 * c2 - s1 * s2, s2, theta_dot);
+        let rhs = [tau.0[0] - tau_d.0[0] - b.0[0], tau.0[1] - tau_d.0[1] - b.0[1]];
+        // Closed-form 2×2 solve: M is symmetric positive definite (det = m2 l2² l1² (m1 + m2 s2²) > 0).
+        let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+        Pair([(m22 * rhs[0] - m12 * rhs[1]) * inv_det, (m11 * rhs[1] - m12 * rhs[0]) * inv_det])
     }
 }
 
-impl TwoLink {
-    /// `θ̈` given `sin, cos` of both joint angles.
-    #[inline]
-    fn acceleration_from_trig(
-        &self,
-        (s1, c1): (f64, f64),
-        (s2, c2): (f64, f64),
-        theta_dot: &Vector2<f64>,
-        tau: &Vector2<f64>,
-        tau_d: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        let M = self.mass_matrix_from_trig(c2);
-        let rhs = tau - tau_d - self.bias_from_trig(c1, c1 * c2 - s1 * s2, s2, theta_dot);
-        // Closed-form 2×2 solve: M is symmetric positive definite (det = m2 l2² l1² (m1 + m2 s2²) > 0).
-        let inv_det = 1.0 / (M[(0, 0)] * M[(1, 1)] - M[(0, 1)] * M[(1, 0)]);
-        Vector2::new(
-            (M[(1, 1)] * rhs[0] - M[(0, 1)] * rhs[1]) * inv_det,
-            (M[(0, 0)] * rhs[1] - M[(1, 0)] * rhs[0]) * inv_det,
-        )
+/// [`TwoLinkParams`] of `L` runs, lane by lane.
+#[derive(Clone, Copy)]
+struct TwoLinkLanes<const L: usize> {
+    l1: Lanes<L>,
+    l2: Lanes<L>,
+    m1: Lanes<L>,
+    m2: Lanes<L>,
+    a1: Lanes<L>,
+    a2: Lanes<L>,
+    g: Lanes<L>,
+}
+
+impl<const L: usize> TwoLinkLanes<L> {
+    #[inline(always)]
+    fn of(plants: [&TwoLink; L]) -> Self {
+        let lane = |f: fn(&TwoLinkParams) -> f64| Lanes::from_fn(|l| f(&plants[l].p));
+        Self {
+            l1: lane(|p| p.l1),
+            l2: lane(|p| p.l2),
+            m1: lane(|p| p.m1),
+            m2: lane(|p| p.m2),
+            a1: lane(|p| p.a1),
+            a2: lane(|p| p.a2),
+            g: lane(|p| p.g),
+        }
     }
+}
+
+/// Joint `i` of lane `l` of a pair is `f(l)[i]`.
+#[inline(always)]
+fn pair<const L: usize>(f: impl FnMut(usize) -> Vector2<f64>) -> Pair<L> {
+    let v: [Vector2<f64>; L] = core::array::from_fn(f);
+    Pair([Lanes::from_fn(|l| v[l][0]), Lanes::from_fn(|l| v[l][1])])
 }
 
 impl Plant<2> for TwoLink {
     fn acceleration(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>, tau: &Vector2<f64>, tau_d: &Vector2<f64>) -> Vector2<f64> {
-        self.acceleration_from_trig(theta[0].sin_cos(), theta[1].sin_cos(), theta_dot, tau, tau_d)
+        let trig = |x: f64| {
+            let (s, c) = x.sin_cos();
+            (Lanes([s]), Lanes([c]))
+        };
+        let one = |v: &Vector2<f64>| Pair([Lanes([v[0]]), Lanes([v[1]])]);
+        let a = Self::acceleration_from_trig(
+            &TwoLinkLanes::of([self]),
+            trig(theta[0]),
+            trig(theta[1]),
+            one(theta_dot),
+            one(tau),
+            one(tau_d),
+        );
+        Vector2::new(a.0[0].0[0], a.0[1].0[0])
     }
 
     /// RK4 with the trigonometry of the stages by angle addition from the step's start: two
@@ -257,40 +403,70 @@ impl Plant<2> for TwoLink {
     where
         D: FnMut(f64) -> Vector2<f64>,
     {
-        self.rk4_from_trig(x, [x.theta[0].sin_cos(), x.theta[1].sin_cos()], tau, tau_d, t, h)
+        let [x] = Self::advance_lanes([self], &[*x], &[*tau], &mut |_, t| tau_d(t), t, h, 1);
+        x
     }
 
-    /// The substeps of one interval, each starting from the trigonometry the previous one ended
-    /// with (angle addition again): two `sin_cos` per interval instead of two per substep.
     fn advance<D>(&self, x: &State<2>, tau: &Vector2<f64>, tau_d: &mut D, t: f64, h: f64, substeps: u32) -> State<2>
     where
         D: FnMut(f64) -> Vector2<f64>,
     {
-        let mut x = *x;
-        let mut trig = [x.theta[0].sin_cos(), x.theta[1].sin_cos()];
-        for j in 0..substeps {
-            let next = self.rk4_from_trig(&x, trig, tau, tau_d, t + f64::from(j) * h, h);
-            trig = core::array::from_fn(|i| sin_cos_shifted(x.theta[i], trig[i].0, trig[i].1, next.theta[i] - x.theta[i]));
-            x = next;
-        }
+        let [x] = Self::advance_lanes([self], &[*x], &[*tau], &mut |_, t| tau_d(t), t, h, substeps);
         x
     }
-}
 
-impl TwoLink {
-    /// RK4 with the stages' trigonometry by angle addition from `trig = [(sin θ_i, cos θ_i)]` at
-    /// the step's start: most of a 2-DOF step's cost is `sin_cos`.
-    #[inline]
-    fn rk4_from_trig<D>(&self, x: &State<2>, trig: [(f64, f64); 2], tau: &Vector2<f64>, tau_d: &mut D, t: f64, h: f64) -> State<2>
+    /// The lanes in SIMD registers (structure of arrays), and the substeps of one interval each
+    /// starting from the trigonometry the previous one ended with (angle addition again): two
+    /// `sin_cos` per interval instead of two per substep.
+    fn advance_lanes<const L: usize, D>(
+        plants: [&Self; L],
+        x: &[State<2>; L],
+        tau: &[Vector2<f64>; L],
+        tau_d: &mut D,
+        t: f64,
+        h: f64,
+        substeps: u32,
+    ) -> [State<2>; L]
     where
-        D: FnMut(f64) -> Vector2<f64>,
+        D: FnMut(usize, f64) -> Vector2<f64>,
     {
-        let [(s1, c1), (s2, c2)] = trig;
-        let (th1, th2) = (x.theta[0], x.theta[1]);
-        rk4_stages(x, tau_d, t, h, |delta, _, theta_dot, d| {
-            let j1 = sin_cos_shifted(th1, s1, c1, delta[0]);
-            let j2 = sin_cos_shifted(th2, s2, c2, delta[1]);
-            self.acceleration_from_trig(j1, j2, theta_dot, tau, d)
+        let p = TwoLinkLanes::of(plants);
+        let tau = pair(|l| tau[l]);
+        let mut theta = pair(|l| x[l].theta);
+        let mut theta_dot = pair(|l| x[l].theta_dot);
+        let sin_cos = |v: Lanes<L>| {
+            let sc: [(f64, f64); L] = core::array::from_fn(|l| v.0[l].sin_cos());
+            (Lanes::from_fn(|l| sc[l].0), Lanes::from_fn(|l| sc[l].1))
+        };
+        let mut trig = [sin_cos(theta.0[0]), sin_cos(theta.0[1])];
+        for j in 0..substeps {
+            let ts = t + f64::from(j) * h;
+            let d = rk4_disturbance(&mut |t| pair(|l| tau_d(l, t)), ts, h);
+            let (th, w) = rk4_tableau(
+                theta,
+                theta_dot,
+                h,
+                Pair([Lanes::splat(0.0); 2]),
+                #[inline(always)]
+                |i, delta: Pair<L>, w| {
+                    // The first stage is at θ itself (δ = 0): sin_cos_shifted would return trig as is.
+                    let (j1, j2) = if i == 0 {
+                        (trig[0], trig[1])
+                    } else {
+                        (
+                            sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, delta.0[0]),
+                            sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, delta.0[1]),
+                        )
+                    };
+                    Self::acceleration_from_trig(&p, j1, j2, w, tau, d[i])
+                },
+            );
+            trig = core::array::from_fn(|i| sin_cos_shifted(theta.0[i], trig[i].0, trig[i].1, th.0[i] - theta.0[i]));
+            (theta, theta_dot) = (th, w);
+        }
+        core::array::from_fn(|l| State {
+            theta: Vector2::new(theta.0[0].0[l], theta.0[1].0[l]),
+            theta_dot: Vector2::new(theta_dot.0[0].0[l], theta_dot.0[1].0[l]),
         })
     }
 }

@@ -275,6 +275,13 @@ impl<const N: usize> Sink<N> for Record<N> {
     }
 }
 
+impl<const N: usize, S: Sink<N>> Sink<N> for &mut S {
+    #[inline]
+    fn push(&mut self, s: &Sample<'_, N>) {
+        S::push(self, s);
+    }
+}
+
 impl<const N: usize> Sink<N> for Accumulator<N> {
     #[inline]
     fn push(&mut self, s: &Sample<'_, N>) {
@@ -282,8 +289,7 @@ impl<const N: usize> Sink<N> for Accumulator<N> {
     }
 }
 
-/// The one sampled-data loop of docs/model.md §6, with the loop imperfections of [`Imperfections`]
-/// (`crate::sensor`). Allocation-free; the sink decides what is kept.
+/// The one sampled-data loop of docs/model.md §6 for one run (see [`run_lanes`]).
 fn run_loop<const N: usize, P, C, R, D, S>(
     plant: &P,
     controller: &mut C,
@@ -300,59 +306,181 @@ where
     D: Disturbance<N> + ?Sized,
     S: Sink<N>,
 {
-    config.validate()?;
-    if (controller.sample_time() - config.ts).abs() > 1e-12 * config.ts {
-        return Err(invalid(
-            "ts",
-            None,
-            controller.sample_time(),
-            "controller sample time must equal the simulation's ts",
-        ));
-    }
-    let n = config.samples();
-    let mut sensor = Sensor::<N>::new(config.sensor, config.ts)?;
-    let mut imperfect = ImperfectLoop::<N>::new(config.imperfections)?;
-    let h = config.ts / f64::from(config.substeps);
-    let mut x = config.initial;
-    let mut tau_d = |t: f64| disturbance.at(t);
-    for k in 0..n {
-        let t = k as f64 * config.ts;
-        let y = imperfect.measurement(sensor.measure(&x));
-        let r = reference.at(t);
-        let command = controller.step(t, &y, &r)?;
-        // The actuator saturates at its own limit; the TDE must see what it really applied.
-        let clamped = command.zip_map(&config.tau_max, |v, m| v.clamp(-m, m));
-        if clamped != command {
-            controller.set_applied_torque(&clamped);
+    let lane = Lane {
+        plant,
+        controller,
+        reference,
+        disturbance,
+        config,
+    };
+    let [done] = run_lanes(&mut [lane], &mut [sink], progress);
+    done
+}
+
+/// One run of a pack that [`simulate_metrics_lanes`] runs side by side with others.
+pub struct Lane<'a, const N: usize, P, C: ?Sized, R: ?Sized, D: ?Sized> {
+    pub plant: &'a P,
+    pub controller: &'a mut C,
+    pub reference: &'a R,
+    pub disturbance: &'a D,
+    pub config: &'a SimConfig<N>,
+}
+
+/// The most runs [`simulate_metrics_lanes`] packs side by side that the batch uses: two fill
+/// the SIMD registers every x86-64 has (more spill them; see BENCHMARKS.md).
+pub const LANES: usize = 2;
+
+/// Runs `L` scenarios side by side keeping only their [`Metrics`] over `window`, each lane
+/// exactly the numbers of its own [`simulate_metrics`] (the plant may interleave the lanes'
+/// arithmetic, see [`Plant::advance_lanes`]). Lanes that do not share `ts`, `substeps` and the
+/// run length run one after another. `progress` as in [`simulate_with_progress`], for the pack.
+pub fn simulate_metrics_lanes<const N: usize, const L: usize, P, C, R, D>(
+    mut lanes: [Lane<'_, N, P, C, R, D>; L],
+    window: (f64, f64),
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> [Result<Metrics<N>>; L]
+where
+    P: Plant<N>,
+    C: Controller<N> + ?Sized,
+    R: Trajectory<N> + ?Sized,
+    D: Disturbance<N> + ?Sized,
+{
+    let timing = |c: &SimConfig<N>| c.validate().ok().map(|()| (c.ts, c.substeps, c.samples()));
+    let first = timing(lanes[0].config);
+    let accs: Option<Vec<Accumulator<N>>> = lanes
+        .iter()
+        .map(|lane| Accumulator::new(window, lane.config.ts, lane.config.tau_max).ok())
+        .collect();
+    match accs.map(<[Accumulator<N>; L]>::try_from) {
+        Some(Ok(mut sinks)) if first.is_some() && lanes.iter().all(|lane| timing(lane.config) == first) => {
+            let done = run_lanes(&mut lanes, &mut sinks, progress);
+            core::array::from_fn(|l| done[l].clone().and_then(|()| sinks[l].finish()))
         }
-        let tau = imperfect.torque(clamped);
-        sink.push(&Sample {
-            t,
-            x: &x,
-            y: &y,
-            theta_d: &r.theta,
-            tau: &tau,
-            tau_d: &disturbance.at(t),
-            telemetry: &controller.telemetry(),
-        });
-        x = plant.advance(&x, &tau, &mut tau_d, t, h, config.substeps);
-        if !x.is_finite() {
-            let (name, v) = if x.theta.iter().all(|v| v.is_finite()) {
-                ("theta_dot", &x.theta_dot)
-            } else {
-                ("theta", &x.theta)
+        // Lanes that cannot share a loop (or will fail before it starts) run one by one.
+        _ => lanes.map(|lane| {
+            simulate_metrics(
+                lane.plant,
+                lane.controller,
+                lane.reference,
+                lane.disturbance,
+                lane.config,
+                window,
+                progress,
+            )
+        }),
+    }
+}
+
+/// The one sampled-data loop of docs/model.md §6, with the loop imperfections of [`Imperfections`]
+/// (`crate::sensor`), for `L` runs in lockstep: per sample, each lane's sensor, controller and
+/// sink in turn, then every lane's plant at once. With `L > 1` the lanes share `ts`, `substeps`
+/// and the run length (see [`simulate_metrics_lanes`]). A lane that fails stops alone and idles
+/// at its initial state. Allocation-free; the sinks decide what is kept.
+fn run_lanes<const N: usize, const L: usize, P, C, R, D, S>(
+    lanes: &mut [Lane<'_, N, P, C, R, D>; L],
+    sinks: &mut [S; L],
+    progress: &mut dyn FnMut(usize, usize) -> bool,
+) -> [Result<()>; L]
+where
+    P: Plant<N>,
+    C: Controller<N> + ?Sized,
+    R: Trajectory<N> + ?Sized,
+    D: Disturbance<N> + ?Sized,
+    S: Sink<N>,
+{
+    let setup = |lane: &Lane<'_, N, P, C, R, D>| -> Result<(Sensor<N>, ImperfectLoop<N>)> {
+        let config = lane.config;
+        config.validate()?;
+        if (lane.controller.sample_time() - config.ts).abs() > 1e-12 * config.ts {
+            return Err(invalid(
+                "ts",
+                None,
+                lane.controller.sample_time(),
+                "controller sample time must equal the simulation's ts",
+            ));
+        }
+        Ok((
+            Sensor::<N>::new(config.sensor, config.ts)?,
+            ImperfectLoop::<N>::new(config.imperfections)?,
+        ))
+    };
+    let mut out: [Result<()>; L] = core::array::from_fn(|_| Ok(()));
+    // `None`: the lane has stopped (with its error in `out`).
+    let mut io: [Option<(Sensor<N>, ImperfectLoop<N>)>; L] = core::array::from_fn(|l| match setup(&lanes[l]) {
+        Ok(v) => Some(v),
+        Err(e) => {
+            out[l] = Err(e);
+            None
+        }
+    });
+    let Some(first) = io.iter().position(Option::is_some) else {
+        return out;
+    };
+    let (ts, substeps, n) = (lanes[first].config.ts, lanes[first].config.substeps, lanes[first].config.samples());
+    let h = ts / f64::from(substeps);
+    let mut x: [State<N>; L] = core::array::from_fn(|l| lanes[l].config.initial);
+    let mut tau = [SVector::<f64, N>::zeros(); L];
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let mut running = false;
+        for l in 0..L {
+            let Some((sensor, imperfect)) = &mut io[l] else {
+                continue;
             };
-            return Err(Error::Diverged {
-                name,
-                joint: Joint(v.iter().position(|v| !v.is_finite())),
-                t: t + config.ts,
+            let lane = &mut lanes[l];
+            let y = imperfect.measurement(sensor.measure(&x[l]));
+            let r = lane.reference.at(t);
+            let command = match lane.controller.step(t, &y, &r) {
+                Ok(command) => command,
+                Err(e) => {
+                    (out[l], io[l], x[l], tau[l]) = (Err(e), None, lane.config.initial, SVector::zeros());
+                    continue;
+                }
+            };
+            // The actuator saturates at its own limit; the TDE must see what it really applied.
+            let clamped = command.zip_map(&lane.config.tau_max, |v, m| v.clamp(-m, m));
+            if clamped != command {
+                lane.controller.set_applied_torque(&clamped);
+            }
+            tau[l] = imperfect.torque(clamped);
+            sinks[l].push(&Sample {
+                t,
+                x: &x[l],
+                y: &y,
+                theta_d: &r.theta,
+                tau: &tau[l],
+                tau_d: &lane.disturbance.at(t),
+                telemetry: &lane.controller.telemetry(),
             });
+            running = true;
+        }
+        if !running {
+            break;
+        }
+        let plants: [&P; L] = core::array::from_fn(|l| lanes[l].plant);
+        x = P::advance_lanes(plants, &x, &tau, &mut |l, t| lanes[l].disturbance.at(t), t, h, substeps);
+        for l in 0..L {
+            if io[l].is_none() {
+                x[l] = lanes[l].config.initial;
+            } else if !x[l].is_finite() {
+                let (name, v) = if x[l].theta.iter().all(|v| v.is_finite()) {
+                    ("theta_dot", &x[l].theta_dot)
+                } else {
+                    ("theta", &x[l].theta)
+                };
+                out[l] = Err(Error::Diverged {
+                    name,
+                    joint: Joint(v.iter().position(|v| !v.is_finite())),
+                    t: t + ts,
+                });
+                (io[l], x[l], tau[l]) = (None, lanes[l].config.initial, SVector::zeros());
+            }
         }
         if (k + 1) % 1000 == 0 && !progress(k + 1, n) {
             break;
         }
     }
-    Ok(())
+    out
 }
 
 #[cfg(test)]

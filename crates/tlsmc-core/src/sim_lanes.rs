@@ -1,0 +1,126 @@
+//! Several runs side by side: [`Lanes`], an `f64` per run that the 2-DOF arm's formulas run on.
+//!
+//! One run's RK4 is a chain of dependent operations; `L` runs in lanes (structure of arrays)
+//! let the compiler use SIMD instructions and the core overlap the chains. Every operation is the
+//! `f64` operation lane by lane, so each lane gets exactly the numbers of its own run.
+
+use core::array::from_fn;
+use core::ops::{Add, Div, Mul, Neg, Sub};
+
+/// `L` numbers, one per run; arithmetic is lane by lane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Lanes<L> {
+    /// The same number in every lane.
+    #[inline(always)]
+    pub fn splat(v: f64) -> Self {
+        Self([v; L])
+    }
+
+    /// Lane `l` of each is `f(l)`.
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Self(from_fn(f))
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const L: usize> $tr for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(mut self, o: Self) -> Self {
+                // A plain loop over the lanes: the compiler turns it into SIMD instructions.
+                for (a, b) in self.0.iter_mut().zip(o.0) {
+                    *a = *a $op b;
+                }
+                self
+            }
+        }
+        impl<const L: usize> $tr<f64> for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(mut self, o: f64) -> Self {
+                for a in &mut self.0 {
+                    *a = *a $op o;
+                }
+                self
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+macro_rules! scalar_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const L: usize> $tr<Lanes<L>> for f64 {
+            type Output = Lanes<L>;
+            #[inline(always)]
+            fn $f(self, mut o: Lanes<L>) -> Lanes<L> {
+                for b in &mut o.0 {
+                    *b = self $op *b;
+                }
+                o
+            }
+        }
+    };
+}
+scalar_op!(Add, add, +);
+scalar_op!(Sub, sub, -);
+scalar_op!(Mul, mul, *);
+scalar_op!(Div, div, /);
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(mut self) -> Self {
+        for a in &mut self.0 {
+            *a = -*a;
+        }
+        self
+    }
+}
+
+/// A pair of lane numbers (the two joints of the 2-DOF arm), added and scaled as a vector.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pair<const L: usize>(pub [Lanes<L>; 2]);
+
+impl<const L: usize> Add for Pair<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self([self.0[0] + o.0[0], self.0[1] + o.0[1]])
+    }
+}
+
+impl<const L: usize> Mul<f64> for Pair<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: f64) -> Self {
+        Self([self.0[0] * o, self.0[1] * o])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_are_the_f64_operations_lane_by_lane() {
+        let a = Lanes([1.5, -0.1, 3e-300, f64::MAX]);
+        let b = Lanes([0.3, 7.0, 1e-10, 2.0]);
+        for l in 0..4 {
+            let (x, y) = (a.0[l], b.0[l]);
+            assert_eq!((a + b).0[l].to_bits(), (x + y).to_bits());
+            assert_eq!((a - b).0[l].to_bits(), (x - y).to_bits());
+            assert_eq!((a * b).0[l].to_bits(), (x * y).to_bits());
+            assert_eq!((a / b).0[l].to_bits(), (x / y).to_bits());
+            assert_eq!((a * 0.7).0[l].to_bits(), (x * 0.7).to_bits());
+            assert_eq!((-a).0[l].to_bits(), (-x).to_bits());
+        }
+    }
+}
