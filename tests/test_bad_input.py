@@ -246,9 +246,13 @@ def test_absurd_substeps_are_refused_naming_the_rule(substeps: int) -> None:
 
 
 def test_a_run_whose_record_would_not_fit_in_memory_is_refused() -> None:
-    # 9e7 samples of a 2-joint record: ~19 GB preallocated before the first step.
+    # 9e7 samples of a 2-joint record: ~19 GB preallocated before the first step. A run that
+    # keeps only metrics needs no record, so the scenario itself is accepted.
+    sc = _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
+    start = time.perf_counter()
     with pytest.raises(ParameterError, match=r"`duration` = 90000: the run's record would take more than 4 GB"):
-        _tlsmc.Scenario("x", TwoLink(), Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
+        sc.run("PPPD")
+    assert time.perf_counter() - start < 5
     with pytest.raises(ParameterError, match="`duration`"):
         tlsmc.long_run(2e5)
 

@@ -374,9 +374,13 @@ impl<const L: usize> TwoLinkLanes<L> {
 
 /// Joint `i` of lane `l` of a pair is `f(l)[i]`.
 #[inline(always)]
-fn pair<const L: usize>(f: impl FnMut(usize) -> Vector2<f64>) -> Pair<L> {
-    let v: [Vector2<f64>; L] = core::array::from_fn(f);
-    Pair([Lanes::from_fn(|l| v[l][0]), Lanes::from_fn(|l| v[l][1])])
+fn pair<const L: usize>(mut f: impl FnMut(usize) -> Vector2<f64>) -> Pair<L> {
+    let mut p = Pair([Lanes::splat(0.0); 2]);
+    for l in 0..L {
+        let v = f(l);
+        (p.0[0].0[l], p.0[1].0[l]) = (v[0], v[1]);
+    }
+    p
 }
 
 impl Plant<2> for TwoLink {
@@ -435,8 +439,11 @@ impl Plant<2> for TwoLink {
         let mut theta = pair(|l| x[l].theta);
         let mut theta_dot = pair(|l| x[l].theta_dot);
         let sin_cos = |v: Lanes<L>| {
-            let sc: [(f64, f64); L] = core::array::from_fn(|l| v.0[l].sin_cos());
-            (Lanes::from_fn(|l| sc[l].0), Lanes::from_fn(|l| sc[l].1))
+            let (mut s, mut c) = (v, v);
+            for l in 0..L {
+                (s.0[l], c.0[l]) = v.0[l].sin_cos();
+            }
+            (s, c)
         };
         let mut trig = [sin_cos(theta.0[0]), sin_cos(theta.0[1])];
         for j in 0..substeps {
@@ -461,7 +468,7 @@ impl Plant<2> for TwoLink {
                     Self::acceleration_from_trig(&p, j1, j2, w, tau, d[i])
                 },
             );
-            trig = core::array::from_fn(|i| sin_cos_shifted(theta.0[i], trig[i].0, trig[i].1, th.0[i] - theta.0[i]));
+            trig = [0, 1].map(|i| sin_cos_shifted(theta.0[i], trig[i].0, trig[i].1, th.0[i] - theta.0[i]));
             (theta, theta_dot) = (th, w);
         }
         core::array::from_fn(|l| State {
@@ -556,16 +563,59 @@ mod tests {
 
     #[test]
     fn shifted_sin_cos_matches_libm() {
+        let deltas = [-0.08, -0.01, -1.1e-3, -1e-3, -1e-9, 0.0, 3e-7, 2e-4, 9.9e-4, 0.00999, 0.2];
         for &theta in &[-3.0, -0.4, 0.0, 0.7, 2.9, 40.0] {
             let (s, c) = f64::sin_cos(theta);
-            for &delta in &[-0.08, -0.01, -1.1e-3, -1e-3, -1e-9, 0.0, 3e-7, 2e-4, 9.9e-4, 0.00999, 0.2] {
-                let (gs, gc) = sin_cos_shifted(theta, s, c, delta);
+            let one = |delta: f64| {
+                let (gs, gc) = sin_cos_shifted(Lanes([theta]), Lanes([s]), Lanes([c]), Lanes([delta]));
+                (gs.0[0], gc.0[0])
+            };
+            for &delta in &deltas {
+                let (gs, gc) = one(delta);
                 let (ws, wc) = (theta + delta).sin_cos();
                 assert!(
                     (gs - ws).abs() < 4e-16 * (1.0 + theta.abs()) && (gc - wc).abs() < 4e-16 * (1.0 + theta.abs()),
                     "θ={theta} δ={delta}"
                 );
             }
+            // Lanes of every kind of shift side by side: each lane bit for bit its lone value.
+            let (ls, lc) = sin_cos_shifted(Lanes([theta; 11]), Lanes([s; 11]), Lanes([c; 11]), Lanes(deltas));
+            for (l, &delta) in deltas.iter().enumerate() {
+                let (gs, gc) = one(delta);
+                assert_eq!(
+                    (ls.0[l].to_bits(), lc.0[l].to_bits()),
+                    (gs.to_bits(), gc.to_bits()),
+                    "θ={theta} δ={delta}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn two_link_lanes_are_each_their_lone_advance() {
+        let arms: Vec<TwoLink> = [0.8, 1.0, 1.3]
+            .iter()
+            .map(|&f| {
+                TwoLink::new(TwoLinkParams {
+                    m1: 10.0 * f,
+                    a2: 50.0 / f,
+                    ..TwoLinkParams::default()
+                })
+                .unwrap()
+            })
+            .collect();
+        // Slow, fast (beyond the series) and resting joints in one pack.
+        let x = [
+            State::new(Vector2::new(0.3, -1.2), Vector2::new(2.0, -3.5)),
+            State::new(Vector2::new(-2.0, 0.5), Vector2::new(80.0, 0.0)),
+            State::new(Vector2::new(0.0, 0.0), Vector2::new(0.0, 7.0)),
+        ];
+        let tau = [Vector2::new(40.0, -7.0), Vector2::new(-200.0, 3.0), Vector2::new(0.0, 0.0)];
+        let d = |l: usize, t: f64| Vector2::new(t * l as f64, 0.5);
+        let lanes = TwoLink::advance_lanes([&arms[0], &arms[1], &arms[2]], &x, &tau, &mut |l, t| d(l, t), 1.0, 2e-4, 5);
+        for l in 0..3 {
+            let lone = arms[l].advance(&x[l], &tau[l], &mut |t| d(l, t), 1.0, 2e-4, 5);
+            assert_eq!(format!("{:?}", lanes[l]), format!("{lone:?}"), "lane {l}");
         }
     }
 

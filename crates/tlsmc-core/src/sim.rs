@@ -46,14 +46,6 @@ impl<const N: usize> SimConfig<N> {
                 "must give at most 100 million samples (duration / ts)",
             ));
         }
-        if self.record_bytes() > MAX_RECORD_BYTES {
-            return Err(invalid(
-                "duration",
-                None,
-                self.duration,
-                "the run's record would take more than 4 GB (samples × (1 + 13·joints) × 8 bytes): shorten the run or lengthen ts",
-            ));
-        }
         crate::controller::positive("tau_max", &self.tau_max)?;
         for (name, v) in [("theta0", &self.initial.theta), ("theta_dot0", &self.initial.theta_dot)] {
             for (i, &x) in v.iter().enumerate() {
@@ -62,6 +54,21 @@ impl<const N: usize> SimConfig<N> {
         }
         self.sensor.validate()?;
         self.imperfections.validate()
+    }
+
+    /// [`SimConfig::validate`] and, for a run that keeps its [`Record`], that the record fits in
+    /// [`MAX_RECORD_BYTES`] (a metrics-only run keeps none, so it may be longer).
+    pub fn validate_record(&self) -> Result<()> {
+        self.validate()?;
+        if self.record_bytes() > MAX_RECORD_BYTES {
+            return Err(invalid(
+                "duration",
+                None,
+                self.duration,
+                "the run's record would take more than 4 GB (samples × (1 + 13·joints) × 8 bytes): shorten the run, lengthen ts, or keep only metrics",
+            ));
+        }
+        Ok(())
     }
 
     /// Bytes the record of a run takes: `t` and, per joint, ten signals and up to
@@ -76,9 +83,11 @@ impl<const N: usize> SimConfig<N> {
     }
 }
 
-/// A record is preallocated for the whole run; this caps what a typo in a duration can ask for.
+/// This caps the work a typo in a duration can ask for (at ~0.5 µs a sample, under a minute;
+/// Ctrl-C stops it sooner).
 pub const MAX_SAMPLES: usize = 100_000_000;
-/// ... and this what it may take in memory (bytes), whatever the joint count.
+/// A record is preallocated for the whole run; this caps what it may take in memory (bytes),
+/// whatever the joint count. Metrics-only runs keep no record and are not bound by it.
 pub const MAX_RECORD_BYTES: f64 = 4e9;
 /// The most RK4 substeps per sample: `h = Ts/1000` is far finer than RK4 needs, and it bounds a
 /// sample's work so that a Ctrl-C (checked every 1000 samples) is honoured within ~0.1 s.
@@ -202,8 +211,13 @@ where
     R: Trajectory<N> + ?Sized,
     D: Disturbance<N> + ?Sized,
 {
-    let n = if config.validate().is_ok() { config.samples() } else { 0 };
-    let mut rec = Record::with_capacity(n, controller.name(), controller.gain_names());
+    if let Err(error) = config.validate_record() {
+        return Err(RunError {
+            error,
+            record: Box::new(Record::empty(controller.name())),
+        });
+    }
+    let mut rec = Record::with_capacity(config.samples(), controller.name(), controller.gain_names());
     rec.ts = config.ts;
     rec.tau_max = config.tau_max;
     match run_loop(plant, controller, reference, disturbance, config, &mut rec, progress) {

@@ -4,7 +4,6 @@
 //! let the compiler use SIMD instructions and the core overlap the chains. Every operation is the
 //! `f64` operation lane by lane, so each lane gets exactly the numbers of its own run.
 
-use core::array::from_fn;
 use core::ops::{Add, Div, Mul, Neg, Sub};
 
 /// `L` numbers, one per run; arithmetic is lane by lane.
@@ -20,8 +19,13 @@ impl<const L: usize> Lanes<L> {
 
     /// Lane `l` of each is `f(l)`.
     #[inline(always)]
-    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        Self(from_fn(f))
+    pub fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        // A loop rather than `array::from_fn`, which does not always inline.
+        let mut a = [0.0; L];
+        for (l, v) in a.iter_mut().enumerate() {
+            *v = f(l);
+        }
+        Self(a)
     }
 }
 

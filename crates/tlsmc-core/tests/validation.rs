@@ -415,10 +415,26 @@ fn absurd_run_lengths_and_substeps_are_refused_before_any_work() {
         "{e}"
     );
     assert!(start.elapsed().as_secs_f64() < 1.0, "refused only after {:?}", start.elapsed());
-    // Within the sample cap but not within memory: 9e7 samples of a 2-joint record (~19 GB).
+    // Within the sample cap but not within memory: 9e7 samples of a 2-joint record (~19 GB),
+    // refused for a run that keeps its record, before any work ...
     let mut s = sim1();
     s.config.duration = 9e4;
-    assert!(msg(s.config.validate()).contains("record would take more than 4 GB"));
+    let e = s.run(tlsmc_core::ControllerKind::Pppd).unwrap_err();
+    assert!(e.record.is_empty());
+    assert!(
+        e.error
+            .to_string()
+            .starts_with("parameter `duration` = 90000: the run's record would take more than 4 GB (samples × (1 + 13·joints) × 8 bytes)"),
+        "{e}"
+    );
+    assert_eq!(msg(s.config.validate_record()), e.error.to_string());
+    assert!(start.elapsed().as_secs_f64() < 1.0, "refused only after {:?}", start.elapsed());
+    // ... but not for one that keeps only metrics (stopped here after its first 1000 samples).
+    s.config.validate().unwrap();
+    let m = s
+        .run_metrics(tlsmc_core::ControllerKind::Pppd, (0.0, 0.5), &mut |_, _| false)
+        .unwrap();
+    assert_eq!(m.samples, 501);
     s.config.duration = 10.0;
     for substeps in [0, 1001, 1_000_000_000, u32::MAX] {
         s.config.substeps = substeps;

@@ -2,6 +2,7 @@
 //! interpreter released; and the one parser of run overrides (also behind `Scenario.variant`).
 
 use std::collections::HashMap;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
@@ -16,9 +17,10 @@ use rayon::prelude::*;
 
 use tlsmc_core::error::Joint;
 use tlsmc_core::metrics::{Metrics, METRIC_NAMES};
-use tlsmc_core::scenario::{ControllerKind, ControllerSet, PlantVariation, Scenario, Vary};
+use tlsmc_core::scenario::{AnyController, ControllerKind, ControllerSet, PlantVariation, Scenario, Vary};
 use tlsmc_core::sensor::{SensorModel, MAX_DELAY};
-use tlsmc_core::{Error, Plant, Record};
+use tlsmc_core::sim::{simulate_metrics_lanes, Lane, LANES};
+use tlsmc_core::{Error, Plant, Record, TwoLink};
 
 use crate::controllers::{mltde_table, pppd_table, proposed_table, rltde_table};
 use crate::convert::MAX_JOINTS;
@@ -287,6 +289,73 @@ fn run_job(job: &Job, window: (f64, f64), records: bool, cancel: &AtomicBool) ->
     on_scenario!(&job.scenario, s => run_one(s, job.kind, window, records, &mut go_on))
 }
 
+/// Whether a job may share a pack: 2-DOF arm runs (the plant with a lane implementation) that
+/// start, keeping only metrics.
+fn lane_ready(job: &Job, records: bool) -> bool {
+    !records && job.refused.is_none() && matches!(job.scenario, DynScenario::TwoLink(_))
+}
+
+/// The jobs cut into packs of consecutive jobs that run side by side in lanes (up to
+/// [`LANES`]); every other job is a pack of one. The cut depends on the job list only, and each
+/// lane gets its lone run's numbers, so results do not depend on the worker count.
+fn packs(jobs: &[Job], records: bool) -> Vec<Range<usize>> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < jobs.len() {
+        let mut j = i + 1;
+        if lane_ready(&jobs[i], records) {
+            while j < jobs.len() && j - i < LANES && lane_ready(&jobs[j], records) {
+                j += 1;
+            }
+        }
+        out.push(i..j);
+        i = j;
+    }
+    out
+}
+
+/// The rows of one pack, in order.
+fn run_pack(jobs: &[Job], window: (f64, f64), records: bool, cancel: &AtomicBool) -> Vec<Row> {
+    let two_link: Vec<&Scenario<2, TwoLink>> = jobs
+        .iter()
+        .filter_map(|j| match &j.scenario {
+            DynScenario::TwoLink(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    let built: Option<Vec<AnyController<2>>> = two_link.iter().zip(jobs).map(|(s, j)| s.controllers.build(j.kind).ok()).collect();
+    let (Ok(s), Some(Ok(mut controllers))) = (
+        <[&Scenario<2, TwoLink>; LANES]>::try_from(two_link),
+        built.map(<[AnyController<2>; LANES]>::try_from),
+    ) else {
+        // Not a full pack of 2-DOF runs whose controllers build: one by one.
+        return jobs.iter().map(|job| run_job(job, window, records, cancel)).collect();
+    };
+    if cancel.load(Ordering::Relaxed) {
+        return jobs.iter().map(|job| run_job(job, window, records, cancel)).collect();
+    }
+    let mut l = 0;
+    let lanes = controllers.each_mut().map(|controller| {
+        let s = s[l];
+        l += 1;
+        Lane {
+            plant: &s.plant,
+            controller,
+            reference: &s.reference,
+            disturbance: &s.disturbance,
+            config: &s.config,
+        }
+    });
+    let mut go_on = |_: usize, _: usize| !cancel.load(Ordering::Relaxed);
+    simulate_metrics_lanes(lanes, window, &mut go_on)
+        .into_iter()
+        .map(|m| match m {
+            Ok(m) => Row::done(&m, None),
+            Err(e) => Row::failed(2, e, None),
+        })
+        .collect()
+}
+
 fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
     on_scenario!(s, s => apply_overrides(s, kind, overrides))
 }
@@ -436,12 +505,16 @@ pub fn run_batch<'py>(
         std::thread::scope(|scope| {
             let worker = scope.spawn(|| {
                 let work = || {
-                    jobs.par_iter()
-                        .map(|job| {
-                            let row = run_job(job, window, records, &cancel);
-                            done.fetch_add(1, Ordering::Relaxed);
-                            row
+                    packs(&jobs, records)
+                        .into_par_iter()
+                        .map(|pack| {
+                            let rows = run_pack(&jobs[pack], window, records, &cancel);
+                            done.fetch_add(rows.len(), Ordering::Relaxed);
+                            rows
                         })
+                        .collect::<Vec<Vec<Row>>>()
+                        .into_iter()
+                        .flatten()
                         .collect::<Vec<Row>>()
                 };
                 let rows = match &pool {
