@@ -70,19 +70,26 @@ def scaling(quick: bool) -> dict[str, Any]:
 
 
 def overhead(quick: bool) -> dict[str, Any]:
+    """Per-run cost of run_batch(workers=1) against lone runs. `keep="records"` returns a
+    tlsmc.Result per run, as the public `Scenario.run` does; `s.raw.run` (the bare Rust record,
+    no Result) is shown beside it. The lone runs keep their results alive, as a batch does."""
     s = tlsmc.sim1()
     k = 5 if quick else 20
-    lone, lone_cpu = _timed(lambda: [s.raw.run("Proposed") for _ in range(k)], 3)
+    lone_raw, lone_raw_cpu = _timed(lambda: [s.raw.run("Proposed") for _ in range(k)], 3)
+    lone, lone_cpu = _timed(lambda: [s.run("Proposed", progress=False) for _ in range(k)], 3)
     batch, batch_cpu = _timed(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, progress=False), 3)
     rec, rec_cpu = _timed(lambda: tlsmc.run_batch([(s, "Proposed")] * k, workers=1, keep="records", progress=False), 3)
     return {
+        "lone_raw_run_ms": 1e3 * lone_raw / k,
         "lone_run_ms": 1e3 * lone / k,
         "batch_metrics_per_run_ms": 1e3 * batch / k,
         "batch_records_per_run_ms": 1e3 * rec / k,
         "overhead_metrics": batch / lone - 1.0,
         "overhead_records": rec / lone - 1.0,
+        "overhead_records_vs_raw_run": rec / lone_raw - 1.0,
         "cpu_overhead_metrics": batch_cpu / lone_cpu - 1.0,
         "cpu_overhead_records": rec_cpu / lone_cpu - 1.0,
+        "cpu_overhead_records_vs_raw_run": rec_cpu / lone_raw_cpu - 1.0,
         "goal": "<= 0.05",
     }
 
@@ -91,7 +98,9 @@ def overhead(quick: bool) -> dict[str, Any]:
 def _numba_batch() -> Any:
     import numba
 
-    @numba.njit(cache=False, fastmath=False)
+    # error_model="numpy": no zero-division check on every `/` (what a user tuning Numba sets;
+    # no division here can be by zero). fastmath stays off: it would reorder the arithmetic.
+    @numba.njit(cache=False, fastmath=False, error_model="numpy")
     def accel(th1, th2, w1, w2, tau1, tau2, m1, m2):  # type: ignore[no-untyped-def]
         l1, l2, a1, a2, g = 0.2, 0.1, 50.0, 50.0, 9.81
         c1, s2, c2 = math.cos(th1), math.sin(th2), math.cos(th2)
@@ -106,7 +115,7 @@ def _numba_batch() -> Any:
         inv = 1.0 / (m11 * m22 - m12 * m12)
         return (m22 * r1 - m12 * r2) * inv, (m11 * r2 - m12 * r1) * inv
 
-    @numba.njit(parallel=True)
+    @numba.njit(parallel=True, error_model="numpy")
     def run(mass_scale, n, lo, hi):  # type: ignore[no-untyped-def]
         n_runs = mass_scale.size
         rms = np.zeros((n_runs, 2))

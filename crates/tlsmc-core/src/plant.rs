@@ -468,7 +468,11 @@ impl Plant<2> for TwoLink {
                     Self::acceleration_from_trig(&p, j1, j2, w, tau, d[i])
                 },
             );
-            trig = [0, 1].map(|i| sin_cos_shifted(theta.0[i], trig[i].0, trig[i].1, th.0[i] - theta.0[i]));
+            // Written out: `array::map` does not always inline.
+            trig = [
+                sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, th.0[0] - theta.0[0]),
+                sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, th.0[1] - theta.0[1]),
+            ];
             (theta, theta_dot) = (th, w);
         }
         core::array::from_fn(|l| State {
