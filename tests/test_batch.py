@@ -62,6 +62,33 @@ def test_a_failed_run_is_a_row_with_its_error(short):
     np.testing.assert_array_equal(t["rms_deg"][4], short.run("Proposed").metrics(WINDOW).rms_deg)
 
 
+def test_runs_sharing_a_pack_are_each_their_lone_run(short):
+    # Consecutive 2-DOF runs go side by side in SIMD lanes (tlsmc_core::sim::LANES): different
+    # plants and controllers, a neighbour that diverges, one of another length, an odd one out.
+    shorter = tlsmc.Scenario(short.raw.variant({"loop.duration": 6.5}))
+    runs = [
+        (short, "PPPD", {"plant.scale.mass": 0.8}),
+        (short, "Proposed", {"plant.scale.mass": 1.2, "sensor.noise_theta": 1e-5}),
+        (short, "MLTDE", {"k0": 1e12, "plant.scale.mass": 0.01}),
+        (short, "RLTDE", {"plant.scale.friction": 1.5}),
+        (shorter, "PPPD"),
+        (short, "MLTDE"),
+        (short, "Proposed", {"actuator.delay": 2}),
+    ]
+    t = tlsmc.run_batch(runs, window=(5.0, 6.5), progress=False)
+    for i, (s, c, *o) in enumerate(runs):
+        keys = {k if k in SCENARIO_OPTIONS else f"controller.{c.lower()}.{k}": v for k, v in (o[0] if o else {}).items()}
+        lone = tlsmc.Scenario(s.raw.variant(keys))
+        if t["error"][i] is not None:
+            with pytest.raises(tlsmc.TlsmcError):
+                lone.run(c)
+            continue
+        m = lone.run(c).metrics((5.0, 6.5))
+        for name in METRIC_NAMES:
+            np.testing.assert_array_equal(t[name][i], getattr(m, name), err_msg=f"run {i} {c} {name}")
+    assert t["error_type"][2] is not None and t.failures == 1
+
+
 def test_unknown_names_raise_before_any_run(short):
     with pytest.raises(ParameterError, match=r"run 1: override `k0_barr`: unknown"):
         tlsmc.run_batch([(short, "Proposed"), (short, "Proposed", {"k0_barr": 1.0})], progress=False)

@@ -83,8 +83,8 @@ impl<const N: usize> SimConfig<N> {
     }
 }
 
-/// This caps the work a typo in a duration can ask for (at ~0.5 µs a sample, under a minute;
-/// Ctrl-C stops it sooner).
+/// This caps the work a typo in a duration can ask for, with or without a record (a 2-joint run
+/// takes under a minute for it; Ctrl-C stops one sooner).
 pub const MAX_SAMPLES: usize = 100_000_000;
 /// A record is preallocated for the whole run; this caps what it may take in memory (bytes),
 /// whatever the joint count. Metrics-only runs keep no record and are not bound by it.
