@@ -1,6 +1,9 @@
 //! Plants: the 2-DOF arm of Appendix C (docs/model.md §2), the joint-1 target (docs/model.md §3), and the RK4
 //! integrator the sampled-data simulation and the virtual target share.
 #![allow(non_snake_case)]
+// The 2-DOF arm's RK4 stages must inline into one another: a call's spills sit on the step's
+// serial chain of operations and cost ~10 % of a run (measured, BENCHMARKS.md §12).
+#![allow(clippy::inline_always)]
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
 
@@ -203,10 +206,8 @@ fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>
         three(delta, d2)
     } else {
         let (mut a, b) = (two(delta, d2), three(delta, d2));
-        for l in 0..L {
-            if shift[l] == Shift::Three {
-                (a.0 .0[l], a.1 .0[l]) = (b.0 .0[l], b.1 .0[l]);
-            }
+        for (l, _) in shift.iter().enumerate().filter(|(_, s)| **s == Shift::Three) {
+            (a.0 .0[l], a.1 .0[l]) = (b.0 .0[l], b.1 .0[l]);
         }
         a
     };
@@ -214,8 +215,8 @@ fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>
     let mut s = sin + (sin * cos_d_m1 + cos * sin_d);
     let mut c = cos + (cos * cos_d_m1 - sin * sin_d);
     if fix {
-        for l in 0..L {
-            match shift[l] {
+        for (l, shift) in shift.iter().enumerate() {
+            match shift {
                 Shift::Zero => (s.0[l], c.0[l]) = (sin.0[l], cos.0[l]),
                 Shift::Exact => (s.0[l], c.0[l]) = (theta.0[l] + delta.0[l]).sin_cos(),
                 Shift::Two | Shift::Three => {}

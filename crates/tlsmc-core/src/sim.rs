@@ -368,7 +368,7 @@ where
     match accs.map(<[Accumulator<N>; L]>::try_from) {
         Some(Ok(mut sinks)) if first.is_some() && lanes.iter().all(|lane| timing(lane.config) == first) => {
             let done = run_lanes(&mut lanes, &mut sinks, progress);
-            core::array::from_fn(|l| done[l].clone().and_then(|()| sinks[l].finish()))
+            core::array::from_fn(|l| done[l].and_then(|()| sinks[l].finish()))
         }
         // Lanes that cannot share a loop (or will fail before it starts) run one by one.
         _ => lanes.map(|lane| {

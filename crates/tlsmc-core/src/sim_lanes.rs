@@ -4,6 +4,9 @@
 //! let the compiler use SIMD instructions and the core overlap the chains. Every operation is the
 //! `f64` operation lane by lane, so each lane gets exactly the numbers of its own run.
 
+// Every operation of a lane number must inline into the formulas to become SIMD instructions.
+#![allow(clippy::inline_always)]
+
 use core::ops::{Add, Div, Mul, Neg, Sub};
 
 /// `L` numbers, one per run; arithmetic is lane by lane.
@@ -30,14 +33,14 @@ impl<const L: usize> Lanes<L> {
 }
 
 macro_rules! lane_op {
-    ($tr:ident, $f:ident, $op:tt) => {
+    ($tr:ident, $f:ident) => {
         impl<const L: usize> $tr for Lanes<L> {
             type Output = Self;
             #[inline(always)]
             fn $f(mut self, o: Self) -> Self {
                 // A plain loop over the lanes: the compiler turns it into SIMD instructions.
                 for (a, b) in self.0.iter_mut().zip(o.0) {
-                    *a = *a $op b;
+                    *a = $tr::$f(*a, b);
                 }
                 self
             }
@@ -47,36 +50,36 @@ macro_rules! lane_op {
             #[inline(always)]
             fn $f(mut self, o: f64) -> Self {
                 for a in &mut self.0 {
-                    *a = *a $op o;
+                    *a = $tr::$f(*a, o);
                 }
                 self
             }
         }
     };
 }
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
+lane_op!(Add, add);
+lane_op!(Sub, sub);
+lane_op!(Mul, mul);
+lane_op!(Div, div);
 
 macro_rules! scalar_op {
-    ($tr:ident, $f:ident, $op:tt) => {
+    ($tr:ident, $f:ident) => {
         impl<const L: usize> $tr<Lanes<L>> for f64 {
             type Output = Lanes<L>;
             #[inline(always)]
             fn $f(self, mut o: Lanes<L>) -> Lanes<L> {
                 for b in &mut o.0 {
-                    *b = self $op *b;
+                    *b = $tr::$f(self, *b);
                 }
                 o
             }
         }
     };
 }
-scalar_op!(Add, add, +);
-scalar_op!(Sub, sub, -);
-scalar_op!(Mul, mul, *);
-scalar_op!(Div, div, /);
+scalar_op!(Add, add);
+scalar_op!(Sub, sub);
+scalar_op!(Mul, mul);
+scalar_op!(Div, div);
 
 impl<const L: usize> Neg for Lanes<L> {
     type Output = Self;
