@@ -77,7 +77,8 @@ def test_runs_sharing_a_pack_are_each_their_lone_run(short):
     ]
     t = tlsmc.run_batch(runs, window=(5.0, 6.5), progress=False)
     for i, (s, c, *o) in enumerate(runs):
-        keys = {k if k in SCENARIO_OPTIONS else f"controller.{c.lower()}.{k}": v for k, v in (o[0] if o else {}).items()}
+        given = o[0] if o else {}
+        keys = {k if k in SCENARIO_OPTIONS else f"controller.{c.lower()}.{k}": v for k, v in given.items()}
         lone = tlsmc.Scenario(s.raw.variant(keys))
         if t["error"][i] is not None:
             with pytest.raises(tlsmc.TlsmcError):
@@ -86,7 +87,8 @@ def test_runs_sharing_a_pack_are_each_their_lone_run(short):
         m = lone.run(c).metrics((5.0, 6.5))
         for name in METRIC_NAMES:
             np.testing.assert_array_equal(t[name][i], getattr(m, name), err_msg=f"run {i} {c} {name}")
-    assert t["error_type"][2] is not None and t.failures == 1
+    assert t["error_type"][2] is not None
+    assert t.failures == 1
 
 
 def test_unknown_names_raise_before_any_run(short):

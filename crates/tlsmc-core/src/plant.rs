@@ -2,7 +2,7 @@
 //! integrator the sampled-data simulation and the virtual target share.
 #![allow(non_snake_case)]
 // The 2-DOF arm's RK4 stages must inline into one another: a call's spills sit on the step's
-// serial chain of operations and cost ~10 % of a run (measured, BENCHMARKS.md §12).
+// serial chain of operations and cost ~10 % of a run (measured; BENCHMARKS.md, issue 9 lanes).
 #![allow(clippy::inline_always)]
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
