@@ -38,6 +38,13 @@ def test_the_python_loop_is_the_rust_run_sample_for_sample(name, kind):
     np.testing.assert_array_equal(py.metrics()["ma_deg"], rust.metrics()["ma_deg"])
 
 
+def test_the_python_loop_refuses_a_record_that_would_not_fit_in_memory():
+    # The Python loop preallocates its record as the core's does: the same cap, before any work.
+    raw = _tlsmc.RawScenario("x", tlsmc.TwoLink(), tlsmc.Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
+    with pytest.raises(tlsmc.ParameterError, match=r"`duration` = 90000: the run's record would take more than 4 GB"):
+        run_loop(raw, raw.plant, "PPPD")
+
+
 def test_the_python_loop_matches_the_rust_run_on_a_7_dof_arm_with_payload():
     sc = tlsmc.builtin("panda-payload")
     rust = sc.raw.run("Proposed")

@@ -20,6 +20,7 @@ __all__ = [
     "MAX_DELAY",
     "MAX_JOINTS",
     "MAX_NAME",
+    "MAX_RECORD_BYTES",
     "MAX_SUBSTEPS",
     "METRIC_NAMES",
     "MLTDE",
@@ -71,6 +72,7 @@ __all__ = [
 
 __version__: Final[str]
 MAX_JOINTS: Final[int]
+MAX_RECORD_BYTES: Final[float]
 MAX_SUBSTEPS: Final[int]
 MAX_DELAY: Final[int]
 MAX_NAME: Final[int]

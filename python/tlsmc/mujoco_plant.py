@@ -330,6 +330,12 @@ def run_loop(
     n = raw.samples
     names = ("theta", "theta_dot", "theta_measured", "theta_dot_measured", "theta_d", "e", "tau", "tau_d", "s", "tde")
     gain_names = list(ctrl.gain_names)
+    # This loop keeps a record, so the core's record cap applies here too (it preallocates).
+    if n * (1 + (len(names) + len(gain_names)) * raw.joints) * 8.0 > _tlsmc.MAX_RECORD_BYTES:
+        raise ParameterError(
+            f"parameter `duration` = {raw.duration:g}: the run's record would take more than "
+            f"{_tlsmc.MAX_RECORD_BYTES / 1e9:g} GB: shorten the run or lengthen ts"
+        )
     cols: dict[str, FloatArray] = {k: np.empty((n, raw.joints)) for k in (*names, *gain_names)}
     t_col: FloatArray = np.arange(n, dtype=np.float64) * ts
     done = 0

@@ -56,6 +56,7 @@ mod _tlsmc {
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
         m.add("SIGNALS", crate::record::SIGNALS.to_vec())?;
         m.add("MAX_SUBSTEPS", tlsmc_core::sim::MAX_SUBSTEPS)?;
+        m.add("MAX_RECORD_BYTES", tlsmc_core::sim::MAX_RECORD_BYTES)?;
         m.add("MAX_DELAY", tlsmc_core::sensor::MAX_DELAY)?;
         m.add("MAX_NAME", crate::scenario::MAX_NAME)?;
         m.add("BUILTIN", pyo3::types::PyTuple::new(m.py(), crate::scenario::BUILTIN)?)?;
