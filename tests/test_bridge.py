@@ -576,6 +576,9 @@ def test_configuration_and_usage_errors_are_named(capsys):
         ({"stale_periods": 0}, "stale_periods"),
         ({"stale_periods": 2**40}, "stale_periods"),
         ({"watchdog_us": -1}, "watchdog_us"),
+        # Shorter than a period: the target's watchdog would trip between any two commands.
+        ({"watchdog_us": 500}, "watchdog_us"),
+        ({"phase_us": 950.0}, "phase_us"),
         ({"startup_timeout": 0.0}, "startup_timeout"),
         ({"window": (8.0, 5.0)}, "window"),
     ):

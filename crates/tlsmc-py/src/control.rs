@@ -71,17 +71,26 @@ fn loop_config(
         ))
         .into());
     }
-    let startup_rule = "must be in (0, 3600] s";
-    if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= 3600.0) {
+    use tlsmc_rt::loop_state::{MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
+    let startup_rule = format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s");
+    if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
         return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), startup_rule)).into());
     }
     let cfg = LoopConfig {
         kind,
         duration,
-        phase_ns: us_to_ns("phase_us", phase_us, "must be in [0, 1000) µs")?,
+        phase_ns: us_to_ns("phase_us", phase_us, &format!("must be in 0..={MAX_PHASE_US} µs"))?,
         spin_ns: us_to_ns("spin_us", spin_us, "must be in [0, 1000] µs")?,
-        stale_periods: int_in("stale_periods", stale_periods, "must be an integer in 1..=100000")?,
-        watchdog_us: int_in("watchdog_us", watchdog_us, "must be an integer in 0..=1000000 µs")?,
+        stale_periods: int_in(
+            "stale_periods",
+            stale_periods,
+            &format!("must be an integer in 1..={MAX_STALE_PERIODS}"),
+        )?,
+        watchdog_us: int_in(
+            "watchdog_us",
+            watchdog_us,
+            &format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end()),
+        )?,
         startup_timeout_ns: (startup_timeout * 1e9).round() as u64,
         window,
         ..LoopConfig::default()

@@ -10,7 +10,7 @@ use std::str::FromStr;
 use tlsmc_core::scenario::ControllerKind;
 
 use crate::error::{Error, Result};
-use crate::loop_state::{LoopConfig, MAX_DURATION_S, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S};
+use crate::loop_state::{LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
 use crate::rtsys::make_realtime;
 use crate::transport::{baud, Serial, Transport, Udp};
 
@@ -321,15 +321,14 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
     }
     let us =
         |name: &str, lo: u64, hi: u64| args.get::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
-    if let Some(v) = us("phase-us", 0, 900)? {
+    if let Some(v) = us("phase-us", 0, MAX_PHASE_US)? {
         cfg.phase_ns = v * 1000;
     }
     if let Some(v) = us("spin-us", 0, 1000)? {
         cfg.spin_ns = v * 1000;
     }
-    if let Some(v) = args.get::<u32>("watchdog-us", "must be an integer in 1000..=1000000 µs", |v| {
-        (1000..=1_000_000).contains(v)
-    })? {
+    let watchdog_rule = format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end());
+    if let Some(v) = args.get::<u32>("watchdog-us", &watchdog_rule, |v| WATCHDOG_US.contains(v))? {
         cfg.watchdog_us = v;
     }
     let stale_rule = format!("must be an integer in 1..={MAX_STALE_PERIODS}");

@@ -27,6 +27,11 @@ pub const MAX_DURATION_S: f64 = 86_400.0;
 pub const MAX_STALE_PERIODS: u32 = 100_000;
 /// Longest `startup_timeout` (s).
 pub const MAX_STARTUP_TIMEOUT_S: f64 = 3600.0;
+/// Latest deadline after a state's expected arrival (µs): the step and the send need the rest.
+pub const MAX_PHASE_US: u64 = 900;
+/// The watchdog timeout asked of the target (µs): at least one period (a shorter one trips
+/// between any two commands), at most a second.
+pub const WATCHDOG_US: std::ops::RangeInclusive<u32> = 1000..=1_000_000;
 
 /// How the loop runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,8 +89,12 @@ impl LoopConfig {
                 format!("must be in (0, {MAX_DURATION_S}] s"),
             ));
         }
-        if self.phase_ns >= self.period_ns {
-            return Err(Error::config("phase_us", self.phase_ns as f64 / 1e3, "must be in [0, 1000) µs"));
+        if self.phase_ns > MAX_PHASE_US * 1000 {
+            return Err(Error::config(
+                "phase_us",
+                self.phase_ns as f64 / 1e3,
+                format!("must be in 0..={MAX_PHASE_US} µs"),
+            ));
         }
         if self.spin_ns > self.period_ns {
             return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, "must be in [0, 1000] µs"));
@@ -97,11 +106,11 @@ impl LoopConfig {
                 format!("must be an integer in 1..={MAX_STALE_PERIODS}"),
             ));
         }
-        if self.watchdog_us > 1_000_000 {
+        if !WATCHDOG_US.contains(&self.watchdog_us) {
             return Err(Error::config(
                 "watchdog_us",
                 self.watchdog_us,
-                "must be an integer in 0..=1000000 µs",
+                format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end()),
             ));
         }
         if self.startup_timeout_ns == 0 || self.startup_timeout_ns as f64 > MAX_STARTUP_TIMEOUT_S * 1e9 {
