@@ -425,7 +425,8 @@ impl PyArm {
 
     /// `substeps` RK4 steps of length `h` from `t` with `tau` held, as a whole run does between
     /// two samples (the payload switches on when its time comes).
-    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None))]
+    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None),
+        text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &self,

@@ -147,7 +147,8 @@ macro_rules! plant_class {
 
             /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
             /// `(theta, theta_dot)` after them.
-            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None))]
+            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None),
+        text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
             #[allow(clippy::too_many_arguments)]
             fn step<'py>(
                 &self,
