@@ -14,7 +14,7 @@ use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::cli::RtMode;
 use tlsmc_rt::log::{Row, LOG_WIDTH};
-use tlsmc_rt::loop_state::Sent;
+use tlsmc_rt::loop_state::{Sent, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
 use tlsmc_wire::{decode, StreamDecoder};
@@ -71,7 +71,6 @@ fn loop_config(
         ))
         .into());
     }
-    use tlsmc_rt::loop_state::{MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
     let startup_rule = format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s");
     if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
         return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), startup_rule)).into());
