@@ -15,6 +15,7 @@ filter is fed the straight line across a gap; the TDE takes the target's torque 
 controller is also stepped through each lost state's sample), ``both``.
 
 Run: python benches/loss_model.py [--controller RLTDE] [--strategies loop,applied,bridge,both] [--lags 1,2]
+[--kc2-max 70]
 """
 
 from __future__ import annotations
@@ -32,11 +33,20 @@ SUBSTEPS = 5
 
 
 def run(
-    controller: str, strategy: str, off_states: int, off_commands: int, lag: int, loss: bool = True
+    controller: str,
+    strategy: str,
+    off_states: int,
+    off_commands: int,
+    lag: int,
+    loss: bool = True,
+    kc2_max: float | None = None,
 ) -> tuple[float, float]:
-    """One 2.5 s run of the model: (worst |e| in degrees, largest first adapted gain)."""
+    """One 2.5 s run of the model: (worst |e| in degrees, largest first adapted gain).
+    ``kc2_max``: RLTDE's optional bound on its switching gain (none in the experiment's set)."""
     sc = tlsmc.experiment().raw
     ctrl, sensor, ref = sc.controller(controller), sc.sensor(), sc.reference
+    if kc2_max is not None:
+        ctrl = type(ctrl)(**{**ctrl.params, "kc2_max": kc2_max})
     plant = tlsmc.JointOne()
     theta, theta_dot = np.zeros(1), np.zeros(1)
     held = 0.0
@@ -84,14 +94,15 @@ def main() -> None:
     ap.add_argument("--controller", default="RLTDE")
     ap.add_argument("--strategies", default="loop,applied,bridge,both")
     ap.add_argument("--lags", default="1,2", help="substeps before a command takes effect (0.2 ms each)")
+    ap.add_argument("--kc2-max", type=float, default=None, help="RLTDE only: bound its switching gain k̂c2")
     args = ap.parse_args()
     lags = [int(x) for x in args.lags.split(",")]
-    base = run(args.controller, "loop", 0, 0, 2, loss=False)[0]
+    base = run(args.controller, "loop", 0, 0, 2, loss=False, kc2_max=args.kc2_max)[0]
     bound = 2 * base + 0.2
     print(f"{args.controller}: no loss, worst |e| {base:.3f} deg; the fault test's bound {bound:.3f} deg")
     for strategy in args.strategies.split(","):
         grid = [(s, c, lag) for lag in lags for s in range(10) for c in (0, 2, 4, 6, 8)]
-        cases = [run(args.controller, strategy, s, c, lag) for s, c, lag in grid]
+        cases = [run(args.controller, strategy, s, c, lag, kc2_max=args.kc2_max) for s, c, lag in grid]
         over = sum(e > bound for e, _ in cases)
         worst = max(e for e, _ in cases)
         print(
