@@ -344,18 +344,11 @@ impl LoopState {
         let theta = p.theta[0];
         let wd = p.status.contains(Status::WATCHDOG);
         self.note_watchdog(f.run, wd);
-        self.watchdog_on = wd;
         self.rep.last_target_status = Some(p.status);
         // The target applied our command only if it names our run: run 0 is none (before our
         // first command arrived, after its watchdog tripped), another is another controller's.
-        let ours = f.run == self.run_id && !wd;
-        if !ours {
+        if f.run != self.run_id || wd {
             self.rep.states_not_ours += 1;
-        }
-        if wd {
-            self.rep.watchdog_states += 1;
-        }
-        if !ours {
             // The target did not apply what we sent; the TDE must know what it did apply.
             self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
         }
@@ -413,17 +406,22 @@ impl LoopState {
         ])
     }
 
-    /// Counts a rising edge of the target's watchdog: a trip once the target has applied a command
-    /// of this run (a state named our run id), else one left from before it (start-up).
+    /// Counts a state with the target's watchdog on, and each rising edge of it: a trip once the
+    /// target has applied a command of this run (a state named our run id), else one left from
+    /// before it (start-up).
     fn note_watchdog(&mut self, run: u32, wd: bool) {
         self.commanded |= run == self.run_id;
-        if wd && !self.watchdog_on {
-            if self.commanded {
-                self.rep.watchdog_trips += 1;
-            } else {
-                self.rep.watchdog_trips_startup += 1;
+        if wd {
+            self.rep.watchdog_states += 1;
+            if !self.watchdog_on {
+                if self.commanded {
+                    self.rep.watchdog_trips += 1;
+                } else {
+                    self.rep.watchdog_trips_startup += 1;
+                }
             }
         }
+        self.watchdog_on = wd;
     }
 
     /// The last step's `s`, `tde` and up to three gains (unused ones empty), for the log row.
