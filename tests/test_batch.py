@@ -63,17 +63,18 @@ def test_a_failed_run_is_a_row_with_its_error(short):
 
 
 def test_runs_sharing_a_pack_are_each_their_lone_run(short):
-    # Consecutive 2-DOF runs go side by side in SIMD lanes (tlsmc_core::sim::LANES): different
-    # plants and controllers, a neighbour that diverges, one of another length, an odd one out.
+    # Consecutive 2-DOF runs go side by side in SIMD lanes (a pack of tlsmc_core::sim::LANES = 4,
+    # then a pair, then one alone): different plants and controllers, a neighbour that diverges,
+    # one of another length.
     shorter = tlsmc.Scenario(short.raw.variant({"loop.duration": 6.5}))
     runs = [
         (short, "PPPD", {"plant.scale.mass": 0.8}),
         (short, "Proposed", {"plant.scale.mass": 1.2, "sensor.noise_theta": 1e-5}),
         (short, "MLTDE", {"k0": 1e12, "plant.scale.mass": 0.01}),
         (short, "RLTDE", {"plant.scale.friction": 1.5}),
-        (shorter, "PPPD"),
         (short, "MLTDE"),
         (short, "Proposed", {"actuator.delay": 2}),
+        (shorter, "PPPD"),
     ]
     t = tlsmc.run_batch(runs, window=(5.0, 6.5), progress=False)
     for i, (s, c, *o) in enumerate(runs):

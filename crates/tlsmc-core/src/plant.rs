@@ -159,14 +159,19 @@ enum Shift {
 }
 
 impl Shift {
-    /// The series stop where the first dropped term is below 1e-17.
+    /// The largest |δ| of two terms and of three: the series stop where the first dropped term
+    /// is below 1e-17.
+    const TWO_MAX: f64 = 1e-3;
+    const THREE_MAX: f64 = 1e-2;
+
+    /// Which series `δ` takes.
     #[inline(always)]
     fn of(delta: f64) -> Self {
         if delta == 0.0 {
             Self::Zero
-        } else if delta.abs() <= 1e-3 {
+        } else if delta.abs() <= Self::TWO_MAX {
             Self::Two
-        } else if delta.abs() <= 1e-2 {
+        } else if delta.abs() <= Self::THREE_MAX {
             Self::Three
         } else {
             Self::Exact
@@ -177,6 +182,7 @@ impl Shift {
 /// `(sin(θ + δ), cos(θ + δ))` from `(sin θ, cos θ)`, lane by lane: angle addition with short
 /// Taylor series for a small `δ` (see [`Shift`]), a fresh `sin_cos` otherwise.
 #[inline(always)]
+#[allow(clippy::needless_bitwise_bool)] // the lane tests are meant to run without branches
 fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>, delta: Lanes<L>) -> (Lanes<L>, Lanes<L>) {
     // The reciprocals are constants, so no division is left on the stage's critical path.
     #[inline(always)]
@@ -190,13 +196,16 @@ fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>
             -d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0))),
         )
     }
-    let mut shift = [Shift::Zero; L];
+    // `Shift::of` of every lane at once, with non-short-circuit `&`/`|` so the tests become SIMD
+    // compares rather than branches (a NaN δ is beyond both bounds: `Exact`, as there).
     let (mut three_somewhere, mut three_everywhere, mut fix) = (false, true, false);
-    for (s, d) in shift.iter_mut().zip(delta.0) {
-        *s = Shift::of(d);
-        three_somewhere |= *s == Shift::Three;
-        three_everywhere &= *s == Shift::Three;
-        fix |= matches!(*s, Shift::Zero | Shift::Exact);
+    for d in delta.0 {
+        let nan = d.is_nan();
+        let beyond_two = (d.abs() > Shift::TWO_MAX) | nan;
+        let beyond_three = (d.abs() > Shift::THREE_MAX) | nan;
+        three_somewhere |= beyond_two & !beyond_three;
+        three_everywhere &= beyond_two & !beyond_three;
+        fix |= (d == 0.0) | beyond_three;
     }
     let d2 = delta * delta;
     // Series of one kind for every lane (always so for one run); else both, picked lane by lane.
@@ -206,8 +215,10 @@ fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>
         three(delta, d2)
     } else {
         let (mut a, b) = (two(delta, d2), three(delta, d2));
-        for (l, _) in shift.iter().enumerate().filter(|(_, s)| **s == Shift::Three) {
-            (a.0 .0[l], a.1 .0[l]) = (b.0 .0[l], b.1 .0[l]);
+        for l in 0..L {
+            if Shift::of(delta.0[l]) == Shift::Three {
+                (a.0 .0[l], a.1 .0[l]) = (b.0 .0[l], b.1 .0[l]);
+            }
         }
         a
     };
@@ -215,8 +226,8 @@ fn sin_cos_shifted<const L: usize>(theta: Lanes<L>, sin: Lanes<L>, cos: Lanes<L>
     let mut s = sin + (sin * cos_d_m1 + cos * sin_d);
     let mut c = cos + (cos * cos_d_m1 - sin * sin_d);
     if fix {
-        for (l, shift) in shift.iter().enumerate() {
-            match shift {
+        for l in 0..L {
+            match Shift::of(delta.0[l]) {
                 Shift::Zero => (s.0[l], c.0[l]) = (sin.0[l], cos.0[l]),
                 Shift::Exact => (s.0[l], c.0[l]) = (theta.0[l] + delta.0[l]).sin_cos(),
                 Shift::Two | Shift::Three => {}

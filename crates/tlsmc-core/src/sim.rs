@@ -348,9 +348,9 @@ pub struct Lane<'a, const N: usize, P, C: ?Sized, R: ?Sized, D: ?Sized> {
     pub config: &'a SimConfig<N>,
 }
 
-/// The most runs [`simulate_metrics_lanes`] packs side by side that the batch uses: two fill
-/// the SIMD registers every x86-64 has (more spill them; see BENCHMARKS.md).
-pub const LANES: usize = 2;
+/// The most runs [`simulate_metrics_lanes`] packs side by side that the batch uses: four, as
+/// two SIMD pairs every x86-64 has, keep the core busiest (eight spill too much; BENCHMARKS.md §16).
+pub const LANES: usize = 4;
 
 /// Runs `L` scenarios side by side keeping only their [`Metrics`] over `window`, each lane
 /// exactly the numbers of its own [`simulate_metrics`] (the plant may interleave the lanes'

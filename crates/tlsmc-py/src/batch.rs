@@ -296,9 +296,9 @@ fn lane_ready(job: &Job, records: bool) -> bool {
     !records && job.refused.is_none() && matches!(job.scenario, DynScenario::TwoLink(_))
 }
 
-/// The jobs cut into packs of consecutive jobs that run side by side in lanes (up to
-/// [`LANES`]); every other job is a pack of one. The cut depends on the job list only, and each
-/// lane gets its lone run's numbers, so results do not depend on the worker count.
+/// The jobs cut into packs of consecutive jobs that run side by side in lanes ([`LANES`], or a
+/// pair for what is left); every other job is a pack of one. The cut depends on the job list
+/// only, and each lane gets its lone run's numbers, so results do not depend on the worker count.
 fn packs(jobs: &[Job], records: bool) -> Vec<Range<usize>> {
     let mut out = Vec::new();
     let mut i = 0;
@@ -309,6 +309,11 @@ fn packs(jobs: &[Job], records: bool) -> Vec<Range<usize>> {
                 j += 1;
             }
         }
+        let j = match j - i {
+            LANES => j,
+            n if n >= 2 => i + 2,
+            _ => i + 1,
+        };
         out.push(i..j);
         i = j;
     }
@@ -317,6 +322,15 @@ fn packs(jobs: &[Job], records: bool) -> Vec<Range<usize>> {
 
 /// The rows of one pack, in order.
 fn run_pack(jobs: &[Job], window: (f64, f64), records: bool, cancel: &AtomicBool) -> Vec<Row> {
+    match jobs.len() {
+        LANES => run_lanes::<LANES>(jobs, window, records, cancel),
+        2 => run_lanes::<2>(jobs, window, records, cancel),
+        _ => jobs.iter().map(|job| run_job(job, window, records, cancel)).collect(),
+    }
+}
+
+/// A pack of `L` jobs in lanes ([`simulate_metrics_lanes`]), or one by one where they cannot be.
+fn run_lanes<const L: usize>(jobs: &[Job], window: (f64, f64), records: bool, cancel: &AtomicBool) -> Vec<Row> {
     let two_link: Vec<&Scenario<2, TwoLink>> = jobs
         .iter()
         .filter_map(|j| match &j.scenario {
@@ -326,8 +340,8 @@ fn run_pack(jobs: &[Job], window: (f64, f64), records: bool, cancel: &AtomicBool
         .collect();
     let built: Option<Vec<AnyController<2>>> = two_link.iter().zip(jobs).map(|(s, j)| s.controllers.build(j.kind).ok()).collect();
     let (Ok(s), Some(Ok(mut controllers))) = (
-        <[&Scenario<2, TwoLink>; LANES]>::try_from(two_link),
-        built.map(<[AnyController<2>; LANES]>::try_from),
+        <[&Scenario<2, TwoLink>; L]>::try_from(two_link),
+        built.map(<[AnyController<2>; L]>::try_from),
     ) else {
         // Not a full pack of 2-DOF runs whose controllers build: one by one.
         return jobs.iter().map(|job| run_job(job, window, records, cancel)).collect();
