@@ -64,14 +64,17 @@ def test_a_failed_run_is_a_row_with_its_error(short):
 
 def test_runs_sharing_a_pack_are_each_their_lone_run(short):
     # Consecutive 2-DOF runs go side by side in SIMD lanes (a pack of tlsmc_core::sim::LANES = 4,
-    # then a pair, then one alone): different plants and controllers, a neighbour that diverges,
-    # one of another length.
+    # then a pair, then one alone): different plants, controllers and references, a neighbour
+    # that diverges, one of another length.
     shorter = tlsmc.Scenario(short.raw.variant({"loop.duration": 6.5}))
+    d = short.to_dict()
+    d["reference"]["amplitude"] = [0.5, 0.4]
+    other_path = tlsmc.Scenario.from_dict(d)
     runs = [
         (short, "PPPD", {"plant.scale.mass": 0.8}),
         (short, "Proposed", {"plant.scale.mass": 1.2, "sensor.noise_theta": 1e-5}),
         (short, "MLTDE", {"k0": 1e12, "plant.scale.mass": 0.01}),
-        (short, "RLTDE", {"plant.scale.friction": 1.5}),
+        (other_path, "RLTDE", {"plant.scale.friction": 1.5}),
         (short, "MLTDE"),
         (short, "Proposed", {"actuator.delay": 2}),
         (shorter, "PPPD"),

@@ -16,7 +16,8 @@ fn pack<const L: usize>(ss: &[Scenario<2, TwoLink>], kind: ControllerKind) -> Ve
             Lane {
                 plant: &s.plant,
                 controller: it.next().unwrap(),
-                reference: &s.reference,
+                // One object for the pack, as the batch passes equal references.
+                reference: &chunk[0].reference,
                 disturbance: &s.disturbance,
                 config: &s.config,
             }

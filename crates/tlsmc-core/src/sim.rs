@@ -442,8 +442,11 @@ where
     let h = ts / f64::from(substeps);
     let mut x: [State<N>; L] = core::array::from_fn(|l| lanes[l].config.initial);
     let mut tau = [SVector::<f64, N>::zeros(); L];
+    // Lanes that follow one reference object (a batch of plant variants) evaluate it once.
+    let shared = L > 1 && lanes.iter().all(|lane| core::ptr::eq(lane.reference, lanes[0].reference));
     for k in 0..n {
         let t = k as f64 * ts;
+        let shared_r = shared.then(|| lanes[0].reference.at(t));
         let mut running = false;
         for l in 0..L {
             let Some((sensor, imperfect)) = &mut io[l] else {
@@ -451,7 +454,7 @@ where
             };
             let lane = &mut lanes[l];
             let y = imperfect.measurement(sensor.measure(&x[l]));
-            let r = lane.reference.at(t);
+            let r = shared_r.unwrap_or_else(|| lane.reference.at(t));
             let command = match lane.controller.step(t, &y, &r) {
                 Ok(command) => command,
                 Err(e) => {

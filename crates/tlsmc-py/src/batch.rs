@@ -349,14 +349,17 @@ fn run_lanes<const L: usize>(jobs: &[Job], window: (f64, f64), records: bool, ca
     if cancel.load(Ordering::Relaxed) {
         return jobs.iter().map(|job| run_job(job, window, records, cancel)).collect();
     }
+    let s0 = s[0];
     let mut l = 0;
     let lanes = controllers.each_mut().map(|controller| {
         let s = s[l];
         l += 1;
+        // Equal references as one object: the lanes then evaluate it once per sample.
+        let reference = if s.reference == s0.reference { &s0.reference } else { &s.reference };
         Lane {
             plant: &s.plant,
             controller,
-            reference: &s.reference,
+            reference,
             disturbance: &s.disturbance,
             config: &s.config,
         }
