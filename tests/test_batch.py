@@ -111,6 +111,11 @@ def test_unknown_names_raise_before_any_run(short):
         tlsmc.run_batch(((short, "PPPD", {"kp2": 1.0}) for _ in range(2)), progress=False)
     with pytest.raises(TypeError, match=r"sensor\.delay"):
         tlsmc.run_batch([(short, "PPPD", {"sensor.delay": 1.5})], progress=False)
+    # Pulses per revolution are a count.
+    with pytest.raises(TypeError, match=r"sensor\.ppr"):
+        tlsmc.run_batch([(short, "PPPD", {"sensor.ppr": 2048.5})], progress=False)
+    with pytest.raises(ParameterError, match=r"`sensor\.ppr` = 0: must be an integer in 1\.\."):
+        tlsmc.run_batch([(short, "PPPD", {"sensor.ppr": 0})], progress=False)
 
 
 def test_controller_parameters_by_full_key_and_scenario_options(short):

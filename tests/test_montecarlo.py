@@ -46,7 +46,7 @@ def test_variants_are_seeded_and_inside_their_ranges(small):
     assert a != draw_variants(small.montecarlo, 50, 4)
     assert all(0.8 <= v["plant.scale.mass"] <= 1.2 and v["sensor.delay"] in (0, 1, 2) for v in a)
     assert {v["sensor.delay"] for v in a} == {0, 1, 2}
-    assert {v["sensor.ppr"] for v in a} == {2048.0, 5760.0}
+    assert {v["sensor.ppr"] for v in a} == {2048, 5760}
 
 
 def test_every_controller_runs_the_same_variants(small):
@@ -75,6 +75,8 @@ def test_impossible_distributions_are_refused_when_read():
         tlsmc.Scenario.from_toml_string(SMALL.replace("delay = [0, 2]", "delay = [0, 100]"))
     with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.spread"):
         tlsmc.Scenario.from_toml_string(SMALL + "spread = 2\n")
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.ppr.*must be integers \(pulses per revolution\)"):
+        tlsmc.Scenario.from_toml_string(SMALL.replace("ppr = [2048, 5760]", "ppr = [2048.5, 5760]"))
     with pytest.raises(tlsmc.ScenarioError, match="lo must be <= hi"):
         tlsmc.Scenario.from_toml_string(SMALL.replace("friction = [0.5, 1.5]", "friction = [1.5, 0.5]"))
 

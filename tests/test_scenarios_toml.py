@@ -103,6 +103,8 @@ omega = 1.0
         ('[sensor]\nmodel = "camera"', r"`sensor.model` = 'camera': must be \"ideal\" or \"encoder\""),
         ('[sensor]\nmodel = "encoder"', r"`sensor`: an encoder needs exactly one of `quantum`"),
         ('[sensor]\nmodel = "ideal"\ncutoff_hz = 5.0', r"`sensor.cutoff_hz`: unknown key"),
+        ('[sensor]\nmodel = "encoder"\nppr = 5760.5', r"`sensor.ppr` = 5760.5: must be an integer"),
+        ('[sensor]\nmodel = "encoder"\nppr = 0', r"`sensor.ppr` = 0: must be an integer in 1..="),
         (
             "[disturbance]\npulses = [{ joint = 2, start = 0.0, width = 1.0, amplitude = 1.0 }]",
             r"`disturbance.pulses\[0\].joint` = 2: must be an integer in 0..=1",

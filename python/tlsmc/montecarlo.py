@@ -62,28 +62,30 @@ DISTRIBUTIONS: dict[str, tuple[str, str, float, bool]] = {
     "torque_delay": ("actuator.delay", "integers", 0, False),
     "noise_theta": ("sensor.noise_theta", "uniform", 0.0, False),
     "noise_theta_dot": ("sensor.noise_theta_dot", "uniform", 0.0, False),
-    "ppr": ("sensor.ppr", "choice", 0.0, True),
+    "ppr": ("sensor.ppr", "counts", 0.0, True),
 }
 _OTHER_KEYS = ("runs", "seed", "window")
 MAX_RUNS = 10_000_000
 MAX_DELAY = 64
 
 
-def _check_range(source: str, key: str, value: Any) -> list[float]:
+def _check_range(source: str, key: str, value: Any) -> list[float] | list[int]:
     _, kind, lowest, exclusive = DISTRIBUTIONS[key]
     where = f"{source}: `montecarlo.{key}`"
     if not isinstance(value, list) or not value:
-        raise ScenarioError(f"{where} = {value!r}: must be a list ({'choices' if kind == 'choice' else '[lo, hi]'})")
+        raise ScenarioError(f"{where} = {value!r}: must be a list ({'choices' if kind == 'counts' else '[lo, hi]'})")
     if any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
         raise ScenarioError(f"{where} = {value!r}: must hold numbers only")
     if kind == "integers" and any(not isinstance(v, int) for v in value):
         raise ScenarioError(f"{where} = {value!r}: must be integers (samples)")
-    if kind != "choice" and len(value) != 2:
+    if kind == "counts" and any(not isinstance(v, int) for v in value):
+        raise ScenarioError(f"{where} = {value!r}: must be integers (pulses per revolution)")
+    if kind != "counts" and len(value) != 2:
         raise ScenarioError(f"{where} = {value!r}: must be [lo, hi]")
     vals = [float(v) for v in value]
     if not all(math.isfinite(v) for v in vals):
         raise ScenarioError(f"{where} = {value!r}: must be finite")
-    if kind != "choice" and vals[0] > vals[1]:
+    if kind != "counts" and vals[0] > vals[1]:
         raise ScenarioError(f"{where} = {value!r}: lo must be <= hi")
     low = min(vals)
     if low < lowest or (exclusive and low <= lowest):
@@ -92,7 +94,7 @@ def _check_range(source: str, key: str, value: Any) -> list[float]:
         raise ScenarioError(f"{where} = {value!r}: every value must be {rule} (lower values make {what})")
     if kind == "integers" and max(vals) > MAX_DELAY:
         raise ScenarioError(f"{where} = {value!r}: at most {MAX_DELAY} samples")
-    return vals
+    return [int(v) for v in value] if kind == "counts" else vals
 
 
 _PLANT_KEYS = ("mass", "length", "friction", "payload", "payload_radius")
@@ -106,7 +108,7 @@ def check_distributions(raw: Any, spec: Mapping[str, Any], source: str) -> None:
     checks: list[tuple[list[str], dict[str, Any]]] = []
     for key in DISTRIBUTIONS:  # each key alone first, so an error names just that key
         if key in spec:
-            values = spec[key] if DISTRIBUTIONS[key][1] == "choice" else sorted({spec[key][0], spec[key][1]})
+            values = spec[key] if DISTRIBUTIONS[key][1] == "counts" else sorted({spec[key][0], spec[key][1]})
             checks += [([key], {key: v}) for v in values]
     plant = [k for k in _PLANT_KEYS if k in spec]
     corners: list[dict[str, Any]] = [{}]
@@ -165,7 +167,7 @@ def draw_variants(spec: Mapping[str, Any], runs: int, seed: int) -> list[dict[st
             elif kind == "integers":
                 v[target] = int(rng.integers(vals[0], vals[1], endpoint=True))
             else:
-                v[target] = float(vals[int(rng.integers(0, len(vals)))])
+                v[target] = int(vals[int(rng.integers(0, len(vals)))])
         if noisy:
             v["sensor.noise_seed"] = int(rng.integers(0, 2**63))
         variants.append(v)

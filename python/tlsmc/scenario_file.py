@@ -345,7 +345,8 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
         if ("quantum" in sens_t) == ("ppr" in sens_t):
             r.fail("sensor", "an encoder needs exactly one of `quantum` (rad) or `ppr` (pulses per revolution)")
         if "ppr" in sens_t:
-            quantum = 2 * math.pi / r.number(sens_t, "ppr", "sensor", positive=True, hi=1e12)
+            # Pulses per revolution: a count (the resolution is 2π over it).
+            quantum = 2 * math.pi / r.integer(sens_t, "ppr", "sensor", default=None, lo=1, hi=10**12)
         else:
             quantum = r.number(sens_t, "quantum", "sensor", positive=True, hi=1e3)
         cutoff_hz = r.number(sens_t, "cutoff_hz", "sensor", default=math.inf, positive=True)
@@ -601,7 +602,7 @@ KEY_NOTES: dict[str, str] = {
     "reference.phase": "phase [rad]; per joint, finite",
     "reference.offset": "offset [rad]; per joint, finite",
     "sensor": "what the controller measures (docs/model.md §6.1)",
-    "sensor.quantum": "encoder resolution [rad]; > 0 (or ppr = pulses per revolution instead, > 0)",
+    "sensor.quantum": "encoder resolution [rad]; > 0 (or ppr = pulses per revolution instead, an integer >= 1)",
     "sensor.cutoff_hz": "velocity low-pass cut-off f_c [Hz]; > 0, inf = no filter",
     "disturbance": "disturbance torque τ_d (enters as in eq. (1), opposing τ) (docs/model.md §7)",
     "disturbance.pulses": (

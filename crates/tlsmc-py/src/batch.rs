@@ -161,7 +161,19 @@ pub fn apply_overrides<const N: usize, P: Plant<N> + Vary>(
                 })?;
             }
             "sensor.quantum" | "sensor.ppr" | "sensor.cutoff_hz" => {
-                let x = number(&key, &v)?;
+                let x = if key == "sensor.ppr" {
+                    // Pulses per revolution: a count (the resolution is 2π over it).
+                    let n = integer(&key, &v)?;
+                    if !(1..=1_000_000_000_000).contains(&n) {
+                        return Err(errors::parameter(
+                            "sensor.ppr",
+                            format!("override `sensor.ppr` = {n}: must be an integer in 1..=1000000000000"),
+                        ));
+                    }
+                    n as f64
+                } else {
+                    number(&key, &v)?
+                };
                 let (quantum, cutoff_hz) = match s.config.sensor {
                     SensorModel::Encoder { quantum, cutoff_hz } => (quantum, cutoff_hz),
                     SensorModel::Ideal => (f64::NAN, f64::INFINITY),
