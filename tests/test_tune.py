@@ -162,6 +162,9 @@ def test_tuning_is_seeded_equal_budget_and_never_worse_on_training(small):
         assert a.results[c].tuned_score == pytest.approx(min(a.results[c].history))
         assert set(a.results[c].held_out) == {"fast", "pulse", "perturbed"}
         assert np.isfinite(a.results[c].default_score)
+        # Trial 0 is the defaults, so the tuned score cannot be worse.
+        assert a.results[c].history[0] == pytest.approx(a.results[c].default_score, rel=1e-12)
+        assert a.results[c].tuned_score <= a.results[c].default_score * (1 + 1e-12)
 
 
 def test_command_writes_tuned_files_report_and_figure(small, tmp_path):
@@ -219,3 +222,18 @@ def test_reproduce_reads_the_shipped_equal_effort_gains():
     assert table["sim2"]["PPPD"]["rms_deg"] == [float(v) for v in lone.run("PPPD").metrics().rms_deg]
     for run in table.values():
         assert set(run) == set(tlsmc.CONTROLLERS)
+
+
+@pytest.mark.parametrize("training", ["sim1", "experiment"])
+def test_the_tuned_monte_carlo_files_carry_the_shipped_tuned_gains(training):
+    # scenarios/<training>-tuned-montecarlo.toml is the training scenario with each controller
+    # on its shipped equal-effort gains (docs/results.md); a re-tune must update both.
+    from tlsmc.reproduce import TUNED_DIR
+
+    mc = tlsmc.load(Path(__file__).parent.parent / "scenarios" / f"{training}-tuned-montecarlo.toml")
+    for c in tlsmc.CONTROLLERS:
+        shipped = tlsmc.load(TUNED_DIR / f"{training}_{c}_tuned.toml").raw.controller(c).params
+        got = mc.raw.controller(c).params
+        assert set(got) == set(shipped), c
+        for k, v in shipped.items():
+            np.testing.assert_array_equal(got[k], v, err_msg=f"{c}.{k}")

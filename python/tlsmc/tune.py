@@ -298,7 +298,8 @@ def tune(
     controllers : sequence of str, optional
         Default: all four.
     trials : int
-        Trials per controller (the same for each).
+        Trials per controller (the same for each). The first is the scenario's own gains when
+        every range holds factor 1 (true of :data:`SEARCH_SPACES`).
     seed : int
         Seed of every controller's sampler (and of the Monte Carlo variants).
     objective : str
@@ -387,6 +388,10 @@ def tune(
         defaults = _defaults(scenario, c)
         sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True)
         study = optuna.create_study(direction="minimize", sampler=sampler)
+        # Trial 0 is the scenario's own gains (every factor 1) wherever the space holds them, so
+        # a tuned result is never worse than the defaults on the training objective.
+        if all(lo <= 1.0 <= hi for lo, hi in space.values()):
+            study.enqueue_trial(dict.fromkeys(space, 1.0))
         history: list[float] = []
         while len(history) < trials:
             asked = [study.ask() for _ in range(min(batch, trials - len(history)))]

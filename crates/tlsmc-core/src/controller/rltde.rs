@@ -50,9 +50,9 @@ impl<const N: usize> Default for RltdeParams<N> {
 use super::SearchRange;
 
 /// The search space of [`Rltde`] (see [`SearchRange`]): ×1/10..×10 around the scenario's value,
-/// except the nominal inertia `m_bar` (×1/5..×5, as for the other TDE controllers) and `alpha`
-/// (×1/10..×1: Table 2's 1.57 reads as the angle π/2, so it is not raised). Not tuned: `ts`,
-/// `tau_max`, the optional bound `kc2_max`.
+/// except the nominal inertia `m_bar` (×1/5..×5, as for the other TDE controllers). `alpha`
+/// only scales the gain's rate (`|s|/α`, `α/|s|`), so it gets the common range too. Not tuned:
+/// `ts`, `tau_max`, the optional bound `kc2_max`.
 pub const RLTDE_SEARCH_SPACE: &[SearchRange] = &[
     SearchRange::new("m_bar", 0.2, 5.0),
     SearchRange::new("kc0", 0.1, 10.0),
@@ -60,7 +60,7 @@ pub const RLTDE_SEARCH_SPACE: &[SearchRange] = &[
     SearchRange::new("kc2_init", 0.1, 10.0),
     SearchRange::new("chi", 0.1, 10.0),
     SearchRange::new("phi", 0.1, 10.0),
-    SearchRange::new("alpha", 0.1, 1.0),
+    SearchRange::new("alpha", 0.1, 10.0),
 ];
 
 #[derive(Clone, Debug, PartialEq)]
