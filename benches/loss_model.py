@@ -12,10 +12,16 @@ to give. For each case it prints the worst |e| over 2.5 s and the largest adapte
 Strategies for a lost frame: ``loop`` (what both loops do: step on received states only; the
 filter is fed the straight line across a gap; the TDE takes the target's torque only on WATCHDOG),
 ``applied`` (the TDE always takes the torque the target reports it applied), ``bridge`` (the
-controller is also stepped through each lost state's sample), ``both``.
+controller is also stepped through each lost state's sample), ``both``, ``skip`` (a state whose
+ack says the target did not get our last command is not stepped: the TDE would pair its
+acceleration with a torque that was not applied; the previous command is sent again) and
+``skiphold`` (the same, nothing sent: the target keeps what it holds), ``resend`` (such a state is
+stepped, so the filter's and the TDE's memory move on, but its torque is not sent: the previous
+command is sent again, and the TDE told so) and ``resend_applied`` (the same, and the TDE first
+told the torque the target applied instead of the lost command).
 
-Run: python benches/loss_model.py [--controller RLTDE] [--strategies loop,applied,bridge,both] [--lags 1,2]
-[--kc2-max 70]
+Run: python benches/loss_model.py [--controller RLTDE] [--lags 1,2] [--kc2-max 70]
+[--strategies loop,applied,bridge,both,skip,skiphold,resend,resend_applied]
 """
 
 from __future__ import annotations
@@ -52,6 +58,9 @@ def run(
     held = 0.0
     last: tuple[int, float] | None = None
     n_cmd = 0
+    # The last command sent was lost (the next state's ack says so) and the torque it carried.
+    cmd_lost = False
+    tau = 0.0
     worst = gain_max = 0.0
     for k in range(int(2.5 / TS)):
         t = k * TS
@@ -69,16 +78,23 @@ def run(
                         ctrl.step(ti, y, y_dot, *ref.at(ti))
                 if strategy == "bridge":
                     ctrl.set_applied_torque((applied,))
-            if strategy in ("applied", "both"):
+            if strategy in ("applied", "both") or (strategy == "resend_applied" and cmd_lost):
                 ctrl.set_applied_torque((applied,))
             y, y_dot = sensor.from_position((theta_q,))
             r = ref.at(t)
-            tau = float(ctrl.step(t, y, y_dot, *r)[0])
+            if not (strategy in ("skip", "skiphold") and cmd_lost):
+                stepped = float(ctrl.step(t, y, y_dot, *r)[0])
+                if strategy in ("resend", "resend_applied") and cmd_lost:
+                    ctrl.set_applied_torque((tau,))
+                else:
+                    tau = stepped
             worst = max(worst, abs(math.degrees(theta_q - float(r[0][0]))))
             gains = ctrl.gains
             if gains:
                 gain_max = max(gain_max, float(next(iter(gains.values()))[0]))
-            if not (loss and (n_cmd + off_commands) % 10 == 9):
+            skipped = strategy in ("skip", "skiphold", "resend", "resend_applied") and cmd_lost
+            cmd_lost = loss and (n_cmd + off_commands) % 10 == 9
+            if not cmd_lost and not (skipped and strategy == "skiphold"):
                 new_tau = tau
             n_cmd += 1
             last = (k, theta_q)

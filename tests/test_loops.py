@@ -264,3 +264,41 @@ def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
     assert (rep["zero_commands_attempted"], rep["zero_commands_sent"], rep["last_tau"]) == (3, 3, 0.0)
     assert tgt["final"]["last_command_tau"] == 0.0
     assert len(read_log(tmp_path)) == rep["steps"] == rep["log"]["rows_written"]
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_controller_parameters_are_set_run_and_reported(engine, tmp_path):
+    # RLTDE's k̂c2 reaches 51.7 in the first 0.2 s of the experiment; bounded at 30 it must stop there.
+    tp, lp = free_port(), free_port()
+    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "30")
+    try:
+        wait_line(target, "stderr", "ready")
+        args = ["--controller", "rltde", "--param", "kc2_max=30", "--param", "kc0 = 10", "--duration", "0.5"]
+        code, out, err = finish(
+            popen(
+                *TLSMC,
+                "bridge",
+                "--engine",
+                engine,
+                "--udp",
+                f"{LO}:{tp}",
+                "--bind",
+                f"{LO}:{lp}",
+                *args,
+                "--stale-periods",
+                "1000",
+                "--out",
+                str(tmp_path),
+            )
+        )
+        finish(target, signal.SIGTERM)
+    finally:
+        if target.poll() is None:
+            target.kill()
+            target.wait(10)
+    assert code == 0, err
+    rep = json.loads(out)
+    params = rep["controller_params"]
+    assert (params["kc2_max"], params["kc0"], params["kc2_init"]) == (30.0, 10.0, 10.0), params
+    gain = read_log(tmp_path)[:, LOG_COLUMNS.index("gain1")]
+    assert gain.max() == 30.0, gain.max()

@@ -120,6 +120,22 @@ def test_bridge_absurd_numbers_get_the_rule_they_broke(flag: str, value: str, ru
     refused(*BRIDGE, "--startup-timeout", "30", flag, value, expect=rule)
 
 
+@pytest.mark.parametrize("engine", ["python", "rust"])
+@pytest.mark.parametrize(
+    ("params", "rule"),
+    [
+        (["kc2_max=-1"], "params kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0"),
+        (["k0_bar=1"], "params k0_bar=1: `k0_bar` is not a parameter of RLTDE (its parameters: m_bar, kc0,"),
+        (["kc0=fast"], "params kc0=fast: `kc0` must be a number (every joint)"),
+        (["kc2_max"], "params kc2_max: must be NAME=VALUE"),
+        (["kc0=1", "ts=0.002"], "params ts=0.002: the controller's ts must be the loop's period, 0.001 s"),
+    ],
+)
+def test_bad_controller_parameters_are_refused_before_the_run(engine: str, params: list[str], rule: str) -> None:
+    flags = [x for p in params for x in ("--param", p)]
+    refused(*BRIDGE, "--engine", engine, "--startup-timeout", "30", "--controller", "rltde", *flags, expect=rule)
+
+
 TARGET = ["target", "--udp", f"{LO}:0", "--peer", f"{LO}:9", "--rt", "off"]
 
 

@@ -594,6 +594,7 @@ class LoopState:
         watchdog_us: int = 3000,
         startup_timeout: float = 5.0,
         window: tuple[float, float] = ...,
+        params: Sequence[str] | None = None,
         link: str = "",
     ) -> LoopState: ...
     @property
@@ -639,6 +640,7 @@ def run_loop(
     watchdog_us: int = 3000,
     startup_timeout: float = 5.0,
     window: tuple[float, float] = ...,
+    params: Sequence[str] | None = None,
     realtime: bool = True,
     priority: int = 80,
 ) -> tuple[dict[str, Any], NDArray[np.float64]]: ...

@@ -76,6 +76,10 @@ class BridgeConfig:
         How long to wait for the target's first state (s).
     window : (float, float)
         Window of the MA/RMS tracking statistics (s), docs/model.md §6.
+    params : tuple of str
+        ``"NAME=VALUE"`` settings of the controller's parameters over ``experiment``'s (as
+        ``--param``; names: the controller class's ``parameter_names``), each checked by the
+        controller's rules before any run. The report's ``controller_params`` lists those run.
     """
 
     controller: str = "Proposed"
@@ -86,6 +90,7 @@ class BridgeConfig:
     watchdog_us: int = 3000
     startup_timeout: float = 5.0
     window: tuple[float, float] = (5.0, 8.0)
+    params: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.loop_state()

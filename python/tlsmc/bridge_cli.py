@@ -65,6 +65,13 @@ def add_bridge(sub: Any) -> None:
         help="proposed, rltde, mltde or pppd (experiment's joint-1 parameters)" + dflt,
     )
     p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set one of the controller's parameters (repeat for more; names and rules: docs/bridge.md)",
+    )
+    p.add_argument(
         "--duration",
         type=float,
         default=d.duration,
@@ -190,6 +197,7 @@ def main_bridge(args: Any) -> int:
         watchdog_us=args.watchdog_us,
         startup_timeout=args.startup_timeout,
         window=args.window,
+        params=tuple(args.param),
     )
     warning = config.loop_state().window_warning
     if warning is not None:

@@ -6,7 +6,8 @@ use core::f64::consts::PI;
 use nalgebra::{SVector, Vector1, Vector2};
 
 use crate::controller::{
-    Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
+    Controller, Measurement, Mltde, MltdeParams, NamedParams, ParamMut, ParamRef, Pppd, PppdParams, Proposed, ProposedParams, Reference,
+    Rltde, RltdeParams, Telemetry,
 };
 use crate::disturbance::{Pulse, PulseTrain};
 use crate::error::{invalid, Result};
@@ -47,6 +48,16 @@ impl ControllerKind {
     pub fn rule() -> String {
         format!("must be one of {}", Self::ALL.map(Self::name).join(", "))
     }
+
+    /// The names of this controller's parameters, in declaration order.
+    pub fn param_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Proposed => <ProposedParams<1> as NamedParams<1>>::NAMES,
+            Self::Rltde => <RltdeParams<1> as NamedParams<1>>::NAMES,
+            Self::Mltde => <MltdeParams<1> as NamedParams<1>>::NAMES,
+            Self::Pppd => <PppdParams<1> as NamedParams<1>>::NAMES,
+        }
+    }
 }
 
 /// The parameters of all four controllers for one scenario.
@@ -83,6 +94,26 @@ impl<const N: usize> ControllerSet<N> {
         self.mltde.tau_max = tau_max;
         self.pppd.tau_max = tau_max;
         self
+    }
+
+    /// Parameter `name` of controller `kind`, to set; `None` if `kind` has no such parameter.
+    pub fn param_mut(&mut self, kind: ControllerKind, name: &str) -> Option<ParamMut<'_, N>> {
+        match kind {
+            ControllerKind::Proposed => self.proposed.param_mut(name),
+            ControllerKind::Rltde => self.rltde.param_mut(name),
+            ControllerKind::Mltde => self.mltde.param_mut(name),
+            ControllerKind::Pppd => self.pppd.param_mut(name),
+        }
+    }
+
+    /// Parameter `name` of controller `kind`; `None` if `kind` has no such parameter.
+    pub fn param(&self, kind: ControllerKind, name: &str) -> Option<ParamRef<'_, N>> {
+        match kind {
+            ControllerKind::Proposed => self.proposed.param(name),
+            ControllerKind::Rltde => self.rltde.param(name),
+            ControllerKind::Mltde => self.mltde.param(name),
+            ControllerKind::Pppd => self.pppd.param(name),
+        }
     }
 
     pub fn build(&self, kind: ControllerKind) -> Result<AnyController<N>> {

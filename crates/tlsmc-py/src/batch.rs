@@ -22,8 +22,7 @@ use tlsmc_core::sensor::{SensorModel, MAX_DELAY};
 use tlsmc_core::sim::{simulate_metrics_lanes, Lane, LANES};
 use tlsmc_core::{Error, Plant, Record, TwoLink};
 
-use crate::controllers::{mltde_table, pppd_table, proposed_table, rltde_table};
-use crate::convert::MAX_JOINTS;
+use crate::convert::{set_param_py, MAX_JOINTS};
 use crate::errors::{self, CoreError};
 use crate::record::{DynRecord, PyRecord};
 use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyScenario};
@@ -74,38 +73,15 @@ fn integer(key: &str, v: &Bound<'_, PyAny>) -> PyResult<i128> {
 
 /// Sets controller parameter `name` of `kind`; `false` if `kind` has no such parameter.
 fn set_param<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind, name: &str, value: &Bound<'_, PyAny>) -> PyResult<bool> {
-    let kw = [(name.to_owned(), value.clone())];
-    macro_rules! try_table {
-        ($table:ident, $field:ident) => {
-            if $table::NAMES.contains(&name) {
-                $table::apply(&mut set.$field, &kw)?;
-                true
-            } else {
-                false
-            }
-        };
-    }
-    Ok(match kind {
-        ControllerKind::Proposed => try_table!(proposed_table, proposed),
-        ControllerKind::Rltde => try_table!(rltde_table, rltde),
-        ControllerKind::Mltde => try_table!(mltde_table, mltde),
-        ControllerKind::Pppd => try_table!(pppd_table, pppd),
-    })
-}
-
-/// The parameter names of one controller (for error messages).
-pub fn parameter_names(kind: ControllerKind) -> &'static [&'static str] {
-    match kind {
-        ControllerKind::Proposed => proposed_table::NAMES,
-        ControllerKind::Rltde => rltde_table::NAMES,
-        ControllerKind::Mltde => mltde_table::NAMES,
-        ControllerKind::Pppd => pppd_table::NAMES,
+    match set.param_mut(kind, name) {
+        Some(target) => set_param_py(name, target, value).map(|()| true),
+        None => Ok(false),
     }
 }
 
 fn unknown_key(key: &str, kind: Option<ControllerKind>) -> PyErr {
     let controller = match kind {
-        Some(k) => format!("a parameter of {} ({})", k.name(), parameter_names(k).join(", ")),
+        Some(k) => format!("a parameter of {} ({})", k.name(), k.param_names().join(", ")),
         None => "`controller.<name>.<parameter>`".to_owned(),
     };
     errors::parameter(

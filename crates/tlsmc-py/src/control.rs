@@ -34,6 +34,19 @@ fn int_in<T: TryFrom<i64>>(option: &str, v: i64, rule: &str) -> PyResult<T> {
     T::try_from(v).map_err(|_| RtError(Error::config(option, v, rule)).into())
 }
 
+/// `params`: a sequence of `NAME=VALUE` strings (one string alone is refused, not split into
+/// characters).
+fn param_items(params: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let rule = "must be a sequence of NAME=VALUE strings";
+    match params {
+        None => Ok(Vec::new()),
+        Some(p) if p.is_instance_of::<pyo3::types::PyString>() => {
+            Err(RtError(Error::config("params", format!("{p}"), format!("{rule}, not one string"))).into())
+        }
+        Some(p) => p.extract().map_err(|_| RtError(Error::usage("params", rule)).into()),
+    }
+}
+
 /// Longest run of a loop driven from Python (s): its log is kept in memory.
 const MAX_KEPT_DURATION_S: f64 = 3600.0;
 
@@ -48,6 +61,7 @@ fn loop_config(
     watchdog_us: i64,
     startup_timeout: f64,
     window: (f64, f64),
+    params: &[String],
 ) -> PyResult<LoopConfig> {
     let kind = ControllerKind::parse(controller).ok_or_else(|| {
         PyErr::from(RtError(Error::config(
@@ -75,7 +89,7 @@ fn loop_config(
     if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
         return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), startup_rule)).into());
     }
-    let cfg = LoopConfig {
+    let mut cfg = LoopConfig {
         kind,
         duration,
         phase_ns: us_to_ns("phase_us", phase_us, &format!("must be in 0..={MAX_PHASE_US} µs"))?,
@@ -94,6 +108,9 @@ fn loop_config(
         window,
         ..LoopConfig::default()
     };
+    for item in params {
+        cfg.set_param("params", item).py()?;
+    }
     cfg.check().py()?;
     Ok(cfg)
 }
@@ -135,7 +152,7 @@ fn kind_of(err: &Bound<'_, PyAny>) -> io::ErrorKind {
 impl PyLoopState {
     #[new]
     #[pyo3(signature = (*, controller = "Proposed", duration = 10.0, phase_us = 150.0, spin_us = 400.0,
-        stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0, window = (5.0, 8.0), link = ""))]
+        stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0, window = (5.0, 8.0), params = None, link = ""))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         controller: &str,
@@ -146,6 +163,7 @@ impl PyLoopState {
         watchdog_us: i64,
         startup_timeout: f64,
         window: (f64, f64),
+        params: Option<&Bound<'_, PyAny>>,
         link: &str,
     ) -> PyResult<Self> {
         let cfg = loop_config(
@@ -157,6 +175,7 @@ impl PyLoopState {
             watchdog_us,
             startup_timeout,
             window,
+            &param_items(params)?,
         )?;
         let inner = LoopState::new(&cfg, link).py()?;
         // Rows for up to ten minutes are reserved now; a longer run grows the log as it goes.
@@ -321,7 +340,7 @@ impl PyLoopState {
 #[pyfunction]
 #[pyo3(signature = (*, udp = None, bind = "127.0.0.1:0", serial = None, baud_rate = 921_600, controller = "Proposed",
     duration = 10.0, phase_us = 150.0, spin_us = 400.0, stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0,
-    window = (5.0, 8.0), realtime = true, priority = 80))]
+    window = (5.0, 8.0), params = None, realtime = true, priority = 80))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop<'py>(
     py: Python<'py>,
@@ -337,6 +356,7 @@ pub fn run_loop<'py>(
     watchdog_us: i64,
     startup_timeout: f64,
     window: (f64, f64),
+    params: Option<&Bound<'py, PyAny>>,
     realtime: bool,
     priority: i32,
 ) -> PyResult<(Py<PyAny>, Bound<'py, PyArray2<f64>>)> {
@@ -353,6 +373,7 @@ pub fn run_loop<'py>(
         watchdog_us,
         startup_timeout,
         window,
+        &param_items(params)?,
     )?;
     if !(1..=99).contains(&priority) {
         return Err(RtError(Error::config("priority", priority, "must be in 1..=99")).into());

@@ -6,62 +6,16 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use tlsmc_core::controller::{Measurement, Reference};
+use tlsmc_core::controller::{Measurement, NamedParams, Reference};
 use tlsmc_core::{
     AnyController, Controller, ControllerKind, ControllerSet, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Rltde,
     RltdeParams,
 };
 
 use crate::convert::{
-    array, build_joints, dispatch, infer_joints, input_vec, joint_count_opt, joints_enum, kwargs_list, param_table, Real,
+    apply_params, array, build_joints, dispatch, infer_joints, input_vec, joint_count_opt, joints_enum, kwargs_list, params_to_dict, Real,
 };
 use crate::errors::{self, CoreResult};
-
-param_table!(
-    proposed_table,
-    ProposedParams,
-    "Proposed",
-    [
-        m_bar,
-        k0_bar,
-        k1_bar,
-        k2_bar,
-        eta0,
-        eta1,
-        eta2,
-        xi_s,
-        xi_e,
-        xi_0,
-        p1,
-        q1,
-        p2,
-        q2,
-        ts,
-        tau_max,
-        boundary_layer,
-        k0_var_max,
-        k1_var_max,
-        k2_var_max,
-    ]
-);
-param_table!(
-    rltde_table,
-    RltdeParams,
-    "RLTDE",
-    [m_bar, kc0, kc1, kc2_init, chi, phi, alpha, ts, tau_max, kc2_max]
-);
-param_table!(
-    mltde_table,
-    MltdeParams,
-    "MLTDE",
-    [m_bar_min, k0, alpha, delta, ts, tau_max, m_bar_max]
-);
-param_table!(
-    pppd_table,
-    PppdParams,
-    "PPPD",
-    [rho0, rho_inf, gamma, kappa, kv, kp, k_eps, ts, tau_max]
-);
 
 joints_enum!(
     /// One of the four controllers with 1 to 7 joints.
@@ -92,10 +46,10 @@ pub fn store_in_set<const N: usize>(set: &mut ControllerSet<N>, c: &AnyControlle
 
 fn params_dict<'py, const N: usize>(py: Python<'py>, c: &AnyController<N>) -> PyResult<Bound<'py, PyDict>> {
     match c {
-        AnyController::Proposed(c) => proposed_table::to_dict(py, c.params()),
-        AnyController::Rltde(c) => rltde_table::to_dict(py, c.params()),
-        AnyController::Mltde(c) => mltde_table::to_dict(py, c.params()),
-        AnyController::Pppd(c) => pppd_table::to_dict(py, c.params()),
+        AnyController::Proposed(c) => params_to_dict(py, c.params()),
+        AnyController::Rltde(c) => params_to_dict(py, c.params()),
+        AnyController::Mltde(c) => params_to_dict(py, c.params()),
+        AnyController::Pppd(c) => params_to_dict(py, c.params()),
     }
 }
 
@@ -283,14 +237,14 @@ pub fn wrap(py: Python<'_>, inner: DynController) -> PyResult<Py<PyAny>> {
 }
 
 macro_rules! controller_class {
-    ($(#[$m:meta])* $rust:ident, $pyname:literal, $table:ident, $params:ident, $core:ident, $variant:ident, $build:ident) => {
+    ($(#[$m:meta])* $rust:ident, $pyname:literal, $params:ident, $core:ident, $variant:ident, $build:ident) => {
         $(#[$m])*
         #[pyclass(module = "tlsmc._tlsmc", name = $pyname, extends = PyController)]
         pub struct $rust;
 
         fn $build<const N: usize>(kwargs: &[(String, Bound<'_, PyAny>)]) -> PyResult<AnyController<N>> {
             let mut p = $params::<N>::default();
-            $table::apply(&mut p, kwargs)?;
+            apply_params($pyname, &mut p, kwargs)?;
             Ok(AnyController::$variant($core::new(p).py()?))
         }
 
@@ -310,7 +264,7 @@ macro_rules! controller_class {
             /// Names of the keyword parameters.
             #[classattr]
             fn parameter_names() -> Vec<&'static str> {
-                $table::NAMES.to_vec()
+                <$params<1> as NamedParams<1>>::NAMES.to_vec()
             }
         }
     };
@@ -324,7 +278,6 @@ controller_class!(
     /// neither says).
     PyProposed,
     "Proposed",
-    proposed_table,
     ProposedParams,
     Proposed,
     Proposed,
@@ -334,7 +287,6 @@ controller_class!(
     /// RLTDE: TDE sliding mode control with a learned robust gain (docs/model.md §5).
     PyRltde,
     "RLTDE",
-    rltde_table,
     RltdeParams,
     Rltde,
     Rltde,
@@ -344,7 +296,6 @@ controller_class!(
     /// MLTDE: TDE control with a learned nominal inertia (docs/model.md §5).
     PyMltde,
     "MLTDE",
-    mltde_table,
     MltdeParams,
     Mltde,
     Mltde,
@@ -354,7 +305,6 @@ controller_class!(
     /// PPPD: prescribed-performance PD control (docs/model.md §5).
     PyPppd,
     "PPPD",
-    pppd_table,
     PppdParams,
     Pppd,
     Pppd,

@@ -1,5 +1,5 @@
 //! Conversions shared by every class: per-joint vectors in and out, the joint-count enums over
-//! the core's const-generic types, and keyword-parameter tables for the core's parameter structs.
+//! the core's const-generic types, and keyword parameters for the core's parameter structs (by the core's names).
 
 use nalgebra::SVector;
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
@@ -7,6 +7,8 @@ use pyo3::prelude::*;
 use pyo3::types::{
     PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyFrozenSet, PyInt, PyList, PyMapping, PyMemoryView, PySet, PyString, PyTuple,
 };
+
+use tlsmc_core::controller::{NamedParams, ParamMut, ParamRef};
 
 use crate::errors;
 
@@ -514,37 +516,45 @@ impl<const N: usize> Param<N> for u32 {
     }
 }
 
-/// A keyword table for a core parameter struct: `apply` sets the named fields from keyword
-/// arguments (refusing unknown names), `to_dict` gives them back.
-macro_rules! param_table {
-    ($module:ident, $ty:ident, $class:literal, [$($field:ident),* $(,)?]) => {
-        pub mod $module {
-            use super::*;
-            use pyo3::types::PyDict;
-            use $crate::convert::Param;
-
-            /// Field names in declaration order.
-            pub const NAMES: &[&str] = &[$(stringify!($field)),*];
-
-            pub fn apply<const N: usize>(p: &mut $ty<N>, kwargs: &[(String, Bound<'_, PyAny>)]) -> PyResult<()> {
-                for (key, value) in kwargs {
-                    match key.as_str() {
-                        $(stringify!($field) => p.$field = Param::<N>::from_py(stringify!($field), value)?,)*
-                        other => return Err($crate::convert::unknown_keyword($class, other, NAMES)),
-                    }
-                }
-                Ok(())
-            }
-
-            pub fn to_dict<'py, const N: usize>(py: Python<'py>, p: &$ty<N>) -> PyResult<Bound<'py, PyDict>> {
-                let d = PyDict::new(py);
-                $(d.set_item(stringify!($field), Param::<N>::to_py(&p.$field, py)?)?;)*
-                Ok(d)
-            }
-        }
-    };
+/// Sets one controller parameter (reached by name) from a Python value, the value's rules
+/// named by `key`.
+pub fn set_param_py<const N: usize>(key: &str, target: ParamMut<'_, N>, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    match target {
+        ParamMut::Real(v) => *v = <f64 as Param<N>>::from_py(key, value)?,
+        ParamMut::Count(v) => *v = <u32 as Param<N>>::from_py(key, value)?,
+        ParamMut::PerJoint(v) => *v = Param::<N>::from_py(key, value)?,
+        ParamMut::Optional(v) => *v = Param::<N>::from_py(key, value)?,
+    }
+    Ok(())
 }
-pub(crate) use param_table;
+
+/// Sets the named parameters of `p` from keyword arguments of class `class`, refusing unknown
+/// names (the names are the core's, [`NamedParams::NAMES`]).
+pub fn apply_params<P: NamedParams<N>, const N: usize>(class: &str, p: &mut P, kwargs: &[(String, Bound<'_, PyAny>)]) -> PyResult<()> {
+    for (key, value) in kwargs {
+        match p.param_mut(key) {
+            Some(target) => set_param_py(key, target, value)?,
+            None => return Err(unknown_keyword(class, key, P::NAMES)),
+        }
+    }
+    Ok(())
+}
+
+/// The parameters of `p` as keyword arguments (arrays per joint, `None` for a bound that is off).
+pub fn params_to_dict<'py, P: NamedParams<N>, const N: usize>(py: Python<'py>, p: &P) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for &name in P::NAMES {
+        let v = match p.param(name) {
+            Some(ParamRef::Real(v)) => <f64 as Param<N>>::to_py(&v, py)?,
+            Some(ParamRef::Count(v)) => <u32 as Param<N>>::to_py(&v, py)?,
+            Some(ParamRef::PerJoint(v)) => Param::<N>::to_py(v, py)?,
+            Some(ParamRef::Optional(v)) => Param::<N>::to_py(&v.copied(), py)?,
+            None => continue,
+        };
+        d.set_item(name, v)?;
+    }
+    Ok(d)
+}
 
 /// The error for a keyword a class does not take, listing the ones it does.
 pub fn unknown_keyword(class: &str, key: &str, names: &[&str]) -> PyErr {

@@ -49,6 +49,12 @@ pub const LOOP_OPTIONS: &[Opt] = &[
         "proposed, rltde, mltde or pppd (experiment's joint-1 parameters)",
     ),
     opt(
+        "param",
+        "NAME=VALUE",
+        "",
+        "set one of the controller's parameters (repeat for more; names and rules: docs/bridge.md)",
+    ),
+    opt(
         "duration",
         "S",
         "10",
@@ -287,6 +293,11 @@ impl Args {
         self.items.iter().any(|(n, _)| n == name)
     }
 
+    /// Every value of a repeatable `--name`, in order.
+    pub fn all<'a>(&'a self, name: &'a str) -> impl Iterator<Item = &'a str> + 'a {
+        self.items.iter().filter(move |(n, _)| n == name).filter_map(|(_, v)| v.as_deref())
+    }
+
     pub fn str(&self, name: &str) -> Option<&str> {
         self.items.iter().rev().find(|(n, _)| n == name).and_then(|(_, v)| v.as_deref())
     }
@@ -310,6 +321,9 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
     if let Some(name) = args.str("controller") {
         cfg.kind = ControllerKind::parse(name)
             .ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
+    }
+    for item in args.all("param") {
+        cfg.set_param("--param", item)?;
     }
     if let Some(d) = args.get::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
@@ -567,6 +581,54 @@ mod tests {
         assert!(msg(a(&["--bogus", "1"])).starts_with("--bogus: unknown flag"));
         let j = rt_report("off", 80, serde_json::Value::Null);
         assert_eq!(j, serde_json::json!({"requested": "off", "priority": 80}));
+    }
+
+    #[test]
+    fn controller_parameters_by_name_and_their_errors() {
+        let a = |v: &[&str]| Args::parse_for(v.iter().map(|x| (*x).to_string()), LOOP_OPTIONS).unwrap();
+        let cfg = loop_config(&a(&["--controller", "rltde", "--param", "kc2_max=100", "--param=kc0=12"])).unwrap();
+        assert_eq!(cfg.controllers.rltde.kc2_max.map(|m| m[0]), Some(100.0));
+        assert_eq!(cfg.controllers.rltde.kc0[0], 12.0);
+        // Nothing else moved, and the report records the parameters run.
+        let mut want = LoopConfig {
+            kind: ControllerKind::Rltde,
+            ..LoopConfig::default()
+        };
+        want.controllers.rltde.kc2_max = Some(nalgebra::Vector1::new(100.0));
+        want.controllers.rltde.kc0[0] = 12.0;
+        assert_eq!(cfg, want);
+        let st = crate::loop_state::LoopState::new(&cfg, "test").unwrap();
+        let j = st.report().to_json("loop");
+        assert_eq!(j["controller_params"]["kc2_max"], 100.0);
+        assert_eq!(j["controller_params"]["kc0"], 12.0);
+        assert_eq!(j["controller_params"]["alpha"], 0.6);
+        let dflt = crate::loop_state::LoopState::new(&LoopConfig::default(), "test").unwrap();
+        assert_eq!(
+            dflt.report().to_json("loop")["controller_params"]["k0_var_max"],
+            serde_json::Value::Null
+        );
+        for (argv, err) in [
+            (
+                &["--controller", "rltde", "--param", "kc2_max=-1"][..],
+                "--param kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0",
+            ),
+            (
+                &["--param", "kc2_max=100"][..],
+                "--param kc2_max=100: `kc2_max` is not a parameter of Proposed (its parameters: m_bar, k0_bar,",
+            ),
+            (&["--controller", "pppd", "--param", "kp"][..], "--param kp: must be NAME=VALUE"),
+            (
+                &["--controller", "pppd", "--param", "kp=lots"][..],
+                "--param kp=lots: `kp` must be a number (every joint), or one per joint separated by commas",
+            ),
+            (
+                &["--controller", "mltde", "--param", "ts=0.002"][..],
+                "--param ts=0.002: the controller's ts must be the loop's period, 0.001 s",
+            ),
+        ] {
+            let m = msg(loop_config(&a(argv)));
+            assert!(m.starts_with(err), "{m}");
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@ use std::io;
 
 use nalgebra::Vector1;
 use tlsmc_core::reference::{Sinusoid, Trajectory};
-use tlsmc_core::scenario::{experiment, ControllerKind, JOINT1_CUTOFF_HZ, TS};
+use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
 use tlsmc_wire::{encode, next_seq, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN};
@@ -52,6 +52,9 @@ pub struct LoopConfig {
     pub startup_timeout_ns: u64,
     /// Window of the MA/RMS statistics (s), as docs/model.md §6.
     pub window: (f64, f64),
+    /// The controllers' parameters; `kind`'s are the ones run (default: the experiment's joint-1
+    /// set; [`LoopConfig::set_param`] changes one by name).
+    pub controllers: ControllerSet<1>,
 }
 
 impl Default for LoopConfig {
@@ -66,11 +69,51 @@ impl Default for LoopConfig {
             watchdog_us: 3000,
             startup_timeout_ns: 5_000_000_000,
             window: (5.0, 8.0),
+            controllers: experiment().controllers,
         }
     }
 }
 
 impl LoopConfig {
+    /// Sets one parameter of the controller `kind` from `NAME=VALUE` (`--param`, spelled
+    /// `option`), refusing an unknown name, a value that is not one and a value the
+    /// controller's rules refuse (checked at once, with the other parameters as they are now:
+    /// set `kind` first).
+    pub fn set_param(&mut self, option: &str, item: &str) -> Result<()> {
+        let kind = self.kind;
+        let Some((name, text)) = item.split_once('=') else {
+            return Err(Error::config(option, item, "must be NAME=VALUE"));
+        };
+        let name = name.trim();
+        let Some(target) = self.controllers.param_mut(kind, name) else {
+            return Err(Error::config(
+                option,
+                item,
+                format!(
+                    "`{name}` is not a parameter of {} (its parameters: {})",
+                    kind.name(),
+                    kind.param_names().join(", ")
+                ),
+            ));
+        };
+        target
+            .set_text(text)
+            .map_err(|rule| Error::config(option, item, format!("`{name}` {rule}")))?;
+        let ctrl = self
+            .controllers
+            .build(kind)
+            .map_err(|e| Error::config(option, item, format!("{} refuses it: {e}", kind.name())))?;
+        let ts = self.period_ns as f64 * 1e-9;
+        if (ctrl.sample_time() - ts).abs() > 1e-12 {
+            return Err(Error::config(
+                option,
+                item,
+                format!("the controller's ts must be the loop's period, {ts} s"),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks every value against its rule; the error names the option as the Python bridge
     /// spells it (the CLI checks its flags before they get here).
     pub fn check(&self) -> Result<()> {
@@ -118,6 +161,17 @@ impl LoopConfig {
                 "startup_timeout",
                 Num(self.startup_timeout_ns as f64 * 1e-9),
                 format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s"),
+            ));
+        }
+        let ctrl = self
+            .controllers
+            .build(self.kind)
+            .map_err(|e| Error::config("params", self.kind.name(), e.to_string()))?;
+        if (ctrl.sample_time() - ts).abs() > 1e-12 {
+            return Err(Error::config(
+                "params",
+                format!("ts={}", ctrl.sample_time()),
+                format!("the controller's ts must be the loop's period, {ts} s"),
             ));
         }
         let (lo, hi) = self.window;
@@ -196,7 +250,7 @@ impl LoopState {
     pub fn new(cfg: &LoopConfig, link: impl Into<String>) -> Result<Self> {
         cfg.check()?;
         let scenario = experiment();
-        let ctrl = scenario.controllers.build(cfg.kind)?;
+        let ctrl = cfg.controllers.build(cfg.kind)?;
         let ts = cfg.period_ns as f64 * 1e-9;
         let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
         let rows_expected = (cfg.duration / ts).round() as u64;

@@ -69,6 +69,8 @@ pub fn window_warning(duration: f64, window: (f64, f64)) -> Option<String> {
 #[derive(Clone, Debug)]
 pub struct LoopReport {
     pub controller: &'static str,
+    /// The controller's parameters as run, `{name: value}` (`null`: an optional bound that is off).
+    pub controller_params: serde_json::Value,
     /// This run's id, in every command it sent (docs/protocol.md).
     pub run_id: u32,
     pub link: String,
@@ -126,8 +128,18 @@ pub struct LoopReport {
 
 impl LoopReport {
     pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64, gain_names: &'static [&'static str]) -> Self {
+        let params = cfg
+            .kind
+            .param_names()
+            .iter()
+            .map(|&name| {
+                let v = cfg.controllers.param(cfg.kind, name).and_then(|p| p.joint(0));
+                (name.to_owned(), serde_json::json!(v))
+            })
+            .collect();
         Self {
             controller: cfg.kind.name(),
+            controller_params: serde_json::Value::Object(params),
             run_id: 0,
             link,
             exit_reason: ExitReason::Duration,
@@ -181,6 +193,7 @@ impl LoopReport {
         serde_json::json!({
             "role": role,
             "controller": self.controller,
+            "controller_params": self.controller_params,
             "run_id": self.run_id,
             "link": self.link,
             "exit_reason": self.exit_reason.name(),

@@ -140,15 +140,28 @@ fn serial_pty_experiment_10s_tracks_like_the_offline_simulation() {
 
 #[test]
 fn udp_faults_are_detected_and_counted() {
+    udp_faults_keep_control(ControllerKind::Proposed, &[]);
+}
+
+/// RLTDE under the same loss, with its switching-gain bound: unbounded, k̂c2 runs away in some
+/// loss patterns (a lost command makes the TDE pair its acceleration with a torque the target
+/// did not apply; the larger k̂c2, the larger that error at the next loss). The bound of 100 is
+/// above the 79 the lossless experiment reaches, so lossless runs are unchanged
+/// (docs/bridge.md, "Lost frames and the TDE").
+#[test]
+fn udp_faults_are_detected_and_counted_rltde_with_its_gain_bound() {
+    udp_faults_keep_control(ControllerKind::Rltde, &["kc2_max=100"]);
+}
+
+/// The fault run of `kind` with the controller parameters `params` (`NAME=VALUE`): every fault
+/// counted, and the loop keeps control through them all: its worst error stays within 2× the
+/// offline run's plus a margin for the burst, which trips the watchdog by design. Only a run
+/// the machine measurably stalled (the loop woke > 3 ms late, so the target's watchdog zeroed
+/// the torque meanwhile: seen once in 40 runs, an 83 ms stall under a load average of 9 on 2
+/// cores) is run once more, and that one must pass.
+fn udp_faults_keep_control(kind: ControllerKind, params: &[&str]) {
     let _g = serial_guard();
-    // The loop keeps control through every fault: its worst error stays within 2× the offline
-    // run's plus a margin for the burst, which trips the watchdog by design. The controller is
-    // the default, Proposed: RLTDE's adaptive switching gain runs away under this loss in about
-    // one loss pattern in six (docs/bridge.md, "Lost frames and the TDE"), which is RLTDE's, not
-    // the loop's. Only a run the machine measurably stalled (the loop woke > 3 ms late, so the
-    // target's watchdog zeroed the torque meanwhile: seen once in 40 runs, an 83 ms stall under
-    // a load average of 9 on 2 cores) is run once more, and that one must pass.
-    let (rt_max, off_max, late_max, rep) = udp_fault_run();
+    let (rt_max, off_max, late_max, rep) = udp_fault_run(kind, params);
     if rt_max < 2.0 * off_max + 0.2 {
         return;
     }
@@ -157,7 +170,7 @@ fn udp_faults_are_detected_and_counted() {
         "worst error {rt_max} deg vs offline {off_max} deg, no stall: {rep:#}"
     );
     eprintln!("faults: worst error {rt_max:.3} deg after a {late_max:.0} µs stall of the loop; once more");
-    let (rt_max, off_max, _, rep) = udp_fault_run();
+    let (rt_max, off_max, _, rep) = udp_fault_run(kind, params);
     assert!(
         rt_max < 2.0 * off_max + 0.2,
         "worst error {rt_max} deg vs offline {off_max} deg (second run): {rep:#}"
@@ -166,7 +179,7 @@ fn udp_faults_are_detected_and_counted() {
 
 /// One fault-injection run with every counting check; returns the worst tracking error (deg), the
 /// offline run's over the same time, the loop's worst lateness (µs) and its report.
-fn udp_fault_run() -> (f64, f64, f64, Value) {
+fn udp_fault_run(kind: ControllerKind, params: &[&str]) -> (f64, f64, f64, Value) {
     let (t_addr, l_addr) = (free_addr(), free_addr());
     // States (target → loop): every 10th dropped, one CRC corrupted, one re-versioned, one copy from a stranger.
     let to_loop = vec![
@@ -190,23 +203,24 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
         &[s("--udp"), s(t_addr), s("--peer"), s(proxy.target_side), s("--duration"), s(60)],
     );
     let log = tmp("udp-faults.csv");
-    let lp = spawn(
-        LOOP,
-        &[
-            s("--udp"),
-            s(proxy.loop_side),
-            s("--bind"),
-            s(l_addr),
-            s("--controller"),
-            s("proposed"),
-            s("--duration"),
-            s(2.5),
-            s("--log"),
-            log.display().to_string(),
-            s("--stale-periods"),
-            s(100),
-        ],
-    );
+    let mut args = vec![
+        s("--udp"),
+        s(proxy.loop_side),
+        s("--bind"),
+        s(l_addr),
+        s("--controller"),
+        s(kind.name()),
+        s("--duration"),
+        s(2.5),
+        s("--log"),
+        log.display().to_string(),
+        s("--stale-periods"),
+        s(100),
+    ];
+    for p in params {
+        args.extend([s("--param"), s(p)]);
+    }
+    let lp = spawn(LOOP, &args);
     let out = wait(lp, Duration::from_secs(20));
     // Let the target's watchdog see the end too, then stop it.
     std::thread::sleep(Duration::from_millis(50));
@@ -258,7 +272,22 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
     assert!(n(&tgt, "zero_torque_after_us_max") <= 6000.0, "{tgt:#}");
     assert_eq!(n(&tgt, "final.tau"), 0.0);
     // The loop kept control through it all: its worst error stays near the offline run's over the same 2.5 s.
-    let rec = tlsmc_core::scenario::experiment().run(ControllerKind::Proposed).unwrap();
+    let (rt_max, off_max) = worst_errors(kind, params, &rows, &rep);
+    let late_max = n(&rep, "wake_late_us.max");
+    (rt_max, off_max, late_max, rep)
+}
+
+/// The fault run's worst |e| (deg) and the offline run's over the same 2.5 s with the same
+/// controller parameters (which the report must show were run); prints them with the largest
+/// adapted gain.
+fn worst_errors(kind: ControllerKind, params: &[&str], rows: &[Vec<String>], rep: &Value) -> (f64, f64) {
+    let mut sc = tlsmc_core::scenario::experiment();
+    for p in params {
+        let (name, value) = p.split_once('=').unwrap();
+        sc.controllers.param_mut(kind, name).unwrap().set_text(value).unwrap();
+        assert_eq!(rep["controller_params"][name], value.parse::<f64>().unwrap(), "{rep:#}");
+    }
+    let rec = sc.run(kind).unwrap();
     let off_max = rec
         .t
         .iter()
@@ -267,9 +296,15 @@ fn udp_fault_run() -> (f64, f64, f64, Value) {
         .map(|(_, e)| e[0].to_degrees().abs())
         .fold(0.0, f64::max);
     let rt_max = rows.iter().map(|r| r[6].parse::<f64>().unwrap().abs()).fold(0.0, f64::max);
-    eprintln!("faults: worst |e| {rt_max:.3} deg, offline {off_max:.3} deg");
-    let late_max = n(&rep, "wake_late_us.max");
-    (rt_max, off_max, late_max, rep)
+    let g1 = tlsmc_rt::log::LOG_COLUMNS.iter().position(|c| *c == "gain1").unwrap();
+    let gain_max = rows.iter().filter_map(|r| r[g1].parse::<f64>().ok()).fold(0.0, f64::max);
+    eprintln!(
+        "faults: {} {params:?}: worst |e| {rt_max:.3} deg, offline {off_max:.3} deg, bound {:.3} deg, largest {} {gain_max:.1}",
+        kind.name(),
+        2.0 * off_max + 0.2,
+        rep["log"]["gains"][0].as_str().unwrap_or("gain")
+    );
+    (rt_max, off_max)
 }
 
 #[test]
@@ -414,6 +449,37 @@ fn bad_usage_is_named() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of proposed, rltde, mltde, pppd"));
+    // A controller parameter is checked before anything starts (no target is there to answer).
+    for (param, err) in [
+        (
+            "kc2_max=-1",
+            "--param kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0",
+        ),
+        ("eta0=1", "--param eta0=1: `eta0` is not a parameter of RLTDE"),
+        ("kc2_max=big", "--param kc2_max=big: `kc2_max` must be a number"),
+    ] {
+        let t0 = std::time::Instant::now();
+        let out = std::process::Command::new(LOOP)
+            .args([
+                "--udp",
+                "127.0.0.1:1",
+                "--controller",
+                "rltde",
+                "--param",
+                param,
+                "--startup-timeout",
+                "30",
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(err),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(t0.elapsed() < Duration::from_secs(20), "refused only after the start-up wait");
+    }
     let out = std::process::Command::new(TARGET).args(["--udp", "127.0.0.1:0"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--peer: ADDR is required with --udp"));

@@ -21,6 +21,8 @@ pub struct MltdeParams<const N: usize> {
     pub m_bar_max: Option<SVector<f64, N>>,
 }
 
+super::named_params!(MltdeParams, [m_bar_min, k0, alpha, delta, ts, tau_max, m_bar_max]);
+
 impl<const N: usize> Default for MltdeParams<N> {
     fn default() -> Self {
         Self {

@@ -2,11 +2,14 @@
 //! checks, the TDE acceleration estimate, the output limit and the previous applied torque.
 
 mod mltde;
+mod named;
 mod pppd;
 mod proposed;
 mod rltde;
 
 pub use mltde::{Mltde, MltdeParams, MLTDE_SEARCH_SPACE};
+pub(crate) use named::named_params;
+pub use named::{NamedParams, ParamMut, ParamRef};
 pub use pppd::{Pppd, PppdParams, PPPD_SEARCH_SPACE};
 pub use proposed::{Proposed, ProposedParams, PROPOSED_SEARCH_SPACE};
 pub use rltde::{Rltde, RltdeParams, RLTDE_SEARCH_SPACE};

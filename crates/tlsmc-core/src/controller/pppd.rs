@@ -29,6 +29,8 @@ pub struct PppdParams<const N: usize> {
     pub tau_max: SVector<f64, N>,
 }
 
+super::named_params!(PppdParams, [rho0, rho_inf, gamma, kappa, kv, kp, k_eps, ts, tau_max]);
+
 impl<const N: usize> Default for PppdParams<N> {
     fn default() -> Self {
         Self {

@@ -44,6 +44,32 @@ pub struct ProposedParams<const N: usize> {
     pub k2_var_max: Option<SVector<f64, N>>,
 }
 
+super::named_params!(
+    ProposedParams,
+    [
+        m_bar,
+        k0_bar,
+        k1_bar,
+        k2_bar,
+        eta0,
+        eta1,
+        eta2,
+        xi_s,
+        xi_e,
+        xi_0,
+        p1,
+        q1,
+        p2,
+        q2,
+        ts,
+        tau_max,
+        boundary_layer,
+        k0_var_max,
+        k1_var_max,
+        k2_var_max
+    ]
+);
+
 impl<const N: usize> Default for ProposedParams<N> {
     fn default() -> Self {
         Self {

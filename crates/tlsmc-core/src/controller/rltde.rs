@@ -30,6 +30,8 @@ pub struct RltdeParams<const N: usize> {
     pub kc2_max: Option<SVector<f64, N>>,
 }
 
+super::named_params!(RltdeParams, [m_bar, kc0, kc1, kc2_init, chi, phi, alpha, ts, tau_max, kc2_max]);
+
 impl<const N: usize> Default for RltdeParams<N> {
     fn default() -> Self {
         Self {

@@ -51,7 +51,7 @@ fn run() -> Result<ExitCode, Error> {
     let (mut tx, rx) = ring::<LOG_WIDTH>(4096);
     let mcap = match &mcap_path {
         Some(p) => {
-            let gains = tlsmc_core::scenario::experiment().controllers.build(cfg.kind)?.gain_names();
+            let gains = cfg.controllers.build(cfg.kind)?.gain_names();
             Some(McapLog::create(p, cfg.kind.name(), gains).map_err(|e| Error::io("MCAP log", e))?)
         }
         None => None,
