@@ -21,7 +21,7 @@ command is sent again, and the TDE told so) and ``resend_applied`` (the same, an
 told the torque the target applied instead of the lost command).
 
 Run: python benches/loss_model.py [--controller RLTDE] [--lags 1,2] [--kc2-max 70]
-[--strategies loop,applied,bridge,both,skip,skiphold,resend,resend_applied]
+[--strategies loop,applied,bridge,both,skip,skiphold,resend,resend_applied] [--loss-off-above 150]
 """
 
 from __future__ import annotations
@@ -46,9 +46,11 @@ def run(
     lag: int,
     loss: bool = True,
     kc2_max: float | None = None,
+    loss_off_above: float | None = None,
 ) -> tuple[float, float]:
     """One 2.5 s run of the model: (worst |e| in degrees, largest first adapted gain).
-    ``kc2_max``: RLTDE's optional bound on its switching gain (none in the experiment's set)."""
+    ``kc2_max``: RLTDE's optional bound on its switching gain (none in the experiment's set).
+    ``loss_off_above``: no more loss once the first adapted gain has passed this."""
     sc = tlsmc.experiment().raw
     ctrl, sensor, ref = sc.controller(controller), sc.sensor(), sc.reference
     if kc2_max is not None:
@@ -92,6 +94,8 @@ def run(
             gains = ctrl.gains
             if gains:
                 gain_max = max(gain_max, float(next(iter(gains.values()))[0]))
+            if loss_off_above is not None and gain_max > loss_off_above:
+                loss = False
             skipped = strategy in ("skip", "skiphold", "resend", "resend_applied") and cmd_lost
             cmd_lost = loss and (n_cmd + off_commands) % 10 == 9
             if not cmd_lost and not (skipped and strategy == "skiphold"):
@@ -111,6 +115,12 @@ def main() -> None:
     ap.add_argument("--strategies", default="loop,applied,bridge,both")
     ap.add_argument("--lags", default="1,2", help="substeps before a command takes effect (0.2 ms each)")
     ap.add_argument("--kc2-max", type=float, default=None, help="RLTDE only: bound its switching gain k̂c2")
+    ap.add_argument(
+        "--loss-off-above",
+        type=float,
+        default=None,
+        help="no more loss once the adapted gain has passed this (does the runaway go on by itself?)",
+    )
     args = ap.parse_args()
     lags = [int(x) for x in args.lags.split(",")]
     base = run(args.controller, "loop", 0, 0, 2, loss=False, kc2_max=args.kc2_max)[0]
@@ -118,7 +128,10 @@ def main() -> None:
     print(f"{args.controller}: no loss, worst |e| {base:.3f} deg; the fault test's bound {bound:.3f} deg")
     for strategy in args.strategies.split(","):
         grid = [(s, c, lag) for lag in lags for s in range(10) for c in (0, 2, 4, 6, 8)]
-        cases = [run(args.controller, strategy, s, c, lag, kc2_max=args.kc2_max) for s, c, lag in grid]
+        cases = [
+            run(args.controller, strategy, s, c, lag, kc2_max=args.kc2_max, loss_off_above=args.loss_off_above)
+            for s, c, lag in grid
+        ]
         over = sum(e > bound for e, _ in cases)
         worst = max(e for e, _ in cases)
         print(
