@@ -491,7 +491,9 @@ impl LoopState {
     /// two it has for the samples that never came. (The controller is stepped on
     /// received states only. Stepping it through the gap, or telling its TDE the torque the target
     /// reports it applied after a lost command, was measured to make RLTDE's gain runaway under
-    /// loss more likely, not less: docs/bridge.md, "Lost frames and the TDE".)
+    /// loss more likely, not less; skipping the step after a command the target did not get
+    /// halves it but does not end it, and worsens the other three. RLTDE's gain bound ends it:
+    /// docs/bridge.md, "Lost frames and the TDE".)
     fn bridge_gap(&mut self, d: i64, p: &StatePayload) {
         for i in 1..d {
             let th = self.last_theta + (p.theta[0] - self.last_theta) * i as f64 / d as f64;
