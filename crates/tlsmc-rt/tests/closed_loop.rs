@@ -153,6 +153,29 @@ fn udp_faults_are_detected_and_counted_rltde_with_its_gain_bound() {
     udp_faults_keep_control(ControllerKind::Rltde, &["kc2_max=100"]);
 }
 
+/// The bound that test runs RLTDE with leaves the lossless 10 s experiment bit for bit as it is
+/// (k̂c2 peaks at 79 there), so only the lossy runs are changed by it.
+#[test]
+fn the_rltde_gain_bound_of_the_fault_test_leaves_the_lossless_experiment_unchanged() {
+    let free = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
+    let mut sc = tlsmc_core::scenario::experiment();
+    sc.controllers
+        .param_mut(ControllerKind::Rltde, "kc2_max")
+        .unwrap()
+        .set_text("100")
+        .unwrap();
+    assert_eq!(sc.run(ControllerKind::Rltde).unwrap(), free);
+    let peak = free.gains[0].iter().map(|g| g[0]).fold(0.0, f64::max);
+    assert!(peak > 70.0 && peak < 100.0, "{peak}");
+    // A bound below that peak does change it (the bound is applied at all).
+    sc.controllers
+        .param_mut(ControllerKind::Rltde, "kc2_max")
+        .unwrap()
+        .set_text("70")
+        .unwrap();
+    assert_ne!(sc.run(ControllerKind::Rltde).unwrap(), free);
+}
+
 /// The fault run of `kind` with the controller parameters `params` (`NAME=VALUE`): every fault
 /// counted, and the loop keeps control through them all: its worst error stays within 2× the
 /// offline run's plus a margin for the burst, which trips the watchdog by design. Only a run
