@@ -12,10 +12,16 @@ to give. For each case it prints the worst |e| over 2.5 s and the largest adapte
 Strategies for a lost frame: ``loop`` (what both loops do: step on received states only; the
 filter is fed the straight line across a gap; the TDE takes the target's torque only on WATCHDOG),
 ``applied`` (the TDE always takes the torque the target reports it applied), ``bridge`` (the
-controller is also stepped through each lost state's sample), ``both``.
+controller is also stepped through each lost state's sample), ``both``, ``skip`` (a state whose
+ack says the target did not get our last command is not stepped: the TDE would pair its
+acceleration with a torque that was not applied; the previous command is sent again) and
+``skiphold`` (the same, nothing sent: the target keeps what it holds), ``resend`` (such a state is
+stepped, so the filter's and the TDE's memory move on, but its torque is not sent: the previous
+command is sent again, and the TDE told so) and ``resend_applied`` (the same, and the TDE first
+told the torque the target applied instead of the lost command).
 
-Run: python benches/loss_model.py [--controller RLTDE] [--strategies loop,applied,bridge,both] [--lags 1,2]
-[--kc2-max 70]
+Run: python benches/loss_model.py [--controller RLTDE] [--lags 1,2] [--kc2-max 70]
+[--strategies loop,applied,bridge,both,skip,skiphold,resend,resend_applied] [--loss-off-above 150]
 """
 
 from __future__ import annotations
@@ -40,9 +46,11 @@ def run(
     lag: int,
     loss: bool = True,
     kc2_max: float | None = None,
+    loss_off_above: float | None = None,
 ) -> tuple[float, float]:
     """One 2.5 s run of the model: (worst |e| in degrees, largest first adapted gain).
-    ``kc2_max``: RLTDE's optional bound on its switching gain (none in the experiment's set)."""
+    ``kc2_max``: RLTDE's optional bound on its switching gain (none in the experiment's set).
+    ``loss_off_above``: no more loss once the first adapted gain has passed this."""
     sc = tlsmc.experiment().raw
     ctrl, sensor, ref = sc.controller(controller), sc.sensor(), sc.reference
     if kc2_max is not None:
@@ -52,6 +60,9 @@ def run(
     held = 0.0
     last: tuple[int, float] | None = None
     n_cmd = 0
+    # The last command sent was lost (the next state's ack says so) and the torque it carried.
+    cmd_lost = False
+    tau = 0.0
     worst = gain_max = 0.0
     for k in range(int(2.5 / TS)):
         t = k * TS
@@ -69,16 +80,25 @@ def run(
                         ctrl.step(ti, y, y_dot, *ref.at(ti))
                 if strategy == "bridge":
                     ctrl.set_applied_torque((applied,))
-            if strategy in ("applied", "both"):
+            if strategy in ("applied", "both") or (strategy == "resend_applied" and cmd_lost):
                 ctrl.set_applied_torque((applied,))
             y, y_dot = sensor.from_position((theta_q,))
             r = ref.at(t)
-            tau = float(ctrl.step(t, y, y_dot, *r)[0])
+            if not (strategy in ("skip", "skiphold") and cmd_lost):
+                stepped = float(ctrl.step(t, y, y_dot, *r)[0])
+                if strategy in ("resend", "resend_applied") and cmd_lost:
+                    ctrl.set_applied_torque((tau,))
+                else:
+                    tau = stepped
             worst = max(worst, abs(math.degrees(theta_q - float(r[0][0]))))
             gains = ctrl.gains
             if gains:
                 gain_max = max(gain_max, float(next(iter(gains.values()))[0]))
-            if not (loss and (n_cmd + off_commands) % 10 == 9):
+            if loss_off_above is not None and gain_max > loss_off_above:
+                loss = False
+            skipped = strategy in ("skip", "skiphold", "resend", "resend_applied") and cmd_lost
+            cmd_lost = loss and (n_cmd + off_commands) % 10 == 9
+            if not cmd_lost and not (skipped and strategy == "skiphold"):
                 new_tau = tau
             n_cmd += 1
             last = (k, theta_q)
@@ -95,6 +115,12 @@ def main() -> None:
     ap.add_argument("--strategies", default="loop,applied,bridge,both")
     ap.add_argument("--lags", default="1,2", help="substeps before a command takes effect (0.2 ms each)")
     ap.add_argument("--kc2-max", type=float, default=None, help="RLTDE only: bound its switching gain k̂c2")
+    ap.add_argument(
+        "--loss-off-above",
+        type=float,
+        default=None,
+        help="no more loss once the adapted gain has passed this (does the runaway go on by itself?)",
+    )
     args = ap.parse_args()
     lags = [int(x) for x in args.lags.split(",")]
     base = run(args.controller, "loop", 0, 0, 2, loss=False, kc2_max=args.kc2_max)[0]
@@ -102,7 +128,10 @@ def main() -> None:
     print(f"{args.controller}: no loss, worst |e| {base:.3f} deg; the fault test's bound {bound:.3f} deg")
     for strategy in args.strategies.split(","):
         grid = [(s, c, lag) for lag in lags for s in range(10) for c in (0, 2, 4, 6, 8)]
-        cases = [run(args.controller, strategy, s, c, lag, kc2_max=args.kc2_max) for s, c, lag in grid]
+        cases = [
+            run(args.controller, strategy, s, c, lag, kc2_max=args.kc2_max, loss_off_above=args.loss_off_above)
+            for s, c, lag in grid
+        ]
         over = sum(e > bound for e, _ in cases)
         worst = max(e for e, _ in cases)
         print(
