@@ -7,19 +7,25 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use tlsmc_core::scenario::ControllerKind;
+use tlsmc_core::scenario::{ControllerKind, TS};
 
 use crate::error::{Error, Result};
 use crate::loop_state::{LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
 use crate::rtsys::make_realtime;
+use crate::target::{
+    duration_rule, ramp_rule, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
+};
 use crate::transport::{baud, Serial, Transport, Udp};
 
-/// One command-line option: the single definition its parser, `--help` and the docs follow.
+/// One command-line option: the single definition its parser, `--help`, the configuration's
+/// default ([`LoopConfig::default`], [`TargetConfig::default`]) and the Python CLI follow (the
+/// bindings expose the tables as `_tlsmc.LOOP_OPTIONS` and `_tlsmc.TARGET_OPTIONS`).
 pub struct Opt {
     pub name: &'static str,
     /// What the value looks like (`HOST:PORT`); empty for a switch.
     pub value: &'static str,
-    /// The default, as typed; empty when there is none.
+    /// The default, as typed; empty when there is none. The placeholder says how it is read:
+    /// `N` and `US` are integers, `S` and `MS` numbers, `START,END` two numbers.
     pub default: &'static str,
     pub help: &'static str,
 }
@@ -217,9 +223,11 @@ pub fn usage(synopsis: &str, opts: &[Opt], footer: &str) -> String {
     s + footer
 }
 
-/// Parsed flags: `--name value` pairs and bare `--name` switches, in order.
+/// Parsed flags: `--name value` pairs and bare `--name` switches, in order, and the table whose
+/// defaults stand in for absent ones.
 pub struct Args {
     items: Vec<(String, Option<String>)>,
+    opts: &'static [Opt],
 }
 
 impl Args {
@@ -248,14 +256,21 @@ impl Args {
                 items.push((name, Some(v)));
             }
         }
-        Ok(Self { items })
+        Ok(Self { items, opts: &[] })
     }
 
-    /// Splits `argv` for the options `opts` (and [`DEPRECATED`] ones) and rejects any other flag.
-    pub fn parse_for(argv: impl IntoIterator<Item = String>, opts: &[Opt]) -> Result<Self> {
+    /// No flags given: every value is `opts`' default.
+    pub fn defaults(opts: &'static [Opt]) -> Self {
+        Self { items: Vec::new(), opts }
+    }
+
+    /// Splits `argv` for the options `opts` (and [`DEPRECATED`] ones) and rejects any other flag;
+    /// an absent option has its default in `opts`.
+    pub fn parse_for(argv: impl IntoIterator<Item = String>, opts: &'static [Opt]) -> Result<Self> {
         let mut switches: Vec<&str> = opts.iter().filter(|o| o.value.is_empty()).map(|o| o.name).collect();
         switches.extend(DEPRECATED.iter().map(|(old, _)| *old));
-        let a = Self::parse(argv, &switches)?;
+        let mut a = Self::parse(argv, &switches)?;
+        a.opts = opts;
         if !a.has("help") {
             let known: Vec<&str> = opts.iter().map(|o| o.name).collect();
             a.only(&known)?;
@@ -287,13 +302,20 @@ impl Args {
         self.items.iter().any(|(n, _)| n == name)
     }
 
+    /// The value given for `--name` (the last one), if any.
     pub fn str(&self, name: &str) -> Option<&str> {
         self.items.iter().rev().find(|(n, _)| n == name).and_then(|(_, v)| v.as_deref())
     }
 
-    /// The value of `--name` parsed as `T`, or `None` if absent; an error naming the flag if unparsable or outside `ok`.
+    /// The value given for `--name`, else its default in the table, else `None`.
+    pub fn value(&self, name: &str) -> Option<&str> {
+        self.str(name).or_else(|| default_of(self.opts, name))
+    }
+
+    /// The value of `--name` (given, else the table's default) parsed as `T`, or `None` if it has
+    /// neither; an error naming the flag if unparsable or outside `ok`.
     pub fn get<T: FromStr>(&self, name: &str, rule: &str, ok: impl Fn(&T) -> bool) -> Result<Option<T>> {
-        match self.str(name) {
+        match self.value(name) {
             None => Ok(None),
             Some(s) => match s.parse::<T>() {
                 Ok(v) if ok(&v) => Ok(Some(v)),
@@ -301,46 +323,67 @@ impl Args {
             },
         }
     }
+
+    /// As [`Args::get`], for an option the table gives a default: its absence is an error.
+    pub fn need<T: FromStr>(&self, name: &str, rule: &str, ok: impl Fn(&T) -> bool) -> Result<T> {
+        self.get(name, rule, ok)?
+            .ok_or_else(|| Error::usage(format!("--{name}"), "needs a value"))
+    }
 }
 
-/// The loop's configuration from its flags (each absent one at [`LOOP_OPTIONS`]' default, which is
-/// [`LoopConfig::default`]'s: a test checks it).
+/// `--name`'s default in `opts`, as typed; `None` if it has none.
+pub fn default_of(opts: &[Opt], name: &str) -> Option<&'static str> {
+    opts.iter().find(|o| o.name == name).map(|o| o.default).filter(|d| !d.is_empty())
+}
+
+/// The loop's configuration from its flags, each absent one at [`LOOP_OPTIONS`]' default (which
+/// is how [`LoopConfig::default`] is made).
 pub fn loop_config(args: &Args) -> Result<LoopConfig> {
-    let mut cfg = LoopConfig::default();
-    if let Some(name) = args.str("controller") {
-        cfg.kind = ControllerKind::parse(name)
-            .ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
-    }
-    if let Some(d) = args.get::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
+    let name = args.value("controller").unwrap_or_default();
+    let kind =
+        ControllerKind::parse(name).ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
+    let duration = args.need::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
-    })? {
-        cfg.duration = d;
-    }
-    if let Some(w) = args.str("window") {
-        cfg.window = parse_window(w).ok_or_else(|| Error::config("--window", w, WINDOW_RULE))?;
-    }
+    })?;
+    let window = args.value("window").unwrap_or_default();
+    let window = parse_window(window).ok_or_else(|| Error::config("--window", window, WINDOW_RULE))?;
     let us =
-        |name: &str, lo: u64, hi: u64| args.get::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
-    if let Some(v) = us("phase-us", 0, MAX_PHASE_US)? {
-        cfg.phase_ns = v * 1000;
-    }
-    if let Some(v) = us("spin-us", 0, 1000)? {
-        cfg.spin_ns = v * 1000;
-    }
+        |name: &str, lo: u64, hi: u64| args.need::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
     let watchdog_rule = format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end());
-    if let Some(v) = args.get::<u32>("watchdog-us", &watchdog_rule, |v| WATCHDOG_US.contains(v))? {
-        cfg.watchdog_us = v;
-    }
     let stale_rule = format!("must be an integer in 1..={MAX_STALE_PERIODS}");
-    if let Some(v) = args.get::<u32>("stale-periods", &stale_rule, |v| (1..=MAX_STALE_PERIODS).contains(v))? {
-        cfg.stale_periods = v;
-    }
     let startup_rule = format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]");
-    if let Some(s) = args.get::<f64>("startup-timeout", &startup_rule, |s| {
+    let startup = args.need::<f64>("startup-timeout", &startup_rule, |s| {
         s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
-    })? {
-        cfg.startup_timeout_ns = (s * 1e9).round() as u64;
-    }
+    })?;
+    Ok(LoopConfig {
+        kind,
+        duration,
+        period_ns: (TS * 1e9).round() as u64,
+        phase_ns: us("phase-us", 0, MAX_PHASE_US)? * 1000,
+        spin_ns: us("spin-us", 0, 1000)? * 1000,
+        stale_periods: args.need::<u32>("stale-periods", &stale_rule, |v| (1..=MAX_STALE_PERIODS).contains(v))?,
+        watchdog_us: args.need::<u32>("watchdog-us", &watchdog_rule, |v| WATCHDOG_US.contains(v))?,
+        startup_timeout_ns: (startup * 1e9).round() as u64,
+        window,
+    })
+}
+
+/// The target's configuration from its flags, each absent one at [`TARGET_OPTIONS`]' default
+/// (which is how [`TargetConfig::default`] is made).
+pub fn target_config(args: &Args) -> Result<TargetConfig> {
+    let ramp_ms = args.need::<f64>("ramp-ms", &ramp_rule(), |m| m.is_finite() && (0.0..=MAX_RAMP_MS).contains(m))?;
+    let cfg = TargetConfig::joint1(
+        args.get::<f64>("duration", &duration_rule(), |d| {
+            d.is_finite() && *d > 0.0 && *d <= MAX_TARGET_DURATION_S
+        })?,
+        args.need::<u32>("watchdog-periods", &watchdog_periods_rule(), |n| {
+            (1..=MAX_WATCHDOG_PERIODS).contains(n)
+        })?,
+        (ramp_ms * 1e6).round() as u64,
+        args.need::<u64>("spin-us", "must be an integer in 0..=1000 µs", |v| *v <= 1000)? * 1000,
+        args.need::<u64>("cmd-spin-us", "must be an integer in 0..=500 µs", |v| *v <= 500)? * 1000,
+    );
+    cfg.check(|n| format!("--{}", n.replace('_', "-")))?;
     Ok(cfg)
 }
 
@@ -412,11 +455,9 @@ pub fn rt_report(mode: &str, priority: i32, granted: serde_json::Value) -> serde
     j
 }
 
-/// `--priority` (default 80).
+/// `--priority` (its default is the table's).
 pub fn priority(args: &Args) -> Result<i32> {
-    Ok(args
-        .get::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))?
-        .unwrap_or(80))
+    args.need::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))
 }
 
 /// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
@@ -427,7 +468,9 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
         (Some(_), Some(_)) => Err(Error::usage("--serial", "give one of --udp or --serial, not both")),
         (None, None) => Err(Error::usage("--udp", "give --udp ADDR or --serial PATH")),
         (Some(_), None) => {
-            let local_s = args.str(udp_local).unwrap_or("127.0.0.1:0");
+            let local_s = args
+                .value(udp_local)
+                .ok_or_else(|| Error::usage(format!("--{udp_local}"), "ADDR is required with --udp"))?;
             let local: SocketAddr = local_s
                 .parse()
                 .map_err(|_| Error::config(format!("--{udp_local}"), local_s, "not an IP:PORT address"))?;
@@ -455,9 +498,7 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
             Ok(Box::new(s))
         }
         (None, Some(path)) => {
-            let rate = args
-                .get::<u32>("baud", "must be a standard rate such as 115200 or 921600", |r| baud(*r).is_some())?
-                .unwrap_or(921_600);
+            let rate = args.need::<u32>("baud", "must be a standard rate such as 115200 or 921600", |r| baud(*r).is_some())?;
             let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, "not a supported rate"))?;
             let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
             Ok(Box::new(s))
@@ -525,29 +566,69 @@ mod tests {
     }
 
     #[test]
-    fn the_help_tables_defaults_are_the_configs() {
-        // Every default `--help` shows, given explicitly, changes nothing.
-        let mut argv = Vec::new();
-        for o in LOOP_OPTIONS.iter().filter(|o| !o.default.is_empty() && !o.value.is_empty()) {
-            argv.push(format!("--{}", o.name));
-            argv.push(o.default.to_string());
-        }
-        let a = Args::parse_for(argv, LOOP_OPTIONS).unwrap();
-        assert_eq!(loop_config(&a).unwrap(), LoopConfig::default());
-        assert_eq!(RtMode::from_args(&a).unwrap(), RtMode::Auto);
-        assert_eq!(priority(&a).unwrap(), 80);
-        let t = crate::target::TargetConfig::default();
-        let d = |n: &str| TARGET_OPTIONS.iter().find(|o| o.name == n).unwrap().default.parse::<f64>().unwrap();
-        assert_eq!(d("watchdog-periods"), f64::from(t.watchdog_periods));
-        assert_eq!(d("ramp-ms"), t.ramp_ns as f64 / 1e6);
-        assert_eq!(d("spin-us"), t.spin_ns as f64 / 1e3);
-        assert_eq!(d("cmd-spin-us"), t.cmd_spin_ns as f64 / 1e3);
+    fn each_option_sets_its_field_and_the_defaults_are_the_tables() {
+        // The configurations' defaults are the tables' (one definition): valid, and what `--help` shows.
+        let d = LoopConfig::default();
+        d.check().unwrap();
+        assert_eq!(loop_config(&Args::defaults(LOOP_OPTIONS)).unwrap(), d);
+        assert_eq!(d.period_ns, 1_000_000);
+        let t = TargetConfig::default();
+        t.check(str::to_string).unwrap();
         let help = usage("usage: x", LOOP_OPTIONS, "");
         for o in LOOP_OPTIONS {
             assert!(help.contains(&format!("  --{} ", o.name)), "{}", o.name);
         }
         assert!(help.contains("--spin-us US") && help.contains("(default: 400)"));
         assert!(help.contains("--no-rt") && help.contains("same as --rt off"));
+        // Each option given changes its own field, in its unit, and no other.
+        let given = |flags: &[&str]| loop_config(&Args::parse_for(flags.iter().map(|x| (*x).to_string()), LOOP_OPTIONS).unwrap());
+        let cases: [(&[&str], LoopConfig); 8] = [
+            (
+                &["--controller", "PPPD"],
+                LoopConfig {
+                    kind: ControllerKind::Pppd,
+                    ..d
+                },
+            ),
+            (&["--duration", "2.5"], LoopConfig { duration: 2.5, ..d }),
+            (&["--window", "1,2"], LoopConfig { window: (1.0, 2.0), ..d }),
+            (&["--phase-us", "900"], LoopConfig { phase_ns: 900_000, ..d }),
+            (&["--spin-us", "0"], LoopConfig { spin_ns: 0, ..d }),
+            (&["--stale-periods", "7"], LoopConfig { stale_periods: 7, ..d }),
+            (&["--watchdog-us", "1000"], LoopConfig { watchdog_us: 1000, ..d }),
+            (
+                &["--startup-timeout", "0.25"],
+                LoopConfig {
+                    startup_timeout_ns: 250_000_000,
+                    ..d
+                },
+            ),
+        ];
+        for (flags, want) in cases {
+            assert_eq!(given(flags).unwrap(), want, "{flags:?}");
+        }
+        assert_eq!(
+            msg(given(&["--phase-us", "150.5"])),
+            "--phase-us 150.5: must be an integer in 0..=900 µs"
+        );
+        let a = Args::parse_for(["--priority", "7"].map(String::from), LOOP_OPTIONS).unwrap();
+        assert_eq!((priority(&a).unwrap(), priority(&Args::defaults(LOOP_OPTIONS)).unwrap()), (7, 80));
+        let target = |flags: &[&str]| target_config(&Args::parse_for(flags.iter().map(|x| (*x).to_string()), TARGET_OPTIONS).unwrap());
+        let tcases: [(&[&str], TargetConfig); 5] = [
+            (&["--duration", "4"], TargetConfig { duration: Some(4.0), ..t }),
+            (&["--watchdog-periods", "9"], TargetConfig { watchdog_periods: 9, ..t }),
+            (&["--ramp-ms", "0.5"], TargetConfig { ramp_ns: 500_000, ..t }),
+            (&["--spin-us", "1000"], TargetConfig { spin_ns: 1_000_000, ..t }),
+            (&["--cmd-spin-us", "0"], TargetConfig { cmd_spin_ns: 0, ..t }),
+        ];
+        for (flags, want) in tcases {
+            assert_eq!(target(flags).unwrap(), want, "{flags:?}");
+        }
+        assert_eq!(
+            msg(target(&["--cmd-spin-us", "501"])),
+            "--cmd-spin-us 501: must be an integer in 0..=500 µs"
+        );
+        assert_eq!(t.duration, None);
     }
 
     #[test]
@@ -585,15 +666,19 @@ mod tests {
         assert_eq!(msg(args(&["--duration"])), "--duration: needs a value");
         assert!(msg(args(&["stray"])).starts_with("stray: unexpected argument"));
         let a = args(&["--udp", "127.0.0.1:5"]).unwrap();
-        assert_eq!(msg(open_link(&a, "bind", "peer", false)), "--peer: ADDR is required with --udp");
-        let a = args(&["--udp", "x", "--peer", "nonsense"]).unwrap();
-        assert!(msg(open_link(&a, "bind", "peer", false)).contains("--peer nonsense: not an IP:PORT"));
+        assert_eq!(msg(open_link(&a, "udp", "peer", false)), "--peer: ADDR is required with --udp");
+        let a = args(&["--udp", "127.0.0.1:0", "--peer", "nonsense"]).unwrap();
+        assert!(msg(open_link(&a, "udp", "peer", false)).contains("--peer nonsense: not an IP:PORT"));
+        // The loop's local address and the baud rate default to the table's.
+        let a = Args::parse_for(["--udp", "127.0.0.1:9"].map(String::from), LOOP_OPTIONS).unwrap();
+        assert_eq!(a.value("bind"), Some("127.0.0.1:0"));
+        assert_eq!(a.str("bind"), None);
         let a = args(&["--udp", "127.0.0.1:0", "--peer", "127.0.0.1:0"]).unwrap();
         assert_eq!(
             msg(open_link(&a, "udp", "peer", false)),
             "--peer 127.0.0.1:0: the peer's port must be in 1..=65535"
         );
-        let a = args(&["--serial", "/nonexistent/tty"]).unwrap();
+        let a = Args::parse_for(["--serial", "/nonexistent/tty"].map(String::from), LOOP_OPTIONS).unwrap();
         let e = open_link(&a, "bind", "peer", false).err().unwrap();
         assert_eq!(e.io_kind(), Some(std::io::ErrorKind::NotFound));
         assert!(e.to_string().contains("cannot open serial device /nonexistent/tty"));

@@ -55,18 +55,10 @@ pub struct LoopConfig {
 }
 
 impl Default for LoopConfig {
+    /// Every option at [`crate::cli::LOOP_OPTIONS`]' default (the one definition of those).
     fn default() -> Self {
-        Self {
-            kind: ControllerKind::Proposed,
-            duration: 10.0,
-            period_ns: (TS * 1e9).round() as u64,
-            phase_ns: 150_000,
-            spin_ns: 400_000,
-            stale_periods: 10,
-            watchdog_us: 3000,
-            startup_timeout_ns: 5_000_000_000,
-            window: (5.0, 8.0),
-        }
+        crate::cli::loop_config(&crate::cli::Args::defaults(crate::cli::LOOP_OPTIONS))
+            .expect("LOOP_OPTIONS' defaults follow their own rules (a test checks it)")
     }
 }
 

@@ -43,18 +43,29 @@ pub struct TargetConfig {
 }
 
 impl Default for TargetConfig {
+    /// The paper's joint-1 target with its options at [`crate::cli::TARGET_OPTIONS`]' defaults
+    /// (the one definition of those).
     fn default() -> Self {
+        crate::cli::target_config(&crate::cli::Args::defaults(crate::cli::TARGET_OPTIONS))
+            .expect("TARGET_OPTIONS' defaults follow their own rules (a test checks it)")
+    }
+}
+
+impl TargetConfig {
+    /// The paper's joint-1 target (1 kHz, RK4 substeps, its torque limit and 5760 ppr encoder,
+    /// a command's watchdog timeout at most 1 s) with the options' values.
+    pub fn joint1(duration: Option<f64>, watchdog_periods: u32, ramp_ns: u64, spin_ns: u64, cmd_spin_ns: u64) -> Self {
         Self {
             period_ns: (TS * 1e9).round() as u64,
             substeps: SUBSTEPS,
             tau_max: JOINT1_TAU_MAX,
             quantum: 2.0 * core::f64::consts::PI / PAPER_ENCODER_PPR,
-            watchdog_periods: 3,
+            watchdog_periods,
             watchdog_max_us: 1_000_000,
-            ramp_ns: 2_000_000,
-            duration: None,
-            spin_ns: 50_000,
-            cmd_spin_ns: 100_000,
+            ramp_ns,
+            duration,
+            spin_ns,
+            cmd_spin_ns,
         }
     }
 }
