@@ -571,14 +571,14 @@ def test_configuration_and_usage_errors_are_named(capsys):
         ({"controller": "foo"}, "controller"),
         ({"duration": -1.0}, "duration"),
         ({"duration": math.nan}, "duration"),
-        ({"phase_us": 1000.0}, "phase_us"),
-        ({"spin_us": -1.0}, "spin_us"),
+        ({"phase_us": 1000}, "phase_us"),
+        ({"spin_us": -1}, "spin_us"),
         ({"stale_periods": 0}, "stale_periods"),
         ({"stale_periods": 2**40}, "stale_periods"),
         ({"watchdog_us": -1}, "watchdog_us"),
         # Shorter than a period: the target's watchdog would trip between any two commands.
         ({"watchdog_us": 500}, "watchdog_us"),
-        ({"phase_us": 950.0}, "phase_us"),
+        ({"phase_us": 950}, "phase_us"),
         ({"startup_timeout": 0.0}, "startup_timeout"),
         ({"window": (8.0, 5.0)}, "window"),
     ):

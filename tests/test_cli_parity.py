@@ -28,10 +28,10 @@ LO = "127.0.0.1"
 ONLY_PYTHON = {"engine"}
 
 
-def parse_help(text: str) -> dict[str, tuple[str | None, bool]]:
-    """``{name: (default or None, deprecated)}`` from a --help text, in the order listed: one entry per
-    option line (`  --name VALUE  help (default: X)`; argparse may put the help on the next lines).
-    An option is deprecated if it is listed under `deprecated:` or its help says so."""
+def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:
+    """``{name: (default or None, deprecated, help text)}`` from a --help text, in the order listed: one
+    entry per option line (`  --name VALUE  help (default: X)`; argparse may put the help on the next
+    lines). An option is deprecated if it is listed under `deprecated:` or its help says so."""
     entries: dict[str, list] = {}
     in_deprecated = False
     current: str | None = None
@@ -46,10 +46,14 @@ def parse_help(text: str) -> dict[str, tuple[str | None, bool]]:
             current = None
             if line and not line.startswith(" "):
                 in_deprecated = line.startswith("deprecated:")
-    out: dict[str, tuple[str | None, bool]] = {}
+    out: dict[str, tuple[str | None, bool, str]] = {}
     for name, (entry, dep) in entries.items():
-        d = re.search(r"\(default: ([^)]*)\)", entry)
-        out[name] = (d.group(1) if d else None, dep or "deprecated: same as" in entry)
+        d = re.search(r"\(default: ([^)]*)\)$", entry)
+        # The text after `--name VALUE` (two spaces or more, or a wrapped line, part them).
+        words = re.split(r"\s{2,}", entry.strip(), maxsplit=1)
+        help_text = " ".join(words[1].split()) if len(words) > 1 else ""
+        help_text = re.sub(r" ?\(default: [^)]*\)$", "", help_text)
+        out[name] = (d.group(1) if d else None, dep or "deprecated: same as" in entry, help_text)
     return out
 
 
@@ -74,20 +78,32 @@ def test_python_and_rust_help_list_the_same_options_and_defaults(cmd, rust):
     rs = parse_help(w.cli_help(rust))
     assert len(rs) >= 10, rs
     assert len(py) >= 10, py
-    current_py = [n for n, (_, dep) in py.items() if not dep and n not in ONLY_PYTHON]
-    current_rs = [n for n, (_, dep) in rs.items() if not dep]
+    current_py = [n for n, (_, dep, _) in py.items() if not dep and n not in ONLY_PYTHON]
+    current_rs = [n for n, (_, dep, _) in rs.items() if not dep]
     # argparse lists its own --help first; the rest in the same order.
     assert sorted(current_py) == sorted(current_rs)
     assert [n for n in current_py if n != "help"] == [n for n in current_rs if n != "help"]
     for name in current_rs:
         if name == "help":
             continue
-        # Written the same, character for character ("10", not "10.0").
+        # Written the same, character for character ("10", not "10.0"), and the same help text.
         assert py[name][0] == rs[name][0], (name, py[name][0], rs[name][0])
+        assert py[name][2] == rs[name][2], (name, py[name][2], rs[name][2])
+        assert len(rs[name][2]) > 10, (name, rs[name])
     # Old spellings: every one the Rust side keeps, the Python side keeps, listed as deprecated.
-    for name, (_, dep) in rs.items():
+    for name, (_, dep, _) in rs.items():
         if dep:
-            assert py.get(name, (None, False))[1], name
+            assert py.get(name, (None, False, ""))[1], name
+
+
+def test_the_option_tables_are_the_binaries_help():
+    # The tables the Python CLI is built from are the ones the binaries print (and parse with).
+    for table, which in [(w.LOOP_OPTIONS, "loop"), (w.TARGET_OPTIONS, "target")]:
+        rs = parse_help(w.cli_help(which))
+        assert [name for name, *_ in table] == [n for n, (_, dep, _) in rs.items() if not dep]
+        for name, _value, default, text in table:
+            assert rs[name][0] == (default or None), name
+            assert rs[name][2] == text, name
 
 
 def test_the_bridge_config_defaults_are_the_loops():

@@ -112,7 +112,7 @@ BRIDGE = ["bridge", "--udp", f"{LO}:9", "--rt", "off"]
         ("--duration", "1e12", "duration 1000000000000: must be in (0, 86400] s"),
         ("--stale-periods", "4294967296", "stale_periods 4294967296: must be an integer in 1..=100000"),
         ("--watchdog-us", "4294967296", "watchdog_us 4294967296: must be an integer in 1000..=1000000 µs"),
-        ("--phase-us", "1e300", "phase_us 1e300: must be in 0..=900 µs"),
+        ("--phase-us", "4294967296000", "phase_us 4294967296000: must be an integer in 0..=900 µs"),
         ("--priority", "100", "priority 100: must be in 1..=99"),
     ],
 )

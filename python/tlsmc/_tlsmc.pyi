@@ -15,8 +15,10 @@ __all__ = [
     "BUILTIN",
     "CONTROLLERS",
     "CONTROLLER_CLASSES",
+    "DEPRECATED_OPTIONS",
     "FRAME_LEN",
     "LOG_COLUMNS",
+    "LOOP_OPTIONS",
     "MAX_DELAY",
     "MAX_JOINTS",
     "MAX_NAME",
@@ -33,6 +35,7 @@ __all__ = [
     "STATUS_NO_COMMAND",
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
+    "TARGET_OPTIONS",
     "Arm",
     "Controller",
     "DivergedError",
@@ -85,6 +88,10 @@ SCENARIO_OPTIONS: Final[list[str]]
 FRAME_LEN: Final[int]
 PROTOCOL_VERSION: Final[int]
 LOG_COLUMNS: Final[tuple[str, ...]]
+# The real-time CLIs' option tables: (name, value placeholder, default, help), in --help's order.
+LOOP_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
+TARGET_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
+DEPRECATED_OPTIONS: Final[tuple[tuple[str, str], ...]]
 STATUS_WATCHDOG: Final[int]
 STATUS_TORQUE_LIMITED: Final[int]
 STATUS_NO_COMMAND: Final[int]
@@ -561,14 +568,14 @@ class Target:
         udp: str | None = None,
         peer: str | None = None,
         serial: str | None = None,
-        baud_rate: int = 921600,
+        baud_rate: int = ...,
         duration: float | None = None,
-        watchdog_periods: int = 3,
-        ramp_ms: float = 2.0,
-        spin_us: int = 50,
-        cmd_spin_us: int = 100,
-        realtime: bool = True,
-        priority: int = 80,
+        watchdog_periods: int = ...,
+        ramp_ms: float = ...,
+        spin_us: int = ...,
+        cmd_spin_us: int = ...,
+        realtime: bool = ...,
+        priority: int = ...,
     ) -> Target: ...
     def run(self) -> dict[str, Any]: ...
     def stop(self) -> None: ...
@@ -586,13 +593,13 @@ class LoopState:
     def __new__(
         cls,
         *,
-        controller: str = "Proposed",
-        duration: float = 10.0,
-        phase_us: float = 150.0,
-        spin_us: float = 400.0,
-        stale_periods: int = 10,
-        watchdog_us: int = 3000,
-        startup_timeout: float = 5.0,
+        controller: str = ...,
+        duration: float = ...,
+        phase_us: int = ...,
+        spin_us: int = ...,
+        stale_periods: int = ...,
+        watchdog_us: int = ...,
+        startup_timeout: float = ...,
         window: tuple[float, float] = ...,
         link: str = "",
     ) -> LoopState: ...
@@ -628,19 +635,19 @@ class LoopState:
 def run_loop(
     *,
     udp: str | None = None,
-    bind: str = "127.0.0.1:0",
+    bind: str = ...,
     serial: str | None = None,
-    baud_rate: int = 921600,
-    controller: str = "Proposed",
-    duration: float = 10.0,
-    phase_us: float = 150.0,
-    spin_us: float = 400.0,
-    stale_periods: int = 10,
-    watchdog_us: int = 3000,
-    startup_timeout: float = 5.0,
+    baud_rate: int = ...,
+    controller: str = ...,
+    duration: float = ...,
+    phase_us: int = ...,
+    spin_us: int = ...,
+    stale_periods: int = ...,
+    watchdog_us: int = ...,
+    startup_timeout: float = ...,
     window: tuple[float, float] = ...,
-    realtime: bool = True,
-    priority: int = 80,
+    realtime: bool = ...,
+    priority: int = ...,
 ) -> tuple[dict[str, Any], NDArray[np.float64]]: ...
 def write_loop_mcap(path: str | os.PathLike[str], log: NDArray[np.float64], controller: str) -> None: ...
 def cli_help(which: str) -> str: ...

@@ -32,7 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
-from tlsmc._tlsmc import LoopState, StartupError
+from tlsmc._tlsmc import LOOP_OPTIONS, LoopState, StartupError
+from tlsmc.cli_options import option_default
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.target import rt_report
 
@@ -54,8 +55,9 @@ LOG_COLUMNS: tuple[str, ...] = _tlsmc.LOG_COLUMNS
 
 @dataclass(frozen=True)
 class BridgeConfig:
-    """How the bridge runs. Times in µs unless named otherwise; each value is checked by the
-    loop's state machine (a :class:`~tlsmc.ParameterError` naming it).
+    """How the bridge runs: the options of ``tlsmc bridge``, with their defaults. Times in µs unless
+    named otherwise; each value is checked by the loop's state machine (a
+    :class:`~tlsmc.ParameterError` naming it).
 
     Attributes
     ----------
@@ -64,9 +66,9 @@ class BridgeConfig:
         joint-1 parameters.
     duration : float
         Run length (s) in target samples: the loop stops after ``duration / Ts`` steps.
-    phase_us : float
+    phase_us : int
         The deadline sits this long after a state frame's expected arrival.
-    spin_us : float
+    spin_us : int
         Spin (instead of sleeping) this long before each deadline.
     stale_periods : int
         No new state for this many periods: the target is stale; zero torque and stop.
@@ -78,14 +80,15 @@ class BridgeConfig:
         Window of the MA/RMS tracking statistics (s), docs/model.md §6.
     """
 
-    controller: str = "Proposed"
-    duration: float = 10.0
-    phase_us: float = 150.0
-    spin_us: float = 400.0
-    stale_periods: int = 10
-    watchdog_us: int = 3000
-    startup_timeout: float = 5.0
-    window: tuple[float, float] = (5.0, 8.0)
+    # Each default is tlsmc-rt's option table's (`--phase-us` for `phase_us`), read as its CLI reads it.
+    controller: str = option_default(LOOP_OPTIONS, "controller")
+    duration: float = option_default(LOOP_OPTIONS, "duration")
+    phase_us: int = option_default(LOOP_OPTIONS, "phase-us")
+    spin_us: int = option_default(LOOP_OPTIONS, "spin-us")
+    stale_periods: int = option_default(LOOP_OPTIONS, "stale-periods")
+    watchdog_us: int = option_default(LOOP_OPTIONS, "watchdog-us")
+    startup_timeout: float = option_default(LOOP_OPTIONS, "startup-timeout")
+    window: tuple[float, float] = option_default(LOOP_OPTIONS, "window")
 
     def __post_init__(self) -> None:
         self.loop_state()

@@ -2,45 +2,30 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import math
 import signal
 import socket
 import sys
 from pathlib import Path
 from typing import Any
 
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
+from tlsmc.cli_options import add_deprecated, add_options
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import add_rt_options, check_output_file, int_arg, print_stdout, rt_mode, say_rt
+from tlsmc.target import check_output_file, print_stdout, rt_mode, say_rt
 
-__all__ = ["add_bridge", "main_bridge", "window_arg"]
-
-
-def window_arg(text: str) -> tuple[float, float]:
-    """``START,END`` (s) for ``--window`` (argparse ``type=``): the rule tlsmc-rt's is."""
-    try:
-        lo, hi = (float(x) for x in text.split(","))
-    except ValueError:
-        lo = hi = math.nan
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be START,END: two times in seconds, 0 ≤ START ≤ END")
-    return lo, hi
-
-
-window_arg.__name__ = "window"
+__all__ = ["add_bridge", "main_bridge"]
 
 
 def add_bridge(sub: Any) -> None:
     """Registers ``tlsmc bridge`` (for :data:`tlsmc.cli.SUBCOMMANDS`).
 
-    Its options are tlsmc-rt's (``tlsmc-rt --help``, ``tlsmc._tlsmc.cli_help("loop")``): the same
-    names, order and defaults, which tests/test_cli_parity.py checks; only ``--engine`` is its own.
+    Its options are tlsmc-rt's, from its one table (:data:`tlsmc._tlsmc.LOOP_OPTIONS`); only
+    ``--engine`` and the deprecated ``--target`` are its own.
     """
-    d = BridgeConfig()
     p = sub.add_parser(
         "bridge",
         help="run a controller at 1 kHz from Python against a target over UDP or a serial line",
@@ -52,82 +37,15 @@ def add_bridge(sub: Any) -> None:
         "The same "
         "options, names and defaults as tlsmc-rt (docs/bridge.md).",
     )
-    dflt = " (default: %(default)s)"
-    dflt_g = " (default: %(default)g)"  # 10, not 10.0: as tlsmc-rt's --help writes it
-    p.add_argument("--udp", metavar="HOST:PORT", help="the target's UDP address")
-    p.add_argument("--bind", default="127.0.0.1:0", metavar="HOST:PORT", help="local UDP address" + dflt)
-    p.add_argument("--serial", metavar="PATH", help="a serial device instead of UDP (needs tlsmc[serial])")
-    p.add_argument("--baud", type=int_arg, default=921_600, metavar="N", help="serial baud rate" + dflt)
-    p.add_argument(
-        "--controller",
-        default="proposed",
-        metavar="NAME",
-        help="proposed, rltde, mltde or pppd (experiment's joint-1 parameters)" + dflt,
-    )
-    p.add_argument(
-        "--duration",
-        type=float,
-        default=d.duration,
-        metavar="S",
-        help="run length in target samples (s; at most 3600 here: every row is kept in memory)" + dflt_g,
-    )
-    p.add_argument(
-        "--window",
-        type=window_arg,
-        default=",".join(f"{v:g}" for v in d.window),
-        metavar="START,END",
-        help="window of the MA/RMS tracking error (s); a run shorter than END is warned about" + dflt,
-    )
-    p.add_argument(
-        "--phase-us",
-        type=float,
-        default=d.phase_us,
-        metavar="US",
-        help="deadline after a state's expected arrival (µs)" + dflt_g,
-    )
-    p.add_argument(
-        "--spin-us",
-        type=float,
-        default=d.spin_us,
-        metavar="US",
-        help="spin instead of sleeping this long before each deadline (µs, 0..1000)" + dflt_g,
-    )
-    p.add_argument(
-        "--stale-periods",
-        type=int_arg,
-        default=d.stale_periods,
-        metavar="N",
-        help="periods without a state: the target is stale, zero torque and stop (1..100000)" + dflt,
-    )
-    p.add_argument(
-        "--watchdog-us",
-        type=int_arg,
-        default=d.watchdog_us,
-        metavar="US",
-        help="watchdog timeout asked of the target with every command (µs)" + dflt,
-    )
-    p.add_argument(
-        "--startup-timeout",
-        type=float,
-        default=d.startup_timeout,
-        metavar="S",
-        help="wait this long for the target's first state (s, at most 3600)" + dflt_g,
-    )
-    add_rt_options(p)
-    p.add_argument("--out", metavar="DIR", help="write DIR/report.json and DIR/samples.csv")
-    p.add_argument("--report", metavar="PATH", help="write the JSON report to PATH")
-    p.add_argument("--log", metavar="PATH", help="write every step to PATH as CSV (columns: docs/bridge.md)")
-    p.add_argument(
-        "--mcap",
-        metavar="PATH",
-        help="write every step to PATH as MCAP, one channel per signal family (PlotJuggler, Foxglove)",
-    )
+    add_options(p, _tlsmc.LOOP_OPTIONS)
     p.add_argument(
         "--engine",
         choices=("python", "rust"),
         default="python",
-        help="which loop drives the link: this Python bridge or tlsmc-rt's Rust loop; same report and log" + dflt,
+        help="which loop drives the link: this Python bridge or tlsmc-rt's Rust loop; same report and log "
+        "(default: %(default)s)",
     )
+    add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     p.set_defaults(handler=main_bridge)
 
@@ -181,16 +99,8 @@ def main_bridge(args: Any) -> int:
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
     files = _outputs(args)
-    config = BridgeConfig(
-        controller=args.controller,
-        duration=args.duration,
-        phase_us=args.phase_us,
-        spin_us=args.spin_us,
-        stale_periods=args.stale_periods,
-        watchdog_us=args.watchdog_us,
-        startup_timeout=args.startup_timeout,
-        window=args.window,
-    )
+    # Every field is an option of the table (`phase_us` is `--phase-us`).
+    config = BridgeConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)})
     warning = config.loop_state().window_warning
     if warning is not None:
         print(f"tlsmc bridge: warning: {warning}", file=sys.stderr)

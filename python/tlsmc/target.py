@@ -16,30 +16,18 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
+from tlsmc.cli_options import add_deprecated, add_options
 
 __all__ = [
-    "add_rt_options",
     "add_target",
     "check_output_file",
-    "int_arg",
     "main_target",
     "print_stdout",
     "rt_mode",
     "say_rt",
 ]
-
-
-def int_arg(text: str) -> int:
-    """An integer option (argparse ``type=``): one the loop's 64-bit integers can hold, so that
-    its own rule, with its range, is what refuses it (not an ``OverflowError`` traceback)."""
-    v = int(text)
-    if not -(2**63) <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"{text}: far outside the option's range (see --help)")
-    return v
-
-
-int_arg.__name__ = "int"  # argparse's message for a non-number stays "invalid int value: 'x'"
 
 
 def print_stdout(text: str) -> None:
@@ -54,26 +42,6 @@ def print_stdout(text: str) -> None:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
-
-
-def add_rt_options(p: argparse.ArgumentParser) -> None:
-    """``--rt MODE``, ``--priority N`` and the deprecated ``--no-rt``: as tlsmc-rt's binaries spell them."""
-    p.add_argument(
-        "--rt",
-        choices=("auto", "off"),
-        default="auto",
-        metavar="MODE",
-        help="real-time privileges: auto (ask for SCHED_FIFO at --priority, locked memory and 1 ns timer slack; "
-        "warn for each refused) or off; what was granted is in the report (default: %(default)s)",
-    )
-    p.add_argument(
-        "--priority",
-        type=int_arg,
-        default=80,
-        metavar="N",
-        help="SCHED_FIFO priority with --rt auto (1..99) (default: %(default)s)",
-    )
-    p.add_argument("--no-rt", action="store_true", help="deprecated: same as --rt off")
 
 
 def rt_mode(args: argparse.Namespace, who: str) -> str:
@@ -107,7 +75,7 @@ def check_output_file(flag: str, path: Path) -> None:
 
 def add_target(sub: Any) -> None:
     """Registers ``tlsmc target`` (for :data:`tlsmc.cli.SUBCOMMANDS`): the options of
-    ``tlsmc-target --help`` (``tlsmc._tlsmc.cli_help("target")``), same names and defaults."""
+    ``tlsmc-target --help``, from its one table (:data:`tlsmc._tlsmc.TARGET_OPTIONS`)."""
     p = sub.add_parser(
         "target",
         help="run the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line",
@@ -116,51 +84,8 @@ def add_target(sub: Any) -> None:
         "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout. "
         "The same options, names and defaults as tlsmc-target.",
     )
-    dflt = " (default: %(default)s)"
-    dflt_g = " (default: %(default)g)"  # 10, not 10.0: as tlsmc-rt's --help writes it
-    p.add_argument("--udp", metavar="HOST:PORT", help="address to bind")
-    p.add_argument("--peer", metavar="HOST:PORT", help="with --udp: the only address commands are accepted from")
-    p.add_argument(
-        "--serial",
-        metavar="PATH",
-        help="a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
-    )
-    p.add_argument("--baud", type=int_arg, default=921_600, metavar="N", help="serial baud rate" + dflt)
-    p.add_argument(
-        "--duration", type=float, metavar="S", help="stop after S seconds (at most 604800; default: run until stopped)"
-    )
-    p.add_argument(
-        "--watchdog-periods",
-        type=int_arg,
-        default=3,
-        metavar="N",
-        help="no valid command for N periods ramps torque to zero (1..1000; a command may ask for another "
-        "timeout, at most 1 s)" + dflt,
-    )
-    p.add_argument(
-        "--ramp-ms",
-        type=float,
-        default=2.0,
-        metavar="MS",
-        help="watchdog ramp to zero torque (ms, 0..100): zero at most 1.1 s after the last command" + dflt_g,
-    )
-    p.add_argument(
-        "--spin-us",
-        type=int_arg,
-        default=50,
-        metavar="US",
-        help="while a controller is sending, spin this long before each tick (µs, 0..1000); idle, sleep" + dflt,
-    )
-    p.add_argument(
-        "--cmd-spin-us",
-        type=int_arg,
-        default=100,
-        metavar="US",
-        help="while a controller is sending, also spin ± this long around when its commands arrive "
-        "(µs, 0..500; 0: off)" + dflt,
-    )
-    p.add_argument("--json", metavar="PATH", help="also write the counters to PATH")
-    add_rt_options(p)
+    add_options(p, _tlsmc.TARGET_OPTIONS)
+    add_deprecated(p)
     p.set_defaults(handler=main_target)
 
 

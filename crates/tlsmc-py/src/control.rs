@@ -3,16 +3,17 @@
 //! deadline means is decided here, by the same code the Rust loop runs.
 
 use std::io;
+use std::sync::LazyLock;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyTuple};
 
 use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
-use tlsmc_rt::cli::RtMode;
+use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::log::{Row, LOG_WIDTH};
 use tlsmc_rt::loop_state::{Sent, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
 use tlsmc_rt::transport::Event;
@@ -21,14 +22,51 @@ use tlsmc_wire::{decode, StreamDecoder};
 
 use crate::errors::{CoreResult, RtError};
 
-/// A time in µs given from Python as ns, refusing what has no meaning as one.
-fn us_to_ns(option: &str, us: f64, rule: &str) -> PyResult<u64> {
-    if us.is_finite() && (0.0..=1e9).contains(&us) {
-        Ok((us * 1e3).round() as u64)
-    } else {
-        Err(RtError(Error::config(option, Num(us), rule)).into())
+/// A whole number of µs in `0..=max` given from Python, as ns (the rule the CLI's `--phase-us`
+/// and `--spin-us` follow).
+fn us_to_ns(option: &str, us: i64, max: u64) -> PyResult<u64> {
+    match u64::try_from(us) {
+        Ok(v) if v <= max => Ok(v * 1000),
+        _ => Err(RtError(Error::config(option, us, format!("must be an integer in 0..={max} µs"))).into()),
     }
 }
+
+/// The Python arguments' defaults: the option table's (`LOOP_OPTIONS`, through
+/// [`LoopConfig::default`]), in the arguments' units; the signatures below take them from here.
+struct Defaults {
+    controller: &'static str,
+    duration: f64,
+    phase_us: i64,
+    spin_us: i64,
+    stale_periods: i64,
+    watchdog_us: i64,
+    startup_timeout: f64,
+    window: (f64, f64),
+    bind: &'static str,
+    baud_rate: u32,
+    realtime: bool,
+    priority: i32,
+}
+
+static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
+    let c = LoopConfig::default();
+    let table = tlsmc_rt::cli::Args::defaults(LOOP_OPTIONS);
+    // A broken table default becomes 0 here, which the arguments' own checks then refuse, naming it.
+    Defaults {
+        controller: c.kind.name(),
+        duration: c.duration,
+        phase_us: i64::try_from(c.phase_ns / 1000).unwrap_or_default(),
+        spin_us: i64::try_from(c.spin_ns / 1000).unwrap_or_default(),
+        stale_periods: i64::from(c.stale_periods),
+        watchdog_us: i64::from(c.watchdog_us),
+        startup_timeout: c.startup_timeout_ns as f64 / 1e9,
+        window: c.window,
+        bind: default_of(LOOP_OPTIONS, "bind").unwrap_or_default(),
+        baud_rate: default_of(LOOP_OPTIONS, "baud").and_then(|b| b.parse().ok()).unwrap_or_default(),
+        realtime: RtMode::from_args(&table).is_ok_and(|m| m == RtMode::Auto),
+        priority: tlsmc_rt::cli::priority(&table).unwrap_or_default(),
+    }
+});
 
 fn int_in<T: TryFrom<i64>>(option: &str, v: i64, rule: &str) -> PyResult<T> {
     T::try_from(v).map_err(|_| RtError(Error::config(option, v, rule)).into())
@@ -42,8 +80,8 @@ const MAX_KEPT_DURATION_S: f64 = 3600.0;
 fn loop_config(
     controller: &str,
     duration: f64,
-    phase_us: f64,
-    spin_us: f64,
+    phase_us: i64,
+    spin_us: i64,
     stale_periods: i64,
     watchdog_us: i64,
     startup_timeout: f64,
@@ -78,8 +116,8 @@ fn loop_config(
     let cfg = LoopConfig {
         kind,
         duration,
-        phase_ns: us_to_ns("phase_us", phase_us, &format!("must be in 0..={MAX_PHASE_US} µs"))?,
-        spin_ns: us_to_ns("spin_us", spin_us, "must be in [0, 1000] µs")?,
+        phase_ns: us_to_ns("phase_us", phase_us, MAX_PHASE_US)?,
+        spin_ns: us_to_ns("spin_us", spin_us, 1000)?,
         stale_periods: int_in(
             "stale_periods",
             stale_periods,
@@ -134,14 +172,15 @@ fn kind_of(err: &Bound<'_, PyAny>) -> io::ErrorKind {
 #[pymethods]
 impl PyLoopState {
     #[new]
-    #[pyo3(signature = (*, controller = "Proposed", duration = 10.0, phase_us = 150.0, spin_us = 400.0,
-        stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0, window = (5.0, 8.0), link = ""))]
+    #[pyo3(signature = (*, controller = DEFAULTS.controller, duration = DEFAULTS.duration, phase_us = DEFAULTS.phase_us,
+        spin_us = DEFAULTS.spin_us, stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us,
+        startup_timeout = DEFAULTS.startup_timeout, window = DEFAULTS.window, link = ""))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         controller: &str,
         duration: f64,
-        phase_us: f64,
-        spin_us: f64,
+        phase_us: i64,
+        spin_us: i64,
         stale_periods: i64,
         watchdog_us: i64,
         startup_timeout: f64,
@@ -319,9 +358,10 @@ impl PyLoopState {
 /// path). The interpreter is released while it runs; Ctrl-C stops the run (zero torque sent,
 /// `exit_reason = "signal"`) and the report is returned.
 #[pyfunction]
-#[pyo3(signature = (*, udp = None, bind = "127.0.0.1:0", serial = None, baud_rate = 921_600, controller = "Proposed",
-    duration = 10.0, phase_us = 150.0, spin_us = 400.0, stale_periods = 10, watchdog_us = 3000, startup_timeout = 5.0,
-    window = (5.0, 8.0), realtime = true, priority = 80))]
+#[pyo3(signature = (*, udp = None, bind = DEFAULTS.bind, serial = None, baud_rate = DEFAULTS.baud_rate,
+    controller = DEFAULTS.controller, duration = DEFAULTS.duration, phase_us = DEFAULTS.phase_us, spin_us = DEFAULTS.spin_us,
+    stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us, startup_timeout = DEFAULTS.startup_timeout,
+    window = DEFAULTS.window, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop<'py>(
     py: Python<'py>,
@@ -331,8 +371,8 @@ pub fn run_loop<'py>(
     baud_rate: u32,
     controller: &str,
     duration: f64,
-    phase_us: f64,
-    spin_us: f64,
+    phase_us: i64,
+    spin_us: i64,
     stale_periods: i64,
     watchdog_us: i64,
     startup_timeout: f64,
@@ -450,4 +490,11 @@ pub fn cli_help(which: &str) -> PyResult<String> {
         "target" => Ok(tlsmc_rt::cli::target_help()),
         _ => Err(RtError(Error::config("which", format!("{which:?}"), "must be \"loop\" or \"target\"")).into()),
     }
+}
+
+/// An option table (`tlsmc_rt::cli::LOOP_OPTIONS` or `TARGET_OPTIONS`) as Python data, in
+/// `--help`'s order: `(name, value, default, help)` for each option, `value` empty for a switch
+/// and `default` empty for none. The Python CLI builds its parsers from it.
+pub fn option_table<'py>(py: Python<'py>, opts: &[Opt]) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, opts.iter().map(|o| (o.name, o.value, o.default, o.help)))
 }

@@ -73,6 +73,13 @@ mod _tlsmc {
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
         // The sample-log columns of both loops (LoopState.log() has them in this order).
         m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::log::LOG_COLUMNS)?)?;
+        // The one option table of each real-time CLI, and the old spellings they still take.
+        m.add("LOOP_OPTIONS", crate::control::option_table(m.py(), tlsmc_rt::cli::LOOP_OPTIONS)?)?;
+        m.add(
+            "TARGET_OPTIONS",
+            crate::control::option_table(m.py(), tlsmc_rt::cli::TARGET_OPTIONS)?,
+        )?;
+        m.add("DEPRECATED_OPTIONS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::cli::DEPRECATED)?)?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }

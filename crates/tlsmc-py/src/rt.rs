@@ -4,7 +4,7 @@
 use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, LazyLock, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use pyo3::exceptions::PyRuntimeError;
@@ -45,6 +45,34 @@ fn check_priority(priority: i32) -> PyResult<()> {
     }
 }
 
+/// `Target`'s defaults: the option table's (`TARGET_OPTIONS`, through [`TargetConfig::default`]),
+/// in the arguments' units; its signature takes them from here.
+struct Defaults {
+    baud_rate: u32,
+    watchdog_periods: i64,
+    ramp_ms: f64,
+    spin_us: i64,
+    cmd_spin_us: i64,
+    realtime: bool,
+    priority: i32,
+}
+
+static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
+    use tlsmc_rt::cli::{default_of, Args, RtMode, TARGET_OPTIONS};
+    let c = TargetConfig::default();
+    let table = Args::defaults(TARGET_OPTIONS);
+    // A broken table default becomes 0 here, which the arguments' own checks then refuse, naming it.
+    Defaults {
+        baud_rate: default_of(TARGET_OPTIONS, "baud").and_then(|b| b.parse().ok()).unwrap_or_default(),
+        watchdog_periods: i64::from(c.watchdog_periods),
+        ramp_ms: c.ramp_ns as f64 / 1e6,
+        spin_us: i64::try_from(c.spin_ns / 1000).unwrap_or_default(),
+        cmd_spin_us: i64::try_from(c.cmd_spin_ns / 1000).unwrap_or_default(),
+        realtime: RtMode::from_args(&table).is_ok_and(|m| m == RtMode::Auto),
+        priority: tlsmc_rt::cli::priority(&table).unwrap_or_default(),
+    }
+});
+
 /// The virtual joint-1 target (docs/model.md §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
 /// frame every period, commands applied from the first substep after they arrive, and a watchdog
 /// that ramps torque to zero when commands stop. Runs in its own thread; `run` blocks (with the
@@ -66,8 +94,9 @@ pub struct PyTarget {
 #[pymethods]
 impl PyTarget {
     #[new]
-    #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = 921_600, duration = None,
-        watchdog_periods = 3, ramp_ms = 2.0, spin_us = 50, cmd_spin_us = 100, realtime = true, priority = 80))]
+    #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = DEFAULTS.baud_rate, duration = None,
+        watchdog_periods = DEFAULTS.watchdog_periods, ramp_ms = DEFAULTS.ramp_ms, spin_us = DEFAULTS.spin_us,
+        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         udp: Option<&str>,
@@ -95,14 +124,13 @@ impl PyTarget {
         let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, "must be an integer in 0..=1000 µs"))?;
         let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, "must be an integer in 0..=500 µs"))?;
         check_priority(priority)?;
-        let cfg = TargetConfig {
+        let cfg = TargetConfig::joint1(
             duration,
             watchdog_periods,
-            ramp_ns: (ramp_ms * 1e6).round() as u64,
-            spin_ns: spin_us.saturating_mul(1000),
-            cmd_spin_ns: cmd_spin_us.saturating_mul(1000),
-            ..TargetConfig::default()
-        };
+            (ramp_ms * 1e6).round() as u64,
+            spin_us.saturating_mul(1000),
+            cmd_spin_us.saturating_mul(1000),
+        );
         cfg.check(str::to_string).py()?;
         let mut pty_path = None;
         let link: Link = match (udp, serial) {

@@ -1,0 +1,97 @@
+"""The real-time CLIs' options in argparse, built from tlsmc-rt's one table per binary.
+
+``tlsmc bridge`` and ``tlsmc target`` take the options of ``tlsmc-rt`` and ``tlsmc-target``: their
+names, order, value placeholders, defaults and help texts are the tables the binaries parse with
+(:data:`tlsmc._tlsmc.LOOP_OPTIONS`, :data:`tlsmc._tlsmc.TARGET_OPTIONS`). Only how Python reads a
+value (argparse's ``type=``, from the placeholder) is decided here, and the defaults are strings
+argparse reads through the same ``type=``, so a default is written once, in the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from tlsmc import _tlsmc
+
+__all__ = ["PYTHON_ONLY", "READERS", "add_deprecated", "add_options", "int_arg", "option_default", "window_arg"]
+
+#: An option table: ``(name, value placeholder, default, help)`` per option, in ``--help``'s order.
+Table = Sequence[tuple[str, str, str, str]]
+
+
+def int_arg(text: str) -> int:
+    """An integer option (argparse ``type=``): one the loop's 64-bit integers can hold, so that
+    its own rule, with its range, is what refuses it (not an ``OverflowError`` traceback)."""
+    v = int(text)
+    if not -(2**63) <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"{text}: far outside the option's range (see --help)")
+    return v
+
+
+int_arg.__name__ = "int"  # argparse's message for a non-number stays "invalid int value: 'x'"
+
+
+def window_arg(text: str) -> tuple[float, float]:
+    """``START,END`` (s) for ``--window`` (argparse ``type=``): the rule tlsmc-rt's is."""
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        lo = hi = math.nan
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be START,END: two times in seconds, 0 ≤ START ≤ END")
+    return lo, hi
+
+
+window_arg.__name__ = "window"
+
+#: How a value is read, by its placeholder in the table (the table's convention, tlsmc-rt's
+#: ``cli::Opt``): ``N`` and ``US`` integers, ``S`` and ``MS`` numbers, ``START,END`` a window; any
+#: other placeholder is text.
+READERS: Mapping[str, Callable[[str], Any]] = {
+    "N": int_arg,
+    "US": int_arg,
+    "S": float,
+    "MS": float,
+    "START,END": window_arg,
+}
+
+#: argparse keywords Python adds to a table's option, by name (the binaries check these themselves).
+PYTHON_ONLY: Mapping[str, Mapping[str, Any]] = {"rt": {"choices": ("auto", "off")}}
+
+
+def option_default(table: Table, name: str) -> Any:
+    """The default of ``--name`` in ``table``, read as the CLI reads it; ``None`` if it has none.
+
+    Raises
+    ------
+    KeyError
+        If ``table`` has no ``--name``.
+    """
+    for n, value, default, _ in table:
+        if n == name:
+            return READERS.get(value, str)(default) if default else None
+    raise KeyError(f"--{name} is not in the option table")
+
+
+def add_options(parser: argparse.ArgumentParser, table: Table) -> None:
+    """Adds every option of ``table`` to ``parser``, in its order, with its placeholder, default and
+    help (argparse's own ``--help`` stands in for the table's)."""
+    for name, value, default, text in table:
+        if name == "help":
+            continue
+        kw: dict[str, Any] = {"help": text.replace("%", "%%") + (" (default: %(default)s)" if default else "")}
+        if value:
+            kw.update(metavar=value, type=READERS.get(value, str), default=default or None)
+        else:
+            kw.update(action="store_true")
+        kw.update(PYTHON_ONLY.get(name, {}))
+        parser.add_argument(f"--{name}", **kw)
+
+
+def add_deprecated(parser: argparse.ArgumentParser) -> None:
+    """Adds the old spellings the binaries still take (:data:`tlsmc._tlsmc.DEPRECATED_OPTIONS`)."""
+    for old, new in _tlsmc.DEPRECATED_OPTIONS:
+        parser.add_argument(f"--{old}", action="store_true", help=f"deprecated: same as {new}")
