@@ -106,6 +106,27 @@ def test_the_option_tables_are_the_binaries_help():
             assert rs[name][2] == text, name
 
 
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "bridge.md"
+
+
+@pytest.mark.parametrize(
+    ("table", "heading"), [(w.LOOP_OPTIONS, "option (loops)"), (w.TARGET_OPTIONS, "option (targets)")]
+)
+def test_the_docs_option_tables_list_every_option_with_its_default(table, heading):
+    # docs/bridge.md's tables are written for readers; each row's options and defaults are the table's.
+    text = DOCS.read_text(encoding="utf-8")
+    rows = text[text.index(f"| {heading} |") :].split("\n\n")[0].splitlines()[2:]
+    documented: dict[str, str] = {}
+    for row in rows:
+        options, defaults, _meaning = (c.strip() for c in re.split(r"(?<!\\)\|", row.strip().strip("|"), maxsplit=2))
+        for name in re.findall(r"`--([a-z-]+)", options):
+            documented[name] = defaults
+    assert [n for n, *_ in table if n != "help"] == list(documented)
+    for name, _value, default, _help in table:
+        if default:
+            assert f"`{default}`" in documented[name], (name, default, documented[name])
+
+
 def test_the_bridge_config_defaults_are_the_loops():
     # The dataclass the bridge and `--engine rust` run with is tlsmc-rt's LoopConfig::default.
     rs = parse_help(w.cli_help("loop"))

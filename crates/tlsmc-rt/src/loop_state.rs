@@ -85,11 +85,15 @@ impl LoopConfig {
             return Err(Error::config(
                 "phase_us",
                 self.phase_ns as f64 / 1e3,
-                format!("must be in 0..={MAX_PHASE_US} µs"),
+                format!("must be an integer in 0..={MAX_PHASE_US} µs"),
             ));
         }
         if self.spin_ns > self.period_ns {
-            return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, "must be in [0, 1000] µs"));
+            return Err(Error::config(
+                "spin_us",
+                self.spin_ns as f64 / 1e3,
+                "must be an integer in 0..=1000 µs",
+            ));
         }
         if !(1..=MAX_STALE_PERIODS).contains(&self.stale_periods) {
             return Err(Error::config(
