@@ -124,26 +124,40 @@ pub struct PyScenario {
     pub inner: DynScenario,
 }
 
-/// Builds a scenario of `N` joints from already validated parts.
-#[allow(clippy::too_many_arguments)]
-fn assemble<const N: usize, P: Plant<N>>(
+/// A scenario's parts that do not depend on the plant's type: [`assemble`] checks them against
+/// its joint count.
+struct Parts<'a, 'py> {
     name: String,
-    plant: P,
-    reference: &PySinusoid,
-    disturbance: Option<&PyPulseTrain>,
+    reference: &'a PySinusoid,
+    disturbance: Option<&'a PyPulseTrain>,
+    /// `(ts, substeps, duration)`.
     loop_: (f64, u32, f64),
-    tau_max: &Bound<'_, PyAny>,
-    theta0: &Bound<'_, PyAny>,
-    theta_dot0: Option<&Bound<'_, PyAny>>,
+    tau_max: &'a Bound<'py, PyAny>,
+    theta0: &'a Bound<'py, PyAny>,
+    theta_dot0: Option<&'a Bound<'py, PyAny>>,
     sensor: SensorModel,
-    controllers: &[Option<PyRef<'_, PyController>>],
-) -> PyResult<Scenario<N, P>>
+    controllers: &'a [Option<PyRef<'py, PyController>>],
+}
+
+/// Builds a scenario of `N` joints from `plant` and the already validated `parts`: the one call
+/// for every plant type.
+fn assemble<const N: usize, P: Plant<N>>(plant: P, parts: Parts<'_, '_>) -> PyResult<Scenario<N, P>>
 where
     DynSinusoid: Pick<Sinusoid<N>>,
     DynPulseTrain: Pick<PulseTrain<N>>,
     DynController: Pick<AnyController<N>>,
 {
-    let (ts, substeps, duration) = loop_;
+    let Parts {
+        name,
+        reference,
+        disturbance,
+        loop_: (ts, substeps, duration),
+        tau_max,
+        theta0,
+        theta_dot0,
+        sensor,
+        controllers,
+    } = parts;
     let reference = *reference
         .inner
         .pick()
@@ -262,52 +276,24 @@ impl PyScenario {
             slot("mltde", ControllerKind::Mltde, mltde)?,
             slot("pppd", ControllerKind::Pppd, pppd)?,
         ];
-        let d = disturbance.map(Bound::get);
-        let reference = reference.get();
-        let loop_ = (ts, substeps, duration);
+        let parts = Parts {
+            name,
+            reference: reference.get(),
+            disturbance: disturbance.map(Bound::get),
+            loop_: (ts, substeps, duration),
+            tau_max,
+            theta0,
+            theta_dot0,
+            sensor,
+            controllers: &controllers,
+        };
         let inner = if let Ok(p) = plant.cast::<PyTwoLink>() {
-            let p = p.get().inner;
-            DynScenario::TwoLink(assemble(
-                name,
-                p,
-                reference,
-                d,
-                loop_,
-                tau_max,
-                theta0,
-                theta_dot0,
-                sensor,
-                &controllers,
-            )?)
+            DynScenario::TwoLink(assemble(p.get().inner, parts)?)
         } else if let Ok(p) = plant.cast::<PyJointOne>() {
-            let p = p.get().inner;
-            DynScenario::JointOne(assemble(
-                name,
-                p,
-                reference,
-                d,
-                loop_,
-                tau_max,
-                theta0,
-                theta_dot0,
-                sensor,
-                &controllers,
-            )?)
+            DynScenario::JointOne(assemble(p.get().inner, parts)?)
         } else if let Ok(p) = plant.cast::<PyArm>() {
             let p = p.get();
-            let inner: DynArmScenario = dispatch!(DynArm, &p.inner, a => assemble(
-                name,
-                *a,
-                reference,
-                d,
-                loop_,
-                tau_max,
-                theta0,
-                theta_dot0,
-                sensor,
-                &controllers,
-            )?
-            .into());
+            let inner: DynArmScenario = dispatch!(DynArm, &p.inner, a => assemble(*a, parts)?.into());
             DynScenario::Arm(inner, p.clone())
         } else {
             return Err(errors::wrong_type("plant", "a TwoLink, a JointOne or an Arm", plant));
