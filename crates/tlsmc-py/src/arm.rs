@@ -12,9 +12,9 @@ use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
 use tlsmc_core::{Arm, ArmOptions, Payload};
 use tlsmc_urdf::UrdfError;
 
-use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Count, Pair, Real, MAX_JOINTS};
+use crate::convert::{array, build_joints, dispatch, input_vec, joints_enum, Pair, MAX_JOINTS};
 use crate::errors::{self, CoreResult};
-use crate::plants::integrate;
+use crate::plants::{integrate, plant_methods, PlantMethods};
 use crate::signals::PyPulseTrain;
 
 joints_enum!(
@@ -403,10 +403,19 @@ impl PyArm {
         )))
     }
 
-    /// `θ̈` of the plant: friction, the effort limits and the disturbance `tau_d` included
-    /// (payload as at `t = 0`).
-    #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
-    fn acceleration<'py>(
+    fn __repr__(&self) -> String {
+        format!("Arm({}, joints={})", self.source, self.joints())
+    }
+}
+
+plant_methods!(
+    PyArm,
+    "`θ̈` of the plant: friction, the effort limits and the disturbance `tau_d` included\n(payload as at `t = 0`).",
+    "`substeps` RK4 steps of length `h` from `t` with `tau` held, as a whole run does between\ntwo samples (the payload switches on when its time comes)."
+);
+
+impl PlantMethods for PyArm {
+    fn acceleration_of<'py>(
         &self,
         py: Python<'py>,
         theta: &Bound<'py, PyAny>,
@@ -423,36 +432,26 @@ impl PyArm {
         })
     }
 
-    /// `substeps` RK4 steps of length `h` from `t` with `tau` held, as a whole run does between
-    /// two samples (the payload switches on when its time comes).
-    #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None),
-        text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
-    #[allow(clippy::too_many_arguments)]
-    fn step<'py>(
+    fn step_of<'py>(
         &self,
         py: Python<'py>,
         theta: &Bound<'py, PyAny>,
         theta_dot: &Bound<'py, PyAny>,
         tau: &Bound<'py, PyAny>,
-        t: Real,
-        h: Real,
-        substeps: Count,
-        disturbance: Option<&Bound<'py, PyPulseTrain>>,
+        t: f64,
+        h: f64,
+        substeps: u32,
+        disturbance: Option<&PyPulseTrain>,
     ) -> PyResult<Pair<'py>> {
-        let d = disturbance.map(Bound::get);
         dispatch!(DynArm, &self.inner, a => {
-            let dist = match d {
+            let dist = match disturbance {
                 None => None,
                 Some(p) => Some(
                     crate::convert::Pick::pick(&p.inner)
                         .ok_or_else(|| crate::plants::disturbance_mismatch(p.inner.joints(), self.joints()))?,
                 ),
             };
-            integrate(py, a, theta, theta_dot, tau, t.0, h.0, substeps.0, dist)
+            integrate(py, a, theta, theta_dot, tau, t, h, substeps, dist)
         })
-    }
-
-    fn __repr__(&self) -> String {
-        format!("Arm({}, joints={})", self.source, self.joints())
     }
 }

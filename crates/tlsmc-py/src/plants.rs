@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 use tlsmc_core::disturbance::{Disturbance, PulseTrain};
 use tlsmc_core::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
 
-use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Count, Pair, Param, Pick, Real};
+use crate::convert::{array, input_vec, kwargs_list, unknown_keyword, Pair, Param, Pick};
 use crate::errors::{self, CoreResult};
 use crate::signals::PyPulseTrain;
 
@@ -89,6 +89,78 @@ pub(crate) fn disturbance_mismatch(got: usize, want: usize) -> PyErr {
     )
 }
 
+/// The per-state methods of every plant class (`TwoLink`, `JointOne`, `Arm`): each class writes
+/// the bodies, [`plant_methods!`] the Python signatures, once for all of them.
+pub(crate) trait PlantMethods {
+    /// Joint acceleration for the given state, applied torque and disturbance torque (`tau_d`,
+    /// zero if `None`).
+    fn acceleration_of<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        tau_d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>>;
+
+    /// `substeps` RK4 steps of length `h` from `t` with `tau` held: `(theta, theta_dot)` after them.
+    #[allow(clippy::too_many_arguments)]
+    fn step_of<'py>(
+        &self,
+        py: Python<'py>,
+        theta: &Bound<'py, PyAny>,
+        theta_dot: &Bound<'py, PyAny>,
+        tau: &Bound<'py, PyAny>,
+        t: f64,
+        h: f64,
+        substeps: u32,
+        disturbance: Option<&PyPulseTrain>,
+    ) -> PyResult<Pair<'py>>;
+}
+
+/// `acceleration` and `step` of a plant class (its [`PlantMethods`]) as Python methods, with the
+/// one signature every plant class has (a second `#[pymethods]` block: pyo3's
+/// `multiple-pymethods`).
+macro_rules! plant_methods {
+    ($rust:ident, $acceleration_doc:literal, $step_doc:literal) => {
+        #[pymethods]
+        impl $rust {
+            #[doc = $acceleration_doc]
+            #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
+            fn acceleration<'py>(
+                &self,
+                py: Python<'py>,
+                theta: &Bound<'py, PyAny>,
+                theta_dot: &Bound<'py, PyAny>,
+                tau: &Bound<'py, PyAny>,
+                tau_d: Option<&Bound<'py, PyAny>>,
+            ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+                $crate::plants::PlantMethods::acceleration_of(self, py, theta, theta_dot, tau, tau_d)
+            }
+
+            #[doc = $step_doc]
+            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = $crate::convert::Count(1), disturbance = None),
+                                text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
+            #[allow(clippy::too_many_arguments)]
+            fn step<'py>(
+                &self,
+                py: Python<'py>,
+                theta: &Bound<'py, PyAny>,
+                theta_dot: &Bound<'py, PyAny>,
+                tau: &Bound<'py, PyAny>,
+                t: $crate::convert::Real,
+                h: $crate::convert::Real,
+                substeps: $crate::convert::Count,
+                disturbance: Option<&Bound<'py, $crate::signals::PyPulseTrain>>,
+            ) -> PyResult<$crate::convert::Pair<'py>> {
+                let d = disturbance.map(Bound::get);
+                $crate::plants::PlantMethods::step_of(self, py, theta, theta_dot, tau, t.0, h.0, substeps.0, d)
+            }
+        }
+    };
+}
+pub(crate) use plant_methods;
+
 /// A plant of the paper as a Python class: keyword parameters (the core's defaults), `params`,
 /// `acceleration` and `step`. One definition for both, so they cannot drift apart.
 macro_rules! plant_class {
@@ -126,9 +198,21 @@ macro_rules! plant_class {
                 plain_dict!(py, p, [$($field),*])
             }
 
-            /// Joint acceleration for the given state, applied torque and disturbance torque.
-            #[pyo3(signature = (theta, theta_dot, tau, tau_d = None))]
-            fn acceleration<'py>(
+            fn __repr__(&self) -> String {
+                let p = self.inner.params();
+                let fields: &[String] = &[$(format!("{}={}", stringify!($field), p.$field)),*];
+                format!("{}({})", $pyname, fields.join(", "))
+            }
+        }
+
+        plant_methods!(
+            $rust,
+            "Joint acceleration for the given state, applied torque and disturbance torque.",
+            "`substeps` RK4 steps of length `h` from time `t` with `tau` held; returns\n`(theta, theta_dot)` after them."
+        );
+
+        impl PlantMethods for $rust {
+            fn acceleration_of<'py>(
                 &self,
                 py: Python<'py>,
                 theta: &Bound<'py, PyAny>,
@@ -145,33 +229,22 @@ macro_rules! plant_class {
                 Ok(array(py, &a))
             }
 
-            /// `substeps` RK4 steps of length `h` from time `t` with `tau` held; returns
-            /// `(theta, theta_dot)` after them.
-            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = Count(1), disturbance = None),
-        text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
-            #[allow(clippy::too_many_arguments)]
-            fn step<'py>(
+            fn step_of<'py>(
                 &self,
                 py: Python<'py>,
                 theta: &Bound<'py, PyAny>,
                 theta_dot: &Bound<'py, PyAny>,
                 tau: &Bound<'py, PyAny>,
-                t: Real,
-                h: Real,
-                substeps: Count,
-                disturbance: Option<&Bound<'py, PyPulseTrain>>,
+                t: f64,
+                h: f64,
+                substeps: u32,
+                disturbance: Option<&PyPulseTrain>,
             ) -> PyResult<Pair<'py>> {
-                let d = match disturbance.map(|d| &d.get().inner) {
+                let d = match disturbance.map(|d| &d.inner) {
                     None => None,
                     Some(d) => Some(Pick::<PulseTrain<$n>>::pick(d).ok_or_else(|| disturbance_mismatch(d.joints(), $n))?),
                 };
-                integrate(py, &self.inner, theta, theta_dot, tau, t.0, h.0, substeps.0, d)
-            }
-
-            fn __repr__(&self) -> String {
-                let p = self.inner.params();
-                let fields: &[String] = &[$(format!("{}={}", stringify!($field), p.$field)),*];
-                format!("{}({})", $pyname, fields.join(", "))
+                integrate(py, &self.inner, theta, theta_dot, tau, t, h, substeps, d)
             }
         }
     };
