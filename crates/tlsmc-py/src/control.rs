@@ -472,7 +472,7 @@ pub fn write_loop_mcap(py: Python<'_>, path: std::path::PathBuf, log: numpy::PyR
         PyErr::from(RtError(Error::config(
             "controller",
             format!("{controller:?}"),
-            "must be one of Proposed, RLTDE, MLTDE, PPPD",
+            ControllerKind::rule(),
         )))
     })?;
     let gains = tlsmc_core::scenario::experiment().controllers.build(kind).py()?.gain_names();

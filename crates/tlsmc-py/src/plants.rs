@@ -139,8 +139,8 @@ macro_rules! plant_methods {
             }
 
             #[doc = $step_doc]
-            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = $crate::convert::Count(1), disturbance = None),
-                                text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
+            #[pyo3(signature = (theta, theta_dot, tau, t, h, substeps = $crate::convert::Count(1), disturbance = None))]
+            #[pyo3(text_signature = "(self, /, theta, theta_dot, tau, t, h, substeps=1, disturbance=None)")]
             #[allow(clippy::too_many_arguments)]
             fn step<'py>(
                 &self,

@@ -14,12 +14,8 @@ use crate::errors;
 /// [low, high] (a per-joint parameter keeps its ratio between joints).
 #[pyfunction]
 pub fn search_space<'py>(py: Python<'py>, controller: &str) -> PyResult<Bound<'py, PyDict>> {
-    let kind = ControllerKind::parse(controller).ok_or_else(|| {
-        errors::parameter(
-            "controller",
-            format!("controller {controller:?}: must be one of Proposed, RLTDE, MLTDE, PPPD"),
-        )
-    })?;
+    let kind = ControllerKind::parse(controller)
+        .ok_or_else(|| errors::parameter("controller", format!("controller {controller:?}: {}", ControllerKind::rule())))?;
     let ranges: &[SearchRange] = match kind {
         ControllerKind::Proposed => PROPOSED_SEARCH_SPACE,
         ControllerKind::Rltde => RLTDE_SEARCH_SPACE,

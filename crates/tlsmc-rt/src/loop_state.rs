@@ -57,8 +57,12 @@ pub struct LoopConfig {
 impl Default for LoopConfig {
     /// Every option at [`crate::cli::LOOP_OPTIONS`]' default (the one definition of those).
     fn default() -> Self {
-        crate::cli::loop_config(&crate::cli::Args::defaults(crate::cli::LOOP_OPTIONS))
-            .expect("LOOP_OPTIONS' defaults follow their own rules (a test checks it)")
+        // Read from the table once (a fuzzer builds one per input).
+        static DEFAULT: std::sync::LazyLock<LoopConfig> = std::sync::LazyLock::new(|| {
+            crate::cli::loop_config(&crate::cli::Args::defaults(crate::cli::LOOP_OPTIONS))
+                .expect("LOOP_OPTIONS' defaults follow their own rules (a test checks it)")
+        });
+        *DEFAULT
     }
 }
 

@@ -46,8 +46,11 @@ impl Default for TargetConfig {
     /// The paper's joint-1 target with its options at [`crate::cli::TARGET_OPTIONS`]' defaults
     /// (the one definition of those).
     fn default() -> Self {
-        crate::cli::target_config(&crate::cli::Args::defaults(crate::cli::TARGET_OPTIONS))
-            .expect("TARGET_OPTIONS' defaults follow their own rules (a test checks it)")
+        static DEFAULT: std::sync::LazyLock<TargetConfig> = std::sync::LazyLock::new(|| {
+            crate::cli::target_config(&crate::cli::Args::defaults(crate::cli::TARGET_OPTIONS))
+                .expect("TARGET_OPTIONS' defaults follow their own rules (a test checks it)")
+        });
+        *DEFAULT
     }
 }
 
