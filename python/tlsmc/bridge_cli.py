@@ -34,8 +34,8 @@ def add_bridge(sub: Any) -> None:
         "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
         "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
         "target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps. "
-        "The same "
-        "options, names and defaults as tlsmc-rt (docs/bridge.md).",
+        "The same options, names, defaults and help as tlsmc-rt (docs/bridge.md). A serial link needs the extra "
+        "tlsmc[serial].",
     )
     add_options(p, _tlsmc.LOOP_OPTIONS)
     p.add_argument(

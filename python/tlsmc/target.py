@@ -82,7 +82,7 @@ def add_target(sub: Any) -> None:
         description="The virtual joint-1 target: 1 kHz RK4 plant, 5760 ppr encoder, a state frame every period, "
         "commands applied from the first substep after they arrive, a watchdog that ramps torque to zero. "
         "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout. "
-        "The same options, names and defaults as tlsmc-target.",
+        "The same options, names, defaults and help as tlsmc-target.",
     )
     add_options(p, _tlsmc.TARGET_OPTIONS)
     add_deprecated(p)
