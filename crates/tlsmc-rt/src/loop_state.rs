@@ -180,7 +180,6 @@ pub struct LoopState {
     watchdog_on: bool,
     /// The target has acknowledged one of this run's commands.
     commanded: bool,
-    sq_sum: f64,
     last_state_at: u64,
     deadline: u64,
     prev_wake: Option<u64>,
@@ -222,7 +221,6 @@ impl LoopState {
             tau: 0.0,
             watchdog_on: false,
             commanded: false,
-            sq_sum: 0.0,
             last_state_at: 0,
             deadline: 0,
             prev_wake: None,
@@ -367,8 +365,7 @@ impl LoopState {
         if t >= lo - slack && t <= hi + slack {
             self.rep.window_samples += 1;
             self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
-            self.sq_sum += e_deg * e_deg;
-            self.rep.rms_deg = (self.sq_sum / self.rep.window_samples as f64).sqrt();
+            self.rep.sq_sum_deg2 += e_deg * e_deg;
         }
         let tel = self.telemetry_row();
         let mut rtt = f64::NAN;
@@ -755,6 +752,36 @@ mod tests {
         let mut st = machine(1.0);
         let row = st.on_event(state(1, 0.01, Status::empty(), PERIOD)).unwrap();
         assert!(row[14].is_finite() && row[15].is_nan() && row[16].is_nan());
+    }
+
+    #[test]
+    fn the_tracking_statistics_are_the_window_rows_errors() {
+        let cfg = LoopConfig {
+            window: (0.001, 0.003),
+            ..LoopConfig::default()
+        };
+        let mut st = LoopState::new(&cfg, "test").unwrap();
+        let e = crate::log::LOG_COLUMNS.iter().position(|c| *c == "e_deg").unwrap();
+        let rows: Vec<Row> = (0..5)
+            .map(|k| {
+                st.on_event(state(k + 1, 0.01 * f64::from(k), Status::empty(), u64::from(k + 1) * PERIOD))
+                    .unwrap()
+            })
+            .collect();
+        let inside: Vec<f64> = rows
+            .iter()
+            .filter(|r| (0.001 - 1e-12..=0.003 + 1e-12).contains(&r[0]))
+            .map(|r| r[e])
+            .collect();
+        assert_eq!(inside.len(), 3);
+        let rms = (inside.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+        let rep = st.report();
+        assert_eq!(rep.window_samples, 3);
+        assert_eq!(rep.ma_deg, inside.iter().fold(0.0_f64, |m, x| m.max(x.abs())));
+        assert!((rep.rms_deg() - rms).abs() <= 1e-12 * rms, "{} {rms}", rep.rms_deg());
+        assert!(rms > 0.1);
+        let j = rep.to_json("test");
+        assert_eq!(j["tracking"]["rms_deg"].as_f64(), Some(rep.rms_deg()));
     }
 
     #[test]

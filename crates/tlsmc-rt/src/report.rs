@@ -117,7 +117,9 @@ pub struct LoopReport {
     pub gain_names: &'static [&'static str],
     pub window_samples: u64,
     pub ma_deg: f64,
-    pub rms_deg: f64,
+    /// Sum of the squared in-window errors (deg²); the RMS is derived from it when the report is
+    /// read ([`LoopReport::rms_deg`]), not at every sample.
+    pub sq_sum_deg2: f64,
     /// Torque of the last command the link took, if any.
     pub last_tau: Option<f64>,
     /// What the OS granted (SCHED_FIFO, locked memory), as [`crate::rtsys::RtStatus::to_json`].
@@ -125,6 +127,15 @@ pub struct LoopReport {
 }
 
 impl LoopReport {
+    /// RMS tracking error over the window's samples so far (deg; 0 before the window).
+    pub fn rms_deg(&self) -> f64 {
+        if self.window_samples == 0 {
+            0.0
+        } else {
+            (self.sq_sum_deg2 / self.window_samples as f64).sqrt()
+        }
+    }
+
     pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64, gain_names: &'static [&'static str]) -> Self {
         Self {
             controller: cfg.kind.name(),
@@ -162,7 +173,7 @@ impl LoopReport {
             gain_names,
             window_samples: 0,
             ma_deg: 0.0,
-            rms_deg: 0.0,
+            sq_sum_deg2: 0.0,
             last_tau: None,
             rt: serde_json::Value::Null,
         }
@@ -228,7 +239,7 @@ impl LoopReport {
                 "window_s": [self.window.0, self.window.1],
                 "samples": self.window_samples,
                 "ma_deg": tracked.then_some(self.ma_deg),
-                "rms_deg": tracked.then_some(self.rms_deg),
+                "rms_deg": tracked.then_some(self.rms_deg()),
                 "warning": window_warning(self.duration, self.window),
             },
             "last_tau": self.last_tau,
