@@ -141,6 +141,10 @@ def test_the_bridge_config_defaults_are_the_loops():
     ]:
         assert same_default(rs[name][0], str(value)), name
     assert same_default(rs["window"][0], ",".join(map(str, d.window)))
+    # The bindings' own defaults (LoopState's signature) are the same table's.
+    st = w.LoopState()
+    assert (st.spin_ns, st.steps_expected) == (1000 * d.spin_us, round(d.duration * 1000))
+    assert st.gain_names == w.LoopState(controller=d.controller).gain_names
 
 
 def free_port() -> int:
