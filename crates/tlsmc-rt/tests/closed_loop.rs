@@ -145,18 +145,19 @@ fn udp_faults_are_detected_and_counted() {
 
 /// RLTDE under the same loss, with its switching-gain bound: unbounded, k̂c2 runs away in some
 /// loss patterns (a lost command makes the TDE pair its acceleration with a torque the target
-/// did not apply; the larger k̂c2, the larger that error at the next loss). The bound of 100 is
-/// above the 79 the lossless experiment reaches, so lossless runs are unchanged
-/// (docs/bridge.md, "Lost frames and the TDE").
+/// did not apply; the larger k̂c2, the larger that error at the next loss). A bound of 100,
+/// above the 79 the lossless experiment reaches, still left 1 of 20 runs over the bound here
+/// (0.77°); 70 gave 20 of 20 within it, worst 0.40° (docs/bridge.md, "Lost frames and the TDE").
 #[test]
 fn udp_faults_are_detected_and_counted_rltde_with_its_gain_bound() {
-    udp_faults_keep_control(ControllerKind::Rltde, &["kc2_max=100"]);
+    udp_faults_keep_control(ControllerKind::Rltde, &["kc2_max=70"]);
 }
 
-/// The bound that test runs RLTDE with leaves the lossless 10 s experiment bit for bit as it is
-/// (k̂c2 peaks at 79 there), so only the lossy runs are changed by it.
+/// What the fault test's bound costs without loss: k̂c2 peaks between 70 and 100 in the lossless
+/// 10 s experiment, so a bound of 100 leaves it bit for bit as it is and the test's 70 changes it
+/// (MA 0.162° → 0.181°, RMS 0.062° → 0.060°; docs/bridge.md).
 #[test]
-fn the_rltde_gain_bound_of_the_fault_test_leaves_the_lossless_experiment_unchanged() {
+fn the_rltde_gain_bound_of_the_fault_test_changes_the_lossless_experiment_a_little() {
     let free = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
     let mut sc = tlsmc_core::scenario::experiment();
     sc.controllers
@@ -167,13 +168,26 @@ fn the_rltde_gain_bound_of_the_fault_test_leaves_the_lossless_experiment_unchang
     assert_eq!(sc.run(ControllerKind::Rltde).unwrap(), free);
     let peak = free.gains[0].iter().map(|g| g[0]).fold(0.0, f64::max);
     assert!(peak > 70.0 && peak < 100.0, "{peak}");
-    // A bound below that peak does change it (the bound is applied at all).
     sc.controllers
         .param_mut(ControllerKind::Rltde, "kc2_max")
         .unwrap()
         .set_text("70")
         .unwrap();
-    assert_ne!(sc.run(ControllerKind::Rltde).unwrap(), free);
+    let bounded = sc.run(ControllerKind::Rltde).unwrap();
+    assert_ne!(bounded, free);
+    let (m, m0) = (bounded.metrics((5.0, 8.0)).unwrap(), free.metrics((5.0, 8.0)).unwrap());
+    assert!(
+        (m.ma_deg[0] / m0.ma_deg[0] - 1.0).abs() < 0.2,
+        "MA {} vs {}",
+        m.ma_deg[0],
+        m0.ma_deg[0]
+    );
+    assert!(
+        (m.rms_deg[0] / m0.rms_deg[0] - 1.0).abs() < 0.2,
+        "RMS {} vs {}",
+        m.rms_deg[0],
+        m0.rms_deg[0]
+    );
 }
 
 /// The fault run of `kind` with the controller parameters `params` (`NAME=VALUE`): every fault
