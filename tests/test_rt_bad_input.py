@@ -108,8 +108,8 @@ BRIDGE = ["bridge", "--udp", f"{LO}:9", "--rt", "off"]
 @pytest.mark.parametrize(
     ("flag", "value", "rule"),
     [
-        ("--startup-timeout", "1e300", "startup_timeout 1e300: must be in (0, 3600] s"),
-        ("--duration", "1e12", "duration 1000000000000: must be in (0, 86400] s"),
+        ("--startup-timeout", "1e300", "startup_timeout 1e300: must be a number of seconds in (0, 3600]"),
+        ("--duration", "1e12", "duration 1000000000000: must be a number of seconds in (0, 86400]"),
         ("--stale-periods", "4294967296", "stale_periods 4294967296: must be an integer in 1..=100000"),
         ("--watchdog-us", "4294967296", "watchdog_us 4294967296: must be an integer in 1000..=1000000 µs"),
         ("--phase-us", "4294967296000", "phase_us 4294967296000: must be an integer in 0..=900 µs"),

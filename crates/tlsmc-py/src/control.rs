@@ -15,7 +15,7 @@ use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::log::{Row, LOG_WIDTH};
-use tlsmc_rt::loop_state::{Sent, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
+use tlsmc_rt::loop_state::{rules, Sent, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
 use tlsmc_wire::{decode, StreamDecoder};
@@ -24,10 +24,10 @@ use crate::errors::{CoreResult, RtError};
 
 /// A whole number of µs in `0..=max` given from Python, as ns (the rule the CLI's `--phase-us`
 /// and `--spin-us` follow).
-fn us_to_ns(option: &str, us: i64, max: u64) -> PyResult<u64> {
+fn us_to_ns(option: &str, us: i64, max: u64, rule: fn() -> String) -> PyResult<u64> {
     match u64::try_from(us) {
         Ok(v) if v <= max => Ok(v * 1000),
-        _ => Err(RtError(Error::config(option, us, format!("must be an integer in 0..={max} µs"))).into()),
+        _ => Err(RtError(Error::config(option, us, rule())).into()),
     }
 }
 
@@ -123,25 +123,16 @@ fn loop_config(
         ))
         .into());
     }
-    let startup_rule = format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s");
     if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
-        return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), startup_rule)).into());
+        return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), rules::startup_timeout())).into());
     }
     let mut cfg = LoopConfig {
         kind,
         duration,
-        phase_ns: us_to_ns("phase_us", phase_us, MAX_PHASE_US)?,
-        spin_ns: us_to_ns("spin_us", spin_us, 1000)?,
-        stale_periods: int_in(
-            "stale_periods",
-            stale_periods,
-            &format!("must be an integer in 1..={MAX_STALE_PERIODS}"),
-        )?,
-        watchdog_us: int_in(
-            "watchdog_us",
-            watchdog_us,
-            &format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end()),
-        )?,
+        phase_ns: us_to_ns("phase_us", phase_us, MAX_PHASE_US, rules::phase)?,
+        spin_ns: us_to_ns("spin_us", spin_us, MAX_SPIN_US, rules::spin)?,
+        stale_periods: int_in("stale_periods", stale_periods, &rules::stale_periods())?,
+        watchdog_us: int_in("watchdog_us", watchdog_us, &rules::watchdog())?,
         startup_timeout_ns: (startup_timeout * 1e9).round() as u64,
         window,
         ..LoopConfig::default()

@@ -10,7 +10,9 @@ use std::str::FromStr;
 use tlsmc_core::scenario::{experiment, ControllerKind, TS};
 
 use crate::error::{Error, Result};
-use crate::loop_state::{LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
+use crate::loop_state::{
+    rules, LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US,
+};
 use crate::rtsys::make_realtime;
 use crate::target::{
     duration_rule, ramp_rule, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
@@ -353,27 +355,22 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
     let name = args.value("controller").unwrap_or_default();
     let kind =
         ControllerKind::parse(name).ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
-    let duration = args.need::<f64>("duration", &format!("must be a number of seconds in (0, {MAX_DURATION_S}]"), |d| {
+    let duration = args.need::<f64>("duration", &rules::duration(), |d| {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
     })?;
     let window = args.value("window").unwrap_or_default();
     let window = parse_window(window).ok_or_else(|| Error::config("--window", window, WINDOW_RULE))?;
-    let us =
-        |name: &str, lo: u64, hi: u64| args.need::<u64>(name, &format!("must be an integer in {lo}..={hi} µs"), |v| (lo..=hi).contains(v));
-    let watchdog_rule = format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end());
-    let stale_rule = format!("must be an integer in 1..={MAX_STALE_PERIODS}");
-    let startup_rule = format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]");
-    let startup = args.need::<f64>("startup-timeout", &startup_rule, |s| {
+    let startup = args.need::<f64>("startup-timeout", &rules::startup_timeout(), |s| {
         s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
     })?;
     let mut cfg = LoopConfig {
         kind,
         duration,
         period_ns: (TS * 1e9).round() as u64,
-        phase_ns: us("phase-us", 0, MAX_PHASE_US)? * 1000,
-        spin_ns: us("spin-us", 0, 1000)? * 1000,
-        stale_periods: args.need::<u32>("stale-periods", &stale_rule, |v| (1..=MAX_STALE_PERIODS).contains(v))?,
-        watchdog_us: args.need::<u32>("watchdog-us", &watchdog_rule, |v| WATCHDOG_US.contains(v))?,
+        phase_ns: args.need::<u64>("phase-us", &rules::phase(), |v| *v <= MAX_PHASE_US)? * 1000,
+        spin_ns: args.need::<u64>("spin-us", &rules::spin(), |v| *v <= MAX_SPIN_US)? * 1000,
+        stale_periods: args.need::<u32>("stale-periods", &rules::stale_periods(), |v| (1..=MAX_STALE_PERIODS).contains(v))?,
+        watchdog_us: args.need::<u32>("watchdog-us", &rules::watchdog(), |v| WATCHDOG_US.contains(v))?,
         startup_timeout_ns: (startup * 1e9).round() as u64,
         window,
         controllers: experiment().controllers,

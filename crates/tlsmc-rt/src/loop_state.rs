@@ -32,6 +32,33 @@ pub const MAX_PHASE_US: u64 = 900;
 /// The watchdog timeout asked of the target (µs): at least one period (a shorter one trips
 /// between any two commands), at most a second.
 pub const WATCHDOG_US: std::ops::RangeInclusive<u32> = 1000..=1_000_000;
+/// Longest spin before a deadline (µs): a period.
+pub const MAX_SPIN_US: u64 = 1000;
+
+/// The loop options' rules in words, one text each for the binary's flags, the bindings'
+/// arguments and [`LoopConfig::check`].
+pub mod rules {
+    use super::{MAX_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
+
+    pub fn duration() -> String {
+        format!("must be a number of seconds in (0, {MAX_DURATION_S}]")
+    }
+    pub fn startup_timeout() -> String {
+        format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]")
+    }
+    pub fn phase() -> String {
+        format!("must be an integer in 0..={MAX_PHASE_US} µs")
+    }
+    pub fn spin() -> String {
+        format!("must be an integer in 0..={MAX_SPIN_US} µs")
+    }
+    pub fn stale_periods() -> String {
+        format!("must be an integer in 1..={MAX_STALE_PERIODS}")
+    }
+    pub fn watchdog() -> String {
+        format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end())
+    }
+}
 
 /// How the loop runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -121,45 +148,25 @@ impl LoopConfig {
             ));
         }
         if !(self.duration.is_finite() && self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
-            return Err(Error::config(
-                "duration",
-                Num(self.duration),
-                format!("must be in (0, {MAX_DURATION_S}] s"),
-            ));
+            return Err(Error::config("duration", Num(self.duration), rules::duration()));
         }
         if self.phase_ns > MAX_PHASE_US * 1000 {
-            return Err(Error::config(
-                "phase_us",
-                self.phase_ns as f64 / 1e3,
-                format!("must be an integer in 0..={MAX_PHASE_US} µs"),
-            ));
+            return Err(Error::config("phase_us", self.phase_ns as f64 / 1e3, rules::phase()));
         }
         if self.spin_ns > self.period_ns {
-            return Err(Error::config(
-                "spin_us",
-                self.spin_ns as f64 / 1e3,
-                "must be an integer in 0..=1000 µs",
-            ));
+            return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, rules::spin()));
         }
         if !(1..=MAX_STALE_PERIODS).contains(&self.stale_periods) {
-            return Err(Error::config(
-                "stale_periods",
-                self.stale_periods,
-                format!("must be an integer in 1..={MAX_STALE_PERIODS}"),
-            ));
+            return Err(Error::config("stale_periods", self.stale_periods, rules::stale_periods()));
         }
         if !WATCHDOG_US.contains(&self.watchdog_us) {
-            return Err(Error::config(
-                "watchdog_us",
-                self.watchdog_us,
-                format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end()),
-            ));
+            return Err(Error::config("watchdog_us", self.watchdog_us, rules::watchdog()));
         }
         if self.startup_timeout_ns == 0 || self.startup_timeout_ns as f64 > MAX_STARTUP_TIMEOUT_S * 1e9 {
             return Err(Error::config(
                 "startup_timeout",
                 Num(self.startup_timeout_ns as f64 * 1e-9),
-                format!("must be in (0, {MAX_STARTUP_TIMEOUT_S}] s"),
+                rules::startup_timeout(),
             ));
         }
         let ctrl = self

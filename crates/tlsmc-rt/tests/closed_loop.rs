@@ -158,6 +158,8 @@ fn udp_faults_are_detected_and_counted_rltde_with_its_gain_bound() {
 /// (MA 0.162° → 0.181°, RMS 0.062° → 0.060°; docs/bridge.md).
 #[test]
 fn the_rltde_gain_bound_of_the_fault_test_changes_the_lossless_experiment_a_little() {
+    // Three offline 10 s runs: not beside a real-time test on 2 cores.
+    let _g = serial_guard();
     let free = tlsmc_core::scenario::experiment().run(ControllerKind::Rltde).unwrap();
     let mut sc = tlsmc_core::scenario::experiment();
     sc.controllers
