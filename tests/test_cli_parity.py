@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -232,12 +233,13 @@ CHANNELS = {
 }
 
 
-def check_mcap_against_csv(mcap: Path, csv: Path, gains: list[str]) -> None:
+def check_mcap_against_csv(mcap: Path, csv: Path, gains: list[str], params: dict[str, Any]) -> None:
     log = read_csv(csv)
     by_topic, meta = read_mcap(mcap)
     assert set(by_topic) == set(CHANNELS)
     assert meta["tlsmc"]["gains"] == ",".join(gains)
     assert meta["tlsmc"]["columns"] == ",".join(LOG_COLUMNS)
+    assert json.loads(meta["tlsmc"]["controller_params"]) == params
     for topic, cols in CHANNELS.items():
         msgs = by_topic[topic]
         assert len(msgs) == len(log), topic
@@ -331,7 +333,7 @@ def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_
     assert tgt["spin"]["cmd_spin_us"] == 100
     assert rep["log"]["gains"] == ["Kc2"]
     assert len(read_csv(tmp_path / "s.csv")) == rep["steps"] == 3000
-    check_mcap_against_csv(tmp_path / "s.mcap", tmp_path / "s.csv", ["Kc2"])
+    check_mcap_against_csv(tmp_path / "s.mcap", tmp_path / "s.csv", ["Kc2"], rep["controller_params"])
 
 
 def test_bad_window_rt_and_mcap_input_is_refused_naming_it(tmp_path):

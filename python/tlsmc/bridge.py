@@ -141,8 +141,10 @@ class BridgeResult:
         """Writes every step to ``path`` as MCAP, the file ``tlsmc-rt --mcap`` writes (tlsmc-rt's
         writer, through the bindings): channels ``/state``, ``/reference``, ``/command``,
         ``/sliding``, ``/gains`` (named after the controller's gains) and ``/counters``, JSON
-        messages with JSON schemas, stamped with the sample time. PlotJuggler and Foxglove open it."""
-        _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"])
+        messages with JSON schemas, stamped with the sample time, and the controller's parameters
+        (the report's ``controller_params``) in its metadata. PlotJuggler and Foxglove open it."""
+        params = json.dumps(self.report["controller_params"])
+        _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"], params)
 
 
 def run_bridge(

@@ -466,11 +466,30 @@ pub fn run_loop<'py>(
 
 /// Writes a loop's log (`LoopState.log()` or `run_loop`'s, columns `LOG_COLUMNS`) as MCAP: the
 /// channels `tlsmc-rt --mcap` writes (tlsmc-rt's `log::MCAP_CHANNELS`, one per signal family,
-/// JSON schemas), `/gains` named after `controller`'s gains.
+/// JSON schemas), `/gains` named after `controller`'s gains; `params` (a JSON object, the
+/// report's `controller_params`) goes into the file's metadata.
 #[pyfunction]
+#[pyo3(signature = (path, log, controller, params = "{}"))]
 #[allow(clippy::needless_pass_by_value)] // PyO3 extracts arguments by value
-pub fn write_loop_mcap(py: Python<'_>, path: std::path::PathBuf, log: numpy::PyReadonlyArray2<'_, f64>, controller: &str) -> PyResult<()> {
+pub fn write_loop_mcap(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    log: numpy::PyReadonlyArray2<'_, f64>,
+    controller: &str,
+    params: &str,
+) -> PyResult<()> {
     use tlsmc_core::Controller;
+    let params: serde_json::Value = match serde_json::from_str(params) {
+        Ok(v @ serde_json::Value::Object(_)) => v,
+        _ => {
+            return Err(RtError(Error::config(
+                "params",
+                format!("{params:?}"),
+                "must be a JSON object (the report's controller_params)",
+            ))
+            .into())
+        }
+    };
     let a = log.as_array();
     if a.ncols() != LOG_WIDTH {
         return Err(RtError(Error::config(
@@ -489,7 +508,7 @@ pub fn write_loop_mcap(py: Python<'_>, path: std::path::PathBuf, log: numpy::PyR
     })?;
     let gains = tlsmc_core::scenario::experiment().controllers.build(kind).py()?.gain_names();
     let rows: Vec<Row> = a.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
-    py.detach(|| tlsmc_rt::log::write_mcap(&path, &rows, kind.name(), gains))?;
+    py.detach(|| tlsmc_rt::log::write_mcap(&path, &rows, kind.name(), gains, &params))?;
     Ok(())
 }
 

@@ -88,8 +88,9 @@ pub struct McapLog {
 }
 
 impl McapLog {
-    /// Creates `path` for a run of `controller` whose adapted gains are `gains` (in order).
-    pub fn create(path: &Path, controller: &str, gains: &[&str]) -> io::Result<Self> {
+    /// Creates `path` for a run of `controller` whose adapted gains are `gains` (in order) and
+    /// whose parameters are `params` (the report's `controller_params`).
+    pub fn create(path: &Path, controller: &str, gains: &[&str], params: &serde_json::Value) -> io::Result<Self> {
         let file = File::create(path).map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))?;
         let opts = mcap::WriteOptions::new()
             .compression(None)
@@ -124,6 +125,7 @@ impl McapLog {
         let units: BTreeMap<&str, &str> = LOG_COLUMNS.iter().copied().zip(LOG_UNITS).collect();
         let mut meta = BTreeMap::new();
         meta.insert("controller".to_string(), controller.to_string());
+        meta.insert("controller_params".to_string(), params.to_string());
         meta.insert("gains".to_string(), gains.join(","));
         meta.insert("columns".to_string(), LOG_COLUMNS.join(","));
         meta.insert("units".to_string(), serde_json::json!(units).to_string());
@@ -174,8 +176,14 @@ impl McapLog {
 }
 
 /// Writes `rows` to `path` as MCAP (what [`spawn_logger`] writes during a run).
-pub fn write_mcap<'a>(path: &Path, rows: impl IntoIterator<Item = &'a Row>, controller: &str, gains: &[&str]) -> io::Result<()> {
-    let mut m = McapLog::create(path, controller, gains)?;
+pub fn write_mcap<'a>(
+    path: &Path,
+    rows: impl IntoIterator<Item = &'a Row>,
+    controller: &str,
+    gains: &[&str],
+    params: &serde_json::Value,
+) -> io::Result<()> {
+    let mut m = McapLog::create(path, controller, gains, params)?;
     for row in rows {
         m.write(row)?;
     }
@@ -292,7 +300,8 @@ mod tests {
             r[16] = f64::NAN; // RLTDE-like: unused gain channels stay empty
             rows.push(r);
         }
-        write_mcap(&path, &rows, "Proposed", &["K0", "K1"]).unwrap();
+        let params = serde_json::json!({"m_bar": 0.02, "k0_var_max": null});
+        write_mcap(&path, &rows, "Proposed", &["K0", "K1"], &params).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
         let mut got: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();

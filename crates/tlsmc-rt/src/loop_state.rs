@@ -84,6 +84,23 @@ pub struct LoopConfig {
     pub controllers: ControllerSet<1>,
 }
 
+impl LoopConfig {
+    /// The parameters of the controller that runs, by name (`null`: a bound that is off), as the
+    /// report's `controller_params` and the MCAP log's metadata carry them.
+    pub fn params_json(&self) -> serde_json::Value {
+        let params = self
+            .kind
+            .param_names()
+            .iter()
+            .map(|&name| {
+                let v = self.controllers.param(self.kind, name).and_then(|p| p.joint(0));
+                (name.to_owned(), serde_json::json!(v))
+            })
+            .collect();
+        serde_json::Value::Object(params)
+    }
+}
+
 impl Default for LoopConfig {
     /// Every option at [`crate::cli::LOOP_OPTIONS`]' default (the one definition of those).
     fn default() -> Self {

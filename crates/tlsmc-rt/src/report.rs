@@ -139,18 +139,9 @@ impl LoopReport {
     }
 
     pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64, gain_names: &'static [&'static str]) -> Self {
-        let params = cfg
-            .kind
-            .param_names()
-            .iter()
-            .map(|&name| {
-                let v = cfg.controllers.param(cfg.kind, name).and_then(|p| p.joint(0));
-                (name.to_owned(), serde_json::json!(v))
-            })
-            .collect();
         Self {
             controller: cfg.kind.name(),
-            controller_params: serde_json::Value::Object(params),
+            controller_params: cfg.params_json(),
             run_id: 0,
             link,
             exit_reason: ExitReason::Duration,

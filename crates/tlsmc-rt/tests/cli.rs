@@ -101,6 +101,16 @@ fn a_clean_run_counts_no_real_trip_warns_of_its_window_and_logs_mcap() {
         .collect();
     assert_eq!(gains, ["K0", "K1", "K2"]);
     let bytes = std::fs::read(&mcap).unwrap();
+    // The metadata carry the parameters the report lists.
+    let meta = mcap::read::LinearReader::new(&bytes)
+        .unwrap()
+        .find_map(|r| match r.unwrap() {
+            mcap::records::Record::Metadata(m) => Some(m),
+            _ => None,
+        })
+        .unwrap();
+    let params: serde_json::Value = serde_json::from_str(&meta.metadata["controller_params"]).unwrap();
+    assert_eq!(params, rep["controller_params"]);
     let mut by_topic: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();

@@ -52,7 +52,7 @@ fn run() -> Result<ExitCode, Error> {
     let mcap = match &mcap_path {
         Some(p) => {
             let gains = cfg.controllers.build(cfg.kind)?.gain_names();
-            Some(McapLog::create(p, cfg.kind.name(), gains).map_err(|e| Error::io("MCAP log", e))?)
+            Some(McapLog::create(p, cfg.kind.name(), gains, &cfg.params_json()).map_err(|e| Error::io("MCAP log", e))?)
         }
         None => None,
     };
