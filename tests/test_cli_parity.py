@@ -357,3 +357,42 @@ def test_bad_window_rt_and_mcap_input_is_refused_naming_it(tmp_path):
         w.write_loop_mcap(tmp_path / "a.mcap", np.zeros((2, len(LOG_COLUMNS))), "PID")
     with pytest.raises(w.ParameterError, match="which"):
         w.cli_help("bridge")
+
+
+@pytest.mark.parametrize(
+    ("cmd", "args", "expect"),
+    [
+        # Each as tlsmc-rt and tlsmc-target say it (their tests in crates/tlsmc-rt/src/cli.rs): the flag
+        # the user typed, not the keyword the bindings take.
+        (
+            "bridge",
+            ["--controller", "rltde", "--param", "kc2_max=-1"],
+            "--param kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0",
+        ),
+        (
+            "bridge",
+            ["--controller", "pppd", "--param", "kp=1,2"],
+            "--param kp=1,2: `kp` must be a number (the controller has one joint)",
+        ),
+        ("bridge", ["--phase-us", "2000"], "--phase-us 2000: must be an integer in 0..=900 µs"),
+        ("bridge", ["--watchdog-us", "5"], "--watchdog-us 5: must be an integer in 1000..=1000000 µs"),
+        ("bridge", ["--startup-timeout", "-1"], "--startup-timeout -1: must be a number of seconds in (0, 3600]"),
+        ("target", ["--ramp-ms", "-1"], "--ramp-ms -1: must be a number of milliseconds in [0, 100]"),
+        ("target", ["--cmd-spin-us", "99999"], "--cmd-spin-us 99999: must be an integer in 0..=500 µs"),
+    ],
+)
+def test_a_bad_value_is_named_by_its_flag_as_the_binaries_name_it(cmd, args, expect):
+    link = ["--udp", f"{LO}:9"] if cmd == "bridge" else ["--udp", f"{LO}:0", "--peer", f"{LO}:9"]
+    r = subprocess.run([*TLSMC, cmd, *link, *args, "--duration", "1"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == f"tlsmc {cmd}: error: {expect}", r.stderr
+
+
+def test_a_bad_baud_rate_is_named_by_its_flag(tmp_path):
+    r = subprocess.run(
+        [*TLSMC, "target", "--serial", str(tmp_path / "tty"), "--baud", "7"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2, r.stderr
+    assert "tlsmc target: error: --baud 7: must be a standard rate such as 115200 or 921600" in r.stderr, r.stderr
+    with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate"):
+        w.Target(serial=str(tmp_path / "tty"), baud_rate=7)

@@ -13,7 +13,7 @@ from typing import Any
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
-from tlsmc.cli_options import add_deprecated, add_options
+from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.target import check_output_file, print_stdout, rt_mode, say_rt
 
@@ -101,7 +101,10 @@ def main_bridge(args: Any) -> int:
     files = _outputs(args)
     # Every field is an option of the table (`phase_us` is `--phase-us`, `params` the repeated `--param`).
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}
-    config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
+    try:
+        config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
+    except ParameterError as e:
+        raise named_by_flag(_tlsmc.LOOP_OPTIONS, e) from None
     warning = config.loop_state().window_warning
     if warning is not None:
         print(f"tlsmc bridge: warning: {warning}", file=sys.stderr)

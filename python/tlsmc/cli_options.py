@@ -16,7 +16,16 @@ from typing import Any
 
 from tlsmc import _tlsmc
 
-__all__ = ["PYTHON_ONLY", "READERS", "add_deprecated", "add_options", "int_arg", "option_default", "window_arg"]
+__all__ = [
+    "PYTHON_ONLY",
+    "READERS",
+    "add_deprecated",
+    "add_options",
+    "int_arg",
+    "named_by_flag",
+    "option_default",
+    "window_arg",
+]
 
 #: An option table: ``(name, value placeholder, default, help)`` per option, in ``--help``'s order.
 Table = Sequence[tuple[str, str, str, str]]
@@ -98,3 +107,17 @@ def add_deprecated(parser: argparse.ArgumentParser) -> None:
     """Adds the old spellings the binaries still take (:data:`tlsmc._tlsmc.DEPRECATED_OPTIONS`)."""
     for old, new in _tlsmc.DEPRECATED_OPTIONS:
         parser.add_argument(f"--{old}", action="store_true", help=f"deprecated: same as {new}")
+
+
+def named_by_flag(
+    table: Table, error: _tlsmc.ParameterError, keywords: Mapping[str, str] | None = None
+) -> _tlsmc.ParameterError:
+    """``error`` as the CLI says it: the keyword it starts with (``phase_us``, ``params``) becomes
+    the option's flag (``--phase-us``, ``--param``), as the binaries name it. ``keywords`` maps a
+    keyword that is not the option's own name with ``_`` (``baud_rate``) to that name (``baud``)."""
+    flags = {PYTHON_ONLY.get(name, {}).get("dest", name.replace("-", "_")): name for name, *_ in table}
+    flags.update(keywords or {})
+    keyword, sep, rest = str(error).partition(" ")
+    if not sep or keyword not in flags:
+        return error
+    return type(error)(f"--{flags[keyword]} {rest}")

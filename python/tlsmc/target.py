@@ -18,7 +18,7 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
-from tlsmc.cli_options import add_deprecated, add_options
+from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 
 __all__ = [
     "add_target",
@@ -133,6 +133,8 @@ def main_target(args: argparse.Namespace) -> int:
             realtime=mode == "auto",
             priority=args.priority,
         )
+    except ParameterError as e:
+        raise named_by_flag(_tlsmc.TARGET_OPTIONS, e, {"baud_rate": "baud"}) from None
     except OverflowError as e:
         print(f"tlsmc target: error: a value is out of range: {e}", file=sys.stderr)
         return 2

@@ -422,7 +422,7 @@ pub fn run_loop<'py>(
             Box::new(Udp::bind(local, peer).map_err(|e| RtError(Error::io(format!("cannot bind UDP {local}"), e)))?)
         }
         (None, Some(path)) => {
-            let b = baud(baud_rate).ok_or_else(|| RtError(Error::config("baud_rate", baud_rate, "not a supported rate")))?;
+            let b = baud(baud_rate).ok_or_else(|| RtError(Error::config("baud_rate", baud_rate, rules::baud())))?;
             Box::new(Serial::open(std::path::Path::new(path), b).map_err(|e| RtError(Error::io("serial link", e)))?)
         }
         _ => return Err(RtError(Error::usage("udp", "give one of `udp` (with `bind`) or `serial`")).into()),

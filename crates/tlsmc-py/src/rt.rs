@@ -10,6 +10,7 @@ use std::time::Duration;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
+use tlsmc_rt::loop_state::rules;
 use tlsmc_rt::target::{run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
@@ -111,7 +112,7 @@ impl PyTarget {
         realtime: bool,
         priority: i32,
     ) -> PyResult<Self> {
-        use tlsmc_rt::target::{ramp_rule, watchdog_periods_rule, MAX_RAMP_MS};
+        use tlsmc_rt::target::{cmd_spin_rule, ramp_rule, spin_rule, watchdog_periods_rule, MAX_RAMP_MS};
         // Every refusal is a tlsmc_rt::Error, turned into Python's exception by the one mapping.
         let bad = |name: &str, v: &dyn std::fmt::Display, rule: &str| PyErr::from(RtError(Error::config(name, v, rule)));
         // Checked here before any conversion (a huge value must not wrap or saturate into a valid
@@ -121,8 +122,8 @@ impl PyTarget {
         }
         let watchdog_periods =
             u32::try_from(watchdog_periods).map_err(|_| bad("watchdog_periods", &watchdog_periods, &watchdog_periods_rule()))?;
-        let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, "must be an integer in 0..=1000 µs"))?;
-        let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, "must be an integer in 0..=500 µs"))?;
+        let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, &spin_rule()))?;
+        let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, &cmd_spin_rule()))?;
         check_priority(priority)?;
         let cfg = TargetConfig::joint1(
             duration,
@@ -162,12 +163,9 @@ impl PyTarget {
                 Box::new(s)
             }
             (None, Some(path)) => {
-                let b = baud(baud_rate).ok_or_else(|| {
-                    errors::parameter(
-                        "baud_rate",
-                        format!("parameter `baud_rate` = {baud_rate}: not a supported rate (e.g. 115200, 921600, 2000000)"),
-                    )
-                })?;
+                let b = baud(baud_rate)
+                    .ok_or_else(|| Error::config("baud_rate", baud_rate, rules::baud()))
+                    .py()?;
                 Box::new(Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e)).py()?)
             }
         };

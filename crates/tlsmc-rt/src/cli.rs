@@ -15,7 +15,8 @@ use crate::loop_state::{
 };
 use crate::rtsys::make_realtime;
 use crate::target::{
-    duration_rule, ramp_rule, watchdog_periods_rule, TargetConfig, MAX_RAMP_MS, MAX_TARGET_DURATION_S, MAX_WATCHDOG_PERIODS,
+    cmd_spin_rule, duration_rule, ramp_rule, spin_rule, watchdog_periods_rule, TargetConfig, MAX_CMD_SPIN_US, MAX_RAMP_MS,
+    MAX_TARGET_DURATION_S, MAX_TARGET_SPIN_US, MAX_WATCHDOG_PERIODS,
 };
 use crate::transport::{baud, Serial, Transport, Udp};
 
@@ -393,8 +394,8 @@ pub fn target_config(args: &Args) -> Result<TargetConfig> {
             (1..=MAX_WATCHDOG_PERIODS).contains(n)
         })?,
         (ramp_ms * 1e6).round() as u64,
-        args.need::<u64>("spin-us", "must be an integer in 0..=1000 µs", |v| *v <= 1000)? * 1000,
-        args.need::<u64>("cmd-spin-us", "must be an integer in 0..=500 µs", |v| *v <= 500)? * 1000,
+        args.need::<u64>("spin-us", &spin_rule(), |v| *v <= MAX_TARGET_SPIN_US)? * 1000,
+        args.need::<u64>("cmd-spin-us", &cmd_spin_rule(), |v| *v <= MAX_CMD_SPIN_US)? * 1000,
     );
     cfg.check(|n| format!("--{}", n.replace('_', "-")))?;
     Ok(cfg)
@@ -511,8 +512,8 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
             Ok(Box::new(s))
         }
         (None, Some(path)) => {
-            let rate = args.need::<u32>("baud", "must be a standard rate such as 115200 or 921600", |r| baud(*r).is_some())?;
-            let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, "not a supported rate"))?;
+            let rate = args.need::<u32>("baud", &rules::baud(), |r| baud(*r).is_some())?;
+            let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, rules::baud()))?;
             let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
             Ok(Box::new(s))
         }
@@ -699,7 +700,11 @@ mod tests {
             (&["--controller", "pppd", "--param", "kp"][..], "--param kp: must be NAME=VALUE"),
             (
                 &["--controller", "pppd", "--param", "kp=lots"][..],
-                "--param kp=lots: `kp` must be a number (every joint), or one per joint separated by commas",
+                "--param kp=lots: `kp` must be a number (the controller has one joint)",
+            ),
+            (
+                &["--controller", "pppd", "--param", "kp=1,2"][..],
+                "--param kp=1,2: `kp` must be a number (the controller has one joint)",
             ),
             (
                 &["--controller", "mltde", "--param", "ts=0.002"][..],

@@ -58,6 +58,10 @@ pub mod rules {
     pub fn watchdog() -> String {
         format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end())
     }
+    /// A serial link's rate (`crate::transport::baud` knows them).
+    pub fn baud() -> String {
+        "must be a standard rate such as 115200 or 921600".into()
+    }
 }
 
 /// How the loop runs.

@@ -88,6 +88,10 @@ pub const MAX_RAMP_MS: f64 = 100.0;
 pub const IDLE_NS: u64 = 1_000_000_000;
 /// Longest `duration` (s), one week (without one the target runs until stopped).
 pub const MAX_TARGET_DURATION_S: f64 = 604_800.0;
+/// Longest spin before each tick (µs): the whole 1 ms period.
+pub const MAX_TARGET_SPIN_US: u64 = 1000;
+/// Longest spin around a command's expected arrival (µs): half a period either side.
+pub const MAX_CMD_SPIN_US: u64 = 500;
 
 impl TargetConfig {
     /// Checks every value a user can set against its rule and documented maximum; `name` spells
@@ -110,19 +114,11 @@ impl TargetConfig {
         if ramp_ms > MAX_RAMP_MS {
             return Err(Error::config(name("ramp_ms"), tlsmc_core::error::Num(ramp_ms), ramp_rule()));
         }
-        if self.spin_ns > 1_000_000 {
-            return Err(Error::config(
-                name("spin_us"),
-                self.spin_ns / 1000,
-                "must be an integer in 0..=1000 µs",
-            ));
+        if self.spin_ns > MAX_TARGET_SPIN_US * 1000 {
+            return Err(Error::config(name("spin_us"), self.spin_ns / 1000, spin_rule()));
         }
-        if self.cmd_spin_ns > 500_000 {
-            return Err(Error::config(
-                name("cmd_spin_us"),
-                self.cmd_spin_ns / 1000,
-                "must be an integer in 0..=500 µs",
-            ));
+        if self.cmd_spin_ns > MAX_CMD_SPIN_US * 1000 {
+            return Err(Error::config(name("cmd_spin_us"), self.cmd_spin_ns / 1000, cmd_spin_rule()));
         }
         Ok(())
     }
@@ -141,6 +137,16 @@ pub fn watchdog_periods_rule() -> String {
 /// The rule of the target's `ramp_ms`.
 pub fn ramp_rule() -> String {
     format!("must be a number of milliseconds in [0, {MAX_RAMP_MS}]")
+}
+
+/// The rule of the target's `spin_us`.
+pub fn spin_rule() -> String {
+    format!("must be an integer in 0..={MAX_TARGET_SPIN_US} µs")
+}
+
+/// The rule of the target's `cmd_spin_us`.
+pub fn cmd_spin_rule() -> String {
+    format!("must be an integer in 0..={MAX_CMD_SPIN_US} µs")
 }
 
 /// Why the target stopped.

@@ -9,7 +9,7 @@ mod rltde;
 
 pub use mltde::{Mltde, MltdeParams, MLTDE_SEARCH_SPACE};
 pub(crate) use named::named_params;
-pub use named::{NamedParams, ParamMut, ParamRef};
+pub use named::{NamedParams, ParamMut, ParamRef, TextRule};
 pub use pppd::{Pppd, PppdParams, PPPD_SEARCH_SPACE};
 pub use proposed::{Proposed, ProposedParams, PROPOSED_SEARCH_SPACE};
 pub use rltde::{Rltde, RltdeParams, RLTDE_SEARCH_SPACE};

@@ -67,19 +67,44 @@ impl<'a, const N: usize> From<&'a Option<SVector<f64, N>>> for ParamRef<'a, N> {
     }
 }
 
-/// The rule of a parameter's value as text ([`ParamMut::set_text`]).
-pub const RULE_REAL_TEXT: &str = "must be a number";
-pub const RULE_COUNT_TEXT: &str = "must be an integer in 0..=4294967295";
-pub const RULE_PER_JOINT_TEXT: &str = "must be a number (every joint), or one per joint separated by commas";
-pub const RULE_OPTIONAL_TEXT: &str = "must be a number (every joint), one per joint separated by commas, or `none`";
+/// The rule a parameter's value as text broke ([`ParamMut::set_text`]); its `Display` is the
+/// rule in words, with the joint count where the value is per joint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TextRule {
+    Real,
+    Count,
+    PerJoint { joints: usize },
+    Optional { joints: usize },
+}
+
+impl core::fmt::Display for TextRule {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let per_joint = |f: &mut core::fmt::Formatter<'_>, joints: usize| match joints {
+            1 => write!(f, "must be a number (the controller has one joint)"),
+            n => write!(
+                f,
+                "must be a number (every joint) or {n} numbers separated by commas (one per joint)"
+            ),
+        };
+        match *self {
+            Self::Real => write!(f, "must be a number"),
+            Self::Count => write!(f, "must be an integer in 0..=4294967295"),
+            Self::PerJoint { joints } => per_joint(f, joints),
+            Self::Optional { joints } => {
+                per_joint(f, joints)?;
+                write!(f, ", or `none`")
+            }
+        }
+    }
+}
 
 impl<const N: usize> ParamMut<'_, N> {
     /// Sets the parameter from text (a command-line value): a number, one per joint separated
     /// by commas, or `none` for an optional bound. On `Err` (the rule the text broke) nothing
     /// is changed. Whether the value itself is allowed is the controller's rule, checked when
     /// it is built.
-    pub fn set_text(self, text: &str) -> Result<(), &'static str> {
-        let per_joint = |rule| -> Result<SVector<f64, N>, &'static str> {
+    pub fn set_text(self, text: &str) -> Result<(), TextRule> {
+        let per_joint = |rule| -> Result<SVector<f64, N>, TextRule> {
             let parts: Vec<&str> = text.split(',').map(str::trim).collect();
             let nums: Vec<f64> = parts.iter().map(|p| p.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| rule)?;
             match nums.len() {
@@ -89,11 +114,11 @@ impl<const N: usize> ParamMut<'_, N> {
             }
         };
         match self {
-            Self::Real(v) => *v = text.trim().parse().map_err(|_| RULE_REAL_TEXT)?,
-            Self::Count(v) => *v = text.trim().parse().map_err(|_| RULE_COUNT_TEXT)?,
-            Self::PerJoint(v) => *v = per_joint(RULE_PER_JOINT_TEXT)?,
+            Self::Real(v) => *v = text.trim().parse().map_err(|_| TextRule::Real)?,
+            Self::Count(v) => *v = text.trim().parse().map_err(|_| TextRule::Count)?,
+            Self::PerJoint(v) => *v = per_joint(TextRule::PerJoint { joints: N })?,
             Self::Optional(v) if text.trim().eq_ignore_ascii_case("none") => *v = None,
-            Self::Optional(v) => *v = Some(per_joint(RULE_OPTIONAL_TEXT)?),
+            Self::Optional(v) => *v = Some(per_joint(TextRule::Optional { joints: N })?),
         }
         Ok(())
     }
@@ -178,15 +203,24 @@ mod tests {
         let mut p = RltdeParams::<2>::default();
         p.param_mut("kc0").unwrap().set_text("1, 2").unwrap();
         assert_eq!(p.kc0, SVector::<f64, 2>::new(1.0, 2.0));
-        assert_eq!(p.param_mut("kc0").unwrap().set_text("1,2,3"), Err(RULE_PER_JOINT_TEXT));
-        assert_eq!(p.param_mut("chi").unwrap().set_text("x"), Err(RULE_REAL_TEXT));
+        assert_eq!(p.param_mut("kc0").unwrap().set_text("1,2,3"), Err(TextRule::PerJoint { joints: 2 }));
+        assert_eq!(p.param_mut("chi").unwrap().set_text("x"), Err(TextRule::Real));
         p.param_mut("kc2_max").unwrap().set_text("100").unwrap();
         assert_eq!(p.kc2_max, Some(SVector::<f64, 2>::repeat(100.0)));
         p.param_mut("kc2_max").unwrap().set_text("None").unwrap();
         assert_eq!(p.kc2_max, None);
-        assert_eq!(p.param_mut("kc2_max").unwrap().set_text(""), Err(RULE_OPTIONAL_TEXT));
+        assert_eq!(p.param_mut("kc2_max").unwrap().set_text(""), Err(TextRule::Optional { joints: 2 }));
         let mut q = ProposedParams::<1>::default();
-        assert_eq!(q.param_mut("p1").unwrap().set_text("-1"), Err(RULE_COUNT_TEXT));
+        assert_eq!(q.param_mut("p1").unwrap().set_text("-1"), Err(TextRule::Count));
         assert_eq!(q, ProposedParams::<1>::default(), "a refused text changes nothing");
+        // The rule names the joint count where it matters.
+        assert_eq!(
+            TextRule::PerJoint { joints: 2 }.to_string(),
+            "must be a number (every joint) or 2 numbers separated by commas (one per joint)"
+        );
+        assert_eq!(
+            TextRule::Optional { joints: 1 }.to_string(),
+            "must be a number (the controller has one joint), or `none`"
+        );
     }
 }
