@@ -128,6 +128,20 @@ def test_the_docs_option_tables_list_every_option_with_its_default(table, headin
             assert f"`{default}`" in documented[name], (name, default, documented[name])
 
 
+@pytest.mark.parametrize(("table", "cmd"), [(w.LOOP_OPTIONS, "tlsmc bridge"), (w.TARGET_OPTIONS, "tlsmc target")])
+def test_the_docs_synopses_spell_the_tables_defaults(table, cmd):
+    # A synopsis writes an option's default as its example value (`[--spin-us 400]`); a placeholder
+    # (`S`, `PATH`, `auto|off`) is not a value. Every spelled value must be the table's default.
+    text = DOCS.read_text(encoding="utf-8")
+    block = text[text.index(f"```\n{cmd} ") :].split("```")[1]
+    defaults = {name: default for name, _value, default, _ in table}
+    spelled = re.findall(r"\[--([a-z-]+) ([^]\s]+)\]", block)
+    values = [(n, v) for n, v in spelled if not re.search(r"[A-Z|]", v)]
+    assert len(values) >= 5, spelled
+    for name, value in values:
+        assert same_default(value, defaults[name]), (name, value, defaults[name])
+
+
 def test_the_bridge_config_defaults_are_the_loops():
     # The dataclass the bridge and `--engine rust` run with is tlsmc-rt's LoopConfig::default.
     rs = parse_help(w.cli_help("loop"))
@@ -192,6 +206,16 @@ def test_old_spellings_still_work_and_say_they_are_deprecated():
     assert "--target udp://HOST:PORT is deprecated: use --udp HOST:PORT" in r.stderr
     assert "--no-rt is deprecated: use --rt off" in r.stderr
     assert "no valid state from the target" in r.stderr
+    # Both spellings at once: refused, as tlsmc-rt refuses them (crates/tlsmc-rt/src/cli.rs).
+    for cmd, link in (("bridge", ["--udp", f"{LO}:9"]), ("target", ["--udp", f"{LO}:0", "--peer", f"{LO}:9"])):
+        r = subprocess.run(
+            [*TLSMC, cmd, *link, "--no-rt", "--rt", "auto"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 2, r.stderr
+        assert f"tlsmc {cmd}: error: --no-rt: give --rt MODE only (--no-rt is its deprecated spelling)" in r.stderr
     r = subprocess.run(
         [*TLSMC, "bridge", "--udp", f"{LO}:0", "--rt", "off"], capture_output=True, text=True, timeout=60
     )

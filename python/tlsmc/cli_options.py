@@ -68,8 +68,9 @@ READERS: Mapping[str, Callable[[str], Any]] = {
 }
 
 #: argparse keywords Python adds to a table's option, by name (the binaries check these themselves).
+#: ``--rt`` has no argparse default, so that ``--rt`` given with the deprecated ``--no-rt`` is seen.
 PYTHON_ONLY: Mapping[str, Mapping[str, Any]] = {
-    "rt": {"choices": ("auto", "off")},
+    "rt": {"choices": ("auto", "off"), "default": None},
     "param": {"action": "append", "default": [], "dest": "params"},
 }
 
@@ -94,7 +95,7 @@ def add_options(parser: argparse.ArgumentParser, table: Table) -> None:
     for name, value, default, text in table:
         if name == "help":
             continue
-        kw: dict[str, Any] = {"help": text.replace("%", "%%") + (" (default: %(default)s)" if default else "")}
+        kw: dict[str, Any] = {"help": (text + (f" (default: {default})" if default else "")).replace("%", "%%")}
         if value:
             kw.update(metavar=value, type=READERS.get(value, str), default=default or None)
         else:

@@ -18,7 +18,7 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
-from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.cli_options import add_deprecated, add_options, named_by_flag, option_default
 
 __all__ = [
     "add_target",
@@ -45,10 +45,15 @@ def print_stdout(text: str) -> None:
 
 
 def rt_mode(args: argparse.Namespace, who: str) -> str:
-    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``, with a warning)."""
+    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``, with a warning; not
+    both, as the binaries rule)."""
     if args.no_rt:
         print(f"{who}: warning: --no-rt is deprecated: use --rt off", file=sys.stderr)
-    return "off" if args.no_rt else str(args.rt)
+        if args.rt is not None:
+            raise ParameterError("--no-rt: give --rt MODE only (--no-rt is its deprecated spelling)")
+        return "off"
+    # `--rt` has the same default in both tables (test_cli_parity compares each with its binary).
+    return str(args.rt) if args.rt is not None else str(option_default(_tlsmc.LOOP_OPTIONS, "rt"))
 
 
 def say_rt(mode: str, priority: int, who: str) -> None:

@@ -287,12 +287,17 @@ impl Args {
         Ok(a)
     }
 
+    /// What to warn about: each deprecated spelling given (the binary says it, with its name).
+    pub fn deprecations(&self) -> Vec<String> {
+        DEPRECATED
+            .iter()
+            .filter(|(old, _)| self.has(old))
+            .map(|(old, new)| format!("--{old} is deprecated: use {new}"))
+            .collect()
+    }
+
     /// Rejects any flag not in `known` (or [`DEPRECATED`]).
     pub fn only(&self, known: &[&str]) -> Result<()> {
-        if let Some((n, _)) = self.items.iter().find(|(n, _)| DEPRECATED.iter().any(|(old, _)| old == n)) {
-            let new = DEPRECATED.iter().find(|(old, _)| old == n).map_or("", |(_, new)| *new);
-            eprintln!("warning: --{n} is deprecated: use {new}");
-        }
         let known: Vec<&str> = known.iter().copied().chain(DEPRECATED.iter().map(|(old, _)| *old)).collect();
         let known = known.as_slice();
         match self.items.iter().find(|(n, _)| !known.contains(&n.as_str())) {
@@ -723,6 +728,8 @@ mod tests {
         assert_eq!(a.str("udp"), Some("127.0.0.1:5"));
         assert_eq!(a.get::<f64>("duration", "must be > 0", |d| *d > 0.0).unwrap(), Some(2.5));
         assert!(a.only(&["udp", "duration", "no-rt"]).is_ok());
+        assert_eq!(a.deprecations(), ["--no-rt is deprecated: use --rt off"]);
+        assert!(args(&["--udp", "127.0.0.1:5"]).unwrap().deprecations().is_empty());
         assert!(msg(a.only(&["udp"])).starts_with("--duration: unknown flag"));
         let a = args(&["--duration", "-1"]).unwrap();
         assert_eq!(

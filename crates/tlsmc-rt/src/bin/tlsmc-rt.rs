@@ -19,6 +19,9 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 fn run() -> Result<ExitCode, Error> {
     let args = Args::parse_for(std::env::args().skip(1), LOOP_OPTIONS)?;
+    for w in args.deprecations() {
+        eprintln!("tlsmc-rt: warning: {w}");
+    }
     if args.has("help") {
         print_stdout(&loop_help())?;
         return Ok(ExitCode::SUCCESS);

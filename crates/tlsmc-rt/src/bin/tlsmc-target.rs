@@ -12,6 +12,9 @@ use tlsmc_rt::Error;
 
 fn run() -> Result<(), Error> {
     let args = Args::parse_for(std::env::args().skip(1), TARGET_OPTIONS)?;
+    for w in args.deprecations() {
+        eprintln!("tlsmc-target: warning: {w}");
+    }
     if args.has("help") {
         return print_stdout(&target_help());
     }
