@@ -50,6 +50,30 @@ def _timed(f: Any, repeats: int) -> tuple[float, float]:
     return best, cpu
 
 
+def _paired(a: Any, b: Any, rounds: int) -> dict[str, Any]:
+    """``a`` against ``b`` in alternating rounds (``a`` first in even rounds, ``b`` in odd ones), so
+    that a machine that slows down or speeds up during the run weighs on both alike. Per round the
+    wall-time ratio a/b and the CPU-time ratio; their median and range, and best against best."""
+    walls: dict[str, list[float]] = {"a": [], "b": []}
+    cpus: dict[str, list[float]] = {"a": [], "b": []}
+    for r in range(rounds):
+        for name in ("a", "b") if r % 2 == 0 else ("b", "a"):
+            wall, cpu = _timed(a if name == "a" else b, 1)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    ratio = [x / y for x, y in zip(walls["a"], walls["b"], strict=True)]
+    cpu_ratio = [x / y for x, y in zip(cpus["a"], cpus["b"], strict=True)]
+    return {
+        "rounds": rounds,
+        "ratio_median": float(np.median(ratio)),
+        "ratio_range": [min(ratio), max(ratio)],
+        "ratio_best_vs_best": min(walls["a"]) / min(walls["b"]),
+        "cpu_ratio_median": float(np.median(cpu_ratio)),
+        "a_best_s": min(walls["a"]),
+        "b_best_s": min(walls["b"]),
+    }
+
+
 def scaling(quick: bool) -> dict[str, Any]:
     s = tlsmc.sim1()
     n = 16 if quick else 80
@@ -181,7 +205,7 @@ def numba_baseline(quick: bool) -> dict[str, Any]:
         run = _numba_batch()
     except ImportError:
         return {"skipped": "numba not installed (pip install 'tlsmc[bench]')"}
-    n = 40 if quick else 400
+    n, rounds = (40, 2) if quick else (400, 7)
     scales = np.linspace(0.8, 1.2, n)
     # Same work: over the first 50 ms both give the same errors to rounding. (Later the two
     # drift apart: sim1's PPPD is bang-bang at the torque limit most of the time, which
@@ -191,20 +215,23 @@ def numba_baseline(quick: bool) -> dict[str, Any]:
     agree = float(np.max(np.abs(check["rms_deg"] - run(scales[:4], 50, 0.0, 0.05)) / check["rms_deg"]))
     s = tlsmc.sim1()
     runs = [(s, "PPPD", {"plant.scale.mass": float(f)}) for f in scales]
-    numba_s, numba_cpu = _timed(lambda: run(scales, 10_000, 5.0, 8.0), 2)
-    ours_s, ours_cpu = _timed(lambda: tlsmc.run_batch(runs, progress=False), 2)
     ours = tlsmc.run_batch(runs, progress=False)["rms_deg"]
-    theirs = run(scales, 10_000, 5.0, 8.0)
+    theirs = run(scales, 10_000, 5.0, 8.0)  # also compiles the baseline before it is timed
+    pair = _paired(lambda: run(scales, 10_000, 5.0, 8.0), lambda: tlsmc.run_batch(runs, progress=False), rounds)
     import numba
 
     return {
         "runs": n,
         "numba": numba.__version__,
         "numba_threads": numba.get_num_threads(),
-        "numba_runs_per_s": n / numba_s,
-        "run_batch_runs_per_s": n / ours_s,
-        "ratio": numba_s / ours_s,
-        "cpu_ratio": numba_cpu / ours_cpu,
+        "numba_runs_per_s": n / pair["a_best_s"],
+        "run_batch_runs_per_s": n / pair["b_best_s"],
+        # run_batch's runs per second over the baseline's: per alternating round, then best against best.
+        "ratio": pair["ratio_median"],
+        "ratio_range": pair["ratio_range"],
+        "ratio_best_vs_best": pair["ratio_best_vs_best"],
+        "cpu_ratio": pair["cpu_ratio_median"],
+        "rounds": rounds,
         "goal": ">= 2",
         "rel_diff_rms_first_50ms": agree,
         "max_rel_diff_rms_5_8s": float(np.max(np.abs(ours - theirs) / np.abs(ours))),
