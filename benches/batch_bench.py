@@ -76,19 +76,23 @@ def _paired(a: Any, b: Any, rounds: int) -> dict[str, Any]:
 
 def scaling(quick: bool) -> dict[str, Any]:
     s = tlsmc.sim1()
-    n = 16 if quick else 80
+    n, rounds = (16, 2) if quick else (80, 7)
     runs = [(s, c, {"plant.scale.mass": 0.8 + 0.4 * i / n}) for i in range(n) for c in ("PPPD", "Proposed")]
-    one, one_cpu = _timed(lambda: tlsmc.run_batch(runs, workers=1, progress=False), 2)
-    every, every_cpu = _timed(lambda: tlsmc.run_batch(runs, progress=False), 2)
+    pair = _paired(
+        lambda: tlsmc.run_batch(runs, workers=1, progress=False), lambda: tlsmc.run_batch(runs, progress=False), rounds
+    )
     return {
         "runs": len(runs),
         "cores": os.cpu_count(),
-        "one_core_s": one,
-        "all_cores_s": every,
-        "speedup": one / every,
-        "one_core_cpu_s": one_cpu,
-        "all_cores_cpu_s": every_cpu,
-        "cpu_per_wall_all_cores": every_cpu / every,
+        "one_core_s": pair["a_best_s"],
+        "all_cores_s": pair["b_best_s"],
+        # One core's time over every core's: per alternating round, then best against best.
+        "speedup": pair["ratio_median"],
+        "speedup_range": pair["ratio_range"],
+        "speedup_best_vs_best": pair["ratio_best_vs_best"],
+        # CPU time of all cores over one core's for the same runs: > 1 is what running side by side costs.
+        "cpu_all_over_one": 1.0 / pair["cpu_ratio_median"],
+        "rounds": rounds,
         "goal": ">= 1.8",
     }
 
