@@ -65,7 +65,7 @@ def test_a_failed_run_is_a_row_with_its_error(short):
 def test_runs_sharing_a_pack_are_each_their_lone_run(short):
     # Consecutive 2-DOF runs go side by side in SIMD lanes (a pack of tlsmc_core::sim::LANES = 4,
     # then a pair, then one alone): different plants, controllers and references, a neighbour
-    # that diverges, one of another length.
+    # that diverges, and a pair whose runs differ in length.
     shorter = tlsmc.Scenario(short.raw.variant({"loop.duration": 6.5}))
     d = short.to_dict()
     d["reference"]["amplitude"] = [0.5, 0.4]
@@ -75,9 +75,9 @@ def test_runs_sharing_a_pack_are_each_their_lone_run(short):
         (short, "Proposed", {"plant.scale.mass": 1.2, "sensor.noise_theta": 1e-5}),
         (short, "MLTDE", {"k0": 1e12, "plant.scale.mass": 0.01}),
         (other_path, "RLTDE", {"plant.scale.friction": 1.5}),
-        (short, "MLTDE"),
+        (shorter, "MLTDE"),
         (short, "Proposed", {"actuator.delay": 2}),
-        (shorter, "PPPD"),
+        (short, "PPPD"),
     ]
     t = tlsmc.run_batch(runs, window=(5.0, 6.5), progress=False)
     for i, (s, c, *o) in enumerate(runs):

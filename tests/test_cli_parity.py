@@ -142,6 +142,34 @@ def test_the_docs_synopses_spell_the_tables_defaults(table, cmd):
         assert same_default(value, defaults[name]), (name, value, defaults[name])
 
 
+def test_the_defaults_are_the_documented_values():
+    # Everything else derives the defaults from the one table; these literals are what a change to it
+    # must also change (docs/bridge.md's option tables hold the same values, checked above).
+    assert BridgeConfig() == BridgeConfig(
+        controller="proposed",
+        duration=10.0,
+        phase_us=150,
+        spin_us=400,
+        stale_periods=10,
+        watchdog_us=3000,
+        startup_timeout=5.0,
+        window=(5.0, 8.0),
+        params=(),
+    )
+    target = {name: default for name, _value, default, _help in w.TARGET_OPTIONS}
+    assert [target[n] for n in ("baud", "watchdog-periods", "ramp-ms", "spin-us", "cmd-spin-us", "rt", "priority")] == [
+        "921600",
+        "3",
+        "2",
+        "50",
+        "100",
+        "auto",
+        "80",
+    ]
+    assert w.rt_mode(None) == ("auto", [])
+    assert w.rt_mode(None, True) == ("off", ["--no-rt is deprecated: use --rt off"])
+
+
 def test_the_bridge_config_defaults_are_the_loops():
     # The dataclass the bridge and `--engine rust` run with is tlsmc-rt's LoopConfig::default.
     rs = parse_help(w.cli_help("loop"))
@@ -403,6 +431,9 @@ def test_bad_window_rt_and_mcap_input_is_refused_naming_it(tmp_path):
         ("bridge", ["--startup-timeout", "-1"], "--startup-timeout -1: must be a number of seconds in (0, 3600]"),
         ("target", ["--ramp-ms", "-1"], "--ramp-ms -1: must be a number of milliseconds in [0, 100]"),
         ("target", ["--cmd-spin-us", "99999"], "--cmd-spin-us 99999: must be an integer in 0..=500 µs"),
+        ("target", ["--priority", "100"], "--priority 100: must be an integer in 1..=99"),
+        ("bridge", ["--priority", "0"], "--priority 0: must be an integer in 1..=99"),
+        ("bridge", ["--engine", "rust", "--priority", "0"], "--priority 0: must be an integer in 1..=99"),
     ],
 )
 def test_a_bad_value_is_named_by_its_flag_as_the_binaries_name_it(cmd, args, expect):
@@ -412,11 +443,34 @@ def test_a_bad_value_is_named_by_its_flag_as_the_binaries_name_it(cmd, args, exp
     assert r.stderr.strip().splitlines()[-1] == f"tlsmc {cmd}: error: {expect}", r.stderr
 
 
-def test_a_bad_baud_rate_is_named_by_its_flag(tmp_path):
+@pytest.mark.parametrize(
+    "cmd", [["target"], ["bridge", "--engine", "python"], ["bridge", "--engine", "rust"]], ids=" ".join
+)
+def test_a_bad_baud_rate_is_named_by_its_flag_before_the_line_is_opened(cmd, tmp_path):
+    # Both bridge engines take the rates the Rust links can set (the Python one opens the line with pyserial).
     r = subprocess.run(
-        [*TLSMC, "target", "--serial", str(tmp_path / "tty"), "--baud", "7"], capture_output=True, text=True, timeout=60
+        [*TLSMC, *cmd, "--serial", str(tmp_path / "tty"), "--baud", "7"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 2, r.stderr
-    assert "tlsmc target: error: --baud 7: must be a standard rate such as 115200 or 921600" in r.stderr, r.stderr
-    with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate"):
-        w.Target(serial=str(tmp_path / "tty"), baud_rate=7)
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"tlsmc {cmd[0]}: error: --baud 7: must be a standard rate such as 115200 or 921600"
+    ), r.stderr
+
+
+def test_the_bindings_name_their_keyword_and_keep_the_details():
+    with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate") as e:
+        w.Target(serial="/nonexistent/tty", baud_rate=7)
+    assert e.value.parameter == "baud_rate"
+    from tlsmc.cli_options import named_by_flag
+    from tlsmc.links import SerialLink
+
+    with pytest.raises(w.ParameterError, match="baudrate 7: must be a standard rate"):
+        SerialLink("/nonexistent/tty", 7)
+    named = named_by_flag(w.TARGET_OPTIONS, e.value, {"baud_rate": "baud"})
+    assert str(named).startswith("--baud 7: ")
+    assert named.parameter == "baud_rate"
+    # A start before 0 s is refused as the CLIs' --window refuses it.
+    with pytest.raises(w.ParameterError, match=r"window -1,2: must be START,END: two times in seconds, 0 ≤ START"):
+        w.LoopState(window=(-1.0, 2.0))
+    with pytest.raises(w.ParameterError, match=r"priority 100: must be an integer in 1\.\.=99"):
+        w.check_priority(100)

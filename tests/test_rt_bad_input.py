@@ -108,12 +108,16 @@ BRIDGE = ["bridge", "--udp", f"{LO}:9", "--rt", "off"]
 @pytest.mark.parametrize(
     ("flag", "value", "rule"),
     [
-        ("--startup-timeout", "1e300", "startup_timeout 1e300: must be a number of seconds in (0, 3600]"),
-        ("--duration", "1e12", "duration 1000000000000: must be a number of seconds in (0, 86400]"),
-        ("--stale-periods", "4294967296", "stale_periods 4294967296: must be an integer in 1..=100000"),
-        ("--watchdog-us", "4294967296", "watchdog_us 4294967296: must be an integer in 1000..=1000000 µs"),
-        ("--phase-us", "4294967296000", "phase_us 4294967296000: must be an integer in 0..=900 µs"),
-        ("--priority", "100", "priority 100: must be in 1..=99"),
+        ("--startup-timeout", "1e300", "--startup-timeout 1e300: must be a number of seconds in (0, 3600]"),
+        (
+            "--duration",
+            "1e12",
+            "--duration 1000000000000: must be a number of seconds in (0, 3600] for a loop run from Python",
+        ),
+        ("--stale-periods", "4294967296", "--stale-periods 4294967296: must be an integer in 1..=100000"),
+        ("--watchdog-us", "4294967296", "--watchdog-us 4294967296: must be an integer in 1000..=1000000 µs"),
+        ("--phase-us", "4294967296000", "--phase-us 4294967296000: must be an integer in 0..=900 µs"),
+        ("--priority", "100", "--priority 100: must be an integer in 1..=99"),
     ],
 )
 def test_bridge_absurd_numbers_get_the_rule_they_broke(flag: str, value: str, rule: str) -> None:
@@ -124,11 +128,11 @@ def test_bridge_absurd_numbers_get_the_rule_they_broke(flag: str, value: str, ru
 @pytest.mark.parametrize(
     ("params", "rule"),
     [
-        (["kc2_max=-1"], "params kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0"),
-        (["k0_bar=1"], "params k0_bar=1: `k0_bar` is not a parameter of RLTDE (its parameters: m_bar, kc0,"),
-        (["kc0=fast"], "params kc0=fast: `kc0` must be a number (every joint)"),
-        (["kc2_max"], "params kc2_max: must be NAME=VALUE"),
-        (["kc0=1", "ts=0.002"], "params ts=0.002: the controller's ts must be the loop's period, 0.001 s"),
+        (["kc2_max=-1"], "--param kc2_max=-1: RLTDE refuses it: parameter `kc2_max[0]` = -1: must be finite and ≥ 0"),
+        (["k0_bar=1"], "--param k0_bar=1: `k0_bar` is not a parameter of RLTDE (its parameters: m_bar, kc0,"),
+        (["kc0=fast"], "--param kc0=fast: `kc0` must be a number (the controller has one joint)"),
+        (["kc2_max"], "--param kc2_max: must be NAME=VALUE"),
+        (["kc0=1", "ts=0.002"], "--param ts=0.002: the controller's ts must be the loop's period, 0.001 s"),
     ],
 )
 def test_bad_controller_parameters_are_refused_before_the_run(engine: str, params: list[str], rule: str) -> None:
@@ -142,12 +146,12 @@ TARGET = ["target", "--udp", f"{LO}:0", "--peer", f"{LO}:9", "--rt", "off"]
 @pytest.mark.parametrize(
     ("flag", "value", "rule"),
     [
-        ("--ramp-ms", "1e300", "ramp_ms 1e300: must be a number of milliseconds in [0, 100]"),
-        ("--watchdog-periods", "4294967295", "watchdog_periods 4294967295: must be an integer in 1..=1000 (periods)"),
-        ("--watchdog-periods", "1001", "watchdog_periods 1001: must be an integer in 1..=1000 (periods)"),
-        ("--duration", "1e300", "duration 1e300: must be a number of seconds in (0, 604800]"),
-        ("--spin-us", "4294967296000", "spin_us 4294967296000: must be an integer in 0..=1000 µs"),
-        ("--cmd-spin-us", "501", "cmd_spin_us 501: must be an integer in 0..=500 µs"),
+        ("--ramp-ms", "1e300", "--ramp-ms 1e300: must be a number of milliseconds in [0, 100]"),
+        ("--watchdog-periods", "4294967295", "--watchdog-periods 4294967295: must be an integer in 1..=1000 (periods)"),
+        ("--watchdog-periods", "1001", "--watchdog-periods 1001: must be an integer in 1..=1000 (periods)"),
+        ("--duration", "1e300", "--duration 1e300: must be a number of seconds in (0, 604800]"),
+        ("--spin-us", "4294967296000", "--spin-us 4294967296000: must be an integer in 0..=1000 µs"),
+        ("--cmd-spin-us", "501", "--cmd-spin-us 501: must be an integer in 0..=500 µs"),
     ],
 )
 def test_target_safety_settings_and_numbers_have_maxima(flag: str, value: str, rule: str) -> None:
@@ -180,7 +184,12 @@ def _cap_memory() -> None:
 def test_a_day_long_bridge_run_is_refused_and_an_hour_starts_at_once(engine: str) -> None:
     """Both engines keep every log row in memory (96 B per step): a day would be 8.3 GB."""
     base = [*BRIDGE, "--engine", engine, "--startup-timeout", "0.5"]
-    refused(*base, "--duration", "86400", expect="duration 86400: must be in (0, 3600] s for a loop run from Python")
+    refused(
+        *base,
+        "--duration",
+        "86400",
+        expect="--duration 86400: must be a number of seconds in (0, 3600] for a loop run from Python",
+    )
     t0 = time.monotonic()
     r = subprocess.run(
         [*TLSMC, *base, "--duration", "3600"], capture_output=True, text=True, timeout=60, preexec_fn=_cap_memory

@@ -22,6 +22,7 @@ __all__ = [
     "MAX_DELAY",
     "MAX_JOINTS",
     "MAX_NAME",
+    "MAX_PPR",
     "MAX_RECORD_BYTES",
     "MAX_SUBSTEPS",
     "METRIC_NAMES",
@@ -36,6 +37,7 @@ __all__ = [
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
     "TARGET_OPTIONS",
+    "WINDOW_RULE",
     "Arm",
     "Controller",
     "DivergedError",
@@ -60,6 +62,8 @@ __all__ = [
     "TwoLink",
     "__version__",
     "builtin",
+    "check_baud",
+    "check_priority",
     "cli_help",
     "crc32",
     "decode",
@@ -67,6 +71,7 @@ __all__ = [
     "encode_state",
     "make_realtime",
     "reseal",
+    "rt_mode",
     "run_batch",
     "run_loop",
     "search_space",
@@ -79,6 +84,7 @@ MAX_RECORD_BYTES: Final[float]
 MAX_SUBSTEPS: Final[int]
 MAX_DELAY: Final[int]
 MAX_NAME: Final[int]
+MAX_PPR: Final[int]
 BUILTIN: Final[tuple[str, ...]]
 CONTROLLERS: Final[tuple[str, ...]]
 CONTROLLER_CLASSES: Final[dict[str, type[Proposed] | type[RLTDE] | type[MLTDE] | type[PPPD]]]
@@ -92,6 +98,7 @@ LOG_COLUMNS: Final[tuple[str, ...]]
 LOOP_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
 TARGET_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
 DEPRECATED_OPTIONS: Final[tuple[tuple[str, str], ...]]
+WINDOW_RULE: Final[str]
 STATUS_WATCHDOG: Final[int]
 STATUS_TORQUE_LIMITED: Final[int]
 STATUS_NO_COMMAND: Final[int]
@@ -587,6 +594,9 @@ class Target:
     def pty_path(self) -> str | None: ...
 
 def make_realtime(priority: int = 80, who: str = "tlsmc") -> dict[str, Any]: ...
+def check_priority(priority: int) -> None: ...
+def rt_mode(rt: str | None, no_rt: bool = False) -> tuple[str, list[str]]: ...
+def check_baud(baud_rate: int, name: str = "baud_rate") -> None: ...
 
 @final
 class LoopState:

@@ -57,7 +57,8 @@ LOG_COLUMNS: tuple[str, ...] = _tlsmc.LOG_COLUMNS
 class BridgeConfig:
     """How the bridge runs: the options of ``tlsmc bridge``, with their defaults. Times in µs unless
     named otherwise; each value is checked by the loop's state machine (a
-    :class:`~tlsmc.ParameterError` naming it).
+    :class:`~tlsmc.ParameterError` naming it; a value of the wrong type, such as a float for a
+    whole number of µs, is a ``TypeError`` whose note names the argument).
 
     Attributes
     ----------
@@ -193,9 +194,8 @@ def run_bridge(
         config = BridgeConfig(**kwargs)
     elif kwargs:
         raise TypeError("give either `config` or its fields as keywords, not both")
-    if not (isinstance(priority, int) and 1 <= priority <= 99):
-        # Checked even when real time is not asked for: a bad value is refused, not ignored.
-        raise _tlsmc.ParameterError(f"priority {priority}: must be in 1..=99")
+    # Checked even when real time is not asked for: a bad value is refused, not ignored.
+    _tlsmc.check_priority(priority)
     granted = _tlsmc.make_realtime(priority, "tlsmc bridge") if realtime else None
     rt = rt_report("auto" if realtime else "off", priority, granted)
     st = config.loop_state(link.describe())

@@ -93,7 +93,15 @@ def _outputs(args: Any) -> dict[str, Path]:
 
 
 def main_bridge(args: Any) -> int:
-    """Runs the bridge as the CLI asks; returns the exit code."""
+    """Runs the bridge as the CLI asks; returns the exit code. A refused value is named by its
+    flag, as tlsmc-rt names it (the bindings name their keyword: ``phase_us``, ``baud_rate``)."""
+    try:
+        return _main_bridge(args)
+    except ParameterError as e:
+        raise named_by_flag(_tlsmc.LOOP_OPTIONS, e, {"baud_rate": "baud", "baudrate": "baud"}) from None
+
+
+def _main_bridge(args: Any) -> int:
     udp = _target_address(args)
     if (udp is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
@@ -101,10 +109,7 @@ def main_bridge(args: Any) -> int:
     files = _outputs(args)
     # Every field is an option of the table (`phase_us` is `--phase-us`, `params` the repeated `--param`).
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}
-    try:
-        config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
-    except ParameterError as e:
-        raise named_by_flag(_tlsmc.LOOP_OPTIONS, e) from None
+    config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
     warning = config.loop_state().window_warning
     if warning is not None:
         print(f"tlsmc bridge: warning: {warning}", file=sys.stderr)

@@ -50,7 +50,7 @@ def window_arg(text: str) -> tuple[float, float]:
     except ValueError:
         lo = hi = math.nan
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be START,END: two times in seconds, 0 ≤ START ≤ END")
+        raise argparse.ArgumentTypeError(f"{text!r}: {_tlsmc.WINDOW_RULE}")
     return lo, hi
 
 
@@ -121,4 +121,8 @@ def named_by_flag(
     keyword, sep, rest = str(error).partition(" ")
     if not sep or keyword not in flags:
         return error
-    return type(error)(f"--{flags[keyword]} {rest}")
+    named = type(error)(f"--{flags[keyword]} {rest}")
+    # The attributes a caller reads instead of the message (`parameter`, `value`, `rule`, ...).
+    for attr, value in vars(error).items():
+        setattr(named, attr, value)
+    return named

@@ -15,7 +15,8 @@ import termios
 import time
 from typing import Protocol
 
-from tlsmc._tlsmc import FRAME_LEN, LoopState, ParameterError
+from tlsmc._tlsmc import FRAME_LEN, LOOP_OPTIONS, LoopState, ParameterError, check_baud
+from tlsmc.cli_options import option_default
 
 __all__ = ["Link", "SerialLink", "UdpLink", "parse_udp_target"]
 
@@ -121,7 +122,9 @@ class SerialLink:
     reads and writes its file descriptor directly, so a full line never blocks it.
     """
 
-    def __init__(self, path: str, baudrate: int = 921_600) -> None:
+    def __init__(self, path: str, baudrate: int = option_default(LOOP_OPTIONS, "baud")) -> None:
+        # The rates the Rust links can set, so that both engines take the same ones.
+        check_baud(baudrate, "baudrate")
         try:
             import serial
         except ImportError as e:

@@ -46,6 +46,7 @@ MAX_EXPONENT = 999
 MAX_NAME: int = _tlsmc.MAX_NAME
 """Longest scenario name (characters): the bindings' one maximum."""
 MAX_DELAY: int = _tlsmc.MAX_DELAY
+MAX_PPR: int = _tlsmc.MAX_PPR
 """Longest measurement or torque delay (samples): the core's one maximum."""
 NAME_RULE = (
     f"must be 1 to {MAX_NAME} letters, digits, '.', '_' or '-', start with a letter or digit, "
@@ -346,7 +347,7 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
             r.fail("sensor", "an encoder needs exactly one of `quantum` (rad) or `ppr` (pulses per revolution)")
         if "ppr" in sens_t:
             # Pulses per revolution: a count (the resolution is 2π over it).
-            quantum = 2 * math.pi / r.integer(sens_t, "ppr", "sensor", default=None, lo=1, hi=10**12)
+            quantum = 2 * math.pi / r.integer(sens_t, "ppr", "sensor", default=None, lo=1, hi=MAX_PPR)
         else:
             quantum = r.number(sens_t, "quantum", "sensor", positive=True, hi=1e3)
         cutoff_hz = r.number(sens_t, "cutoff_hz", "sensor", default=math.inf, positive=True)

@@ -18,7 +18,7 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
-from tlsmc.cli_options import add_deprecated, add_options, named_by_flag, option_default
+from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 
 __all__ = [
     "add_target",
@@ -45,15 +45,12 @@ def print_stdout(text: str) -> None:
 
 
 def rt_mode(args: argparse.Namespace, who: str) -> str:
-    """``"auto"`` or ``"off"`` from ``--rt`` (and the deprecated ``--no-rt``, with a warning; not
-    both, as the binaries rule)."""
-    if args.no_rt:
-        print(f"{who}: warning: --no-rt is deprecated: use --rt off", file=sys.stderr)
-        if args.rt is not None:
-            raise ParameterError("--no-rt: give --rt MODE only (--no-rt is its deprecated spelling)")
-        return "off"
-    # `--rt` has the same default in both tables (test_cli_parity compares each with its binary).
-    return str(args.rt) if args.rt is not None else str(option_default(_tlsmc.LOOP_OPTIONS, "rt"))
+    """``"auto"`` or ``"off"`` from ``--rt`` and the deprecated ``--no-rt`` (a warning; not both),
+    by the binaries' rule and words (:func:`tlsmc._tlsmc.rt_mode`)."""
+    mode, warnings = _tlsmc.rt_mode(args.rt, args.no_rt)
+    for w in warnings:
+        print(f"{who}: warning: {w}", file=sys.stderr)
+    return mode
 
 
 def say_rt(mode: str, priority: int, who: str) -> None:
@@ -139,6 +136,7 @@ def main_target(args: argparse.Namespace) -> int:
             priority=args.priority,
         )
     except ParameterError as e:
+        # Named by its flag, as tlsmc-target names it (the binding names its keyword).
         raise named_by_flag(_tlsmc.TARGET_OPTIONS, e, {"baud_rate": "baud"}) from None
     except OverflowError as e:
         print(f"tlsmc target: error: a value is out of range: {e}", file=sys.stderr)

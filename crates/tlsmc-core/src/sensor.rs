@@ -142,6 +142,9 @@ impl<const N: usize> Sensor<N> {
 /// The longest measurement or torque delay a loop may have (samples); the delay lines are
 /// fixed-size so a step never allocates.
 pub const MAX_DELAY: u32 = 64;
+/// Most pulses per revolution a scenario's encoder may give (`sensor.ppr`): far finer than any
+/// encoder, yet a resolution well above the angles' rounding.
+pub const MAX_PPR: u64 = 1_000_000_000_000;
 
 /// Imperfections of the loop around the controller, beyond the sensor model. `Default` is none.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

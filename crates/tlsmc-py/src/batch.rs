@@ -140,10 +140,13 @@ pub fn apply_overrides<const N: usize, P: Plant<N> + Vary>(
                 let x = if key == "sensor.ppr" {
                     // Pulses per revolution: a count (the resolution is 2π over it).
                     let n = integer(&key, &v)?;
-                    if !(1..=1_000_000_000_000).contains(&n) {
+                    if !(1..=i128::from(tlsmc_core::sensor::MAX_PPR)).contains(&n) {
                         return Err(errors::parameter(
                             "sensor.ppr",
-                            format!("override `sensor.ppr` = {n}: must be an integer in 1..=1000000000000"),
+                            format!(
+                                "override `sensor.ppr` = {n}: must be an integer in 1..={}",
+                                tlsmc_core::sensor::MAX_PPR
+                            ),
                         ));
                     }
                     n as f64

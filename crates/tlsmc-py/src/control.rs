@@ -15,7 +15,7 @@ use tlsmc_core::error::Num;
 use tlsmc_core::scenario::ControllerKind;
 use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::log::{Row, LOG_WIDTH};
-use tlsmc_rt::loop_state::{rules, Sent, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
+use tlsmc_rt::loop_state::{rules, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
 use tlsmc_wire::{decode, StreamDecoder};
@@ -51,7 +51,9 @@ struct Defaults {
 static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
     let c = LoopConfig::default();
     let table = tlsmc_rt::cli::Args::defaults(LOOP_OPTIONS);
-    // A broken table default becomes 0 here, which the arguments' own checks then refuse, naming it.
+    // `LoopConfig::default()` panics on a table default its own rules refuse (cli.rs's tests build it, so
+    // such a table does not ship); the values read from the table directly fall back to 0 here,
+    // which the arguments' own checks then refuse, naming them.
     Defaults {
         controller: c.kind.name(),
         duration: c.duration,
@@ -85,9 +87,6 @@ fn param_items(params: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     }
 }
 
-/// Longest run of a loop driven from Python (s): its log is kept in memory.
-const MAX_KEPT_DURATION_S: f64 = 3600.0;
-
 /// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s).
 #[allow(clippy::too_many_arguments)]
 fn loop_config(
@@ -110,18 +109,8 @@ fn loop_config(
     })?;
     // Every row is kept in memory here (the binary streams its log to a file instead): a day's
     // run would hold 8 GB. Longer runs are refused, naming the option.
-    if duration > MAX_KEPT_DURATION_S && duration.is_finite() && duration <= tlsmc_rt::loop_state::MAX_DURATION_S {
-        let mb_per_hour = 3.6e6 * (LOG_WIDTH * 8) as f64 / 1e6;
-        return Err(RtError(Error::config(
-            "duration",
-            Num(duration),
-            format!(
-                "must be in (0, {MAX_KEPT_DURATION_S}] s for a loop run from Python, which keeps every log row in memory \
-                 ({} B per step, {mb_per_hour:.0} MB per hour); tlsmc-rt --log streams longer runs to a file",
-                LOG_WIDTH * 8
-            ),
-        ))
-        .into());
+    if !(duration.is_finite() && duration > 0.0 && duration <= MAX_KEPT_DURATION_S) {
+        return Err(RtError(Error::config("duration", Num(duration), rules::duration_from_python())).into());
     }
     if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
         return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), rules::startup_timeout())).into());
@@ -406,9 +395,7 @@ pub fn run_loop<'py>(
         window,
         &param_items(params)?,
     )?;
-    if !(1..=99).contains(&priority) {
-        return Err(RtError(Error::config("priority", priority, "must be in 1..=99")).into());
-    }
+    crate::rt::check_priority(priority.into())?;
     let addr = |option: &str, s: &str| -> PyResult<std::net::SocketAddr> {
         s.parse()
             .map_err(|_| RtError(Error::config(option, s, "not an IP:PORT address")).into())
@@ -521,6 +508,23 @@ pub fn cli_help(which: &str) -> PyResult<String> {
         "target" => Ok(tlsmc_rt::cli::target_help()),
         _ => Err(RtError(Error::config("which", format!("{which:?}"), "must be \"loop\" or \"target\"")).into()),
     }
+}
+
+/// The real-time mode `--rt RT` (`None`: not given) and the deprecated `--no-rt` ask for, by the
+/// binaries' rule (`"auto"` or `"off"`; not both spellings at once), and the deprecation warnings
+/// to print.
+#[pyfunction]
+#[pyo3(signature = (rt, no_rt = false))]
+pub fn rt_mode(rt: Option<&str>, no_rt: bool) -> PyResult<(&'static str, Vec<String>)> {
+    let mut argv = Vec::new();
+    if let Some(m) = rt {
+        argv.extend(["--rt".to_string(), m.to_string()]);
+    }
+    if no_rt {
+        argv.push("--no-rt".to_string());
+    }
+    let args = tlsmc_rt::cli::Args::parse_for(argv, LOOP_OPTIONS).py()?;
+    Ok((RtMode::from_args(&args).py()?.name(), args.deprecations()))
 }
 
 /// An option table (`tlsmc_rt::cli::LOOP_OPTIONS` or `TARGET_OPTIONS`) as Python data, in

@@ -30,7 +30,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::batch::run_batch;
     #[pymodule_export]
-    use crate::control::{cli_help, write_loop_mcap};
+    use crate::control::{cli_help, rt_mode, write_loop_mcap};
     #[pymodule_export]
     use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
@@ -40,7 +40,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::record::PyRecord;
     #[pymodule_export]
-    use crate::rt::{make_realtime, PyTarget};
+    use crate::rt::{check_baud, check_priority, make_realtime, PyTarget};
     #[pymodule_export]
     use crate::scenario::{builtin, PyScenario};
     #[pymodule_export]
@@ -58,6 +58,7 @@ mod _tlsmc {
         m.add("MAX_SUBSTEPS", tlsmc_core::sim::MAX_SUBSTEPS)?;
         m.add("MAX_RECORD_BYTES", tlsmc_core::sim::MAX_RECORD_BYTES)?;
         m.add("MAX_DELAY", tlsmc_core::sensor::MAX_DELAY)?;
+        m.add("MAX_PPR", tlsmc_core::sensor::MAX_PPR)?;
         m.add("MAX_NAME", crate::scenario::MAX_NAME)?;
         m.add("BUILTIN", pyo3::types::PyTuple::new(m.py(), crate::scenario::BUILTIN)?)?;
         // The four controllers by name, in Table 3's order, and the class of each.
@@ -80,6 +81,8 @@ mod _tlsmc {
             crate::control::option_table(m.py(), tlsmc_rt::cli::TARGET_OPTIONS)?,
         )?;
         m.add("DEPRECATED_OPTIONS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::cli::DEPRECATED)?)?;
+        // `--window`'s rule in words (the CLIs read the flag in Python; the loop checks it in Rust).
+        m.add("WINDOW_RULE", tlsmc_rt::loop_state::rules::window())?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }

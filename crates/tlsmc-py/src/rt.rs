@@ -10,7 +10,7 @@ use std::time::Duration;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
-use tlsmc_rt::loop_state::rules;
+use tlsmc_rt::loop_state::{rules, PRIORITY};
 use tlsmc_rt::target::{run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
@@ -34,15 +34,22 @@ fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
         .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
 }
 
-/// A real-time priority of SCHED_FIFO: 1 to 99.
-fn check_priority(priority: i32) -> PyResult<()> {
-    if (1..=99).contains(&priority) {
-        Ok(())
-    } else {
-        Err(errors::parameter(
-            "priority",
-            format!("parameter `priority` = {priority}: must be in 1..=99"),
-        ))
+/// Refuses a SCHED_FIFO priority outside `rules::priority` (ParameterError naming `priority`).
+#[pyfunction]
+pub fn check_priority(priority: i64) -> PyResult<()> {
+    match i32::try_from(priority) {
+        Ok(p) if PRIORITY.contains(&p) => Ok(()),
+        _ => Err(RtError(Error::config("priority", priority, rules::priority())).into()),
+    }
+}
+
+/// Refuses a serial rate the links cannot set (`rules::baud`), naming the argument `name`.
+#[pyfunction]
+#[pyo3(signature = (baud_rate, name = "baud_rate"))]
+pub fn check_baud(baud_rate: i64, name: &str) -> PyResult<()> {
+    match u32::try_from(baud_rate).ok().and_then(baud) {
+        Some(_) => Ok(()),
+        None => Err(RtError(Error::config(name, baud_rate, rules::baud())).into()),
     }
 }
 
@@ -62,7 +69,9 @@ static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
     use tlsmc_rt::cli::{default_of, Args, RtMode, TARGET_OPTIONS};
     let c = TargetConfig::default();
     let table = Args::defaults(TARGET_OPTIONS);
-    // A broken table default becomes 0 here, which the arguments' own checks then refuse, naming it.
+    // `TargetConfig::default()` panics on a table default its own rules refuse (cli.rs's tests build it, so
+    // such a table does not ship); the values read from the table directly fall back to 0 here,
+    // which the arguments' own checks then refuse, naming them.
     Defaults {
         baud_rate: default_of(TARGET_OPTIONS, "baud").and_then(|b| b.parse().ok()).unwrap_or_default(),
         watchdog_periods: i64::from(c.watchdog_periods),
@@ -124,7 +133,7 @@ impl PyTarget {
             u32::try_from(watchdog_periods).map_err(|_| bad("watchdog_periods", &watchdog_periods, &watchdog_periods_rule()))?;
         let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, &spin_rule()))?;
         let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, &cmd_spin_rule()))?;
-        check_priority(priority)?;
+        check_priority(priority.into())?;
         let cfg = TargetConfig::joint1(
             duration,
             watchdog_periods,
@@ -261,7 +270,7 @@ impl PyTarget {
 #[pyfunction]
 #[pyo3(signature = (priority = 80, who = "tlsmc"))]
 pub fn make_realtime(py: Python<'_>, priority: i32, who: &str) -> PyResult<Py<PyAny>> {
-    check_priority(priority)?;
+    check_priority(priority.into())?;
     let text = tlsmc_rt::rtsys::make_realtime(priority, who).to_json().to_string();
     json_to_py(py, &text)
 }

@@ -11,7 +11,7 @@ use tlsmc_core::scenario::{experiment, ControllerKind, TS};
 
 use crate::error::{Error, Result};
 use crate::loop_state::{
-    rules, LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US,
+    rules, LoopConfig, MAX_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, PRIORITY, WATCHDOG_US,
 };
 use crate::rtsys::make_realtime;
 use crate::target::{
@@ -359,13 +359,12 @@ pub fn default_of(opts: &[Opt], name: &str) -> Option<&'static str> {
 /// is how [`LoopConfig::default`] is made).
 pub fn loop_config(args: &Args) -> Result<LoopConfig> {
     let name = args.value("controller").unwrap_or_default();
-    let kind =
-        ControllerKind::parse(name).ok_or_else(|| Error::config("--controller", name, "must be one of proposed, rltde, mltde, pppd"))?;
+    let kind = ControllerKind::parse(name).ok_or_else(|| Error::config("--controller", name, ControllerKind::rule()))?;
     let duration = args.need::<f64>("duration", &rules::duration(), |d| {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
     })?;
     let window = args.value("window").unwrap_or_default();
-    let window = parse_window(window).ok_or_else(|| Error::config("--window", window, WINDOW_RULE))?;
+    let window = parse_window(window).ok_or_else(|| Error::config("--window", window, rules::window()))?;
     let startup = args.need::<f64>("startup-timeout", &rules::startup_timeout(), |s| {
         s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
     })?;
@@ -406,9 +405,6 @@ pub fn target_config(args: &Args) -> Result<TargetConfig> {
     Ok(cfg)
 }
 
-/// The rule of `--window`.
-pub const WINDOW_RULE: &str = "must be START,END: two times in seconds, 0 ≤ START ≤ END";
-
 /// `START,END` (s) as `(START, END)`, if two finite times with 0 ≤ START ≤ END.
 pub fn parse_window(text: &str) -> Option<(f64, f64)> {
     let (a, b) = text.split_once(',')?;
@@ -426,13 +422,16 @@ pub enum RtMode {
 }
 
 impl RtMode {
-    /// `--rt` (default `auto`; the deprecated `--no-rt` is `off`).
+    /// `--rt` (else the table's default; the deprecated `--no-rt` is `off`, and not with `--rt`).
     pub fn from_args(args: &Args) -> Result<Self> {
         match (args.str("rt"), args.has("no-rt")) {
-            (None, true) | (Some("off"), false) => Ok(Self::Off),
-            (None | Some("auto"), false) => Ok(Self::Auto),
             (Some(_), true) => Err(Error::usage("--no-rt", "give --rt MODE only (--no-rt is its deprecated spelling)")),
-            (Some(m), false) => Err(Error::config("--rt", m, "must be auto or off")),
+            (None, true) => Ok(Self::Off),
+            (_, false) => match args.value("rt") {
+                Some("auto") => Ok(Self::Auto),
+                Some("off") => Ok(Self::Off),
+                m => Err(Error::config("--rt", m.unwrap_or_default(), "must be auto or off")),
+            },
         }
     }
 
@@ -476,7 +475,7 @@ pub fn rt_report(mode: &str, priority: i32, granted: serde_json::Value) -> serde
 
 /// `--priority` (its default is the table's).
 pub fn priority(args: &Args) -> Result<i32> {
-    args.need::<i32>("priority", "must be 1..=99", |p| (1..=99).contains(p))
+    args.need::<i32>("priority", &rules::priority(), |p| PRIORITY.contains(p))
 }
 
 /// Opens the transport the flags ask for: `--udp ADDR` (with the peer and local address the caller
@@ -585,6 +584,41 @@ mod tests {
     }
 
     #[test]
+    fn help_texts_state_the_limits_the_rules_hold() {
+        use crate::loop_state::MAX_KEPT_DURATION_S;
+        let help = |opts: &[Opt], name: &str| opts.iter().find(|o| o.name == name).unwrap().help;
+        let (p, w) = (PRIORITY, WATCHDOG_US);
+        for (opts, name, limit) in [
+            (
+                LOOP_OPTIONS,
+                "duration",
+                format!("at most {MAX_DURATION_S}, {MAX_KEPT_DURATION_S} from Python"),
+            ),
+            (LOOP_OPTIONS, "phase-us", format!("0..={MAX_PHASE_US}")),
+            (LOOP_OPTIONS, "spin-us", format!("0..={MAX_SPIN_US}")),
+            (LOOP_OPTIONS, "stale-periods", format!("1..={MAX_STALE_PERIODS}")),
+            (LOOP_OPTIONS, "watchdog-us", format!("{}..={}", w.start(), w.end())),
+            (LOOP_OPTIONS, "startup-timeout", format!("at most {MAX_STARTUP_TIMEOUT_S}")),
+            (LOOP_OPTIONS, "priority", format!("{}..={}", p.start(), p.end())),
+            (TARGET_OPTIONS, "priority", format!("{}..={}", p.start(), p.end())),
+            (TARGET_OPTIONS, "duration", format!("at most {MAX_TARGET_DURATION_S}")),
+            (TARGET_OPTIONS, "watchdog-periods", format!("1..={MAX_WATCHDOG_PERIODS}")),
+            (TARGET_OPTIONS, "ramp-ms", format!("0..={MAX_RAMP_MS}")),
+            (TARGET_OPTIONS, "spin-us", format!("0..={MAX_TARGET_SPIN_US}")),
+            (TARGET_OPTIONS, "cmd-spin-us", format!("0..={MAX_CMD_SPIN_US}")),
+        ] {
+            assert!(
+                help(opts, name).contains(&limit),
+                "--{name}: {:?} must state {limit}",
+                help(opts, name)
+            );
+        }
+        for kind in ControllerKind::ALL {
+            assert!(help(LOOP_OPTIONS, "controller").contains(&kind.name().to_lowercase()), "{kind:?}");
+        }
+    }
+
+    #[test]
     fn each_option_sets_its_field_and_the_defaults_are_the_tables() {
         // The configurations' defaults are the tables' (one definition): valid, and what `--help` shows.
         let d = LoopConfig::default();
@@ -657,7 +691,7 @@ mod tests {
         for bad in ["4,1", "1", "x,2", "-1,2", "1,inf"] {
             assert_eq!(
                 msg(loop_config(&a(&["--window", bad]).unwrap())),
-                format!("--window {bad}: {WINDOW_RULE}")
+                format!("--window {bad}: {}", rules::window())
             );
         }
         assert_eq!(RtMode::from_args(&a(&["--no-rt"]).unwrap()).unwrap(), RtMode::Off);

@@ -34,11 +34,17 @@ pub const MAX_PHASE_US: u64 = 900;
 pub const WATCHDOG_US: std::ops::RangeInclusive<u32> = 1000..=1_000_000;
 /// Longest spin before a deadline (µs): a period.
 pub const MAX_SPIN_US: u64 = 1000;
+/// Longest run of a loop driven from Python (s): its log is kept in memory.
+pub const MAX_KEPT_DURATION_S: f64 = 3600.0;
+/// SCHED_FIFO priorities (`--priority`).
+pub const PRIORITY: std::ops::RangeInclusive<i32> = 1..=99;
 
 /// The loop options' rules in words, one text each for the binary's flags, the bindings'
 /// arguments and [`LoopConfig::check`].
 pub mod rules {
-    use super::{MAX_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, WATCHDOG_US};
+    use super::{
+        MAX_DURATION_S, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, PRIORITY, WATCHDOG_US,
+    };
 
     pub fn duration() -> String {
         format!("must be a number of seconds in (0, {MAX_DURATION_S}]")
@@ -57,6 +63,22 @@ pub mod rules {
     }
     pub fn watchdog() -> String {
         format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end())
+    }
+    pub fn priority() -> String {
+        format!("must be an integer in {}..={}", PRIORITY.start(), PRIORITY.end())
+    }
+    pub fn window() -> String {
+        "must be START,END: two times in seconds, 0 ≤ START ≤ END".into()
+    }
+    /// A loop run from Python keeps every log row in memory, so its runs are shorter.
+    pub fn duration_from_python() -> String {
+        let row = crate::log::LOG_WIDTH * 8;
+        format!(
+            "must be a number of seconds in (0, {MAX_KEPT_DURATION_S}] for a loop run from Python, which keeps every \
+             log row in memory ({row} B per step, {:.0} MB per hour); tlsmc-rt --log streams longer runs (up to \
+             {MAX_DURATION_S} s) to a file",
+            3.6e6 * row as f64 / 1e6
+        )
     }
     /// A serial link's rate (`crate::transport::baud` knows them).
     pub fn baud() -> String {
@@ -202,12 +224,8 @@ impl LoopConfig {
             ));
         }
         let (lo, hi) = self.window;
-        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-            return Err(Error::config(
-                "window",
-                format!("({lo}, {hi})"),
-                "must be two finite times (s), start ≤ end",
-            ));
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return Err(Error::config("window", format!("{lo},{hi}"), rules::window()));
         }
         Ok(())
     }

@@ -130,7 +130,7 @@ fn absurd_numbers_get_the_rule_they_broke() {
     lp("--stale-periods", "100001", "must be an integer in 1..=100000");
     lp("--watchdog-us", "4294967296", "must be an integer in 1000..=1000000 µs");
     lp("--phase-us", "18446744073709551616", "must be an integer in 0..=900 µs");
-    lp("--priority", "1e3", "must be 1..=99");
+    lp("--priority", "1e3", "must be an integer in 1..=99");
     let (a, b) = (free_addr().to_string(), free_addr().to_string());
     let tg = |flag: &str, v: &str, rule: &str| {
         refused(
@@ -142,7 +142,7 @@ fn absurd_numbers_get_the_rule_they_broke() {
     tg("--duration", "1e300", "must be a number of seconds in (0, 604800]");
     tg("--spin-us", "4294967296000", "must be an integer in 0..=1000 µs");
     tg("--cmd-spin-us", "501", "must be an integer in 0..=500 µs");
-    tg("--priority", "100", "must be 1..=99");
+    tg("--priority", "100", "must be an integer in 1..=99");
 }
 
 #[test]

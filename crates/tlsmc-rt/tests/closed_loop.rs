@@ -487,7 +487,7 @@ fn bad_usage_is_named() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of proposed, rltde, mltde, pppd"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--controller pid: must be one of RLTDE, PPPD, MLTDE, Proposed"));
     // A controller parameter is checked before anything starts (no target is there to answer).
     for (param, err) in [
         (

@@ -186,6 +186,15 @@ mod tests {
             p.param_mut(name).unwrap().set_text(text).unwrap();
             assert_ne!(p, P::default(), "{name}: setting it changed nothing");
             assert_eq!(p.param(name).unwrap().joint(1), Some(value), "{name}");
+            let d = P::default();
+            for &other in P::NAMES.iter().filter(|&&o| o != name) {
+                let (now, was) = (p.param(other).unwrap(), d.param(other).unwrap());
+                assert_eq!(
+                    (now.joint(0), now.joint(1)),
+                    (was.joint(0), was.joint(1)),
+                    "setting {name} changed {other}"
+                );
+            }
         }
         assert!(P::default().param("nope").is_none());
     }
