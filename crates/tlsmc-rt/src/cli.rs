@@ -516,7 +516,8 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
             Ok(Box::new(s))
         }
         (None, Some(path)) => {
-            let rate = args.need::<u32>("baud", &rules::baud(), |r| baud(*r).is_some())?;
+            // Parsed as a number here; `baud` says whether the links can set it.
+            let rate = args.need::<u32>("baud", &rules::baud(), |_| true)?;
             let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, rules::baud()))?;
             let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
             Ok(Box::new(s))

@@ -164,19 +164,21 @@ impl LoopConfig {
         target
             .set_text(text)
             .map_err(|rule| Error::config(option, item, format!("`{name}` {rule}")))?;
-        let ctrl = self
-            .controllers
-            .build(kind)
-            .map_err(|e| Error::config(option, item, format!("{} refuses it: {e}", kind.name())))?;
-        let ts = self.period_ns as f64 * 1e-9;
-        if (ctrl.sample_time() - ts).abs() > 1e-12 {
-            return Err(Error::config(
-                option,
-                item,
-                format!("the controller's ts must be the loop's period, {ts} s"),
-            ));
+        match self.controller_misfit() {
+            Some(rule) => Err(Error::config(option, item, rule)),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    /// Why the controller `kind` with these parameters cannot run this loop, if it cannot: its
+    /// own rules refuse them, or its sample time is not the loop's period.
+    fn controller_misfit(&self) -> Option<String> {
+        let ts = self.period_ns as f64 * 1e-9;
+        match self.controllers.build(self.kind) {
+            Err(e) => Some(format!("{} refuses it: {e}", self.kind.name())),
+            Ok(c) if (c.sample_time() - ts).abs() > 1e-12 => Some(format!("the controller's ts must be the loop's period, {ts} s")),
+            Ok(_) => None,
+        }
     }
 
     /// Checks every value against its rule; the error names the option as the Python bridge
@@ -212,16 +214,8 @@ impl LoopConfig {
                 rules::startup_timeout(),
             ));
         }
-        let ctrl = self
-            .controllers
-            .build(self.kind)
-            .map_err(|e| Error::config("params", self.kind.name(), e.to_string()))?;
-        if (ctrl.sample_time() - ts).abs() > 1e-12 {
-            return Err(Error::config(
-                "params",
-                format!("ts={}", ctrl.sample_time()),
-                format!("the controller's ts must be the loop's period, {ts} s"),
-            ));
+        if let Some(rule) = self.controller_misfit() {
+            return Err(Error::config("params", self.kind.name(), rule));
         }
         let (lo, hi) = self.window;
         if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
