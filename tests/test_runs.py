@@ -140,9 +140,9 @@ def test_a_run_whose_commands_the_target_never_applies_is_not_a_success(engine: 
     assert (tgt["commands_applied"], tgt["runs"], tgt["run_id"]) == (0, 0, None), tgt
 
 
-def command(run: int, seq: int, tau: float = 0.0) -> bytes:
+def command(run: int, seq: int, tau: float = 0.0, boot: int = 0) -> bytes:
     # The longest watchdog (1 s): a stall of this process must not end its control.
-    return w.encode_command(seq=seq, tau=[tau], watchdog_us=1_000_000, run=run)
+    return w.encode_command(seq=seq, tau=[tau], watchdog_us=1_000_000, run=run, boot=boot)
 
 
 def test_commands_of_an_ended_run_or_of_a_second_controller_are_refused_and_counted() -> None:
@@ -152,20 +152,25 @@ def test_commands_of_an_ended_run_or_of_a_second_controller_are_refused_and_coun
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind((LO, lp))
             dest = (LO, tp)
+            # Commands answer this target's states: they carry its boot id.
+            s.settimeout(5.0)
+            boot = w.decode(s.recv(w.FRAME_LEN + 1)).boot
             # Run 11 takes the target; run 12, while 11 is in control, is refused: one
             # controller at a time.
             for seq in range(1, 21):
-                s.sendto(command(11, seq), dest)
-                s.sendto(command(12, seq, tau=5.0), dest)
+                s.sendto(command(11, seq, boot=boot), dest)
+                s.sendto(command(12, seq, tau=5.0, boot=boot), dest)
                 time.sleep(0.002)
             # Run 11 ends (its last command says so); run 13 takes over at its own seq 1 ...
-            s.sendto(w.encode_command(seq=21, tau=[0.0], run=11, end=True), dest)
+            s.sendto(w.encode_command(seq=21, tau=[0.0], run=11, end=True, boot=boot), dest)
             for seq in range(1, 11):
-                s.sendto(command(13, seq), dest)
+                s.sendto(command(13, seq, boot=boot), dest)
                 time.sleep(0.002)
-            # ... and late commands of run 11, even newer in its own sequence, are refused.
+            # ... and late commands of run 11, even newer in its own sequence, are refused,
+            # as is a command that answers another target (a restart's predecessor).
             for seq in range(22, 32):
-                s.sendto(command(11, seq, tau=5.0), dest)
+                s.sendto(command(11, seq, tau=5.0, boot=boot), dest)
+            s.sendto(command(13, 11, tau=5.0, boot=boot ^ 1), dest)
             # The target's states name the run they follow (the queued older ones drained first).
             s.setblocking(False)
             try:
@@ -181,7 +186,7 @@ def test_commands_of_an_ended_run_or_of_a_second_controller_are_refused_and_coun
     finally:
         _, tgt, _ = stop(target)
     d = tgt["dropped"]
-    assert (d["other_run"], d["old_run"], d["stale"]) == (20, 10, 0), d
+    assert (d["other_run"], d["old_run"], d["stale"], d["wrong_boot"]) == (20, 10, 0, 1), d
     assert (tgt["runs"], tgt["run_id"], tgt["commands_applied"]) == (2, 13, 31), tgt
     assert tgt["final"]["last_command_tau"] == 0.0, "no refused command was applied"
     assert runs == {13}, runs

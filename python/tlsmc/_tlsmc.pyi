@@ -33,6 +33,7 @@ __all__ = [
     "SCENARIO_OPTIONS",
     "SIGNALS",
     "STATUS_DROPPED",
+    "STATUS_ENDED",
     "STATUS_NO_COMMAND",
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
@@ -103,6 +104,7 @@ STATUS_WATCHDOG: Final[int]
 STATUS_TORQUE_LIMITED: Final[int]
 STATUS_NO_COMMAND: Final[int]
 STATUS_DROPPED: Final[int]
+STATUS_ENDED: Final[int]
 
 class TlsmcError(Exception):
     parameter: str | None
@@ -507,6 +509,8 @@ def encode_state(
     ack_delay_us: int = 0,
     timestamp_us: int = 0,
     run: int = 0,
+    boot: int = 0,
+    applied: int = 0,
 ) -> bytes: ...
 def encode_command(
     *,
@@ -518,6 +522,7 @@ def encode_command(
     timestamp_us: int = 0,
     run: int = 1,
     end: bool = False,
+    boot: int = 0,
 ) -> bytes: ...
 def decode(data: bytes) -> Frame: ...
 def reseal(data: bytes) -> bytes: ...
@@ -537,6 +542,10 @@ class Frame:
     def timestamp_us(self) -> int: ...
     @property
     def run(self) -> int: ...
+    @property
+    def boot(self) -> int: ...
+    @property
+    def applied(self) -> int | None: ...
     @property
     def joints(self) -> int: ...
     @property

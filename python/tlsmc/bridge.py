@@ -176,8 +176,10 @@ def run_bridge(
     -------
     BridgeResult
         ``report["exit_reason"]`` is ``"duration"``, ``"signal"`` (Ctrl-C or SIGTERM turned into
-        ``KeyboardInterrupt``: the run stops, zero torque is sent and the report returned) or
-        ``"stale_target"``.
+        ``KeyboardInterrupt``: the run stops, zero torque is sent and the report returned),
+        ``"stale_target"``, ``"foreign_command"`` (a state of our run acknowledged or applied a
+        command this run never sent: ``report["foreign_command"]`` says which) or
+        ``"target_restarted"`` (the target's ``boot`` id changed under the run).
 
     Raises
     ------

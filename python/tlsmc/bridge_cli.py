@@ -183,6 +183,17 @@ def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
     report = result.report
     if report["exit_reason"] == "stale_target":
         return 3
+    if report["exit_reason"] == "foreign_command":
+        why = report["foreign_command"]
+        print(f"tlsmc bridge: the target applies a command we did not send ({why}); run ended", file=sys.stderr)
+        return 5
+    if report["exit_reason"] == "target_restarted":
+        print(
+            f"tlsmc bridge: the target restarted under the run (boot id {report['target_boot']:#x}, "
+            f"now {report['target_boot_new']:#x}); run ended",
+            file=sys.stderr,
+        )
+        return 6
     if not report["in_control"]:
         print(
             f"tlsmc bridge: the target did not follow our run in {report['states_not_ours']} states of "

@@ -13,11 +13,12 @@ pub const FRAME_BYTES: usize = FRAME_LEN;
 /// The protocol version this build speaks.
 pub const PROTOCOL_VERSION: u8 = tlsmc_wire::VERSION;
 /// Status bits of a state frame, by name.
-pub const STATUS_BITS: [(&str, u8); 4] = [
+pub const STATUS_BITS: [(&str, u8); 5] = [
     ("STATUS_WATCHDOG", Status::WATCHDOG.bits()),
     ("STATUS_TORQUE_LIMITED", Status::TORQUE_LIMITED.bits()),
     ("STATUS_NO_COMMAND", Status::NO_COMMAND.bits()),
     ("STATUS_DROPPED", Status::DROPPED.bits()),
+    ("STATUS_ENDED", Status::ENDED.bits()),
 ];
 
 fn decode_error(py: Python<'_>, e: &DecodeError) -> PyErr {
@@ -25,14 +26,10 @@ fn decode_error(py: Python<'_>, e: &DecodeError) -> PyErr {
 }
 
 fn encode_error(py: Python<'_>, e: EncodeError) -> PyErr {
-    let reason = match e {
-        EncodeError::Joints { .. } => "joints",
-        EncodeError::NonFinite { .. } => "non_finite",
-    };
-    errors::frame(py, reason, e.to_string())
+    errors::frame(py, e.name(), e.to_string())
 }
 
-/// One value per joint in use, as the codec's fixed array; the joint count must be `1..=6`.
+/// One value per joint in use, as the codec's fixed array; the joint count must be `1..=MAX_JOINTS`.
 fn slots(py: Python<'_>, name: &str, v: &[f64]) -> PyResult<[f64; MAX_JOINTS]> {
     if v.is_empty() || v.len() > MAX_JOINTS {
         return Err(errors::frame(
@@ -53,9 +50,10 @@ fn to_bytes<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyBytes>> {
 }
 
 /// A State frame (target → controller) as bytes: positions, velocities and applied torques, one
-/// per joint (1 to 6, the same count for all three), and the status bits.
+/// per joint (1 to 7, the same count for all three), the status bits, the target's `boot` id and
+/// the `seq` of the command whose torque is applied (`applied`, 0: none).
 #[pyfunction]
-#[pyo3(signature = (*, seq, theta, theta_dot, tau, status = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 0))]
+#[pyo3(signature = (*, seq, theta, theta_dot, tau, status = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 0, boot = 0, applied = 0))]
 // PyO3 extracts a Python sequence into an owned Vec; the function only reads it.
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
 pub fn encode_state(
@@ -69,6 +67,8 @@ pub fn encode_state(
     ack_delay_us: u32,
     timestamp_us: u64,
     run: u32,
+    boot: u64,
+    applied: u32,
 ) -> PyResult<Bound<'_, PyBytes>> {
     let n = theta.len();
     if theta_dot.len() != n || tau.len() != n {
@@ -87,7 +87,10 @@ pub fn encode_state(
         errors::frame(
             py,
             "flags",
-            format!("`status` = {status:#04x} sets bits this protocol version does not define (known: 0x0f)"),
+            format!(
+                "`status` = {status:#04x} sets bits this protocol version does not define (known: {:#04x})",
+                Status::ALL.bits()
+            ),
         )
     })?;
     let f = Frame {
@@ -96,21 +99,25 @@ pub fn encode_state(
         ack_delay_us,
         timestamp_us,
         run,
+        boot,
         joints: n as u8,
         payload: Payload::State(StatePayload {
             theta: slots(py, "theta", &theta)?,
             theta_dot: slots(py, "theta_dot", &theta_dot)?,
             tau: slots(py, "tau", &tau)?,
+            applied,
             status,
         }),
     };
     to_bytes(py, &f)
 }
 
-/// A Command frame (controller → target) as bytes: one torque per joint (1 to 6) and how long the
-/// target may act on it without a newer one (`watchdog_us`; 0: the target's default).
+/// A Command frame (controller → target) as bytes: one torque per joint (1 to 7), how long the
+/// target may act on it without a newer one (`watchdog_us`; 0: the target's default), the `boot`
+/// id of the target whose states it answers (a target refuses any other), and whether it ends its
+/// run (`end`, with zero torque). The run id must not be 0.
 #[pyfunction]
-#[pyo3(signature = (*, seq, tau, watchdog_us = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 1, end = false))]
+#[pyo3(signature = (*, seq, tau, watchdog_us = 0, ack = 0, ack_delay_us = 0, timestamp_us = 0, run = 1, end = false, boot = 0))]
 #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
 pub fn encode_command(
     py: Python<'_>,
@@ -122,6 +129,7 @@ pub fn encode_command(
     timestamp_us: u64,
     run: u32,
     end: bool,
+    boot: u64,
 ) -> PyResult<Bound<'_, PyBytes>> {
     let f = Frame {
         seq,
@@ -129,6 +137,7 @@ pub fn encode_command(
         ack_delay_us,
         timestamp_us,
         run,
+        boot,
         joints: tau.len().min(255) as u8,
         payload: Payload::Command(CommandPayload {
             tau: slots(py, "tau", &tau)?,
@@ -140,8 +149,8 @@ pub fn encode_command(
 }
 
 /// Decodes one frame. Anything that is not a valid frame of this protocol version raises
-/// `FrameError` (checks in order: length, magic, crc, version, kind, joints, flags, non_finite,
-/// padding) and nothing else.
+/// `FrameError` (checks in order: length — or version, for a peer of another version — magic, crc,
+/// version, kind, joints, flags, auth, non_finite, padding, run_zero, end_torque) and nothing else.
 #[pyfunction]
 pub fn decode(py: Python<'_>, data: &[u8]) -> PyResult<PyFrame> {
     tlsmc_wire::decode(data)
@@ -159,7 +168,7 @@ pub fn reseal<'py>(py: Python<'py>, data: &[u8]) -> PyResult<Bound<'py, PyBytes>
     Ok(PyBytes::new(py, &b))
 }
 
-/// CRC-32/IEEE (zlib's) of `data`, as the frame's last four bytes hold it for bytes 0..176.
+/// CRC-32/IEEE (zlib's) of `data`, as the frame's last four bytes hold it for the bytes before them.
 #[pyfunction]
 pub fn crc32(data: &[u8]) -> u32 {
     tlsmc_wire::crc32(data)
@@ -215,6 +224,21 @@ impl PyFrame {
     #[getter]
     fn run(&self) -> u32 {
         self.inner.run
+    }
+
+    /// State: the target's identity of its process start. Command: the target's it answers (0: none).
+    #[getter]
+    fn boot(&self) -> u64 {
+        self.inner.boot
+    }
+
+    /// State: `seq` of the command whose torque `tau` is (0: none). Command: `None`.
+    #[getter]
+    fn applied(&self) -> Option<u32> {
+        match &self.inner.payload {
+            Payload::State(s) => Some(s.applied),
+            Payload::Command(_) => None,
+        }
     }
 
     #[getter]

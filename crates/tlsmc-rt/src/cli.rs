@@ -190,7 +190,8 @@ The same options, names and defaults as `tlsmc bridge` (docs/bridge.md).",
         LOOP_OPTIONS,
         "stdout: the JSON report (written to --report first; a closed stdout is not an error)
 exit status: 0 run completed or stopped by SIGINT/SIGTERM, 3 target went stale, 2 bad usage or no target,
-       4 the target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps",
+       4 the target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps,
+       5 the target applied a command we did not send (foreign_command), 6 the target restarted (target_restarted)",
     )
 }
 

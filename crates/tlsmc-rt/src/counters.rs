@@ -30,6 +30,9 @@ pub enum Dropped {
     OldRun,
     /// Target only: a command of another run while the current one is in control.
     OtherRun,
+    /// Target only: a command that answers another target's states (its `boot` is not this
+    /// target's): a controller of a target that has since restarted.
+    WrongBoot,
 }
 
 impl From<Refused> for Dropped {
@@ -79,6 +82,9 @@ pub struct DropCounters {
     pub flags: u64,
     pub non_finite: u64,
     pub padding: u64,
+    pub auth: u64,
+    pub run_zero: u64,
+    pub end_torque: u64,
     /// From an address other than the configured peer.
     pub wrong_peer: u64,
     /// A valid frame of the wrong type for this side (a state sent to the target, a command to the loop).
@@ -95,6 +101,8 @@ pub struct DropCounters {
     pub old_run: u64,
     /// A command of another run while the current one is in control.
     pub other_run: u64,
+    /// A command answering another target's states (its `boot`).
+    pub wrong_boot: u64,
     /// Bytes a serial link skipped while looking for a frame start.
     pub serial_skipped_bytes: u64,
 }
@@ -113,6 +121,9 @@ impl DropCounters {
                 DecodeError::Flags { .. } => &mut self.flags,
                 DecodeError::NonFinite { .. } => &mut self.non_finite,
                 DecodeError::Padding { .. } => &mut self.padding,
+                DecodeError::Auth { .. } => &mut self.auth,
+                DecodeError::RunZero => &mut self.run_zero,
+                DecodeError::EndTorque { .. } => &mut self.end_torque,
             },
             Dropped::WrongPeer => &mut self.wrong_peer,
             Dropped::WrongKind => &mut self.wrong_kind,
@@ -122,13 +133,25 @@ impl DropCounters {
             Dropped::OutOfRange => &mut self.out_of_range,
             Dropped::OldRun => &mut self.old_run,
             Dropped::OtherRun => &mut self.other_run,
+            Dropped::WrongBoot => &mut self.wrong_boot,
         };
         *c += 1;
     }
 
     /// Frames that failed to decode.
     pub fn invalid(&self) -> u64 {
-        self.length + self.magic + self.crc + self.version + self.kind + self.joints + self.flags + self.non_finite + self.padding
+        self.length
+            + self.magic
+            + self.crc
+            + self.version
+            + self.kind
+            + self.joints
+            + self.flags
+            + self.non_finite
+            + self.padding
+            + self.auth
+            + self.run_zero
+            + self.end_torque
     }
 
     /// Every dropped frame (not the skipped bytes).
@@ -142,6 +165,7 @@ impl DropCounters {
             + self.out_of_range
             + self.old_run
             + self.other_run
+            + self.wrong_boot
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -157,6 +181,9 @@ impl DropCounters {
             "flags": self.flags,
             "non_finite": self.non_finite,
             "padding": self.padding,
+            "auth": self.auth,
+            "run_zero": self.run_zero,
+            "end_torque": self.end_torque,
             "wrong_peer": self.wrong_peer,
             "wrong_kind": self.wrong_kind,
             "joints_mismatch": self.joints_mismatch,
@@ -165,6 +192,7 @@ impl DropCounters {
             "out_of_range": self.out_of_range,
             "old_run": self.old_run,
             "other_run": self.other_run,
+            "wrong_boot": self.wrong_boot,
             "serial_skipped_bytes": self.serial_skipped_bytes,
         })
     }
@@ -202,6 +230,7 @@ mod tests {
                 ack_delay_us: 0,
                 timestamp_us: 0,
                 run: 0,
+                boot: 0,
                 joints,
                 payload,
             },
@@ -233,9 +262,14 @@ mod tests {
         c.note(Dropped::OutOfRange);
         c.note(Refused::OldRun.into());
         c.note(Refused::OtherRun.into());
+        c.note(Dropped::WrongBoot);
+        c.note(Dropped::Invalid(DecodeError::RunZero));
+        c.note(Dropped::Invalid(DecodeError::EndTorque { joint: 0 }));
+        c.note(Dropped::Invalid(DecodeError::Auth { found: 1 }));
         assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
-        assert_eq!((c.seq_jump, c.out_of_range, c.old_run, c.other_run), (1, 1, 1, 1));
-        assert_eq!((c.invalid(), c.total()), (1, 9));
+        assert_eq!((c.seq_jump, c.out_of_range, c.old_run, c.other_run, c.wrong_boot), (1, 1, 1, 1, 1));
+        assert_eq!((c.run_zero, c.end_torque, c.auth), (1, 1, 1));
+        assert_eq!((c.invalid(), c.total()), (4, 13));
     }
 
     #[test]

@@ -1,6 +1,9 @@
 //! tlsmc-rt: transports (UDP, serial), the virtual joint-1 target and the 1 kHz controller loop
 //! that drive a joint over the tlsmc wire protocol (docs/protocol.md).
 
+// The loop report is one large `serde_json::json!` literal.
+#![recursion_limit = "256"]
+
 pub mod cli;
 pub mod clock;
 pub mod control;

@@ -12,12 +12,12 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
-use tlsmc_wire::{encode, next_seq, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN};
+use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
 
 use crate::counters::{classify, plausible, Dropped};
 use crate::error::{Error, Result};
 use crate::log::Row;
-use crate::report::{ExitReason, LoopReport};
+use crate::report::{ExitReason, Foreign, LoopReport};
 use crate::transport::Event;
 use tlsmc_core::error::Num;
 
@@ -236,6 +236,18 @@ pub enum Sent {
     Failed(io::ErrorKind),
 }
 
+/// Commands kept (by `seq`) to check what the target says it applied: more than a watchdog of
+/// 1 s can hold one at 1 kHz ([`WATCHDOG_US`]), so a command the target may still apply is kept.
+pub const SENT_KEPT: usize = 1024;
+
+/// A command as sent, for round trips and for checking the states that acknowledge it.
+#[derive(Clone, Copy, Debug, Default)]
+struct SentCommand {
+    seq: u32,
+    at_ns: u64,
+    tau: [f64; MAX_JOINTS],
+}
+
 /// A fresh run id: random (std's per-process random hash keys, no clock), never 0, which a state
 /// uses for "no run".
 fn fresh_run_id() -> u32 {
@@ -266,8 +278,12 @@ pub struct LoopState {
     last_seq: u32,
     last_theta: f64,
     last_ack: u32,
-    /// Send time of recent commands by `seq % 256`, for round trips.
-    cmd_sent_at: [u64; 256],
+    /// The last [`SENT_KEPT`] commands by `seq % SENT_KEPT` (allocated once, in `new`).
+    sent: Box<[SentCommand]>,
+    /// This run has sent a command that ends it.
+    end_sent: bool,
+    /// The target's boot id, from its first state.
+    boot: Option<u64>,
     /// The torque of the last step, sent at the next deadline.
     tau: f64,
     watchdog_on: bool,
@@ -310,7 +326,9 @@ impl LoopState {
             last_seq: 0,
             last_theta: 0.0,
             last_ack: 0,
-            cmd_sent_at: [0; 256],
+            sent: vec![SentCommand::default(); SENT_KEPT].into_boxed_slice(),
+            end_sent: false,
+            boot: None,
             tau: 0.0,
             watchdog_on: false,
             commanded: false,
@@ -408,6 +426,15 @@ impl LoopState {
             self.rep.drops.note(Dropped::OutOfRange);
             return None;
         }
+        if self.boot.is_some_and(|b| b != f.boot) {
+            // Another process start: its plant began again, whatever its seq says. The run ends.
+            self.rep.target_boot_new = Some(f.boot);
+            self.rep.exit_reason = ExitReason::TargetRestarted;
+            return None;
+        }
+        if self.rep.exit_reason.is_fault() {
+            return None;
+        }
         // Stale and wild jumps refused (one wild frame must not lock out the real target's).
         let lost = match self.seq_in.admit(f.seq) {
             Ok(lost) => lost,
@@ -418,8 +445,10 @@ impl LoopState {
         };
         let seq0 = match self.seq0 {
             None => {
-                // The first state fixes the deadline grid's phase and t = 0.
+                // The first state fixes the deadline grid's phase, t = 0 and the target's boot.
                 self.seq0 = Some(f.seq);
+                self.boot = Some(f.boot);
+                self.rep.target_boot = Some(f.boot);
                 self.deadline = at + self.cfg.phase_ns;
                 f.seq
             }
@@ -436,9 +465,18 @@ impl LoopState {
         let wd = p.status.contains(Status::WATCHDOG);
         self.note_watchdog(f.run, wd);
         self.rep.last_target_status = Some(p.status);
-        // The target applied our command only if it names our run: run 0 is none (before our
-        // first command arrived, after its watchdog tripped), another is another controller's.
-        if f.run != self.run_id || wd {
+        if f.run == self.run_id {
+            if let Some(why) = self.foreign(f.seq, f.ack, &p, usize::from(f.joints)) {
+                // Someone else's command acts under our run id: stop, do not step on it.
+                self.rep.foreign = Some(why);
+                self.rep.exit_reason = ExitReason::ForeignCommand;
+                return None;
+            }
+        }
+        // The target applied our command only if it names our run and one of our commands (run
+        // 0 is none, another is another controller's; `applied` 0 is none, as before our first
+        // command takes effect or while its watchdog ramps).
+        if f.run != self.run_id || wd || p.applied == 0 || p.status.contains(Status::ENDED) {
             self.rep.states_not_ours += 1;
             // The target did not apply what we sent; the TDE must know what it did apply.
             self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
@@ -453,23 +491,9 @@ impl LoopState {
             0.0
         };
         let e_deg = (theta - r.theta[0]).to_degrees();
-        let (lo, hi) = self.cfg.window;
-        let slack = 1e-9 * (1.0 + hi.abs());
-        if t >= lo - slack && t <= hi + slack {
-            self.rep.window_samples += 1;
-            self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
-            self.rep.sq_sum_deg2 += e_deg * e_deg;
-        }
+        self.note_tracking(t, e_deg);
         let tel = self.telemetry_row();
-        let mut rtt = f64::NAN;
-        if f.ack != 0 && f.ack != self.last_ack {
-            let sent = self.cmd_sent_at[(f.ack % 256) as usize];
-            if sent != 0 && at > sent {
-                rtt = (at - sent) as f64 / 1000.0 - f64::from(f.ack_delay_us);
-                self.rep.rtt_us.record(rtt);
-            }
-            self.last_ack = f.ack;
-        }
+        let rtt = self.note_round_trip(f, at);
         self.rep.steps += 1;
         self.new_states += 1;
         self.last_seq = f.seq;
@@ -494,6 +518,73 @@ impl LoopState {
             tel[3],
             tel[4],
         ])
+    }
+
+    /// The round trip of a state that acknowledges a new command of ours (µs; NaN: none).
+    fn note_round_trip(&mut self, f: &Frame, at: u64) -> f64 {
+        let mut rtt = f64::NAN;
+        if f.run == self.run_id && f.ack != 0 && f.ack != self.last_ack {
+            let sent = self.sent[f.ack as usize % SENT_KEPT];
+            if sent.seq == f.ack && at > sent.at_ns {
+                rtt = (at - sent.at_ns) as f64 / 1000.0 - f64::from(f.ack_delay_us);
+                self.rep.rtt_us.record(rtt);
+            }
+            self.last_ack = f.ack;
+        }
+        rtt
+    }
+
+    /// The MA/RMS statistics over the window (docs/model.md §6).
+    fn note_tracking(&mut self, t: f64, e_deg: f64) {
+        let (lo, hi) = self.cfg.window;
+        let slack = 1e-9 * (1.0 + hi.abs());
+        if t >= lo - slack && t <= hi + slack {
+            self.rep.window_samples += 1;
+            self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
+            self.rep.sq_sum_deg2 += e_deg * e_deg;
+        }
+    }
+
+    /// Whether a state naming our run shows a command this run did not send (docs/protocol.md,
+    /// "Checking the target"): an `ack` past the last one sent, an `applied` command not among
+    /// those sent, an applied torque that is neither the command's nor its clamp towards zero, or
+    /// the run ended without our END.
+    fn foreign(&self, state_seq: u32, ack: u32, p: &StatePayload, joints: usize) -> Option<Foreign> {
+        let last_sent = self.seq_out;
+        let unsent = |s: u32| last_sent == 0 || seq_delta(s, last_sent) > 0;
+        if ack != 0 && unsent(ack) {
+            return Some(Foreign::AckUnsent { state_seq, ack, last_sent });
+        }
+        if p.status.contains(Status::ENDED) && !self.end_sent {
+            return Some(Foreign::Ended { state_seq });
+        }
+        if p.applied == 0 {
+            return None;
+        }
+        let cmd = self.sent[p.applied as usize % SENT_KEPT];
+        if unsent(p.applied) || cmd.seq != p.applied {
+            return Some(Foreign::AppliedUnsent {
+                state_seq,
+                applied: p.applied,
+                last_sent,
+            });
+        }
+        let limited = p.status.contains(Status::TORQUE_LIMITED);
+        for j in 0..joints.min(MAX_JOINTS) {
+            let (sent, reported) = (cmd.tau[j], p.tau[j]);
+            // The target applies the torque it got, or clamps it to its limit (TORQUE_LIMITED).
+            let clamped = limited && sent.signum() == reported.signum() && reported.abs() < sent.abs();
+            if reported != sent && !clamped {
+                return Some(Foreign::Torque {
+                    state_seq,
+                    applied: p.applied,
+                    joint: j as u8,
+                    sent,
+                    reported,
+                });
+            }
+        }
+        None
     }
 
     /// Counts a state with the target's watchdog on, and each rising edge of it: a trip once the
@@ -549,6 +640,10 @@ impl LoopState {
                 .record(((wake.saturating_sub(p)) as f64 - self.cfg.period_ns as f64).abs() / 1000.0);
         }
         self.prev_wake = Some(wake);
+        if self.rep.exit_reason.is_fault() {
+            // The run ends at this cycle: nothing more is computed for the target.
+            return None;
+        }
         if self.new_states == 0 {
             self.rep.cycles_without_state += 1;
             self.no_state_run += 1;
@@ -560,9 +655,7 @@ impl LoopState {
         self.new_states = 0;
         self.no_state_run = 0;
         let ack_delay = (wake.saturating_sub(self.last_state_at) / 1000).min(u64::from(u32::MAX)) as u32;
-        let frame = self.command(self.tau, ack_delay, wake, false);
-        self.cmd_sent_at[(self.seq_out % 256) as usize] = wake;
-        Some(frame)
+        Some(self.command(self.tau, ack_delay, wake, false))
     }
 
     /// How the command [`on_deadline`](Self::on_deadline) gave went out; `now` is after the send.
@@ -586,8 +679,8 @@ impl LoopState {
     /// After a deadline: why the run ends now, if it does; else the next deadline is set,
     /// skipping those whose time passed while the driver was held up (rather than bursting).
     pub fn after_cycle(&mut self, now: u64) -> Option<ExitReason> {
-        if self.rep.exit_reason == ExitReason::StaleTarget {
-            return Some(ExitReason::StaleTarget);
+        if self.rep.exit_reason.is_fault() {
+            return Some(self.rep.exit_reason);
         }
         if self.rep.steps >= self.rep.rows_expected {
             self.rep.exit_reason = ExitReason::Duration;
@@ -602,9 +695,11 @@ impl LoopState {
         None
     }
 
-    /// The run was stopped from outside (SIGINT, SIGTERM, Ctrl-C).
+    /// The run was stopped from outside (SIGINT, SIGTERM, Ctrl-C); a fault found first stays the reason.
     pub fn stop(&mut self, reason: ExitReason) {
-        self.rep.exit_reason = reason;
+        if !self.rep.exit_reason.is_fault() {
+            self.rep.exit_reason = reason;
+        }
     }
 
     /// A zero-torque command for the way out (stamped `now`), counted as attempted. It ends the
@@ -644,24 +739,31 @@ impl LoopState {
     fn command(&mut self, tau: f64, ack_delay_us: u32, now: u64, end: bool) -> [u8; FRAME_LEN] {
         self.seq_out = next_seq(self.seq_out);
         let mut c = CommandPayload {
-            tau: [0.0; 6],
+            tau: [0.0; MAX_JOINTS],
             watchdog_us: self.cfg.watchdog_us,
             end,
         };
         // A refused step sends 0 (see on_state), so τ is finite here; the clamp keeps it
-        // encodable whatever happens.
-        c.tau[0] = if tau.is_finite() { tau } else { 0.0 };
+        // encodable whatever happens. An END carries none.
+        c.tau[0] = if tau.is_finite() && !end { tau } else { 0.0 };
+        self.end_sent |= end;
+        self.sent[self.seq_out as usize % SENT_KEPT] = SentCommand {
+            seq: self.seq_out,
+            at_ns: now,
+            tau: c.tau,
+        };
         let f = Frame {
             seq: self.seq_out,
             ack: if self.started() { self.last_seq } else { 0 },
             ack_delay_us,
             timestamp_us: now / 1000,
             run: self.run_id,
+            boot: self.boot.unwrap_or(0),
             joints: 1,
             payload: Payload::Command(c),
         };
         let mut buf = [0u8; FRAME_LEN];
-        // Cannot fail: one joint, finite values.
+        // Cannot fail: one joint, finite values, a run id (never 0), an END without torque.
         let _ = encode(&f, &mut buf);
         buf
     }
@@ -673,6 +775,7 @@ mod tests {
     use tlsmc_wire::{decode, MAX_SEQ_JUMP};
 
     const PERIOD: u64 = 1_000_000;
+    const BOOT: u64 = 0xB007;
 
     fn state(seq: u32, theta: f64, status: Status, at_ns: u64) -> Event {
         state_of(0, seq, theta, status, at_ns)
@@ -693,11 +796,25 @@ mod tests {
                 ack_delay_us: 0,
                 timestamp_us: 0,
                 run,
+                boot: BOOT,
                 joints: 1,
                 payload: Payload::State(p),
             },
             at_ns,
         }
+    }
+
+    /// A state of our run `run` that applies command `applied` with torque `tau`, acknowledging `ack`.
+    fn applying(run: u32, seq: u32, ack: u32, applied: u32, tau: f64, status: Status, at_ns: u64) -> Event {
+        let Event::Frame { mut frame, at_ns } = state_of(run, seq, 0.0, status, at_ns) else {
+            unreachable!()
+        };
+        frame.ack = ack;
+        if let Payload::State(p) = &mut frame.payload {
+            p.applied = applied;
+            p.tau[0] = tau;
+        }
+        Event::Frame { frame, at_ns }
     }
 
     fn machine(duration: f64) -> LoopState {
@@ -926,12 +1043,13 @@ mod tests {
         // (a start costs a state or two of a run's 5 %).
         st.on_event(state_of(0, 1, 0.0, Status::NO_COMMAND, PERIOD));
         let cmd = decode(&st.on_deadline(st.deadline()).unwrap()).unwrap();
-        assert_eq!(cmd.run, me);
+        assert_eq!((cmd.run, cmd.boot), (me, BOOT));
+        let Payload::Command(c) = cmd.payload else { unreachable!() };
         for seq in 2..=40 {
-            st.on_event(state_of(me, seq, 0.0, Status::empty(), u64::from(seq) * PERIOD));
+            st.on_event(applying(me, seq, 1, 1, c.tau[0], Status::empty(), u64::from(seq) * PERIOD));
         }
-        // A tripped watchdog names our run or none: not ours either way.
-        st.on_event(state_of(me, 41, 0.0, Status::WATCHDOG, 41 * PERIOD));
+        // A tripped watchdog names our run, and no command of it applied: not ours.
+        st.on_event(applying(me, 41, 1, 0, 0.0, Status::WATCHDOG, 41 * PERIOD));
         let rep = st.report();
         assert_eq!((rep.states_not_ours, rep.watchdog_states, rep.in_control()), (2, 1, true));
         // The target now applies another run's commands: not ours, not control.
@@ -942,6 +1060,86 @@ mod tests {
         assert_eq!((j["states_not_ours"].as_u64(), j["in_control"].as_bool()), (Some(21), Some(false)));
         assert_eq!(j["run_id"].as_u64(), Some(u64::from(me)));
         assert_eq!(st.zero_command(0)[28..32], me.to_le_bytes());
+    }
+
+    /// A run that has sent one command (seq 1), acknowledged and applied; returns it and its torque.
+    fn commanded() -> (LoopState, f64) {
+        let mut st = machine(1.0);
+        st.on_event(state(1, 0.001, Status::NO_COMMAND, PERIOD));
+        let cmd = decode(&st.on_deadline(st.deadline()).unwrap()).unwrap();
+        let Payload::Command(c) = cmd.payload else { unreachable!() };
+        let me = st.run_id();
+        assert!(st.on_event(applying(me, 2, 1, 1, c.tau[0], Status::empty(), 2 * PERIOD)).is_some());
+        assert_eq!(st.after_cycle(st.deadline()), None);
+        (st, c.tau[0])
+    }
+
+    #[test]
+    fn a_state_that_answers_a_command_we_never_sent_ends_the_run() {
+        type Forge = fn(u32, f64) -> Event;
+        let cases: [(&str, Forge); 5] = [
+            // A forger 500 ahead in our run's seq: the target acknowledges what we never sent.
+            ("ack_unsent", |me, tau| applying(me, 3, 501, 1, tau, Status::empty(), 3 * PERIOD)),
+            ("applied_unsent", |me, tau| applying(me, 3, 1, 2, tau, Status::empty(), 3 * PERIOD)),
+            // A forger that won the race for seq 1's slot: the torque is not ours.
+            ("torque", |me, tau| applying(me, 3, 1, 1, tau + 20.0, Status::empty(), 3 * PERIOD)),
+            // A forged END retired our run.
+            ("ended_unsent", |me, _| applying(me, 3, 1, 1, 0.0, Status::ENDED, 3 * PERIOD)),
+            // Clamped towards zero is the target's limit, not a forger; past it is not.
+            ("torque", |me, tau| {
+                applying(me, 3, 1, 1, 3.0 * tau, Status::TORQUE_LIMITED, 3 * PERIOD)
+            }),
+        ];
+        for (rule, ev) in cases {
+            let (mut st, tau) = commanded();
+            assert!(tau != 0.0);
+            assert!(
+                st.on_event(ev(st.run_id(), tau)).is_none(),
+                "{rule}: a foreign state is not stepped"
+            );
+            assert!(st.on_deadline(st.deadline()).is_none(), "{rule}: nothing more is sent");
+            assert_eq!(st.after_cycle(st.deadline()), Some(ExitReason::ForeignCommand), "{rule}");
+            st.stop(ExitReason::Signal);
+            let j = st.report().to_json("loop");
+            assert_eq!(j["exit_reason"], "foreign_command");
+            assert_eq!(j["foreign_command"]["rule"], rule);
+            assert_eq!(ExitReason::ForeignCommand.exit_status(), 5);
+        }
+        // The target's own clamp (towards zero, same sign) and another run's states are no alarm.
+        let (mut st, tau) = commanded();
+        let me = st.run_id();
+        assert!(st
+            .on_event(applying(me, 3, 1, 1, tau / 2.0, Status::TORQUE_LIMITED, 3 * PERIOD))
+            .is_some());
+        assert!(st
+            .on_event(applying(me ^ 1, 4, 900, 900, 5.0, Status::empty(), 4 * PERIOD))
+            .is_some());
+        assert_eq!(st.after_cycle(st.deadline()), None);
+        // Our own END is ours.
+        let z = decode(&st.zero_command(5 * PERIOD)).unwrap();
+        assert!(st.on_event(applying(me, 5, z.seq, z.seq, 0.0, Status::ENDED, 5 * PERIOD)).is_some());
+        assert_eq!(st.report().foreign, None);
+    }
+
+    #[test]
+    fn a_restarted_target_ends_the_run() {
+        let (mut st, _) = commanded();
+        // A new process: its boot id differs, its seq starts again.
+        let Event::Frame { mut frame, at_ns } = state(1, 0.0, Status::NO_COMMAND, 3 * PERIOD) else {
+            unreachable!()
+        };
+        frame.boot = BOOT + 1;
+        assert!(st.on_event(Event::Frame { frame, at_ns }).is_none());
+        assert_eq!(st.after_cycle(st.deadline()), Some(ExitReason::TargetRestarted));
+        st.stop(ExitReason::Signal);
+        let j = st.report().to_json("loop");
+        assert_eq!(
+            (j["exit_reason"].as_str(), j["target_boot"].as_u64()),
+            (Some("target_restarted"), Some(BOOT))
+        );
+        assert_eq!(j["target_boot_new"].as_u64(), Some(BOOT + 1));
+        // The zero torque on the way out still names the target we ran against.
+        assert_eq!(decode(&st.zero_command(0)).unwrap().boot, BOOT);
     }
 
     #[test]

@@ -13,6 +13,11 @@ pub enum ExitReason {
     Duration,
     Signal,
     StaleTarget,
+    /// A state of our run acknowledged, applied or ended with a command this run never sent:
+    /// someone else drives the plant under our run id (docs/protocol.md, "Checking the target").
+    ForeignCommand,
+    /// The target's `boot` changed: it restarted (its plant from its start) under the run.
+    TargetRestarted,
 }
 
 impl ExitReason {
@@ -21,6 +26,94 @@ impl ExitReason {
             Self::Duration => "duration",
             Self::Signal => "signal",
             Self::StaleTarget => "stale_target",
+            Self::ForeignCommand => "foreign_command",
+            Self::TargetRestarted => "target_restarted",
+        }
+    }
+
+    /// A reason the loop finds by itself in what the target sends (the run ends at once).
+    pub fn is_fault(self) -> bool {
+        matches!(self, Self::StaleTarget | Self::ForeignCommand | Self::TargetRestarted)
+    }
+
+    /// The process exit status of the CLIs for a run that ended this way (0: see
+    /// [`LoopReport::in_control`]).
+    pub fn exit_status(self) -> u8 {
+        match self {
+            Self::Duration | Self::Signal => 0,
+            Self::StaleTarget => 3,
+            Self::ForeignCommand => 5,
+            Self::TargetRestarted => 6,
+        }
+    }
+}
+
+/// What showed that a state answered a command this run did not send (the report's `foreign_command`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Foreign {
+    /// The state acknowledges `ack`, and the last command sent was `last_sent`.
+    AckUnsent { state_seq: u32, ack: u32, last_sent: u32 },
+    /// The state says the torque of command `applied` is applied, which this run did not send
+    /// (or not in the last [`crate::loop_state::SENT_KEPT`]).
+    AppliedUnsent { state_seq: u32, applied: u32, last_sent: u32 },
+    /// Joint `joint`'s applied torque is not the one command `applied` carried (nor its clamp).
+    Torque {
+        state_seq: u32,
+        applied: u32,
+        joint: u8,
+        sent: f64,
+        reported: f64,
+    },
+    /// The state says our run ended (`ENDED`), and this run sent no END.
+    Ended { state_seq: u32 },
+}
+
+impl Foreign {
+    pub fn to_json(&self) -> serde_json::Value {
+        match *self {
+            Self::AckUnsent { state_seq, ack, last_sent } => serde_json::json!({
+                "rule": "ack_unsent", "state_seq": state_seq, "ack": ack, "last_sent": last_sent,
+            }),
+            Self::AppliedUnsent {
+                state_seq,
+                applied,
+                last_sent,
+            } => serde_json::json!({
+                "rule": "applied_unsent", "state_seq": state_seq, "applied": applied, "last_sent": last_sent,
+            }),
+            Self::Torque {
+                state_seq,
+                applied,
+                joint,
+                sent,
+                reported,
+            } => serde_json::json!({
+                "rule": "torque", "state_seq": state_seq, "applied": applied, "joint": joint,
+                "sent": sent, "reported": reported,
+            }),
+            Self::Ended { state_seq } => serde_json::json!({"rule": "ended_unsent", "state_seq": state_seq}),
+        }
+    }
+
+    /// One line for stderr.
+    pub fn describe(&self) -> String {
+        match *self {
+            Self::AckUnsent { state_seq, ack, last_sent } => {
+                format!("state {state_seq} acknowledges command {ack} of our run, and the last we sent is {last_sent}")
+            }
+            Self::AppliedUnsent {
+                state_seq,
+                applied,
+                last_sent,
+            } => format!("state {state_seq} applies command {applied} of our run, which we did not send (last sent {last_sent})"),
+            Self::Torque {
+                state_seq,
+                applied,
+                joint,
+                sent,
+                reported,
+            } => format!("state {state_seq} applies {reported} N·m on joint {joint} for command {applied}, which carried {sent} N·m"),
+            Self::Ended { state_seq } => format!("state {state_seq} says our run ended, and we sent no END"),
         }
     }
 }
@@ -32,6 +125,7 @@ pub fn status_names(s: Status) -> Vec<&'static str> {
         (Status::TORQUE_LIMITED, "torque_limited"),
         (Status::NO_COMMAND, "no_command"),
         (Status::DROPPED, "dropped"),
+        (Status::ENDED, "ended"),
     ]
     .into_iter()
     .filter(|(bit, _)| s.contains(*bit))
@@ -98,6 +192,12 @@ pub struct LoopReport {
     pub states_not_ours: u64,
     /// The status of the last state the target sent (its watchdog, limit, no-command bits).
     pub last_target_status: Option<Status>,
+    /// The target's boot id, from its first state.
+    pub target_boot: Option<u64>,
+    /// The boot id of a state that named another (a restart; the run ended on it).
+    pub target_boot_new: Option<u64>,
+    /// Why the run ended as [`ExitReason::ForeignCommand`].
+    pub foreign: Option<Foreign>,
     pub controller_errors: u64,
     pub commands_sent: u64,
     pub commands_not_sent: u64,
@@ -161,6 +261,9 @@ impl LoopReport {
             watchdog_states: 0,
             states_not_ours: 0,
             last_target_status: None,
+            target_boot: None,
+            target_boot_new: None,
+            foreign: None,
             controller_errors: 0,
             commands_sent: 0,
             commands_not_sent: 0,
@@ -223,6 +326,9 @@ impl LoopReport {
                 "bits": s.bits(),
                 "names": status_names(s),
             })),
+            "target_boot": self.target_boot,
+            "target_boot_new": self.target_boot_new,
+            "foreign_command": self.foreign.map(|f| f.to_json()),
             "controller_errors": self.controller_errors,
             "commands_sent": self.commands_sent,
             "commands_not_sent": self.commands_not_sent,

@@ -11,7 +11,7 @@ use tlsmc_core::sensor::PAPER_ENCODER_PPR;
 use tlsmc_wire::{encode, next_seq, Frame, Kind, Payload, RunGate, StatePayload, Status, FRAME_LEN};
 
 use crate::clock::{now_ns, wait_until};
-use crate::counters::{classify, DropCounters, IoErrors};
+use crate::counters::{classify, DropCounters, Dropped, IoErrors};
 use crate::rtsys::stopped;
 use crate::stats::Histogram;
 use crate::transport::{receive, Received, Transport};
@@ -184,6 +184,8 @@ pub struct TargetReport {
     pub last_command_seq: Option<u32>,
     /// The run whose commands the target follows (docs/protocol.md), if any.
     pub run_id: Option<u32>,
+    /// This target's identity of its process start, in every state (docs/protocol.md).
+    pub boot: u64,
     /// Runs the target has followed, one after the other.
     pub runs: u64,
     pub drops: DropCounters,
@@ -225,6 +227,7 @@ impl TargetReport {
             "commands_lost": self.commands_lost,
             "last_command_seq": self.last_command_seq,
             "run_id": self.run_id,
+            "boot": self.boot,
             "runs": self.runs,
             "dropped": self.drops.to_json(),
             "watchdog_trips": self.watchdog_trips,
@@ -256,6 +259,19 @@ struct Arrived {
     tau: f64,
     at_ns: u64,
     timeout_ns: u64,
+    /// Its run and `seq`, which the states name while its torque is applied.
+    run: u32,
+    seq: u32,
+}
+
+/// A fresh boot id: random (std's per-process random hash keys), never 0, which a command uses
+/// for "no target seen yet".
+pub fn fresh_boot_id() -> u64 {
+    use std::hash::BuildHasher;
+    match std::collections::hash_map::RandomState::new().hash_one(0x626f_6f74_u32) {
+        0 => 1,
+        b => b,
+    }
 }
 
 /// Runs the target until `stop` is set or the duration has passed.
@@ -275,6 +291,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         commands_lost: 0,
         last_command_seq: None,
         run_id: None,
+        boot: fresh_boot_id(),
         runs: 0,
         drops: DropCounters::default(),
         watchdog_trips: 0,
@@ -353,11 +370,15 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             let (frame, at_ns, admitted) = match receive(link, wait, spin_from.max(now)) {
                 // Only a newer command of the run in control counts (stale, wild jumps, ended
                 // runs and a second controller refused); a new run once none is in control.
-                Received::Event(ev) => match classify(ev, Kind::Command, 1).and_then(|(f, at)| {
-                    gate.admit(f.run, f.seq, !any_cmd || tripped || released)
-                        .map(|a| (f, at, a))
-                        .map_err(Into::into)
-                }) {
+                // A command must answer this target's states: one of a controller that saw this
+                // target's predecessor (a restart) is refused before it can start a run.
+                Received::Event(ev) => match classify(ev, Kind::Command, 1)
+                    .and_then(|(f, at)| if f.boot == rep.boot { Ok((f, at)) } else { Err(Dropped::WrongBoot) })
+                    .and_then(|(f, at)| {
+                        gate.admit(f.run, f.seq, !any_cmd || tripped || released)
+                            .map(|a| (f, at, a))
+                            .map_err(Into::into)
+                    }) {
                     Ok(accepted) => accepted,
                     Err(why) => {
                         rep.drops.note(why);
@@ -393,6 +414,8 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 tau: c.tau[0],
                 at_ns,
                 timeout_ns,
+                run: frame.run,
+                seq: frame.seq,
             });
             rep.commands_lost += u64::from(admitted.lost);
             released = c.end;
@@ -490,6 +513,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         status.set(Status::TORQUE_LIMITED, limited);
         status.set(Status::NO_COMMAND, !any_cmd);
         status.set(Status::DROPPED, dropped_since_state);
+        status.set(Status::ENDED, released);
         let mut p = StatePayload {
             status,
             ..StatePayload::default()
@@ -497,6 +521,11 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         p.theta[0] = theta_q;
         p.theta_dot[0] = x.theta_dot[0];
         p.tau[0] = applied;
+        // Whose torque `tau` is: a command of the run followed, unless the watchdog ramps.
+        p.applied = match current {
+            Some(a) if !tripped && gate.run() == Some(a.run) => a.seq,
+            _ => 0,
+        };
         let now = now_ns();
         let frame = Frame {
             seq,
@@ -507,8 +536,9 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 0
             },
             timestamp_us: now / 1000,
-            // The run whose commands are applied now: none once tripped or ended.
-            run: if tripped || released { 0 } else { gate.run().unwrap_or(0) },
+            // The run followed; WATCHDOG, ENDED and `applied` say whether its command acts now.
+            run: gate.run().unwrap_or(0),
+            boot: rep.boot,
             joints: 1,
             payload: Payload::State(p),
         };

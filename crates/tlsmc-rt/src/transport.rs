@@ -27,6 +27,8 @@ pub enum Event {
 }
 
 /// What one [`receive`] gave.
+// A frame is moved once per receive; boxing it would allocate in the loop.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Received {
     Event(Event),
@@ -308,9 +310,10 @@ mod tests {
             ack_delay_us: 0,
             timestamp_us: 1,
             run: 1,
+            boot: 1,
             joints: 1,
             payload: Payload::Command(CommandPayload {
-                tau: [1.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+                tau: [1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 watchdog_us: 0,
                 end: false,
             }),

@@ -7,15 +7,20 @@ use crate::crc::crc32;
 /// First four bytes of every frame.
 pub const MAGIC: [u8; 4] = *b"TLSM";
 /// Protocol version this crate speaks.
-pub const VERSION: u8 = 2;
-/// Joints a frame can carry (a 6-DOF arm).
-pub const MAX_JOINTS: usize = 6;
+pub const VERSION: u8 = 3;
+/// Joints a frame can carry (a 7-DOF arm such as the Panda).
+pub const MAX_JOINTS: usize = 7;
 /// Bytes before the payload.
-pub const HEADER_LEN: usize = 32;
+pub const HEADER_LEN: usize = 48;
 /// Payload bytes: three `f64` per joint slot.
 pub const PAYLOAD_LEN: usize = 3 * 8 * MAX_JOINTS;
+/// Bytes kept for an authentication tag (a keyed MAC of every byte before it); zero while a
+/// frame's `auth` is 0, the only value this version defines.
+pub const TAG_LEN: usize = 16;
+/// Offset of the tag room.
+pub const TAG_OFFSET: usize = HEADER_LEN + PAYLOAD_LEN;
 /// Offset of the CRC, which covers every byte before it.
-pub const CRC_OFFSET: usize = HEADER_LEN + PAYLOAD_LEN;
+pub const CRC_OFFSET: usize = TAG_OFFSET + TAG_LEN;
 /// Every frame is exactly this long.
 pub const FRAME_LEN: usize = CRC_OFFSET + 4;
 
@@ -28,6 +33,11 @@ const OFF_ACK: usize = 12;
 const OFF_ACK_DELAY: usize = 16;
 const OFF_TIMESTAMP: usize = 20;
 const OFF_RUN: usize = 28;
+const OFF_BOOT: usize = 32;
+const OFF_APPLIED: usize = 40;
+const OFF_AUTH: usize = 44;
+/// Three reserved zero bytes follow `auth`.
+const OFF_RESERVED: usize = 45;
 const OFF_A: usize = HEADER_LEN;
 const OFF_B: usize = HEADER_LEN + 8 * MAX_JOINTS;
 const OFF_C: usize = HEADER_LEN + 16 * MAX_JOINTS;
@@ -55,8 +65,11 @@ impl Status {
     pub const NO_COMMAND: Self = Self(0x04);
     /// At least one received frame was dropped (invalid, stale or from another peer) since the previous state.
     pub const DROPPED: Self = Self(0x08);
+    /// The run in `run` has ended: its last command carried [`COMMAND_END`], and a new run may
+    /// take over at once.
+    pub const ENDED: Self = Self(0x10);
     /// Every bit this version defines.
-    pub const ALL: Self = Self(0x0F);
+    pub const ALL: Self = Self(0x1F);
 
     pub const fn empty() -> Self {
         Self(0)
@@ -106,6 +119,10 @@ pub struct StatePayload {
     pub theta_dot: [f64; MAX_JOINTS],
     /// Torque actually applied over the last period (N·m), after limit and watchdog.
     pub tau: [f64; MAX_JOINTS],
+    /// `seq` of the command of `Frame::run` whose torque `tau` is (0: none, as before that run's
+    /// first command takes effect, or while the watchdog ramps), so the controller can check it
+    /// against what it sent.
+    pub applied: u32,
     pub status: Status,
 }
 
@@ -154,6 +171,10 @@ pub struct Frame {
     /// Which run the frame belongs to. Command: the controller's run id, drawn at random when its
     /// run starts (never 0). State: the run whose commands the target follows (0: none yet).
     pub run: u32,
+    /// The target's identity of its process start. State: drawn at random when the target starts
+    /// (never 0), the same in all its states, so a restarted target is noticed. Command: the
+    /// `boot` of the target whose states it answers (0: none came yet).
+    pub boot: u64,
     /// Joints in use, `1..=MAX_JOINTS`.
     pub joints: u8,
     pub payload: Payload,
@@ -198,6 +219,12 @@ pub enum DecodeError {
     NonFinite { field: Field, joint: u8 },
     /// A byte that must be zero (unused joint slot, a command's unused tail) is not.
     Padding { offset: usize },
+    /// An `auth` other than 0: an authenticated frame, which this side cannot check.
+    Auth { found: u8 },
+    /// A command with run id 0 (the id a state uses for "no run").
+    RunZero,
+    /// A command that ends its run ([`COMMAND_END`]) but carries a non-zero torque.
+    EndTorque { joint: u8 },
 }
 
 impl DecodeError {
@@ -213,6 +240,9 @@ impl DecodeError {
             Self::Flags { .. } => "flags",
             Self::NonFinite { .. } => "non_finite",
             Self::Padding { .. } => "padding",
+            Self::Auth { .. } => "auth",
+            Self::RunZero => "run_zero",
+            Self::EndTorque { .. } => "end_torque",
         }
     }
 }
@@ -223,12 +253,15 @@ impl fmt::Display for DecodeError {
             Self::Length { len } => write!(f, "frame is {len} bytes, must be exactly {FRAME_LEN}"),
             Self::Magic { found } => write!(f, "bad magic {found:02x?}, expected {MAGIC:02x?} (\"TLSM\")"),
             Self::Crc { stored, computed } => write!(f, "bad CRC: frame says {stored:#010x}, bytes give {computed:#010x}"),
-            Self::Version { found } => write!(f, "protocol version {found}, this side speaks {VERSION}"),
+            Self::Version { found } => write!(f, "protocol version {found}, this side speaks {VERSION} (an older or newer peer)"),
             Self::Kind { found } => write!(f, "message type {found}, must be 1 (state) or 2 (command)"),
             Self::Joints { found } => write!(f, "joint count {found}, must be 1..={MAX_JOINTS}"),
             Self::Flags { found } => write!(f, "flags {found:#04x} set bits this version does not define"),
             Self::NonFinite { field, joint } => write!(f, "{}[{joint}] is not a finite number", field.name()),
             Self::Padding { offset } => write!(f, "byte {offset} must be zero (unused slot) but is not"),
+            Self::Auth { found } => write!(f, "auth {found}: an authenticated frame, and this side has no key (auth must be 0)"),
+            Self::RunZero => f.write_str("a command's run id must not be 0 (0 is \"no run\")"),
+            Self::EndTorque { joint } => write!(f, "an END command must carry zero torque, tau[{joint}] is not"),
         }
     }
 }
@@ -240,13 +273,31 @@ pub enum EncodeError {
     Joints { found: u8 },
     /// A used joint's value is NaN or infinite.
     NonFinite { field: Field, joint: u8 },
+    /// A command with run id 0.
+    RunZero,
+    /// An END command with a non-zero torque.
+    EndTorque { joint: u8 },
+}
+
+impl EncodeError {
+    /// The name of the decode check this would fail (`DecodeError::name`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Joints { .. } => "joints",
+            Self::NonFinite { .. } => "non_finite",
+            Self::RunZero => "run_zero",
+            Self::EndTorque { .. } => "end_torque",
+        }
+    }
 }
 
 impl fmt::Display for EncodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            Self::Joints { found } => write!(f, "joint count {found}, must be 1..={MAX_JOINTS}"),
-            Self::NonFinite { field, joint } => write!(f, "{}[{joint}] is not a finite number", field.name()),
+            Self::Joints { found } => DecodeError::Joints { found }.fmt(f),
+            Self::NonFinite { field, joint } => DecodeError::NonFinite { field, joint }.fmt(f),
+            Self::RunZero => DecodeError::RunZero.fmt(f),
+            Self::EndTorque { joint } => DecodeError::EndTorque { joint }.fmt(f),
         }
     }
 }
@@ -257,6 +308,10 @@ fn put_u32(b: &mut [u8; FRAME_LEN], at: usize, v: u32) {
 
 fn get_u32(b: &[u8; FRAME_LEN], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+fn put_u64(b: &mut [u8; FRAME_LEN], at: usize, v: u64) {
+    b[at..at + 8].copy_from_slice(&v.to_le_bytes());
 }
 
 fn get_u64(b: &[u8; FRAME_LEN], at: usize) -> u64 {
@@ -293,20 +348,26 @@ pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) -> Result<(), EncodeErro
     put_u32(out, OFF_SEQ, frame.seq);
     put_u32(out, OFF_ACK, frame.ack);
     put_u32(out, OFF_ACK_DELAY, frame.ack_delay_us);
-    out[OFF_TIMESTAMP..OFF_TIMESTAMP + 8].copy_from_slice(&frame.timestamp_us.to_le_bytes());
+    put_u64(out, OFF_TIMESTAMP, frame.timestamp_us);
     put_u32(out, OFF_RUN, frame.run);
+    put_u64(out, OFF_BOOT, frame.boot);
     match &frame.payload {
         Payload::State(s) => {
             check_finite(Field::Theta, &s.theta, n)?;
             check_finite(Field::ThetaDot, &s.theta_dot, n)?;
             check_finite(Field::Tau, &s.tau, n)?;
             out[OFF_FLAGS] = s.status.bits();
+            put_u32(out, OFF_APPLIED, s.applied);
             put_joints(out, OFF_A, &s.theta, n);
             put_joints(out, OFF_B, &s.theta_dot, n);
             put_joints(out, OFF_C, &s.tau, n);
         }
         Payload::Command(c) => {
             check_finite(Field::Tau, &c.tau, n)?;
+            check_command(frame.run, c.end, &c.tau, n).map_err(|e| match e {
+                DecodeError::EndTorque { joint } => EncodeError::EndTorque { joint },
+                _ => EncodeError::RunZero,
+            })?;
             out[OFF_FLAGS] = if c.end { COMMAND_END } else { 0 };
             put_joints(out, OFF_A, &c.tau, n);
             put_u32(out, OFF_WATCHDOG, c.watchdog_us);
@@ -329,6 +390,18 @@ fn get_joints(b: &[u8; FRAME_LEN], at: usize, n: usize, field: Field) -> Result<
     Ok(v)
 }
 
+/// A command's own rules: a run id (never 0), and an END that carries no torque (the target
+/// applies the last command of a run, so one that ends a run must be safe to hold).
+fn check_command(run: u32, end: bool, tau: &[f64; MAX_JOINTS], n: usize) -> Result<(), DecodeError> {
+    if run == 0 {
+        return Err(DecodeError::RunZero);
+    }
+    match tau[..n].iter().position(|&x| x != 0.0) {
+        Some(j) if end => Err(DecodeError::EndTorque { joint: j as u8 }),
+        _ => Ok(()),
+    }
+}
+
 fn zeros(b: &[u8; FRAME_LEN], from: usize, to: usize) -> Result<(), DecodeError> {
     match b[from..to].iter().position(|&x| x != 0) {
         Some(i) => Err(DecodeError::Padding { offset: from + i }),
@@ -337,9 +410,17 @@ fn zeros(b: &[u8; FRAME_LEN], from: usize, to: usize) -> Result<(), DecodeError>
 }
 
 /// Decodes one frame. Never panics: any byte string that is not a valid frame of this version is a
-/// [`DecodeError`]. Checks, in order: length, magic, CRC, version, type, joint count, flags, values, padding.
+/// [`DecodeError`]. Checks, in order: length (a frame of another length that starts with the magic
+/// and another version is named by its version: an older or newer peer), magic, CRC, version,
+/// type, joint count, flags, auth, values, padding, and a command's run id and END torque.
 pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
-    let b: &[u8; FRAME_LEN] = bytes.try_into().map_err(|_| DecodeError::Length { len: bytes.len() })?;
+    let Ok(b) = <&[u8; FRAME_LEN]>::try_from(bytes) else {
+        // A peer of another version is named by it: its frames have another length.
+        if bytes.len() > OFF_VERSION && bytes[..4] == MAGIC && bytes[OFF_VERSION] != VERSION {
+            return Err(DecodeError::Version { found: bytes[OFF_VERSION] });
+        }
+        return Err(DecodeError::Length { len: bytes.len() });
+    };
     if b[..4] != MAGIC {
         return Err(DecodeError::Magic {
             found: [b[0], b[1], b[2], b[3]],
@@ -364,36 +445,43 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
         return Err(DecodeError::Joints { found: joints });
     }
     let flags = b[OFF_FLAGS];
-    let payload = match kind {
-        Kind::State => {
-            let status = Status::from_bits(flags).ok_or(DecodeError::Flags { found: flags })?;
-            Payload::State(StatePayload {
-                theta: get_joints(b, OFF_A, n, Field::Theta)?,
-                theta_dot: get_joints(b, OFF_B, n, Field::ThetaDot)?,
-                tau: get_joints(b, OFF_C, n, Field::Tau)?,
-                status,
-            })
-        }
-        Kind::Command => {
-            if flags & !COMMAND_END != 0 {
-                return Err(DecodeError::Flags { found: flags });
-            }
-            let tau = get_joints(b, OFF_A, n, Field::Tau)?;
-            let watchdog_us = get_u32(b, OFF_WATCHDOG);
-            zeros(b, OFF_WATCHDOG + 4, CRC_OFFSET)?;
-            Payload::Command(CommandPayload {
-                tau,
-                watchdog_us,
-                end: flags == COMMAND_END,
-            })
-        }
+    let status = match kind {
+        Kind::State => Some(Status::from_bits(flags).ok_or(DecodeError::Flags { found: flags })?),
+        Kind::Command if flags & !COMMAND_END != 0 => return Err(DecodeError::Flags { found: flags }),
+        Kind::Command => None,
+    };
+    if b[OFF_AUTH] != 0 {
+        return Err(DecodeError::Auth { found: b[OFF_AUTH] });
+    }
+    let run = get_u32(b, OFF_RUN);
+    let payload = if let Some(status) = status {
+        let p = StatePayload {
+            theta: get_joints(b, OFF_A, n, Field::Theta)?,
+            theta_dot: get_joints(b, OFF_B, n, Field::ThetaDot)?,
+            tau: get_joints(b, OFF_C, n, Field::Tau)?,
+            applied: get_u32(b, OFF_APPLIED),
+            status,
+        };
+        zeros(b, OFF_RESERVED, HEADER_LEN)?;
+        zeros(b, TAG_OFFSET, CRC_OFFSET)?;
+        Payload::State(p)
+    } else {
+        let tau = get_joints(b, OFF_A, n, Field::Tau)?;
+        let watchdog_us = get_u32(b, OFF_WATCHDOG);
+        zeros(b, OFF_APPLIED, OFF_AUTH)?;
+        zeros(b, OFF_RESERVED, HEADER_LEN)?;
+        zeros(b, OFF_WATCHDOG + 4, CRC_OFFSET)?;
+        let end = flags == COMMAND_END;
+        check_command(run, end, &tau, n)?;
+        Payload::Command(CommandPayload { tau, watchdog_us, end })
     };
     Ok(Frame {
         seq: get_u32(b, OFF_SEQ),
         ack: get_u32(b, OFF_ACK),
         ack_delay_us: get_u32(b, OFF_ACK_DELAY),
         timestamp_us: get_u64(b, OFF_TIMESTAMP),
-        run: get_u32(b, OFF_RUN),
+        run,
+        boot: get_u64(b, OFF_BOOT),
         joints,
         payload,
     })
@@ -416,11 +504,13 @@ mod tests {
             ack_delay_us: 120,
             timestamp_us: 1_234_567_890_123,
             run: 0xA1B2_C3D4,
+            boot: 0x0123_4567_89AB_CDEF,
             joints: 1,
             payload: Payload::State(StatePayload {
-                theta: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
-                theta_dot: [-1.25, 0.0, 0.0, 0.0, 0.0, 0.0],
-                tau: [3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                theta: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                theta_dot: [-1.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                tau: [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                applied: 5,
                 status: Status::TORQUE_LIMITED,
             }),
         }
@@ -433,9 +523,10 @@ mod tests {
             ack_delay_us: 0,
             timestamp_us: 5,
             run: 9,
-            joints: 6,
+            boot: 77,
+            joints: 7,
             payload: Payload::Command(CommandPayload {
-                tau: [1.0, -2.0, 3.0, -4.0, 5.0, -6.0],
+                tau: [1.0, -2.0, 3.0, -4.0, 5.0, -6.0, 7.0],
                 watchdog_us: 3000,
                 end: false,
             }),
@@ -450,25 +541,30 @@ mod tests {
 
     #[test]
     fn layout_is_the_documented_one() {
-        assert_eq!(FRAME_LEN, 180);
+        assert_eq!((HEADER_LEN, TAG_OFFSET, CRC_OFFSET, FRAME_LEN), (48, 216, 232, 236));
         let b = bytes(&state());
         assert_eq!(&b[..4], b"TLSM");
-        assert_eq!(b[4..8], [2, 1, 1, 0x02]);
+        assert_eq!(b[4..8], [3, 1, 1, 0x02]);
         assert_eq!(b[8..12], 7u32.to_le_bytes());
         assert_eq!(b[12..16], 6u32.to_le_bytes());
         assert_eq!(b[16..20], 120u32.to_le_bytes());
         assert_eq!(b[20..28], 1_234_567_890_123u64.to_le_bytes());
         assert_eq!(b[28..32], 0xA1B2_C3D4u32.to_le_bytes());
-        assert_eq!(b[32..40], 0.5f64.to_le_bytes());
-        assert_eq!(b[80..88], (-1.25f64).to_le_bytes());
-        assert_eq!(b[128..136], 3.0f64.to_le_bytes());
-        assert_eq!(b[176..180], crc32(&b[..176]).to_le_bytes());
+        assert_eq!(b[32..40], 0x0123_4567_89AB_CDEFu64.to_le_bytes());
+        assert_eq!(b[40..44], 5u32.to_le_bytes());
+        assert_eq!(b[44..48], [0; 4]);
+        assert_eq!(b[48..56], 0.5f64.to_le_bytes());
+        assert_eq!(b[104..112], (-1.25f64).to_le_bytes());
+        assert_eq!(b[160..168], 3.0f64.to_le_bytes());
+        assert!(b[216..232].iter().all(|&x| x == 0));
+        assert_eq!(b[232..236], crc32(&b[..232]).to_le_bytes());
         let c = bytes(&command());
         assert_eq!(c[5], 2);
         assert_eq!(c[28..32], 9u32.to_le_bytes());
-        assert_eq!(c[72..80], (-6.0f64).to_le_bytes());
-        assert_eq!(c[80..84], 3000u32.to_le_bytes());
-        assert!(c[84..176].iter().all(|&x| x == 0));
+        assert_eq!(c[32..40], 77u64.to_le_bytes());
+        assert_eq!(c[96..104], 7.0f64.to_le_bytes());
+        assert_eq!(c[104..108], 3000u32.to_le_bytes());
+        assert!(c[108..232].iter().all(|&x| x == 0));
     }
 
     #[test]
@@ -481,11 +577,12 @@ mod tests {
     #[test]
     fn each_fault_has_its_own_error() {
         let good = bytes(&state());
-        assert_eq!(decode(&good[..179]), Err(DecodeError::Length { len: 179 }));
+        assert_eq!(decode(&good[..235]), Err(DecodeError::Length { len: 235 }));
         assert_eq!(decode(&[]), Err(DecodeError::Length { len: 0 }));
+        assert_eq!(decode(b"TLS"), Err(DecodeError::Length { len: 3 }));
         let mut long = [0u8; FRAME_LEN + 1];
         long[..FRAME_LEN].copy_from_slice(&good);
-        assert_eq!(decode(&long), Err(DecodeError::Length { len: 181 }));
+        assert_eq!(decode(&long), Err(DecodeError::Length { len: 237 }));
 
         let mut b = good;
         b[0] = b'X';
@@ -495,8 +592,14 @@ mod tests {
         b[30] ^= 0x40;
         assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
         let mut b = good;
-        b[179] ^= 1;
+        b[235] ^= 1;
         assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
+
+        // A version-2 peer's 180-byte frame is named by its version, not by its length.
+        let mut v2 = [0u8; 180];
+        v2[..4].copy_from_slice(&MAGIC);
+        v2[4] = 2;
+        assert_eq!(decode(&v2), Err(DecodeError::Version { found: 2 }));
 
         let edit = |at: usize, v: u8| {
             let mut b = good;
@@ -504,17 +607,20 @@ mod tests {
             reseal(&mut b);
             decode(&b)
         };
-        assert_eq!(edit(4, 1), Err(DecodeError::Version { found: 1 }));
-        assert_eq!(edit(4, 3), Err(DecodeError::Version { found: 3 }));
+        assert_eq!(edit(4, 2), Err(DecodeError::Version { found: 2 }));
+        assert_eq!(edit(4, 4), Err(DecodeError::Version { found: 4 }));
         assert_eq!(edit(5, 3), Err(DecodeError::Kind { found: 3 }));
         assert_eq!(edit(5, 0), Err(DecodeError::Kind { found: 0 }));
         assert_eq!(edit(6, 0), Err(DecodeError::Joints { found: 0 }));
-        assert_eq!(edit(6, 7), Err(DecodeError::Joints { found: 7 }));
-        assert_eq!(edit(7, 0x10), Err(DecodeError::Flags { found: 0x10 }));
-        assert_eq!(edit(40, 1), Err(DecodeError::Padding { offset: 40 }));
+        assert_eq!(edit(6, 8), Err(DecodeError::Joints { found: 8 }));
+        assert_eq!(edit(7, 0x20), Err(DecodeError::Flags { found: 0x20 }));
+        assert_eq!(edit(44, 1), Err(DecodeError::Auth { found: 1 }));
+        assert_eq!(edit(46, 1), Err(DecodeError::Padding { offset: 46 }));
+        assert_eq!(edit(56, 1), Err(DecodeError::Padding { offset: 56 }));
+        assert_eq!(edit(220, 1), Err(DecodeError::Padding { offset: 220 }));
 
         let mut b = good;
-        b[32..40].copy_from_slice(&f64::NAN.to_le_bytes());
+        b[48..56].copy_from_slice(&f64::NAN.to_le_bytes());
         reseal(&mut b);
         assert_eq!(
             decode(&b),
@@ -524,7 +630,7 @@ mod tests {
             })
         );
         let mut b = good;
-        b[128..136].copy_from_slice(&f64::NEG_INFINITY.to_le_bytes());
+        b[160..168].copy_from_slice(&f64::NEG_INFINITY.to_le_bytes());
         reseal(&mut b);
         assert_eq!(
             decode(&b),
@@ -535,25 +641,35 @@ mod tests {
         );
 
         let c = bytes(&command());
-        let mut b = c;
-        b[7] = 2;
+        let edit_c = |at: usize, v: u8| {
+            let mut b = c;
+            b[at] = v;
+            reseal(&mut b);
+            decode(&b)
+        };
+        assert_eq!(edit_c(7, 2), Err(DecodeError::Flags { found: 2 }));
+        // A command has no `applied`.
+        assert_eq!(edit_c(40, 1), Err(DecodeError::Padding { offset: 40 }));
+        assert_eq!(edit_c(231, 9), Err(DecodeError::Padding { offset: 231 }));
+        // The END bit is a command's only flag, and it carries no torque.
+        assert_eq!(edit_c(7, COMMAND_END), Err(DecodeError::EndTorque { joint: 0 }));
+        let mut z = command();
+        if let Payload::Command(p) = &mut z.payload {
+            p.tau = [0.0; MAX_JOINTS];
+            p.end = true;
+        }
+        let zb = bytes(&z);
+        assert_eq!(zb[7], COMMAND_END);
+        assert_eq!(decode(&zb), Ok(z));
+        let mut b = zb;
+        b[96..104].copy_from_slice(&(-0.5f64).to_le_bytes());
         reseal(&mut b);
-        assert_eq!(decode(&b), Err(DecodeError::Flags { found: 2 }));
-        // The end-of-run bit is a command's only flag.
+        assert_eq!(decode(&b), Err(DecodeError::EndTorque { joint: 6 }));
+        // Run id 0 is "no run": no command carries it.
         let mut b = c;
-        b[7] = COMMAND_END;
+        b[28..32].copy_from_slice(&[0; 4]);
         reseal(&mut b);
-        assert!(matches!(
-            decode(&b),
-            Ok(Frame {
-                payload: Payload::Command(CommandPayload { end: true, .. }),
-                ..
-            })
-        ));
-        let mut b = c;
-        b[175] = 9;
-        reseal(&mut b);
-        assert_eq!(decode(&b), Err(DecodeError::Padding { offset: 175 }));
+        assert_eq!(decode(&b), Err(DecodeError::RunZero));
     }
 
     #[test]
@@ -562,8 +678,8 @@ mod tests {
         let mut f = command();
         f.joints = 0;
         assert_eq!(encode(&f, &mut out), Err(EncodeError::Joints { found: 0 }));
-        f.joints = 7;
-        assert_eq!(encode(&f, &mut out), Err(EncodeError::Joints { found: 7 }));
+        f.joints = 8;
+        assert_eq!(encode(&f, &mut out), Err(EncodeError::Joints { found: 8 }));
         let mut f = command();
         if let Payload::Command(c) = &mut f.payload {
             c.tau[4] = f64::INFINITY;
@@ -575,6 +691,14 @@ mod tests {
                 joint: 4
             })
         );
+        let mut f = command();
+        f.run = 0;
+        assert_eq!(encode(&f, &mut out), Err(EncodeError::RunZero));
+        let mut f = command();
+        if let Payload::Command(c) = &mut f.payload {
+            c.end = true;
+        }
+        assert_eq!(encode(&f, &mut out), Err(EncodeError::EndTorque { joint: 0 }));
         // A non-finite value in an unused slot is simply not sent.
         let mut f = state();
         if let Payload::State(s) = &mut f.payload {
@@ -589,7 +713,7 @@ mod tests {
     fn errors_read_well() {
         extern crate std;
         use std::string::ToString;
-        assert_eq!(DecodeError::Length { len: 3 }.to_string(), "frame is 3 bytes, must be exactly 180");
+        assert_eq!(DecodeError::Length { len: 3 }.to_string(), "frame is 3 bytes, must be exactly 236");
         assert_eq!(
             DecodeError::NonFinite {
                 field: Field::ThetaDot,
@@ -599,8 +723,10 @@ mod tests {
             "theta_dot[2] is not a finite number"
         );
         assert_eq!(
-            DecodeError::Version { found: 9 }.to_string(),
-            "protocol version 9, this side speaks 2"
+            DecodeError::Version { found: 2 }.to_string(),
+            "protocol version 2, this side speaks 3 (an older or newer peer)"
         );
+        assert_eq!(EncodeError::RunZero.to_string(), DecodeError::RunZero.to_string());
+        assert_eq!(EncodeError::EndTorque { joint: 1 }.name(), "end_torque");
     }
 }

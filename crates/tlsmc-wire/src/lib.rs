@@ -14,7 +14,7 @@ mod stream;
 pub use crc::crc32;
 pub use frame::{
     decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, COMMAND_END,
-    CRC_OFFSET, FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, VERSION,
+    CRC_OFFSET, FRAME_LEN, HEADER_LEN, MAGIC, MAX_JOINTS, PAYLOAD_LEN, TAG_LEN, TAG_OFFSET, VERSION,
 };
 pub use seq::{next_seq, seq_delta, Admitted, Refused, RunGate, SeqGate, MAX_SEQ_JUMP, RETIRED_RUNS};
 pub use stream::StreamDecoder;

@@ -104,9 +104,10 @@ mod tests {
             ack_delay_us: 0,
             timestamp_us: u64::from(seq) * 1000,
             run: 1,
+            boot: 1,
             joints: 1,
             payload: Payload::Command(CommandPayload {
-                tau: [f64::from(seq), 0.0, 0.0, 0.0, 0.0, 0.0],
+                tau: [f64::from(seq), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 watchdog_us: 3000,
                 end: false,
             }),

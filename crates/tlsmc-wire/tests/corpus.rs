@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use tlsmc_wire::{decode, encode, Payload, Status, FRAME_LEN};
+use tlsmc_wire::{decode, encode, DecodeError, Payload, Status, FRAME_LEN};
 
 fn seed(name: &str) -> Vec<u8> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -18,30 +18,49 @@ fn python_built_frames_decode_to_what_was_written() {
     let b = seed("state_1joint");
     let f = decode(&b).unwrap();
     assert_eq!(
-        (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.run, f.joints),
-        (7, 6, 120, 1_234_567_890_123, 0xA1B2_C3D4, 1)
+        (f.seq, f.ack, f.ack_delay_us, f.timestamp_us, f.run, f.boot, f.joints),
+        (7, 6, 120, 1_234_567_890_123, 0xA1B2_C3D4, 0x0123_4567_89AB_CDEF, 1)
     );
     let Payload::State(s) = f.payload else { panic!("not a state") };
-    assert_eq!((s.theta[0], s.theta_dot[0], s.tau[0]), (0.5, -1.25, 3.0));
+    assert_eq!((s.theta[0], s.theta_dot[0], s.tau[0], s.applied), (0.5, -1.25, 3.0, 5));
     assert_eq!(s.status, Status::TORQUE_LIMITED);
 
-    let f = decode(&seed("command_6joint")).unwrap();
-    assert_eq!((f.seq, f.timestamp_us, f.run, f.joints), (u32::MAX, 1 << 63, u32::MAX, 6));
+    let Payload::State(s) = decode(&seed("state_ended")).unwrap().payload else {
+        panic!("not a state")
+    };
+    assert_eq!((s.status, s.applied), (Status::ENDED, 3001));
+
+    let f = decode(&seed("command_7joint")).unwrap();
+    assert_eq!((f.seq, f.timestamp_us, f.run, f.joints), (u32::MAX, 1 << 63, u32::MAX, 7));
     let Payload::Command(c) = f.payload else { panic!("not a command") };
-    assert_eq!(c.tau, [30.0, -30.0, 1e-9, -1e9, 0.0, 7.0]);
+    assert_eq!(c.tau, [30.0, -30.0, 1e-9, -1e9, 0.0, 7.0, -0.5]);
     assert_eq!(c.watchdog_us, 0);
 
     for name in [
         "state_1joint",
-        "state_6joint_watchdog",
+        "state_7joint_watchdog",
         "state_no_command",
+        "state_ended",
         "command_1joint",
-        "command_6joint",
+        "command_end",
+        "command_7joint",
     ] {
         let b = seed(name);
         let f = decode(&b).unwrap_or_else(|e| panic!("{name}: {e}"));
         let mut again = [0u8; FRAME_LEN];
         encode(&f, &mut again).unwrap();
         assert_eq!(&again[..], &b[..], "{name}: Rust's encoding differs from the Python-built bytes");
+    }
+}
+
+#[test]
+fn python_built_refusals_are_refused_by_name() {
+    for (name, want) in [
+        ("refused_version_2", DecodeError::Version { found: 2 }),
+        ("refused_run_zero", DecodeError::RunZero),
+        ("refused_end_torque", DecodeError::EndTorque { joint: 0 }),
+        ("refused_auth", DecodeError::Auth { found: 1 }),
+    ] {
+        assert_eq!(decode(&seed(name)), Err(want), "{name}");
     }
 }

@@ -35,30 +35,38 @@ fn frame() -> impl Strategy<Value = Frame> {
         any::<u64>(),
         any::<bool>(),
         any::<u32>(),
+        any::<u64>(),
     )
-        .prop_flat_map(|(n, seq, ack, ack_delay_us, timestamp_us, is_state, run)| {
+        .prop_flat_map(|(n, seq, ack, ack_delay_us, timestamp_us, is_state, run, boot)| {
             let payload = if is_state {
-                (joints_vec(n), joints_vec(n), joints_vec(n), 0u8..=Status::ALL.bits())
-                    .prop_map(|(theta, theta_dot, tau, bits)| {
+                (joints_vec(n), joints_vec(n), joints_vec(n), any::<u32>(), 0u8..=Status::ALL.bits())
+                    .prop_map(|(theta, theta_dot, tau, applied, bits)| {
                         Payload::State(StatePayload {
                             theta,
                             theta_dot,
                             tau,
+                            applied,
                             status: Status::from_bits(bits).unwrap(),
                         })
                     })
                     .boxed()
             } else {
+                // A command's own rules: a run id, and an END with zero torque.
                 (joints_vec(n), any::<u32>(), any::<bool>())
-                    .prop_map(|(tau, watchdog_us, end)| Payload::Command(CommandPayload { tau, watchdog_us, end }))
+                    .prop_map(|(tau, watchdog_us, end)| {
+                        let tau = if end { [0.0; MAX_JOINTS] } else { tau };
+                        Payload::Command(CommandPayload { tau, watchdog_us, end })
+                    })
                     .boxed()
             };
+            let is_command = !is_state;
             payload.prop_map(move |payload| Frame {
                 seq,
                 ack,
                 ack_delay_us,
                 timestamp_us,
-                run,
+                run: if is_command && run == 0 { 1 } else { run },
+                boot,
                 joints: n as u8,
                 payload,
             })

@@ -65,6 +65,7 @@ fuzz_target!(|data: &[u8]| {
                 ack_delay_us: 0,
                 timestamp_us: now / 1000,
                 run,
+                boot: 1,
                 joints: 1,
                 payload: Payload::State(p),
             },
@@ -83,6 +84,10 @@ fuzz_target!(|data: &[u8]| {
                 assert_eq!(rep.steps, before.0 + 1);
             }
             None if rep.steps >= rep.rows_expected => {}
+            // Our run said ended without our END (a forger's): the run ends, nothing more is taken.
+            None if rep.exit_reason.is_fault() => {
+                assert!(rep.foreign.is_some(), "a fault exit without its evidence");
+            }
             None => {
                 let refused = rep.drops.total() - before.1;
                 assert_eq!(refused, 1, "a state neither stepped nor counted");

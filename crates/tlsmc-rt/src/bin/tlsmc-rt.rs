@@ -90,7 +90,20 @@ fn run() -> Result<ExitCode, Error> {
                 "tlsmc-rt: the target went stale (no state for {} periods); zero torque sent",
                 cfg.stale_periods
             );
-            ExitCode::from(3)
+            ExitCode::from(ExitReason::StaleTarget.exit_status())
+        }
+        ExitReason::ForeignCommand => {
+            let why = report.foreign.map(|f| f.describe()).unwrap_or_default();
+            eprintln!("tlsmc-rt: the target applies a command we did not send ({why}); zero torque sent, run ended");
+            ExitCode::from(ExitReason::ForeignCommand.exit_status())
+        }
+        ExitReason::TargetRestarted => {
+            eprintln!(
+                "tlsmc-rt: the target restarted under the run (boot id {:#x}, now {:#x}); zero torque sent, run ended",
+                report.target_boot.unwrap_or(0),
+                report.target_boot_new.unwrap_or(0)
+            );
+            ExitCode::from(ExitReason::TargetRestarted.exit_status())
         }
     })
 }
