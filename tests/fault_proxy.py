@@ -6,7 +6,10 @@ Usage: python fault_proxy.py LOOP_PORT TARGET_PORT FAULTS_JSON; prints ``ports F
 FAULTS_JSON: {"to_loop": [...], "to_target": [...]}, each fault a list: ["drop_every", k],
 ["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at], ["garbage", at] (a state's θ made 1e308, CRC
 resealed: valid but outside any physical range), ["jump", at] (also sends a copy with seq + 2³¹ - 1,
-resealed) (frame indices are 0-based
+resealed), ["forge", at, ahead, tau] (from command `at` on, after each of the loop's commands a
+forged one of the loop's own run, `ahead` further in its seq, with torque `tau`, sent from the
+loop's side: a forger on the path), ["forge_end", at, ahead] (one forged END of the loop's run)
+(frame indices are 0-based
 per direction; states are counted from the loop's first command on, so that none of the faults
 falls on the states queued before the loop was ready).
 """
@@ -49,6 +52,15 @@ def garbage(data: bytes) -> bytes:
     )
 
 
+def forged(data: bytes, ahead: int, tau: float, end: bool) -> bytes:
+    """A command of the same run and target as the loop's `data`, `ahead` further in its seq."""
+    f = w.decode(data)
+    seq = (f.seq + ahead) % (1 << 32) or 1
+    return w.encode_command(
+        seq=seq, tau=[tau] * f.joints, watchdog_us=1_000_000, run=f.run, boot=f.boot, end=end, ack=f.ack
+    )
+
+
 def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, bytes | None, str | None]:
     """(the frame to forward or None, an extra frame to send from the stranger or the peer, what was done)."""
     out: bytes | None = data
@@ -71,6 +83,10 @@ def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, b
             out, what = garbage(out), "garbage"
         elif kind == "jump" and n == f[1]:
             extra, what = jumped(data), "jump"
+        elif kind == "forge" and n >= f[1]:
+            extra, what = forged(data, f[2], f[3], False), "forge"
+        elif kind == "forge_end" and n == f[1]:
+            extra, what = forged(data, f[2], 0.0, True), "forge"
     return out, (data if foreign else extra), what
 
 
@@ -83,7 +99,9 @@ def main() -> None:
     back.bind((LO, 0))
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.bind((LO, 0))
-    tally: dict[str, dict[str, Any]] = {d: {"frames": 0, "spoiled": [], "foreign": 0} for d in ("to_loop", "to_target")}
+    tally: dict[str, dict[str, Any]] = {
+        d: {"frames": 0, "spoiled": [], "foreign": 0, "forged": 0} for d in ("to_loop", "to_target")
+    }
     running = True
 
     def stop(signum: int, frame: Any) -> None:
@@ -123,7 +141,8 @@ def main() -> None:
                 if what == "foreign" and extra is not None:
                     t["foreign"] += 1
                     stranger.sendto(extra, dest)
-                elif what == "jump" and extra is not None:
+                elif what in ("jump", "forge") and extra is not None:
+                    t["forged"] += what == "forge"
                     src.sendto(extra, dest)
     print(json.dumps(tally), flush=True)
 

@@ -182,6 +182,103 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     assert tgt["final"]["tau"] == 0.0
 
 
+@pytest.mark.parametrize("engine", ["python", "rust"])
+@pytest.mark.parametrize(
+    "attack",
+    [
+        # Commands of the loop's own run, 500 ahead in its seq, +20 N·m, from the loop's address.
+        ["forge", 500, 500, 20.0],
+        # One forged END of the loop's run: it must not silently retire the live run.
+        ["forge_end", 500, 500],
+    ],
+    ids=["forge_ahead", "forge_end"],
+)
+def test_a_forger_of_our_run_on_the_path_ends_the_run_by_name(engine, attack, tmp_path):
+    # The forger sits on the path (a relay both sides talk to), so no raw socket is needed to
+    # forge the loop's source address: the target sees its configured peer.
+    tp, lp = free_port(), free_port()
+    proxy = popen(sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [attack]}))
+    front, back = wait_line(proxy, "stdout", "ports").split()[1:]
+    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{back}", "--duration", "60")
+    procs = [proxy, target]
+    try:
+        wait_line(target, "stderr", "ready")
+        code, out, err = finish(
+            popen(
+                *TLSMC,
+                "bridge",
+                "--engine",
+                engine,
+                "--udp",
+                f"{LO}:{front}",
+                "--bind",
+                f"{LO}:{lp}",
+                "--duration",
+                "5",
+                "--stale-periods",
+                "1000",
+                "--out",
+                str(tmp_path),
+            )
+        )
+        _, tout, _ = finish(target, signal.SIGTERM)
+        _, pout, _ = finish(proxy, signal.SIGTERM)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    rep, tgt = json.loads(out), json.loads(tout)
+    forged = json.loads(pout.strip().splitlines()[-1])["to_target"]["forged"]
+    assert forged >= 1
+    assert code == 5, (err, rep)
+    assert "applies a command we did not send" in err, err
+    assert rep["exit_reason"] == "foreign_command"
+    assert rep["foreign_command"]["rule"] in {"ack_unsent", "applied_unsent", "torque", "ended_unsent"}, rep
+    # Seen within a few periods of the first forged command (after our 500th), not at the end.
+    assert 500 < rep["commands_sent"] < 520, (rep["commands_sent"], rep["foreign_command"])
+    assert rep["target_boot"] == tgt["boot"]
+    assert len(read_log(tmp_path)) == rep["steps"] == rep["log"]["rows_written"]
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_target_restarted_mid_run_ends_the_run_by_name(engine, tmp_path):
+    tp, lp = free_port(), free_port()
+
+    def start() -> subprocess.Popen[str]:
+        t = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", "60")
+        wait_line(t, "stderr", "ready")
+        return t
+
+    first = start()
+    procs = [first]
+    try:
+        # A long --stale-periods: the restart must be noticed by its boot id, not by silence.
+        p = bridge_on(engine, tp, lp, "--duration", "20", "--stale-periods", "20000", "--out", str(tmp_path))
+        procs.append(p)
+        wait_line(p, "stderr", "tlsmc bridge:")
+        time.sleep(1.5)
+        first.kill()
+        first.communicate(timeout=10)
+        second = start()
+        procs.append(second)
+        code, out, err = finish(p, None)
+        _, tout, _ = finish(second, signal.SIGTERM)
+    finally:
+        for q in procs:
+            if q.poll() is None:
+                q.kill()
+                q.wait(10)
+    rep, tgt = json.loads(out), json.loads(tout)
+    assert code == 6, (err, rep)
+    assert rep["exit_reason"] == "target_restarted"
+    assert rep["target_boot_new"] == tgt["boot"] != rep["target_boot"]
+    # The restarted plant was never driven by the old run: its commands answer the old boot.
+    assert tgt["commands_applied"] == 0, tgt
+    assert tgt["dropped"]["wrong_boot"] >= 1, tgt["dropped"]
+    assert len(read_log(tmp_path)) == rep["steps"] == rep["log"]["rows_written"]
+
+
 def test_both_loops_report_the_same_keys(reports):
     if set(reports) != {"python", "rust"}:
         pytest.skip("needs both fault runs of this module")
@@ -192,6 +289,10 @@ def test_both_loops_report_the_same_keys(reports):
 
 
 def bridge(engine: str, target_port: int, *extra: str) -> subprocess.Popen[str]:
+    return bridge_on(engine, target_port, free_port(), *extra)
+
+
+def bridge_on(engine: str, target_port: int, local_port: int, *extra: str) -> subprocess.Popen[str]:
     return popen(
         *TLSMC,
         "bridge",
@@ -200,7 +301,7 @@ def bridge(engine: str, target_port: int, *extra: str) -> subprocess.Popen[str]:
         "--udp",
         f"{LO}:{target_port}",
         "--bind",
-        f"{LO}:{free_port()}",
+        f"{LO}:{local_port}",
         *extra,
     )
 

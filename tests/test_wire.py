@@ -231,7 +231,11 @@ def test_state_round_trip_property(n, data, seq, ack, delay, ts, status, run, bo
 
 
 @given(
-    tau=st.lists(finite, min_size=1, max_size=7), seq=u32, wd=u32, run=st.integers(1, 2**32 - 1), boot=st.integers(0, 2**64 - 1)
+    tau=st.lists(finite, min_size=1, max_size=7),
+    seq=u32,
+    wd=u32,
+    run=st.integers(1, 2**32 - 1),
+    boot=st.integers(0, 2**64 - 1),
 )
 def test_command_round_trip_property(tau, seq, wd, run, boot):
     f = w.decode(w.encode_command(seq=seq, tau=tau, watchdog_us=wd, run=run, boot=boot))

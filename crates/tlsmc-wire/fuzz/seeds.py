@@ -48,7 +48,9 @@ def named():
         ),
         "state_7joint_watchdog": frame(1, 7, 0x01, 1000, 999, 0, 5, 42, range(7), [0.1] * 7, [-1.0] * 7, boot=1),
         "state_no_command": frame(1, 1, 0x04, 1, 0, 0, 1000, 0, [0.0], [0.0], [0.0], boot=0xFFFFFFFFFFFFFFFF),
-        "state_ended": frame(1, 2, 0x10, 9, 3001, 10, 9000, 0x5EED, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], boot=7, applied=3001),
+        "state_ended": frame(
+            1, 2, 0x10, 9, 3001, 10, 9000, 0x5EED, [0.1, 0.2], [0.0, 0.0], [0.0, 0.0], boot=7, applied=3001
+        ),
         "command_1joint": frame(2, 1, 0, 2, 1, 80, 2000, 0x00000001, [12.5], watchdog_us=3000, boot=BOOT),
         "command_end": frame(2, 1, 0x01, 3001, 3000, 40, 3_000_000, 0x5EED, [0.0], watchdog_us=3000, boot=7),
         "command_7joint": frame(
