@@ -17,7 +17,8 @@ pub mod rtsys;
 pub mod stats;
 pub mod target;
 pub mod transport;
+pub mod wire_rules;
 
 pub use error::{Error, Result};
-pub use loop_state::{LoopConfig, LoopState};
+pub use loop_state::{LoopConfig, LoopState, Sample};
 pub use report::{ExitReason, LoopReport};

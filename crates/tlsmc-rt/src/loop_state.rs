@@ -12,13 +12,13 @@ use tlsmc_core::reference::{Sinusoid, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
-use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
+use tlsmc_wire::{Status, FRAME_LEN, MAX_JOINTS};
 
-use crate::counters::{classify, plausible, Dropped};
 use crate::error::{Error, Result};
 use crate::log::Row;
-use crate::report::{ExitReason, Foreign, LoopReport};
+use crate::report::{ExitReason, LoopReport};
 use crate::transport::Event;
+use crate::wire_rules::WireRules;
 use tlsmc_core::error::Num;
 
 /// The longest run a loop accepts (s): a day.
@@ -236,59 +236,45 @@ pub enum Sent {
     Failed(io::ErrorKind),
 }
 
-/// Commands kept (by `seq`) to check what the target says it applied: more than a watchdog of
-/// 1 s can hold one at 1 kHz ([`WATCHDOG_US`]), so a command the target may still apply is kept.
-pub const SENT_KEPT: usize = 1024;
-
-/// A command as sent, for round trips and for checking the states that acknowledge it.
-#[derive(Clone, Copy, Debug, Default)]
-struct SentCommand {
-    seq: u32,
-    at_ns: u64,
-    tau: [f64; MAX_JOINTS],
-}
-
-/// A fresh run id: random (std's per-process random hash keys, no clock), never 0, which a state
-/// uses for "no run".
-fn fresh_run_id() -> u32 {
-    use std::hash::BuildHasher;
-    let h = std::collections::hash_map::RandomState::new().hash_one(0x746c_736d_u32);
-    match (h ^ (h >> 32)) as u32 {
-        0 => 1,
-        r => r,
-    }
+/// One state of the robot as a link hands it to the loop: what the loop's rules need, whatever
+/// the link (the wire's [`WireRules`] make one of each state they take; another link builds its own).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Samples since the run's first (t = index · Ts).
+    pub index: u64,
+    /// Samples lost just before this one (the velocity filter is bridged across them).
+    pub lost: u32,
+    /// When it arrived (ns, `CLOCK_MONOTONIC`).
+    pub at_ns: u64,
+    /// The link's number of it, for the log (the wire's `seq`).
+    pub seq: u32,
+    /// Joint positions (rad) as the encoder reads them; entries past the loop's joints unused.
+    pub theta: [f64; MAX_JOINTS],
+    /// Torque the robot applied over the last period (N·m).
+    pub tau: [f64; MAX_JOINTS],
+    /// The robot's status bits, for the log and the report (the wire's).
+    pub status: Status,
+    /// The torque applied was this run's command (else the controller is told what was applied).
+    pub ours: bool,
+    /// Round trip the link measured with this sample (µs; NaN: none).
+    pub rtt_us: f64,
 }
 
 /// One run's state: everything a received frame or a deadline touches.
 pub struct LoopState {
     cfg: LoopConfig,
-    /// This run's id, in every command; the target's states name the run they follow.
-    run_id: u32,
+    /// The wire link's rules: the states' sequence, the target's boot, the commands sent.
+    wire: WireRules,
     ctrl: AnyController<1>,
     sensor: Sensor<1>,
     reference: Sinusoid<1>,
     ts: f64,
     rep: LoopReport,
-    /// Sequence number of the last command sent.
-    seq_out: u32,
-    /// Sequence number of the first state (t = 0); `None` until it came.
-    seq0: Option<u32>,
-    /// The states' sequence rule (stale, wild jumps, losses).
-    seq_in: SeqGate,
-    last_seq: u32,
+    /// A first sample has come (it fixed the deadline grid and t = 0).
+    started: bool,
     last_theta: f64,
-    last_ack: u32,
-    /// The last [`SENT_KEPT`] commands by `seq % SENT_KEPT` (allocated once, in `new`).
-    sent: Box<[SentCommand]>,
-    /// This run has sent a command that ends it.
-    end_sent: bool,
-    /// The target's boot id, from its first state.
-    boot: Option<u64>,
     /// The torque of the last step, sent at the next deadline.
     tau: f64,
-    watchdog_on: bool,
-    /// The target has acknowledged one of this run's commands.
-    commanded: bool,
     last_state_at: u64,
     deadline: u64,
     prev_wake: Option<u64>,
@@ -308,30 +294,21 @@ impl LoopState {
         let ts = cfg.period_ns as f64 * 1e-9;
         let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
         let rows_expected = (cfg.duration / ts).round() as u64;
-        let run_id = fresh_run_id();
+        let wire = WireRules::new(1);
         let gain_names = ctrl.gain_names();
         let mut rep = LoopReport::new(cfg, link.into(), rows_expected, gain_names);
-        rep.run_id = run_id;
+        rep.run_id = wire.run_id();
         Ok(Self {
             cfg: *cfg,
-            run_id,
+            wire,
             ctrl,
             sensor,
             reference: scenario.reference,
             ts,
             rep,
-            seq_out: 0,
-            seq0: None,
-            seq_in: SeqGate::default(),
-            last_seq: 0,
+            started: false,
             last_theta: 0.0,
-            last_ack: 0,
-            sent: vec![SentCommand::default(); SENT_KEPT].into_boxed_slice(),
-            end_sent: false,
-            boot: None,
             tau: 0.0,
-            watchdog_on: false,
-            commanded: false,
             last_state_at: 0,
             deadline: 0,
             prev_wake: None,
@@ -352,12 +329,12 @@ impl LoopState {
 
     /// This run's id, sent in every command (never 0).
     pub fn run_id(&self) -> u32 {
-        self.run_id
+        self.wire.run_id()
     }
 
     /// The first state has arrived (and fixed the deadline grid and t = 0).
     pub fn started(&self) -> bool {
-        self.seq0.is_some()
+        self.started
     }
 
     /// The next deadline (ns); meaningful once [`started`](Self::started).
@@ -397,13 +374,9 @@ impl LoopState {
 
     /// One received event: a state is stepped and its log row returned; anything else is counted.
     pub fn on_event(&mut self, ev: Event) -> Option<Row> {
-        match classify(ev, Kind::State, 1) {
-            Ok((frame, at)) => self.on_state(&frame, at),
-            Err(why) => {
-                self.rep.drops.note(why);
-                None
-            }
-        }
+        let complete = self.rep.steps >= self.rep.rows_expected;
+        let sample = self.wire.on_event(ev, &mut self.rep, complete)?;
+        self.on_sample(&sample)
     }
 
     /// An I/O error of the link's receive or send.
@@ -411,75 +384,27 @@ impl LoopState {
         self.rep.io.note(kind);
     }
 
-    /// One received state: dropped if not newer, a gap stepped through, one controller step, one
-    /// log row.
-    fn on_state(&mut self, f: &Frame, at: u64) -> Option<Row> {
-        let Payload::State(p) = f.payload else {
-            return None;
-        };
+    /// One sample of the robot, from any link: a gap bridged for the filter, one controller step,
+    /// one log row (`None` once the run has all its steps). The loop's rules, whatever the link.
+    pub fn on_sample(&mut self, sm: &Sample) -> Option<Row> {
         if self.rep.steps >= self.rep.rows_expected {
-            // The run is complete; states still in flight are not part of it.
+            // The run is complete; samples still in flight are not part of it.
             return None;
         }
-        if !plausible(&p, 1) {
-            // Garbage that passed the CRC: nothing of it may reach the filter or the controller.
-            self.rep.drops.note(Dropped::OutOfRange);
-            return None;
+        if !self.started {
+            // The first sample fixes the deadline grid's phase and t = 0.
+            self.started = true;
+            self.deadline = sm.at_ns + self.cfg.phase_ns;
+        } else if sm.lost > 0 {
+            self.rep.states_lost += u64::from(sm.lost);
+            self.bridge_gap(i64::from(sm.lost) + 1, sm.theta[0]);
         }
-        if self.boot.is_some_and(|b| b != f.boot) {
-            // Another process start: its plant began again, whatever its seq says. The run ends.
-            self.rep.target_boot_new = Some(f.boot);
-            self.rep.exit_reason = ExitReason::TargetRestarted;
-            return None;
-        }
-        if self.rep.exit_reason.is_fault() {
-            return None;
-        }
-        // Stale and wild jumps refused (one wild frame must not lock out the real target's).
-        let lost = match self.seq_in.admit(f.seq) {
-            Ok(lost) => lost,
-            Err(why) => {
-                self.rep.drops.note(why.into());
-                return None;
-            }
-        };
-        let seq0 = match self.seq0 {
-            None => {
-                // The first state fixes the deadline grid's phase, t = 0 and the target's boot.
-                self.seq0 = Some(f.seq);
-                self.boot = Some(f.boot);
-                self.rep.target_boot = Some(f.boot);
-                self.deadline = at + self.cfg.phase_ns;
-                f.seq
-            }
-            Some(seq0) => {
-                if lost > 0 {
-                    self.rep.states_lost += u64::from(lost);
-                    self.bridge_gap(i64::from(lost) + 1, &p);
-                }
-                seq0
-            }
-        };
-        let t = f64::from(f.seq.wrapping_sub(seq0)) * self.ts;
-        let theta = p.theta[0];
-        let wd = p.status.contains(Status::WATCHDOG);
-        self.note_watchdog(f.run, wd);
-        self.rep.last_target_status = Some(p.status);
-        if f.run == self.run_id {
-            if let Some(why) = self.foreign(f.seq, f.ack, &p, usize::from(f.joints)) {
-                // Someone else's command acts under our run id: stop, do not step on it.
-                self.rep.foreign = Some(why);
-                self.rep.exit_reason = ExitReason::ForeignCommand;
-                return None;
-            }
-        }
-        // The target applied our command only if it names our run and one of our commands (run
-        // 0 is none, another is another controller's; `applied` 0 is none, as before our first
-        // command takes effect or while its watchdog ramps).
-        if f.run != self.run_id || wd || p.applied == 0 || p.status.contains(Status::ENDED) {
+        let t = sm.index as f64 * self.ts;
+        let theta = sm.theta[0];
+        if !sm.ours {
             self.rep.states_not_ours += 1;
-            // The target did not apply what we sent; the TDE must know what it did apply.
-            self.ctrl.set_applied_torque(&Vector1::new(p.tau[0]));
+            // The robot did not apply what we sent; the TDE must know what it did apply.
+            self.ctrl.set_applied_torque(&Vector1::new(sm.tau[0]));
         }
         let y = self.sensor.from_position(&Vector1::new(theta));
         let r = self.reference.at(t);
@@ -493,45 +418,29 @@ impl LoopState {
         let e_deg = (theta - r.theta[0]).to_degrees();
         self.note_tracking(t, e_deg);
         let tel = self.telemetry_row();
-        let rtt = self.note_round_trip(f, at);
         self.rep.steps += 1;
         self.new_states += 1;
-        self.last_seq = f.seq;
         self.last_theta = theta;
-        self.last_state_at = at;
+        self.last_state_at = sm.at_ns;
         Some([
             t,
-            f64::from(f.seq),
+            f64::from(sm.seq),
             (self.rep.cycles + 1) as f64,
             theta,
             y.theta_dot[0],
             r.theta[0],
             e_deg,
             self.tau,
-            p.tau[0],
-            f64::from(p.status.bits()),
-            (at as f64 - self.deadline as f64) / 1000.0,
-            rtt,
+            sm.tau[0],
+            f64::from(sm.status.bits()),
+            (sm.at_ns as f64 - self.deadline as f64) / 1000.0,
+            sm.rtt_us,
             tel[0],
             tel[1],
             tel[2],
             tel[3],
             tel[4],
         ])
-    }
-
-    /// The round trip of a state that acknowledges a new command of ours (µs; NaN: none).
-    fn note_round_trip(&mut self, f: &Frame, at: u64) -> f64 {
-        let mut rtt = f64::NAN;
-        if f.run == self.run_id && f.ack != 0 && f.ack != self.last_ack {
-            let sent = self.sent[f.ack as usize % SENT_KEPT];
-            if sent.seq == f.ack && at > sent.at_ns {
-                rtt = (at - sent.at_ns) as f64 / 1000.0 - f64::from(f.ack_delay_us);
-                self.rep.rtt_us.record(rtt);
-            }
-            self.last_ack = f.ack;
-        }
-        rtt
     }
 
     /// The MA/RMS statistics over the window (docs/model.md §6).
@@ -543,66 +452,6 @@ impl LoopState {
             self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
             self.rep.sq_sum_deg2 += e_deg * e_deg;
         }
-    }
-
-    /// Whether a state naming our run shows a command this run did not send (docs/protocol.md,
-    /// "Checking the target"): an `ack` past the last one sent, an `applied` command not among
-    /// those sent, an applied torque that is neither the command's nor its clamp towards zero, or
-    /// the run ended without our END.
-    fn foreign(&self, state_seq: u32, ack: u32, p: &StatePayload, joints: usize) -> Option<Foreign> {
-        let last_sent = self.seq_out;
-        let unsent = |s: u32| last_sent == 0 || seq_delta(s, last_sent) > 0;
-        if ack != 0 && unsent(ack) {
-            return Some(Foreign::AckUnsent { state_seq, ack, last_sent });
-        }
-        if p.status.contains(Status::ENDED) && !self.end_sent {
-            return Some(Foreign::Ended { state_seq });
-        }
-        if p.applied == 0 {
-            return None;
-        }
-        let cmd = self.sent[p.applied as usize % SENT_KEPT];
-        if unsent(p.applied) || cmd.seq != p.applied {
-            return Some(Foreign::AppliedUnsent {
-                state_seq,
-                applied: p.applied,
-                last_sent,
-            });
-        }
-        let limited = p.status.contains(Status::TORQUE_LIMITED);
-        for j in 0..joints.min(MAX_JOINTS) {
-            let (sent, reported) = (cmd.tau[j], p.tau[j]);
-            // The target applies the torque it got, or clamps it to its limit (TORQUE_LIMITED).
-            let clamped = limited && sent.signum() == reported.signum() && reported.abs() < sent.abs();
-            if reported != sent && !clamped {
-                return Some(Foreign::Torque {
-                    state_seq,
-                    applied: p.applied,
-                    joint: j as u8,
-                    sent,
-                    reported,
-                });
-            }
-        }
-        None
-    }
-
-    /// Counts a state with the target's watchdog on, and each rising edge of it: a trip once the
-    /// target has applied a command of this run (a state named our run id), else one left from
-    /// before it (start-up).
-    fn note_watchdog(&mut self, run: u32, wd: bool) {
-        self.commanded |= run == self.run_id;
-        if wd {
-            self.rep.watchdog_states += 1;
-            if !self.watchdog_on {
-                if self.commanded {
-                    self.rep.watchdog_trips += 1;
-                } else {
-                    self.rep.watchdog_trips_startup += 1;
-                }
-            }
-        }
-        self.watchdog_on = wd;
     }
 
     /// The last step's `s`, `tde` and up to three gains (unused ones empty), for the log row.
@@ -621,9 +470,9 @@ impl LoopState {
     /// loss more likely, not less; skipping the step after a command the target did not get
     /// halves it but does not end it, and worsens the other three. RLTDE's gain bound ends it:
     /// docs/bridge.md, "Lost frames and the TDE".)
-    fn bridge_gap(&mut self, d: i64, p: &StatePayload) {
+    fn bridge_gap(&mut self, d: i64, theta: f64) {
         for i in 1..d {
-            let th = self.last_theta + (p.theta[0] - self.last_theta) * i as f64 / d as f64;
+            let th = self.last_theta + (theta - self.last_theta) * i as f64 / d as f64;
             self.sensor.from_position(&Vector1::new(th));
         }
     }
@@ -655,7 +504,7 @@ impl LoopState {
         self.new_states = 0;
         self.no_state_run = 0;
         let ack_delay = (wake.saturating_sub(self.last_state_at) / 1000).min(u64::from(u32::MAX)) as u32;
-        Some(self.command(self.tau, ack_delay, wake, false))
+        Some(self.wire.command(&[self.tau], ack_delay, wake, false, self.cfg.watchdog_us))
     }
 
     /// How the command [`on_deadline`](Self::on_deadline) gave went out; `now` is after the send.
@@ -706,7 +555,7 @@ impl LoopState {
     /// run (`end`): the target applies it and is free for the next run at once.
     pub fn zero_command(&mut self, now: u64) -> [u8; FRAME_LEN] {
         self.rep.zero_commands_attempted += 1;
-        self.command(0.0, 0, now, true)
+        self.wire.command(&[0.0], 0, now, true, self.cfg.watchdog_us)
     }
 
     /// How a zero-torque command went out.
@@ -735,44 +584,12 @@ impl LoopState {
     pub fn report_mut(&mut self) -> &mut LoopReport {
         &mut self.rep
     }
-
-    fn command(&mut self, tau: f64, ack_delay_us: u32, now: u64, end: bool) -> [u8; FRAME_LEN] {
-        self.seq_out = next_seq(self.seq_out);
-        let mut c = CommandPayload {
-            tau: [0.0; MAX_JOINTS],
-            watchdog_us: self.cfg.watchdog_us,
-            end,
-        };
-        // A refused step sends 0 (see on_state), so τ is finite here; the clamp keeps it
-        // encodable whatever happens. An END carries none.
-        c.tau[0] = if tau.is_finite() && !end { tau } else { 0.0 };
-        self.end_sent |= end;
-        self.sent[self.seq_out as usize % SENT_KEPT] = SentCommand {
-            seq: self.seq_out,
-            at_ns: now,
-            tau: c.tau,
-        };
-        let f = Frame {
-            seq: self.seq_out,
-            ack: if self.started() { self.last_seq } else { 0 },
-            ack_delay_us,
-            timestamp_us: now / 1000,
-            run: self.run_id,
-            boot: self.boot.unwrap_or(0),
-            joints: 1,
-            payload: Payload::Command(c),
-        };
-        let mut buf = [0u8; FRAME_LEN];
-        // Cannot fail: one joint, finite values, a run id (never 0), an END without torque.
-        let _ = encode(&f, &mut buf);
-        buf
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tlsmc_wire::{decode, MAX_SEQ_JUMP};
+    use tlsmc_wire::{decode, Frame, Payload, StatePayload, MAX_SEQ_JUMP};
 
     const PERIOD: u64 = 1_000_000;
     const BOOT: u64 = 0xB007;

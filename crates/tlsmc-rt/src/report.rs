@@ -54,7 +54,7 @@ pub enum Foreign {
     /// The state acknowledges `ack`, and the last command sent was `last_sent`.
     AckUnsent { state_seq: u32, ack: u32, last_sent: u32 },
     /// The state says the torque of command `applied` is applied, which this run did not send
-    /// (or not in the last [`crate::loop_state::SENT_KEPT`]).
+    /// (or not in the last [`crate::wire_rules::SENT_KEPT`]).
     AppliedUnsent { state_seq: u32, applied: u32, last_sent: u32 },
     /// Joint `joint`'s applied torque is not the one command `applied` carried (nor its clamp).
     Torque {
