@@ -4,7 +4,8 @@ what it did as JSON.
 
 Usage: python fault_proxy.py LOOP_PORT TARGET_PORT FAULTS_JSON; prints ``ports FRONT BACK`` first.
 FAULTS_JSON: {"to_loop": [...], "to_target": [...]}, each fault a list: ["drop_every", k],
-["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at], ["garbage", at] (a state's θ made 1e308, CRC
+["drop_burst", at, len], ["crc", at], ["version", at], ["foreign", at], ["v2", at] (also sends the frame
+in version 2's 180-byte layout, as a peer of the old version would), ["garbage", at] (a state's θ made 1e308, CRC
 resealed: valid but outside any physical range), ["jump", at] (also sends a copy with seq + 2³¹ - 1,
 resealed), ["forge", at, ahead, tau] (from command `at` on, after each of the loop's commands a
 forged one of the loop's own run, `ahead` further in its seq, with torque `tau`, sent from the
@@ -22,6 +23,7 @@ import select
 import signal
 import socket
 import sys
+import zlib
 from typing import Any
 
 import tlsmc._tlsmc as w
@@ -50,6 +52,14 @@ def garbage(data: bytes) -> bytes:
         timestamp_us=f.timestamp_us,
         run=f.run,
     )
+
+
+def v2_of(data: bytes) -> bytes:
+    """The frame as a version-2 peer sends it: a 32-byte header, six joint slots, CRC (zlib's)."""
+    head = data[:4] + b"\x02" + data[5:32]
+    blocks = b"".join(data[48 + 56 * k : 48 + 56 * k + 48] for k in range(3))
+    body = head + blocks
+    return body + zlib.crc32(body).to_bytes(4, "little")
 
 
 def forged(data: bytes, ahead: int, tau: float, end: bool) -> bytes:
@@ -83,6 +93,8 @@ def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, b
             out, what = garbage(out), "garbage"
         elif kind == "jump" and n == f[1]:
             extra, what = jumped(data), "jump"
+        elif kind == "v2" and n == f[1]:
+            extra, what = v2_of(data), "v2"
         elif kind == "forge" and n >= f[1]:
             extra, what = forged(data, f[2], f[3], False), "forge"
         elif kind == "forge_end" and n == f[1]:
@@ -141,7 +153,7 @@ def main() -> None:
                 if what == "foreign" and extra is not None:
                     t["foreign"] += 1
                     stranger.sendto(extra, dest)
-                elif what in ("jump", "forge") and extra is not None:
+                elif what in ("jump", "forge", "v2") and extra is not None:
                     t["forged"] += what == "forge"
                     src.sendto(extra, dest)
     print(json.dumps(tally), flush=True)

@@ -25,7 +25,8 @@ TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 PROXY = Path(__file__).with_name("fault_proxy.py")
 # States (target -> loop): every 10th dropped, one CRC corrupted, one re-versioned, one copy from a
-# stranger, one CRC-valid state with θ = 1e308, one extra copy 2³¹ - 1 ahead in sequence.
+# stranger, one CRC-valid state with θ = 1e308, one extra copy 2³¹ - 1 ahead in sequence, one extra
+# copy in version 2's layout (an old peer).
 # Commands (loop -> target): every 10th dropped, a burst of 5 (longer than the 3-period watchdog),
 # the same faults but garbage.
 FAULTS = {
@@ -36,6 +37,7 @@ FAULTS = {
         ["foreign", 605],
         ["garbage", 805],
         ["jump", 1205],
+        ["v2", 1405],
     ],
     "to_target": [
         ["drop_every", 10],
@@ -44,6 +46,7 @@ FAULTS = {
         ["version", 705],
         ["foreign", 905],
         ["jump", 1305],
+        ["v2", 1505],
     ],
 }
 
@@ -94,6 +97,30 @@ def keys(d: dict[str, Any], prefix: str = "") -> set[str]:
     return out
 
 
+def through_proxy(engine: str, faults: dict[str, Any], *bridge_args: str) -> tuple[int, str, str, str, str]:
+    """A bridge run through fault_proxy.py to a target: (exit code, stdout, stderr, the target's
+    and the proxy's stdout)."""
+    tp, lp = free_port(), free_port()
+    proxy = popen(sys.executable, str(PROXY), str(lp), str(tp), json.dumps(faults))
+    front, back = wait_line(proxy, "stdout", "ports").split()[1:]
+    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{back}", "--duration", "60")
+    procs = [proxy, target]
+    try:
+        wait_line(target, "stderr", "ready")
+        loop = popen(
+            *TLSMC, "bridge", "--engine", engine, "--udp", f"{LO}:{front}", "--bind", f"{LO}:{lp}", *bridge_args
+        )
+        code, out, err = finish(loop)
+        _, tout, _ = finish(target, signal.SIGTERM)
+        _, pout, _ = finish(proxy, signal.SIGTERM)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    return code, out, err, tout, pout
+
+
 @pytest.fixture(scope="module")
 def reports() -> dict[str, dict[str, Any]]:
     """The report of each engine's fault run, for the comparison of their keys."""
@@ -102,41 +129,10 @@ def reports() -> dict[str, dict[str, Any]]:
 
 @pytest.mark.parametrize("engine", ["python", "rust"])
 def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_path, reports):
-    tp, lp = free_port(), free_port()
-    proxy = popen(sys.executable, str(PROXY), str(lp), str(tp), json.dumps(FAULTS))
-    front, back = wait_line(proxy, "stdout", "ports").split()[1:]
-    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{back}", "--duration", "60")
-    procs = [proxy, target]
-    try:
-        wait_line(target, "stderr", "ready")
-        code, out, err = finish(
-            popen(
-                *TLSMC,
-                "bridge",
-                "--engine",
-                engine,
-                "--udp",
-                f"{LO}:{front}",
-                "--bind",
-                f"{LO}:{lp}",
-                "--controller",
-                "rltde",
-                "--duration",
-                "2.5",
-                "--stale-periods",
-                "100",
-                "--out",
-                str(tmp_path),
-            )
-        )
-        assert code == 0, err
-        _, tout, _ = finish(target, signal.SIGTERM)
-        _, pout, _ = finish(proxy, signal.SIGTERM)
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(10)
+    code, out, err, tout, pout = through_proxy(
+        engine, FAULTS, "--controller", "rltde", "--duration", "2.5", "--stale-periods", "100", "--out", str(tmp_path)
+    )
+    assert code == 0, err
     rep, tgt = json.loads(out), json.loads(tout)
     tally = json.loads(pout.strip().splitlines()[-1])
     down, up = tally["to_loop"], tally["to_target"]
@@ -157,10 +153,11 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     assert len(seqs) + len(inside) == seqs[-1] - seqs[0] + 1, "a row is missing from the log"
     assert not set(down["spoiled"]) & set(seqs.tolist()), "a spoiled state was used"
     d = rep["dropped"]
-    assert (d["crc"], d["version"], d["wrong_peer"], d["out_of_range"], d["seq_jump"]) == (1, 1, 1, 1, 1), d
+    # The version-2 copy is counted by its version, as the re-versioned one is.
+    assert (d["crc"], d["version"], d["wrong_peer"], d["out_of_range"], d["seq_jump"]) == (1, 2, 1, 1, 1), d
     # The wild jump locked nobody out: nothing after it was stale, and control went on.
     assert d["stale"] == 0, d
-    assert (d["total"], d["invalid"]) == (5, 2), d
+    assert (d["total"], d["invalid"]) == (6, 3), d
     assert rep["controller_errors"] == 0
     assert np.abs(log[:, LOG_COLUMNS.index("theta")]).max() < 1.0  # never the 1e308
     # The watchdog the burst tripped is seen, and the target's last word is recorded.
@@ -171,7 +168,7 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
     # The target: the same three faults, never applied; every spoiled command a counted gap.
     assert tgt["exit_reason"] == "signal"
     td = tgt["dropped"]
-    assert (td["crc"], td["version"], td["wrong_peer"], td["seq_jump"], td["stale"]) == (1, 1, 1, 1, 0), td
+    assert (td["crc"], td["version"], td["wrong_peer"], td["seq_jump"], td["stale"]) == (1, 2, 1, 1, 0), td
     spoiled_cmds = [q for q in up["spoiled"] if q < tgt["last_command_seq"]]
     assert len(spoiled_cmds) >= 150  # about one in ten of ~2250 commands: the faults were injected
     assert tgt["commands_lost"] == len(spoiled_cmds), tgt
@@ -196,38 +193,10 @@ def test_each_fault_is_detected_counted_and_logged_by_both_loops(engine, tmp_pat
 def test_a_forger_of_our_run_on_the_path_ends_the_run_by_name(engine, attack, tmp_path):
     # The forger sits on the path (a relay both sides talk to), so no raw socket is needed to
     # forge the loop's source address: the target sees its configured peer.
-    tp, lp = free_port(), free_port()
-    proxy = popen(sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [attack]}))
-    front, back = wait_line(proxy, "stdout", "ports").split()[1:]
-    target = popen(*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{back}", "--duration", "60")
-    procs = [proxy, target]
-    try:
-        wait_line(target, "stderr", "ready")
-        code, out, err = finish(
-            popen(
-                *TLSMC,
-                "bridge",
-                "--engine",
-                engine,
-                "--udp",
-                f"{LO}:{front}",
-                "--bind",
-                f"{LO}:{lp}",
-                "--duration",
-                "5",
-                "--stale-periods",
-                "1000",
-                "--out",
-                str(tmp_path),
-            )
-        )
-        _, tout, _ = finish(target, signal.SIGTERM)
-        _, pout, _ = finish(proxy, signal.SIGTERM)
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(10)
+    faults = {"to_loop": [], "to_target": [attack]}
+    code, out, err, tout, pout = through_proxy(
+        engine, faults, "--duration", "5", "--stale-periods", "1000", "--out", str(tmp_path)
+    )
     rep, tgt = json.loads(out), json.loads(tout)
     forged = json.loads(pout.strip().splitlines()[-1])["to_target"]["forged"]
     assert forged >= 1

@@ -184,13 +184,16 @@ def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
     if report["exit_reason"] == "stale_target":
         return 3
     if report["exit_reason"] == "foreign_command":
-        why = report["foreign_command"]
-        print(f"tlsmc bridge: the target applies a command we did not send ({why}); run ended", file=sys.stderr)
+        why = report["foreign_command"]["what"]
+        print(
+            f"tlsmc bridge: the target applies a command we did not send ({why}); zero torque sent, run ended",
+            file=sys.stderr,
+        )
         return 5
     if report["exit_reason"] == "target_restarted":
         print(
             f"tlsmc bridge: the target restarted under the run (boot id {report['target_boot']:#x}, "
-            f"now {report['target_boot_new']:#x}); run ended",
+            f"now {report['target_boot_new']:#x}); zero torque sent, run ended",
             file=sys.stderr,
         )
         return 6

@@ -920,6 +920,7 @@ mod tests {
             let j = st.report().to_json("loop");
             assert_eq!(j["exit_reason"], "foreign_command");
             assert_eq!(j["foreign_command"]["rule"], rule);
+            assert_eq!(j["foreign_command"]["what"], st.report().foreign.unwrap().describe());
             assert_eq!(ExitReason::ForeignCommand.exit_status(), 5);
         }
         // The target's own clamp (towards zero, same sign) and another run's states are no alarm.

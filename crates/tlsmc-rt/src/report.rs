@@ -69,7 +69,14 @@ pub enum Foreign {
 }
 
 impl Foreign {
+    /// The evidence by name, and `what`: the same words both CLIs print.
     pub fn to_json(&self) -> serde_json::Value {
+        let mut j = self.fields();
+        j["what"] = self.describe().into();
+        j
+    }
+
+    fn fields(&self) -> serde_json::Value {
         match *self {
             Self::AckUnsent { state_seq, ack, last_sent } => serde_json::json!({
                 "rule": "ack_unsent", "state_seq": state_seq, "ack": ack, "last_sent": last_sent,
