@@ -1,4 +1,4 @@
-"""The arm section of docs/results.md: the built-in ur5-track, panda-track and panda-payload with all
+"""The arm section of docs/results.md: the built-in ur5-track, panda-track, panda-payload and fr3-track with all
 four controllers, Table 3 style (MA and RMS error per joint in degrees over 5 ≤ t ≤ 8 s), and
 their figures (per controller: tracking, error, torque, gains; per scenario: the errors of all four).
 
@@ -15,7 +15,7 @@ import matplotlib
 import tlsmc
 from tlsmc.plotting import plot_errors
 
-SCENARIOS = ("ur5-track", "panda-track", "panda-payload")
+SCENARIOS = ("ur5-track", "panda-track", "panda-payload", "fr3-track")
 WINDOW = (5.0, 8.0)
 
 

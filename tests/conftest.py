@@ -15,7 +15,6 @@ def python_loop(sc: tlsmc.Scenario, kind: str, samples: int | None = None) -> di
     ctrl = raw.controller(kind)
     sensor = raw.sensor()
     plant = raw.plant
-    ref = raw.reference
     dist = raw.disturbance
     ts, sub = raw.ts, raw.substeps
     h = ts / sub
@@ -26,7 +25,7 @@ def python_loop(sc: tlsmc.Scenario, kind: str, samples: int | None = None) -> di
     for k in range(n):
         t = k * ts
         y, y_dot = sensor.measure(theta, theta_dot)
-        rd, rd_dot, rd_ddot = ref.at(t)
+        rd, rd_dot, rd_ddot = raw.reference_at(t)  # the start move (if any), then the sinusoid
         command = ctrl.step(t, y, y_dot, rd, rd_dot, rd_ddot)
         tau = np.clip(command, -tau_max, tau_max)
         if not np.array_equal(tau, command):

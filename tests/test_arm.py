@@ -20,6 +20,7 @@ ARMS = {
     "ur5": (MODELS / "ur5/ur5.urdf", {}),
     "panda": (MODELS / "panda/panda.urdf", {"tip": "panda_hand"}),
     "iiwa": (MODELS / "iiwa/iiwa.urdf", {}),
+    "fr3": (MODELS / "fr3/fr3.urdf", {"tip": "fr3_hand"}),
 }
 STATES = 1000
 RTOL = 1e-9
@@ -77,7 +78,9 @@ def mujoco_of_urdf(path: Path, arm: Arm):
     return spec.compile()
 
 
-@pytest.mark.parametrize("name", list(ARMS))
+# The FR3's URDF friction is a MuJoCo frictionloss constraint, not our smooth tanh: its MuJoCo
+# comparison is tests/test_fr3.py's, on the rigid bodies and the friction terms separately.
+@pytest.mark.parametrize("name", [a for a in ARMS if a != "fr3"])
 def test_plant_acceleration_agrees_with_mujoco_on_the_same_urdf(name):
     # MuJoCo reads the URDF's <dynamics damping> as its dof damping and sets no armature, so the
     # two describe the same plant; the differences left are conventions kept out of the

@@ -321,7 +321,6 @@ def run_loop(
         raise ParameterError(f"parameter `plant` has {plant.joints} joints: must match the scenario's {raw.joints}")
     ctrl = raw.controller(kind)
     sensor = raw.sensor()
-    ref = raw.reference
     dist = raw.disturbance
     ts, sub = raw.ts, raw.substeps
     h = ts / sub
@@ -349,7 +348,7 @@ def run_loop(
         for k in range(n):
             t = k * ts
             y, y_dot = sensor.measure(theta, theta_dot)
-            rd, rd_dot, rd_ddot = ref.at(t)
+            rd, rd_dot, rd_ddot = raw.reference_at(t)  # the start move, then the sinusoid
             command = ctrl.step(t, y, y_dot, rd, rd_dot, rd_ddot)
             tau = np.clip(command, -tau_max, tau_max)
             if not np.array_equal(tau, command):

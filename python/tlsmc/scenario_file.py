@@ -47,6 +47,8 @@ MAX_NAME: int = _tlsmc.MAX_NAME
 """Longest scenario name (characters): the bindings' one maximum."""
 MAX_DELAY: int = _tlsmc.MAX_DELAY
 MAX_PPR: int = _tlsmc.MAX_PPR
+#: The keys of ``[reference.start]``, the start move's limits.
+START_KEYS = ("velocity", "acceleration", "jerk")
 """Longest measurement or torque delay (samples): the core's one maximum."""
 NAME_RULE = (
     f"must be 1 to {MAX_NAME} letters, digits, '.', '_' or '-', start with a letter or digit, "
@@ -319,9 +321,14 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     theta0 = r.vector(init_t, "theta", "initial", n, default=0.0)
     theta_dot0 = r.vector(init_t, "theta_dot", "initial", n, default=0.0)
 
-    ref_t = r.table(doc, "reference", "", ["amplitude", "omega", "phase", "offset"], required=True)
+    ref_t = r.table(doc, "reference", "", ["amplitude", "omega", "phase", "offset", "start"], required=True)
     ref_kw = {k: r.vector(ref_t, k, "reference", n, default=0.0) for k in ("amplitude", "omega", "phase", "offset")}
     reference = _build(r, "reference", lambda: _tlsmc.Sinusoid(joints=n, **ref_kw))
+    # The start move (Ruckig, in the core): from [initial] to the sinusoid's first point.
+    start_t = r.table(ref_t, "start", "reference", START_KEYS, required=False)
+    start: dict[str, Any] | None = None
+    if start_t:
+        start = {k: r.vector(start_t, k, "reference.start", n, default=None) for k in START_KEYS}
 
     loop_options = ["delay", "noise_theta", "noise_theta_dot", "noise_seed"]
     sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz", *loop_options], required=False)
@@ -401,6 +408,7 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
             tau_max=tau_max,
             quantum=quantum,
             cutoff_hz=cutoff_hz,
+            start=start,
             **built,
         ),
     )
@@ -602,6 +610,13 @@ KEY_NOTES: dict[str, str] = {
     "reference.omega": "angular frequency [rad/s]; per joint, finite",
     "reference.phase": "phase [rad]; per joint, finite",
     "reference.offset": "offset [rad]; per joint, finite",
+    "reference.start": (
+        "a jerk-limited move (Ruckig) from [initial] to the sinusoid's first point (its angle, velocity and\n"
+        "acceleration), before it: the sinusoid then runs from the move's end, θ_d(t) = sinusoid(t - T)"
+    ),
+    "reference.start.velocity": "the move's limit |θ̇_d| <= velocity [rad/s]; per joint, > 0, >= |θ̇_d(0)|",
+    "reference.start.acceleration": "the move's limit |θ̈_d| <= acceleration [rad/s²]; per joint, > 0, >= |θ̈_d(0)|",
+    "reference.start.jerk": "the move's limit on the jerk of θ_d [rad/s³]; per joint, > 0",
     "sensor": "what the controller measures (docs/model.md §6.1)",
     "sensor.quantum": "encoder resolution [rad]; > 0 (or ppr = pulses per revolution instead, an integer >= 1)",
     "sensor.cutoff_hz": "velocity low-pass cut-off f_c [Hz]; > 0, inf = no filter",
@@ -734,6 +749,9 @@ def _annotated(doc: dict[str, Any], n: int) -> dict[str, Any]:
             payload["radius"] = Commented(0.0)
         plant.setdefault("payload", payload)
         out["plant"] = plant
+    ref = dict(doc["reference"])
+    ref.setdefault("start", {k: Commented([v] * n) for k, v in zip(START_KEYS, (1.0, 5.0, 2500.0), strict=True)})
+    out["reference"] = ref
     sensor = dict(doc["sensor"])
     for k, v in (("delay", 0), ("noise_theta", 0.0), ("noise_theta_dot", 0.0), ("noise_seed", 0)):
         sensor.setdefault(k, Commented(v))

@@ -85,7 +85,7 @@ __all__ = [
 #: The four controllers, in the order of the paper's Table 3 (the core's one list).
 CONTROLLERS: tuple[str, ...] = tuple(_tlsmc.CONTROLLERS)
 #: The built-in scenarios on the shipped arm models (see :func:`arm_track`).
-ARM_BUILTIN: tuple[str, ...] = ("ur5-track", "panda-track", "panda-payload")
+ARM_BUILTIN: tuple[str, ...] = ("ur5-track", "panda-track", "panda-payload", "fr3-track")
 #: Names of the built-in scenarios: the core's, then the arms'.
 BUILTIN: tuple[str, ...] = (*_tlsmc.BUILTIN, *ARM_BUILTIN)
 
@@ -264,6 +264,7 @@ class Scenario:
                 "omega": _tolist(ref.omega),
                 "phase": _tolist(ref.phase),
                 "offset": _tolist(ref.offset),
+                **({"start": {k: _tolist(raw.start[k]) for k in scenario_file.START_KEYS}} if raw.start else {}),
             },
             "sensor": sensor,
             **({"actuator": {"delay": raw.torque_delay}} if raw.torque_delay else {}),
@@ -328,7 +329,8 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
     name : str
         One of :data:`BUILTIN`: ``"sim1"``, ``"sim2"``, ``"experiment"``, ``"long-run"`` or
         ``"long-run-bounded"`` (built by the core, ``tlsmc._tlsmc.builtin``; ``long_run`` also
-        works), or ``"ur5-track"``, ``"panda-track"``, ``"panda-payload"`` (:func:`arm_track`).
+        works), or ``"ur5-track"``, ``"panda-track"``, ``"panda-payload"``, ``"fr3-track"``
+        (:func:`arm_track`).
     duration : float, optional
         Only for the long runs: length in seconds (default 600).
     seed : int
@@ -352,7 +354,8 @@ MODELS = Path(__file__).parent / "models"
 """The robot models shipped with tlsmc (see ``models/README.md`` there)."""
 
 # Joint-space sinusoids about a home pose, inside the joint limits, every joint moving at its own
-# frequency. Home poses: the Panda's "ready" pose of franka_ros, the UR5's arm-up pose.
+# frequency. Home poses: the Panda's "ready" pose of franka_ros, the UR5's arm-up pose, and the
+# FR3's start pose in franky-sim (its DEFAULT_INITIAL_JOINT_POS: where the simulated robot starts).
 _ARMS: dict[str, dict[str, Any]] = {
     "ur5": {
         "plant": {"model": "urdf", "path": "ur5/ur5.urdf"},
@@ -366,7 +369,21 @@ _ARMS: dict[str, dict[str, Any]] = {
         "amplitude": [0.4, 0.3, 0.4, 0.3, 0.5, 0.4, 0.5],
         "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2],
     },
+    "fr3": {
+        "plant": {"model": "urdf", "path": "fr3/fr3.urdf", "tip": "fr3_hand"},
+        "home": [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785],
+        "amplitude": [0.4, 0.3, 0.4, 0.3, 0.5, 0.4, 0.5],
+        "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2],
+    },
 }
+#: The FR3's joint acceleration and jerk limits: libfranka's ``kMaxJointAcceleration`` (10 rad/s²)
+#: and ``kMaxJointJerk`` (5000 rad/s³), ``franka/rate_limiting.h``, the same for every joint (its
+#: velocity limits are the URDF's).
+FR3_ACCELERATION_MAX = 10.0
+FR3_JERK_MAX = 5000.0
+START_FRACTION = 0.5
+"""The start move of ``fr3-track`` runs at this fraction of the robot's velocity, acceleration and
+jerk limits: a start, not a race, with room left for the controller's own corrections."""
 #: The unknown load of ``panda-payload``: 2.5 kg, 10 cm beyond the hand frame, from t = 5 s.
 PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
 
@@ -423,8 +440,10 @@ def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
 
 
 def arm_track(name: str) -> Scenario:
-    """A built-in scenario on a shipped arm: ``"ur5-track"``, ``"panda-track"`` or
-    ``"panda-payload"`` (``panda-track`` with :data:`PANDA_PAYLOAD` switched on at 5 s).
+    """A built-in scenario on a shipped arm: ``"ur5-track"``, ``"panda-track"``,
+    ``"panda-payload"`` (``panda-track`` with :data:`PANDA_PAYLOAD` switched on at 5 s) or
+    ``"fr3-track"`` (the FR3 of franky-sim about its start pose, after a start move: the
+    reference's ``[reference.start]``, at :data:`START_FRACTION` of the robot's limits).
 
     Every joint tracks ``amplitude·sin(ω t) + home`` from rest at ``home`` for 10 s at 1 kHz
     (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
@@ -442,12 +461,21 @@ def arm_track(name: str) -> Scenario:
     kw = {k: v for k, v in plant.items() if k in ("base", "tip")}
     arm = _tlsmc.Arm.from_urdf(plant["path"], **kw)
     m_bar = arm_m_bar(arm, spec["home"])
+    reference: dict[str, Any] = {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]}
+    if arm_key == "fr3":
+        # From rest to the sinusoid's first point (where it moves at A·ω): a jerk-limited move first.
+        n = arm.joints
+        reference["start"] = {
+            "velocity": _tolist(START_FRACTION * arm.velocity_max),
+            "acceleration": [START_FRACTION * FR3_ACCELERATION_MAX] * n,
+            "jerk": [START_FRACTION * FR3_JERK_MAX] * n,
+        }
     doc = {
         "name": name,
         "plant": plant,
         "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0, "tau_max": _tolist(arm.tau_max)},
         "initial": {"theta": spec["home"]},
-        "reference": {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]},
+        "reference": reference,
         "controller": {
             "proposed": {"m_bar": m_bar},
             "rltde": {"m_bar": m_bar},

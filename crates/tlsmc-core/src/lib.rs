@@ -9,6 +9,7 @@ pub mod arm;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
+pub mod limits;
 pub mod math;
 pub mod metrics;
 pub mod plant;

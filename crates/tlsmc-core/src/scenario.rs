@@ -12,7 +12,7 @@ use crate::controller::{
 use crate::disturbance::{Pulse, PulseTrain};
 use crate::error::{invalid, Result};
 use crate::plant::{JointOne, JointOneParams, Plant, State, TwoLink, TwoLinkParams};
-use crate::reference::Sinusoid;
+use crate::reference::{Planned, Sinusoid};
 use crate::sensor::{Imperfections, SensorModel, PAPER_ENCODER_PPR};
 use crate::sim::{simulate_metrics, simulate_with_progress, Metrics, Record, RunError, SimConfig};
 
@@ -178,7 +178,8 @@ impl<const N: usize> Controller<N> for AnyController<N> {
 pub struct Scenario<const N: usize, P> {
     pub name: String,
     pub plant: P,
-    pub reference: Sinusoid<N>,
+    /// The sinusoid, after a start move when the scenario has one.
+    pub reference: Planned<N>,
     pub disturbance: PulseTrain<N>,
     pub config: SimConfig<N>,
     pub controllers: ControllerSet<N>,
@@ -331,7 +332,8 @@ pub fn sim1() -> Scenario<2, TwoLink> {
             omega: Vector2::new(0.5 * PI, 0.5 * PI),
             phase: Vector2::new(0.0, 0.5 * PI),
             offset: Vector2::zeros(),
-        },
+        }
+        .into(),
         disturbance: PulseTrain::none(),
         config: SimConfig {
             ts: TS,
@@ -389,7 +391,8 @@ pub fn experiment() -> Scenario<1, JointOne> {
             omega: Vector1::new(0.3 * PI),
             phase: Vector1::zeros(),
             offset: Vector1::zeros(),
-        },
+        }
+        .into(),
         disturbance: PulseTrain::none(),
         config: SimConfig {
             ts: TS,

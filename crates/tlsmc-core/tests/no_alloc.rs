@@ -59,6 +59,17 @@ fn controller_steps_and_plant_integration_do_not_allocate() {
     steps_without_allocation(&sim1());
     steps_without_allocation(&sim2());
     steps_without_allocation(&experiment());
+    // sim1 after a start move from rest at 0 (Ruckig allocates when the move is built, not after).
+    let mut moved = sim1();
+    let limits = tlsmc_core::reference::StartLimits {
+        velocity: Vector2::repeat(2.0),
+        acceleration: Vector2::repeat(5.0),
+        jerk: Vector2::repeat(100.0),
+    };
+    moved.config.initial = State::new(Vector2::zeros(), Vector2::zeros());
+    moved.reference = tlsmc_core::reference::Planned::with_start(moved.reference.trajectory, &moved.config.initial, limits).unwrap();
+    assert!(moved.reference.start_duration() > 0.1);
+    steps_without_allocation(&moved);
 }
 
 #[test]
@@ -113,4 +124,19 @@ fn a_metrics_only_run_with_every_imperfection_allocates_nothing_per_sample() {
         assert_eq!(long, shorter, "{kind:?}: {long} allocations over 8 s, {shorter} over 6 s");
         assert_eq!(long, 0, "{kind:?}");
     }
+}
+
+#[test]
+fn the_torque_limits_do_not_allocate() {
+    let mut limits = tlsmc_core::limits::TorqueLimits::fr3();
+    let mut last = SVector::<f64, 7>::zeros();
+    let n = allocations_during(|| {
+        for k in 0..10_000u32 {
+            let wish = SVector::<f64, 7>::repeat(if (k / 100) % 2 == 0 { 200.0 } else { -200.0 });
+            let (out, _) = limits.apply(f64::from(k) * 1e-3, &wish, &last).unwrap();
+            last = out;
+        }
+    });
+    assert_eq!(n, 0);
+    assert!(limits.rate_clips.iter().all(|&c| c > 0) && limits.torque_clips.iter().all(|&c| c > 0));
 }

@@ -31,6 +31,8 @@ pub struct PyArm {
     pub names: Vec<String>,
     /// Where the model came from (a file path), for messages and `repr`.
     pub source: String,
+    /// Per joint, from the model: `[lower, upper, velocity]` limits (±inf where it gives none).
+    pub limits: Vec<[f64; 3]>,
 }
 
 fn float(d: &Bound<'_, PyDict>, key: &str, where_: &str, default: Option<f64>) -> PyResult<f64> {
@@ -220,6 +222,7 @@ impl PyArm {
             inner,
             names: spec.joints.iter().map(|j| j.name.clone()).collect(),
             source,
+            limits: spec.joints.iter().map(|j| [j.lower, j.upper, j.velocity]).collect(),
         })
     }
 }
@@ -317,6 +320,7 @@ impl PyArm {
             inner,
             names: spec.joints.iter().map(|j| j.name.clone()).collect(),
             source,
+            limits: spec.joints.iter().map(|j| [j.lower, j.upper, j.velocity]).collect(),
         })
     }
 
@@ -334,6 +338,19 @@ impl PyArm {
     #[getter]
     fn tau_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         dispatch!(DynArm, &self.inner, a => array(py, &a.tau_max()))
+    }
+
+    /// Position limits from the model, shape `(joints, 2)`: `[lower, upper]` per joint (rad or m;
+    /// ±inf where it gives none).
+    #[getter]
+    fn position_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        Array2::from_shape_fn((self.limits.len(), 2), |(i, k)| self.limits[i][k]).into_pyarray(py)
+    }
+
+    /// Velocity limits from the model (rad/s or m/s); `inf` where it gives none.
+    #[getter]
+    fn velocity_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.limits.iter().map(|l| l[2]).collect::<Vec<_>>().into_pyarray(py)
     }
 
     /// Viscous friction per joint from the model.

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use tlsmc_core::disturbance::PulseTrain;
-use tlsmc_core::reference::Sinusoid;
+use tlsmc_core::reference::{Planned, Sinusoid, StartLimits, Trajectory};
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
@@ -20,7 +20,7 @@ use crate::convert::{array, dispatch, joints_enum, param_vec, Count, Pick, Real}
 use crate::errors::{self, CoreError, CoreResult};
 use crate::plants::{PyJointOne, PyTwoLink};
 use crate::record::{DynRecord, PyRecord};
-use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid};
+use crate::signals::{sensor_model, DynPulseTrain, DynSensor, DynSinusoid, PyPulseTrain, PySensor, PySinusoid, Triple};
 
 /// A scenario of either plant (the plant fixes the joint count).
 #[allow(clippy::large_enum_variant)] // one per Python object; never moved in a loop
@@ -129,6 +129,8 @@ pub struct PyScenario {
 struct Parts<'a, 'py> {
     name: String,
     reference: &'a PySinusoid,
+    /// The start move's limits `(velocity, acceleration, jerk)`, per joint, if it has one.
+    start: Option<[Bound<'py, PyAny>; 3]>,
     disturbance: Option<&'a PyPulseTrain>,
     /// `(ts, substeps, duration)`.
     loop_: (f64, u32, f64),
@@ -150,6 +152,7 @@ where
     let Parts {
         name,
         reference,
+        start,
         disturbance,
         loop_: (ts, substeps, duration),
         tau_max,
@@ -181,6 +184,17 @@ where
         imperfections: tlsmc_core::sensor::Imperfections::default(),
     };
     config.validate().py()?;
+    let reference = match start {
+        None => Planned::from(reference),
+        Some([v, a, j]) => {
+            let limits = StartLimits {
+                velocity: param_vec("reference.start.velocity", &v)?,
+                acceleration: param_vec("reference.start.acceleration", &a)?,
+                jerk: param_vec("reference.start.jerk", &j)?,
+            };
+            Planned::with_start(reference, &config.initial, limits).py()?
+        }
+    };
     let mut set = ControllerSet::<N>::default().with_loop(ts, tau_max);
     for c in controllers.iter().flatten() {
         let name = c.inner.kind().name();
@@ -195,6 +209,29 @@ where
         config,
         controllers: set,
     })
+}
+
+/// The `start` mapping's three limits; any other key is refused.
+fn start_limits<'py>(d: &Bound<'py, PyDict>) -> PyResult<[Bound<'py, PyAny>; 3]> {
+    const KEYS: [&str; 3] = ["velocity", "acceleration", "jerk"];
+    for k in d.keys() {
+        let k: String = k.extract().unwrap_or_default();
+        if !KEYS.contains(&k.as_str()) {
+            return Err(errors::parameter(
+                "start",
+                format!("parameter `start` has key {k:?}: must have exactly velocity, acceleration, jerk"),
+            ));
+        }
+    }
+    let get = |k: &str| {
+        d.get_item(k)?.ok_or_else(|| {
+            errors::parameter(
+                "start",
+                format!("parameter `start` lacks `{k}`: must have velocity, acceleration, jerk"),
+            )
+        })
+    };
+    Ok([get(KEYS[0])?, get(KEYS[1])?, get(KEYS[2])?])
 }
 
 fn mismatch(name: &str, got: usize, want: usize) -> PyErr {
@@ -239,9 +276,10 @@ impl PyScenario {
     #[pyo3(signature = (
         name, plant, reference, *, theta0, theta_dot0 = None, disturbance = None, ts = Real(1e-3),
         substeps = Count(5), duration, tau_max, quantum = None, cutoff_hz = Real(f64::INFINITY),
-        proposed = None, rltde = None, mltde = None, pppd = None
+        proposed = None, rltde = None, mltde = None, pppd = None, start = None
     ), text_signature = "(name, plant, reference, *, theta0, theta_dot0=None, disturbance=None, ts=0.001, \
-        substeps=5, duration, tau_max, quantum=None, cutoff_hz=..., proposed=None, rltde=None, mltde=None, pppd=None)")]
+        substeps=5, duration, tau_max, quantum=None, cutoff_hz=..., proposed=None, rltde=None, mltde=None, pppd=None, \
+        start=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         name: String,
@@ -260,6 +298,7 @@ impl PyScenario {
         rltde: Option<PyRef<'_, PyController>>,
         mltde: Option<PyRef<'_, PyController>>,
         pppd: Option<PyRef<'_, PyController>>,
+        start: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         if name.chars().count() > MAX_NAME {
             return Err(errors::parameter(
@@ -279,6 +318,7 @@ impl PyScenario {
         let parts = Parts {
             name,
             reference: reference.get(),
+            start: start.map(start_limits).transpose()?,
             disturbance: disturbance.map(Bound::get),
             loop_: (ts, substeps, duration),
             tau_max,
@@ -350,11 +390,38 @@ impl PyScenario {
         })
     }
 
+    /// The sinusoid (after the start move, if there is one: see `start`).
     #[getter]
     fn reference(&self) -> PySinusoid {
         PySinusoid {
-            inner: on_scenario!(&self.inner, s => s.reference.into()),
+            inner: on_scenario!(&self.inner, s => s.reference.trajectory.into()),
         }
+    }
+
+    /// The start move before the sinusoid: `None`, or a dict of its limits (`velocity`,
+    /// `acceleration`, `jerk`, per joint) and its `duration` (s), when the sinusoid starts.
+    #[getter]
+    fn start<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        on_scenario!(&self.inner, s => match &s.reference.start {
+            None => Ok(None),
+            Some(m) => {
+                let d = PyDict::new(py);
+                d.set_item("velocity", array(py, &m.limits.velocity))?;
+                d.set_item("acceleration", array(py, &m.limits.acceleration))?;
+                d.set_item("jerk", array(py, &m.limits.jerk))?;
+                d.set_item("duration", m.duration())?;
+                Ok(Some(d))
+            }
+        })
+    }
+
+    /// `(theta_d, theta_d_dot, theta_d_ddot)` of the whole reference at `t`: the start move,
+    /// then the sinusoid from the move's end (what a run's controller is given).
+    fn reference_at<'py>(&self, py: Python<'py>, t: Real) -> Triple<'py> {
+        on_scenario!(&self.inner, s => {
+            let r = s.reference.at(t.0);
+            (array(py, &r.theta), array(py, &r.theta_dot), array(py, &r.theta_ddot))
+        })
     }
 
     #[getter]

@@ -8,7 +8,7 @@
 use std::io;
 
 use nalgebra::Vector1;
-use tlsmc_core::reference::{Sinusoid, Trajectory};
+use tlsmc_core::reference::{Planned, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
@@ -254,7 +254,7 @@ pub struct LoopState {
     run_id: u32,
     ctrl: AnyController<1>,
     sensor: Sensor<1>,
-    reference: Sinusoid<1>,
+    reference: Planned<1>,
     ts: f64,
     rep: LoopReport,
     /// Sequence number of the last command sent.

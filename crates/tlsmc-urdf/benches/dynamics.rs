@@ -92,7 +92,8 @@ fn panda_track() -> Scenario<7, Arm<7>> {
             SVector::zeros(),
             home,
         )
-        .unwrap(),
+        .unwrap()
+        .into(),
         disturbance: PulseTrain::none(),
         config: SimConfig {
             ts: 1e-3,

@@ -197,7 +197,8 @@ fn panda_track(arm: &Arm<7>) -> Scenario<7, Arm<7>> {
             SVector::from_fn(|i, _| i as f64 * PI / 7.0),
             home - SVector::from_fn(|i, _| 0.3 * (i as f64 * PI / 7.0).sin()),
         )
-        .unwrap(),
+        .unwrap()
+        .into(),
         disturbance: PulseTrain::none(),
         config: SimConfig {
             ts: 1e-3,
