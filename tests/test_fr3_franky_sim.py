@@ -38,12 +38,12 @@ def test_a_pylibfranka_torque_loop_runs_against_franky_sim(robot):
     assert str(state.robot_mode) == "RobotMode.Idle"
     # fr3-track starts where franky-sim's robot starts.
     np.testing.assert_allclose(state.q, tlsmc.builtin("fr3-track").raw.theta0, atol=1e-4)
-    # The measured joint torques at rest hold the arm against gravity: our URDF's gravity
-    # torque there (franky-sim's MuJoCo model has menagerie's hand, 0.76 kg against the URDF's
-    # 0.71 kg, so a few per cent apart).
+    # The measured joint torques at rest hold the arm against gravity: our URDF's gravity torque
+    # there (measured 0.37 % of the largest apart: franky-sim's MuJoCo model has menagerie's
+    # hand, 0.76 kg against the URDF's 0.71 kg).
     arm = tlsmc.Arm.from_urdf(tlsmc.scenarios.MODELS / "fr3/fr3.urdf", tip="fr3_hand")
     g = arm.gravity_torque(np.asarray(state.q))
-    assert np.max(np.abs(np.asarray(state.tau_J) - g)) < 0.05 * np.max(np.abs(g))
+    assert np.max(np.abs(np.asarray(state.tau_J) - g)) < 0.02 * np.max(np.abs(g))
     ticks = franka_sim.torque_loop(robot, 1.0, kp=30.0, kd=3.0)
     # The robot is the clock: one state per 1 ms of its time, however slow the simulation.
     assert len(ticks.robot_dt) >= 1000
