@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_arm import mujoco_of_urdf
 
 import tlsmc
 from conftest import python_loop
@@ -58,13 +59,7 @@ def test_fr3_rigid_bodies_and_friction_agree_with_mujoco_on_the_same_urdf():
     # and our friction terms are checked as the formula says.
     mujoco = pytest.importorskip("mujoco")
     arm = fr3()
-    spec = mujoco.MjSpec.from_file(str(URDF))
-    for j in list(spec.joints):
-        if j.name not in arm.joint_names:
-            spec.delete(j)
-    for e in list(spec.equalities):
-        spec.delete(e)
-    model = spec.compile()
+    model = mujoco_of_urdf(URDF, arm)
     np.testing.assert_allclose(model.dof_frictionloss, arm.friction)
     np.testing.assert_allclose(model.dof_damping, arm.damping)
     model.dof_frictionloss[:] = 0.0

@@ -421,15 +421,20 @@ mod start_tests {
         assert_eq!(r.at(0.5), traj.at(0.5));
     }
 
-    #[test]
-    fn a_sinusoid_without_a_start_is_unchanged() {
-        let traj = Sinusoid::new(
+    /// sim1's sinusoids without their phase.
+    fn two_joints() -> Sinusoid<2> {
+        Sinusoid::new(
             nalgebra::Vector2::new(0.6, 0.5),
             SVector::repeat(1.5),
             SVector::zeros(),
             SVector::zeros(),
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    #[test]
+    fn a_sinusoid_without_a_start_is_unchanged() {
+        let traj = two_joints();
         let r = Planned::from(traj);
         for t in [0.0, 0.37, 9.9] {
             assert_eq!(r.at(t), traj.at(t));
@@ -438,13 +443,7 @@ mod start_tests {
 
     #[test]
     fn bad_limits_are_refused_by_name() {
-        let traj = Sinusoid::new(
-            nalgebra::Vector2::new(0.6, 0.5),
-            SVector::repeat(1.5),
-            SVector::zeros(),
-            SVector::zeros(),
-        )
-        .unwrap();
+        let traj = two_joints();
         let from = State::new(SVector::zeros(), SVector::zeros());
         let mut lim = limits::<2>(1.0, 1.0, 1.0);
         lim.jerk[1] = 0.0;
