@@ -216,7 +216,7 @@ def test_export_round_trip_shows_every_key(name):
     sections = _sections(text)
     tables = [[], ["plant"], ["loop"], ["initial"], ["reference"], ["sensor"], ["disturbance"]]
     tables += [["disturbance", "poisson"], *(["controller", c] for c in ("proposed", "rltde", "mltde", "pppd"))]
-    tables += [["actuator"]]
+    tables += [["actuator"], ["reference", "start"]]
     if doc["plant"]["model"] in ("two-link", "joint-one"):
         tables += [["plant", "scale"], ["plant", "payload"]]
     elif doc["plant"]["model"] == "urdf":
@@ -228,6 +228,8 @@ def test_export_round_trip_shows_every_key(name):
             subtables |= {"poisson"} if path else {"actuator", "montecarlo"}
         elif path == ["plant"]:
             subtables = {"scale", "payload", "locked"}
+        elif path == ["reference"]:
+            subtables = {"start"}
         else:
             subtables = set()
         if path == ["sensor"] and doc["sensor"]["model"] == "ideal":
