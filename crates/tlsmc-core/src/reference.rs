@@ -413,6 +413,33 @@ mod start_tests {
     }
 
     #[test]
+    fn a_start_faster_than_the_limit_brakes_first_and_stays_continuous() {
+        // Ruckig's brake phases: the robot moves at 2 rad/s on joint 0, the limit is 1 rad/s.
+        let traj = two_joints();
+        let from = State::new(nalgebra::Vector2::new(-0.5, 0.2), nalgebra::Vector2::new(2.0, -0.1));
+        let m = StartMove::new(&from, &traj.at(0.0), limits(1.0, 4.0, 40.0)).unwrap();
+        // Braking at once: jerk-limited, 0.2 rad/s slower after 0.1 s (a = j·t reaches 4 rad/s² then).
+        assert!(m.sample(0.1).0.theta_dot[0] < 1.81);
+        let big_t = m.duration();
+        let h = big_t / 50_000.0;
+        let (mut prev, _) = m.sample(0.0);
+        assert!((prev.theta_dot - from.theta_dot).amax() < 1e-12);
+        for k in 1..=50_000 {
+            let (s, j) = m.sample(f64::from(k) * h);
+            // Never faster than it started, within the acceleration and jerk limits, continuous.
+            assert!(s.theta_dot.amax() <= 2.0 + 1e-9 && s.theta_ddot.amax() <= 4.0 * (1.0 + 1e-9) && j.amax() <= 40.0 * (1.0 + 1e-9));
+            assert!((s.theta - prev.theta).amax() <= 2.0 * h * (1.0 + 1e-6));
+            assert!((s.theta_dot - prev.theta_dot).amax() <= 4.0 * h * (1.0 + 1e-6));
+            prev = s;
+        }
+        let first = traj.at(0.0);
+        assert!((prev.theta - first.theta).amax() < 1e-8 && (prev.theta_dot - first.theta_dot).amax() < 1e-8);
+        // Once the brake is over the velocity is within the limit again.
+        let (late, _) = m.sample(0.9 * big_t);
+        assert!(late.theta_dot.amax() <= 1.0 + 1e-9);
+    }
+
+    #[test]
     fn a_start_on_the_first_point_at_rest_needs_no_move() {
         let traj = Sinusoid::<2>::constant(nalgebra::Vector2::new(0.3, -0.2)).unwrap();
         let from = State::new(nalgebra::Vector2::new(0.3, -0.2), SVector::zeros());
