@@ -8,7 +8,7 @@
 use std::io;
 
 use nalgebra::Vector1;
-use tlsmc_core::reference::{Sinusoid, Trajectory};
+use tlsmc_core::reference::{Planned, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
@@ -267,7 +267,7 @@ pub struct LoopState {
     wire: WireRules,
     ctrl: AnyController<1>,
     sensor: Sensor<1>,
-    reference: Sinusoid<1>,
+    reference: Planned<1>,
     ts: f64,
     rep: LoopReport,
     /// A first sample has come (it fixed the deadline grid and t = 0).
