@@ -63,7 +63,7 @@ pub enum Error {
     #[error("simulation diverged at t = {t} s: plant state `{name}{joint}` is not finite")]
     Diverged { name: &'static str, joint: Joint, t: f64 },
     /// A chain description broke a rule when an arm model was built (joint counted from 0).
-    #[error("model joint {joint}: `{name}` = {value}: {rule}")]
+    #[error("model joint {joint}: `{name}` = {}: {rule}", Num(*.value))]
     InvalidModel {
         joint: usize,
         name: &'static str,

@@ -6,11 +6,19 @@
 //! chosen chain (gripper fingers, say) are locked at a position (default 0) and their bodies
 //! lumped into the chain body they hang from, as Pinocchio's reduced models do, so the hand's
 //! mass is kept. Floating and planar joints, and mimic joints on the chain, are refused.
+//!
+//! Input is bounded before it is worked on: a regular file of at most [`MAX_BYTES`] (a FIFO or a
+//! device is refused without blocking), at most [`MAX_ELEMENTS`] links and as many joints, and
+//! every pass over the tree is iterative and linear in its size, so no file can exhaust the stack
+//! or run for minutes.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
+use std::io::Read;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use tlsmc_core::error::{Num, PARAM_MAX};
 use tlsmc_core::rbd::{ChainSpec, Inertia, JointKind, JointSpec, Placement};
 use tlsmc_core::{Arm, ArmOptions};
 
@@ -43,26 +51,103 @@ pub enum UrdfError {
     Invalid { file: String, element: String, rule: String },
 }
 
-/// Reads `path` and returns the chain that `options` selects.
+/// The largest URDF read (bytes). The published UR5, Panda and iiwa files are under 9 kB, and
+/// descriptions of whole humanoids with comments a few hundred kB.
+pub const MAX_BYTES: usize = 8 << 20;
+/// The most `<link>` elements, and the most `<joint>` elements, a URDF may have (the largest
+/// published robots have about a hundred of each).
+pub const MAX_ELEMENTS: usize = 4096;
+/// The most XML nodes (elements, text, comments) the parser builds, so that a file within
+/// [`MAX_BYTES`] of empty elements cannot make it allocate gigabytes.
+const MAX_NODES: u32 = 1 << 20;
+/// The most characters of a name or attribute echoed in an error.
+const SHOWN: usize = 64;
+
+/// `s` as an error shows it: in full when short, else its start and its length.
+fn shown(s: &str) -> Cow<'_, str> {
+    match s.char_indices().nth(SHOWN) {
+        None => Cow::Borrowed(s),
+        Some((end, _)) => Cow::Owned(format!("{}… ({} bytes)", &s[..end], s.len())),
+    }
+}
+
+/// Reads `path` and returns the chain that `options` selects. Only a regular file of at most
+/// [`MAX_BYTES`] is read; anything else is refused before it is read, without blocking.
 pub fn load(path: impl AsRef<Path>, options: &Options) -> Result<ChainSpec, UrdfError> {
     let path = path.as_ref();
-    let file = path.display().to_string();
-    let xml = std::fs::read_to_string(path).map_err(|source| UrdfError::Io {
+    let file = shown(&path.display().to_string()).into_owned();
+    let io = |source| UrdfError::Io {
         file: file.clone(),
         source,
-    })?;
+    };
+    let xml = read_bounded(path).map_err(io)?;
     parse_str(&xml, &file, options)
+}
+
+/// The text of a regular file of at most [`MAX_BYTES`]. Opened non-blocking, so that a FIFO put
+/// in the file's place after the check cannot hang the caller either.
+fn read_bounded(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind};
+    #[cfg(unix)]
+    let open = {
+        use std::os::unix::fs::OpenOptionsExt;
+        // O_NONBLOCK: an open of a FIFO with no writer returns at once.
+        std::fs::OpenOptions::new().read(true).custom_flags(0o4000).open(path)
+    };
+    #[cfg(not(unix))]
+    let open = std::fs::File::open(path);
+    let f = open?;
+    let meta = f.metadata()?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file (a FIFO, socket or device)"
+        };
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("is {what}: a URDF must be a regular file"),
+        ));
+    }
+    if meta.len() > MAX_BYTES as u64 {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("is {} bytes: a URDF may have at most {MAX_BYTES}", meta.len()),
+        ));
+    }
+    let mut text = String::new();
+    // A file that grows while it is read is cut one byte past the limit and refused below.
+    f.take(MAX_BYTES as u64 + 1).read_to_string(&mut text)?;
+    if text.len() > MAX_BYTES {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("has more than {MAX_BYTES} bytes: a URDF may have at most {MAX_BYTES}"),
+        ));
+    }
+    Ok(text)
 }
 
 /// Parses URDF text; `source_name` (a file name) is used in errors only.
 pub fn parse_str(xml: &str, source_name: &str, options: &Options) -> Result<ChainSpec, UrdfError> {
-    let doc = roxmltree::Document::parse(xml).map_err(|e| UrdfError::Xml {
+    let xml_err = |message: String| UrdfError::Xml {
         file: source_name.to_owned(),
-        message: e.to_string(),
+        message,
+    };
+    if xml.len() > MAX_BYTES {
+        return Err(xml_err(format!("{} bytes: a URDF may have at most {MAX_BYTES}", xml.len())));
+    }
+    let parsing = roxmltree::ParsingOptions {
+        nodes_limit: MAX_NODES,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(xml, parsing).map_err(|e| match e {
+        roxmltree::Error::NodesLimitReached => xml_err(format!("more than {MAX_NODES} XML nodes: a URDF may have at most that many")),
+        e => xml_err(e.to_string()),
     })?;
     let cx = Cx {
         file: source_name,
         doc: &doc,
+        lines: line_starts(xml),
     };
     let robot = read_robot(&cx)?;
     robot.chain(&cx, options)
@@ -77,7 +162,7 @@ pub fn arm<const N: usize>(spec: &ChainSpec, source_name: &str, options: ArmOpti
                 spec.joints
                     .get(joint)
                     .map_or_else(|| format!("joint {joint}"), |j| format!("joint `{}`", j.name)),
-                format!("`{name}` = {value}: {rule}"),
+                format!("`{name}` = {}: {rule}", Num(value)),
             ),
             tlsmc_core::Error::JointCount { expected, got } => (
                 "chain".to_owned(),
@@ -100,6 +185,13 @@ pub fn arm<const N: usize>(spec: &ChainSpec, source_name: &str, options: ArmOpti
 struct Cx<'a, 'i> {
     file: &'a str,
     doc: &'a roxmltree::Document<'i>,
+    /// The byte offset where each line after the first starts, so that a line number costs a
+    /// binary search (roxmltree's `text_pos_at` scans from the start: quadratic over a file).
+    lines: Vec<usize>,
+}
+
+fn line_starts(xml: &str) -> Vec<usize> {
+    xml.bytes().enumerate().filter(|&(_, b)| b == b'\n').map(|(i, _)| i + 1).collect()
 }
 
 impl Cx<'_, '_> {
@@ -113,10 +205,11 @@ impl Cx<'_, '_> {
 
     /// `<tag name="…">` (line n).
     fn describe(&self, node: roxmltree::Node<'_, '_>) -> String {
-        let line = self.doc.text_pos_at(node.range().start).row;
+        let line = self.lines.partition_point(|&start| start <= node.range().start) + 1;
+        let tag = shown(node.tag_name().name());
         match node.attribute("name") {
-            Some(name) => format!("{} `{name}` (line {line})", node.tag_name().name()),
-            None => format!("<{}> (line {line})", node.tag_name().name()),
+            Some(name) => format!("{tag} `{}` (line {line})", shown(name)),
+            None => format!("<{tag}> (line {line})"),
         }
     }
 }
@@ -170,12 +263,12 @@ fn numbers<const K: usize>(cx: &Cx, node: roxmltree::Node, attr: &str, default: 
         .split_whitespace()
         .map(str::parse::<f64>)
         .collect::<Result<_, _>>()
-        .map_err(|_| cx.err(cx.describe(node), format!("`{attr}` = \"{text}\": must be {K} numbers")))?;
+        .map_err(|_| cx.err(cx.describe(node), format!("`{attr}` = \"{}\": must be {K} numbers", shown(text))))?;
     let arr: [f64; K] = values
         .try_into()
-        .map_err(|_| cx.err(cx.describe(node), format!("`{attr}` = \"{text}\": must be {K} numbers")))?;
+        .map_err(|_| cx.err(cx.describe(node), format!("`{attr}` = \"{}\": must be {K} numbers", shown(text))))?;
     if arr.iter().any(|v| !v.is_finite()) {
-        return Err(cx.err(cx.describe(node), format!("`{attr}` = \"{text}\": must be finite")));
+        return Err(cx.err(cx.describe(node), format!("`{attr}` = \"{}\": must be finite", shown(text))));
     }
     Ok(arr)
 }
@@ -188,7 +281,7 @@ fn number(cx: &Cx, node: roxmltree::Node, attr: &str, default: Option<f64>) -> R
             .parse::<f64>()
             .ok()
             .filter(|v| !v.is_nan())
-            .ok_or_else(|| cx.err(cx.describe(node), format!("`{attr}` = \"{text}\": must be a number"))),
+            .ok_or_else(|| cx.err(cx.describe(node), format!("`{attr}` = \"{}\": must be a number", shown(text)))),
     }
 }
 
@@ -228,6 +321,21 @@ fn read_inertial(cx: &Cx, link: roxmltree::Node) -> Result<Inertia, UrdfError> {
             format!("inertia is not positive semi-definite (smallest eigenvalue {min_eig:e}); zero is allowed for a point mass"),
         ));
     }
+    let body = Inertia {
+        mass,
+        com: Vector3::from(frame.translation),
+        inertia: tensor,
+    };
+    // The core's rules of a physical body (its envelope, the triangle inequality), named here by
+    // the link rather than later by the chain joint its mass is lumped into.
+    tlsmc_core::rbd::model::check_inertia(0, &body).map_err(|e| match e {
+        tlsmc_core::Error::InvalidModel { name, value, rule, .. } => {
+            let name = name.trim_start_matches("body.");
+            let name = if name == "com" { "inertial origin xyz" } else { name };
+            cx.err(&what, format!("{name} = {}: {rule}", Num(value)))
+        }
+        other => cx.err(&what, other.to_string()),
+    })?;
     // The inertial frame's axes may be turned: I_link = R I Rᵀ, com at the frame's origin.
     Ok(Inertia {
         mass,
@@ -333,15 +441,24 @@ fn read_robot(cx: &Cx) -> Result<Robot, UrdfError> {
     }
     let mut links = Vec::new();
     let mut joints = Vec::new();
+    let too_many = |node, what| cx.err(cx.describe(node), format!("a URDF may have at most {MAX_ELEMENTS} {what}s"));
     for node in root.children().filter(roxmltree::Node::is_element) {
         match node.tag_name().name() {
             "link" => {
+                if links.len() == MAX_ELEMENTS {
+                    return Err(too_many(node, "link"));
+                }
                 let name = node
                     .attribute("name")
                     .ok_or_else(|| cx.err(cx.describe(node), "a link needs a `name`"))?;
                 links.push((name.to_owned(), read_inertial(cx, node)?));
             }
-            "joint" => joints.push(read_joint(cx, node)?),
+            "joint" => {
+                if joints.len() == MAX_ELEMENTS {
+                    return Err(too_many(node, "joint"));
+                }
+                joints.push(read_joint(cx, node)?);
+            }
             _ => {}
         }
     }
@@ -359,15 +476,21 @@ fn held(j: &UJoint, q: f64) -> Placement {
     j.origin.then(&motion)
 }
 
-/// The robot seen from one choice of locked joints and chain.
+/// The robot seen from one choice of locked joints and chain, with links and joints by index.
 struct Walk<'r, 'c, 'a, 'i> {
     robot: &'r Robot,
     cx: &'c Cx<'a, 'i>,
     locked: HashMap<&'r str, f64>,
     joint_index: HashMap<&'r str, usize>,
-    children: HashMap<&'r str, Vec<usize>>,
-    /// Joints from base to tip (empty until the chain is chosen).
+    /// Link → the joints it is the parent of, in document order.
+    children: Vec<Vec<usize>>,
+    /// Joint → its child link.
+    child_of: Vec<usize>,
+    /// Link → does the tree below it hold a moving joint?
+    moving_below: Vec<bool>,
+    /// Joints from base to tip (empty until the chain is chosen), and whether a joint is on it.
     path: Vec<usize>,
+    on_path: Vec<bool>,
 }
 
 impl Walk<'_, '_, '_, '_> {
@@ -377,41 +500,41 @@ impl Walk<'_, '_, '_, '_> {
         j.kind != Kind::Fixed && !self.locked.contains_key(j.name.as_str())
     }
 
-    fn children(&self, link: &str) -> &[usize] {
-        self.children.get(link).map_or(&[], Vec::as_slice)
+    fn link_name(&self, l: usize) -> &str {
+        &self.robot.links[l].0
     }
 
-    /// Does the subtree below `link` hold a moving joint?
-    fn has_moving_below(&self, link: &str) -> bool {
-        self.children(link)
-            .iter()
-            .any(|&k| self.moving(k) || self.has_moving_below(&self.robot.joints[k].child))
+    /// Fills `moving_below` from the leaves up (`preorder` lists every link after its parent).
+    fn mark_moving_below(&mut self, preorder: &[usize]) {
+        for &l in preorder.iter().rev() {
+            self.moving_below[l] = self.children[l]
+                .iter()
+                .any(|&k| self.moving(k) || self.moving_below[self.child_of[k]]);
+        }
     }
 
     /// The child of the last moving joint below `base`, when the moving joints form one path.
-    fn default_tip(&self, base: &str) -> Result<String, UrdfError> {
-        let mut at = base.to_owned();
+    fn default_tip(&self, base: usize) -> Result<usize, UrdfError> {
+        let mut at = base;
         let mut tip = None;
         loop {
-            let branches: Vec<usize> = self
-                .children(&at)
+            let branches: Vec<usize> = self.children[at]
                 .iter()
                 .copied()
-                .filter(|&k| self.moving(k) || self.has_moving_below(&self.robot.joints[k].child))
+                .filter(|&k| self.moving(k) || self.moving_below[self.child_of[k]])
                 .collect();
             match branches.as_slice() {
                 [] => break,
                 [k] => {
-                    let j = &self.robot.joints[*k];
                     if self.moving(*k) {
-                        tip = Some(j.child.clone());
+                        tip = Some(self.child_of[*k]);
                     }
-                    at.clone_from(&j.child);
+                    at = self.child_of[*k];
                 }
                 many => {
-                    let names: Vec<&str> = many.iter().map(|&k| self.robot.joints[k].name.as_str()).collect();
+                    let names: Vec<Cow<'_, str>> = many.iter().map(|&k| shown(&self.robot.joints[k].name)).collect();
                     return Err(self.cx.err(
-                        format!("link `{at}`"),
+                        format!("link `{}`", shown(self.link_name(at))),
                         format!(
                             "the tree branches here (joints {}): give `tip` to choose the chain",
                             names.join(", ")
@@ -420,7 +543,12 @@ impl Walk<'_, '_, '_, '_> {
                 }
             }
         }
-        tip.ok_or_else(|| self.cx.err(format!("base link `{base}`"), "has no moving joint below it"))
+        tip.ok_or_else(|| {
+            self.cx.err(
+                format!("base link `{}`", shown(self.link_name(base))),
+                "has no moving joint below it",
+            )
+        })
     }
 
     /// Where a fixed, locked or off-chain joint is held: its locked position, else a mimic
@@ -437,12 +565,12 @@ impl Walk<'_, '_, '_, '_> {
         let Some(&master) = self.joint_index.get(m.joint.as_str()) else {
             return Err(self
                 .cx
-                .err(&j.what, format!("mimics `{}`, which is not a joint of this robot", m.joint)));
+                .err(&j.what, format!("mimics `{}`, which is not a joint of this robot", shown(&m.joint))));
         };
-        if self.path.contains(&master) && self.moving(master) {
+        if self.on_path[master] && self.moving(master) {
             return Err(self.cx.err(
                 &j.what,
-                format!("mimics chain joint `{}`: mimic joints are not supported (lock it)", m.joint),
+                format!("mimics chain joint `{}`: mimic joints are not supported (lock it)", shown(&m.joint)),
             ));
         }
         let q = self.locked.get(m.joint.as_str()).copied().unwrap_or(0.0);
@@ -450,18 +578,35 @@ impl Walk<'_, '_, '_, '_> {
     }
 
     /// The mass of `link` and of everything held to it, in `link`'s frame; the chain's next
-    /// moving joint and what it carries are left out.
-    fn lump(&self, link: &str) -> Result<Inertia, UrdfError> {
-        let mut total = self.robot.links.iter().find(|(n, _)| n == link).map_or(Inertia::ZERO, |(_, i)| *i);
-        for &k in self.children(link) {
-            if self.path.contains(&k) && self.moving(k) {
-                continue;
+    /// moving joint and what it carries are left out. Iterative (a file may hang thousands of
+    /// fixed joints in a row), in the order a recursion would join them.
+    fn lump(&self, link: usize) -> Result<Inertia, UrdfError> {
+        // Breadth first: each entry is (link, the joint holding it, where its children start);
+        // the children of an entry are pushed together, so they are `start[i]..start[i + 1]`.
+        let mut order: Vec<(usize, Option<usize>)> = vec![(link, None)];
+        let mut start = Vec::new();
+        let mut i = 0;
+        while i < order.len() {
+            start.push(order.len());
+            for &k in &self.children[order[i].0] {
+                if !(self.on_path[k] && self.moving(k)) {
+                    order.push((self.child_of[k], Some(k)));
+                }
             }
-            let j = &self.robot.joints[k];
-            let sub = self.lump(&j.child)?;
-            total = total.join(&sub.placed(&held(j, self.hold(k)?)));
+            i += 1;
         }
-        Ok(total)
+        start.push(order.len());
+        let mut total: Vec<Inertia> = order.iter().map(|&(l, _)| self.robot.links[l].1).collect();
+        // Children come after their parent, so from the back every child is complete.
+        for i in (0..order.len()).rev() {
+            let mut sum = total[i];
+            for c in start[i]..start[i + 1] {
+                let k = order[c].1.expect("a child entry has its joint");
+                sum = sum.join(&total[c].placed(&held(&self.robot.joints[k], self.hold(k)?)));
+            }
+            total[i] = sum;
+        }
+        Ok(total[0])
     }
 }
 
@@ -483,7 +628,7 @@ impl Walk<'_, '_, '_, '_> {
                     },
                     axis: j.axis,
                     placement: placement.then(&j.origin),
-                    body: self.lump(&j.child)?,
+                    body: self.lump(self.child_of[k])?,
                     damping: j.damping,
                     friction: j.friction,
                     effort: j.effort,
@@ -507,7 +652,7 @@ fn check_chain_joint(cx: &Cx, j: &UJoint) -> Result<(), UrdfError> {
             &j.what,
             format!(
                 "mimics `{}`: mimic joints on the chain are not supported (lock it or choose another tip)",
-                m.joint
+                shown(&m.joint)
             ),
         ));
     }
@@ -518,6 +663,14 @@ fn check_chain_joint(cx: &Cx, j: &UJoint) -> Result<(), UrdfError> {
     if !(j.friction.is_finite() && j.friction >= 0.0) {
         return Err(bad("dynamics friction", j.friction));
     }
+    for (what, v) in [("dynamics damping", j.damping), ("dynamics friction", j.friction)] {
+        if v > PARAM_MAX {
+            return Err(cx.err(
+                &j.what,
+                format!("{what} = {}: must be at most {PARAM_MAX:e}: beyond it the states overflow", Num(v)),
+            ));
+        }
+    }
     if j.effort.is_nan() || j.effort <= 0.0 {
         return Err(cx.err(&j.what, format!("limit effort = {}: must be > 0", j.effort)));
     }
@@ -527,37 +680,54 @@ fn check_chain_joint(cx: &Cx, j: &UJoint) -> Result<(), UrdfError> {
     Ok(())
 }
 
+/// The links and joints of a [`Robot`] by index.
+struct Tree<'r> {
+    link_index: HashMap<&'r str, usize>,
+    /// Link → the joint it is the child of (`None` for the root).
+    parent_joint: Vec<Option<usize>>,
+    joint_index: HashMap<&'r str, usize>,
+    /// Link → the joints it is the parent of, in document order.
+    children: Vec<Vec<usize>>,
+    /// Joint → its child link.
+    child_of: Vec<usize>,
+    root: usize,
+}
+
 impl Robot {
-    /// Every link hangs from the root (a cycle of joints would leave some unreached).
-    fn check_reachable(
+    /// Every link hangs from the root (a cycle of joints would leave some unreached); returns
+    /// the links from the root down, each after its parent.
+    fn preorder(
         &self,
         cx: &Cx,
-        root: &str,
-        parent_joint: &HashMap<&str, usize>,
-        children: &HashMap<&str, Vec<usize>>,
-    ) -> Result<(), UrdfError> {
-        let mut reached = 0;
+        root: usize,
+        parent_joint: &[Option<usize>],
+        link_index: &HashMap<&str, usize>,
+        w: &Walk,
+    ) -> Result<Vec<usize>, UrdfError> {
+        let mut order = Vec::with_capacity(self.links.len());
+        let mut reached = vec![false; self.links.len()];
         let mut stack = vec![root];
         while let Some(l) = stack.pop() {
-            reached += 1;
-            stack.extend(children.get(l).into_iter().flatten().map(|&k| self.joints[k].child.as_str()));
+            reached[l] = true;
+            order.push(l);
+            stack.extend(w.children[l].iter().map(|&k| w.child_of[k]));
         }
-        if reached != self.links.len() {
-            let lost = self.links.iter().map(|(n, _)| n.as_str()).find(|n| {
-                let mut at = *n;
-                let mut steps = 0;
-                while let Some(&k) = parent_joint.get(at) {
-                    at = self.joints[k].parent.as_str();
-                    steps += 1;
-                    if steps > self.joints.len() {
-                        return true;
-                    }
-                }
-                false
-            });
-            return Err(cx.err(format!("link `{}`", lost.unwrap_or("?")), "is on a cycle of joints: not a tree"));
+        if let Some(lost) = reached.iter().position(|r| !r) {
+            // Above an unreached link there is no root, so its parents lead round a cycle: the
+            // first link met twice is on it.
+            let mut seen = vec![false; self.links.len()];
+            let mut at = lost;
+            while !seen[at] {
+                seen[at] = true;
+                let k = parent_joint[at].expect("only the root has no parent joint, and it is reached");
+                at = link_index[self.joints[k].parent.as_str()];
+            }
+            return Err(cx.err(
+                format!("link `{}`", shown(&self.links[at].0)),
+                "is on a cycle of joints: not a tree",
+            ));
         }
-        Ok(())
+        Ok(order)
     }
 
     /// The joints `options` locks, by name, checked.
@@ -565,7 +735,7 @@ impl Robot {
         let mut locked: HashMap<&str, f64> = HashMap::new();
         for (name, q) in &options.locked {
             let Some(&k) = joint_index.get(name.as_str()) else {
-                return Err(cx.err(format!("locked joint `{name}`"), "is not a joint of this robot"));
+                return Err(cx.err(format!("locked joint `{}`", shown(name)), "is not a joint of this robot"));
             };
             if !q.is_finite() {
                 return Err(cx.err(&self.joints[k].what, format!("locked at {q}: must be finite")));
@@ -575,55 +745,75 @@ impl Robot {
         Ok(locked)
     }
 
-    fn chain(&self, cx: &Cx, options: &Options) -> Result<ChainSpec, UrdfError> {
-        let link_index: HashMap<&str, usize> = self.links.iter().enumerate().map(|(i, (n, _))| (n.as_str(), i)).collect();
-        if link_index.len() != self.links.len() {
-            let dup = self
-                .links
-                .iter()
-                .find(|(n, _)| self.links.iter().filter(|(m, _)| m == n).count() > 1)
-                .unwrap();
-            return Err(cx.err(format!("link `{}`", dup.0), "is defined twice"));
+    /// The links and joints by index, checked to be a tree with one root.
+    fn tree<'r>(&'r self, cx: &Cx) -> Result<Tree<'r>, UrdfError> {
+        let mut link_index: HashMap<&str, usize> = HashMap::with_capacity(self.links.len());
+        for (i, (n, _)) in self.links.iter().enumerate() {
+            if link_index.insert(n.as_str(), i).is_some() {
+                return Err(cx.err(format!("link `{}`", shown(n)), "is defined twice"));
+            }
         }
-        let mut parent_joint: HashMap<&str, usize> = HashMap::new();
-        let mut joint_index: HashMap<&str, usize> = HashMap::new();
-        let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+        let mut parent_joint: Vec<Option<usize>> = vec![None; self.links.len()];
+        let mut joint_index: HashMap<&str, usize> = HashMap::with_capacity(self.joints.len());
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); self.links.len()];
+        let mut child_of = Vec::with_capacity(self.joints.len());
         for (k, j) in self.joints.iter().enumerate() {
             if joint_index.insert(j.name.as_str(), k).is_some() {
                 return Err(cx.err(&j.what, "is defined twice"));
             }
-            for l in [&j.parent, &j.child] {
-                if !link_index.contains_key(l.as_str()) {
-                    return Err(cx.err(&j.what, format!("names link `{l}`, which is not defined")));
-                }
-            }
-            if let Some(prev) = parent_joint.insert(j.child.as_str(), k) {
+            let [parent, child] = [&j.parent, &j.child].map(|l| link_index.get(l.as_str()).copied());
+            let (Some(parent), Some(child)) = (parent, child) else {
+                let l = if parent.is_none() { &j.parent } else { &j.child };
+                return Err(cx.err(&j.what, format!("names link `{}`, which is not defined", shown(l))));
+            };
+            if let Some(prev) = parent_joint[child].replace(k) {
                 return Err(cx.err(
                     &j.what,
                     format!(
                         "link `{}` already has parent joint `{}`: not a tree",
-                        j.child, self.joints[prev].name
+                        shown(&j.child),
+                        shown(&self.joints[prev].name)
                     ),
                 ));
             }
-            children.entry(j.parent.as_str()).or_default().push(k);
+            children[parent].push(k);
+            child_of.push(child);
         }
-        let roots: Vec<&str> = self
-            .links
-            .iter()
-            .map(|(n, _)| n.as_str())
-            .filter(|n| !parent_joint.contains_key(n))
-            .collect();
+        let roots: Vec<usize> = (0..self.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
         if roots.len() != 1 {
+            let names: Vec<Cow<'_, str>> = roots.iter().take(8).map(|&l| shown(&self.links[l].0)).collect();
+            let more = if roots.len() > 8 {
+                format!(" and {} more", roots.len() - 8)
+            } else {
+                String::new()
+            };
             return Err(cx.err(
                 "robot",
                 format!(
-                    "must have exactly one root link (one without a parent joint), found: {}",
-                    roots.join(", ")
+                    "must have exactly one root link (one without a parent joint), found: {}{more}",
+                    names.join(", ")
                 ),
             ));
         }
-        self.check_reachable(cx, roots[0], &parent_joint, &children)?;
+        Ok(Tree {
+            link_index,
+            parent_joint,
+            joint_index,
+            children,
+            child_of,
+            root: roots[0],
+        })
+    }
+
+    fn chain(&self, cx: &Cx, options: &Options) -> Result<ChainSpec, UrdfError> {
+        let Tree {
+            link_index,
+            parent_joint,
+            joint_index,
+            children,
+            child_of,
+            root,
+        } = self.tree(cx)?;
         let locked = self.locked(cx, options, &joint_index)?;
         let mut walk = Walk {
             robot: self,
@@ -631,39 +821,59 @@ impl Robot {
             locked,
             joint_index,
             children,
+            child_of,
+            moving_below: vec![false; self.links.len()],
             path: Vec::new(),
+            on_path: vec![false; self.joints.len()],
         };
+        let preorder = self.preorder(cx, root, &parent_joint, &link_index, &walk)?;
+        walk.mark_moving_below(&preorder);
 
-        let base = options.base.as_deref().unwrap_or(roots[0]);
-        if !link_index.contains_key(base) {
-            return Err(cx.err(format!("base link `{base}`"), "is not a link of this robot"));
-        }
+        let base = match options.base.as_deref() {
+            None => root,
+            Some(b) => *link_index
+                .get(b)
+                .ok_or_else(|| cx.err(format!("base link `{}`", shown(b)), "is not a link of this robot"))?,
+        };
         let tip = match options.tip.as_deref() {
-            Some(t) if !link_index.contains_key(t) => return Err(cx.err(format!("tip link `{t}`"), "is not a link of this robot")),
-            Some(t) => t.to_owned(),
+            Some(t) => *link_index
+                .get(t)
+                .ok_or_else(|| cx.err(format!("tip link `{}`", shown(t)), "is not a link of this robot"))?,
             None => walk.default_tip(base)?,
         };
-        // The path tip → base by parent joints.
-        let mut at = tip.as_str();
+        // The path tip → base by parent joints (the tree has no cycle, so this ends).
+        let mut at = tip;
         while at != base {
-            let Some(&k) = parent_joint.get(at) else {
-                return Err(cx.err(format!("tip link `{tip}`"), format!("is not below base link `{base}`")));
+            let Some(k) = parent_joint[at] else {
+                return Err(cx.err(
+                    format!("tip link `{}`", shown(walk.link_name(tip))),
+                    format!("is not below base link `{}`", shown(walk.link_name(base))),
+                ));
             };
             walk.path.push(k);
-            at = self.joints[k].parent.as_str();
+            walk.on_path[k] = true;
+            at = link_index[self.joints[k].parent.as_str()];
         }
         walk.path.reverse();
         let on_path: Vec<usize> = walk.path.iter().copied().filter(|&k| walk.moving(k)).collect();
         if on_path.is_empty() {
-            return Err(cx.err("chain", format!("no moving joint between base `{base}` and tip `{tip}`")));
+            return Err(cx.err(
+                "chain",
+                format!(
+                    "no moving joint between base `{}` and tip `{}`",
+                    shown(walk.link_name(base)),
+                    shown(walk.link_name(tip))
+                ),
+            ));
         }
         if let Some(max) = options.max_joints {
             if on_path.len() > max {
-                let names: Vec<&str> = on_path.iter().map(|&k| self.joints[k].name.as_str()).collect();
+                let names: Vec<Cow<'_, str>> = on_path.iter().take(16).map(|&k| shown(&self.joints[k].name)).collect();
+                let more = if on_path.len() > 16 { ", …" } else { "" };
                 return Err(cx.err(
                     "chain",
                     format!(
-                        "{} moving joints ({}) are more than this build supports ({max})",
+                        "{} moving joints ({}{more}) are more than this build supports ({max})",
                         on_path.len(),
                         names.join(", ")
                     ),

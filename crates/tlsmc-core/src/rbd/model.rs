@@ -9,7 +9,7 @@ use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use super::spatial::{ArticulatedInertia, Force, Motion, RigidInertia, Transform};
 use super::spec::{ChainSpec, Inertia, JointKind, Placement};
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, PARAM_MAX, RULE_FINITE, RULE_MAGNITUDE, RULE_NON_NEGATIVE};
 
 /// One joint and its body, in the joint's z-axis frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -66,27 +66,63 @@ fn check_rotation(joint: usize, name: &'static str, r: &Matrix3<f64>) -> Result<
     Ok(())
 }
 
-/// Checks mass properties: finite, mass ≥ 0, inertia symmetric and positive semi-definite.
-pub(crate) fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
+/// Checks mass properties are those of a physical body: finite and inside the parameter
+/// envelope ([`PARAM_MAX`]), mass ≥ 0, inertia symmetric and positive semi-definite (zero is a
+/// point mass), and its principal moments keep the triangle inequality `I₁ + I₂ ≥ I₃` (no mass
+/// distribution has less: `I₁ + I₂ − I₃ = 2∫z² dm`). Outside the envelope `M(θ)` overflows and
+/// a step returns NaN.
+pub fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
     if !(b.mass.is_finite() && b.mass >= 0.0) {
-        return Err(model_err(joint, "body.mass", b.mass, "must be finite and ≥ 0"));
+        return Err(model_err(joint, "body.mass", b.mass, RULE_NON_NEGATIVE));
+    }
+    if b.mass > PARAM_MAX {
+        return Err(model_err(joint, "body.mass", b.mass, RULE_MAGNITUDE));
     }
     if let Some(v) = b.com.iter().find(|v| !v.is_finite()) {
-        return Err(model_err(joint, "body.com", *v, "must be finite"));
+        return Err(model_err(joint, "body.com", *v, RULE_FINITE));
+    }
+    if let Some(v) = b.com.iter().find(|v| v.abs() > PARAM_MAX) {
+        return Err(model_err(joint, "body.com", *v, RULE_MAGNITUDE));
     }
     if let Some(v) = b.inertia.iter().find(|v| !v.is_finite()) {
-        return Err(model_err(joint, "body.inertia", *v, "must be finite"));
+        return Err(model_err(joint, "body.inertia", *v, RULE_FINITE));
+    }
+    if let Some(v) = b.inertia.iter().find(|v| v.abs() > PARAM_MAX) {
+        return Err(model_err(joint, "body.inertia", *v, RULE_MAGNITUDE));
     }
     let scale = b.inertia.amax().max(f64::MIN_POSITIVE);
     let asym = (b.inertia - b.inertia.transpose()).amax();
     if asym > 1e-12 * scale {
         return Err(model_err(joint, "body.inertia", asym, "must be symmetric"));
     }
-    let min_eig = b.inertia.symmetric_eigenvalues().min();
-    if min_eig < -1e-12 * scale {
-        return Err(model_err(joint, "body.inertia", min_eig, "must be positive semi-definite"));
+    let mut moments = b.inertia.symmetric_eigenvalues();
+    moments.as_mut_slice().sort_by(f64::total_cmp);
+    if moments[0] < -1e-12 * scale {
+        return Err(model_err(joint, "body.inertia", moments[0], "must be positive semi-definite"));
+    }
+    // The tolerance is relative, as the eigenvalues are only that accurate.
+    let slack = moments[0] + moments[1] - moments[2];
+    if slack < -1e-9 * scale {
+        return Err(model_err(
+            joint,
+            "body.inertia",
+            slack,
+            "principal moments must satisfy the triangle inequality I1 + I2 ≥ I3 (no real body has less)",
+        ));
     }
     Ok(())
+}
+
+/// Checks a length, gravity or friction coefficient of the model is finite and inside the
+/// parameter envelope.
+fn check_magnitude(joint: usize, name: &'static str, v: f64) -> Result<()> {
+    if !v.is_finite() {
+        Err(model_err(joint, name, v, RULE_FINITE))
+    } else if v.abs() > PARAM_MAX {
+        Err(model_err(joint, name, v, RULE_MAGNITUDE))
+    } else {
+        Ok(())
+    }
 }
 
 /// Cholesky (outer-product form) of a symmetric `m`: the first pivot `≤ floor`, if any, with
@@ -121,8 +157,8 @@ impl<const N: usize> Model<N> {
         if N == 0 {
             return Err(Error::JointCount { expected: 1, got: 0 });
         }
-        if let Some(v) = gravity.iter().find(|v| !v.is_finite()) {
-            return Err(model_err(0, "gravity", *v, "must be finite"));
+        for v in &gravity {
+            check_magnitude(0, "gravity", *v)?;
         }
         let mut links = [Link {
             tree: Transform::IDENTITY,
@@ -137,10 +173,17 @@ impl<const N: usize> Model<N> {
                 return Err(model_err(i, "axis", norm, "must be finite and non-zero"));
             }
             check_rotation(i, "placement.rotation", &j.placement.rotation)?;
-            if let Some(v) = j.placement.translation.iter().find(|v| !v.is_finite()) {
-                return Err(model_err(i, "placement.translation", *v, "must be finite"));
+            for v in &j.placement.translation {
+                check_magnitude(i, "placement.translation", *v)?;
             }
             check_inertia(i, &j.body)?;
+            // Friction beyond the envelope makes the step's states overflow (1e300 gave 1e295);
+            // the sign rules are the arm's, checked after the model.
+            for (name, v) in [("damping", j.damping), ("friction", j.friction)] {
+                if v.is_finite() && v.abs() > PARAM_MAX {
+                    return Err(model_err(i, name, v, RULE_MAGNITUDE));
+                }
+            }
             let turn = z_to(&(j.axis / norm));
             let rotation = prev_turn.transpose() * j.placement.rotation * turn;
             let translation = prev_turn.transpose() * j.placement.translation;
@@ -153,8 +196,8 @@ impl<const N: usize> Model<N> {
             prev_turn = turn;
         }
         check_rotation(N - 1, "tip.rotation", &spec.tip.rotation)?;
-        if let Some(v) = spec.tip.translation.iter().find(|v| !v.is_finite()) {
-            return Err(model_err(N - 1, "tip.translation", *v, "must be finite"));
+        for v in &spec.tip.translation {
+            check_magnitude(N - 1, "tip.translation", *v)?;
         }
         let tip = Placement::new(prev_turn.transpose(), Vector3::zeros()).then(&spec.tip);
         let model = Self { links, gravity, tip };
