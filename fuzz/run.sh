@@ -2,7 +2,8 @@
 # Runs every fuzz target for a bounded time (seconds per target, default 30) against the corpus
 # kept in the repo: the scenario-file reader (fuzz/corpus/), the wire decoder and the sequence and
 # run rules (crates/tlsmc-wire/fuzz/corpus/), and the controller loop's state machine
-# (fuzz/loop, corpus fuzz/corpus/loop_state). New inputs go to a scratch folder, so a CI run leaves the tree as it was;
+# (fuzz/loop, corpus fuzz/corpus/loop_state), and the URDF reader with the arm it builds (fuzz/urdf,
+# corpus fuzz/corpus/urdf). New inputs go to a scratch folder, so a CI run leaves the tree as it was;
 # a crash fails the run and leaves its input in the scratch folder (printed by libFuzzer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,3 +34,13 @@ if ! RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir fuzz/loop --sanitizer none loop
     exit 1
 fi
 grep -E "^Done [0-9]+ runs" "$scratch/loop.log"
+
+echo "== fuzz: the URDF reader and the arm it builds (cargo-fuzz), ${SECONDS_PER_TARGET} s"
+mkdir -p "$scratch/urdf"
+if ! RUSTC_BOOTSTRAP=1 cargo fuzz run --fuzz-dir fuzz/urdf --sanitizer none urdf "$scratch/urdf" \
+    fuzz/corpus/urdf -- -max_total_time="$SECONDS_PER_TARGET" -max_len=16384 -timeout=10 >"$scratch/urdf.log" 2>&1; then
+    tail -n 40 "$scratch/urdf.log"
+    echo "URDF fuzzing failed (full log: $scratch/urdf.log)"
+    exit 1
+fi
+grep -E "^Done [0-9]+ runs" "$scratch/urdf.log"

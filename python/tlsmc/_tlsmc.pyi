@@ -25,6 +25,7 @@ __all__ = [
     "MAX_PPR",
     "MAX_RECORD_BYTES",
     "MAX_SUBSTEPS",
+    "MAX_WORKERS",
     "METRIC_NAMES",
     "MLTDE",
     "PPPD",
@@ -70,6 +71,7 @@ __all__ = [
     "encode_command",
     "encode_state",
     "make_realtime",
+    "records_bytes",
     "reseal",
     "rt_mode",
     "run_batch",
@@ -80,6 +82,7 @@ __all__ = [
 
 __version__: Final[str]
 MAX_JOINTS: Final[int]
+MAX_WORKERS: Final[int]
 MAX_RECORD_BYTES: Final[float]
 MAX_SUBSTEPS: Final[int]
 MAX_DELAY: Final[int]
@@ -490,7 +493,9 @@ def run_batch(
     keep: str = "metrics",
     window: tuple[float, float] = ...,
     progress: Callable[[int, int], object] | None = None,
+    first: int = 0,
 ) -> dict[str, Any]: ...
+def records_bytes(runs: Any) -> float: ...
 def search_space(controller: str) -> dict[str, tuple[float, float]]: ...
 def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> RawScenario: ...
 

@@ -24,7 +24,7 @@ from tlsmc._tlsmc import ParameterError
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
 
-__all__ = ["METRIC_NAMES", "SCENARIO_OPTIONS", "BatchResult", "Run", "check_runs", "run_batch"]
+__all__ = ["MAX_WORKERS", "METRIC_NAMES", "SCENARIO_OPTIONS", "BatchResult", "Run", "check_runs", "run_batch"]
 
 #: Per-joint metrics of every run, in column order (formulas: docs/metrics.md).
 METRIC_NAMES: tuple[str, ...] = tuple(_tlsmc.METRIC_NAMES)
@@ -37,6 +37,9 @@ Run = tuple[Any, str] | tuple[Any, str, Mapping[str, Any] | None]
 _CHUNK = {"metrics": 4096, "records": 64}
 """Runs handed to Rust at a time: large enough that the pool never idles long at a chunk's end
 (one run's worth per core), small enough that a chunk's inputs and records stay small."""
+
+#: The most threads ``workers`` may ask for (the runs are CPU-bound: more only share the cores).
+MAX_WORKERS: int = _tlsmc.MAX_WORKERS
 
 _CANONICAL = {c.lower(): c for c in _tlsmc.CONTROLLERS}
 _PARAMS: dict[str, frozenset[str]] = {c: frozenset(cls.parameter_names) for c, cls in _tlsmc.CONTROLLER_CLASSES.items()}
@@ -64,10 +67,11 @@ def _check_key(i: int, controller: str, key: Any) -> None:
     )
 
 
-def check_runs(runs: Iterable[Run]) -> None:
+def check_runs(runs: Iterable[Run], start: int = 0) -> None:
     """Checks every run's controller and override names, raising :class:`ParameterError` for
-    the first unknown one (values are checked by their rules when the run starts)."""
-    for i, run in enumerate(runs):
+    the first unknown one (values are checked by their rules when the run starts). Runs are
+    numbered from ``start`` (a generator's chunk names its runs by their place in the batch)."""
+    for i, run in enumerate(runs, start):
         if not isinstance(run, tuple | list) or len(run) not in (2, 3):
             raise ParameterError(f"run {i}: must be (scenario, controller) or (scenario, controller, overrides)")
         name = run[1]
@@ -236,8 +240,7 @@ def run_batch(
     lo, hi = float(window[0]), float(window[1])
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
         raise ParameterError(f"parameter `window` = {window!r}: must be finite with start <= end")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ParameterError(f"parameter `workers` = {workers!r}: must be an integer >= 1 (None: every core)")
+    check_workers(workers)
     if engine not in ("local", "ray"):
         raise ParameterError(f'parameter `engine` = {engine!r}: must be "local" or "ray"')
     if address is not None and engine != "ray":
@@ -254,6 +257,8 @@ def run_batch(
         columns = run_batch_ray(runs, keep=keep, window=(lo, hi), address=address, progress=progress)
         return _result(columns, (lo, hi))
 
+    if keep == "records" and isinstance(runs, Sequence):
+        _check_memory(runs)
     show = progress if isinstance(progress, bool) else progress is None and total >= 100
     bar = ProgressBar(total, f"batch of {total} runs") if show and not callable(progress) else None
     parts: list[dict[str, Any]] = []
@@ -261,6 +266,10 @@ def run_batch(
     try:
         for chunk in _chunks(runs, _CHUNK[keep]):
             offset = done
+            if not isinstance(runs, Sequence):
+                check_runs(chunk, start=offset)
+                if keep == "records":
+                    _check_memory(chunk)
 
             def tick(n: int, _total: int, offset: int = offset) -> None:
                 if bar is not None:
@@ -268,19 +277,71 @@ def run_batch(
                 elif callable(progress):
                     progress(offset + n, total)
 
-            parts.append(_tlsmc.run_batch(chunk, workers=workers, keep=keep, window=(lo, hi), progress=tick))
+            parts.append(
+                _tlsmc.run_batch(chunk, workers=workers, keep=keep, window=(lo, hi), progress=tick, first=offset)
+            )
             done += len(chunk)
             if bar is not None:
                 bar.update(done)
             elif callable(progress):
                 progress(done, total)
-    except BaseException:
+    except BaseException as e:
         if bar is not None:
             bar.close(failed=True)
+        if parts:
+            # Nothing computed is lost: the rows of the chunks that finished ride on the error.
+            e.partial = _result(_concat(parts), (lo, hi))  # type: ignore[attr-defined]
+            e.add_note(f"the {done} runs that finished are in this exception's `partial` (a BatchResult)")
         raise
     if bar is not None:
         bar.close()
     return _result(_concat(parts), (lo, hi))
+
+
+def check_workers(workers: object) -> None:
+    """Refuses a ``workers`` that is not an integer in 1 to :data:`MAX_WORKERS` (``None``: every core)."""
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS
+    ):
+        raise ParameterError(
+            f"parameter `workers` = {workers!r}: must be an integer from 1 to {MAX_WORKERS} (None: every core)"
+        )
+
+
+def available_memory() -> float:
+    """Bytes this process may still allocate: the system's available memory, or less under an
+    address-space limit (``ulimit -v``). ``inf`` where neither can be read."""
+    room = math.inf
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    room = float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm", encoding="ascii") as f:
+                used = float(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            room = min(room, soft - used)
+    except (ImportError, OSError, ValueError):
+        pass
+    return room
+
+
+def _check_memory(runs: Sequence[Run]) -> None:
+    """Checks the records of ``runs`` fit in the memory there is now (records kept from earlier
+    chunks already took theirs): past it the process would abort (SIGABRT) mid-batch."""
+    need = _tlsmc.records_bytes(runs)
+    room = available_memory()
+    if need > room:
+        raise MemoryError(
+            f"parameter `keep` = 'records': the batch's records would take {need / 1e9:.3g} GB, more than the "
+            f"{max(room, 0.0) / 1e9:.3g} GB this process can allocate: keep only metrics, or run fewer or shorter runs"
+        )
 
 
 def _result(columns: dict[str, Any], window: tuple[float, float]) -> BatchResult:

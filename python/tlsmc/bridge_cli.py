@@ -15,7 +15,8 @@ from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import check_output_file, print_stdout, rt_mode, say_rt
+from tlsmc.outputs import check_distinct, check_output_file, output_dir
+from tlsmc.target import print_stdout, rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -80,8 +81,6 @@ def _outputs(args: Any) -> dict[str, Path]:
     files: dict[str, Path] = {}
     if args.out:
         # Made and probed for writing before any work: a bad --out must not lose the run.
-        from tlsmc.cli import output_dir
-
         d = output_dir(args.out)
         files = {"report": d / "report.json", "log": d / "samples.csv"}
     for flag in ("report", "log", "mcap"):
@@ -89,6 +88,7 @@ def _outputs(args: Any) -> dict[str, Path]:
         if path:
             check_output_file(f"--{flag}", Path(path))
             files[flag] = Path(path)
+    check_distinct({f"--{flag}": path for flag, path in files.items()})
     return files
 
 
@@ -169,17 +169,29 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
     return BridgeResult(report, log)
 
 
+def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
+    """Writes every output file asked for, each tried even when another fails (a full disk):
+    0, or the exit code of a lost output (tlsmc-rt's ``EXIT_OUTPUT_FAILED``, 5) after one line
+    per failure on stderr; the report still goes to stdout."""
+    failed = 0
+    savers = {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}
+    for flag, path in files.items():
+        try:
+            savers[flag](path)
+        except OSError as e:
+            print(f"tlsmc bridge: error: --{flag} {path}: cannot write ({e.strerror or e})", file=sys.stderr)
+            failed = 5
+    return failed
+
+
 def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
     """Writes the files, prints the report; the exit code."""
     if isinstance(result, int):
         return result
-    if "report" in files:
-        result.save_report(files["report"])
-    if "log" in files:
-        result.save_csv(files["log"])
-    if "mcap" in files:
-        result.save_mcap(files["mcap"])
+    failed = save_outputs(files, result)
     print_stdout(json.dumps(result.report, indent=2))
+    if failed:
+        return failed
     report = result.report
     if report["exit_reason"] == "stale_target":
         return 3

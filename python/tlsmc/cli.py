@@ -16,54 +16,17 @@ import argparse
 import json
 import math
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from tlsmc._tlsmc import ParameterError, TlsmcError
+from tlsmc.outputs import output_dir, output_file
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 SubParsers = Any  # argparse's _SubParsersAction is private
 Adder = Callable[[SubParsers], None]
-
-
-def _probe(folder: Path, shown: str) -> None:
-    """Creates and removes a file in ``folder``: the only reliable test that it can be written
-    (permissions, read-only or pseudo file systems such as /proc, running as root)."""
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".tlsmc-probe-"):
-            pass
-    except OSError as e:
-        raise ParameterError(f"--out {shown}: cannot write there ({e.strerror or e})") from None
-
-
-def output_dir(path: str) -> Path:
-    """The ``--out DIR`` of `run` and `reproduce`, checked before any work starts: made if
-    missing, and probed for writing. A problem is a :class:`ParameterError`, which :func:`main`
-    reports as one line with exit code 2."""
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {path}: exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ParameterError(f"--out {path}: cannot make the folder ({e.strerror or e})") from None
-    _probe(out, path)
-    return out
-
-
-def output_file(path: str) -> Path:
-    """The ``--out FILE`` of `export`, checked like :func:`output_dir`: not a folder, in an
-    existing folder that can be written (an existing file is replaced)."""
-    out = Path(path)
-    if out.is_dir():
-        raise ParameterError(f"--out {path}: is a directory: must be a file name")
-    if not out.parent.is_dir():
-        raise ParameterError(f"--out {path}: the folder {out.parent} does not exist")
-    _probe(out.parent, path)
-    return out
 
 
 def _inside(folder: Path, filename: str) -> Path:

@@ -391,6 +391,12 @@ def load_scenario(name: str) -> Scenario:
 
 
 def _montecarlo_cli(args: argparse.Namespace) -> int:
+    from tlsmc.batch import check_workers
+    from tlsmc.outputs import check_output_dir
+
+    # Before any work: a bad --out or --workers must not lose the finished runs.
+    check_output_dir(args.out)
+    check_workers(args.workers)
     sc = load_scenario(args.scenario)
     mc = montecarlo(
         sc,

@@ -7,6 +7,7 @@ made, never by ``import tlsmc``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -48,6 +49,52 @@ def _error(
     return err
 
 
+#: The largest model file read (bytes), as for a URDF (tlsmc-urdf's ``MAX_BYTES``).
+MAX_MODEL_BYTES = 8 << 20
+#: The most copies an MJCF ``<replicate>`` (nested ones multiplied) may make: MuJoCo would
+#: otherwise build 10⁸ bodies in memory before any check of ours could run.
+MAX_REPLICATE = 10_000
+
+
+def _check_model_file(path: Path) -> None:
+    """Refuses, before MuJoCo reads it, a model file that is not a regular file (a FIFO would
+    block, /dev/zero never end), one past :data:`MAX_MODEL_BYTES`, and ``<replicate>`` counts
+    past :data:`MAX_REPLICATE`."""
+    import stat
+    import xml.etree.ElementTree as ET
+
+    def refuse(rule: str) -> TlsmcError:
+        return _error(ParameterError, f"{path}: {rule}", parameter="path", rule=rule)
+
+    try:
+        st = path.stat()
+    except OSError:
+        return  # MuJoCo's own error names the problem
+    if not stat.S_ISREG(st.st_mode):
+        raise refuse("is not a regular file (a folder, FIFO, socket or device): a model must be a regular file")
+    if st.st_size > MAX_MODEL_BYTES:
+        raise refuse(f"is {st.st_size} bytes: a model file may have at most {MAX_MODEL_BYTES}")
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError, ValueError):
+        return  # MuJoCo's own error names the problem
+    stack = [(root, 1)]
+    while stack:
+        node, copies = stack.pop()
+        if node.tag == "replicate":
+            with contextlib.suppress(ValueError):
+                copies *= max(int(node.get("count", "1")), 1)
+            if copies > MAX_REPLICATE:
+                raise refuse(f"<replicate count={node.get('count')!r}> makes {copies} copies: at most {MAX_REPLICATE}")
+        stack.extend((child, copies) for child in node)
+
+
+def _warning_names(mj: Any) -> list[str]:
+    """MuJoCo's warning names by index (``mjWARN_BADQACC`` …)."""
+    names = {int(getattr(mj.mjtWarning, n)): n for n in dir(mj.mjtWarning) if n.startswith("mjWARN_")}
+    return [names.get(i, f"warning {i}") for i in range(int(mj.mjtWarning.mjNWARNING))]
+
+
 class MujocoPlant:
     """A serial arm simulated by MuJoCo, used like the built-in plants.
 
@@ -77,6 +124,7 @@ class MujocoPlant:
     def __init__(self, path: str | os.PathLike[str], *, gravity: Sequence[float] | None = None) -> None:
         mj = _mujoco()
         self.path = Path(path)
+        _check_model_file(self.path)
         try:
             model = mj.MjModel.from_xml_path(str(self.path))
         except ValueError as e:
@@ -110,9 +158,28 @@ class MujocoPlant:
         self.data = mj.MjData(model)
         self.joint_names: tuple[str, ...] = tuple(names)
         self.tau_max: FloatArray = self._limits(mj)
-        self._badqacc = int(mj.mjtWarning.mjWARN_BADQACC)
+        self._warnings = _warning_names(mj)
         self._step = mj.mj_step
         self._forward = mj.mj_forward
+        # MuJoCo's warnings are errors: one at the first evaluation (a bad inertia) is the file's.
+        mj.mj_forward(model, self.data)
+        warned = self._warned(self._counts())
+        if warned:
+            raise _error(
+                ParameterError,
+                f"{self.path}: MuJoCo warned {warned} when the model was first evaluated: the model is not physical",
+                parameter="path",
+                rule="no MuJoCo warning",
+            )
+        mj.mj_resetData(model, self.data)
+
+    def _counts(self) -> list[int]:
+        return [int(self.data.warning[i].number) for i in range(len(self._warnings))]
+
+    def _warned(self, before: list[int]) -> str:
+        """The names of the MuJoCo warnings raised since ``before`` ('' for none)."""
+        now = self._counts()
+        return ", ".join(n for n, a, b in zip(self._warnings, before, now, strict=True) if b != a)
 
     def _limits(self, mj: Any) -> FloatArray:
         m = self.model
@@ -272,13 +339,18 @@ class MujocoPlant:
             raise _error(ParameterError, f"parameter `h` = {h}: must be finite and > 0", parameter="h", value=h)
         if not math.isfinite(t):
             raise _error(InputError, f"input `t` = {t}: must be finite", parameter="t", value=t)
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise _error(ParameterError, f"parameter `substeps` = {substeps!r}: must be an integer >= 1")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= _tlsmc.MAX_SUBSTEPS:
+            raise _error(
+                ParameterError,
+                f"parameter `substeps` = {substeps!r}: must be an integer from 1 to {_tlsmc.MAX_SUBSTEPS} "
+                "(the cap of every plant: one call must stay short enough for Ctrl-C)",
+                parameter="substeps",
+            )
         m, d = self.model, self.data
         self._set(theta, theta_dot)
         force = self._vector("tau", tau)
         m.opt.timestep = h
-        warnings = int(d.warning[self._badqacc].number)
+        warnings = self._counts()
         d.time = t
         if disturbance is None or len(disturbance) == 0:
             d.qfrc_applied[:] = force
@@ -287,14 +359,17 @@ class MujocoPlant:
             for i in range(substeps):
                 d.qfrc_applied[:] = force - disturbance.at(t + i * h)
                 self._step(m, d)
-        # MuJoCo resets the state on a bad acceleration and counts a warning; checked once per
-        # sample (a reset state is finite, so the count is what tells).
-        if int(d.warning[self._badqacc].number) != warnings or not (
-            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-        ):
+        # MuJoCo resets the state on a bad position, velocity or acceleration and only counts a
+        # warning; every warning is an error, checked once per sample (a reset state is finite,
+        # so the counts are what tell).
+        warned = self._warned(warnings)
+        if warned or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            why = f"MuJoCo warned {warned} (it resets the state)" if warned else "the state is not finite"
+            if "BADQACC" in warned:
+                why = f"MuJoCo found the accelerations not finite: {why}"
             raise _error(
                 DivergedError,
-                f"simulation diverged in the sample from t = {t:.6g} s: MuJoCo found the accelerations not finite",
+                f"simulation diverged in the sample from t = {t:.6g} s: {why}",
                 parameter="theta_dot",
                 t=t + substeps * h,
             )

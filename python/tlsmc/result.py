@@ -231,7 +231,9 @@ class Result:
 
     def save_npz(self, path: str | os.PathLike[str]) -> None:
         """Every signal under its name (gains as ``gain_<name>``), plus ``scenario`` and
-        ``controller``."""
+        ``controller``. A folder is refused (numpy would write ``folder.npz`` beside it)."""
+        if os.path.isdir(path):
+            raise IsADirectoryError(f"save_npz: {os.fspath(path)!r} is a directory: give a file name (name.npz)")
         arrays: dict[str, Any] = {"t": self.t}
         arrays.update({n: getattr(self, n) for n in SIGNALS})
         arrays.update({f"gain_{g}": v for g, v in self.gains.items()})

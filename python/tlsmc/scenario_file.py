@@ -425,7 +425,12 @@ def _model_path(r: Reader, plant_t: Mapping[str, Any]) -> Path:
     p = Path(path)
     if not p.is_absolute() and r.source.endswith(".toml"):
         p = Path(r.source).parent / p
-    if not p.is_file():
+    try:
+        found = p.is_file()
+    except OSError as e:  # a name too long for the file system (ENAMETOOLONG), a loop of links
+        found = False
+        r.fail("plant.path", f"cannot be read: {e.strerror or e}", path[:200] + ("…" if len(path) > 200 else ""))
+    if not found:
         r.fail("plant.path", f"no such file: {p}", path)
     return p
 

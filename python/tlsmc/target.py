@@ -19,6 +19,7 @@ from typing import Any
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.outputs import check_output_file
 
 __all__ = [
     "add_target",
@@ -68,13 +69,6 @@ def rt_report(mode: str, priority: int, granted: Any) -> dict[str, Any]:
     return {"requested": mode, "priority": priority, **(granted if isinstance(granted, dict) else {})}
 
 
-def check_output_file(flag: str, path: Path) -> None:
-    """An output file, checked before the run (a bad path must not lose it at the end)."""
-    problem = _unwritable(path)
-    if problem:
-        raise ParameterError(f"{flag} {path}: {problem}")
-
-
 def add_target(sub: Any) -> None:
     """Registers ``tlsmc target`` (for :data:`tlsmc.cli.SUBCOMMANDS`): the options of
     ``tlsmc-target --help``, from its one table (:data:`tlsmc._tlsmc.TARGET_OPTIONS`)."""
@@ -91,20 +85,6 @@ def add_target(sub: Any) -> None:
     p.set_defaults(handler=main_target)
 
 
-def _unwritable(path: Path) -> str | None:
-    """Why ``path`` cannot be the output file (``None`` if it can): checked by opening it to append."""
-    if path.is_dir():
-        return "is a directory: must be a file name"
-    if not path.parent.is_dir():
-        return f"the folder {path.parent} does not exist"
-    try:
-        with path.open("a", encoding="utf-8"):
-            pass
-    except OSError as e:
-        return f"cannot write there ({e.strerror or e})"
-    return None
-
-
 def _sigterm_as_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 
@@ -116,9 +96,10 @@ def main_target(args: argparse.Namespace) -> int:
         return 2
     if args.json:
         # Checked before the run: a bad path must not lose the counters at the end.
-        problem = _unwritable(Path(args.json))
-        if problem:
-            print(f"tlsmc target: error: --json {args.json}: {problem}", file=sys.stderr)
+        try:
+            check_output_file("--json", Path(args.json))
+        except ParameterError as e:
+            print(f"tlsmc target: error: {e}", file=sys.stderr)
             return 2
     mode = rt_mode(args, "tlsmc target")
     try:

@@ -337,6 +337,8 @@ def tune(
         raise ParameterError(f"parameter `trials` = {trials!r}: must be an integer >= 1")
     if not 1 <= batch <= 4096:
         raise ParameterError(f"parameter `batch` = {batch}: must be in 1..=4096")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise ParameterError(f"parameter `seed` = {seed!r}: must be an integer in 0..=2**32-1 (Optuna's sampler seed)")
     if isinstance(variants, bool) or not isinstance(variants, int) or not 0 <= variants <= MAX_VARIANTS:
         raise ParameterError(f"parameter `variants` = {variants!r}: must be an integer in 0..={MAX_VARIANTS}")
     if variant_stat not in VARIANT_STATS:
@@ -499,7 +501,10 @@ def add_tune(sub: Any) -> None:
 
 def _tune_cli(args: argparse.Namespace) -> int:
     from tlsmc.montecarlo import load_scenario
+    from tlsmc.outputs import check_output_dir
 
+    # Before any work: a bad --out must not lose the tuning at its end.
+    check_output_dir(args.out)
     sc = load_scenario(args.scenario)
     controllers = (
         None if args.controllers.strip().lower() == "all" else [c.strip() for c in args.controllers.split(",")]

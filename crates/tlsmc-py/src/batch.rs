@@ -389,12 +389,19 @@ fn parse_kind(i: usize, name: &Bound<'_, PyAny>) -> PyResult<ControllerKind> {
         .ok_or_else(|| errors::parameter("controller", format!("run {i}: controller {text:?}: {}", ControllerKind::rule())))
 }
 
-/// The runs as jobs, and the distinct scenario names they refer to.
-fn collect_jobs<'py>(py: Python<'py>, runs: &Bound<'py, PyAny>) -> PyResult<(Vec<Job>, Vec<Bound<'py, PyString>>)> {
+/// The runs as jobs, and the distinct scenario names they refer to; errors number the runs
+/// from `first` (a chunk's place in the whole batch).
+fn collect_jobs<'py>(py: Python<'py>, runs: &Bound<'py, PyAny>, first: usize) -> PyResult<(Vec<Job>, Vec<Bound<'py, PyString>>)> {
     let mut jobs = Vec::new();
     let mut names: Vec<Bound<'py, PyString>> = Vec::new();
     let mut name_of: HashMap<usize, usize> = HashMap::new();
-    for (i, entry) in runs.try_iter()?.enumerate() {
+    for (k, entry) in runs.try_iter()?.enumerate() {
+        let i = first + k;
+        // Reading a chunk of runs that all fail at the start takes no Python bytecode to speak
+        // of, so Ctrl-C is looked for here too.
+        if k % 256 == 0 {
+            py.check_signals()?;
+        }
         let entry = entry?;
         let n = entry
             .len()
@@ -437,13 +444,22 @@ fn collect_jobs<'py>(py: Python<'py>, runs: &Bound<'py, PyAny>) -> PyResult<(Vec
     Ok((jobs, names))
 }
 
-/// Thread pools by worker count, kept for the next batch (building one costs a few ms).
-static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+/// The most worker threads a batch may ask for. The runs are CPU-bound, so threads past the
+/// cores only share them; the bound keeps `workers=100000` from starting 100 000 threads (which
+/// drove the load average to 800 and did not answer Ctrl-C for minutes).
+pub const MAX_WORKERS: usize = 256;
+
+/// The thread pool of the last batch that asked for a worker count, kept for the next one
+/// (building one costs a few ms). One only: a batch with another count replaces it, and the old
+/// pool's threads end once its last batch is done, so calls with many counts leak no threads.
+static POOL: Mutex<Option<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
 
 fn pool(workers: usize) -> PyResult<Arc<rayon::ThreadPool>> {
-    let mut pools = POOLS.lock().map_err(|_| PyRuntimeError::new_err("thread-pool cache poisoned"))?;
-    if let Some((_, p)) = pools.iter().find(|(n, _)| *n == workers) {
-        return Ok(p.clone());
+    let mut kept = POOL.lock().map_err(|_| PyRuntimeError::new_err("thread-pool cache poisoned"))?;
+    if let Some((n, p)) = kept.as_ref() {
+        if *n == workers {
+            return Ok(p.clone());
+        }
     }
     let p = Arc::new(
         rayon::ThreadPoolBuilder::new()
@@ -452,7 +468,7 @@ fn pool(workers: usize) -> PyResult<Arc<rayon::ThreadPool>> {
             .build()
             .map_err(|e| PyRuntimeError::new_err(format!("cannot start {workers} batch workers: {e}")))?,
     );
-    pools.push((workers, p.clone()));
+    *kept = Some((workers, p.clone()));
     Ok(p)
 }
 
@@ -462,7 +478,7 @@ fn pool(workers: usize) -> PyResult<Arc<rayon::ThreadPool>> {
 ///
 /// Unknown names raise before any run starts; a run that fails is a row with its error.
 #[pyfunction]
-#[pyo3(signature = (runs, *, workers = None, keep = "metrics", window = (5.0, 8.0), progress = None))]
+#[pyo3(signature = (runs, *, workers = None, keep = "metrics", window = (5.0, 8.0), progress = None, first = 0))]
 pub fn run_batch<'py>(
     py: Python<'py>,
     runs: &Bound<'py, PyAny>,
@@ -470,6 +486,7 @@ pub fn run_batch<'py>(
     keep: &str,
     window: (f64, f64),
     progress: Option<&Bound<'py, PyAny>>,
+    first: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let records = match keep {
         "metrics" => false,
@@ -488,10 +505,10 @@ pub fn run_batch<'py>(
         ));
     }
     let pool = match workers {
-        Some(0) => {
+        Some(n) if !(1..=MAX_WORKERS).contains(&n) => {
             return Err(errors::parameter(
                 "workers",
-                "parameter `workers` = 0: must be ≥ 1 (None: every core)",
+                format!("parameter `workers` = {n}: must be 1 to {MAX_WORKERS} (None: every core)"),
             ))
         }
         Some(n) => Some(pool(n)?),
@@ -499,7 +516,7 @@ pub fn run_batch<'py>(
     };
 
     // Everything that needs the interpreter happens here, before any run starts.
-    let (jobs, names) = collect_jobs(py, runs)?;
+    let (jobs, names) = collect_jobs(py, runs, first)?;
     let progress = progress.map(|p| p.clone().unbind());
     let total = jobs.len();
     let done = AtomicUsize::new(0);
@@ -560,6 +577,18 @@ pub fn run_batch<'py>(
     table(py, &jobs, rows, &names, records)
 }
 
+/// Bytes the records of `runs` take with `keep="records"`: each run that starts preallocates
+/// its whole record. `tlsmc.run_batch` checks it against the memory there is before it starts.
+#[pyfunction]
+pub fn records_bytes(py: Python<'_>, runs: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let (jobs, _) = collect_jobs(py, runs, 0)?;
+    Ok(jobs
+        .iter()
+        .filter(|j| j.refused.is_none())
+        .map(|j| on_scenario!(&j.scenario, s => s.config.record_bytes()))
+        .sum())
+}
+
 /// The rows as columns: lists of names and errors, arrays of numbers.
 fn table<'py>(
     py: Python<'py>,
@@ -588,9 +617,8 @@ fn table<'py>(
     let mut messages = Vec::with_capacity(rows.len());
     for r in &rows {
         if let Some(e) = r.error {
-            let err: PyErr = CoreError(e).into();
-            kinds.push(Some(err.get_type(py).name()?.to_string()));
-            messages.push(Some(err.value(py).str()?.to_string()));
+            kinds.push(Some(errors::class_name(&e)));
+            messages.push(Some(e.to_string()));
         } else {
             kinds.push(None);
             messages.push(None);

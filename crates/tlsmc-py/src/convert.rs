@@ -155,7 +155,18 @@ fn number(obj: &Bound<'_, PyAny>) -> Option<f64> {
     if obj.is_instance_of::<PyBool>() {
         return None;
     }
-    if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() {
+    if obj.is_instance_of::<PyInt>() {
+        // An int past f64's range (10**400) is a number too big for any rule, not a wrong type:
+        // it becomes ±inf, which every rule then names as not finite.
+        return Some(obj.extract::<f64>().unwrap_or_else(|_| {
+            if obj.lt(0).unwrap_or(false) {
+                f64::NEG_INFINITY
+            } else {
+                f64::INFINITY
+            }
+        }));
+    }
+    if obj.is_instance_of::<PyFloat>() {
         return obj.extract::<f64>().ok();
     }
     if obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>() {

@@ -149,6 +149,24 @@ fn raise(ty: PyResult<Bound<'_, PyType>>, message: String, d: &Details<'_>) -> P
 #[derive(Debug)]
 pub struct CoreError(pub Error);
 
+/// The class a core error is raised as (the one mapping; see the `From` below).
+fn class_of(e: &Error) -> Class {
+    match e {
+        Error::InvalidParameter { .. } | Error::InvalidModel { .. } | Error::JointCount { .. } => Class::Parameter,
+        Error::NonFiniteInput { .. } | Error::TimeWentBackwards { .. } => Class::Input,
+        Error::NonFiniteOutput { .. } => Class::Numerical,
+        Error::Diverged { .. } => Class::Diverged,
+        _ => Class::Tlsmc,
+    }
+}
+
+/// The name of the class a core error is raised as, without building it: a batch's error
+/// column costs no Python call per row (and so no pending Ctrl-C can fire inside one and be
+/// lost as "Exception ignored").
+pub fn class_name(e: &Error) -> &'static str {
+    CLASSES[class_of(e) as usize].name
+}
+
 impl From<Error> for CoreError {
     fn from(e: Error) -> Self {
         Self(e)
@@ -167,7 +185,7 @@ impl From<CoreError> for PyErr {
                     value,
                     rule,
                 } => raise(
-                    class(py, Class::Parameter),
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -178,7 +196,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::NonFiniteInput { name, joint: j, value, t } => raise(
-                    class(py, Class::Input),
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -189,7 +207,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::TimeWentBackwards { t, .. } => raise(
-                    class(py, Class::Input),
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some("t"),
@@ -199,18 +217,8 @@ impl From<CoreError> for PyErr {
                         ..Details::default()
                     },
                 ),
-                Error::NonFiniteOutput { name, joint: j, t } => raise(
-                    class(py, Class::Numerical),
-                    message,
-                    &Details {
-                        parameter: Some(name),
-                        joint: joint(j),
-                        t: Some(t),
-                        ..Details::default()
-                    },
-                ),
-                Error::Diverged { name, joint: j, t } => raise(
-                    class(py, Class::Diverged),
+                Error::NonFiniteOutput { name, joint: j, t } | Error::Diverged { name, joint: j, t } => raise(
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -225,7 +233,7 @@ impl From<CoreError> for PyErr {
                     value,
                     rule,
                 } => raise(
-                    class(py, Class::Parameter),
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some(name),
@@ -236,7 +244,7 @@ impl From<CoreError> for PyErr {
                     },
                 ),
                 Error::JointCount { .. } => raise(
-                    class(py, Class::Parameter),
+                    class(py, class_of(&e)),
                     message,
                     &Details {
                         parameter: Some("joints"),
@@ -245,7 +253,7 @@ impl From<CoreError> for PyErr {
                 ),
                 // The core's enum is non-exhaustive: a variant added later still arrives as a
                 // TlsmcError with the core's message.
-                _ => raise(class(py, Class::Tlsmc), message, &Details::default()),
+                _ => raise(class(py, class_of(&e)), message, &Details::default()),
             }
         })
     }

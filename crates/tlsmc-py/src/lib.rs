@@ -28,7 +28,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::arm::PyArm;
     #[pymodule_export]
-    use crate::batch::run_batch;
+    use crate::batch::{records_bytes, run_batch};
     #[pymodule_export]
     use crate::control::{cli_help, rt_mode, write_loop_mcap};
     #[pymodule_export]
@@ -69,6 +69,7 @@ mod _tlsmc {
         m.add("CONTROLLER_CLASSES", crate::controllers::classes(m.py())?)?;
         m.add("METRIC_NAMES", tlsmc_core::metrics::METRIC_NAMES.to_vec())?;
         m.add("SCENARIO_OPTIONS", crate::batch::SCENARIO_OPTIONS.to_vec())?;
+        m.add("MAX_WORKERS", crate::batch::MAX_WORKERS)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;

@@ -525,31 +525,8 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
     }
 }
 
-/// Checks an output file given by `flag` before any work starts: not a folder, in a folder that
-/// exists, and open-able for writing (an existing file is kept until the run replaces it).
-pub fn check_output(flag: &str, path: &Path) -> Result<()> {
-    let shown = path.display();
-    if path.is_dir() {
-        return Err(Error::config(flag, shown, "is a directory: must be a file name"));
-    }
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        return Err(Error::config(
-            flag,
-            shown,
-            format!("the folder {} does not exist", parent.display()),
-        ));
-    }
-    std::fs::OpenOptions::new()
-        .append(true)
-        .create(true)
-        .open(path)
-        .map(drop)
-        .map_err(|e| Error::config(flag, shown, format!("cannot write there ({e})")))
-}
+/// The check of an output file lives with the other output rules.
+pub use crate::outputs::check_output;
 
 /// Writes `text` and a newline on stdout. A reader that went away (`| head -c1`: EPIPE) is not an
 /// error: it read what it wanted, and files were written before.

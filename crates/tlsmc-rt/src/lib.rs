@@ -8,6 +8,7 @@ pub mod counters;
 pub mod error;
 pub mod log;
 pub mod loop_state;
+pub mod outputs;
 pub mod report;
 pub mod ring;
 pub mod rtsys;

@@ -63,9 +63,16 @@ const MAX_NODES: u32 = 1 << 20;
 /// The most characters of a name or attribute echoed in an error.
 const SHOWN: usize = 64;
 
+/// The most characters of a file's path shown in an error (a path is worth more of them).
+const SHOWN_PATH: usize = 1024;
+
 /// `s` as an error shows it: in full when short, else its start and its length.
 fn shown(s: &str) -> Cow<'_, str> {
-    match s.char_indices().nth(SHOWN) {
+    clip(s, SHOWN)
+}
+
+fn clip(s: &str, most: usize) -> Cow<'_, str> {
+    match s.char_indices().nth(most) {
         None => Cow::Borrowed(s),
         Some((end, _)) => Cow::Owned(format!("{}… ({} bytes)", &s[..end], s.len())),
     }
@@ -75,7 +82,7 @@ fn shown(s: &str) -> Cow<'_, str> {
 /// [`MAX_BYTES`] is read; anything else is refused before it is read, without blocking.
 pub fn load(path: impl AsRef<Path>, options: &Options) -> Result<ChainSpec, UrdfError> {
     let path = path.as_ref();
-    let file = shown(&path.display().to_string()).into_owned();
+    let file = clip(&path.display().to_string(), SHOWN_PATH).into_owned();
     let io = |source| UrdfError::Io {
         file: file.clone(),
         source,

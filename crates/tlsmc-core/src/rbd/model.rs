@@ -9,7 +9,7 @@ use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use super::spatial::{ArticulatedInertia, Force, Motion, RigidInertia, Transform};
 use super::spec::{ChainSpec, Inertia, JointKind, Placement};
-use crate::error::{Error, Result, PARAM_MAX, RULE_FINITE, RULE_MAGNITUDE, RULE_NON_NEGATIVE};
+use crate::error::{Error, Result, PARAM_MAX, PARAM_MIN, RULE_FINITE, RULE_MAGNITUDE, RULE_NON_NEGATIVE};
 
 /// One joint and its body, in the joint's z-axis frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -207,11 +207,13 @@ impl<const N: usize> Model<N> {
 
     /// Refuses a chain whose mass matrix is singular at `q = 0` (a joint that moves no mass,
     /// such as a last joint turning a massless body about its own axis), naming the first such
-    /// joint: its Cholesky pivot is not positive.
+    /// joint: its Cholesky pivot is not positive, or below the envelope's [`PARAM_MIN`].
     fn check_moves_mass(&self) -> Result<()> {
         let m = self.mass_matrix(&SVector::zeros());
+        // Relative to the largest entry, and at least the envelope's floor: a body of 1e-200
+        // kg·m² would turn a unit torque into an acceleration that overflows a step.
         let scale = m.diagonal().amax().max(f64::MIN_POSITIVE);
-        match first_non_positive_pivot(&m, 1e-12 * scale) {
+        match first_non_positive_pivot(&m, (1e-12 * scale).max(PARAM_MIN)) {
             None => Ok(()),
             Some((i, pivot)) => Err(model_err(
                 i,

@@ -1,7 +1,7 @@
 //! `tlsmc-rt`: runs one of the four controllers at 1 kHz against a joint-1 target over UDP or a
 //! serial line, logs every step, and writes a JSON report (stdout and `--report`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use tlsmc_core::Controller;
@@ -44,6 +44,11 @@ fn run() -> Result<ExitCode, Error> {
             check_output(flag, p)?;
         }
     }
+    let named: Vec<(&str, &Path)> = [("--report", &report_path), ("--log", &log_path), ("--mcap", &mcap_path)]
+        .into_iter()
+        .filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p)))
+        .collect();
+    tlsmc_rt::outputs::check_distinct(&named)?;
     if let Some(w) = window_warning(cfg.duration, cfg.window) {
         eprintln!("tlsmc-rt: warning: {w}");
     }
@@ -76,6 +81,10 @@ fn run() -> Result<ExitCode, Error> {
     let mut report = result?;
     report.log_rows_written = rows;
     emit_json(&report.to_json("loop"), report_path.as_ref())?;
+    if rows.is_none() && (log_path.is_some() || mcap_path.is_some()) {
+        // The run and its report are whole, the samples are not: not a success.
+        return Ok(ExitCode::from(tlsmc_rt::outputs::EXIT_OUTPUT_FAILED));
+    }
     Ok(match report.exit_reason {
         ExitReason::Duration | ExitReason::Signal if !report.in_control() => {
             eprintln!(
