@@ -5,6 +5,7 @@ measures."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -393,3 +394,27 @@ def test_a_100000_character_plant_path_is_one_line(tmp_path):
     sc.write_text('[plant]\nmodel = "urdf"\npath = "' + "a" * 100_000 + '.urdf"\n', encoding="utf-8")
     err = one_line_error(tlsmc_cmd("run", str(sc), "--out", str(tmp_path / "o"), cwd=tmp_path), "run", "plant.path")
     assert len(err) < 1000, len(err)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_bridge_log_on_a_full_device_exits_5_with_the_report(engine):
+    from test_runs import bridge, free_port, start_target, stop
+
+    tp, lp = free_port(), free_port()
+    target = start_target(tp, lp)
+    try:
+        proc = subprocess.run(
+            [*bridge(engine, tp, lp, "--duration", "0.3", "--log", "/dev/full")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+    finally:
+        stop(target)
+    # Main: the whole run, then a traceback and no JSON (python), or exit 0 (rust).
+    assert proc.returncode == 5, (proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert "--log /dev/full: cannot write" in proc.stderr, proc.stderr
+    assert json.loads(proc.stdout)["steps"] > 0

@@ -8,17 +8,27 @@ use tlsmc_urdf::{load, parse_str, Options, MAX_BYTES, MAX_ELEMENTS};
 
 const INERTIAL: &str = r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
 
-/// A base, one revolute joint, then `fixed` fixed joints in a row, each carrying 1 kg.
-fn long_fixed_tail(fixed: usize) -> String {
-    let mut s = String::from(r#"<robot name="r"><link name="base"/>"#);
-    let _ = write!(
-        s,
-        r#"<joint name="j" type="revolute"><parent link="base"/><child link="l0"/><axis xyz="0 0 1"/><limit effort="10" velocity="2" lower="-1" upper="1"/></joint><link name="l0">{INERTIAL}</link>"#
-    );
-    for i in 0..fixed {
+/// `n` joints of `kind` in a row from link `l0`, each child carrying 1 kg; with `head`, a
+/// revolute joint from a massless base to `l0` (1 kg) comes first.
+fn chain(n: usize, kind: &str, head: bool) -> String {
+    let mut s = String::from(r#"<robot name="r">"#);
+    if head {
         let _ = write!(
             s,
-            "\n<joint name=\"f{i}\" type=\"fixed\"><parent link=\"l{i}\"/><child link=\"l{}\"/><origin xyz=\"0 0 0.001\"/></joint><link name=\"l{}\">{INERTIAL}</link>",
+            r#"<link name="base"/><joint name="j" type="revolute"><parent link="base"/><child link="l0"/><axis xyz="0 0 1"/><limit effort="10" velocity="2" lower="-1" upper="1"/></joint><link name="l0">{INERTIAL}</link>"#
+        );
+    } else {
+        s.push_str(r#"<link name="l0"/>"#);
+    }
+    let extra = if kind == "fixed" {
+        r#"<origin xyz="0 0 0.001"/>"#
+    } else {
+        r#"<axis xyz="0 0 1"/><limit effort="10" velocity="2"/>"#
+    };
+    for i in 0..n {
+        let _ = write!(
+            s,
+            "\n<joint name=\"f{i}\" type=\"{kind}\"><parent link=\"l{i}\"/><child link=\"l{}\"/>{extra}</joint><link name=\"l{}\">{INERTIAL}</link>",
             i + 1,
             i + 1
         );
@@ -27,19 +37,14 @@ fn long_fixed_tail(fixed: usize) -> String {
     s
 }
 
+/// A base, one revolute joint, then `fixed` fixed joints in a row, each carrying 1 kg.
+fn long_fixed_tail(fixed: usize) -> String {
+    chain(fixed, "fixed", true)
+}
+
 /// A chain of `n` revolute joints.
 fn revolute_chain(n: usize) -> String {
-    let mut s = String::from(r#"<robot name="r"><link name="l0"/>"#);
-    for i in 0..n {
-        let _ = write!(
-            s,
-            "\n<joint name=\"j{i}\" type=\"revolute\"><parent link=\"l{i}\"/><child link=\"l{}\"/><axis xyz=\"0 0 1\"/><limit effort=\"10\" velocity=\"2\"/></joint><link name=\"l{}\">{INERTIAL}</link>",
-            i + 1,
-            i + 1
-        );
-    }
-    s.push_str("</robot>");
-    s
+    chain(n, "revolute", false)
 }
 
 fn err(xml: &str) -> String {
@@ -80,7 +85,8 @@ fn too_many_joints_are_refused_as_they_are_read() {
         ];
         assert!(rules.iter().any(|r| e.contains(r.as_str())), "{e}");
         eprintln!("{} bytes refused in {took:?}: {e}", xml.len());
-        assert!(took < Duration::from_secs(2), "took {took:?}");
+        // Debug build on a loaded machine: the XML parse of 2.9 MB alone takes 0.5 to 2.5 s.
+        assert!(took < Duration::from_secs(10), "took {took:?}");
     }
 }
 
@@ -88,18 +94,18 @@ fn too_many_joints_are_refused_as_they_are_read() {
 /// of a quarter of them (main's line numbers and lookups made it sixteen times).
 #[test]
 fn reading_is_linear_in_the_file() {
-    let time = |n: usize| {
-        let xml = long_fixed_tail(n);
-        (0..3)
-            .map(|_| {
-                let t = Instant::now();
-                parse_str(&xml, "tail.urdf", &Options::default()).unwrap();
-                t.elapsed()
-            })
-            .min()
-            .unwrap()
+    let (a, b) = (long_fixed_tail(MAX_ELEMENTS / 4), long_fixed_tail(MAX_ELEMENTS - 2));
+    let once = |xml: &str| {
+        let t = Instant::now();
+        parse_str(xml, "tail.urdf", &Options::default()).unwrap();
+        t.elapsed()
     };
-    let (small, big) = (time(MAX_ELEMENTS / 4), time(MAX_ELEMENTS - 2));
+    // Alternating rounds, best of each: the machine is shared and noisy.
+    let (mut small, mut big) = (Duration::MAX, Duration::MAX);
+    for _ in 0..5 {
+        small = small.min(once(&a));
+        big = big.min(once(&b));
+    }
     let ratio = big.as_secs_f64() / small.as_secs_f64();
     eprintln!(
         "{} fixed joints: {small:?}; {}: {big:?}; ratio {ratio:.1}",
