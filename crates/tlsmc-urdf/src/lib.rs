@@ -95,27 +95,21 @@ pub fn load(path: impl AsRef<Path>, options: &Options) -> Result<ChainSpec, Urdf
 /// in the file's place after the check cannot hang the caller either.
 fn read_bounded(path: &Path) -> std::io::Result<String> {
     use std::io::{Error, ErrorKind};
-    #[cfg(unix)]
+    #[cfg(target_os = "linux")]
     let open = {
         use std::os::unix::fs::OpenOptionsExt;
-        // O_NONBLOCK: an open of a FIFO with no writer returns at once.
+        // O_NONBLOCK (Linux's value): an open of a FIFO with no writer returns at once.
         std::fs::OpenOptions::new().read(true).custom_flags(0o4000).open(path)
     };
-    #[cfg(not(unix))]
-    let open = std::fs::File::open(path);
+    #[cfg(not(target_os = "linux"))]
+    let open = {
+        // Elsewhere the check comes first (a FIFO swapped in after it would still block).
+        regular(&std::fs::metadata(path)?)?;
+        std::fs::File::open(path)
+    };
     let f = open?;
     let meta = f.metadata()?;
-    if !meta.is_file() {
-        let what = if meta.is_dir() {
-            "a directory"
-        } else {
-            "not a regular file (a FIFO, socket or device)"
-        };
-        return Err(Error::new(
-            ErrorKind::InvalidInput,
-            format!("is {what}: a URDF must be a regular file"),
-        ));
-    }
+    regular(&meta)?;
     if meta.len() > MAX_BYTES as u64 {
         return Err(Error::new(
             ErrorKind::InvalidInput,
@@ -132,6 +126,23 @@ fn read_bounded(path: &Path) -> std::io::Result<String> {
         ));
     }
     Ok(text)
+}
+
+/// Refuses what is not a regular file: a folder, a FIFO (it would block), a device (`/dev/zero`
+/// never ends).
+fn regular(meta: &std::fs::Metadata) -> std::io::Result<()> {
+    if meta.is_file() {
+        return Ok(());
+    }
+    let what = if meta.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file (a FIFO, socket or device)"
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("is {what}: a URDF must be a regular file"),
+    ))
 }
 
 /// Parses URDF text; `source_name` (a file name) is used in errors only.
