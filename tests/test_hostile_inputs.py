@@ -418,3 +418,11 @@ def test_a_bridge_log_on_a_full_device_exits_5_with_the_report(engine):
     assert "Traceback" not in proc.stderr, proc.stderr
     assert "--log /dev/full: cannot write" in proc.stderr, proc.stderr
     assert json.loads(proc.stdout)["steps"] > 0
+
+
+def test_a_huge_time_is_shown_in_exponent_form():
+    c = tlsmc.Proposed()
+    with pytest.raises(tlsmc.InputError) as info:
+        c.step(1e300, [float("nan"), 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    assert "t = 1e300 s" in str(info.value), str(info.value)
+    assert len(str(info.value)) < 200, str(info.value)

@@ -45,7 +45,7 @@ pub enum Error {
         rule: &'static str,
     },
     /// A measurement or reference handed to a step was NaN or infinite.
-    #[error("input `{name}{joint}` = {} at t = {t} s: must be finite", Num(*.value))]
+    #[error("input `{name}{joint}` = {} at t = {} s: must be finite", Num(*.value), Num(*.t))]
     NonFiniteInput {
         name: &'static str,
         joint: Joint,
@@ -53,14 +53,14 @@ pub enum Error {
         t: f64,
     },
     /// Time passed to a step went backwards (or was not finite).
-    #[error("input `t` = {t} s: must be finite and not before the previous step's t = {previous} s")]
+    #[error("input `t` = {} s: must be finite and not before the previous step's t = {} s", Num(*.t), Num(*.previous))]
     TimeWentBackwards { t: f64, previous: f64 },
     /// A step's torque or adapted gain came out NaN or infinite (inputs so large the law
     /// overflows). The step is refused and the controller keeps its previous state.
-    #[error("step at t = {t} s: `{name}{joint}` came out not finite; the step was refused")]
+    #[error("step at t = {} s: `{name}{joint}` came out not finite; the step was refused", Num(*.t))]
     NonFiniteOutput { name: &'static str, joint: Joint, t: f64 },
     /// The simulated plant state left the finite numbers (the closed loop diverged).
-    #[error("simulation diverged at t = {t} s: plant state `{name}{joint}` is not finite")]
+    #[error("simulation diverged at t = {} s: plant state `{name}{joint}` is not finite", Num(*.t))]
     Diverged { name: &'static str, joint: Joint, t: f64 },
     /// A chain description broke a rule when an arm model was built (joint counted from 0).
     #[error("model joint {joint}: `{name}` = {}: {rule}", Num(*.value))]
