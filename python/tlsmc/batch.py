@@ -254,6 +254,8 @@ def run_batch(
         if not isinstance(runs, Sequence):
             runs = list(runs)
             check_runs(runs)
+        if keep == "records":  # every record comes back to this process
+            _check_memory(runs)
         columns = run_batch_ray(runs, keep=keep, window=(lo, hi), address=address, progress=progress)
         return _result(columns, (lo, hi))
 
