@@ -20,7 +20,7 @@ import pytest
 from test_bad_input_cli import one_line_error, short_scenario, tlsmc_cmd
 
 import tlsmc
-from tlsmc import ParameterError
+from tlsmc import ParameterError, _tlsmc
 from tlsmc.batch import MAX_WORKERS, available_memory
 
 INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
@@ -414,7 +414,7 @@ def test_a_bridge_log_on_a_full_device_exits_5_with_the_report(engine):
     finally:
         stop(target)
     # Main: the whole run, then a traceback and no JSON (python), or exit 0 (rust).
-    assert proc.returncode == 5, (proc.returncode, proc.stderr[-2000:])
+    assert proc.returncode == _tlsmc.EXIT_OUTPUT_FAILED == 7, (proc.returncode, proc.stderr[-2000:])
     assert "Traceback" not in proc.stderr, proc.stderr
     assert "--log /dev/full: cannot write" in proc.stderr, proc.stderr
     assert json.loads(proc.stdout)["steps"] > 0

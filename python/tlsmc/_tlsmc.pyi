@@ -16,6 +16,9 @@ __all__ = [
     "CONTROLLERS",
     "CONTROLLER_CLASSES",
     "DEPRECATED_OPTIONS",
+    "EXIT_NOT_IN_CONTROL",
+    "EXIT_OUTPUT_FAILED",
+    "EXIT_STATUS",
     "FRAME_LEN",
     "LOG_COLUMNS",
     "LOOP_OPTIONS",
@@ -26,6 +29,9 @@ __all__ = [
     "MAX_RECORD_BYTES",
     "MAX_SUBSTEPS",
     "MAX_WORKERS",
+    "EXIT_STATUS",
+    "EXIT_NOT_IN_CONTROL",
+    "EXIT_OUTPUT_FAILED",
     "METRIC_NAMES",
     "MLTDE",
     "PPPD",
@@ -84,6 +90,9 @@ __all__ = [
 __version__: Final[str]
 MAX_JOINTS: Final[int]
 MAX_WORKERS: Final[int]
+EXIT_STATUS: Final[dict[str, int]]
+EXIT_NOT_IN_CONTROL: Final[int]
+EXIT_OUTPUT_FAILED: Final[int]
 MAX_RECORD_BYTES: Final[float]
 MAX_SUBSTEPS: Final[int]
 MAX_DELAY: Final[int]

@@ -171,7 +171,7 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
 
 def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
     """Writes every output file asked for, each tried even when another fails (a full disk):
-    0, or the exit code of a lost output (tlsmc-rt's ``EXIT_OUTPUT_FAILED``, 5) after one line
+    0, or the exit code of a lost output (``EXIT_OUTPUT_FAILED``, tlsmc-rt's) after one line
     per failure on stderr; the report still goes to stdout."""
     failed = 0
     savers = {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}
@@ -180,7 +180,7 @@ def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
             savers[flag](path)
         except OSError as e:
             print(f"tlsmc bridge: error: --{flag} {path}: cannot write ({e.strerror or e})", file=sys.stderr)
-            failed = 5
+            failed = _tlsmc.EXIT_OUTPUT_FAILED
     return failed
 
 
@@ -193,28 +193,25 @@ def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
     if failed:
         return failed
     report = result.report
-    if report["exit_reason"] == "stale_target":
-        return 3
+    status = _tlsmc.EXIT_STATUS[report["exit_reason"]]
     if report["exit_reason"] == "foreign_command":
         why = report["foreign_command"]["what"]
         print(
             f"tlsmc bridge: the target applies a command we did not send ({why}); zero torque sent, run ended",
             file=sys.stderr,
         )
-        return 5
     if report["exit_reason"] == "target_restarted":
         print(
             f"tlsmc bridge: the target restarted under the run (boot id {report['target_boot']:#x}, "
             f"now {report['target_boot_new']:#x}); zero torque sent, run ended",
             file=sys.stderr,
         )
-        return 6
-    if not report["in_control"]:
+    if status == 0 and not report["in_control"]:
         print(
             f"tlsmc bridge: the target did not follow our run in {report['states_not_ours']} states of "
             f"{report['steps']} steps (its watchdog on in {report['watchdog_states']}): it did not apply "
             f"our commands ({report['in_control_rule']})",
             file=sys.stderr,
         )
-        return 4
-    return 0
+        return _tlsmc.EXIT_NOT_IN_CONTROL
+    return status

@@ -74,6 +74,15 @@ mod _tlsmc {
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;
         m.add("PROTOCOL_VERSION", crate::wire::PROTOCOL_VERSION)?;
         // The sample-log columns of both loops (LoopState.log() has them in this order).
+        // The loops' exit statuses, one table for the binary and `tlsmc bridge`: a reason's status,
+        // not in control, and a lost output (after the report).
+        let exit = pyo3::types::PyDict::new(m.py());
+        for r in tlsmc_rt::report::ExitReason::ALL {
+            exit.set_item(r.name(), r.exit_status())?;
+        }
+        m.add("EXIT_STATUS", exit)?;
+        m.add("EXIT_NOT_IN_CONTROL", tlsmc_rt::report::EXIT_NOT_IN_CONTROL)?;
+        m.add("EXIT_OUTPUT_FAILED", tlsmc_rt::outputs::EXIT_OUTPUT_FAILED)?;
         m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::log::LOG_COLUMNS)?)?;
         // The one option table of each real-time CLI, and the old spellings they still take.
         m.add("LOOP_OPTIONS", crate::control::option_table(m.py(), tlsmc_rt::cli::LOOP_OPTIONS)?)?;

@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 
 /// Exit code of a run that finished but whose sample log (`--log`, `--mcap`) could not be written
 /// (a full disk, `/dev/full`): the report on stdout is complete, the samples are not.
-pub const EXIT_OUTPUT_FAILED: u8 = 5;
+pub const EXIT_OUTPUT_FAILED: u8 = 7;
 
 /// Checks an output file given by `flag` before any work starts: not a folder, not a FIFO or
 /// socket (opening one would block until a reader came), in a folder that exists, and open-able

@@ -7,6 +7,10 @@ use crate::counters::{DropCounters, IoErrors};
 use crate::loop_state::LoopConfig;
 use crate::stats::Histogram;
 
+/// Exit status of a run that ended by its duration or a signal while the target did not apply
+/// our commands ([`LoopReport::in_control`] false).
+pub const EXIT_NOT_IN_CONTROL: u8 = 4;
+
 /// Why the loop stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExitReason {
@@ -21,6 +25,9 @@ pub enum ExitReason {
 }
 
 impl ExitReason {
+    pub const ALL: [Self; 5] =
+        [Self::Duration, Self::Signal, Self::StaleTarget, Self::ForeignCommand, Self::TargetRestarted];
+
     pub fn name(self) -> &'static str {
         match self {
             Self::Duration => "duration",

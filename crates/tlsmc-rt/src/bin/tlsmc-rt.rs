@@ -91,7 +91,7 @@ fn run() -> Result<ExitCode, Error> {
                 "tlsmc-rt: the target did not follow our run in {} states of {} steps (its watchdog on in {}): it did not apply our commands",
                 report.states_not_ours, report.steps, report.watchdog_states
             );
-            ExitCode::from(4)
+            ExitCode::from(tlsmc_rt::report::EXIT_NOT_IN_CONTROL)
         }
         ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
         ExitReason::StaleTarget => {
