@@ -1,13 +1,16 @@
-"""The `tlsmc` command: `reproduce`, `run FILE.toml`, `export NAME`, `target`, `bridge`.
+"""The `tlsmc` command: `reproduce`, `run FILE.toml`, `init MODEL`, `export NAME`, `target`, `bridge`.
 
 Subcommands register themselves through :data:`SUBCOMMANDS`: each entry adds its parser to
 the sub-parser set and sets ``handler`` (a function of the parsed arguments returning the exit
 code). The real-time `target` and `bridge` subcommands come from their own modules
 (:mod:`tlsmc.target`, :mod:`tlsmc.bridge_cli`) and are appended to :data:`SUBCOMMANDS` here.
 
-Exit codes of `reproduce`, `run` and `export`: 0 done; 1 `reproduce` found a result outside its
-bounds; 2 bad input (an argument, a scenario file, an ``--out`` path), reported as one line on
-stderr before anything runs or is written; 130 interrupted (Ctrl-C).
+Exit codes of `reproduce`, `run`, `init` and `export`: 0 done; 1 `reproduce` found a result
+outside its bounds; 2 bad input (an argument, a scenario file, a model file, an ``--out`` path),
+reported as one line on stderr before anything runs or is written; 3 `run` ran every controller
+and wrote everything, but at least one controller failed (diverged, or its step refused a
+non-finite value): its row in the table says what failed and when (:data:`EXIT_CONTROLLER_FAILED`);
+130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import math
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +30,8 @@ from tlsmc._tlsmc import ParameterError, TlsmcError
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 SubParsers = Any  # argparse's _SubParsersAction is private
+EXIT_CONTROLLER_FAILED = 3
+"""`tlsmc run`'s exit code when at least one controller failed and everything else was written."""
 Adder = Callable[[SubParsers], None]
 
 
@@ -120,7 +126,9 @@ def _add_run(sub: SubParsers) -> None:
         "DIR/NAME/ (NAME: the file's name without .toml, or the built-in's name; never overwritten: an existing "
         "folder gets the next free NAME-2, NAME-3, ... unless --overwrite), holding scenario.toml (exactly what ran, "
         "every key), metrics.json, per controller CONTROLLER.npz (every signal) and a figure, comparison figures "
-        "(PNG and SVG) and index.html. The model: docs/model.md.",
+        "(PNG and SVG) and index.html. A controller that fails (diverges) is a row of the table saying what "
+        "failed and when, its record up to the failure is saved, and the run goes on with the others; the exit "
+        f"code is then {EXIT_CONTROLLER_FAILED}, after everything is written. The model: docs/model.md.",
     )
     p.add_argument(
         "file",
@@ -183,10 +191,18 @@ def _load_scenario(args: argparse.Namespace) -> tuple[Any, str]:
     return builtin(key, **kw), key
 
 
-def _metrics_table(joints: int, rows: dict[str, Any]) -> list[str]:
-    """MA / RMS per controller and joint, at most 100 columns (blocks of four joints)."""
+def _metrics_table(
+    joints: int,
+    rows: dict[str, Any],
+    failures: dict[str, Failure] | None = None,
+    order: Sequence[str] | None = None,
+) -> list[str]:
+    """MA / RMS per controller and joint, at most 100 columns (blocks of four joints); a failed
+    controller's row says what failed and when."""
     from tlsmc.reproduce import format_value
 
+    failures = failures or {}
+    names = list(order) if order is not None else [*rows, *failures]
     out = []
     for lo in range(0, joints, 4):
         js = range(lo, min(joints, lo + 4))
@@ -194,10 +210,14 @@ def _metrics_table(joints: int, rows: dict[str, Any]) -> list[str]:
             f"{'J' + str(j + 1) + ' MA':>11}{'J' + str(j + 1) + ' RMS':>11}" for j in js
         )
         out += [head, "-" * len(head)]
-        for c, m in rows.items():
-            out.append(
-                f"{c:<10}" + "".join(f"{format_value(m.ma_deg[j]):>11}{format_value(m.rms_deg[j]):>11}" for j in js)
-            )
+        for c in names:
+            if c in failures:
+                out.append(f"{c:<10}  {failures[c].summary()}")
+            elif c in rows:
+                m = rows[c]
+                out.append(
+                    f"{c:<10}" + "".join(f"{format_value(m.ma_deg[j]):>11}{format_value(m.rms_deg[j]):>11}" for j in js)
+                )
     return out
 
 
@@ -225,34 +245,90 @@ def _run(args: argparse.Namespace) -> int:
     (out / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
     # The header first, flushed: a long run shows at once what it is running.
     print(f"{sc.name}: {joints(sc.joints)}, {sc.duration:g} s; {', '.join(names)}", flush=True)
-    results = {}
-    metrics = {}
+    results: dict[str, Any] = {}
+    metrics: dict[str, Any] = {}
+    failures: dict[str, Failure] = {}
     steps = len(names) + (0 if args.no_figures else 3)
     with ProgressBar(steps, f"tlsmc run {sc.name}") as bar:
         for c in names:
-            r = sc.run(c)
+            try:
+                r = sc.run(c)
+            except TlsmcError as e:
+                # A failed controller is a result: its row says what and when, its samples so
+                # far are saved, and the others still run.
+                failures[c] = Failure.of(e)
+                if e.record is None or len(e.record) == 0:
+                    bar.advance(note=f"{c} failed")
+                    continue
+                from tlsmc.result import Result
+
+                r = Result(e.record, sc.name)
+            else:
+                metrics[c] = r.metrics(window)
             results[c] = r
-            metrics[c] = r.metrics(window)
             r.save_npz(_inside(out, f"{c}.npz"))
             if args.csv:
                 r.save_csv(_inside(out, f"{c}.csv"))
-            bar.advance(note=c)
-        figures = [] if args.no_figures else _run_figures(results, out, window, bar)
+            bar.advance(note=c if c not in failures else f"{c} failed")
+        figures = [] if args.no_figures or not results else _run_figures(results, out, window, bar)
     doc = {
         "scenario": sc.name,
         "source": str(args.file),
         "joints": sc.joints,
         "window_s": list(window),
-        "units": {"ma_deg": "degree", "rms_deg": "degree", "window_s": "second"},
+        "units": {"ma_deg": "degree", "rms_deg": "degree", "window_s": "second", "t": "second"},
         "controllers": {c: m.to_dict() for c, m in metrics.items()},
+        "failed": {c: f.to_dict() for c, f in failures.items()},
     }
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-    _run_index(out, sc, args, metrics, window, figures)
+    _run_index(out, sc, args, metrics, window, figures, failures, saved=list(results))
     print(f"MA and RMS tracking error (deg) over {window[0]:g}-{window[1]:g} s")
-    for line in _metrics_table(sc.joints, metrics):
+    for line in _metrics_table(sc.joints, metrics, failures, order=names):
         print(f"  {line}")
     print(f"wrote {out}/; open {out / 'index.html'} to see it all")
+    if failures:
+        print(
+            f"{len(failures)} of {len(names)} controllers failed ({', '.join(failures)}); exit code "
+            f"{EXIT_CONTROLLER_FAILED}",
+            file=sys.stderr,
+        )
+        return EXIT_CONTROLLER_FAILED
     return 0
+
+
+@dataclass
+class Failure:
+    """How a controller's run failed: the error's kind and message, when, and which quantity."""
+
+    kind: str
+    message: str
+    t: float | None
+    quantity: str | None
+    samples: int
+
+    @classmethod
+    def of(cls, e: TlsmcError) -> Failure:
+        quantity = None
+        if e.parameter is not None:
+            quantity = e.parameter if e.joint is None else f"{e.parameter}[{e.joint}]"
+        t = float(e.t) if e.t is not None else None
+        samples = len(e.record) if e.record is not None else 0
+        return cls(type(e).__name__, str(e), t, quantity, samples)
+
+    def summary(self) -> str:
+        """One line: what failed, when, which quantity."""
+        when = f" at t = {self.t:.4g} s" if self.t is not None else ""
+        what = f": `{self.quantity}` not finite" if self.quantity is not None and self.kind != "ParameterError" else ""
+        return f"FAILED{when}{what} ({self.kind})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "error": self.kind,
+            "message": self.message,
+            "t": self.t,
+            "quantity": self.quantity,
+            "samples_saved": self.samples,
+        }
 
 
 def _run_figures(results: dict[str, Any], out: Path, window: tuple[float, ...], bar: Any) -> list[tuple[str, str]]:
@@ -297,11 +373,15 @@ def _run_index(
     metrics: dict[str, Any],
     window: tuple[float, ...],
     figures: list[tuple[str, str]],
+    failures: dict[str, Failure] | None = None,
+    saved: Sequence[str] | None = None,
 ) -> None:
     import html
 
     from tlsmc.reproduce import format_value, write_index
 
+    failures = failures or {}
+    saved = list(saved) if saved is not None else list(metrics)
     head = "".join(f"<th>J{j + 1} MA</th><th>J{j + 1} RMS</th>" for j in range(sc.joints))
     rows = "".join(
         f"<tr><th>{html.escape(c)}</th>"
@@ -311,10 +391,16 @@ def _run_index(
         + "</tr>"
         for c, m in metrics.items()
     )
+    rows += "".join(
+        f'<tr><th>{html.escape(c)}</th><td colspan="{2 * sc.joints}">{html.escape(f.summary())}: '
+        f"{html.escape(f.message)}</td></tr>"
+        for c, f in failures.items()
+    )
     files = [("scenario.toml", "the scenario exactly as it ran, every key"), ("metrics.json", "the table above")]
-    files += [(f"{c}.npz", f"{c}: every recorded signal (NumPy)") for c in metrics]
+    note = {c: " up to its failure" for c in failures}
+    files += [(f"{c}.npz", f"{c}: every recorded signal{note.get(c, '')} (NumPy)") for c in saved]
     if args.csv:
-        files += [(f"{c}.csv", f"{c}: every recorded signal (CSV)") for c in metrics]
+        files += [(f"{c}.csv", f"{c}: every recorded signal{note.get(c, '')} (CSV)") for c in saved]
     write_index(
         out,
         title=f"tlsmc run {sc.name}",
@@ -323,6 +409,44 @@ def _run_index(
         figures=figures,
         files=files,
     )
+
+
+def _add_init(sub: SubParsers) -> None:
+    p = sub.add_parser(
+        "init",
+        help="write a starter scenario for your own arm from its URDF or MJCF",
+        description="Reads MODEL (a URDF, or an MJCF run by MuJoCo) and writes a scenario file that `tlsmc run` "
+        "runs as it is: the joint names, an initial pose inside the position limits, a slow sinusoid inside the "
+        "position and velocity limits, per-joint tau_max from the effort limits, and all four controllers with the "
+        "gains the model sets (docs/model.md §5.4), each key under a comment giving its rule, and notes on what to "
+        "change. What it had to assume (a joint without limits) is written in the file and printed on stderr.",
+    )
+    p.add_argument("model", metavar="MODEL", help="the arm's URDF (.urdf) or MJCF (.xml, .mjcf) file")
+    p.add_argument("--base", metavar="LINK", help="URDF: the chain's base link (default: the root link)")
+    p.add_argument("--tip", metavar="LINK", help="URDF: the chain's tip link (default: the end of the chain if unique)")
+    p.add_argument("--out", metavar="FILE", help="file to write (default: print to stdout)")
+    p.set_defaults(handler=_init)
+
+
+def _init(args: argparse.Namespace) -> int:
+    from tlsmc.starter import starter
+
+    target = output_file(args.out) if args.out else None
+    try:
+        made = starter(args.model, base=args.base, tip=args.tip, out=target)
+    except (ValueError, OSError) as e:
+        # A model the reader refuses: one line, as every bad input.
+        if isinstance(e, TlsmcError):
+            raise
+        raise ParameterError(f"{args.model}: {e}") from None
+    for line in made.assumptions:
+        print(f"tlsmc init: assumed: {line}", file=sys.stderr)
+    if target is not None:
+        target.write_text(made.text, encoding="utf-8")
+        print(f"wrote {target}; run it with: tlsmc run {target}", file=sys.stderr)
+    else:
+        sys.stdout.write(made.text)
+    return 0
 
 
 def _add_export(sub: SubParsers) -> None:
@@ -383,7 +507,7 @@ def _add_tune(sub: SubParsers) -> None:
 
 
 #: Subcommand registrars, in the order `tlsmc --help` lists them.
-SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_export, _add_target, _add_bridge]
+SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_init, _add_export, _add_target, _add_bridge]
 SUBCOMMANDS += [_add_tune, _add_montecarlo]
 
 

@@ -196,6 +196,15 @@ def _param_kinds(cls: ControllerClass) -> dict[str, str]:
     return kinds
 
 
+class ModelRule(NamedTuple):
+    """One controller parameter an arm's model sets (docs/model.md §5.4): the rule in words, the
+    value it gives at the initial pose, and whether the file set its own value instead."""
+
+    rule: str
+    value: list[float]
+    from_file: bool
+
+
 class Parts(NamedTuple):
     """What a scenario file holds: the keyword arguments of :class:`tlsmc.Scenario`."""
 
@@ -204,6 +213,7 @@ class Parts(NamedTuple):
     montecarlo: dict[str, Any] | None
     plant: MujocoPlant | None
     plant_table: dict[str, Any] | None
+    model_rules: dict[str, ModelRule] | None
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
@@ -313,7 +323,8 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     duration = r.number(loop_t, "duration", "loop", positive=True)
     if duration / ts > MAX_SAMPLES:
         r.fail("loop.duration", f"duration / ts = {duration / ts:.3g} samples: must be at most {MAX_SAMPLES}", duration)
-    tau_max = r.vector(loop_t, "tau_max", "loop", n, default=None)
+    tau_default = None if "tau_max" in loop_t else _model_tau_max(r, plant)
+    tau_max = r.vector(loop_t, "tau_max", "loop", n, default=tau_default)
 
     init_t = r.table(doc, "initial", "", ["theta", "theta_dot"], required=False)
     theta0 = r.vector(init_t, "theta", "initial", n, default=0.0)
@@ -363,17 +374,23 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     disturbance = _build(r, "disturbance", lambda: _tlsmc.PulseTrain(pulses, joints=n))
 
     ctrl_t = r.table(doc, "controller", "", list(_TABLES), required=False)
+    # An arm from a model file: the parameters that scale with inertia come from its mass matrix
+    # at the initial pose unless the file sets them (docs/model.md §5.4).
+    model_rules = _model_rules(r, plant, theta0, n, ctrl_t) if isinstance(plant, _tlsmc.Arm) else None
     built: dict[str, _tlsmc.Controller] = {}
     for key, ccls in _TABLES.items():
-        if key not in ctrl_t:
+        if key not in ctrl_t and model_rules is None:
             continue
         path = f"controller.{key}"
-        table = ctrl_t[key]
+        table = ctrl_t.get(key, {})
         if not isinstance(table, dict):
             r.fail(path, "must be a table", table)
         kinds = _param_kinds(ccls)
         r.known(table, path, kinds)
         kw: dict[str, Any] = {"ts": ts, "tau_max": tau_max}
+        for dotted, rule in (model_rules or {}).items():
+            if dotted.startswith(f"{path}.") and not rule.from_file:
+                kw[dotted.rsplit(".", 1)[1]] = rule.value
         for pname, kind in kinds.items():
             if pname not in table:
                 continue
@@ -411,7 +428,49 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
         from tlsmc.montecarlo import read_montecarlo
 
         montecarlo = read_montecarlo(r, doc["montecarlo"], n, raw)
-    return Parts(raw, controllers=controllers, montecarlo=montecarlo, plant=python_plant, plant_table=plant_table)
+    return Parts(
+        raw,
+        controllers=controllers,
+        montecarlo=montecarlo,
+        plant=python_plant,
+        plant_table=plant_table,
+        model_rules=model_rules,
+    )
+
+
+def _model_tau_max(r: Reader, plant: Any) -> list[float] | None:
+    """``loop.tau_max`` of an arm from a model file when the file leaves it out: the model's
+    effort limits, refused (naming the joints) where the model gives none."""
+    if not isinstance(plant, _tlsmc.Arm):
+        return None
+    limits = [float(x) for x in plant.tau_max]
+    missing = [name for name, x in zip(plant.joint_names, limits, strict=True) if not math.isfinite(x)]
+    if missing:
+        r.fail(
+            "loop.tau_max",
+            f"is required: the model gives no effort limit for joint(s) {', '.join(missing)} "
+            "(set tau_max in [loop], one number or one per joint, N·m)",
+        )
+    return limits
+
+
+def _model_rules(
+    r: Reader, arm: _tlsmc.Arm, theta0: float | list[float], n: int, ctrl_t: Mapping[str, Any]
+) -> dict[str, ModelRule]:
+    """The model-derived parameters of every controller (``Arm.model_gains`` at ``theta0``), by
+    dotted key."""
+    theta = np.broadcast_to(np.asarray(theta0, dtype=float), (n,))
+    gains = _build(r, "initial", lambda: arm.model_gains(theta))
+    out: dict[str, ModelRule] = {}
+    for ctrl, param, rule in _tlsmc.Arm.MODEL_RULES:
+        table = ctrl_t.get(ctrl, {})
+        from_file = isinstance(table, dict) and param in table
+        out[f"controller.{ctrl}.{param}"] = ModelRule(rule, _floats(gains["controller"][ctrl][param]), from_file)
+    return out
+
+
+def _floats(v: Any) -> list[float]:
+    return [float(x) for x in np.asarray(v, dtype=float).ravel()]
 
 
 _MODEL_PLANTS = ("urdf", "mujoco")
@@ -567,7 +626,8 @@ _TOML_HEADER = """tlsmc scenario {name!r}: every key with its value, unit and ru
 The equations behind the keys are in docs/model.md (section numbers below). Per-joint values are
 one number (every joint) or a list with one per joint. A commented-out key (# key = value) is an
 option that is off: remove the "# " to switch it on. A controller key left out takes its Table 2
-value. SI units: rad, rad/s, N·m, s."""
+value, except on an arm from a model file, where the ones that scale with inertia come from its
+mass matrix at the initial pose (docs/model.md §5.4). SI units: rad, rad/s, N·m, s."""
 
 #: Comment above each key of an exported scenario: meaning [unit]; rule (docs/model.md section).
 KEY_NOTES: dict[str, str] = {
@@ -711,6 +771,10 @@ def _annotated(doc: dict[str, Any], n: int) -> dict[str, Any]:
         t.setdefault("ts", Commented(loop["ts"]))
         t.setdefault("tau_max", Commented(loop["tau_max"]))
         for opt, example in _OPTION_EXAMPLES.get(key, {}).items():
+            if opt == "m_bar_max" and "m_bar_min" in t:
+                # An example that is valid when switched on: ten times the floor where it is above.
+                floor = np.broadcast_to(np.asarray(t["m_bar_min"], dtype=float), (n,))
+                t.setdefault(opt, Commented([example if example >= x else 10.0 * float(x) for x in floor]))
             t.setdefault(opt, Commented([example] * n))
         ctrl[key] = t
     out["controller"] = ctrl
@@ -757,7 +821,30 @@ def _notes(doc: Mapping[str, Any]) -> dict[str, str]:
     return notes
 
 
-def annotated_toml(doc: dict[str, Any], joints: int, name: str) -> str:
+def _rule_notes(doc: Mapping[str, Any], rules: Mapping[str, ModelRule]) -> dict[str, str]:
+    """The comments of the model-derived keys: the rule, and the numbers it gives."""
+    notes = {}
+    for key, rule in rules.items():
+        _, ctrl, param = key.split(".")
+        value = doc["controller"].get(ctrl, {}).get(param)
+        shown = "[" + ", ".join(f"{x:.4g}" for x in rule.value) + "]"
+        same = value is not None and np.allclose(np.asarray(value, dtype=float), rule.value, rtol=1e-12, atol=0.0)
+        if same:
+            how = f"from the model (docs/model.md §5.4): {rule.rule}\n  = {shown}"
+        else:
+            how = f"set by this file; the model's rule (docs/model.md §5.4), {rule.rule},\n  gives {shown}"
+        notes[key] = f"{KEY_NOTES[key]}\n{how}"
+    return notes
+
+
+def annotated_toml(
+    doc: dict[str, Any], joints: int, name: str, model_rules: Mapping[str, ModelRule] | None = None
+) -> str:
     """The text of a scenario file for ``doc`` (:meth:`tlsmc.Scenario.to_dict`): every key under
-    a comment giving its meaning, unit and rule, options that are off written commented out."""
-    return dumps(_annotated(doc, joints), header=_TOML_HEADER.format(name=name), notes=_notes(doc))
+    a comment giving its meaning, unit and rule, options that are off written commented out;
+    a parameter an arm's model sets also shows the rule and the numbers it gives."""
+    notes = _notes(doc)
+    if model_rules:
+        notes.update(_rule_notes(doc, model_rules))
+        notes["loop.tau_max"] = KEY_NOTES["loop.tau_max"] + "\nthe model's effort limits unless the file sets its own"
+    return dumps(_annotated(doc, joints), header=_TOML_HEADER.format(name=name), notes=notes)

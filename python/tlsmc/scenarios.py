@@ -125,6 +125,7 @@ class Scenario:
         montecarlo: Mapping[str, Any] | None = None,
         plant: MujocoPlant | None = None,
         plant_table: Mapping[str, Any] | None = None,
+        model_rules: Mapping[str, scenario_file.ModelRule] | None = None,
     ) -> None:
         if not isinstance(raw, _tlsmc.RawScenario):
             raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.RawScenario, got {type(raw).__name__}")
@@ -133,6 +134,9 @@ class Scenario:
         #: ``raw.plant`` is then its rigid-body model, the source of ``M̄``.
         self.plant = plant
         self._plant_table = dict(plant_table) if plant_table is not None else None
+        #: An arm's model-derived controller parameters (docs/model.md §5.4), by dotted key, as
+        #: the scenario file was read; ``None`` for the paper's plants.
+        self.model_rules = dict(model_rules) if model_rules is not None else None
         names = []
         for c in controllers:
             canon = _CANONICAL.get(str(c).lower())
@@ -293,7 +297,7 @@ class Scenario:
         Every key is written, each under a comment giving its meaning, unit and rule; options
         that are off are written commented out (``# key = example``), so the file shows all a
         user can set."""
-        return scenario_file.annotated_toml(self.to_dict(), self.joints, self.name)
+        return scenario_file.annotated_toml(self.to_dict(), self.joints, self.name, self.model_rules)
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
@@ -371,55 +375,28 @@ _ARMS: dict[str, dict[str, Any]] = {
 PANDA_PAYLOAD: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "t_on": 5.0}
 
 
-PPPD_OMEGA = 40.0
-"""PPPD's PD bandwidth on the arms [rad/s] (:func:`arm_pppd_gains`): about Table 2's on the paper's
-joint 2 (45 rad/s, damping ratio 1.1), critically damped."""
-PPPD_OMEGA_EPS = 200.0
-"""The bandwidth [rad/s] of PPPD's funnel term near its final bound on the arms
-(:func:`arm_pppd_gains`): 0.2 rad per 1 ms sample, well inside the sampled loop's limit."""
+PPPD_OMEGA: float = _tlsmc.Arm.PPPD_OMEGA
+"""PPPD's PD bandwidth on the arms [rad/s] (:func:`arm_pppd_gains`; the core's ``PPPD_OMEGA``)."""
+PPPD_OMEGA_EPS: float = _tlsmc.Arm.PPPD_OMEGA_EPS
+"""The bandwidth [rad/s] of PPPD's funnel term near its final bound on the arms (the core's
+``PPPD_OMEGA_EPS``)."""
 
 
 def arm_pppd_gains(arm: _tlsmc.Arm, home: Iterable[float]) -> dict[str, list[float]]:
-    """PPPD's torque gains on an arm, per joint from ``M_ii``, the mass matrix diagonal at the home
-    pose (the joint's inertia with the others held): ``kp = M_ii ω²``, ``kv = 2 M_ii ω`` (a
-    critically damped PD at ``ω =`` :data:`PPPD_OMEGA`) and ``k_eps = M_ii (ω_ε ρ∞)² / 4``, which
-    makes the funnel term's stiffness near its final bound, ``4 k_eps / ρ∞²``, equal to
-    ``M_ii ω_ε²`` (``ω_ε =`` :data:`PPPD_OMEGA_EPS`). The prescribed performance itself (``ρ0``,
-    ``ρ∞``, ``γ``, ``κ``) stays Table 2's. Table 2's ``kp``, ``kv``, ``k_eps`` are torques chosen for
-    the paper's 2-DOF arm (joint inertias 0.85 and 0.05 kg·m²); this turns the same kind of
-    closed loop into torques for another arm, as ``M̄`` does for the TDE controllers.
-
-    Parameters
-    ----------
-    arm : tlsmc.Arm
-        The arm, without any payload.
-    home : iterable of float
-        The home pose [rad] where ``M_ii`` is read.
-
-    Returns
-    -------
-    dict
-        ``{"kp": [...], "kv": [...], "k_eps": [...]}``, one value per joint, as a scenario's
-        ``[controller.pppd]`` table takes them.
-    """
-    theta = np.asarray(list(home), dtype=float)
-    m = np.diag(arm.mass_matrix(theta))
-    rho_inf = _tlsmc.PPPD(joints=arm.joints).params["rho_inf"]
-    w, w_eps = PPPD_OMEGA, PPPD_OMEGA_EPS
-    return {
-        "kp": _tolist(m * w**2),
-        "kv": _tolist(m * 2.0 * w),
-        "k_eps": _tolist(m * (w_eps * rho_inf) ** 2 / 4.0),
-    }
+    """PPPD's torque gains on an arm at the home pose, as a scenario's ``[controller.pppd]`` table
+    takes them: ``kp = M_ii ω²``, ``kv = 2 M_ii ω``, ``k_eps = M_ii (ω_ε ρ∞)² / 4`` per joint
+    (``M_ii`` the mass matrix diagonal there). The rules are the core's
+    (``tlsmc_core::arm``, docs/model.md §5.4); this reads them from :meth:`tlsmc.Arm.model_gains`,
+    which a scenario file on an arm applies by itself."""
+    pppd = arm.model_gains(np.asarray(list(home), dtype=float))["controller"]["pppd"]
+    return {k: _tolist(pppd[k]) for k in ("kp", "kv", "k_eps")}
 
 
 def arm_m_bar(arm: _tlsmc.Arm, home: Iterable[float]) -> list[float]:
-    """``M̄`` for the TDE controllers: :meth:`tlsmc.Arm.nominal_inertia` at the home pose
-    (without any payload), ``c · diag M(home)`` with ``c`` the smallest eigenvalue of ``M(home)``
-    scaled to a unit diagonal. TDE is stable while ``‖I - M(θ)⁻¹M̄‖ < 1``; the plain diagonal
-    breaks that where joints are coupled, ``c`` (0.33 on the UR5, 0.26 on the Panda at home)
-    keeps every eigenvalue of ``M⁻¹M̄`` in (0, 1] there."""
-    return [float(v) for v in arm.nominal_inertia(np.asarray(list(home), dtype=float))]
+    """``M̄`` for the TDE controllers at the home pose: ``c · diag M(home)``, ``c`` the smallest
+    eigenvalue of ``M(home)`` scaled to a unit diagonal (:meth:`tlsmc.Arm.nominal_inertia`, the
+    core's rule of docs/model.md §5.4)."""
+    return _tolist(arm.nominal_inertia(np.asarray(list(home), dtype=float)))
 
 
 def arm_track(name: str) -> Scenario:
@@ -427,33 +404,21 @@ def arm_track(name: str) -> Scenario:
     ``"panda-payload"`` (``panda-track`` with :data:`PANDA_PAYLOAD` switched on at 5 s).
 
     Every joint tracks ``amplitude·sin(ω t) + home`` from rest at ``home`` for 10 s at 1 kHz
-    (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: Table 2 for all four
-    controllers, except ``M̄`` of RLTDE and Proposed and ``M̄_min`` of MLTDE, which are
-    :func:`arm_m_bar` of the model (Table 2's gains of the TDE controllers are accelerations per
-    unit error, so they carry over once ``M̄`` is the arm's), and PPPD's torque gains ``kp``, ``kv``,
-    ``k_eps``, which are :func:`arm_pppd_gains` of the model. A first choice, not a tuning
-    (docs/results.md lists every value tried, for each controller).
+    (5 RK4 substeps), ideal sensor, torque limits from the URDF. Gains: as for any arm from a
+    model file, Table 2 except the parameters that scale with inertia, which the model's mass
+    matrix at home sets (docs/model.md §5.4). A first choice, not a tuning (docs/results.md).
     """
     arm_key = name.split("-")[0]
     spec = _ARMS[arm_key]
     plant = dict(spec["plant"], path=str(MODELS / spec["plant"]["path"]))
     if name == "panda-payload":
         plant["payload"] = PANDA_PAYLOAD
-    kw = {k: v for k, v in plant.items() if k in ("base", "tip")}
-    arm = _tlsmc.Arm.from_urdf(plant["path"], **kw)
-    m_bar = arm_m_bar(arm, spec["home"])
     doc = {
         "name": name,
         "plant": plant,
-        "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0, "tau_max": _tolist(arm.tau_max)},
+        "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0},
         "initial": {"theta": spec["home"]},
         "reference": {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]},
-        "controller": {
-            "proposed": {"m_bar": m_bar},
-            "rltde": {"m_bar": m_bar},
-            "mltde": {"m_bar_min": m_bar},
-            "pppd": arm_pppd_gains(arm, spec["home"]),
-        },
     }
     return Scenario.from_dict(doc, source=f"<built-in {name}>")
 

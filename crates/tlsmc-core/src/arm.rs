@@ -3,9 +3,11 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
+use crate::controller::{MltdeParams, PppdParams};
 use crate::error::{Error, Result};
 use crate::plant::{rk4_stages, Plant, State};
 use crate::rbd::{ChainSpec, Inertia, Model};
+use crate::scenario::{ControllerKind, ControllerSet};
 
 /// A load rigidly fixed to the tip frame from time `t_on` on, unknown to the controllers.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,6 +52,11 @@ pub struct Arm<const N: usize> {
     damping: SVector<f64, N>,
     friction: SVector<f64, N>,
     tau_max: SVector<f64, N>,
+    /// Position limits (rad or m) and velocity limits (rad/s or m/s); infinite where the model
+    /// gives none. The plant does not enforce them; they bound a starter scenario's reference.
+    lower: SVector<f64, N>,
+    upper: SVector<f64, N>,
+    velocity: SVector<f64, N>,
     coulomb_velocity: f64,
 }
 
@@ -65,6 +72,7 @@ impl<const N: usize> Arm<N> {
         let mut damping = SVector::zeros();
         let mut friction = SVector::zeros();
         let mut tau_max = SVector::zeros();
+        let (mut lower, mut upper, mut velocity) = (SVector::zeros(), SVector::zeros(), SVector::zeros());
         for (i, j) in spec.joints.iter().enumerate() {
             if !(j.damping.is_finite() && j.damping >= 0.0) {
                 return Err(model_err(i, "damping", j.damping, "must be finite and ≥ 0"));
@@ -84,6 +92,9 @@ impl<const N: usize> Arm<N> {
             damping[i] = j.damping;
             friction[i] = j.friction;
             tau_max[i] = j.effort;
+            lower[i] = j.lower;
+            upper[i] = j.upper;
+            velocity[i] = j.velocity;
         }
         let w = options.coulomb_velocity;
         if !(w.is_finite() && w > 0.0) {
@@ -123,6 +134,9 @@ impl<const N: usize> Arm<N> {
             damping,
             friction,
             tau_max,
+            lower,
+            upper,
+            velocity,
             coulomb_velocity: w,
         })
     }
@@ -144,6 +158,16 @@ impl<const N: usize> Arm<N> {
     /// Effort limits (N·m or N); infinite where the model gives none.
     pub fn tau_max(&self) -> SVector<f64, N> {
         self.tau_max
+    }
+
+    /// Position limits `(lower, upper)` (rad or m); infinite where the model gives none.
+    pub fn position_limits(&self) -> (SVector<f64, N>, SVector<f64, N>) {
+        (self.lower, self.upper)
+    }
+
+    /// Velocity limits (rad/s or m/s); infinite where the model gives none.
+    pub fn velocity_limits(&self) -> SVector<f64, N> {
+        self.velocity
     }
 
     /// Viscous friction per joint.
@@ -176,29 +200,19 @@ impl<const N: usize> Arm<N> {
         self.model.forward_dynamics(theta, theta_dot, tau)
     }
 
-    /// A diagonal nominal inertia `M̄` for the time-delay-estimation controllers, from the mass
-    /// matrix at `theta` (a home pose): `M̄_i = c·M_ii`, with `c = 1/λ_max(M⁻¹ diag M)` so the
-    /// eigenvalues of `M⁻¹M̄` lie in (0, 1], inside TDE's stability condition `‖1 − M⁻¹M̄‖ < 1`
-    /// even where the joints are strongly coupled (`c = 1` for a decoupled arm). `c` is the
-    /// smallest eigenvalue of `M` scaled to a unit diagonal.
+    /// A diagonal nominal inertia `M̄` for the time-delay-estimation controllers at `theta`
+    /// (a home pose): [`tde_m_bar`] of the mass matrix there.
     pub fn nominal_inertia(&self, theta: &SVector<f64, N>) -> SVector<f64, N> {
-        let m = self.model.mass_matrix(theta);
-        let d = m.diagonal();
-        let inv_sqrt = d.map(|v| 1.0 / v.sqrt());
-        let unit = SMatrix::<f64, N, N>::from_fn(|i, j| m[(i, j)] * inv_sqrt[i] * inv_sqrt[j]);
-        // λ_min(unit) ∈ (0, 1] (its diagonal is 1) by bisection: the largest c with unit − c·1
-        // still positive definite.
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..60 {
-            let c = 0.5 * (lo + hi);
-            let shifted = unit - SMatrix::<f64, N, N>::identity() * c;
-            if crate::rbd::model::first_non_positive_pivot(&shifted, 0.0).is_none() {
-                lo = c;
-            } else {
-                hi = c;
-            }
+        tde_m_bar(&self.model.mass_matrix(theta))
+    }
+
+    /// Every controller parameter the model sets (docs/model.md §5.4), from the mass matrix at
+    /// `theta` (the initial pose), without any payload. Refused if `theta` is not finite.
+    pub fn model_gains(&self, theta: &SVector<f64, N>) -> Result<ModelGains<N>> {
+        if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
+            return Err(crate::error::invalid("theta", Some(i), theta[i], "must be finite"));
         }
-        d * lo
+        Ok(ModelGains::from_mass_matrix(&self.model.mass_matrix(theta)))
     }
 
     /// Joint friction `b θ̇ + Fc·tanh(θ̇/ω_c)`.
@@ -221,6 +235,157 @@ impl<const N: usize> Arm<N> {
         let applied = tau.zip_map(&self.tau_max, |t, m| t.clamp(-m, m));
         let net = applied - tau_d - self.friction_torque(theta_dot);
         self.model_at(t).forward_dynamics(theta, theta_dot, &net)
+    }
+}
+
+/// PPPD's PD bandwidth `ω` on an arm from a model file (rad/s): critically damped, about Table 2's
+/// on the paper's joint 2 (45 rad/s, damping ratio 1.1).
+pub const PPPD_OMEGA: f64 = 40.0;
+/// The bandwidth `ω_ε` of PPPD's funnel term near its final bound on such an arm (rad/s): 0.2 rad
+/// per 1 ms sample, well inside the sampled loop's limit.
+pub const PPPD_OMEGA_EPS: f64 = 200.0;
+
+/// `c`: the smallest eigenvalue of the mass matrix `m` scaled to a unit diagonal, in (0, 1]
+/// (1 for decoupled joints, small where joints are strongly coupled).
+pub fn coupling<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
+    let inv_sqrt = m.diagonal().map(|v| 1.0 / v.sqrt());
+    let unit = SMatrix::<f64, N, N>::from_fn(|i, j| m[(i, j)] * inv_sqrt[i] * inv_sqrt[j]);
+    // λ_min(unit) ∈ (0, 1] (its diagonal is 1) by bisection: the largest c with unit − c·1
+    // still positive definite.
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let c = 0.5 * (lo + hi);
+        let shifted = unit - SMatrix::<f64, N, N>::identity() * c;
+        if crate::rbd::model::first_non_positive_pivot(&shifted, 0.0).is_none() {
+            lo = c;
+        } else {
+            hi = c;
+        }
+    }
+    lo
+}
+
+/// Rule of `M̄` (RLTDE, Proposed) and `M̄⁻` (MLTDE): `M̄_i = c·M_ii` with `c` = [`coupling`], so
+/// the eigenvalues of `M⁻¹M̄` lie in (0, 1], inside TDE's stability condition `‖1 − M⁻¹M̄‖ < 1`
+/// even where the joints are strongly coupled (`c = 1` for a decoupled arm).
+pub fn tde_m_bar<const N: usize>(m: &SMatrix<f64, N, N>) -> SVector<f64, N> {
+    m.diagonal() * coupling(m)
+}
+
+/// Rule of MLTDE's learning rate `α` (kg·m²·s²/rad², an inertia per squared sliding rate): Table
+/// 2's rate relative to Table 2's `M̄⁻`, times this arm's `M̄⁻`, so the learned inertia moves by
+/// the same fraction of itself as on the paper's arm (`α_i = α_T2,i · M̄⁻_i / M̄⁻_T2,i`).
+pub fn mltde_alpha<const N: usize>(m_bar_min: &SVector<f64, N>) -> SVector<f64, N> {
+    let t2 = MltdeParams::<N>::default();
+    SVector::from_fn(|i, _| t2.alpha[i] / t2.m_bar_min[i] * m_bar_min[i])
+}
+
+/// Rule of PPPD's `Kp`: `M_ii ω²` (`ω =` [`PPPD_OMEGA`]), with `M_ii` the joint's inertia with the
+/// others held.
+pub fn pppd_kp<const N: usize>(m_ii: &SVector<f64, N>) -> SVector<f64, N> {
+    m_ii * PPPD_OMEGA.powi(2)
+}
+
+/// Rule of PPPD's `Kv`: `2 M_ii ω`, critically damping [`pppd_kp`].
+pub fn pppd_kv<const N: usize>(m_ii: &SVector<f64, N>) -> SVector<f64, N> {
+    m_ii * (2.0 * PPPD_OMEGA)
+}
+
+/// Rule of PPPD's `Kε`: `M_ii (ω_ε ρ∞)²/4` (`ω_ε =` [`PPPD_OMEGA_EPS`]), which makes the funnel
+/// term's stiffness near its final bound, `4 Kε/ρ∞²`, equal to `M_ii ω_ε²`.
+pub fn pppd_k_eps<const N: usize>(m_ii: &SVector<f64, N>, rho_inf: &SVector<f64, N>) -> SVector<f64, N> {
+    m_ii.zip_map(rho_inf, |m, r| m * (PPPD_OMEGA_EPS * r).powi(2) / 4.0)
+}
+
+/// The controller parameters an arm's model sets, per joint (docs/model.md §5.4); every other
+/// parameter keeps Table 2 (accelerations per unit error, which carry over from arm to arm).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelGains<const N: usize> {
+    /// `diag M(θ0)` (kg·m² or kg).
+    pub joint_inertia: SVector<f64, N>,
+    /// [`coupling`] of `M(θ0)`.
+    pub coupling: f64,
+    /// [`tde_m_bar`]: RLTDE's and Proposed's `m_bar`, MLTDE's `m_bar_min`.
+    pub m_bar: SVector<f64, N>,
+    /// [`mltde_alpha`].
+    pub mltde_alpha: SVector<f64, N>,
+    /// [`pppd_kp`], [`pppd_kv`], [`pppd_k_eps`] (at Table 2's `ρ∞`).
+    pub pppd_kp: SVector<f64, N>,
+    pub pppd_kv: SVector<f64, N>,
+    pub pppd_k_eps: SVector<f64, N>,
+}
+
+/// Each model-derived parameter: the controller, its parameter name and the rule in words.
+pub const MODEL_RULES: &[(ControllerKind, &str, &str)] = &[
+    (
+        ControllerKind::Rltde,
+        "m_bar",
+        "c·M_ii(θ0), c = smallest eigenvalue of M(θ0) scaled to a unit diagonal",
+    ),
+    (
+        ControllerKind::Mltde,
+        "m_bar_min",
+        "c·M_ii(θ0), c = smallest eigenvalue of M(θ0) scaled to a unit diagonal",
+    ),
+    (ControllerKind::Mltde, "alpha", "Table 2's alpha/m_bar_min times this m_bar_min"),
+    (ControllerKind::Pppd, "kv", "2·M_ii(θ0)·ω, ω = 40 rad/s"),
+    (ControllerKind::Pppd, "kp", "M_ii(θ0)·ω², ω = 40 rad/s"),
+    (ControllerKind::Pppd, "k_eps", "M_ii(θ0)·(ω_ε·ρ∞)²/4, ω_ε = 200 rad/s, Table 2's ρ∞"),
+    (
+        ControllerKind::Proposed,
+        "m_bar",
+        "c·M_ii(θ0), c = smallest eigenvalue of M(θ0) scaled to a unit diagonal",
+    ),
+];
+
+impl<const N: usize> ModelGains<N> {
+    /// The rules applied to the mass matrix `m` at the initial pose.
+    pub fn from_mass_matrix(m: &SMatrix<f64, N, N>) -> Self {
+        let d = m.diagonal();
+        let m_bar = tde_m_bar(m);
+        Self {
+            joint_inertia: d,
+            coupling: coupling(m),
+            m_bar,
+            mltde_alpha: mltde_alpha(&m_bar),
+            pppd_kp: pppd_kp(&d),
+            pppd_kv: pppd_kv(&d),
+            pppd_k_eps: pppd_k_eps(&d, &PppdParams::<N>::default().rho_inf),
+        }
+    }
+
+    /// The value of one entry of [`MODEL_RULES`]; `None` for a parameter no rule sets.
+    pub fn value(&self, kind: ControllerKind, param: &str) -> Option<SVector<f64, N>> {
+        match (kind, param) {
+            (ControllerKind::Rltde | ControllerKind::Proposed, "m_bar") | (ControllerKind::Mltde, "m_bar_min") => Some(self.m_bar),
+            (ControllerKind::Mltde, "alpha") => Some(self.mltde_alpha),
+            (ControllerKind::Pppd, "kp") => Some(self.pppd_kp),
+            (ControllerKind::Pppd, "kv") => Some(self.pppd_kv),
+            (ControllerKind::Pppd, "k_eps") => Some(self.pppd_k_eps),
+            _ => None,
+        }
+    }
+
+    /// Table 2 for all four controllers with these model-derived parameters, the loop's sample
+    /// time and output limit.
+    pub fn controllers(&self, ts: f64, tau_max: SVector<f64, N>) -> ControllerSet<N> {
+        let mut set = ControllerSet::<N>::default();
+        set.proposed.m_bar = self.m_bar;
+        set.rltde.m_bar = self.m_bar;
+        set.mltde.m_bar_min = self.m_bar;
+        set.mltde.alpha = self.mltde_alpha;
+        set.pppd.kp = self.pppd_kp;
+        set.pppd.kv = self.pppd_kv;
+        set.pppd.k_eps = self.pppd_k_eps;
+        set.proposed.ts = ts;
+        set.rltde.ts = ts;
+        set.mltde.ts = ts;
+        set.pppd.ts = ts;
+        set.proposed.tau_max = tau_max;
+        set.rltde.tau_max = tau_max;
+        set.mltde.tau_max = tau_max;
+        set.pppd.tau_max = tau_max;
+        set
     }
 }
 
@@ -289,5 +454,59 @@ impl<const N: usize> crate::scenario::Vary for Arm<N> {
             }
         }
         Ok(arm)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Matrix2, Vector2};
+
+    use super::*;
+
+    #[test]
+    fn decoupled_joints_keep_their_inertia_and_coupled_ones_are_scaled_by_c() {
+        let g = ModelGains::from_mass_matrix(&Matrix2::new(2.0, 0.0, 0.0, 0.5));
+        assert!((g.coupling - 1.0).abs() < 1e-12);
+        assert!((g.m_bar - Vector2::new(2.0, 0.5)).norm() < 1e-12);
+        // Unit-diagonal form [[1, 0.5], [0.5, 1]]: eigenvalues 0.5 and 1.5.
+        let g = ModelGains::from_mass_matrix(&Matrix2::new(4.0, 1.0, 1.0, 1.0));
+        assert!((g.coupling - 0.5).abs() < 1e-12, "{}", g.coupling);
+        assert!((g.m_bar - Vector2::new(2.0, 0.5)).norm() < 1e-12);
+        // M⁻¹M̄ has every eigenvalue in (0, 1].
+        let m = Matrix2::new(4.0, 1.0, 1.0, 1.0);
+        let eig = (m.try_inverse().unwrap() * Matrix2::from_diagonal(&g.m_bar)).eigenvalues().unwrap();
+        assert!(eig.iter().all(|&l| l > 0.0 && l <= 1.0 + 1e-9), "{eig}");
+    }
+
+    #[test]
+    fn the_rules_give_table_2_on_table_2s_inertia_and_scale_with_inertia() {
+        let t2 = MltdeParams::<2>::default();
+        assert_eq!(mltde_alpha(&t2.m_bar_min), t2.alpha);
+        assert!((mltde_alpha(&(t2.m_bar_min * 30.0)) - t2.alpha * 30.0).norm() < 1e-15);
+        let m_ii = Vector2::new(0.5, 0.02);
+        assert_eq!(pppd_kp(&m_ii), m_ii * 1600.0);
+        assert_eq!(pppd_kv(&m_ii), m_ii * 80.0);
+        let rho = PppdParams::<2>::default().rho_inf;
+        let k_eps = pppd_k_eps(&m_ii, &rho);
+        // The funnel stiffness near ρ∞, 4 Kε/ρ∞², is M_ii ω_ε².
+        for i in 0..2 {
+            assert!((4.0 * k_eps[i] / rho[i].powi(2) - m_ii[i] * 200f64.powi(2)).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn every_rule_has_a_value_and_lands_in_the_controller_set() {
+        let g = ModelGains::from_mass_matrix(&Matrix2::new(4.0, 1.0, 1.0, 1.0));
+        let set = g.controllers(2e-3, Vector2::new(50.0, 20.0));
+        for &(kind, param, _) in MODEL_RULES {
+            let v = g.value(kind, param).unwrap_or_else(|| panic!("{kind:?} {param}"));
+            match set.param(kind, param) {
+                Some(crate::controller::ParamRef::PerJoint(x)) => assert_eq!(*x, v),
+                other => panic!("{param}: {other:?}"),
+            }
+        }
+        assert_eq!(set.pppd.ts, 2e-3);
+        assert_eq!(set.mltde.tau_max, Vector2::new(50.0, 20.0));
+        assert!(g.value(ControllerKind::Proposed, "k0_bar").is_none());
     }
 }

@@ -370,6 +370,76 @@ impl PyArm {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nominal_inertia(&vin("theta", theta)?))))
     }
 
+    /// Every controller parameter the model sets (docs/model.md §5.4), from the mass matrix at
+    /// `theta` (the initial pose): `{"coupling": c, "joint_inertia": diag M(θ), "controller":
+    /// {"rltde": {"m_bar": ...}, "mltde": {"m_bar_min": ..., "alpha": ...}, "pppd": {"kv", "kp",
+    /// "k_eps"}, "proposed": {"m_bar": ...}}}`; the rules in words are :attr:`MODEL_RULES`.
+    fn model_gains<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        dispatch!(DynArm, &self.inner, a => {
+            let g = a.model_gains(&vin("theta", theta)?).py()?;
+            let out = PyDict::new(py);
+            out.set_item("coupling", g.coupling)?;
+            out.set_item("joint_inertia", array(py, &g.joint_inertia))?;
+            let ctrl = PyDict::new(py);
+            for &(kind, param, _) in tlsmc_core::arm::MODEL_RULES {
+                let key = kind.name().to_lowercase();
+                let table = match ctrl.get_item(&key)? {
+                    Some(t) => t.cast_into::<PyDict>()?,
+                    None => {
+                        let t = PyDict::new(py);
+                        ctrl.set_item(&key, &t)?;
+                        t
+                    }
+                };
+                if let Some(v) = g.value(kind, param) {
+                    table.set_item(param, array(py, &v))?;
+                }
+            }
+            out.set_item("controller", ctrl)?;
+            Ok(out)
+        })
+    }
+
+    /// The model-derived parameters: `(controller, parameter, rule)` per entry, the controller
+    /// in lower case as a scenario file's `[controller.NAME]` table names it.
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn MODEL_RULES() -> Vec<(String, &'static str, &'static str)> {
+        tlsmc_core::arm::MODEL_RULES
+            .iter()
+            .map(|&(kind, param, rule)| (kind.name().to_lowercase(), param, rule))
+            .collect()
+    }
+
+    /// PPPD's PD bandwidth `ω` of the model rules (rad/s).
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn PPPD_OMEGA() -> f64 {
+        tlsmc_core::arm::PPPD_OMEGA
+    }
+
+    /// The bandwidth `ω_ε` of PPPD's funnel term in the model rules (rad/s).
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn PPPD_OMEGA_EPS() -> f64 {
+        tlsmc_core::arm::PPPD_OMEGA_EPS
+    }
+
+    /// Position limits `(lower, upper)` from the model (rad or m); `±inf` where it gives none.
+    #[getter]
+    fn position_limits<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        dispatch!(DynArm, &self.inner, a => {
+            let (lo, hi) = a.position_limits();
+            (array(py, &lo), array(py, &hi))
+        })
+    }
+
+    /// Velocity limits from the model (rad/s or m/s); `inf` where it gives none.
+    #[getter]
+    fn velocity_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.velocity_limits()))
+    }
+
     /// Gravity torques `g(θ)`.
     fn gravity_torque<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.gravity_torque(&vin("theta", theta)?))))
