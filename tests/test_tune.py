@@ -237,3 +237,29 @@ def test_the_tuned_monte_carlo_files_carry_the_shipped_tuned_gains(training):
         assert set(got) == set(shipped), c
         for k, v in shipped.items():
             np.testing.assert_array_equal(got[k], v, err_msg=f"{c}.{k}")
+
+
+def test_command_tunes_an_arm_from_a_model_file(tmp_path):
+    """An arm from a URDF (gains from its model): the held-out perturbed plant carries a tip load
+    (its bodies' masses cannot be scaled) and the tuned files name the model."""
+    from test_init import three_joint_urdf
+
+    model = tmp_path / "three.urdf"
+    model.write_text(three_joint_urdf(), encoding="utf-8")
+    path = tmp_path / "arm.toml"
+    path.write_text(
+        f'name = "arm3"\n[plant]\nmodel = "urdf"\npath = "{model}"\n[loop]\nduration = 1.0\n'
+        "[initial]\ntheta = [0.0, 0.3, 0.3]\n[reference]\namplitude = 0.1\nomega = 1.0\noffset = [0.0, 0.3, 0.3]\n",
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    args = ["tune", str(path), "--controllers", "PPPD", "--trials", "4", "--batch", "2", "--out", str(out)]
+    assert main([*args, "--no-figure"]) == 0
+    report = json.loads((out / "tune_report.json").read_text())
+    assert set(report["controllers"]["PPPD"]["held_out"]) == {"fast", "pulse", "perturbed"}
+    tuned = tlsmc.load(out / "arm3_PPPD_tuned.toml")
+    assert tuned.raw.plant.joint_names == ["j1", "j2", "j3"]
+    factors = report["controllers"]["PPPD"]["factors"]
+    sc = tlsmc.load(path)
+    want = np.asarray(sc.controller("PPPD").params["kp"]) * factors["kp"]
+    np.testing.assert_allclose(tuned.controller("PPPD").params["kp"], want, rtol=1e-15)

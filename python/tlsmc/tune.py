@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
 from tlsmc.batch import BatchResult, Run, run_batch
@@ -162,9 +163,23 @@ def check_search_space(
     return out
 
 
+ARM_HELD_OUT_PAYLOAD = 1.0
+"""The unknown load [kg] at the tip of an arm from a model file in the `perturbed` held-out
+scenario, in place of the masses × 1.2 an arm's model cannot take (it is built from its file)."""
+
+
+def _heavier(scenario: Scenario) -> dict[str, float]:
+    """The heavier plant of the `perturbed` held-out scenario: every mass × 1.2, or on an arm
+    from a model file (whose bodies cannot be scaled) a point load at its tip."""
+    if isinstance(scenario.raw.plant, _tlsmc.Arm):
+        return {"plant.payload.mass": ARM_HELD_OUT_PAYLOAD}
+    return {"plant.scale.mass": 1.2}
+
+
 def held_out(scenario: Scenario) -> list[tuple[str, Scenario]]:
     """Scenarios a tuned controller is judged on besides its training one: a faster trajectory,
-    a disturbance pulse, and a perturbed plant with a one-sample measurement delay."""
+    a disturbance pulse, and a perturbed plant (heavier, :func:`_heavier`; friction × 1.5) with a
+    one-sample measurement delay."""
     from tlsmc.scenarios import Scenario
 
     base = scenario.to_dict()
@@ -178,7 +193,7 @@ def held_out(scenario: Scenario) -> list[tuple[str, Scenario]]:
     amp = 0.5 * float(np.asarray(scenario.raw.tau_max)[joint])
     start = min(6.0, 0.6 * scenario.duration)
     pulse["disturbance"] = {"pulses": [{"joint": joint, "start": start, "width": 0.2, "amplitude": amp}]}
-    perturbed = scenario.raw.variant({"plant.scale.mass": 1.2, "plant.scale.friction": 1.5, "sensor.delay": 1})
+    perturbed = scenario.raw.variant({**_heavier(scenario), "plant.scale.friction": 1.5, "sensor.delay": 1})
     return [
         ("fast", Scenario.from_dict(fast, source=fast["name"])),
         ("pulse", Scenario.from_dict(pulse, source=pulse["name"])),
@@ -419,6 +434,10 @@ def tuned_scenario(scenario: Scenario, result: TuneResult) -> Scenario:
     return type(scenario)(
         scenario.raw.variant({key + k: v for k, v in result.params.items() if k in result.factors}),
         controllers=[result.controller],
+        # An arm from a model file keeps its [plant] table, so the tuned file names the model.
+        plant=scenario.plant,
+        plant_table=scenario._plant_table,
+        model_rules=scenario.model_rules,
     )
 
 
