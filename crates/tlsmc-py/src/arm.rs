@@ -383,13 +383,12 @@ impl PyArm {
             let ctrl = PyDict::new(py);
             for &(kind, param, _) in tlsmc_core::arm::MODEL_RULES {
                 let key = kind.name().to_lowercase();
-                let table = match ctrl.get_item(&key)? {
-                    Some(t) => t.cast_into::<PyDict>()?,
-                    None => {
-                        let t = PyDict::new(py);
-                        ctrl.set_item(&key, &t)?;
-                        t
-                    }
+                let table = if let Some(t) = ctrl.get_item(&key)? {
+                    t.cast_into::<PyDict>()?
+                } else {
+                    let t = PyDict::new(py);
+                    ctrl.set_item(&key, &t)?;
+                    t
                 };
                 if let Some(v) = g.value(kind, param) {
                     table.set_item(param, array(py, &v))?;
