@@ -377,15 +377,7 @@ impl<const N: usize> ModelGains<N> {
         set.pppd.kp = self.pppd_kp;
         set.pppd.kv = self.pppd_kv;
         set.pppd.k_eps = self.pppd_k_eps;
-        set.proposed.ts = ts;
-        set.rltde.ts = ts;
-        set.mltde.ts = ts;
-        set.pppd.ts = ts;
-        set.proposed.tau_max = tau_max;
-        set.rltde.tau_max = tau_max;
-        set.mltde.tau_max = tau_max;
-        set.pppd.tau_max = tau_max;
-        set
+        set.with_loop(ts, tau_max)
     }
 }
 
