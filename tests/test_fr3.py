@@ -31,8 +31,8 @@ def test_the_fr3_urdf_has_franka_descriptions_limits():
     assert arm.joints == 7
     assert arm.joint_names == [f"fr3_joint{i}" for i in range(1, 8)]
     np.testing.assert_array_equal(arm.tau_max, [87.0] * 4 + [12.0] * 3)
-    np.testing.assert_array_equal(arm.velocity_max, VELOCITY)
-    np.testing.assert_array_equal(arm.position_limits, np.column_stack([LOWER, UPPER]))
+    np.testing.assert_array_equal(arm.velocity_limits, VELOCITY)
+    np.testing.assert_array_equal(np.column_stack(arm.position_limits), np.column_stack([LOWER, UPPER]))
     np.testing.assert_array_equal(arm.damping, [0.003] * 7)
     np.testing.assert_array_equal(arm.friction, [0.2] * 7)
     # The hand and its fingers hang off the chain's end either way: locked and lumped into it.

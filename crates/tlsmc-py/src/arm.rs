@@ -31,8 +31,6 @@ pub struct PyArm {
     pub names: Vec<String>,
     /// Where the model came from (a file path), for messages and `repr`.
     pub source: String,
-    /// Per joint, from the model: `[lower, upper, velocity]` limits (±inf where it gives none).
-    pub limits: Vec<[f64; 3]>,
 }
 
 fn float(d: &Bound<'_, PyDict>, key: &str, where_: &str, default: Option<f64>) -> PyResult<f64> {
@@ -222,7 +220,6 @@ impl PyArm {
             inner,
             names: spec.joints.iter().map(|j| j.name.clone()).collect(),
             source,
-            limits: spec.joints.iter().map(|j| [j.lower, j.upper, j.velocity]).collect(),
         })
     }
 }
@@ -320,7 +317,6 @@ impl PyArm {
             inner,
             names: spec.joints.iter().map(|j| j.name.clone()).collect(),
             source,
-            limits: spec.joints.iter().map(|j| [j.lower, j.upper, j.velocity]).collect(),
         })
     }
 
@@ -338,19 +334,6 @@ impl PyArm {
     #[getter]
     fn tau_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         dispatch!(DynArm, &self.inner, a => array(py, &a.tau_max()))
-    }
-
-    /// Position limits from the model, shape `(joints, 2)`: `[lower, upper]` per joint (rad or m;
-    /// ±inf where it gives none).
-    #[getter]
-    fn position_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        Array2::from_shape_fn((self.limits.len(), 2), |(i, k)| self.limits[i][k]).into_pyarray(py)
-    }
-
-    /// Velocity limits from the model (rad/s or m/s); `inf` where it gives none.
-    #[getter]
-    fn velocity_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.limits.iter().map(|l| l[2]).collect::<Vec<_>>().into_pyarray(py)
     }
 
     /// Viscous friction per joint from the model.
@@ -385,6 +368,75 @@ impl PyArm {
     /// diagonal, so that `‖1 − M⁻¹M̄‖ < 1` there even where the joints are coupled.
     fn nominal_inertia<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         dispatch!(DynArm, &self.inner, a => Ok(array(py, &a.nominal_inertia(&vin("theta", theta)?))))
+    }
+
+    /// Every controller parameter the model sets (docs/model.md §5.4), from the mass matrix at
+    /// `theta` (the initial pose): `{"coupling": c, "joint_inertia": diag M(θ), "controller":
+    /// {"rltde": {"m_bar": ...}, "mltde": {"m_bar_min": ..., "alpha": ...}, "pppd": {"kv", "kp",
+    /// "k_eps"}, "proposed": {"m_bar": ...}}}`; the rules in words are :attr:`MODEL_RULES`.
+    fn model_gains<'py>(&self, py: Python<'py>, theta: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        dispatch!(DynArm, &self.inner, a => {
+            let g = a.model_gains(&vin("theta", theta)?).py()?;
+            let out = PyDict::new(py);
+            out.set_item("coupling", g.coupling)?;
+            out.set_item("joint_inertia", array(py, &g.joint_inertia))?;
+            let ctrl = PyDict::new(py);
+            for &(kind, param, _) in tlsmc_core::arm::MODEL_RULES {
+                let key = kind.name().to_lowercase();
+                let table = if let Some(t) = ctrl.get_item(&key)? {
+                    t.cast_into::<PyDict>()?
+                } else {
+                    let t = PyDict::new(py);
+                    ctrl.set_item(&key, &t)?;
+                    t
+                };
+                if let Some(v) = g.value(kind, param) {
+                    table.set_item(param, array(py, &v))?;
+                }
+            }
+            out.set_item("controller", ctrl)?;
+            Ok(out)
+        })
+    }
+
+    /// The model-derived parameters: `(controller, parameter, rule)` per entry, the controller
+    /// in lower case as a scenario file's `[controller.NAME]` table names it.
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn MODEL_RULES() -> Vec<(String, &'static str, &'static str)> {
+        tlsmc_core::arm::MODEL_RULES
+            .iter()
+            .map(|&(kind, param, rule)| (kind.name().to_lowercase(), param, rule))
+            .collect()
+    }
+
+    /// PPPD's PD bandwidth `ω` of the model rules (rad/s).
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn PPPD_OMEGA() -> f64 {
+        tlsmc_core::arm::PPPD_OMEGA
+    }
+
+    /// The bandwidth `ω_ε` of PPPD's funnel term in the model rules (rad/s).
+    #[classattr]
+    #[allow(non_snake_case)]
+    fn PPPD_OMEGA_EPS() -> f64 {
+        tlsmc_core::arm::PPPD_OMEGA_EPS
+    }
+
+    /// Position limits `(lower, upper)` from the model (rad or m); `±inf` where it gives none.
+    #[getter]
+    fn position_limits<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        dispatch!(DynArm, &self.inner, a => {
+            let (lo, hi) = a.position_limits();
+            (array(py, &lo), array(py, &hi))
+        })
+    }
+
+    /// Velocity limits from the model (rad/s or m/s); `inf` where it gives none.
+    #[getter]
+    fn velocity_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.velocity_limits()))
     }
 
     /// Gravity torques `g(θ)`.
