@@ -81,6 +81,7 @@ SHIPPED = [
     ("ur5/ur5.urdf", ()),
     ("panda/panda.urdf", ("--tip", "panda_hand")),
     ("iiwa/iiwa.urdf", ()),
+    ("fr3/fr3.urdf", ("--tip", "fr3_hand")),
 ]
 
 
