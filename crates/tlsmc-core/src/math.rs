@@ -4,6 +4,9 @@
 //! a step takes one root of `|e|` and one of `|s|` and raises each to small integer powers. With
 //! the default denominators (3) that root is a cube root, which costs far less than `powf`.
 
+// The root and its powers inline into the proposed step (see `FracPow::from_root`).
+#![allow(clippy::inline_always)]
+
 use crate::error::{invalid, Result};
 
 /// `sgn(x)` with `sgn(0) = 0` (docs/model.md §1), and NaN kept out by the callers' input checks.
@@ -32,6 +35,16 @@ pub struct Root {
     inv: f64,
 }
 
+/// `|x|` and what its powers of one denominator are made from ([`Root::of`], then
+/// [`FracPow::from_root`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rooted {
+    a: f64,
+    /// `|x|^(−1/3)` when `inverse` (a cube root of a normal `|x|`), else `|x|^(1/den)`.
+    y: f64,
+    inverse: bool,
+}
+
 impl Root {
     /// `den > 0`.
     pub fn new(den: u32) -> Self {
@@ -42,36 +55,71 @@ impl Root {
         }
     }
 
-    /// `|x|^(1/den)`.
+    /// `|x|` with its root. A cube root of a normal number is kept as `|x|^(−1/3)`, from which
+    /// every power `|x|^(n/3)` is one or two multiplications (see [`FracPow::from_root`]).
     #[inline]
-    pub fn of(&self, x: f64) -> f64 {
+    pub fn of(&self, x: f64) -> Rooted {
         let a = x.abs();
         match self.den {
-            1 => a,
-            3 => cbrt(a),
-            _ => a.powf(self.inv),
+            1 => Rooted { a, y: a, inverse: false },
+            3 if (INV_CBRT_MIN..=INV_CBRT_MAX).contains(&a) => Rooted {
+                a,
+                y: inv_cbrt(a),
+                inverse: true,
+            },
+            // Zero, the far ends of the range, infinity and NaN: libm.
+            3 => Rooted {
+                a,
+                y: a.cbrt(),
+                inverse: false,
+            },
+            _ => Rooted {
+                a,
+                y: a.powf(self.inv),
+                inverse: false,
+            },
         }
     }
 }
 
-/// Cube root of `a ≥ 0` without a division: Newton's iteration on `a^(−1/3)` from a bit-level
-/// first guess, then `a·y²`. Within 1e-15 of libm's `cbrt` and about 2.5× its throughput, which
-/// matters because the proposed step takes two cube roots per joint. Zero, subnormals, infinity
-/// and NaN go to libm.
+/// The range of `|x|` whose cube root is kept as `|x|^(−1/3)`: there `|x|^3` and `|x|^(−1)` are
+/// normal numbers, so the powers `|x|^(n/3)`, `n ≤ 8`, made from it neither overflow nor lose bits.
+const INV_CBRT_MIN: f64 = 1e-90;
+const INV_CBRT_MAX: f64 = 1e90;
+
+/// The coefficients of `(1 − d)^(−1/3) = Σ c_k d^k`, `c_k = c_(k−1)·(3k − 2)/(3k)`.
+const INV_CBRT_SERIES: [f64; 16] = {
+    let mut c = [1.0; 16];
+    let mut k = 1;
+    while k < 16 {
+        c[k] = c[k - 1] * (3.0 * k as f64 - 2.0) / (3.0 * k as f64);
+        k += 1;
+    }
+    c
+};
+
+/// `a^(−1/3)` for `1e-90 ≤ a ≤ 1e90`, without a division and with a short dependency chain: a
+/// bit-level first guess `y0` (within 3.5 %), then `y0·(1 − d)^(−1/3)` for `d = 1 − a·y0³`
+/// (|d| < 0.11) by the series to `d^15`, whose first dropped term is below 1e-17, evaluated by
+/// Estrin's scheme: four levels of multiply-add where Newton's iteration needs four dependent
+/// rounds of four operations each. The proposed step takes two cube roots per joint one after
+/// the other (`|e|`, then `|s|`, which needs `|e|`'s power), so this latency is most of a step
+/// (BENCHMARKS.md §18). Its powers are within 1e-15 of libm's `cbrt` raised to them (tested).
 #[inline]
-pub fn cbrt(a: f64) -> f64 {
-    if !(f64::MIN_POSITIVE..f64::INFINITY).contains(&a) {
-        return a.cbrt();
-    }
-    // First guess within ~3.5 % (the exponent divided by −3 in the bit pattern); each Newton
-    // step squares the error, so four reach the last bit.
-    let mut y = f64::from_bits(0x553e_f0ff_289d_d796 - a.to_bits() / 3);
-    let a3 = a * (1.0 / 3.0);
-    for _ in 0..4 {
-        let y3 = y * y * y;
-        y *= 4.0 / 3.0 - a3 * y3;
-    }
-    a * y * y
+pub fn inv_cbrt(a: f64) -> f64 {
+    const C: [f64; 16] = INV_CBRT_SERIES;
+    // The exponent divided by −3 in the bit pattern.
+    let y = f64::from_bits(0x553e_f0ff_289d_d796 - a.to_bits() / 3);
+    let d = 1.0 - (a * y) * (y * y);
+    let (d2, yd) = (d * d, y * d);
+    let d4 = d2 * d2;
+    // y + y·d·Σ_(k≥1) c_k d^(k−1): the leading 1 stays exact.
+    let p = |k: usize| C[k] + C[k + 1] * d;
+    let q0 = p(1) + p(3) * d2;
+    let q1 = p(5) + p(7) * d2;
+    let q2 = p(9) + p(11) * d2;
+    let q3 = p(13) + C[15] * d2;
+    y + yd * ((q0 + q1 * d4) + (q2 + q3 * d4) * (d4 * d4))
 }
 
 /// The exponent `num/den` (a non-negative rational) of a fractional power.
@@ -80,15 +128,22 @@ pub struct FracPow {
     num: u32,
     root: Root,
     exp: f64,
+    /// For a cube root kept as `y = |x|^(−1/3)`: `|x|^(num/3) = |x|^a_pow · y^y_pow`.
+    a_pow: u32,
+    y_pow: u32,
 }
 
 impl FracPow {
     /// `num/den` with `den > 0`. Used with the exponents of docs/model.md §1, all of which are ≥ 0.
     pub fn new(num: u32, den: u32) -> Self {
+        // num = 3q + r: |x|^(num/3) = |x|^q (r = 0), else |x|^(q+1)·|x|^(−(3−r)/3).
+        let (q, r) = (num / 3, num % 3);
         Self {
             num,
             root: Root::new(den),
             exp: f64::from(num) / f64::from(den),
+            a_pow: if r == 0 { q } else { q + 1 },
+            y_pow: (3 - r) % 3,
         }
     }
 
@@ -97,10 +152,17 @@ impl FracPow {
         self.exp
     }
 
-    /// `|x|^(num/den)` given `root = |x|^(1/den)` (from [`Root::of`]).
-    #[inline]
-    pub fn from_root(&self, root: f64) -> f64 {
-        powu(root, self.num)
+    /// `|x|^(num/den)` given `|x|`'s root from [`Root::of`] (of this denominator).
+    // Always inlined: as a call, its `Rooted` argument goes through memory on the step's chain.
+    #[inline(always)]
+    pub fn from_root(&self, root: Rooted) -> f64 {
+        if root.inverse && self.a_pow <= 3 {
+            powu(root.a, self.a_pow) * powu(root.y, self.y_pow)
+        } else if root.inverse {
+            powu(root.a * (root.y * root.y), self.num)
+        } else {
+            powu(root.y, self.num)
+        }
     }
 
     /// `|x|^(num/den)`; `0^0 = 1` as usual.
@@ -122,7 +184,7 @@ impl FracPow {
 }
 
 /// `a^n` for a small unsigned `n` by repeated squaring (exact for the exponents used here).
-#[inline]
+#[inline(always)]
 fn powu(a: f64, n: u32) -> f64 {
     match n {
         0 => 1.0,
@@ -227,26 +289,98 @@ mod tests {
         }
     }
 
+    /// `(hi, lo)·x` as a double-double (exact products by `mul_add`).
+    fn dd_mul((hi, lo): (f64, f64), x: f64) -> (f64, f64) {
+        let p = hi * x;
+        let e = hi.mul_add(x, -p) + lo * x;
+        let s = p + e;
+        (s, e - (s - p))
+    }
+
+    /// `a^(n/3)` to about 1e-30: libm's `cbrt` refined by one Newton step in double-double, then
+    /// raised to `n` in double-double.
+    fn pow_thirds_reference(a: f64, n: u32) -> f64 {
+        let r = a.cbrt();
+        let (c_hi, c_lo) = dd_mul(dd_mul((r, 0.0), r), r);
+        // r_true = r·(1 + δ), δ = (a − r³)/(3r³).
+        let delta = ((a - c_hi) - c_lo) / (3.0 * c_hi);
+        let mut p = (1.0, 0.0);
+        for _ in 0..n {
+            p = dd_mul(p, r);
+        }
+        p.0 + (p.1 + p.0 * (f64::from(n) * delta))
+    }
+
     #[test]
-    fn fast_cbrt_agrees_with_libm_everywhere() {
-        let mut worst: f64 = 0.0;
-        let mut x = 1e-310_f64;
+    fn cube_root_powers_agree_with_libm_everywhere() {
+        let thirds: Vec<FracPow> = (0..=8).map(|n| FracPow::new(n, 3)).collect();
+        let (mut worst_libm, mut worst_true, mut fast_true) = ([0.0_f64; 9], [0.0_f64; 9], [0.0_f64; 9]);
+        let mut check = |x: f64| {
+            for (n, f) in thirds.iter().enumerate() {
+                let n = n as u32;
+                let got = f.abs_pow(x);
+                let libm = x.cbrt().powi(n as i32);
+                let truth = pow_thirds_reference(x, n);
+                // Results near or past the ends of the normal numbers: both sides round to
+                // subnormals, zero or infinity there, and the double-double reference cannot
+                // carry its low part.
+                if !(1e-290..=1e290).contains(&truth) {
+                    let tiny = |v: f64| v.abs() < 1e-290;
+                    assert!(
+                        (tiny(got) && tiny(libm)) || got == libm || ((got - libm) / libm).abs() <= 1e-15,
+                        "{n}/3 at {x:e}: {got:e} against {libm:e}"
+                    );
+                    continue;
+                }
+                let i = n as usize;
+                if (INV_CBRT_MIN..=INV_CBRT_MAX).contains(&x) {
+                    fast_true[i] = fast_true[i].max(((got - truth) / truth).abs());
+                }
+                worst_libm[i] = worst_libm[i].max(((got - libm) / libm).abs());
+                worst_true[i] = worst_true[i].max(((got - truth) / truth).abs());
+            }
+        };
+        // Every binade from subnormals to the top (the fast range and libm's ends on both sides),
+        // then the errors and sliding variables the controllers see, finely.
+        let mut x = 4e-320_f64;
         while x < 1e308 {
-            let r = x.cbrt();
-            worst = worst.max(((cbrt(x) - r) / r).abs());
+            check(x);
             x *= 1.000_731;
         }
-        let mut x = 0.5_f64;
-        while x < 8.0 {
-            let r = x.cbrt();
-            worst = worst.max(((cbrt(x) - r) / r).abs());
-            x += 3.1e-5;
+        let mut x = 1e-12_f64;
+        while x < 1e4 {
+            check(x);
+            x *= 1.000_013;
         }
-        assert!(worst < 2e-15, "worst relative error {worst:e}");
-        assert_eq!(cbrt(0.0), 0.0);
-        assert_eq!(cbrt(8.0), 2.0);
-        assert_eq!(cbrt(f64::INFINITY), f64::INFINITY);
-        assert!(cbrt(f64::NAN).is_nan());
+        // Within 1e-15 of the truth (libm's cube root, refined) for every power up to 5/3, which
+        // covers the proposed law's 1/3, 2/3, 4/3 and 5/3; in the range kept as |x|^(−1/3) (every
+        // error and sliding variable a run sees) within 3 ulp for every power up to 8/3. Outside
+        // it the powers are libm's root raised by multiplication, as before.
+        for n in 0..=8 {
+            if n <= 5 {
+                assert!(worst_true[n] <= 1e-15, "{n}/3: worst relative error {:e}", worst_true[n]);
+            }
+            assert!(
+                fast_true[n] <= 7e-16,
+                "{n}/3: worst relative error in the fast range {:e}",
+                fast_true[n]
+            );
+        }
+        // Against libm's cube root raised by `powi`, which has up to 3 ulp of error of its own
+        // from the fourth power on.
+        for n in 0..=3 {
+            assert!(
+                worst_libm[n] <= 1e-15,
+                "{n}/3: worst relative difference to libm {:e}",
+                worst_libm[n]
+            );
+        }
+        for x in [0.0, -0.0, f64::INFINITY] {
+            assert_eq!(FracPow::new(1, 3).abs_pow(x), x.abs());
+        }
+        assert_eq!(FracPow::new(0, 3).abs_pow(0.0), 1.0);
+        assert_eq!(FracPow::new(1, 3).abs_pow(8.0), 2.0);
+        assert!(FracPow::new(2, 3).abs_pow(f64::NAN).is_nan());
     }
 
     #[test]
