@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix2, SVector, Vector1, Vector2};
 
-use crate::sim_lanes::{Lanes, Pair};
+use crate::sim_lanes::{Lanes, Pair, Simd};
 
 use crate::error::{check_non_negative, check_positive, Result};
 
@@ -433,7 +433,8 @@ impl Plant<2> for TwoLink {
 
     /// The lanes in SIMD registers (structure of arrays), and the substeps of one interval each
     /// starting from the trigonometry the previous one ended with (angle addition again): two
-    /// `sin_cos` per interval instead of two per substep.
+    /// `sin_cos` per interval instead of two per substep. On the instruction set of
+    /// [`crate::sim_lanes::simd`].
     fn advance_lanes<const L: usize, D>(
         plants: [&Self; L],
         x: &[State<2>; L],
@@ -446,52 +447,119 @@ impl Plant<2> for TwoLink {
     where
         D: FnMut(usize, f64) -> Vector2<f64>,
     {
-        let p = TwoLinkLanes::of(plants);
-        let tau = pair(|l| tau[l]);
-        let mut theta = pair(|l| x[l].theta);
-        let mut theta_dot = pair(|l| x[l].theta_dot);
-        let sin_cos = |v: Lanes<L>| {
-            let (mut s, mut c) = (v, v);
-            for l in 0..L {
-                (s.0[l], c.0[l]) = v.0[l].sin_cos();
-            }
-            (s, c)
-        };
-        let mut trig = [sin_cos(theta.0[0]), sin_cos(theta.0[1])];
-        for j in 0..substeps {
-            let ts = t + f64::from(j) * h;
-            let d = rk4_disturbance(&mut |t| pair(|l| tau_d(l, t)), ts, h);
-            let (th, w) = rk4_tableau(
-                theta,
-                theta_dot,
-                h,
-                Pair([Lanes::splat(0.0); 2]),
-                #[inline(always)]
-                |i, delta: Pair<L>, w| {
-                    // The first stage is at θ itself (δ = 0): sin_cos_shifted would return trig as is.
-                    let (j1, j2) = if i == 0 {
-                        (trig[0], trig[1])
-                    } else {
-                        (
-                            sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, delta.0[0]),
-                            sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, delta.0[1]),
-                        )
-                    };
-                    Self::acceleration_from_trig(&p, j1, j2, w, tau, d[i])
-                },
-            );
-            // Written out: `array::map` does not always inline.
-            trig = [
-                sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, th.0[0] - theta.0[0]),
-                sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, th.0[1] - theta.0[1]),
-            ];
-            (theta, theta_dot) = (th, w);
-        }
-        core::array::from_fn(|l| State {
-            theta: Vector2::new(theta.0[0].0[l], theta.0[1].0[l]),
-            theta_dot: Vector2::new(theta_dot.0[0].0[l], theta_dot.0[1].0[l]),
-        })
+        Self::advance_lanes_on(crate::sim_lanes::simd(), plants, x, tau, tau_d, t, h, substeps)
     }
+}
+
+impl TwoLink {
+    /// [`Plant::advance_lanes`] on a chosen instruction set (AVX2 only where the CPU has it;
+    /// else the baseline build's): the same numbers on each.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance_lanes_on<const L: usize, D>(
+        simd: Simd,
+        plants: [&Self; L],
+        x: &[State<2>; L],
+        tau: &[Vector2<f64>; L],
+        tau_d: &mut D,
+        t: f64,
+        h: f64,
+        substeps: u32,
+    ) -> [State<2>; L]
+    where
+        D: FnMut(usize, f64) -> Vector2<f64>,
+    {
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx2 && crate::sim_lanes::avx2_available() {
+            // The one `unsafe` of the crate: a `#[target_feature]` function may only be called
+            // where the CPU has the feature, which the line above checked. It compiles the same
+            // code as the baseline path (`two_link_advance_lanes`), with AVX2 and without FMA.
+            #[allow(unsafe_code)]
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { two_link_advance_lanes_avx2(plants, x, tau, tau_d, t, h, substeps) };
+        }
+        let _ = simd;
+        two_link_advance_lanes(plants, x, tau, tau_d, t, h, substeps)
+    }
+}
+
+/// [`two_link_advance_lanes`] compiled for AVX2 (no FMA, so no operation is fused).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn two_link_advance_lanes_avx2<const L: usize, D>(
+    plants: [&TwoLink; L],
+    x: &[State<2>; L],
+    tau: &[Vector2<f64>; L],
+    tau_d: &mut D,
+    t: f64,
+    h: f64,
+    substeps: u32,
+) -> [State<2>; L]
+where
+    D: FnMut(usize, f64) -> Vector2<f64>,
+{
+    two_link_advance_lanes(plants, x, tau, tau_d, t, h, substeps)
+}
+
+/// The 2-DOF arm's `advance_lanes`, written once for every instruction set: always inlined, so
+/// each caller compiles it with its own target features.
+#[inline(always)]
+fn two_link_advance_lanes<const L: usize, D>(
+    plants: [&TwoLink; L],
+    x: &[State<2>; L],
+    tau: &[Vector2<f64>; L],
+    tau_d: &mut D,
+    t: f64,
+    h: f64,
+    substeps: u32,
+) -> [State<2>; L]
+where
+    D: FnMut(usize, f64) -> Vector2<f64>,
+{
+    let p = TwoLinkLanes::of(plants);
+    let tau = pair(|l| tau[l]);
+    let mut theta = pair(|l| x[l].theta);
+    let mut theta_dot = pair(|l| x[l].theta_dot);
+    let sin_cos = |v: Lanes<L>| {
+        let (mut s, mut c) = (v, v);
+        for l in 0..L {
+            (s.0[l], c.0[l]) = v.0[l].sin_cos();
+        }
+        (s, c)
+    };
+    let mut trig = [sin_cos(theta.0[0]), sin_cos(theta.0[1])];
+    for j in 0..substeps {
+        let ts = t + f64::from(j) * h;
+        let d = rk4_disturbance(&mut |t| pair(|l| tau_d(l, t)), ts, h);
+        let (th, w) = rk4_tableau(
+            theta,
+            theta_dot,
+            h,
+            Pair([Lanes::splat(0.0); 2]),
+            #[inline(always)]
+            |i, delta: Pair<L>, w| {
+                // The first stage is at θ itself (δ = 0): sin_cos_shifted would return trig as is.
+                let (j1, j2) = if i == 0 {
+                    (trig[0], trig[1])
+                } else {
+                    (
+                        sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, delta.0[0]),
+                        sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, delta.0[1]),
+                    )
+                };
+                TwoLink::acceleration_from_trig(&p, j1, j2, w, tau, d[i])
+            },
+        );
+        // Written out: `array::map` does not always inline.
+        trig = [
+            sin_cos_shifted(theta.0[0], trig[0].0, trig[0].1, th.0[0] - theta.0[0]),
+            sin_cos_shifted(theta.0[1], trig[1].0, trig[1].1, th.0[1] - theta.0[1]),
+        ];
+        (theta, theta_dot) = (th, w);
+    }
+    core::array::from_fn(|l| State {
+        theta: Vector2::new(theta.0[0].0[l], theta.0[1].0[l]),
+        theta_dot: Vector2::new(theta_dot.0[0].0[l], theta_dot.0[1].0[l]),
+    })
 }
 
 /// Parameters of the joint-1 target; `Default` is docs/model.md §3.
@@ -633,6 +701,65 @@ mod tests {
             let lone = arms[l].advance(&x[l], &tau[l], &mut |t| d(l, t), 1.0, 2e-4, 5);
             assert_eq!(format!("{:?}", lanes[l]), format!("{lone:?}"), "lane {l}");
         }
+    }
+
+    #[test]
+    fn two_link_lanes_are_bit_for_bit_the_same_on_both_instruction_sets() {
+        use crate::sim_lanes::avx2_available;
+        let arms: Vec<TwoLink> = (0..8)
+            .map(|i| {
+                let f = 0.8 + 0.07 * f64::from(i);
+                TwoLink::new(TwoLinkParams {
+                    m1: 10.0 * f,
+                    a2: 50.0 / f,
+                    ..TwoLinkParams::default()
+                })
+                .unwrap()
+            })
+            .collect();
+        // Slow, fast (beyond the series) and resting joints.
+        let x: Vec<State<2>> = (0..8_usize)
+            .map(|i| {
+                let f = i as f64;
+                State::new(
+                    Vector2::new(0.3 - 0.4 * f, 0.5 * f - 1.2),
+                    Vector2::new([2.0, 80.0, 0.0, -3.0][i % 4], 7.0 - f),
+                )
+            })
+            .collect();
+        let tau: Vec<Vector2<f64>> = (0..8).map(|i| Vector2::new(40.0 - 30.0 * f64::from(i), 3.0)).collect();
+        let d = |l: usize, t: f64| Vector2::new(t * l as f64, 0.5);
+        let bits = |s: &State<2>| s.theta.iter().chain(s.theta_dot.iter()).map(|v| v.to_bits()).collect::<Vec<_>>();
+        fn pack<const L: usize>(
+            simd: Simd,
+            arms: &[TwoLink],
+            x: &[State<2>],
+            tau: &[Vector2<f64>],
+            d: &impl Fn(usize, f64) -> Vector2<f64>,
+        ) -> Vec<State<2>> {
+            let plants: [&TwoLink; L] = core::array::from_fn(|l| &arms[l]);
+            let x: [State<2>; L] = core::array::from_fn(|l| x[l]);
+            let tau: [Vector2<f64>; L] = core::array::from_fn(|l| tau[l]);
+            TwoLink::advance_lanes_on(simd, plants, &x, &tau, &mut |l, t| d(l, t), 1.0, 2e-4, 5).to_vec()
+        }
+        // The reference: each run alone on the baseline build.
+        let lone: Vec<Vec<u64>> = (0..8)
+            .map(|l| bits(&pack::<1>(Simd::Scalar, &arms[l..], &x[l..], &tau[l..], &|_, t| d(l, t))[0]))
+            .collect();
+        for simd in [Simd::Scalar, Simd::Avx2] {
+            for (width, got) in [
+                (1, pack::<1>(simd, &arms, &x, &tau, &d)),
+                (2, pack::<2>(simd, &arms, &x, &tau, &d)),
+                (4, pack::<4>(simd, &arms, &x, &tau, &d)),
+                (8, pack::<8>(simd, &arms, &x, &tau, &d)),
+            ] {
+                for (l, s) in got.iter().enumerate() {
+                    assert_eq!(bits(s), lone[l], "{simd:?}, {width} lanes, lane {l}");
+                }
+            }
+        }
+        // On this machine the AVX2 path was the one tested (CI's machines have AVX2 too).
+        eprintln!("AVX2 available: {}", avx2_available());
     }
 
     #[test]

@@ -8,6 +8,61 @@
 #![allow(clippy::inline_always)]
 
 use core::ops::{Add, Div, Mul, Neg, Sub};
+use core::sync::atomic::{AtomicU8, Ordering};
+
+/// The instruction set lanes run on. Every path does the same IEEE operations lane by lane, and
+/// none fuses a multiply with an add, so each gives the same numbers bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// The baseline build (on x86-64: SSE2, two lanes per register).
+    Scalar,
+    /// AVX2 (four lanes per register), chosen at run time where the CPU has it.
+    Avx2,
+}
+
+impl Simd {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Scalar => "scalar",
+            Self::Avx2 => "avx2",
+        }
+    }
+}
+
+/// What [`set_simd`] chose: 0 automatic, else `1 + Simd as u8`.
+static CHOICE: AtomicU8 = AtomicU8::new(0);
+
+/// Whether this CPU runs AVX2 instructions.
+pub fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The instruction set lanes run on now: AVX2 where the CPU has it, unless [`set_simd`] chose.
+pub fn simd() -> Simd {
+    match CHOICE.load(Ordering::Relaxed) {
+        1 => Simd::Scalar,
+        2 => Simd::Avx2,
+        _ if avx2_available() => Simd::Avx2,
+        _ => Simd::Scalar,
+    }
+}
+
+/// Chooses the instruction set of every lane run in the process (`None`: automatic). For
+/// benchmarks and tests: the numbers are the same on every path.
+pub fn set_simd(choice: Option<Simd>) -> Result<(), &'static str> {
+    if choice == Some(Simd::Avx2) && !avx2_available() {
+        return Err("this CPU has no AVX2");
+    }
+    CHOICE.store(choice.map_or(0, |c| 1 + c as u8), Ordering::Relaxed);
+    Ok(())
+}
 
 /// `L` numbers, one per run; arithmetic is lane by lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
