@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import io
 import json
 
@@ -26,6 +27,35 @@ def test_signal_lookup(result):
     with pytest.raises(ParameterError, match="`name` = 'torque'"):
         result.signal("torque")
     assert repr(result) == "<Result sim2/Proposed: 10000 samples, 2 joints>"
+
+
+def test_arrays_are_read_only_views_of_the_record(result):
+    # Zero-copy: every array of a Result is the record's own memory, not a copy of it ...
+    for name, arr in result.signals().items():
+        again = result.record.signal(name)
+        assert np.shares_memory(arr, again), name
+        assert arr.__array_interface__["data"][0] == again.__array_interface__["data"][0], name
+        assert arr.dtype == np.float64, name
+        assert arr.flags.c_contiguous, name
+        # ... and NumPy refuses to write to it, or to make it writeable again.
+        assert not arr.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 1.0
+        with pytest.raises(ValueError, match="WRITEABLE"):
+            arr.flags.writeable = True
+    assert result.theta.shape == (len(result), 2)
+    assert result.t.shape == (len(result),)
+    # The memory outlives the Result and its record while an array points into it.
+    run = tlsmc.builtin("sim2").run("PPPD")
+    tau, want = run.tau, run.tau.copy()
+    del run
+    gc.collect()
+    np.testing.assert_array_equal(tau, want)
+    # A copy is an ordinary writeable array.
+    mine = result.e.copy()
+    mine[0, 0] += 1.0
+    assert mine.flags.writeable
+    assert mine[0, 0] != result.e[0, 0]
 
 
 def test_metrics(result):

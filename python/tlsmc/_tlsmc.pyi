@@ -75,6 +75,8 @@ __all__ = [
     "run_batch",
     "run_loop",
     "search_space",
+    "set_simd_path",
+    "simd_path",
     "write_loop_mcap",
 ]
 
@@ -492,6 +494,8 @@ def run_batch(
     progress: Callable[[int, int], object] | None = None,
 ) -> dict[str, Any]: ...
 def search_space(controller: str) -> dict[str, tuple[float, float]]: ...
+def simd_path() -> str: ...
+def set_simd_path(path: str) -> None: ...
 def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> RawScenario: ...
 
 # --- the wire codec (crates/tlsmc-wire, docs/protocol.md) ---------------------------------------

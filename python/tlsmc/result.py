@@ -75,6 +75,11 @@ class Result:
     applied over ``[t, t + ts)``, ``tau_d`` the disturbance, ``s`` the sliding variable (PPPD:
     its transformed error), ``tde`` the time-delay estimate, and ``gains`` the adapted gains by
     name.
+
+    The arrays are the run's own memory, not copies: NumPy views of the record
+    (:attr:`record`) that keep it alive, and read-only (``np.shares_memory(result.e,
+    result.record.signal("e"))``; writing raises ``ValueError``). Copy one to change it:
+    ``result.e.copy()``.
     """
 
     t: FloatArray
@@ -96,6 +101,7 @@ class Result:
         self.controller: str = record.controller
         self.joints: int = record.joints
         self.gain_names: tuple[str, ...] = tuple(record.gain_names)
+        # The record's own arrays (no copy; read-only).
         self.t = np.asarray(record.signal("t"))
         for name in SIGNALS:
             setattr(self, name, np.asarray(record.signal(name)))

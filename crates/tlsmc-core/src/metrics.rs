@@ -229,6 +229,25 @@ impl<const N: usize> Accumulator<N> {
     }
 }
 
+/// Every [`Metrics`] field of a run's columns over `window` (`Record::metrics`, and a record
+/// whose columns live elsewhere, as the Python bindings' arrays do). Rows past the shortest
+/// column are ignored.
+pub fn of_columns<const N: usize>(
+    t: &[f64],
+    e: &[SVector<f64, N>],
+    tau: &[SVector<f64, N>],
+    tau_d: &[SVector<f64, N>],
+    ts: f64,
+    tau_max: SVector<f64, N>,
+    window: (f64, f64),
+) -> Result<Metrics<N>> {
+    let mut acc = Accumulator::new(window, ts, tau_max)?;
+    for (((&tk, ek), uk), dk) in t.iter().zip(e).zip(tau).zip(tau_d) {
+        acc.push(tk, ek, uk, dk);
+    }
+    acc.finish()
+}
+
 /// Metrics of the tracking error `e` (rad) alone over `lo ≤ t ≤ hi`: the torque metrics are
 /// those of a zero torque and there is no pulse. For a full run use `Record::metrics`.
 pub fn metrics<const N: usize>(t: &[f64], e: &[SVector<f64, N>], window: (f64, f64)) -> Result<Metrics<N>> {

@@ -168,11 +168,7 @@ impl<const N: usize> Record<N> {
     /// Every [`Metrics`] field over `window` (Table 3 uses `(5.0, 8.0)`): the same numbers a
     /// metrics-only run ([`simulate_metrics`]) gives.
     pub fn metrics(&self, window: (f64, f64)) -> Result<Metrics<N>> {
-        let mut acc = Accumulator::new(window, self.ts, self.tau_max)?;
-        for k in 0..self.len() {
-            acc.push(self.t[k], &self.e[k], &self.tau[k], &self.tau_d[k]);
-        }
-        acc.finish()
+        crate::metrics::of_columns(&self.t, &self.e, &self.tau, &self.tau_d, self.ts, self.tau_max, window)
     }
 }
 

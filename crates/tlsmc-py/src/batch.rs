@@ -602,7 +602,7 @@ fn table<'py>(
         let list = PyList::empty(py);
         for r in &mut rows {
             match r.record.take() {
-                Some(inner) => list.append(Py::new(py, PyRecord { inner })?)?,
+                Some(inner) => list.append(Py::new(py, PyRecord::new(py, inner)?)?)?,
                 None => list.append(py.None())?,
             }
         }

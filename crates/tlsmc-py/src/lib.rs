@@ -17,6 +17,7 @@ mod rt;
 mod scenario;
 mod search;
 mod signals;
+mod simd;
 mod wire;
 
 use pyo3::prelude::*;
@@ -47,6 +48,8 @@ mod _tlsmc {
     use crate::search::search_space;
     #[pymodule_export]
     use crate::signals::{PyPulseTrain, PySensor, PySinusoid};
+    #[pymodule_export]
+    use crate::simd::{set_simd_path, simd_path};
     #[pymodule_export]
     use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyStreamDecoder};
 

@@ -1,9 +1,14 @@
 //! `Record`: every sample of one offline run as NumPy arrays, its metrics, and a record built
 //! from arrays a Python-driven loop recorded.
+//!
+//! The arrays are the run's own memory: each column of the core's [`Record`] (a `Vec` of joint
+//! vectors) is reinterpreted as a `Vec<f64>` in place and moved into NumPy, without a copy and
+//! without `unsafe` here (`bytemuck` checks size and alignment). The arrays are read-only, so a
+//! `tlsmc.Result` built on them cannot change the record its metrics come from.
 
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -17,54 +22,116 @@ use crate::convert::{array, dispatch, joints_enum};
 use crate::errors::{self, CoreResult};
 
 joints_enum!(
-    /// A run's record with 1 to 7 joints.
+    /// A run's record with 1 to 7 joints, as the core made it (before it becomes a `PyRecord`).
     DynRecord,
     Record
 );
 
-/// Every sample of one run: arrays of shape `(samples, joints)` (`t`: `(samples,)`).
+/// Every sample of one run: read-only arrays of shape `(samples, joints)` (`t`: `(samples,)`)
+/// that own the run's memory.
 #[pyclass(module = "tlsmc._tlsmc", name = "Record", frozen)]
 pub struct PyRecord {
-    pub inner: DynRecord,
+    controller: &'static str,
+    gain_names: &'static [&'static str],
+    joints: usize,
+    /// Sample time and actuator limit of the run (the torque metrics need them).
+    ts: f64,
+    tau_max: Vec<f64>,
+    t: Py<PyArray1<f64>>,
+    /// The signals of `SIGNALS` after `t`, in order, then the gains of `gain_names`.
+    columns: Vec<Py<PyArray2<f64>>>,
 }
 
-fn column<'py, const N: usize>(py: Python<'py>, rows: &[SVector<f64, N>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let mut flat = Vec::with_capacity(rows.len() * N);
-    for r in rows {
-        flat.extend_from_slice(r.as_slice());
+/// Marks an array read-only; NumPy then refuses writes, and refuses to make it writeable again
+/// (its memory belongs to a Rust container, not to a writeable array).
+fn read_only(a: &Bound<'_, PyAny>) -> PyResult<()> {
+    a.getattr("flags")?.setattr("writeable", false)
+}
+
+/// A column moved into NumPy as a `(samples, N)` array, without a copy.
+fn column<const N: usize>(py: Python<'_>, rows: Vec<SVector<f64, N>>) -> PyResult<Py<PyArray2<f64>>> {
+    let n = rows.len();
+    // Same alignment, and N·8 bytes per row: the cast keeps the allocation and cannot fail.
+    let flat: Vec<f64> = bytemuck::allocation::try_cast_vec(rows)
+        .map_err(|(e, _)| pyo3::exceptions::PyRuntimeError::new_err(format!("record column: {e}")))?;
+    let a = Array2::from_shape_vec((n, N), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let a = PyArray2::from_owned_array(py, a);
+    read_only(a.as_any())?;
+    Ok(a.unbind())
+}
+
+/// A column back as rows of `N` values, borrowed from its array.
+fn rows_of<'a, const N: usize>(a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [SVector<f64, N>]> {
+    let flat = a.as_slice().map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    bytemuck::try_cast_slice(flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("record column: {e}")))
+}
+
+impl PyRecord {
+    /// Moves a run's record into NumPy arrays (no copy).
+    pub fn new(py: Python<'_>, record: DynRecord) -> PyResult<Self> {
+        let joints = record.joints();
+        dispatch!(DynRecord, record, r => Self::from_record(py, r, joints))
     }
-    let a = Array2::from_shape_vec((rows.len(), N), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    Ok(a.into_pyarray(py))
-}
 
-fn signal<'py, const N: usize>(py: Python<'py>, r: &Record<N>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-    let rows = match name {
-        "t" => return Ok(PyArray1::from_slice(py, &r.t).into_any()),
-        "theta" => &r.theta,
-        "theta_dot" => &r.theta_dot,
-        "theta_measured" => &r.theta_measured,
-        "theta_dot_measured" => &r.theta_dot_measured,
-        "theta_d" => &r.theta_d,
-        "e" => &r.e,
-        "tau" => &r.tau,
-        "tau_d" => &r.tau_d,
-        "s" => &r.s,
-        "tde" => &r.tde,
-        other => {
-            return match r.gain_names.iter().position(|g| *g == other) {
-                Some(i) => Ok(column(py, &r.gains[i])?.into_any()),
-                None => Err(errors::parameter(
-                    "signal",
-                    format!(
-                        "parameter `signal` = {other:?}: must be one of {}, or a gain name ({})",
-                        SIGNALS.join(", "),
-                        r.gain_names.join(", ")
-                    ),
-                )),
-            };
+    fn from_record<const N: usize>(py: Python<'_>, r: Record<N>, joints: usize) -> PyResult<Self> {
+        let t = PyArray1::from_vec(py, r.t);
+        read_only(t.as_any())?;
+        let mut columns = Vec::with_capacity(SIGNALS.len() - 1 + r.gains.len());
+        for col in [
+            r.theta,
+            r.theta_dot,
+            r.theta_measured,
+            r.theta_dot_measured,
+            r.theta_d,
+            r.e,
+            r.tau,
+            r.tau_d,
+            r.s,
+            r.tde,
+        ] {
+            columns.push(column(py, col)?);
         }
-    };
-    Ok(column(py, rows)?.into_any())
+        for col in r.gains {
+            columns.push(column(py, col)?);
+        }
+        Ok(Self {
+            controller: r.controller,
+            gain_names: r.gain_names,
+            joints,
+            ts: r.ts,
+            tau_max: r.tau_max.as_slice().to_vec(),
+            t: t.unbind(),
+            columns,
+        })
+    }
+
+    /// The array of a signal of `SIGNALS` (not `t`) or of a gain.
+    fn column_named(&self, name: &str) -> Option<&Py<PyArray2<f64>>> {
+        let i = SIGNALS[1..]
+            .iter()
+            .position(|s| *s == name)
+            .or_else(|| self.gain_names.iter().position(|g| *g == name).map(|g| SIGNALS.len() - 1 + g))?;
+        self.columns.get(i)
+    }
+
+    fn metrics_n<'py, const N: usize>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
+        let col = |name: &str| -> PyResult<PyReadonlyArray2<'py, f64>> {
+            let a = self
+                .column_named(name)
+                .ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err(format!("record has no `{name}`")))?;
+            Ok(a.bind(py).readonly())
+        };
+        let (t, e, tau, tau_d) = (self.t.bind(py).readonly(), col("e")?, col("tau")?, col("tau_d")?);
+        let t = t.as_slice().map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let tau_max = SVector::<f64, N>::from_column_slice(&self.tau_max);
+        let m = tlsmc_core::metrics::of_columns(t, rows_of(&e)?, rows_of(&tau)?, rows_of(&tau_d)?, self.ts, tau_max, window).py()?;
+        let d = PyDict::new(py);
+        for (name, v) in METRIC_NAMES.iter().zip(m.fields()) {
+            d.set_item(*name, array(py, v))?;
+        }
+        d.set_item("samples", m.samples)?;
+        Ok(d)
+    }
 }
 
 /// The recorded signals besides the gains, in order.
@@ -82,32 +149,22 @@ pub const SIGNALS: &[&str] = &[
     "tde",
 ];
 
-fn metrics_dict<'py, const N: usize>(py: Python<'py>, r: &Record<N>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
-    let m = r.metrics(window).py()?;
-    let d = PyDict::new(py);
-    for (name, v) in METRIC_NAMES.iter().zip(m.fields()) {
-        d.set_item(*name, array(py, v))?;
-    }
-    d.set_item("samples", m.samples)?;
-    Ok(d)
-}
-
 #[pymethods]
 impl PyRecord {
     /// The controller that ran.
     #[getter]
     fn controller(&self) -> &'static str {
-        dispatch!(DynRecord, &self.inner, r => r.controller)
+        self.controller
     }
 
     #[getter]
     fn gain_names(&self) -> Vec<&'static str> {
-        dispatch!(DynRecord, &self.inner, r => r.gain_names.to_vec())
+        self.gain_names.to_vec()
     }
 
     #[getter]
     fn joints(&self) -> usize {
-        self.inner.joints()
+        self.joints
     }
 
     /// Names accepted by `signal`, gains last.
@@ -118,38 +175,61 @@ impl PyRecord {
         names
     }
 
-    /// One recorded signal (or gain) by name, as a new array.
+    /// One recorded signal (or gain) by name: the record's own read-only array (the same
+    /// memory at every call; copy it to change it).
     fn signal<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
-        dispatch!(DynRecord, &self.inner, r => signal(py, r, name))
+        if name == "t" {
+            return Ok(self.t.bind(py).clone().into_any());
+        }
+        match self.column_named(name) {
+            Some(a) => Ok(a.bind(py).clone().into_any()),
+            None => Err(errors::parameter(
+                "signal",
+                format!(
+                    "parameter `signal` = {name:?}: must be one of {}, or a gain name ({})",
+                    SIGNALS.join(", "),
+                    self.gain_names.join(", ")
+                ),
+            )),
+        }
     }
 
     /// Every metric over `lo ≤ t ≤ hi` (names in `METRIC_NAMES`, formulas in docs/metrics.md):
     /// a dict of per-joint arrays plus `samples`.
     #[pyo3(signature = (window = (5.0, 8.0)))]
     fn metrics<'py>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
-        dispatch!(DynRecord, &self.inner, r => metrics_dict(py, r, window))
+        match self.joints {
+            1 => self.metrics_n::<1>(py, window),
+            2 => self.metrics_n::<2>(py, window),
+            3 => self.metrics_n::<3>(py, window),
+            4 => self.metrics_n::<4>(py, window),
+            5 => self.metrics_n::<5>(py, window),
+            6 => self.metrics_n::<6>(py, window),
+            7 => self.metrics_n::<7>(py, window),
+            n => Err(crate::convert::bad_joint_count(n)),
+        }
     }
 
-    fn __len__(&self) -> usize {
-        dispatch!(DynRecord, &self.inner, r => r.len())
+    fn __len__(&self, py: Python<'_>) -> usize {
+        self.t.bind(py).len()
     }
 
     /// A record of a run driven from Python (a `MujocoPlant` loop): `signals` holds `t`
     /// (shape `(samples,)`), every name of `SIGNALS` and each of the controller's gains (shape
     /// `(samples, joints)`). The controller gives the name, joint count and gain names.
     #[staticmethod]
-    fn from_signals(controller: &Bound<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
+    fn from_signals(py: Python<'_>, controller: &Bound<'_, PyController>, signals: &Bound<'_, PyDict>) -> PyResult<Self> {
         let controller = controller.borrow();
         let inner: DynRecord = dispatch!(DynController, &controller.inner, c => record_from(c, signals)?.into());
-        Ok(Self { inner })
+        Self::new(py, inner)
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
         format!(
             "<Record of {}: {} samples, {}>",
-            self.controller(),
-            self.__len__(),
-            crate::convert::joints_text(self.joints())
+            self.controller,
+            self.__len__(py),
+            crate::convert::joints_text(self.joints)
         )
     }
 }

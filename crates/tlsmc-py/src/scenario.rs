@@ -105,10 +105,10 @@ where
     record.map_err(|failed| {
         // The samples recorded before the error go with it, as `err.record`: nothing logged is lost.
         let err: PyErr = CoreError(failed.error).into();
-        let partial = PyRecord {
-            inner: (*failed.record).into(),
-        };
-        match Py::new(py, partial).and_then(|r| err.value(py).setattr("record", r)) {
+        match PyRecord::new(py, (*failed.record).into())
+            .and_then(|partial| Py::new(py, partial))
+            .and_then(|r| err.value(py).setattr("record", r))
+        {
             Ok(()) => err,
             Err(e) => e,
         }
@@ -310,7 +310,7 @@ impl PyScenario {
         let progress = progress.map(|p| p.clone().unbind());
         let cb = progress.as_ref();
         let inner: DynRecord = on_scenario!(&self.inner, s => run_n(py, s, kind, cb)?.into());
-        Ok(PyRecord { inner })
+        PyRecord::new(py, inner)
     }
 
     /// A fresh controller of `kind` with this scenario's parameters.
