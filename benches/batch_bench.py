@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 import tlsmc
+from tlsmc import _tlsmc
 
 
 def _best(f: Any, repeats: int) -> float:
@@ -221,22 +222,34 @@ def numba_baseline(quick: bool) -> dict[str, Any]:
     runs = [(s, "PPPD", {"plant.scale.mass": float(f)}) for f in scales]
     ours = tlsmc.run_batch(runs, progress=False)["rms_deg"]
     theirs = run(scales, 10_000, 5.0, 8.0)  # also compiles the baseline before it is timed
-    pair = _paired(lambda: run(scales, 10_000, 5.0, 8.0), lambda: tlsmc.run_batch(runs, progress=False), rounds)
     import numba
 
+    # Both instruction sets of the lanes (tlsmc.simd_path: the baseline build's, and AVX2 chosen
+    # at run time), each against the baseline in its own alternating rounds; same numbers on both.
+    paths: dict[str, Any] = {}
+    for path in ("scalar", "avx2") if _tlsmc.simd_path() == "avx2" else ("scalar",):
+        _tlsmc.set_simd_path(path)
+        try:
+            assert np.array_equal(tlsmc.run_batch(runs, progress=False)["rms_deg"], ours), path
+            pair = _paired(lambda: run(scales, 10_000, 5.0, 8.0), lambda: tlsmc.run_batch(runs, progress=False), rounds)
+        finally:
+            _tlsmc.set_simd_path("auto")
+        paths[path] = {
+            "numba_runs_per_s": n / pair["a_best_s"],
+            "run_batch_runs_per_s": n / pair["b_best_s"],
+            # run_batch's runs per second over the baseline's: per alternating round, then best against best.
+            "ratio": pair["ratio_median"],
+            "ratio_range": pair["ratio_range"],
+            "ratio_best_vs_best": pair["ratio_best_vs_best"],
+            "cpu_ratio": pair["cpu_ratio_median"],
+        }
     return {
         "runs": n,
         "numba": numba.__version__,
         "numba_threads": numba.get_num_threads(),
-        "numba_runs_per_s": n / pair["a_best_s"],
-        "run_batch_runs_per_s": n / pair["b_best_s"],
-        # run_batch's runs per second over the baseline's: per alternating round, then best against best.
-        "ratio": pair["ratio_median"],
-        "ratio_range": pair["ratio_range"],
-        "ratio_best_vs_best": pair["ratio_best_vs_best"],
-        "cpu_ratio": pair["cpu_ratio_median"],
+        "paths": paths,
         "rounds": rounds,
-        "goal": ">= 2",
+        "goal": ">= 2.5",
         "rel_diff_rms_first_50ms": agree,
         "max_rel_diff_rms_5_8s": float(np.max(np.abs(ours - theirs) / np.abs(ours))),
     }
