@@ -128,9 +128,10 @@ pub struct FracPow {
     num: u32,
     root: Root,
     exp: f64,
-    /// For a cube root kept as `y = |x|^(−1/3)`: `|x|^(num/3) = |x|^a_pow · y^y_pow`.
-    a_pow: u32,
-    y_pow: u32,
+    /// For a cube root kept as `y = |x|^(−1/3)`: `|x|^(num/3) = |x|^a_pow · y^y_pow` (bytes, so
+    /// that the controller's five powers take no more room than before).
+    a_pow: u8,
+    y_pow: u8,
 }
 
 impl FracPow {
@@ -142,8 +143,9 @@ impl FracPow {
             num,
             root: Root::new(den),
             exp: f64::from(num) / f64::from(den),
-            a_pow: if r == 0 { q } else { q + 1 },
-            y_pow: (3 - r) % 3,
+            // Only read when a_pow ≤ 3 (`from_root`); larger values saturate harmlessly.
+            a_pow: u8::try_from(if r == 0 { q } else { q + 1 }).unwrap_or(u8::MAX),
+            y_pow: ((3 - r) % 3) as u8,
         }
     }
 
@@ -157,7 +159,7 @@ impl FracPow {
     #[inline(always)]
     pub fn from_root(&self, root: Rooted) -> f64 {
         if root.inverse && self.a_pow <= 3 {
-            powu(root.a, self.a_pow) * powu(root.y, self.y_pow)
+            powu(root.a, u32::from(self.a_pow)) * powu(root.y, u32::from(self.y_pow))
         } else if root.inverse {
             powu(root.a * (root.y * root.y), self.num)
         } else {
@@ -319,7 +321,7 @@ mod tests {
             for (n, f) in thirds.iter().enumerate() {
                 let n = n as u32;
                 let got = f.abs_pow(x);
-                let libm = x.cbrt().powi(n as i32);
+                let libm = x.cbrt().powi(i32::try_from(n).unwrap());
                 let truth = pow_thirds_reference(x, n);
                 // Results near or past the ends of the normal numbers: both sides round to
                 // subnormals, zero or infinity there, and the double-double reference cannot
@@ -368,12 +370,8 @@ mod tests {
         }
         // Against libm's cube root raised by `powi`, which has up to 3 ulp of error of its own
         // from the fourth power on.
-        for n in 0..=3 {
-            assert!(
-                worst_libm[n] <= 1e-15,
-                "{n}/3: worst relative difference to libm {:e}",
-                worst_libm[n]
-            );
+        for (n, w) in worst_libm.iter().enumerate().take(4) {
+            assert!(*w <= 1e-15, "{n}/3: worst relative difference to libm {w:e}");
         }
         for x in [0.0, -0.0, f64::INFINITY] {
             assert_eq!(FracPow::new(1, 3).abs_pow(x), x.abs());

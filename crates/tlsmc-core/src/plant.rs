@@ -706,6 +706,18 @@ mod tests {
     #[test]
     fn two_link_lanes_are_bit_for_bit_the_same_on_both_instruction_sets() {
         use crate::sim_lanes::avx2_available;
+        fn pack<const L: usize>(
+            simd: Simd,
+            arms: &[TwoLink],
+            x: &[State<2>],
+            tau: &[Vector2<f64>],
+            d: &impl Fn(usize, f64) -> Vector2<f64>,
+        ) -> Vec<State<2>> {
+            let plants: [&TwoLink; L] = core::array::from_fn(|l| &arms[l]);
+            let x: [State<2>; L] = core::array::from_fn(|l| x[l]);
+            let tau: [Vector2<f64>; L] = core::array::from_fn(|l| tau[l]);
+            TwoLink::advance_lanes_on(simd, plants, &x, &tau, &mut |l, t| d(l, t), 1.0, 2e-4, 5).to_vec()
+        }
         let arms: Vec<TwoLink> = (0..8)
             .map(|i| {
                 let f = 0.8 + 0.07 * f64::from(i);
@@ -730,18 +742,6 @@ mod tests {
         let tau: Vec<Vector2<f64>> = (0..8).map(|i| Vector2::new(40.0 - 30.0 * f64::from(i), 3.0)).collect();
         let d = |l: usize, t: f64| Vector2::new(t * l as f64, 0.5);
         let bits = |s: &State<2>| s.theta.iter().chain(s.theta_dot.iter()).map(|v| v.to_bits()).collect::<Vec<_>>();
-        fn pack<const L: usize>(
-            simd: Simd,
-            arms: &[TwoLink],
-            x: &[State<2>],
-            tau: &[Vector2<f64>],
-            d: &impl Fn(usize, f64) -> Vector2<f64>,
-        ) -> Vec<State<2>> {
-            let plants: [&TwoLink; L] = core::array::from_fn(|l| &arms[l]);
-            let x: [State<2>; L] = core::array::from_fn(|l| x[l]);
-            let tau: [Vector2<f64>; L] = core::array::from_fn(|l| tau[l]);
-            TwoLink::advance_lanes_on(simd, plants, &x, &tau, &mut |l, t| d(l, t), 1.0, 2e-4, 5).to_vec()
-        }
         // The reference: each run alone on the baseline build.
         let lone: Vec<Vec<u64>> = (0..8)
             .map(|l| bits(&pack::<1>(Simd::Scalar, &arms[l..], &x[l..], &tau[l..], &|_, t| d(l, t))[0]))
