@@ -25,8 +25,13 @@ pub enum ExitReason {
 }
 
 impl ExitReason {
-    pub const ALL: [Self; 5] =
-        [Self::Duration, Self::Signal, Self::StaleTarget, Self::ForeignCommand, Self::TargetRestarted];
+    pub const ALL: [Self; 5] = [
+        Self::Duration,
+        Self::Signal,
+        Self::StaleTarget,
+        Self::ForeignCommand,
+        Self::TargetRestarted,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
