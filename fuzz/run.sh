@@ -9,6 +9,10 @@ cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-30}
 PY=${PYTHON:-python3}
 scratch=$(mktemp -d)
+# Both cargo-fuzz workspaces (the wire's and the loop's) build into one target folder, so what they
+# share (libFuzzer's C++ in libfuzzer-sys, tlsmc-wire) is compiled once, and a later run in
+# the same clone compiles nothing.
+export CARGO_TARGET_DIR="$PWD/target/fuzz"
 
 echo "== fuzz: scenario-file reader (atheris), ${SECONDS_PER_TARGET} s"
 "$PY" -m pip install --quiet --disable-pip-version-check "atheris>=2.3"

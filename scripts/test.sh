@@ -2,30 +2,60 @@
 # The one test command (README, .ci/run): every Rust test, then the package built and installed
 # with its test extras into a virtual environment of its own (.venv, so nothing else installed on
 # the machine interferes), then every Python test and the stub check. Works on a fresh clone.
+# Passes however it is started, in a terminal or as a background job (`bash scripts/test.sh &`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Each stage announces itself with its number and the time taken so far.
+# Each stage announces itself with its number, the wall time so far and the CPU time its commands
+# have used so far (the machine may be shared: CPU time is the figure that load does not stretch).
 SECONDS=0
-stage() { echo "== [$1/4] $2  (${SECONDS} s so far)"; }
-
-stage 1 "cargo test --workspace: Rust unit, integration and doc tests (the README example among them)"
-cargo test --workspace --locked
+scratch=$(mktemp -d)
+cpu() {
+    times >"$scratch/times"
+    # The second line holds the children's user and system time, as "1m2.345s 0m0.678s".
+    awk 'NR == 2 { t = 0; for (i = 1; i <= 2; i++) { split($i, a, "m"); t += a[1] * 60 + a[2] } printf "%d", t }' \
+        "$scratch/times"
+}
+stage() { echo "== [$1/4] $2  (${SECONDS} s so far, $(cpu) s of CPU)"; }
 
 VENV=${TLSMC_VENV:-.venv}
-if [ ! -x "$VENV/bin/python" ]; then
-    echo "== python3 -m venv $VENV"
-    python3 -m venv "$VENV"
-fi
 PY="$VENV/bin/python"
-# The console script the tests call (`tlsmc`) is the one just installed.
+# The console script the tests call (`tlsmc`) is the one installed in stage 2.
 export PATH="$PWD/$VENV/bin:$PATH"
+
+# While cargo compiles (CPU-bound), the virtual environment and the third-party packages of the
+# package and its dev extra are installed beside it (mostly unpacking pip's cache, I/O-bound);
+# stage 2 then finds them installed and only builds and installs tlsmc itself.
+(
+    if [ ! -x "$PY" ]; then
+        echo "== python3 -m venv $VENV"
+        python3 -m venv "$VENV"
+    fi
+    "$PY" -m pip install --quiet --disable-pip-version-check --upgrade pip
+    mapfile -t reqs < <("$PY" -c 'import tomllib
+p = tomllib.load(open("pyproject.toml", "rb"))["project"]
+print("\n".join(p["dependencies"] + p["optional-dependencies"]["dev"]))')
+    "$PY" -m pip install --quiet --disable-pip-version-check "${reqs[@]}"
+) >"$scratch/deps.log" 2>&1 &
+deps=$!
+
+stage 1 "cargo test --workspace: Rust unit, integration and doc tests (the README example among them)"
+if ! cargo test --workspace --locked; then
+    wait "$deps" || true
+    exit 1
+fi
+if ! wait "$deps"; then
+    cat "$scratch/deps.log"
+    echo "installing the dev extra's dependencies into $VENV failed"
+    exit 1
+fi
+cat "$scratch/deps.log"
+
 stage 2 "pip install .[dev] into $VENV: compiles the extension with maturin (about a minute, silent)"
-"$PY" -m pip install --quiet --disable-pip-version-check --upgrade pip
 "$PY" -m pip install --quiet --disable-pip-version-check ".[dev]"
-stage 3 "pytest (from tests/)"
+stage 3 "pytest (from tests/), on pytest-xdist workers; the real-time tests on one worker, one at a time"
 # From tests/, so the installed package, not the source tree, is what gets imported.
-(cd tests && "../$PY" -m pytest -q -p no:cacheprovider)
+(cd tests && "../$PY" -m pytest -q -p no:cacheprovider -n "${TLSMC_TEST_WORKERS:-2}" --dist loadgroup)
 stage 4 "stubtest: the hand-written stubs against the extension"
 "$PY" -m mypy.stubtest tlsmc._tlsmc
-echo "== all 4 stages passed in ${SECONDS} s"
+echo "== all 4 stages passed in ${SECONDS} s, $(cpu) s of CPU"

@@ -1,6 +1,11 @@
-"""Shared helpers for the tests: a Python-driven closed loop that mirrors the Rust simulation."""
+"""Shared helpers for the tests: a Python-driven closed loop that mirrors the Rust simulation, and
+SIGINT's default disposition for the tests that send it."""
 
 from __future__ import annotations
+
+import inspect
+import signal
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -45,3 +50,52 @@ def python_loop(sc: tlsmc.Scenario, kind: str, samples: int | None = None) -> di
 @pytest.fixture(scope="session")
 def sim1() -> tlsmc.Scenario:
     return tlsmc.builtin("sim1")
+
+
+# --- SIGINT, however the suite is started ---------------------------------------------------------
+# A shell starts an asynchronous command (`bash scripts/test.sh &` in a script) with SIGINT ignored
+# (POSIX, Shell Command Language 2.11); a child inherits that, and Python then installs no
+# KeyboardInterrupt handler. A test that sends SIGINT therefore sets the disposition it means.
+
+
+def sigint_default() -> None:
+    """``preexec_fn`` of a child a test sends SIGINT: the default disposition, as in a terminal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def sigint_raises() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt in this process for the test, whatever it inherited."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+# --- pytest-xdist (scripts/test.sh runs the suite on workers) ---------------------------------------
+# The files whose tests run the 1 kHz loops against a target in real time (their tolerances:
+# docs/bridge.md, BENCHMARKS.md §4) and test_sigint_ignored.py, which runs some of them again: one
+# xdist group, so they keep running one at a time, as in a plain `pytest` run, on one worker, while
+# the other worker runs the rest.
+REALTIME_FILES = frozenset(
+    {
+        "test_bridge.py",
+        "test_loops.py",
+        "test_runs.py",
+        "test_cli_parity.py",
+        "test_rt_bad_input.py",
+        "test_sigint_ignored.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        # Every test whose code says SIGINT is marked `sigint`: test_sigint_ignored.py runs them all
+        # again from a background job, so a new one cannot forget the disposition unnoticed.
+        fn = getattr(item, "function", None)
+        if fn is not None and "SIGINT" in inspect.getsource(fn):
+            item.add_marker(pytest.mark.sigint)
+        if item.path.name in REALTIME_FILES:
+            item.add_marker(pytest.mark.xdist_group("realtime"))

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 import tlsmc
+from conftest import sigint_default
 
 #: The installed console script when there is one (what a user types), else the module.
 _SCRIPT = Path(sys.executable).with_name("tlsmc")
@@ -266,7 +267,12 @@ def test_ctrl_c_stops_a_run_at_the_substep_cap(tmp_path: Path) -> None:
         **{"substeps = 5": "substeps = 1000", "duration = 0.2": "duration = 10000.0"},
     )
     p = subprocess.Popen(
-        [*TLSMC, "run", str(f), "--out", "out"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [*TLSMC, "run", str(f), "--out", "out"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=sigint_default,
     )
     try:
         # Wait until the run has started (its header line), then interrupt it.

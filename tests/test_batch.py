@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import tlsmc
+from conftest import sigint_default
 from tlsmc import ParameterError
 from tlsmc.batch import METRIC_NAMES, SCENARIO_OPTIONS
 
@@ -208,7 +209,13 @@ def test_ctrl_c_stops_a_batch(tmp_path):
         "tlsmc.run_batch([(s, 'Proposed')] * 4000, progress=False)\n"
         "print('finished', flush=True)\n"
     )
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=sigint_default,
+    )
     try:
         assert p.stdout is not None
         assert p.stdout.readline().strip() == "started"

@@ -27,6 +27,7 @@ import pytest
 
 import tlsmc
 import tlsmc._tlsmc as w
+from conftest import sigint_default
 from tlsmc.bridge import (
     LOG_COLUMNS,
     BridgeConfig,
@@ -70,7 +71,12 @@ class Proc:
 
     def __init__(self, *args: str) -> None:
         self.p = subprocess.Popen(
-            [*TLSMC, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL
+            [*TLSMC, *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            stdin=subprocess.DEVNULL,
+            preexec_fn=sigint_default,
         )
         self.lines: list[str] = []
         self._cv = threading.Condition()

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import tlsmc._tlsmc as w
+from conftest import sigint_default
 from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
@@ -311,6 +312,7 @@ def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     try:
         assert target.stderr is not None

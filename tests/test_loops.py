@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from conftest import sigint_default
 from tlsmc.bridge import LOG_COLUMNS
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
@@ -56,7 +57,12 @@ def free_port() -> int:
 
 def popen(*args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        list(args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL
+        list(args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        preexec_fn=sigint_default,
     )
 
 

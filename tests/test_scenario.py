@@ -197,7 +197,7 @@ def test_progress_bar_goes_to_stderr(sim1, capsys):
 
 
 @pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="needs POSIX signals")
-def test_ctrl_c_stops_a_long_run():
+def test_ctrl_c_stops_a_long_run(sigint_raises):
     sc = tlsmc.builtin("long-run", duration=3000.0)
     timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
     start = time.perf_counter()

@@ -10,7 +10,7 @@ use common::{free_addr, s, serial_guard, sigint, spawn, tmp, wait, LOOP, TARGET}
 
 /// Runs `bin` with `args` and its stdout's reader already gone (as `| head -c0` would leave it).
 fn spawn_stdout_closed(bin: &str, args: &[String]) -> std::process::Child {
-    let mut child = Command::new(bin)
+    let mut child = common::command(bin)
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -34,6 +34,12 @@ fn refused(bin: &str, args: &[&str], expect: &str) {
     assert!(!err.contains("panicked"), "{err}");
     // Refused before any work: no start-up wait, no run.
     assert!(t0.elapsed() < Duration::from_secs(5), "{args:?} took {:?}", t0.elapsed());
+}
+
+#[test]
+fn the_sigint_test_passes_when_started_with_sigint_ignored() {
+    let _g = serial_guard();
+    common::rerun_with_sigint_ignored(&["a_closed_stdout_loses_no_report_and_panics_neither_binary"]);
 }
 
 #[test]

@@ -554,3 +554,12 @@ fn sigint_before_the_first_state_stops_the_loop_with_a_report() {
     assert_eq!(n(&rep, "steps"), 0.0);
     assert_eq!(n(&rep, "zero_commands_attempted"), 3.0);
 }
+
+#[test]
+fn the_sigint_tests_pass_when_started_with_sigint_ignored() {
+    let _g = serial_guard();
+    common::rerun_with_sigint_ignored(&[
+        "sigint_stops_the_loop_with_zero_torque_and_a_report",
+        "sigint_before_the_first_state_stops_the_loop_with_a_report",
+    ]);
+}

@@ -6,7 +6,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-60}
-command -v cargo-fuzz >/dev/null || cargo install --locked cargo-fuzz
+# cargo-fuzz only drives cargo and libFuzzer: built without optimisation it installs in a fraction of
+# the time and runs the fuzzers just as fast.
+command -v cargo-fuzz >/dev/null || cargo install --locked --debug cargo-fuzz
 SCRATCH=$(mktemp -d)
 for t in decode decode_sealed gate; do
     mkdir -p "$SCRATCH/$t"

@@ -35,8 +35,53 @@ pub fn tmp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// `bin` as a command whose SIGINT has the default disposition, whatever this test process
+/// inherited: a shell starts an asynchronous command (`cargo test &` in a script) with SIGINT
+/// ignored (POSIX, Shell Command Language 2.11), and a child would inherit that.
+#[allow(unsafe_code)]
+pub fn command(bin: &str) -> Command {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(bin);
+    // SAFETY: between fork and exec the closure only calls signal(2), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    cmd
+}
+
+/// Runs the `tests` of this test binary again in a child started with SIGINT ignored, as from a
+/// background job, and checks that every one of them passes there.
+#[allow(unsafe_code)]
+pub fn rerun_with_sigint_ignored(tests: &[&str]) {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(std::env::current_exe().unwrap());
+    cmd.arg("--exact").args(tests).arg("--test-threads=1");
+    // SAFETY: between fork and exec the closure only calls signal(2), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let out = wait(
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap(),
+        Duration::from_secs(120),
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let expect = format!("test result: ok. {} passed; 0 failed", tests.len());
+    assert!(
+        out.status.success() && text.contains(&expect),
+        "expected {expect:?}; {:?}\n{text}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 pub fn spawn(bin: &str, args: &[String]) -> Child {
-    Command::new(bin)
+    command(bin)
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
