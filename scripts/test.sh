@@ -10,13 +10,16 @@ cd "$(dirname "$0")/.."
 # have used so far (the machine may be shared: CPU time is the figure that load does not stretch).
 SECONDS=0
 scratch=$(mktemp -d)
+# `times` runs in this shell (in a $(...) it would see only the subshell's children); its second line
+# holds the children's user and system time, as "1m2.345s 0m0.678s".
 cpu() {
-    times >"$scratch/times"
-    # The second line holds the children's user and system time, as "1m2.345s 0m0.678s".
     awk 'NR == 2 { t = 0; for (i = 1; i <= 2; i++) { split($i, a, "m"); t += a[1] * 60 + a[2] } printf "%d", t }' \
         "$scratch/times"
 }
-stage() { echo "== [$1/4] $2  (${SECONDS} s so far, $(cpu) s of CPU)"; }
+stage() {
+    times >"$scratch/times"
+    echo "== [$1/4] $2  (${SECONDS} s so far, $(cpu) s of CPU)"
+}
 
 VENV=${TLSMC_VENV:-.venv}
 PY="$VENV/bin/python"
@@ -58,4 +61,5 @@ stage 3 "pytest (from tests/), on pytest-xdist workers; the real-time tests on o
 (cd tests && "../$PY" -m pytest -q -p no:cacheprovider -n "${TLSMC_TEST_WORKERS:-2}" --dist loadgroup)
 stage 4 "stubtest: the hand-written stubs against the extension"
 "$PY" -m mypy.stubtest tlsmc._tlsmc
+times >"$scratch/times"
 echo "== all 4 stages passed in ${SECONDS} s, $(cpu) s of CPU"
