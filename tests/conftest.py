@@ -99,3 +99,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.sigint)
         if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.xdist_group("realtime"))
+        elif item.path.name == "test_reproduce.py":
+            # Its module fixture runs `tlsmc reproduce` (67 s and 88 s under load, BENCHMARKS.md §18):
+            # once, on one worker, not once per worker.
+            item.add_marker(pytest.mark.xdist_group("reproduce"))

@@ -6,8 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-60}
-# cargo-fuzz only drives cargo and libFuzzer: built without optimisation it installs in a fraction of
-# the time and runs the fuzzers just as fast.
+# cargo-fuzz only drives cargo (which builds the fuzzers, optimised): a debug build of the tool
+# itself is enough, and skips optimising it on a machine that has none.
 command -v cargo-fuzz >/dev/null || cargo install --locked --debug cargo-fuzz
 SCRATCH=$(mktemp -d)
 for t in decode decode_sealed gate; do
