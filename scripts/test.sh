@@ -56,9 +56,12 @@ cat "$scratch/deps.log"
 
 stage 2 "pip install .[dev] into $VENV: compiles the extension with maturin (about a minute, silent)"
 "$PY" -m pip install --quiet --disable-pip-version-check ".[dev]"
-stage 3 "pytest (from tests/), on pytest-xdist workers; the real-time tests on one worker, one at a time"
-# From tests/, so the installed package, not the source tree, is what gets imported.
-(cd tests && "../$PY" -m pytest -q -p no:cacheprovider -n "${TLSMC_TEST_WORKERS:-2}" --dist loadgroup)
+stage 3 "pytest (from tests/): the rest on pytest-xdist workers, then the real-time tests alone"
+# From tests/, so the installed package, not the source tree, is what gets imported. The real-time
+# tests (marker `realtime`, tests/conftest.py) run last, in one process with nothing beside them: a
+# 1 kHz loop and its target need the cores a second worker would take.
+(cd tests && "../$PY" -m pytest -q -p no:cacheprovider -n "${TLSMC_TEST_WORKERS:-2}" --dist loadgroup -m "not realtime")
+(cd tests && "../$PY" -m pytest -q -p no:cacheprovider -p no:xdist -m realtime)
 stage 4 "stubtest: the hand-written stubs against the extension"
 "$PY" -m mypy.stubtest tlsmc._tlsmc
 times >"$scratch/times"

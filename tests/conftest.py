@@ -74,9 +74,11 @@ def sigint_raises() -> Iterator[None]:
 
 # --- pytest-xdist (scripts/test.sh runs the suite on workers) ---------------------------------------
 # The files whose tests run the 1 kHz loops against a target in real time (their tolerances:
-# docs/bridge.md, BENCHMARKS.md §4) and test_sigint_ignored.py, which runs some of them again: one
-# xdist group, so they keep running one at a time, as in a plain `pytest` run, on one worker, while
-# the other worker runs the rest.
+# docs/bridge.md, BENCHMARKS.md §4) and test_sigint_ignored.py, which runs some of them again: marked
+# `realtime`, and scripts/test.sh runs them in one process after the rest, with no other test
+# beside them (on two cores, a loop and its target spinning beside a worker busy with another test
+# missed their periods: CI, 2026-12-18); one xdist group as well, so that a plain `pytest -n 2`
+# still runs them one at a time on one worker.
 REALTIME_FILES = frozenset(
     {
         "test_bridge.py",
@@ -97,6 +99,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         if fn is not None and "SIGINT" in inspect.getsource(fn):
             item.add_marker(pytest.mark.sigint)
         if item.path.name in REALTIME_FILES:
+            item.add_marker(pytest.mark.realtime)
             item.add_marker(pytest.mark.xdist_group("realtime"))
         elif item.path.name == "test_reproduce.py":
             # Its module fixture runs `tlsmc reproduce` (67 s and 88 s under load, BENCHMARKS.md §20):
