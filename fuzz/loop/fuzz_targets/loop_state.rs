@@ -10,6 +10,7 @@
 use libfuzzer_sys::fuzz_target;
 use tlsmc_core::ControllerKind;
 use tlsmc_rt::counters::{MAX_ABS_THETA, MAX_ABS_THETA_DOT, MAX_ABS_TAU};
+use tlsmc_rt::report::ExitReason;
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{LoopConfig, LoopState};
 use tlsmc_wire::{decode, seq_delta, Frame, Payload, StatePayload, Status, MAX_SEQ_JUMP};
@@ -84,10 +85,14 @@ fuzz_target!(|data: &[u8]| {
                 assert_eq!(rep.steps, before.0 + 1);
             }
             None if rep.steps >= rep.rows_expected => {}
-            // Our run said ended without our END (a forger's): the run ends, nothing more is taken.
-            None if rep.exit_reason.is_fault() => {
-                assert!(rep.foreign.is_some(), "a fault exit without its evidence");
-            }
+            // The run ended by a fault (a stale target after the deadlines, or our run said ended
+            // without our END, a forger's): nothing more is taken, and a fault found in what the
+            // target sent carries its evidence.
+            None if rep.exit_reason.is_fault() => match rep.exit_reason {
+                ExitReason::ForeignCommand => assert!(rep.foreign.is_some(), "foreign_command without its evidence"),
+                ExitReason::TargetRestarted => assert!(rep.target_boot_new.is_some(), "target_restarted without the new boot"),
+                _ => {}
+            },
             None => {
                 let refused = rep.drops.total() - before.1;
                 assert_eq!(refused, 1, "a state neither stepped nor counted");
