@@ -76,6 +76,15 @@ def finish(p: subprocess.Popen[str], sig: int | None = None) -> tuple[int, str, 
     return p.returncode, out, err
 
 
+def reap(*procs: subprocess.Popen[str]) -> None:
+    """Kills what a test left running and closes its pipes (an open pipe of a failed test would
+    fail a later one on a ResourceWarning)."""
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.communicate(timeout=10)
+
+
 def wait_line(p: subprocess.Popen[str], stream: str, marker: str) -> str:
     f = p.stderr if stream == "stderr" else p.stdout
     assert f is not None
@@ -120,10 +129,7 @@ def through_proxy(engine: str, faults: dict[str, Any], *bridge_args: str) -> tup
         _, tout, _ = finish(target, signal.SIGTERM)
         _, pout, _ = finish(proxy, signal.SIGTERM)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(10)
+        reap(*procs)
     return code, out, err, tout, pout
 
 
@@ -240,10 +246,7 @@ def test_a_target_restarted_mid_run_ends_the_run_by_name(engine, tmp_path):
         code, out, err = finish(p, None)
         _, tout, _ = finish(second, signal.SIGTERM)
     finally:
-        for q in procs:
-            if q.poll() is None:
-                q.kill()
-                q.wait(10)
+        reap(*procs)
     rep, tgt = json.loads(out), json.loads(tout)
     assert code == 6, (err, rep)
     assert rep["exit_reason"] == "target_restarted"
@@ -290,9 +293,7 @@ def test_ctrl_c_before_the_first_state_still_reports(engine):
         time.sleep(1.0)
         code, out, err = finish(p, signal.SIGINT)
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(10)
+        reap(p)
     assert code == 0, err
     rep = json.loads(out)
     assert (rep["exit_reason"], rep["steps"], rep["zero_commands_attempted"]) == ("signal", 0, 3), rep
@@ -329,10 +330,7 @@ def test_ctrl_c_mid_run_sends_zero_torque_and_reports(engine, tmp_path):
         code, out, err = finish(p, signal.SIGINT)
         _, tout, _ = finish(target, signal.SIGTERM)
     finally:
-        for q in procs:
-            if q.poll() is None:
-                q.kill()
-                q.wait(10)
+        reap(*procs)
     assert code == 0, (err, out)
     rep, tgt = json.loads(out), json.loads(tout)
     assert rep["exit_reason"] == "signal"
