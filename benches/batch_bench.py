@@ -269,7 +269,7 @@ def ray_engine(quick: bool) -> dict[str, Any]:
     init_s = time.perf_counter() - t0
     try:
         # Warm every worker (each imports tlsmc once) with a chunk per CPU before timing.
-        from tlsmc.engine_ray import CHUNK
+        from tlsmc.study.engine_ray import CHUNK
 
         warm = runs[: CHUNK * (os.cpu_count() or 1)]
         tlsmc.run_batch(warm, engine="ray", window=(1.0, 2.0), progress=False)

@@ -9,7 +9,7 @@ import pytest
 import tlsmc
 from conftest import sigint_default
 from tlsmc import ParameterError
-from tlsmc.batch import METRIC_NAMES, SCENARIO_OPTIONS
+from tlsmc.study.batch import METRIC_NAMES, SCENARIO_OPTIONS
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from test_bad_input_cli import one_line_error, short_scenario, tlsmc_cmd
 
 import tlsmc
 from tlsmc import ParameterError, _tlsmc
-from tlsmc.batch import MAX_WORKERS, available_memory
+from tlsmc.study.batch import MAX_WORKERS, available_memory
 
 INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
 

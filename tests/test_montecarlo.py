@@ -8,7 +8,7 @@ import pytest
 
 import tlsmc
 from tlsmc.cli import main
-from tlsmc.montecarlo import draw_variants, montecarlo
+from tlsmc.study.montecarlo import draw_variants, montecarlo
 
 SMALL = """
 name = "mc-small"

@@ -8,7 +8,7 @@ import pytest
 
 import tlsmc
 from tlsmc import ParameterError, ScenarioError, _tlsmc
-from tlsmc.scenario_file import MAX_SUBSTEPS
+from tlsmc.scenario_file.rules import MAX_SUBSTEPS
 
 
 def test_the_controller_names_and_classes_are_the_cores_one_list() -> None:
@@ -49,7 +49,7 @@ def test_the_substep_maximum_is_the_cores_everywhere() -> None:
 
 
 def test_the_readers_name_and_delay_caps_are_the_bindings() -> None:
-    from tlsmc import scenario_file
+    from tlsmc.scenario_file import rules as scenario_file
 
     assert scenario_file.MAX_NAME == _tlsmc.MAX_NAME == 200
     assert scenario_file.MAX_DELAY == _tlsmc.MAX_DELAY == 64

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import tlsmc
-from tlsmc.batch import METRIC_NAMES
 from tlsmc.cli import main
-from tlsmc.montecarlo import montecarlo
+from tlsmc.study.batch import METRIC_NAMES
+from tlsmc.study.montecarlo import montecarlo
 
 os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
 ray = pytest.importorskip("ray")
@@ -60,7 +60,7 @@ def test_a_2000_run_monte_carlo_on_ray_equals_the_local_engine(head):
 
 
 def test_records_on_ray_equal_the_local_engines(head):
-    from tlsmc.engine_ray import CHUNK_RECORDS
+    from tlsmc.study.engine_ray import CHUNK_RECORDS
 
     sc = tlsmc.Scenario.from_toml_string(SMALL)
     runs = [
@@ -117,8 +117,8 @@ def _dead_address() -> str:
 
 
 def test_an_address_that_does_not_answer_is_refused_before_any_run(head, tmp_path, capsys):
-    from tlsmc.engine_ray import _check_address
-    from tlsmc.tune import tune
+    from tlsmc.study.engine_ray import _check_address
+    from tlsmc.study.tune import tune
 
     dead = _dead_address()
     with pytest.raises(tlsmc.ParameterError, match="no Ray cluster answers"):

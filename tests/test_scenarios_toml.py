@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import tlsmc
 from tlsmc import ScenarioError, _tlsmc
-from tlsmc.scenario_file import MAX_FILE_BYTES
+from tlsmc.scenario_file.rules import MAX_FILE_BYTES
 from tlsmc.scenarios import Scenario
 
 

@@ -10,10 +10,18 @@ import numpy as np
 import pytest
 
 import tlsmc
-from tlsmc.batch import run_batch
 from tlsmc.cli import main
-from tlsmc.montecarlo import draw_variants
-from tlsmc.tune import FAILED, SEARCH_SPACES, VARIANT_STATS, _overrides, check_search_space, objective_values, tune
+from tlsmc.study.batch import run_batch
+from tlsmc.study.montecarlo import draw_variants
+from tlsmc.study.tune import (
+    FAILED,
+    SEARCH_SPACES,
+    VARIANT_STATS,
+    _overrides,
+    check_search_space,
+    objective_values,
+    tune,
+)
 
 pytest.importorskip("optuna")
 

@@ -20,11 +20,11 @@ import numpy as np
 with atheris.instrument_imports():
     import tlsmc
     from tlsmc import ParameterError, ScenarioError
-    from tlsmc.scenario_file import MAX_SUBSTEPS, name_problem
+    from tlsmc.scenario_file.rules import MAX_SUBSTEPS, name_problem
     from tlsmc.scenarios import Scenario
 
 SOURCE = "<fuzz>"
-MAX_SAMPLES = 10_000_000  # the reader's cap on a run's length (tlsmc.scenario_file.MAX_SAMPLES)
+MAX_SAMPLES = 10_000_000  # the reader's cap on a run's length (tlsmc.scenario_file.rules.MAX_SAMPLES)
 PARAM_MAX = 1e12  # the core's parameter envelope (tlsmc_core::error::PARAM_MAX)
 
 

@@ -32,9 +32,9 @@ from tlsmc._tlsmc import (
     __version__,
     search_space,
 )
-from tlsmc.batch import BatchResult, run_batch
 from tlsmc.result import Metrics, Result
 from tlsmc.scenarios import BUILTIN, CONTROLLERS, Scenario, builtin, experiment, load, long_run, sim1, sim2
+from tlsmc.study.batch import BatchResult, run_batch
 
 
 def __getattr__(name: str) -> object:

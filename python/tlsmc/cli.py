@@ -458,13 +458,13 @@ def _add_bridge(sub: SubParsers) -> None:
 
 
 def _add_montecarlo(sub: SubParsers) -> None:
-    from tlsmc.montecarlo import add_montecarlo
+    from tlsmc.study.montecarlo import add_montecarlo
 
     add_montecarlo(sub)
 
 
 def _add_tune(sub: SubParsers) -> None:
-    from tlsmc.tune import add_tune
+    from tlsmc.study.tune import add_tune
 
     add_tune(sub)
 

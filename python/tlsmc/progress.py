@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from types import TracebackType
 from typing import TextIO
 
-__all__ = ["ProgressBar"]
+__all__ = ["BatchProgress", "ProgressArg", "ProgressBar"]
+
+#: What a ``progress`` argument may be: ``True`` (a bar), ``False`` (none), a callable called as
+#: ``progress(done, total)``, or ``None`` (a bar only for large jobs).
+ProgressArg = bool | Callable[[int, int], object] | None
 
 
 class ProgressBar:
@@ -89,3 +94,24 @@ class ProgressBar:
         else:
             self.stream.write(f"{self.label}: {status} ({self.done}/{self.total}) in {elapsed:.1f} s\n")
         self.stream.flush()
+
+
+class BatchProgress:
+    """A batch's ``progress`` argument put to work: draws a :class:`ProgressBar` (``True``, or
+    ``None`` with at least ``auto_from`` runs), or calls the user's ``progress(done, total)``."""
+
+    def __init__(self, progress: ProgressArg, total: int, label: str, *, auto_from: int = 100) -> None:
+        show = progress if isinstance(progress, bool) else progress is None and total >= auto_from
+        self.total = total
+        self.bar = ProgressBar(total, label) if show else None
+        self.callback = progress if callable(progress) and not isinstance(progress, bool) else None
+
+    def update(self, done: int) -> None:
+        if self.bar is not None:
+            self.bar.update(done)
+        elif self.callback is not None:
+            self.callback(done, self.total)
+
+    def close(self, *, failed: bool = False) -> None:
+        if self.bar is not None:
+            self.bar.close(failed=failed)

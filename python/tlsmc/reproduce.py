@@ -414,14 +414,14 @@ TRAINING = {"sim1": "sim1", "sim2": "sim1", "experiment": "experiment"}
 
 def equal_effort_table(retune_into: Path | None = None) -> dict[str, dict[str, Any]]:
     """Table 3 with every controller on its equal-effort gains: read from :data:`TUNED_DIR`, or,
-    with ``retune_into``, re-derived by :func:`tlsmc.tune.tune` (written there)."""
-    from tlsmc.batch import run_batch
+    with ``retune_into``, re-derived by :func:`tlsmc.study.tune.tune` (written there)."""
     from tlsmc.scenarios import load
-    from tlsmc.tune import SEARCH_SPACES
+    from tlsmc.study.batch import run_batch
+    from tlsmc.study.tune import SEARCH_SPACES
 
     source = TUNED_DIR
     if retune_into is not None:
-        from tlsmc.tune import tune, write
+        from tlsmc.study.tune import tune, write
 
         for training in sorted(set(TRAINING.values())):
             sc = builtin(training)

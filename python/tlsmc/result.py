@@ -187,7 +187,7 @@ class Result:
             raise ImportError("Result.save_mcap needs the optional `mcap` package: pip install 'tlsmc[mcap]'") from e
         import json
 
-        from tlsmc import __version__
+        from tlsmc._tlsmc import __version__
 
         channels = {**MCAP_CHANNELS, MCAP_GAINS: self.gain_names}
         arrays = {**{n: getattr(self, n) for n in SIGNALS}, **self.gains}

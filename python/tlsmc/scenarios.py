@@ -1,6 +1,6 @@
 """Scenarios: the ``Scenario`` class, the built-in ones of docs/model.md §7, and running them.
 
-A scenario file is plain data, read with :mod:`tomllib` by :mod:`tlsmc.scenario_file`; nothing
+A scenario file is plain data, read with :mod:`tomllib` by :mod:`tlsmc.scenario_file.read`; nothing
 in it is executed. Every key is checked: unknown keys are refused, and an error names the file,
 the key and the rule. Sizes are capped (file size, samples, substeps, pulses, exponents) so a
 hostile file cannot ask for unbounded memory or time. The layout (see ``Scenario.to_toml`` for a
@@ -48,7 +48,7 @@ full example)::
     seed = 0
     [controller.proposed]                    # also rltde, mltde, pppd; absent keys: Table 2
     m_bar = 0.01
-    [montecarlo]                             # optional: see tlsmc.montecarlo
+    [montecarlo]                             # optional: see tlsmc.study.montecarlo
 
 Per-joint values are one number (every joint) or one per joint.
 """
@@ -62,10 +62,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tlsmc import _tlsmc, scenario_file
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError
+from tlsmc.controller_names import CONTROLLERS, canonical
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
+from tlsmc.scenario_file import read, write
+from tlsmc.scenario_file.rules import START_KEYS, ModelRule
 
 if TYPE_CHECKING:
     from tlsmc.mujoco_plant import MujocoPlant
@@ -82,14 +85,10 @@ __all__ = [
     "sim2",
 ]
 
-#: The four controllers, in the order of the paper's Table 3 (the core's one list).
-CONTROLLERS: tuple[str, ...] = tuple(_tlsmc.CONTROLLERS)
 #: The built-in scenarios on the shipped arm models (see :func:`arm_track`).
 ARM_BUILTIN: tuple[str, ...] = ("ur5-track", "panda-track", "panda-payload", "fr3-track")
 #: Names of the built-in scenarios: the core's, then the arms'.
 BUILTIN: tuple[str, ...] = (*_tlsmc.BUILTIN, *ARM_BUILTIN)
-
-_CANONICAL = {c.lower(): c for c in CONTROLLERS}
 
 AUTO_PROGRESS_SAMPLES = 2_000_000
 """Runs at least this long show a progress bar unless told otherwise (a few seconds)."""
@@ -125,7 +124,7 @@ class Scenario:
         montecarlo: Mapping[str, Any] | None = None,
         plant: MujocoPlant | None = None,
         plant_table: Mapping[str, Any] | None = None,
-        model_rules: Mapping[str, scenario_file.ModelRule] | None = None,
+        model_rules: Mapping[str, ModelRule] | None = None,
     ) -> None:
         if not isinstance(raw, _tlsmc.RawScenario):
             raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.RawScenario, got {type(raw).__name__}")
@@ -139,7 +138,7 @@ class Scenario:
         self.model_rules = dict(model_rules) if model_rules is not None else None
         names = []
         for c in controllers:
-            canon = _CANONICAL.get(str(c).lower())
+            canon = canonical(str(c))
             if canon is None:
                 raise ParameterError(f"parameter `controllers` entry {c!r}: must be one of {', '.join(CONTROLLERS)}")
             if canon not in names:
@@ -268,7 +267,7 @@ class Scenario:
                 "omega": _tolist(ref.omega),
                 "phase": _tolist(ref.phase),
                 "offset": _tolist(ref.offset),
-                **({"start": {k: _tolist(raw.start[k]) for k in scenario_file.START_KEYS}} if raw.start else {}),
+                **({"start": {k: _tolist(raw.start[k]) for k in START_KEYS}} if raw.start else {}),
             },
             "sensor": sensor,
             **({"actuator": {"delay": raw.torque_delay}} if raw.torque_delay else {}),
@@ -298,7 +297,7 @@ class Scenario:
         Every key is written, each under a comment giving its meaning, unit and rule; options
         that are off are written commented out (``# key = example``), so the file shows all a
         user can set."""
-        return scenario_file.annotated_toml(self.to_dict(), self.joints, self.name, self.model_rules)
+        return write.annotated_toml(self.to_dict(), self.joints, self.name, self.model_rules)
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
@@ -307,17 +306,17 @@ class Scenario:
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
         """Reads a TOML scenario file. Raises :class:`ScenarioError` naming the file, the key and
         the rule for anything wrong in it."""
-        return cls.from_toml_string(scenario_file.read_text(path), source=str(Path(path)))
+        return cls.from_toml_string(read.read_text(path), source=str(Path(path)))
 
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> Scenario:
         """Reads the text of a TOML scenario file; ``source`` names it in errors."""
-        return cls.from_dict(scenario_file.parse(text, source=source), source=source)
+        return cls.from_dict(read.parse(text, source=source), source=source)
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
         """Builds a scenario from the plain data of a scenario file (see the module doc)."""
-        return cls(**scenario_file.read(doc, source=source)._asdict())
+        return cls(**read.read(doc, source=source)._asdict())
 
 
 def joints(n: int) -> str:

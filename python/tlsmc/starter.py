@@ -19,7 +19,7 @@ import numpy as np
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ScenarioError
-from tlsmc.scenario_file import safe_name
+from tlsmc.scenario_file.rules import safe_name
 
 __all__ = ["Starter", "starter"]
 

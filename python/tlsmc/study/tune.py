@@ -25,8 +25,8 @@ import numpy as np
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
-from tlsmc.batch import BatchResult, Run, run_batch
 from tlsmc.scenarios import CONTROLLERS
+from tlsmc.study.batch import BatchResult, Run, run_batch
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -343,8 +343,8 @@ def tune(
         a range its validation rule refuses, bad ``trials``/``batch``/``variants``, variants
         without a ``[montecarlo]`` table, or a Ray address that does not answer.
     """
-    from tlsmc.montecarlo import DISTRIBUTIONS, draw_variants
     from tlsmc.scenarios import Scenario
+    from tlsmc.study.montecarlo import DISTRIBUTIONS, draw_variants
 
     if objective not in OBJECTIVES:
         raise ParameterError(f"parameter `objective` = {objective!r}: must be one of {', '.join(OBJECTIVES)}")
@@ -385,7 +385,7 @@ def tune(
     if engine == "local":
         kw["workers"] = workers
     else:
-        from tlsmc.engine_ray import connect
+        from tlsmc.study.engine_ray import connect
 
         connect(address)  # a Ray address that does not answer fails here, before any run
     tau_max = np.asarray(scenario.raw.tau_max, dtype=float)
@@ -486,7 +486,8 @@ def add_tune(sub: Any) -> None:
     p = sub.add_parser(
         "tune",
         help="tune every controller with the same Optuna budget; judge on held-out scenarios",
-        description="Tunes each controller's parameters (search spaces: tlsmc.tune.SEARCH_SPACES, docs/tuning.md) "
+        description="Tunes each controller's parameters "
+        "(search spaces: tlsmc.study.tune.SEARCH_SPACES, docs/tuning.md) "
         "with the same Optuna sampler, seed and number of trials on SCENARIO (each trial one nominal run, or "
         "a statistic over --variants Monte Carlo variants of SCENARIO's [montecarlo] table), then scores "
         "default and tuned gains on held-out scenarios. Needs tlsmc[tune].",
@@ -519,8 +520,8 @@ def add_tune(sub: Any) -> None:
 
 
 def _tune_cli(args: argparse.Namespace) -> int:
-    from tlsmc.montecarlo import load_scenario
     from tlsmc.outputs import check_output_dir
+    from tlsmc.study.montecarlo import load_scenario
 
     # Before any work: a bad --out must not lose the tuning at its end.
     check_output_dir(args.out)

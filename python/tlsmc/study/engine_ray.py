@@ -28,7 +28,12 @@ import socket
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from tlsmc._tlsmc import ParameterError
+from tlsmc._tlsmc import SIGNALS, ParameterError, Record
+from tlsmc.controller_names import CANONICAL, CLASSES
+from tlsmc.progress import BatchProgress
+from tlsmc.result import Result
+from tlsmc.scenarios import Scenario
+from tlsmc.study.local import check_runs, concat, run_local
 
 __all__ = ["CHUNK", "CHUNK_RECORDS", "connect", "run_batch_ray"]
 
@@ -88,21 +93,20 @@ def connect(address: str | None = None) -> Any:
 
 def _run_chunk(texts: list[str], chunk: list[tuple[int, str, Any]], keep: str, window: tuple[float, float]) -> Any:
     """A Ray task: rebuilds the chunk's scenarios from their file text and runs it locally."""
-    from tlsmc.batch import run_batch
-    from tlsmc.scenarios import Scenario
-
     scenarios = {i: Scenario.from_toml_string(texts[i], source=f"scenario {i}") for i in {c[0] for c in chunk}}
-    table = run_batch([(scenarios[i], c, o) for i, c, o in chunk], workers=1, keep=keep, window=window, progress=False)
-    columns = dict(table.columns)
-    if table.records is not None:
+    runs = [(scenarios[i], c, o) for i, c, o in chunk]
+    check_runs(runs)
+    columns = run_local(runs, workers=1, keep=keep, window=window, progress=False)
+    if "records" in columns:
         # A record crosses as its signal arrays (what Record.from_signals reads back).
-        columns["records"] = [None if r is None else _signals(r) for r in table.records]
+        columns["records"] = [
+            None if r is None else _signals(Result(r, s))
+            for r, s in zip(columns["records"], columns["scenario"], strict=True)
+        ]
     return columns
 
 
 def _signals(result: Any) -> dict[str, Any]:
-    from tlsmc._tlsmc import SIGNALS
-
     return {"t": result.t, **{n: getattr(result, n) for n in SIGNALS if n != "t"}, **result.gains}
 
 
@@ -110,19 +114,13 @@ def _controller(run: Any) -> Any:
     """A controller carrying what a run's record holds besides its signals: the controller's name,
     gain names and joint count, and the loop's sample time and actuator limit (which overrides
     cannot change, and which the torque metrics of the record use)."""
-    from tlsmc._tlsmc import CONTROLLER_CLASSES
-    from tlsmc.batch import _CANONICAL
-    from tlsmc.scenarios import Scenario
-
     raw = run[0].raw if isinstance(run[0], Scenario) else run[0]
-    name = _CANONICAL[run[1].lower()]
+    name = CANONICAL[run[1].lower()]
     params = {**raw.controller(name).params, "ts": raw.ts, "tau_max": raw.tau_max}
-    return CONTROLLER_CLASSES[name](**params)
+    return CLASSES[name](**params)
 
 
 def _records(runs: Sequence[Any], signals: list[dict[str, Any] | None]) -> list[Any]:
-    from tlsmc._tlsmc import Record
-
     return [
         None if s is None else Record.from_signals(_controller(run), s) for run, s in zip(runs, signals, strict=True)
     ]
@@ -138,10 +136,6 @@ def run_batch_ray(
 ) -> dict[str, Any]:
     """Runs ``runs`` as Ray tasks of :data:`CHUNK` runs (:data:`CHUNK_RECORDS` with records);
     returns the table's columns in order, with the records rebuilt when ``keep="records"``."""
-    from tlsmc.batch import _concat
-    from tlsmc.progress import ProgressBar
-    from tlsmc.scenarios import Scenario
-
     texts: list[str] = []
     index: dict[int, int] = {}
     items: list[tuple[int, str, Any]] = []
@@ -159,9 +153,7 @@ def run_batch_ray(
     size = CHUNK_RECORDS if keep == "records" else CHUNK
     chunks = [items[i : i + size] for i in range(0, len(items), size)]
     refs = [task.remote(texts_ref, c, keep, window) for c in chunks]
-    total = len(items)
-    show = progress if isinstance(progress, bool) else progress is None and total >= 100
-    bar = ProgressBar(total, f"batch of {total} runs on Ray") if show and not callable(progress) else None
+    shown = BatchProgress(progress, len(items), f"batch of {len(items)} runs on Ray")
     sizes = {ref: len(c) for ref, c in zip(refs, chunks, strict=True)}
     pending = list(refs)
     done = 0
@@ -169,20 +161,15 @@ def run_batch_ray(
         while pending:
             ready, pending = ray.wait(pending, num_returns=1, timeout=0.5)
             done += sum(sizes[r] for r in ready)
-            if bar is not None:
-                bar.update(done)
-            elif callable(progress):
-                progress(done, total)
+            shown.update(done)
         parts = ray.get(refs)
     except BaseException:
         for r in pending:
             ray.cancel(r)
-        if bar is not None:
-            bar.close(failed=True)
+        shown.close(failed=True)
         raise
-    if bar is not None:
-        bar.close()
-    columns = _concat(parts)
+    shown.close()
+    columns = concat(parts)
     if "records" in columns:
         columns["records"] = _records(runs, columns["records"])
     return columns
