@@ -3,7 +3,7 @@
 One closed loop (the built-in ``panda-track`` reference, gains and ``M̄`` rule, 1 kHz, 5 substeps
 per sample, Proposed) on robosuite's Panda MJCF, timed four ways:
   - ``rust``: the whole run in Rust, plant = the MJCF's rigid bodies as a ``tlsmc.Arm`` (RK4 ×5);
-  - ``python_loop_arm``: the Python sample loop (``tlsmc.mujoco_plant.run_loop``) with that Arm as
+  - ``python_loop_arm``: the Python sample loop (``tlsmc.mujoco_plant.simulate_python``) with that Arm as
     plant, which prices the loop itself;
   - ``mujoco``: the same Python loop with ``tlsmc.MujocoPlant`` (MuJoCo's Euler ×5 per sample);
   - ``mj_step_only``: 50 000 bare ``mujoco.mj_step`` calls, MuJoCo's own share of that.
@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 import tlsmc
-from tlsmc.mujoco_plant import MujocoPlant, run_loop
+from tlsmc.mujoco_plant import MujocoPlant, simulate_python
 from tlsmc.scenarios import _ARMS, MODELS, arm_m_bar
 
 
@@ -74,8 +74,8 @@ def main() -> None:
     runs = {
         "rust_builtin_panda_track": lambda: urdf.raw.run(kind),
         "rust": lambda: sc.raw.run(kind),
-        "python_loop_arm": lambda: run_loop(sc.raw, sc.raw.plant, kind),
-        "mujoco": lambda: run_loop(sc.raw, sc.plant, kind),
+        "python_loop_arm": lambda: simulate_python(sc.raw, sc.raw.plant, kind),
+        "mujoco": lambda: simulate_python(sc.raw, sc.plant, kind),
     }
     for name, f in runs.items():
         s = best(f, args.repeat)

@@ -11,7 +11,7 @@ import pytest
 
 import tlsmc
 from tlsmc import DivergedError, InputError, ParameterError, ScenarioError, _tlsmc
-from tlsmc.mujoco_plant import run_loop
+from tlsmc.mujoco_plant import simulate_python
 from tlsmc.scenarios import MODELS
 
 mujoco = pytest.importorskip("mujoco")
@@ -27,11 +27,11 @@ def test_import_tlsmc_does_not_import_mujoco():
 
 @pytest.mark.parametrize(("name", "kind"), [("sim1", "Proposed"), ("sim2", "RLTDE"), ("experiment", "MLTDE")])
 def test_the_python_loop_is_the_rust_run_sample_for_sample(name, kind):
-    # With a built-in plant in the loop, run_loop must give exactly the core's record: the same
+    # With a built-in plant in the loop, simulate_python must give exactly the core's record: the same
     # protocol (measure, reference, step, saturate, record, advance) in the same order.
     sc = tlsmc.builtin(name)
     rust = sc.raw.run(kind)
-    py = run_loop(sc.raw, sc.raw.plant, kind)
+    py = simulate_python(sc.raw, sc.raw.plant, kind)
     assert py.signal_names == rust.signal_names
     for s in rust.signal_names:
         np.testing.assert_array_equal(py.signal(s), rust.signal(s), err_msg=s)
@@ -42,13 +42,13 @@ def test_the_python_loop_refuses_a_record_that_would_not_fit_in_memory():
     # The Python loop preallocates its record as the core's does: the same cap, before any work.
     raw = _tlsmc.RawScenario("x", tlsmc.TwoLink(), tlsmc.Sinusoid(0.1, 1.0), theta0=0.0, duration=9e4, tau_max=1.0)
     with pytest.raises(tlsmc.ParameterError, match=r"`duration` = 90000: the run's record would take more than 4 GB"):
-        run_loop(raw, raw.plant, "PPPD")
+        simulate_python(raw, raw.plant, "PPPD")
 
 
 def test_the_python_loop_matches_the_rust_run_on_a_7_dof_arm_with_payload():
     sc = tlsmc.builtin("panda-payload")
     rust = sc.raw.run("Proposed")
-    py = run_loop(sc.raw, sc.raw.plant, "Proposed")
+    py = simulate_python(sc.raw, sc.raw.plant, "Proposed")
     for s in ("theta", "theta_dot", "tau", "s", "K0"):
         np.testing.assert_array_equal(py.signal(s), rust.signal(s), err_msg=s)
 
@@ -179,7 +179,7 @@ def test_a_diverging_mujoco_run_raises_with_its_record(tmp_path, monkeypatch):
         pppd=tlsmc.PPPD(joints=7, kp=1e12, tau_max=1e12),  # the largest gains the rules allow
     )
     with pytest.raises(DivergedError, match="MuJoCo found the accelerations not finite") as info:
-        run_loop(wild, sc.plant, "PPPD")
+        simulate_python(wild, sc.plant, "PPPD")
     assert info.value.record is not None
     assert len(info.value.record) >= 1
 
@@ -201,4 +201,4 @@ def test_mujoco_plant_errors(tmp_path):
     with pytest.raises(ScenarioError, match=r"`plant.tip`: unknown key"):
         mujoco_scenario(tmp_path, 'tip = "hand"')
     with pytest.raises(ParameterError, match="must match the scenario's 2"):
-        run_loop(tlsmc.builtin("sim1").raw, p, "Proposed")
+        simulate_python(tlsmc.builtin("sim1").raw, p, "Proposed")

@@ -13,14 +13,13 @@ from pathlib import Path
 import pytest
 
 import tlsmc
+from tlsmc.index_page import FORMATS, format_value
 from tlsmc.reproduce import (
     BOUNDARY_LAYER_PHI,
     FIGURES,
-    FORMATS,
     PAPER_TABLE3,
     _figures,
     format_table,
-    format_value,
     table3_document,
 )
 

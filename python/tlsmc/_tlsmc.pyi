@@ -41,6 +41,7 @@ __all__ = [
     "STATUS_NO_COMMAND",
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
+    "TABLE3_WINDOW",
     "TARGET_OPTIONS",
     "WINDOW_RULE",
     "Arm",
@@ -101,6 +102,7 @@ BUILTIN: Final[tuple[str, ...]]
 CONTROLLERS: Final[tuple[str, ...]]
 CONTROLLER_CLASSES: Final[dict[str, type[Proposed] | type[RLTDE] | type[MLTDE] | type[PPPD]]]
 SIGNALS: Final[list[str]]
+TABLE3_WINDOW: Final[tuple[float, float]]
 METRIC_NAMES: Final[list[str]]
 SCENARIO_OPTIONS: Final[list[str]]
 FRAME_LEN: Final[int]

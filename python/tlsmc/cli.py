@@ -26,6 +26,7 @@ from typing import Any
 
 from tlsmc._tlsmc import ParameterError, TlsmcError
 from tlsmc.outputs import output_dir, output_file
+from tlsmc.windows import DEFAULT_WINDOW_TEXT, default_window
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
@@ -113,7 +114,7 @@ def _add_run(sub: SubParsers) -> None:
         nargs=2,
         type=float,
         metavar=("LO", "HI"),
-        help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s)",
+        help=f"metrics window in s (default: {DEFAULT_WINDOW_TEXT})",
     )
     p.add_argument("--duration", type=float, metavar="S", help="built-in long runs only: length in s (default 600)")
     p.add_argument("--seed", type=int, default=0, help="built-in long runs only: seed of the disturbance pulses")
@@ -162,7 +163,7 @@ def _metrics_table(
 ) -> list[str]:
     """MA / RMS per controller and joint, at most 100 columns (blocks of four joints); a failed
     controller's row says what failed and when."""
-    from tlsmc.reproduce import format_value
+    from tlsmc.index_page import format_value
 
     failures = failures or {}
     names = list(order) if order is not None else [*rows, *failures]
@@ -187,11 +188,11 @@ def _metrics_table(
 def _run(args: argparse.Namespace) -> int:
     from tlsmc._tlsmc import ScenarioError
     from tlsmc.progress import ProgressBar
-    from tlsmc.scenarios import Scenario, joints
+    from tlsmc.scenarios import Scenario, joints_text
 
     sc, stem = _load_scenario(args)
     names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
-    window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
+    window = tuple(args.window) if args.window else default_window(sc.duration)
     parent = output_dir(args.out)
     out = run_folder(parent, stem, overwrite=args.overwrite)
     if args.overwrite and out.exists():
@@ -207,7 +208,7 @@ def _run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
     # The header first, flushed: a long run shows at once what it is running.
-    print(f"{sc.name}: {joints(sc.joints)}, {sc.duration:g} s; {', '.join(names)}", flush=True)
+    print(f"{sc.name}: {joints_text(sc.joints)}, {sc.duration:g} s; {', '.join(names)}", flush=True)
     results: dict[str, Any] = {}
     metrics: dict[str, Any] = {}
     failures: dict[str, Failure] = {}
@@ -341,7 +342,7 @@ def _run_index(
 ) -> None:
     import html
 
-    from tlsmc.reproduce import format_value, write_index
+    from tlsmc.index_page import format_value, write_index
 
     failures = failures or {}
     saved = list(saved) if saved is not None else list(metrics)

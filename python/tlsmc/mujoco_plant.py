@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import DivergedError, InputError, ParameterError, TlsmcError
 
-__all__ = ["MujocoPlant", "run_loop"]
+__all__ = ["MujocoPlant", "simulate_python"]
 
 FloatArray = NDArray[np.float64]
 
@@ -376,7 +376,7 @@ class MujocoPlant:
         return d.qpos.copy(), d.qvel.copy()
 
 
-def run_loop(
+def simulate_python(
     raw: _tlsmc.RawScenario,
     plant: Any,
     kind: str,

@@ -1,5 +1,6 @@
-"""The one check of output paths, made before any work starts so that a bad path cannot lose a
-finished run: ``--out DIR`` folders, output files (``--json``, ``--report``, ``--log``,
+"""What every command shares for its outputs, below all of them: printing on stdout
+(:func:`print_stdout`), and the one check of output paths, made before any work starts so that a
+bad path cannot lose a finished run: ``--out DIR`` folders, output files (``--json``, ``--report``, ``--log``,
 ``--mcap``) and two flags naming the same file. Used by every subcommand that writes
 (cli.py, montecarlo.py, tune.py, target.py, bridge_cli.py); tlsmc-rt keeps the same rules in
 crates/tlsmc-rt/src/outputs.rs.
@@ -9,13 +10,14 @@ from __future__ import annotations
 
 import os
 import stat
+import sys
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 from tlsmc._tlsmc import ParameterError
 
-__all__ = ["check_distinct", "check_output_dir", "check_output_file", "output_dir", "output_file"]
+__all__ = ["check_distinct", "check_output_dir", "check_output_file", "output_dir", "output_file", "print_stdout"]
 
 
 def _probe(folder: Path, shown: str, flag: str) -> None:
@@ -113,3 +115,17 @@ def check_distinct(files: Mapping[str, Path]) -> None:
         if key in seen:
             raise ParameterError(f"{flag} {path}: the same file as {seen[key]}: each output needs its own file")
         seen[key] = flag
+
+
+def print_stdout(text: str) -> None:
+    """Prints ``text`` on stdout; a reader that went away (``| head -c1``: EPIPE) is not an error.
+
+    Files are written before this is called, so nothing is lost. stdout is pointed at /dev/null
+    so that the interpreter's own flush at exit raises nothing either.
+    """
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)

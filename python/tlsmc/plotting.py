@@ -22,6 +22,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from tlsmc.windows import TABLE3_WINDOW
+
 if TYPE_CHECKING:
     # Annotations only: result.py imports this module (lazily) to plot, not the other way round.
     from tlsmc.result import FloatArray, Result
@@ -213,7 +215,7 @@ def plot_errors(
     results: Results,
     *,
     transient: tuple[float, float] = (0.0, 2.0),
-    steady: tuple[float, float] = (5.0, 8.0),
+    steady: tuple[float, float] = TABLE3_WINDOW,
     peak_window: float = 0.02,
     title: str = "Control errors",
 ) -> Figure:
@@ -368,7 +370,7 @@ def plot_boundary_layer(
     layer: Result,
     *,
     phi: float,
-    steady: tuple[float, float] = (5.0, 8.0),
+    steady: tuple[float, float] = TABLE3_WINDOW,
     zoom: tuple[float, float] = (7.0, 7.1),
     peak_window: float = 0.02,
     title: str = "Boundary layer",

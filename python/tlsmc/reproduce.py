@@ -12,16 +12,17 @@ import html
 import json
 import os
 import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
 from tlsmc._tlsmc import TlsmcError, __version__
+from tlsmc.index_page import FORMATS, format_value, write_index
 from tlsmc.progress import ProgressBar
 from tlsmc.result import Result
 from tlsmc.scenarios import CONTROLLERS, Scenario, builtin
+from tlsmc.windows import TABLE3_WINDOW
 
 __all__ = [
     "BOUNDARY_LAYER_PHI",
@@ -59,20 +60,11 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, list[float]]]] = {
 }
 
 RUNS: tuple[str, ...] = ("sim1", "sim2", "experiment")
-WINDOW = (5.0, 8.0)
+WINDOW = TABLE3_WINDOW
 LONG_RUN_SECONDS = 120.0
 #: The boundary layer of the extra experiment run (the value of
 #: scenarios/experiment-boundary-layer.toml; docs/results.md).
 BOUNDARY_LAYER_PHI = 0.2
-
-#: How a number is printed in the tables: four decimals as in the paper; below half the last
-#: digit it is 0 (not 5e-324 or 0.0000).
-_TINY = 0.5e-4
-
-
-def format_value(x: float) -> str:
-    """A table value: four decimals, as the paper prints them; ``"0"`` below half the last digit."""
-    return "0" if abs(x) < _TINY else f"{x:.4f}"
 
 
 @dataclass
@@ -248,10 +240,8 @@ FIGURES: tuple[tuple[str, str], ...] = (
     ("fig15_long_run_gains", "Fig. 15"),
 )
 
+
 #: The formats every figure is written in.
-FORMATS: tuple[str, ...] = ("png", "svg")
-
-
 def _boundary_layer_scenario() -> Scenario:
     doc = builtin("experiment").to_dict()
     doc["name"] = "experiment-boundary-layer"
@@ -588,59 +578,3 @@ def _html_table3(ours: Mapping[str, Mapping[str, Any]]) -> str:
             f"{html.escape(ours_best)}).</p>"
         )
     return "\n".join(parts)
-
-
-_STYLE = """body { font-family: sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em; color: #222; }
-table { border-collapse: collapse; margin: 0.5em 0; font-variant-numeric: tabular-nums; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
-figure { margin: 2em 0; } img { max-width: 100%; border: 1px solid #eee; }
-figcaption { margin-top: 0.4em; } .fail { color: #a00; }"""
-
-
-def write_index(
-    folder: str | os.PathLike[str],
-    *,
-    title: str,
-    intro: str,
-    tables: str,
-    figures: Sequence[tuple[str, str]],
-    files: Sequence[tuple[str, str]] = (),
-    failures: Mapping[str, Mapping[str, str]] | None = None,
-) -> Path:
-    """Writes ``folder/index.html``: a title, an introduction, the tables (HTML), every figure
-    (``(png file, caption)``; linked to its SVG twin when there is one) and the other files with a
-    line each. Returns its path. Used by ``tlsmc reproduce`` and ``tlsmc run``."""
-    folder = Path(folder)
-    body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>"]
-    for run, fails in (failures or {}).items():
-        for what, msg in fails.items():
-            body.append(f'<p class="fail">FAILED {html.escape(run)}/{html.escape(what)}: {html.escape(msg)}</p>')
-    body += ["<h2>Tracking errors</h2>", tables, "<h2>Figures</h2>"]
-    listed = []
-    for png, caption in figures:
-        vector = [Path(png).with_suffix(f".{f}").name for f in FORMATS if f != "png"]
-        vector = [v for v in vector if (folder / v).exists()]
-        links = " ".join(f'<a href="{html.escape(v)}">{html.escape(Path(v).suffix[1:].upper())}</a>' for v in vector)
-        body.append(
-            f'<figure id="{html.escape(Path(png).stem)}"><a href="{html.escape(png)}">'
-            f'<img src="{html.escape(png)}" alt="{html.escape(caption)}"></a>'
-            f"<figcaption>{html.escape(caption)} {links}</figcaption></figure>"
-        )
-        listed += [png, *vector]
-    body.append("<h2>Files</h2><ul>")
-    for name, what in files:
-        body.append(f'<li><a href="{html.escape(name)}">{html.escape(name)}</a>: {html.escape(what)}</li>')
-    body.append(
-        "<li>" + ", ".join(f'<a href="{html.escape(n)}">{html.escape(n)}</a>' for n in listed) + ": the figures</li>"
-    )
-    body.append("</ul>")
-    body.append(f"<p><small>Written {time.strftime('%Y-%m-%d %H:%M:%S')} by tlsmc {__version__}.</small></p>")
-    page = (
-        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{html.escape(title)}</title>\n<style>\n{_STYLE}\n</style>\n</head>\n<body>\n"
-        + "\n".join(body)
-        + "\n</body>\n</html>\n"
-    )
-    path = folder / "index.html"
-    path.write_text(page, encoding="utf-8")
-    return path

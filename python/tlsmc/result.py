@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
+from tlsmc.windows import TABLE3_WINDOW
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -135,7 +136,7 @@ class Result:
         out.update(self.gains)
         return out
 
-    def metrics(self, window: tuple[float, float] = (5.0, 8.0)) -> Metrics:
+    def metrics(self, window: tuple[float, float] = TABLE3_WINDOW) -> Metrics:
         """Every metric over ``window[0] <= t <= window[1]`` (MA and RMS in degrees, …; see
         :class:`Metrics`).
 

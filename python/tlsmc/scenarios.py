@@ -1,56 +1,7 @@
 """Scenarios: the ``Scenario`` class, the built-in ones of docs/model.md §7, and running them.
 
-A scenario file is plain data, read with :mod:`tomllib` by :mod:`tlsmc.scenario_file.read`; nothing
-in it is executed. Every key is checked: unknown keys are refused, and an error names the file,
-the key and the rule. Sizes are capped (file size, samples, substeps, pulses, exponents) so a
-hostile file cannot ask for unbounded memory or time. The layout (see ``Scenario.to_toml`` for a
-full example)::
-
-    name = "my-run"
-    controllers = ["Proposed", "RLTDE"]      # which ones `tlsmc run` runs (default: all four)
-
-    [plant]
-    model = "two-link"                       # or "joint-one"; then the model's parameters
-    [plant.scale]                            # optional: factors on the plant's parameters
-    mass = 1.0                               # every mass (and inertia)
-    length = 1.0                             # every length
-    friction = 1.0                           # every friction coefficient
-    [plant.payload]                          # optional: a point mass at the end effector (kg);
-    mass = 0.0                               # a single joint also needs its `radius` (m)
-    [loop]
-    ts = 0.001                               # also every controller's sample time
-    substeps = 5
-    duration = 10.0
-    tau_max = [200.0, 200.0]                 # also every controller's output limit
-    [initial]
-    theta = [0.1, 0.4]
-    theta_dot = [0.0, 0.0]
-    [reference]                              # amplitude * sin(omega t + phase) + offset
-    amplitude = [0.6, 0.5]
-    omega = [1.5707963267948966, 1.5707963267948966]
-    [sensor]
-    model = "encoder"                        # or "ideal"
-    ppr = 5760                               # or quantum = <rad>
-    cutoff_hz = 50.0
-    delay = 0                                # optional: measurement delay (samples, 0..=64)
-    noise_theta = 0.0                        # optional: std of white position noise (rad)
-    noise_theta_dot = 0.0                    # optional: std of white velocity noise (rad/s)
-    noise_seed = 0
-    [actuator]
-    delay = 0                                # optional: torque (actuation) delay (samples)
-    [disturbance]
-    pulses = [{ joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 }]   # joint is 0-based
-    [disturbance.poisson]                    # optional: seeded random pulses, added to `pulses`
-    joint = 0
-    rate = 0.2
-    amplitude = 10.0
-    width = [0.05, 0.5]
-    seed = 0
-    [controller.proposed]                    # also rltde, mltde, pppd; absent keys: Table 2
-    m_bar = 0.01
-    [montecarlo]                             # optional: see tlsmc.study.montecarlo
-
-Per-joint values are one number (every joint) or one per joint.
+A scenario file is plain data, read by :mod:`tlsmc.scenario_file.read`; its layout and every
+key: docs/scenario-file.md (``Scenario.to_toml`` writes a full example with every rule).
 """
 
 from __future__ import annotations
@@ -151,7 +102,7 @@ class Scenario:
 
     def __repr__(self) -> str:
         names = ", ".join(self.controllers)
-        return f"<Scenario {self.name!r}: {joints(self.joints)}, {self.duration} s, controllers {names}>"
+        return f"<Scenario {self.name!r}: {joints_text(self.joints)}, {self.duration} s, controllers {names}>"
 
     @property
     def name(self) -> str:
@@ -211,15 +162,15 @@ class Scenario:
 
     def _run_python(self, controller: str, progress: ProgressArg) -> Result:
         """The run loop in Python against ``self.plant`` (the controller step stays in Rust)."""
-        from tlsmc.mujoco_plant import run_loop
+        from tlsmc.mujoco_plant import simulate_python
 
         callback = progress if callable(progress) and not isinstance(progress, bool) else None
         if progress is True:
             with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
-                record = run_loop(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
+                record = simulate_python(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
                 bar.update(len(record))
             return Result(record, self.name)
-        return Result(run_loop(self.raw, self.plant, controller, callback), self.name)
+        return Result(simulate_python(self.raw, self.plant, controller, callback), self.name)
 
     def run_all(self, controllers: Iterable[str] | None = None, *, progress: ProgressArg = None) -> dict[str, Result]:
         """Runs each controller (default: this scenario's list) and returns the results by name."""
@@ -319,7 +270,7 @@ class Scenario:
         return cls(**read.read(doc, source=source)._asdict())
 
 
-def joints(n: int) -> str:
+def joints_text(n: int) -> str:
     """``"1 joint"``, ``"2 joints"``."""
     return f"{n} joint" if n == 1 else f"{n} joints"
 

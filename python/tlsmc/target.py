@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
-from tlsmc.outputs import check_output_file
+from tlsmc.outputs import check_output_file, print_stdout
 
 __all__ = [
     "add_target",
@@ -29,20 +28,6 @@ __all__ = [
     "rt_mode",
     "say_rt",
 ]
-
-
-def print_stdout(text: str) -> None:
-    """Prints ``text`` on stdout; a reader that went away (``| head -c1``: EPIPE) is not an error.
-
-    Files are written before this is called, so nothing is lost. stdout is pointed at /dev/null
-    so that the interpreter's own flush at exit raises nothing either.
-    """
-    try:
-        print(text, flush=True)
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
 
 
 def rt_mode(args: argparse.Namespace, who: str) -> str:

@@ -224,7 +224,7 @@ where
     let mut rec = Record::with_capacity(config.samples(), controller.name(), controller.gain_names());
     rec.ts = config.ts;
     rec.tau_max = config.tau_max;
-    match run_loop(plant, controller, reference, disturbance, config, &mut rec, progress) {
+    match sample_loop(plant, controller, reference, disturbance, config, &mut rec, progress) {
         Ok(()) => Ok(rec),
         Err(error) => Err(RunError {
             error,
@@ -253,7 +253,7 @@ where
 {
     config.validate()?;
     let mut acc = Accumulator::new(window, config.ts, config.tau_max)?;
-    run_loop(plant, controller, reference, disturbance, config, &mut acc, progress)?;
+    sample_loop(plant, controller, reference, disturbance, config, &mut acc, progress)?;
     acc.finish()
 }
 
@@ -307,8 +307,9 @@ impl<const N: usize> Sink<N> for Accumulator<N> {
     }
 }
 
-/// The one sampled-data loop of docs/model.md §6 for one run (see [`run_lanes`]).
-fn run_loop<const N: usize, P, C, R, D, S>(
+/// The one offline sampled-data loop of docs/model.md §6 for one run (see [`run_lanes`]);
+/// `run_loop` is the real-time loop's name (tlsmc-rt).
+fn sample_loop<const N: usize, P, C, R, D, S>(
     plant: &P,
     controller: &mut C,
     reference: &R,

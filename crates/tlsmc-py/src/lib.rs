@@ -11,6 +11,7 @@ mod control;
 mod controllers;
 mod convert;
 mod errors;
+mod overrides;
 mod plants;
 mod record;
 mod rt;
@@ -43,7 +44,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::rt::{check_baud, check_priority, make_realtime, PyTarget};
     #[pymodule_export]
-    use crate::scenario::{builtin, PyScenario};
+    use crate::scenario::{builtin, PyRawScenario};
     #[pymodule_export]
     use crate::search::search_space;
     #[pymodule_export]
@@ -58,6 +59,7 @@ mod _tlsmc {
         crate::errors::register(m)?;
         m.add("MAX_JOINTS", crate::convert::MAX_JOINTS)?;
         m.add("SIGNALS", crate::record::SIGNALS.to_vec())?;
+        m.add("TABLE3_WINDOW", crate::record::TABLE3_WINDOW)?;
         m.add("MAX_SUBSTEPS", tlsmc_core::sim::MAX_SUBSTEPS)?;
         m.add("MAX_RECORD_BYTES", tlsmc_core::sim::MAX_RECORD_BYTES)?;
         m.add("MAX_DELAY", tlsmc_core::sensor::MAX_DELAY)?;
@@ -71,7 +73,7 @@ mod _tlsmc {
         )?;
         m.add("CONTROLLER_CLASSES", crate::controllers::classes(m.py())?)?;
         m.add("METRIC_NAMES", tlsmc_core::metrics::METRIC_NAMES.to_vec())?;
-        m.add("SCENARIO_OPTIONS", crate::batch::SCENARIO_OPTIONS.to_vec())?;
+        m.add("SCENARIO_OPTIONS", crate::overrides::SCENARIO_OPTIONS.to_vec())?;
         m.add("MAX_WORKERS", crate::batch::MAX_WORKERS)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("FRAME_LEN", crate::wire::FRAME_BYTES)?;

@@ -134,6 +134,10 @@ impl PyRecord {
     }
 }
 
+/// The paper's Table 3 metrics window (s): the one default of every metrics call and study
+/// (`_tlsmc.TABLE3_WINDOW`, read by `tlsmc.windows`).
+pub const TABLE3_WINDOW: (f64, f64) = (5.0, 8.0);
+
 /// The recorded signals besides the gains, in order.
 pub const SIGNALS: &[&str] = &[
     "t",
@@ -196,7 +200,7 @@ impl PyRecord {
 
     /// Every metric over `lo ≤ t ≤ hi` (names in `METRIC_NAMES`, formulas in docs/metrics.md):
     /// a dict of per-joint arrays plus `samples`.
-    #[pyo3(signature = (window = (5.0, 8.0)))]
+    #[pyo3(signature = (window = TABLE3_WINDOW))]
     fn metrics<'py>(&self, py: Python<'py>, window: (f64, f64)) -> PyResult<Bound<'py, PyDict>> {
         match self.joints {
             1 => self.metrics_n::<1>(py, window),

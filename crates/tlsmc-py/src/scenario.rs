@@ -12,7 +12,7 @@ use tlsmc_core::reference::{Planned, Sinusoid, StartLimits, Trajectory};
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
-use tlsmc_core::{AnyController, Arm, JointOne, Plant, State, TwoLink};
+use tlsmc_core::{AnyController, Arm, Error, JointOne, Plant, State, TwoLink};
 
 use crate::arm::{DynArm, PyArm};
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
@@ -51,6 +51,11 @@ macro_rules! on_scenario {
     };
 }
 pub(crate) use on_scenario;
+
+/// Applies run overrides to a scenario of any plant ([`crate::overrides::apply_overrides`]).
+pub fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
+    on_scenario!(s, s => crate::overrides::apply_overrides(s, kind, overrides))
+}
 
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
     ControllerKind::parse(name).ok_or_else(|| {
@@ -120,7 +125,7 @@ where
 /// built-in (`builtin("sim1")`, …).
 #[pyclass(module = "tlsmc._tlsmc", name = "RawScenario", frozen)]
 #[derive(Clone, Debug)]
-pub struct PyScenario {
+pub struct PyRawScenario {
     pub inner: DynScenario,
 }
 
@@ -268,7 +273,7 @@ fn sensor_of(model: SensorModel) -> (Option<f64>, f64) {
 }
 
 #[pymethods]
-impl PyScenario {
+impl PyRawScenario {
     /// Assembles a scenario. The plant fixes the joint count; every other per-joint value must
     /// match it. Controllers not given run with Table 2 parameters at this loop's `ts` and
     /// `tau_max`; a given one runs as built.
@@ -481,8 +486,12 @@ impl PyScenario {
     /// A copy with `overrides` applied: dotted scenario-file keys (`plant.scale.mass`,
     /// `sensor.delay`, … — `SCENARIO_OPTIONS`) or `controller.<name>.<parameter>`. Raises on an
     /// unknown key or a value its rule refuses.
-    fn variant(&self, overrides: &Bound<'_, PyDict>) -> PyResult<PyScenario> {
-        crate::batch::variant(self, overrides)
+    fn variant(&self, overrides: &Bound<'_, PyDict>) -> PyResult<PyRawScenario> {
+        let mut inner = self.inner.clone();
+        if let Some(e) = apply_dyn(&mut inner, None, overrides)? {
+            return Err(CoreError(e).into());
+        }
+        Ok(PyRawScenario { inner })
     }
 
     /// Measurement delay (samples).
@@ -538,7 +547,7 @@ pub const BUILTIN: &[&str] = &["sim1", "sim2", "experiment", "long-run", "long-r
 /// controller's gain bounds switched on. `duration` and `seed` apply to the long runs only.
 #[pyfunction]
 #[pyo3(signature = (name, *, duration = None, seed = 0))]
-pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyScenario> {
+pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyRawScenario> {
     let long = name.starts_with("long-run");
     if !long && (duration.is_some() || seed != 0) {
         return Err(errors::parameter(
@@ -560,5 +569,5 @@ pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyScena
             ))
         }
     };
-    Ok(PyScenario { inner })
+    Ok(PyRawScenario { inner })
 }

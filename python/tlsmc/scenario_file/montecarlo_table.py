@@ -1,23 +1,7 @@
-"""A scenario file's ``[montecarlo]`` table: its keys, their checks, and the overrides they vary.
+"""A scenario file's ``[montecarlo]`` table: its checks, and the scenario option each entry varies.
 
-A scenario file's ``[montecarlo]`` table says what varies; each entry is optional::
-
-    [montecarlo]
-    runs = 1000                 # variants (each run by every controller); `--runs` overrides
-    seed = 0
-    window = [5.0, 8.0]         # metrics window (s)
-    mass = [0.8, 1.2]           # uniform factor on every mass      -> plant.scale.mass
-    length = [0.8, 1.2]         # uniform factor on every length    -> plant.scale.length
-    friction = [0.5, 1.5]       # uniform factor on friction        -> plant.scale.friction
-    payload = [0.0, 1.0]        # uniform payload mass (kg)         -> plant.payload.mass
-    payload_radius = [0.1, 0.1] # single joint: payload distance (m)-> plant.payload.radius
-    delay = [0, 2]              # uniform integer measurement delay -> sensor.delay
-    torque_delay = [0, 1]       # uniform integer torque delay      -> actuator.delay
-    noise_theta = [0.0, 1e-4]   # uniform std of position noise     -> sensor.noise_theta
-    noise_theta_dot = [0.0, 1e-3]
-    ppr = [1024, 2048, 5760]    # encoder resolution, one of these  -> sensor.ppr
-
-The file format knows nothing of the study that draws the variants (:mod:`tlsmc.study.montecarlo`).
+The keys and what each varies: docs/scenario-file.md. The file format knows nothing of the
+study that draws the variants (:mod:`tlsmc.study.montecarlo`).
 """
 
 from __future__ import annotations

@@ -105,64 +105,11 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     r = Reader(source)
     if not isinstance(doc, Mapping):
         r.fail("(top level)", "must be a table")
-    r.known(
-        doc,
-        "",
-        [
-            "name",
-            "controllers",
-            "plant",
-            "loop",
-            "initial",
-            "reference",
-            "sensor",
-            "actuator",
-            "disturbance",
-            "controller",
-            "montecarlo",
-        ],
-    )
-
-    name = doc.get("name", safe_name(Path(source).stem) if source.endswith(".toml") else "scenario")
-    problem = name_problem(name)
-    if problem is not None:
-        r.fail("name", problem, name)
-
-    controllers = doc.get("controllers", list(_tlsmc.CONTROLLERS))
-    if not isinstance(controllers, list) or not controllers:
-        r.fail("controllers", f"must be a non-empty list of names ({', '.join(_tlsmc.CONTROLLERS)})", controllers)
-    for i, c in enumerate(controllers):
-        if not isinstance(c, str) or c.lower() not in CANONICAL:
-            r.fail(f"controllers[{i}]", f"must be one of {', '.join(_tlsmc.CONTROLLERS)}", c)
-
-    # Plant: fixes the joint count.
-    plant_t = doc.get("plant")
-    if not isinstance(plant_t, dict):
-        r.fail("plant", 'this table is required (with model = "two-link" or "joint-one")')
-    model = plant_t.get("model")
-    python_plant: MujocoPlant | None = None
-    plant_table: dict[str, Any] | None = None
-    plant: Any
-    options: dict[str, Any] = {}
-    if not isinstance(model, str) or model not in (*PLANTS, *_MODEL_PLANTS):
-        r.fail("plant.model", f"must be one of {', '.join([*PLANTS, *_MODEL_PLANTS])}", model)
-    if model in _MODEL_PLANTS:
-        plant, python_plant, plant_table = _read_model_plant(r, plant_t)
-        n = plant.joints
-    else:
-        plant_cls, n = PLANTS[model]
-        plant_keys = list(plant_cls().params)
-        r.known(plant_t, "plant", ["model", *plant_keys, "scale", "payload"])
-        plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
-        scale_t = r.table(plant_t, "scale", "plant", ["mass", "length", "friction"], required=False)
-        for k in scale_t:
-            options[f"plant.scale.{k}"] = r.number(scale_t, k, "plant.scale", positive=k != "friction", lo=0.0)
-        # A radius means something only for the single joint (the arm carries it at its tip).
-        payload_keys = ["mass", "radius"] if model == "joint-one" else ["mass"]
-        payload_t = r.table(plant_t, "payload", "plant", payload_keys, required=False)
-        for k in payload_t:
-            options[f"plant.payload.{k}"] = r.number(payload_t, k, "plant.payload", lo=0.0)
-        plant = _build(r, "plant", lambda: plant_cls(**plant_kw))
+    r.known(doc, "", TOP_KEYS)
+    name, controllers = _read_names(r, doc, source)
+    # The plant fixes the joint count; its [plant.scale] and [plant.payload] are overrides.
+    overrides: dict[str, Any] = {}
+    plant, n, python_plant, plant_table = _read_plant(r, doc, overrides)
 
     loop_t = r.table(doc, "loop", "", ["ts", "substeps", "duration", "tau_max"], required=True)
     ts = r.number(loop_t, "ts", "loop", default=1e-3, positive=True, hi=1.0)
@@ -176,7 +123,110 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     init_t = r.table(doc, "initial", "", ["theta", "theta_dot"], required=False)
     theta0 = r.vector(init_t, "theta", "initial", n, default=0.0)
     theta_dot0 = r.vector(init_t, "theta_dot", "initial", n, default=0.0)
+    reference, start = _read_reference(r, doc, n)
+    quantum, cutoff_hz = _read_sensor(r, doc, overrides)
+    disturbance = _read_disturbance(r, doc, n, duration)
+    ctrl_t = r.table(doc, "controller", "", list(CANONICAL), required=False)
+    # An arm from a model file: the parameters that scale with inertia come from its mass matrix
+    # at the initial pose unless the file sets them (docs/model.md §5.4).
+    model_rules = _model_rules(r, plant, theta0, n, ctrl_t) if isinstance(plant, _tlsmc.Arm) else None
+    built = _read_controllers(r, ctrl_t, n, ts, tau_max, model_rules)
 
+    raw = _build(
+        r,
+        "loop",
+        lambda: _tlsmc.RawScenario(
+            name,
+            plant,
+            reference,
+            theta0=theta0,
+            theta_dot0=theta_dot0,
+            disturbance=disturbance,
+            ts=ts,
+            substeps=substeps,
+            duration=duration,
+            tau_max=tau_max,
+            quantum=quantum,
+            cutoff_hz=cutoff_hz,
+            start=start,
+            **built,
+        ),
+    )
+    if overrides:
+        raw = _build(r, "plant/sensor/actuator options", lambda: raw.variant(overrides))
+    montecarlo = read_montecarlo(r, doc["montecarlo"], n, raw) if "montecarlo" in doc else None
+    return Parts(
+        raw,
+        controllers=controllers,
+        montecarlo=montecarlo,
+        plant=python_plant,
+        plant_table=plant_table,
+        model_rules=model_rules,
+    )
+
+
+#: The top-level keys and tables of a scenario file.
+TOP_KEYS = (
+    "name",
+    "controllers",
+    "plant",
+    "loop",
+    "initial",
+    "reference",
+    "sensor",
+    "actuator",
+    "disturbance",
+    "controller",
+    "montecarlo",
+)
+
+
+def _read_names(r: Reader, doc: Mapping[str, Any], source: str) -> tuple[str, list[str]]:
+    """``name`` (default: the file's stem, made safe) and ``controllers`` (default: all four)."""
+    name = doc.get("name", safe_name(Path(source).stem) if source.endswith(".toml") else "scenario")
+    problem = name_problem(name)
+    if problem is not None:
+        r.fail("name", problem, name)
+    controllers = doc.get("controllers", list(_tlsmc.CONTROLLERS))
+    if not isinstance(controllers, list) or not controllers:
+        r.fail("controllers", f"must be a non-empty list of names ({', '.join(_tlsmc.CONTROLLERS)})", controllers)
+    for i, c in enumerate(controllers):
+        if not isinstance(c, str) or c.lower() not in CANONICAL:
+            r.fail(f"controllers[{i}]", f"must be one of {', '.join(_tlsmc.CONTROLLERS)}", c)
+    return name, controllers
+
+
+def _read_plant(
+    r: Reader, doc: Mapping[str, Any], overrides: dict[str, Any]
+) -> tuple[Any, int, MujocoPlant | None, dict[str, Any] | None]:
+    """``[plant]``: the plant, its joint count, a plant stepped in Python (MuJoCo) and a model
+    plant's table; a paper plant's ``[plant.scale]`` and ``[plant.payload]`` go to ``overrides``."""
+    plant_t = doc.get("plant")
+    if not isinstance(plant_t, dict):
+        r.fail("plant", 'this table is required (with model = "two-link" or "joint-one")')
+    model = plant_t.get("model")
+    if not isinstance(model, str) or model not in (*PLANTS, *_MODEL_PLANTS):
+        r.fail("plant.model", f"must be one of {', '.join([*PLANTS, *_MODEL_PLANTS])}", model)
+    if model in _MODEL_PLANTS:
+        plant, python_plant, plant_table = _read_model_plant(r, plant_t)
+        return plant, plant.joints, python_plant, plant_table
+    plant_cls, n = PLANTS[model]
+    plant_keys = list(plant_cls().params)
+    r.known(plant_t, "plant", ["model", *plant_keys, "scale", "payload"])
+    plant_kw = {k: r.number(plant_t, k, "plant") for k in plant_keys if k in plant_t}
+    scale_t = r.table(plant_t, "scale", "plant", ["mass", "length", "friction"], required=False)
+    for k in scale_t:
+        overrides[f"plant.scale.{k}"] = r.number(scale_t, k, "plant.scale", positive=k != "friction", lo=0.0)
+    # A radius means something only for the single joint (the arm carries it at its tip).
+    payload_keys = ["mass", "radius"] if model == "joint-one" else ["mass"]
+    payload_t = r.table(plant_t, "payload", "plant", payload_keys, required=False)
+    for k in payload_t:
+        overrides[f"plant.payload.{k}"] = r.number(payload_t, k, "plant.payload", lo=0.0)
+    return _build(r, "plant", lambda: plant_cls(**plant_kw)), n, None, None
+
+
+def _read_reference(r: Reader, doc: Mapping[str, Any], n: int) -> tuple[Any, dict[str, Any] | None]:
+    """``[reference]``: the sinusoid, and the limits of its start move (``[reference.start]``)."""
     ref_t = r.table(doc, "reference", "", ["amplitude", "omega", "phase", "offset", "start"], required=True)
     ref_kw = {k: r.vector(ref_t, k, "reference", n, default=0.0) for k in ("amplitude", "omega", "phase", "offset")}
     reference = _build(r, "reference", lambda: _tlsmc.Sinusoid(joints=n, **ref_kw))
@@ -185,7 +235,12 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
     start: dict[str, Any] | None = None
     if start_t:
         start = {k: r.vector(start_t, k, "reference.start", n, default=None) for k in START_KEYS}
+    return reference, start
 
+
+def _read_sensor(r: Reader, doc: Mapping[str, Any], overrides: dict[str, Any]) -> tuple[float | None, float]:
+    """``[sensor]`` and ``[actuator]``: the encoder's quantum and cut-off (``None``, inf: ideal);
+    the delays and the noise go to ``overrides``."""
     loop_options = ["delay", "noise_theta", "noise_theta_dot", "noise_seed"]
     sens_t = r.table(doc, "sensor", "", ["model", "quantum", "ppr", "cutoff_hz", *loop_options], required=False)
     sensor_model = sens_t.get("model", "ideal")
@@ -197,12 +252,12 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
         if k in sens_t:
             if k in ("delay", "noise_seed"):
                 hi = MAX_DELAY if k == "delay" else 2**64 - 1
-                options[f"sensor.{k}"] = r.integer(sens_t, k, "sensor", default=None, lo=0, hi=hi)
+                overrides[f"sensor.{k}"] = r.integer(sens_t, k, "sensor", default=None, lo=0, hi=hi)
             else:
-                options[f"sensor.{k}"] = r.number(sens_t, k, "sensor", lo=0.0)
+                overrides[f"sensor.{k}"] = r.number(sens_t, k, "sensor", lo=0.0)
     act_t = r.table(doc, "actuator", "", ["delay"], required=False)
     if "delay" in act_t:
-        options["actuator.delay"] = r.integer(act_t, "delay", "actuator", default=None, lo=0, hi=MAX_DELAY)
+        overrides["actuator.delay"] = r.integer(act_t, "delay", "actuator", default=None, lo=0, hi=MAX_DELAY)
     if sensor_model == "ideal":
         r.known(sens_t, "sensor", ["model", *loop_options])
     elif sensor_model == "encoder":
@@ -216,19 +271,29 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
         cutoff_hz = r.number(sens_t, "cutoff_hz", "sensor", default=math.inf, positive=True)
     else:
         r.fail("sensor.model", 'must be "ideal" or "encoder"', sensor_model)
+    return quantum, cutoff_hz
 
+
+def _read_disturbance(r: Reader, doc: Mapping[str, Any], n: int, duration: float) -> Any:
+    """``[disturbance]``: its pulses and its Poisson pulses as one pulse train."""
     dist_t = r.table(doc, "disturbance", "", ["pulses", "poisson"], required=False)
     pulses = _read_pulses(r, dist_t, n)
     if "poisson" in dist_t:
         pulses += _read_poisson(r, dist_t, n, duration)
     if len(pulses) > MAX_PULSES:
         r.fail("disturbance", f"has {len(pulses)} pulses: must be at most {MAX_PULSES}")
-    disturbance = _build(r, "disturbance", lambda: _tlsmc.PulseTrain(pulses, joints=n))
+    return _build(r, "disturbance", lambda: _tlsmc.PulseTrain(pulses, joints=n))
 
-    ctrl_t = r.table(doc, "controller", "", list(CANONICAL), required=False)
-    # An arm from a model file: the parameters that scale with inertia come from its mass matrix
-    # at the initial pose unless the file sets them (docs/model.md §5.4).
-    model_rules = _model_rules(r, plant, theta0, n, ctrl_t) if isinstance(plant, _tlsmc.Arm) else None
+
+def _read_controllers(
+    r: Reader,
+    ctrl_t: Mapping[str, Any],
+    n: int,
+    ts: float,
+    tau_max: float | list[float],
+    model_rules: Mapping[str, ModelRule] | None,
+) -> dict[str, _tlsmc.Controller]:
+    """``[controller.<name>]``: each controller the file (or an arm's model) sets, by lower-case name."""
     built: dict[str, _tlsmc.Controller] = {}
     for key, canon in CANONICAL.items():
         ccls = CLASSES[canon]
@@ -254,40 +319,7 @@ def read(doc: Mapping[str, Any], *, source: str) -> Parts:
             else:
                 kw[pname] = r.number(table, pname, path)
         built[key] = _build(r, path, functools.partial(ccls, joints=n, **kw))
-
-    raw = _build(
-        r,
-        "loop",
-        lambda: _tlsmc.RawScenario(
-            name,
-            plant,
-            reference,
-            theta0=theta0,
-            theta_dot0=theta_dot0,
-            disturbance=disturbance,
-            ts=ts,
-            substeps=substeps,
-            duration=duration,
-            tau_max=tau_max,
-            quantum=quantum,
-            cutoff_hz=cutoff_hz,
-            start=start,
-            **built,
-        ),
-    )
-    if options:
-        raw = _build(r, "plant/sensor/actuator options", lambda: raw.variant(options))
-    montecarlo = None
-    if "montecarlo" in doc:
-        montecarlo = read_montecarlo(r, doc["montecarlo"], n, raw)
-    return Parts(
-        raw,
-        controllers=controllers,
-        montecarlo=montecarlo,
-        plant=python_plant,
-        plant_table=plant_table,
-        model_rules=model_rules,
-    )
+    return built
 
 
 def _model_tau_max(r: Reader, plant: Any) -> list[float] | None:

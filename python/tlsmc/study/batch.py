@@ -32,6 +32,7 @@ from tlsmc.study.local import (
     check_runs,
     run_local,
 )
+from tlsmc.windows import TABLE3_WINDOW
 
 __all__ = [
     "MAX_WORKERS",
@@ -126,7 +127,7 @@ def run_batch(
     workers: int | None = None,
     progress: ProgressArg = None,
     keep: str = "metrics",
-    window: tuple[float, float] = (5.0, 8.0),
+    window: tuple[float, float] = TABLE3_WINDOW,
     engine: str = "local",
     address: str | None = None,
 ) -> BatchResult:
@@ -150,7 +151,7 @@ def run_batch(
         ``"metrics"``: no sample records are made (constant memory per run); ``"records"``:
         every run's :class:`tlsmc.Result` as well, in ``BatchResult.records``.
     window : (float, float)
-        The metrics window in s (Table 3: 5 to 8 s).
+        The metrics window in s (default: Table 3's, :data:`tlsmc.windows.TABLE3_WINDOW`).
     engine : {"local", "ray"}
         ``"ray"`` spreads chunks of runs over a Ray cluster (see :mod:`tlsmc.study.engine_ray`).
     address : str, optional

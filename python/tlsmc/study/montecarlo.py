@@ -28,6 +28,7 @@ from tlsmc.scenario_file.montecarlo_table import (
     read_montecarlo,
 )
 from tlsmc.study.batch import METRIC_NAMES, BatchResult, Run, run_batch
+from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -158,7 +159,7 @@ def montecarlo(
             f"(give one of {', '.join(DISTRIBUTIONS)})"
         )
     names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else scenario.controllers
-    window = tuple(spec.get("window", (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)))
+    window = tuple(spec.get("window", default_window(scenario.duration)))
     if engine == "ray":
         from tlsmc.study.engine_ray import connect
 

@@ -27,6 +27,7 @@ from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
 from tlsmc.scenarios import CONTROLLERS
 from tlsmc.study.batch import BatchResult, Run, run_batch
+from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -309,7 +310,7 @@ def tune(
     Parameters
     ----------
     scenario : Scenario
-        The training scenario (its metrics window: 5–8 s, or the whole run if shorter).
+        The training scenario (its metrics window: :func:`tlsmc.windows.default_window`).
     controllers : sequence of str, optional
         Default: all four.
     trials : int
@@ -380,7 +381,7 @@ def tune(
             )
         draws = draw_variants(spec, variants, seed)
     held = list(held) if held is not None else held_out(scenario)
-    window = (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)
+    window = default_window(scenario.duration)
     kw: dict[str, Any] = {"window": window, "engine": engine, "address": address}
     if engine == "local":
         kw["workers"] = workers
@@ -422,7 +423,7 @@ def tune(
         held_scores: dict[str, dict[str, float]] = {}
         for label, h in held:
             h_tau = np.asarray(h.raw.tau_max, dtype=float)
-            hw = (5.0, 8.0) if h.duration >= 8.0 else (0.0, h.duration)
+            hw = default_window(h.duration)
             hv = _score([(h, c, None), (h, c, tuned)], objective, h_tau, **{**kw, "window": hw})
             held_scores[label] = {"default": float(hv[0]), "tuned": float(hv[1])}
         params = {**defaults, **{k: v for k, v in tuned.items()}}
