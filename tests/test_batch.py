@@ -1,5 +1,5 @@
-"""tlsmc.run_batch (crates/tlsmc-py/src/batch.rs, python/tlsmc/batch.py): rows, errors, overrides,
-determinism across worker counts, records, progress and the metrics of every Result."""
+"""tlsmc.run_batch (crates/tlsmc-py/src/batch.rs and overrides.rs, python/tlsmc/study/batch.py): rows,
+errors, overrides, determinism across worker counts, records, progress and the metrics of every Result."""
 
 import math
 

@@ -271,3 +271,23 @@ def test_the_walks_find_a_circle_when_there_is_one(tmp_path: Path) -> None:
     assert circles(edges) == []
     (pkg / "c.py").write_text("import pkg.sub.b\n")
     assert circles(python_edges(pkg)) == [["pkg.c", "pkg.sub.b"]]
+
+
+def _what_is_where() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("## What is where")
+    return text[start : text.index("\n## ", start + 1)]
+
+
+def test_the_readme_names_every_module_and_crate_module() -> None:
+    # README "What is where": each Python module by its file name and each crate module by its
+    # name in its crate's row, so a new module must say where it sits.
+    section = _what_is_where()
+    missing = [p.name for p in PACKAGE.rglob("*.py") if p.name != "__init__.py" and f"`{p.name}`" not in section]
+    for crate in CRATE_NAMES:
+        row = next(line for line in section.splitlines() if line.startswith(f"| `crates/{crate}/`"))
+        for name in _crate_modules(CRATES / crate / "src"):
+            leaf = name.split("::")[-1] if name else ""
+            if leaf and f"`{leaf}`" not in row and f"`{leaf}/`" not in row:
+                missing.append(f"{crate}::{name}")
+    assert not missing, f"README's What is where does not name: {', '.join(missing)}"

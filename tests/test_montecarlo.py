@@ -1,4 +1,4 @@
-"""tlsmc montecarlo (python/tlsmc/montecarlo.py): the [montecarlo] table, seeded variants, the
+"""tlsmc montecarlo (python/tlsmc/study/montecarlo.py): the [montecarlo] table, seeded variants, the
 summary and the files of the command."""
 
 import json

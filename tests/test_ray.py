@@ -1,4 +1,4 @@
-"""The Ray engine (python/tlsmc/engine_ray.py) against a real local Ray head on 127.0.0.1 with 2
+"""The Ray engine (python/tlsmc/study/engine_ray.py) against a real local Ray head on 127.0.0.1 with 2
 CPUs, started and stopped by this module: a 2000-run Monte Carlo equals the local engine, and so
 do records; an address that does not answer is refused before any run."""
 

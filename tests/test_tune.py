@@ -1,4 +1,4 @@
-"""tlsmc tune (python/tlsmc/tune.py): search spaces checked against the validation rules, the
+"""tlsmc tune (python/tlsmc/study/tune.py): search spaces checked against the validation rules, the
 same budget for every controller, held-out scores, the objective over Monte Carlo variants and
 the files of the command."""
 
