@@ -7,7 +7,7 @@ key: docs/scenario-file.md (``Scenario.to_toml`` writes a full example with ever
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,7 +16,7 @@ import numpy as np
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError
 from tlsmc.controller_names import CONTROLLERS, canonical
-from tlsmc.progress import ProgressBar
+from tlsmc.progress import ProgressArg, ProgressBar
 from tlsmc.result import Result
 from tlsmc.scenario_file import read, write
 from tlsmc.scenario_file.rules import START_KEYS, ModelRule
@@ -43,8 +43,6 @@ BUILTIN: tuple[str, ...] = (*_tlsmc.BUILTIN, *ARM_BUILTIN)
 
 AUTO_PROGRESS_SAMPLES = 2_000_000
 """Runs at least this long show a progress bar unless told otherwise (a few seconds)."""
-
-ProgressArg = bool | Callable[[int, int], object] | None
 
 
 def _tolist(a: Any) -> list[float]:
