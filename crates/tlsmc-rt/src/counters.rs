@@ -83,6 +83,12 @@ pub struct DropCounters {
     pub non_finite: u64,
     pub padding: u64,
     pub auth: u64,
+    /// With a key: a frame without a tag (an unkeyed peer, or a forger).
+    pub unauthenticated: u64,
+    /// With a key: a tag that is not the key's (forged, altered, another key).
+    pub auth_failed: u64,
+    /// With a key: an authentic command that answers no recent state (a replayed recording).
+    pub replayed: u64,
     pub run_zero: u64,
     pub end_torque: u64,
     /// From an address other than the configured peer.
@@ -122,6 +128,9 @@ impl DropCounters {
                 DecodeError::NonFinite { .. } => &mut self.non_finite,
                 DecodeError::Padding { .. } => &mut self.padding,
                 DecodeError::Auth { .. } => &mut self.auth,
+                DecodeError::Unauthenticated => &mut self.unauthenticated,
+                DecodeError::AuthFailed => &mut self.auth_failed,
+                DecodeError::Replayed => &mut self.replayed,
                 DecodeError::RunZero => &mut self.run_zero,
                 DecodeError::EndTorque { .. } => &mut self.end_torque,
             },
@@ -150,6 +159,9 @@ impl DropCounters {
             + self.non_finite
             + self.padding
             + self.auth
+            + self.unauthenticated
+            + self.auth_failed
+            + self.replayed
             + self.run_zero
             + self.end_torque
     }
@@ -182,6 +194,9 @@ impl DropCounters {
             "non_finite": self.non_finite,
             "padding": self.padding,
             "auth": self.auth,
+            "unauthenticated": self.unauthenticated,
+            "auth_failed": self.auth_failed,
+            "replayed": self.replayed,
             "run_zero": self.run_zero,
             "end_torque": self.end_torque,
             "wrong_peer": self.wrong_peer,
@@ -266,10 +281,14 @@ mod tests {
         c.note(Dropped::Invalid(DecodeError::RunZero));
         c.note(Dropped::Invalid(DecodeError::EndTorque { joint: 0 }));
         c.note(Dropped::Invalid(DecodeError::Auth { found: 1 }));
+        c.note(Dropped::Invalid(DecodeError::Unauthenticated));
+        c.note(Dropped::Invalid(DecodeError::AuthFailed));
+        c.note(Dropped::Invalid(DecodeError::Replayed));
+        assert_eq!((c.unauthenticated, c.auth_failed, c.replayed), (1, 1, 1));
         assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
         assert_eq!((c.seq_jump, c.out_of_range, c.old_run, c.other_run, c.wrong_boot), (1, 1, 1, 1, 1));
         assert_eq!((c.run_zero, c.end_torque, c.auth), (1, 1, 1));
-        assert_eq!((c.invalid(), c.total()), (4, 13));
+        assert_eq!((c.invalid(), c.total()), (7, 16));
     }
 
     #[test]

@@ -1,17 +1,23 @@
 //! Transports that carry frames: UDP (one configured peer, anything else dropped and counted) and a
 //! serial line (a tty opened raw, frames found by the stream decoder). Both are non-blocking fds
 //! waited on with `ppoll`, so a receive never blocks past the caller's deadline.
+//!
+//! With a key ([`load_key`], `--key FILE`) a link seals every frame it sends and opens every frame
+//! it receives ([`Authenticator`]): what it refuses is an [`Event::Invalid`] named by the key's
+//! checks (`unauthenticated`, `auth_failed`, `replayed`), so the loop and the target count it as
+//! any other invalid frame and their rules are the same with a key and without one.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsFd;
 use std::os::unix::fs::OpenOptionsExt;
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::Path;
 
 use nix::poll::{ppoll, PollFd, PollFlags};
 use nix::sys::termios::{self, BaudRate, SetArg};
-use tlsmc_wire::{decode, DecodeError, Frame, StreamDecoder, FRAME_LEN};
+use tlsmc_wire::{decode, Authenticator, DecodeError, Frame, Key, StreamDecoder, FRAME_LEN, KEY_LEN};
 
 use crate::clock::{now_ns, timespec_of};
 
@@ -64,6 +70,85 @@ pub trait Transport {
     fn describe(&self) -> String;
 }
 
+/// How a key file must look: [`KEY_LEN`] bytes as hexadecimal text, at most a final newline.
+pub const KEY_FILE_RULE: &str = "must hold a 256-bit key as 64 hexadecimal characters (and at most a final newline)";
+
+/// Reads a pre-shared key from `path`: a regular file that only its owner can read or write
+/// (mode & 0o077 == 0), holding [`KEY_FILE_RULE`]. Opened without blocking (a FIFO is refused, not
+/// waited on). The error is one line with the rule broken; it never shows the file's content.
+pub fn load_key(path: &Path) -> Result<Key, String> {
+    let mut file = OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY)
+        .open(path)
+        .map_err(|e| format!("cannot open the key file: {e}"))?;
+    let meta = file.metadata().map_err(|e| format!("cannot read the key file's status: {e}"))?;
+    let ft = meta.file_type();
+    if !ft.is_file() {
+        let what = if ft.is_dir() {
+            "a directory"
+        } else if ft.is_fifo() {
+            "a FIFO"
+        } else if ft.is_char_device() || ft.is_block_device() {
+            "a device"
+        } else {
+            "not a regular file"
+        };
+        return Err(format!("is {what}: a key file must be a regular file"));
+    }
+    let mode = meta.mode() & 0o777;
+    if mode & 0o077 != 0 {
+        return Err(format!(
+            "others can read or write it (mode {mode:04o}): a key file must be readable by its owner only (mode & 0o077 == 0; chmod 600 FILE)"
+        ));
+    }
+    // One byte more than the longest good content tells "too long" without reading a huge file.
+    let mut buf = [0u8; 2 * KEY_LEN + 2];
+    let mut n = 0;
+    while n < buf.len() {
+        match file.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(format!("cannot read the key file: {e}")),
+        }
+    }
+    let text = match &buf[..n] {
+        [t @ .., b'\n'] => t,
+        t => t,
+    };
+    if text.len() != 2 * KEY_LEN {
+        let size = if n > 2 * KEY_LEN + 1 {
+            format!("more than {} bytes", 2 * KEY_LEN + 1)
+        } else {
+            format!("{n} bytes")
+        };
+        return Err(format!("{KEY_FILE_RULE}; it holds {size}"));
+    }
+    let mut key = [0u8; KEY_LEN];
+    for (i, pair) in text.chunks_exact(2).enumerate() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        match (hex(pair[0]), hex(pair[1])) {
+            (Some(h), Some(l)) => key[i] = (h * 16 + l) as u8,
+            // Where, never what: the content is the secret.
+            _ => {
+                return Err(format!(
+                    "{KEY_FILE_RULE}; a character in bytes {}..{} is not hexadecimal",
+                    2 * i,
+                    2 * i + 2
+                ))
+            }
+        }
+    }
+    if key.iter().all(|&b| b == key[0]) {
+        return Err(format!("{KEY_FILE_RULE}, made at random (this one repeats one byte)"));
+    }
+    let k = Key::new(&key);
+    key.fill(0);
+    buf.fill(0);
+    Ok(k)
+}
+
 /// Waits for `fd` to be readable until `deadline_ns`. `Ok(false)` on timeout.
 fn wait_readable(fd: impl AsFd, deadline_ns: u64) -> io::Result<bool> {
     loop {
@@ -94,6 +179,7 @@ pub struct Udp {
     sock: UdpSocket,
     peer: SocketAddr,
     buf: [u8; FRAME_LEN + 1],
+    auth: Option<Authenticator>,
 }
 
 impl Udp {
@@ -105,7 +191,15 @@ impl Udp {
             sock,
             peer,
             buf: [0; FRAME_LEN + 1],
+            auth: None,
         })
+    }
+
+    /// Seals and opens every frame with `key` (none: frames go as they are).
+    #[must_use]
+    pub fn with_key(mut self, key: Option<Key>) -> Self {
+        self.auth = key.map(Authenticator::new);
+        self
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
@@ -115,6 +209,14 @@ impl Udp {
 
 impl Transport for Udp {
     fn send(&mut self, bytes: &[u8; FRAME_LEN]) -> io::Result<bool> {
+        let sealed;
+        let bytes = match &mut self.auth {
+            Some(a) => {
+                sealed = sealed_copy(a, bytes);
+                &sealed
+            }
+            None => bytes,
+        };
         match self.sock.send_to(bytes, self.peer) {
             Ok(_) => Ok(true),
             // Nobody listening yet (ICMP port unreachable from an earlier send) or a full buffer.
@@ -132,7 +234,11 @@ impl Transport for Udp {
                         return Ok(Some(Event::WrongPeer(from)));
                     }
                     // A datagram longer than a frame fills the buffer to FRAME_LEN + 1: a length error.
-                    return Ok(Some(match decode(&self.buf[..n]) {
+                    let got = match &self.auth {
+                        Some(a) => a.open(&self.buf[..n]),
+                        None => decode(&self.buf[..n]),
+                    };
+                    return Ok(Some(match got {
                         Ok(frame) => Event::Frame { frame, at_ns },
                         Err(e) => Event::Invalid(e),
                     }));
@@ -150,11 +256,21 @@ impl Transport for Udp {
     }
 
     fn describe(&self) -> String {
+        let keyed = if self.auth.is_some() { AUTHENTICATED } else { "" };
         match self.sock.local_addr() {
-            Ok(a) => format!("udp {a} <-> {}", self.peer),
-            Err(_) => format!("udp ? <-> {}", self.peer),
+            Ok(a) => format!("udp {a} <-> {}{keyed}", self.peer),
+            Err(_) => format!("udp ? <-> {}{keyed}", self.peer),
         }
     }
+}
+
+/// What a keyed link's description ends with (never the key).
+const AUTHENTICATED: &str = ", authenticated (HMAC-SHA-256-128)";
+
+fn sealed_copy(a: &mut Authenticator, bytes: &[u8; FRAME_LEN]) -> [u8; FRAME_LEN] {
+    let mut b = *bytes;
+    a.seal(&mut b);
+    b
 }
 
 /// A serial line: a tty device in raw mode (8N1, no echo, no flow control, no line discipline).
@@ -167,6 +283,7 @@ pub struct Serial {
     rbuf: [u8; 4 * FRAME_LEN],
     rpos: usize,
     rlen: usize,
+    auth: Option<Authenticator>,
 }
 
 impl Serial {
@@ -192,7 +309,15 @@ impl Serial {
             rbuf: [0; 4 * FRAME_LEN],
             rpos: 0,
             rlen: 0,
+            auth: None,
         })
+    }
+
+    /// Seals and opens every frame with `key` (none: frames go as they are).
+    #[must_use]
+    pub fn with_key(mut self, key: Option<Key>) -> Self {
+        self.auth = key.map(Authenticator::new);
+        self
     }
 }
 
@@ -217,6 +342,7 @@ impl Serial {
                 rbuf: [0; 4 * FRAME_LEN],
                 rpos: 0,
                 rlen: 0,
+                auth: None,
             },
             name,
         ))
@@ -225,6 +351,14 @@ impl Serial {
 
 impl Transport for Serial {
     fn send(&mut self, bytes: &[u8; FRAME_LEN]) -> io::Result<bool> {
+        let sealed;
+        let bytes = match &mut self.auth {
+            Some(a) => {
+                sealed = sealed_copy(a, bytes);
+                &sealed
+            }
+            None => bytes,
+        };
         let mut done = 0;
         while done < FRAME_LEN {
             match self.file.write(&bytes[done..]) {
@@ -245,7 +379,11 @@ impl Transport for Serial {
             while self.rpos < self.rlen {
                 let b = self.rbuf[self.rpos];
                 self.rpos += 1;
-                if let Some(r) = self.decoder.push(b) {
+                let r = match &self.auth {
+                    Some(a) => self.decoder.push_with(b, |c| a.open(c)),
+                    None => self.decoder.push(b),
+                };
+                if let Some(r) = r {
                     return Ok(Some(match r {
                         Ok(frame) => Event::Frame { frame, at_ns: now_ns() },
                         Err(e) => Event::Invalid(e),
@@ -274,7 +412,8 @@ impl Transport for Serial {
     }
 
     fn describe(&self) -> String {
-        format!("serial {}", self.path)
+        let keyed = if self.auth.is_some() { AUTHENTICATED } else { "" };
+        format!("serial {}{keyed}", self.path)
     }
 }
 
@@ -356,6 +495,134 @@ mod tests {
         let t = now_ns();
         assert_eq!(b.recv(Some(t + 2_000_000)).unwrap(), None);
         assert!(now_ns() - t >= 2_000_000);
+    }
+
+    fn key_file(name: &str, content: &[u8], mode: u32) -> std::path::PathBuf {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("tlsmc-key-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("key");
+        std::fs::write(&p, content).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).unwrap();
+        p
+    }
+
+    const HEX: &[u8] = b"00112233445566778899aabbccddeeff00112233445566778899AABBCCDDEEFF";
+
+    #[test]
+    fn key_files_are_checked_and_never_shown() {
+        assert!(load_key(&key_file("good", HEX, 0o600)).is_ok());
+        let mut nl = HEX.to_vec();
+        nl.push(b'\n');
+        assert!(load_key(&key_file("newline", &nl, 0o400)).is_ok());
+        let e = load_key(&key_file("mode", HEX, 0o640)).unwrap_err();
+        assert!(e.contains("mode 0640") && e.contains("owner only"), "{e}");
+        assert!(load_key(&key_file("other", HEX, 0o604)).unwrap_err().contains("0o077"));
+        let e = load_key(&key_file("short", &HEX[..62], 0o600)).unwrap_err();
+        assert!(e.contains("64 hexadecimal") && e.contains("62 bytes"), "{e}");
+        let big = [b'a'; 5000];
+        assert!(load_key(&key_file("long", &big, 0o600)).unwrap_err().contains("more than 65 bytes"));
+        let mut bad = HEX.to_vec();
+        bad[10] = b'g';
+        let e = load_key(&key_file("hex", &bad, 0o600)).unwrap_err();
+        assert!(e.contains("bytes 10..12") && !e.contains("0011"), "{e}");
+        assert!(load_key(&key_file("zero", &[b'0'; 64], 0o600)).unwrap_err().contains("random"));
+        let dir = key_file("dir", HEX, 0o600);
+        assert!(load_key(dir.parent().unwrap()).unwrap_err().contains("a directory"));
+        let fifo = dir.with_file_name("fifo");
+        let _ = std::fs::remove_file(&fifo);
+        nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::from_bits_truncate(0o600)).unwrap();
+        // Refused at once, not waited on.
+        assert!(load_key(&fifo).unwrap_err().contains("a FIFO"));
+        assert!(load_key(Path::new("/nonexistent/key")).unwrap_err().contains("cannot open"));
+        // Its Debug shows no key material.
+        assert!(!format!("{:?}", load_key(&dir).unwrap()).contains("17"));
+    }
+
+    #[test]
+    fn keyed_udp_refuses_forged_and_unkeyed_frames() {
+        let lo = "127.0.0.1:0".parse().unwrap();
+        let key = || Some(load_key(&key_file("udp", HEX, 0o600)).unwrap());
+        let mut t = Udp::bind(lo, lo).unwrap().with_key(key());
+        let mut l = Udp::bind(lo, t.local_addr().unwrap()).unwrap().with_key(key());
+        t.peer = l.local_addr().unwrap();
+        assert!(t.describe().ends_with("authenticated (HMAC-SHA-256-128)"));
+        let deadline = now_ns() + 1_000_000_000;
+        // A command before the target sent any state answers nothing: a replay.
+        assert!(l.send(&cmd(1)).unwrap());
+        assert_eq!(t.recv(Some(deadline)).unwrap(), Some(Event::Invalid(DecodeError::Replayed)));
+        // The target's state 1 (cmd() builds commands; a state's seq is what matters here).
+        let mut st = cmd(1);
+        st[5] = 1;
+        st[104..108].fill(0);
+        tlsmc_wire::reseal(&mut st);
+        assert!(decode(&st).is_ok());
+        assert!(t.send(&st).unwrap());
+        match l.recv(Some(deadline)).unwrap() {
+            Some(Event::Frame { frame, .. }) => assert_eq!(frame.seq, 1),
+            other => panic!("expected the state, got {other:?}"),
+        }
+        let mut c = cmd(2);
+        c[12..16].copy_from_slice(&1u32.to_le_bytes());
+        tlsmc_wire::reseal(&mut c);
+        assert!(l.send(&c).unwrap());
+        match t.recv(Some(deadline)).unwrap() {
+            Some(Event::Frame { frame, .. }) => assert_eq!((frame.seq, frame.ack), (2, 1)),
+            other => panic!("expected the command, got {other:?}"),
+        }
+        // The same command unsealed from the loop's address: refused by name.
+        let plain = Udp {
+            sock: l.sock.try_clone().unwrap(),
+            peer: t.local_addr().unwrap(),
+            buf: [0; FRAME_LEN + 1],
+            auth: None,
+        };
+        let mut plain = plain;
+        assert!(plain.send(&c).unwrap());
+        assert_eq!(t.recv(Some(deadline)).unwrap(), Some(Event::Invalid(DecodeError::Unauthenticated)));
+        // Sealed with another key.
+        let other = load_key(&key_file("other-key", &HEX.iter().rev().copied().collect::<Vec<_>>(), 0o600)).unwrap();
+        let mut forger = Udp {
+            sock: l.sock.try_clone().unwrap(),
+            peer: t.local_addr().unwrap(),
+            buf: [0; FRAME_LEN + 1],
+            auth: Some(Authenticator::new(other)),
+        };
+        assert!(forger.send(&c).unwrap());
+        assert_eq!(t.recv(Some(deadline)).unwrap(), Some(Event::Invalid(DecodeError::AuthFailed)));
+        // An unkeyed side names a sealed frame.
+        assert!(t.send(&st).unwrap());
+        assert_eq!(
+            plain.recv(Some(deadline)).unwrap(),
+            Some(Event::Invalid(DecodeError::Auth { found: 1 }))
+        );
+    }
+
+    #[test]
+    fn keyed_serial_finds_and_opens_frames() {
+        let hex = key_file("serial", HEX, 0o600);
+        let (own, path) = Serial::open_pty().unwrap();
+        let mut own = own.with_key(Some(load_key(&hex).unwrap()));
+        let mut peer = Serial::open(&path, BaudRate::B921600)
+            .unwrap()
+            .with_key(Some(load_key(&hex).unwrap()));
+        let mut st = cmd(4);
+        st[5] = 1;
+        st[104..108].fill(0);
+        tlsmc_wire::reseal(&mut st);
+        assert!(own.send(&st).unwrap());
+        let deadline = now_ns() + 1_000_000_000;
+        match peer.recv(Some(deadline)).unwrap() {
+            Some(Event::Frame { frame, .. }) => assert_eq!(frame.seq, 4),
+            other => panic!("expected the state, got {other:?}"),
+        }
+        // An unkeyed frame on a keyed line is refused by name.
+        let mut raw = File::from(std::os::fd::OwnedFd::from(peer.file.try_clone().unwrap()));
+        raw.write_all(&cmd(5)).unwrap();
+        assert_eq!(
+            own.recv(Some(deadline)).unwrap(),
+            Some(Event::Invalid(DecodeError::Unauthenticated))
+        );
     }
 
     #[test]

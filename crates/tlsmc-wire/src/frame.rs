@@ -14,8 +14,8 @@ pub const MAX_JOINTS: usize = 7;
 pub const HEADER_LEN: usize = 48;
 /// Payload bytes: three `f64` per joint slot.
 pub const PAYLOAD_LEN: usize = 3 * 8 * MAX_JOINTS;
-/// Bytes kept for an authentication tag (a keyed MAC of every byte before it); zero while a
-/// frame's `auth` is 0, the only value this version defines.
+/// Bytes kept for an authentication tag (a keyed MAC of every byte before it, [`crate::auth`]);
+/// zero while a frame's `auth` is 0.
 pub const TAG_LEN: usize = 16;
 /// Offset of the tag room.
 pub const TAG_OFFSET: usize = HEADER_LEN + PAYLOAD_LEN;
@@ -24,18 +24,18 @@ pub const CRC_OFFSET: usize = TAG_OFFSET + TAG_LEN;
 /// Every frame is exactly this long.
 pub const FRAME_LEN: usize = CRC_OFFSET + 4;
 
-const OFF_VERSION: usize = 4;
-const OFF_KIND: usize = 5;
+pub(crate) const OFF_VERSION: usize = 4;
+pub(crate) const OFF_KIND: usize = 5;
 const OFF_JOINTS: usize = 6;
 const OFF_FLAGS: usize = 7;
-const OFF_SEQ: usize = 8;
-const OFF_ACK: usize = 12;
+pub(crate) const OFF_SEQ: usize = 8;
+pub(crate) const OFF_ACK: usize = 12;
 const OFF_ACK_DELAY: usize = 16;
 const OFF_TIMESTAMP: usize = 20;
 const OFF_RUN: usize = 28;
 const OFF_BOOT: usize = 32;
 const OFF_APPLIED: usize = 40;
-const OFF_AUTH: usize = 44;
+pub(crate) const OFF_AUTH: usize = 44;
 /// Three reserved zero bytes follow `auth`.
 const OFF_RESERVED: usize = 45;
 const OFF_A: usize = HEADER_LEN;
@@ -219,8 +219,16 @@ pub enum DecodeError {
     NonFinite { field: Field, joint: u8 },
     /// A byte that must be zero (unused joint slot, a command's unused tail) is not.
     Padding { offset: usize },
-    /// An `auth` other than 0: an authenticated frame, which this side cannot check.
+    /// An `auth` other than 0: an authenticated frame, which this side cannot check (it has no key).
     Auth { found: u8 },
+    /// A side with a key got a frame without a tag (`auth` 0): an unkeyed peer, or a forger.
+    Unauthenticated,
+    /// A side with a key got a frame whose tag is not the key's MAC of its bytes (forged or
+    /// altered, a peer with another key, or an `auth` scheme this version does not define).
+    AuthFailed,
+    /// An authentic command that acknowledges no state this side sent recently
+    /// ([`crate::REPLAY_WINDOW`]): a recording of an earlier run played back.
+    Replayed,
     /// A command with run id 0 (the id a state uses for "no run").
     RunZero,
     /// A command that ends its run ([`COMMAND_END`]) but carries a non-zero torque.
@@ -241,6 +249,9 @@ impl DecodeError {
             Self::NonFinite { .. } => "non_finite",
             Self::Padding { .. } => "padding",
             Self::Auth { .. } => "auth",
+            Self::Unauthenticated => "unauthenticated",
+            Self::AuthFailed => "auth_failed",
+            Self::Replayed => "replayed",
             Self::RunZero => "run_zero",
             Self::EndTorque { .. } => "end_torque",
         }
@@ -260,6 +271,11 @@ impl fmt::Display for DecodeError {
             Self::NonFinite { field, joint } => write!(f, "{}[{joint}] is not a finite number", field.name()),
             Self::Padding { offset } => write!(f, "byte {offset} must be zero (unused slot) but is not"),
             Self::Auth { found } => write!(f, "auth {found}: an authenticated frame, and this side has no key (auth must be 0)"),
+            Self::Unauthenticated => f.write_str(
+                "frame has no authentication tag (auth 0), and this side has a key: the peer runs without --key, or the frame is forged",
+            ),
+            Self::AuthFailed => f.write_str("authentication tag does not match the frame (forged or altered, or the peer has another key)"),
+            Self::Replayed => f.write_str("authentic command acknowledges no state this side sent recently (a replayed recording)"),
             Self::RunZero => f.write_str("a command's run id must not be 0 (0 is \"no run\")"),
             Self::EndTorque { joint } => write!(f, "an END command must carry zero torque, tau[{joint}] is not"),
         }

@@ -3,14 +3,18 @@
 //! A frame is [`FRAME_LEN`] bytes, little-endian, CRC-32 protected; its layout and the meaning of
 //! each field are in `docs/protocol.md`. [`encode`] writes one, [`decode`] reads one and never
 //! panics, [`StreamDecoder`] finds frames in a byte stream, [`SeqGate`] and [`RunGate`] are the
-//! one rule for which frames of which run a receiver takes. `no_std`, no allocation, no dependencies.
+//! one rule for which frames of which run a receiver takes. [`Authenticator`] seals and opens frames
+//! with a pre-shared key (HMAC-SHA-256-128). `no_std`, no allocation; its only dependencies are
+//! RustCrypto's `hmac` and `sha2`.
 #![no_std]
 
+mod auth;
 mod crc;
 mod frame;
 mod seq;
 mod stream;
 
+pub use auth::{Authenticator, Key, AUTH_HMAC_SHA256_128, KEY_LEN, REPLAY_WINDOW};
 pub use crc::crc32;
 pub use frame::{
     decode, encode, reseal, CommandPayload, DecodeError, EncodeError, Field, Frame, Kind, Payload, StatePayload, Status, COMMAND_END,

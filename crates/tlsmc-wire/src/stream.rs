@@ -30,13 +30,23 @@ impl StreamDecoder {
     /// Feeds one byte. Returns a frame when one completes, an error when a candidate that started
     /// with the magic failed to decode (the caller counts it), `None` otherwise.
     pub fn push(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
+        self.push_with(byte, |c| decode(c))
+    }
+
+    /// [`Self::push`] with another check of a complete candidate (an authenticated link's
+    /// [`crate::Authenticator::open`]); a candidate it refuses is handled as one `decode` refuses.
+    pub fn push_with(
+        &mut self,
+        byte: u8,
+        check: impl FnOnce(&[u8; FRAME_LEN]) -> Result<Frame, DecodeError>,
+    ) -> Option<Result<Frame, DecodeError>> {
         self.buf[self.len] = byte;
         self.len += 1;
         self.resync();
         if self.len < FRAME_LEN {
             return None;
         }
-        match decode(&self.buf) {
+        match check(&self.buf) {
             Ok(f) => {
                 self.len = 0;
                 Some(Ok(f))
