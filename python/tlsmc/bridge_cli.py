@@ -121,9 +121,9 @@ def _main_bridge(args: Any) -> int:
     link: Link
     try:
         if udp is not None:
-            link = UdpLink(_host_port("--udp", udp, peer=True), _host_port("--bind", args.bind))
+            link = UdpLink(_host_port("--udp", udp, peer=True), _host_port("--bind", args.bind), key=args.key)
         else:
-            link = SerialLink(args.serial, args.baud)
+            link = SerialLink(args.serial, args.baud, key=args.key)
     except (OSError, ImportError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
@@ -160,7 +160,9 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         print(f"tlsmc bridge: {config.controller} on {where} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(**where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority)
+        report, log = run_loop(
+            **where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority, key=args.key
+        )
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2

@@ -2,7 +2,11 @@
 
 A link only moves bytes: it hands whatever arrived, stamped with its arrival time, to the loop's
 state machine (:class:`tlsmc._tlsmc.LoopState`, which decodes, classifies and counts it) and
-sends the frames the state machine gives it.
+sends the frames the state machine gives it. With a key (``key=FILE``, ``--key FILE``;
+docs/safety.md) a link seals what it sends and opens what it receives (:class:`tlsmc._tlsmc.FrameKey`,
+the Rust links' own code): the state machine gets each frame as an unkeyed peer would send it,
+and what the key refuses by its name (``LoopState.on_refused``), so its rules and counters are the
+same with a key and without one.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import termios
 import time
 from typing import Protocol
 
-from tlsmc._tlsmc import FRAME_LEN, LOOP_OPTIONS, LoopState, ParameterError, check_baud
+from tlsmc._tlsmc import FRAME_LEN, LOOP_OPTIONS, FrameKey, LoopState, ParameterError, check_baud
 from tlsmc.cli_options import option_default
 
 __all__ = ["Link", "SerialLink", "UdpLink", "parse_udp_target"]
@@ -49,9 +53,15 @@ class UdpLink:
         The target's address; the only one frames are accepted from and commands sent to.
     bind : (host, port)
         The local address (port 0: any free port).
+    key : str, optional
+        A key file (docs/safety.md): every frame is authenticated with it.
     """
 
-    def __init__(self, target: tuple[str, int], bind: tuple[str, int] = ("127.0.0.1", 0)) -> None:
+    def __init__(
+        self, target: tuple[str, int], bind: tuple[str, int] = ("127.0.0.1", 0), key: str | None = None
+    ) -> None:
+        # Read before the socket is made: a bad key file is refused with nothing opened.
+        self._key = FrameKey(key) if key is not None else None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(bind)
@@ -69,6 +79,8 @@ class UdpLink:
         return str(host), int(port)
 
     def send(self, frame: bytes) -> bool:
+        if self._key is not None:
+            frame = self._key.seal(frame)
         try:
             self.sock.sendto(frame, self.target)
         except (BlockingIOError, ConnectionRefusedError):
@@ -86,7 +98,17 @@ class UdpLink:
             except ConnectionRefusedError:
                 # Linux reports an ICMP port-unreachable for an earlier send here: not a frame.
                 continue
-            loop.on_datagram(data, time.monotonic_ns(), addr == self.target)
+            at = time.monotonic_ns()
+            if addr != self.target:
+                loop.on_datagram(data, at, False)
+            elif self._key is None:
+                loop.on_datagram(data, at, True)
+            else:
+                opened = self._key.open(data)
+                if isinstance(opened, str):
+                    loop.on_refused(opened)
+                else:
+                    loop.on_datagram(opened, at, True)
             return True
 
     def drain(self, limit: int) -> int:
@@ -107,7 +129,7 @@ class UdpLink:
 
     def describe(self) -> str:
         host, port = self.address
-        return f"udp {host}:{port} <-> {self.target[0]}:{self.target[1]}"
+        return f"udp {host}:{port} <-> {self.target[0]}:{self.target[1]}{_keyed(self._key)}"
 
     def close(self) -> None:
         self.sock.close()
@@ -122,9 +144,10 @@ class SerialLink:
     reads and writes its file descriptor directly, so a full line never blocks it.
     """
 
-    def __init__(self, path: str, baudrate: int = option_default(LOOP_OPTIONS, "baud")) -> None:
+    def __init__(self, path: str, baudrate: int = option_default(LOOP_OPTIONS, "baud"), key: str | None = None) -> None:
         # The rates the Rust links can set, so that both engines take the same ones.
         check_baud(baudrate, "baudrate")
+        self._key = FrameKey(key) if key is not None else None
         try:
             import serial
         except ImportError as e:
@@ -144,6 +167,8 @@ class SerialLink:
         self.port.reset_input_buffer()
 
     def send(self, frame: bytes) -> bool:
+        if self._key is not None:
+            frame = self._key.seal(frame)
         try:
             n = os.write(self._fd, frame)
         except BlockingIOError:
@@ -159,7 +184,17 @@ class SerialLink:
             return False
         if not data:
             raise OSError(errno.EIO, "serial line closed")
-        loop.on_stream(data, time.monotonic_ns())
+        at = time.monotonic_ns()
+        if self._key is None:
+            loop.on_stream(data, at)
+            return True
+        # The key's stream finds the frames itself; each goes on as a datagram would.
+        for item in self._key.open_stream(data):
+            if isinstance(item, str):
+                loop.on_refused(item)
+            else:
+                loop.on_datagram(item, at, True)
+        loop.link_skipped_bytes(self._key.skipped_bytes)
         return True
 
     def drain(self, limit: int) -> int:
@@ -179,10 +214,15 @@ class SerialLink:
         _wait_fd(self._fd, deadline_ns)
 
     def describe(self) -> str:
-        return f"serial {self.path}"
+        return f"serial {self.path}{_keyed(self._key)}"
 
     def close(self) -> None:
         self.port.close()
+
+
+def _keyed(key: FrameKey | None) -> str:
+    """What a keyed link's description ends with (as tlsmc-rt's links say it; never the key)."""
+    return "" if key is None else ", authenticated (HMAC-SHA-256-128)"
 
 
 def parse_udp_target(url: str) -> tuple[str, int]:

@@ -115,6 +115,7 @@ def main_target(args: argparse.Namespace) -> int:
             cmd_spin_us=args.cmd_spin_us,
             realtime=mode == "auto",
             priority=args.priority,
+            key=args.key,
         )
     except ParameterError as e:
         # Named by its flag, as tlsmc-target names it (the binding names its keyword).

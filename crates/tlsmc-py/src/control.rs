@@ -18,7 +18,7 @@ use tlsmc_rt::log::{Row, LOG_WIDTH};
 use tlsmc_rt::loop_state::{rules, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
-use tlsmc_wire::{decode, StreamDecoder};
+use tlsmc_wire::{decode, DecodeError, StreamDecoder};
 
 use crate::errors::{CoreResult, RtError};
 
@@ -145,6 +145,8 @@ pub struct PyLoopState {
     inner: LoopState,
     rows: Vec<Row>,
     stream: StreamDecoder,
+    /// What a keyed serial link skipped (it finds the frames itself).
+    link_skipped: u64,
 }
 
 impl PyLoopState {
@@ -203,6 +205,7 @@ impl PyLoopState {
             inner,
             rows,
             stream: StreamDecoder::new(),
+            link_skipped: 0,
         })
     }
 
@@ -284,6 +287,33 @@ impl PyLoopState {
         self.take(ev)
     }
 
+    /// A frame the link's key refused (`FrameKey.open`'s name: `unauthenticated`, `auth_failed`,
+    /// `replayed`), counted as tlsmc-rt's keyed links count it.
+    fn on_refused(&mut self, reason: &str) -> PyResult<()> {
+        let e = match reason {
+            "unauthenticated" => DecodeError::Unauthenticated,
+            "auth_failed" => DecodeError::AuthFailed,
+            "replayed" => DecodeError::Replayed,
+            _ => {
+                return Err(crate::errors::parameter(
+                    "reason",
+                    format!(
+                        "reason {:?}: must be unauthenticated, auth_failed or replayed",
+                        reason.chars().take(40).collect::<String>()
+                    ),
+                ))
+            }
+        };
+        self.take(Event::Invalid(e));
+        Ok(())
+    }
+
+    /// Bytes a keyed serial link skipped while looking for frames (`FrameKey.skipped_bytes`),
+    /// reported with the loop's own.
+    fn link_skipped_bytes(&mut self, n: u64) {
+        self.link_skipped = n;
+    }
+
     /// Bytes from a serial line that arrived at `at`, searched for frames; returns how many
     /// states were stepped.
     fn on_stream(&mut self, data: &[u8], at: u64) -> u32 {
@@ -337,7 +367,7 @@ impl PyLoopState {
     #[pyo3(signature = (role = "bridge"))]
     fn report(&mut self, py: Python<'_>, role: &str) -> PyResult<Py<PyAny>> {
         let rep = self.inner.report_mut();
-        rep.drops.serial_skipped_bytes = self.stream.skipped_bytes();
+        rep.drops.serial_skipped_bytes = self.stream.skipped_bytes() + self.link_skipped;
         rep.log_rows_written = Some(self.rows.len() as u64);
         let text = rep.to_json(role).to_string();
         Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
@@ -360,7 +390,7 @@ impl PyLoopState {
 #[pyo3(signature = (*, udp = None, bind = DEFAULTS.bind, serial = None, baud_rate = DEFAULTS.baud_rate,
     controller = DEFAULTS.controller, duration = DEFAULTS.duration, phase_us = DEFAULTS.phase_us, spin_us = DEFAULTS.spin_us,
     stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us, startup_timeout = DEFAULTS.startup_timeout,
-    window = DEFAULTS.window, params = None, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
+    window = DEFAULTS.window, params = None, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority, key = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop<'py>(
     py: Python<'py>,
@@ -379,6 +409,7 @@ pub fn run_loop<'py>(
     params: Option<&Bound<'py, PyAny>>,
     realtime: bool,
     priority: i32,
+    key: Option<&str>,
 ) -> PyResult<(Py<PyAny>, Bound<'py, PyArray2<f64>>)> {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
@@ -396,6 +427,7 @@ pub fn run_loop<'py>(
         &param_items(params)?,
     )?;
     crate::rt::check_priority(priority.into())?;
+    let key = crate::wire::key_arg(key)?;
     let addr = |option: &str, s: &str| -> PyResult<std::net::SocketAddr> {
         s.parse()
             .map_err(|_| RtError(Error::config(option, s, "not an IP:PORT address")).into())
@@ -406,11 +438,19 @@ pub fn run_loop<'py>(
             if peer.port() == 0 {
                 return Err(RtError(Error::config("udp", target, "the target's port must be in 1..=65535")).into());
             }
-            Box::new(Udp::bind(local, peer).map_err(|e| RtError(Error::io(format!("cannot bind UDP {local}"), e)))?)
+            Box::new(
+                Udp::bind(local, peer)
+                    .map_err(|e| RtError(Error::io(format!("cannot bind UDP {local}"), e)))?
+                    .with_key(key),
+            )
         }
         (None, Some(path)) => {
             let b = baud(baud_rate).ok_or_else(|| RtError(Error::config("baud_rate", baud_rate, rules::baud())))?;
-            Box::new(Serial::open(std::path::Path::new(path), b).map_err(|e| RtError(Error::io("serial link", e)))?)
+            Box::new(
+                Serial::open(std::path::Path::new(path), b)
+                    .map_err(|e| RtError(Error::io("serial link", e)))?
+                    .with_key(key),
+            )
         }
         _ => return Err(RtError(Error::usage("udp", "give one of `udp` (with `bind`) or `serial`")).into()),
     };

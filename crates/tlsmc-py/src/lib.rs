@@ -51,7 +51,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::simd::{set_simd_path, simd_path};
     #[pymodule_export]
-    use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyStreamDecoder};
+    use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyFrameKey, PyStreamDecoder};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

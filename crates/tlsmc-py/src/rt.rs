@@ -106,7 +106,7 @@ impl PyTarget {
     #[new]
     #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = DEFAULTS.baud_rate, duration = None,
         watchdog_periods = DEFAULTS.watchdog_periods, ramp_ms = DEFAULTS.ramp_ms, spin_us = DEFAULTS.spin_us,
-        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
+        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority, key = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         udp: Option<&str>,
@@ -120,6 +120,7 @@ impl PyTarget {
         cmd_spin_us: i64,
         realtime: bool,
         priority: i32,
+        key: Option<&str>,
     ) -> PyResult<Self> {
         use tlsmc_rt::target::{cmd_spin_rule, ramp_rule, spin_rule, watchdog_periods_rule, MAX_RAMP_MS};
         // Every refusal is a tlsmc_rt::Error, turned into Python's exception by the one mapping.
@@ -142,6 +143,7 @@ impl PyTarget {
             cmd_spin_us.saturating_mul(1000),
         );
         cfg.check(str::to_string).py()?;
+        let key = crate::wire::key_arg(key)?;
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
             (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
@@ -161,7 +163,8 @@ impl PyTarget {
                 Box::new(
                     Udp::bind(local, peer)
                         .map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))
-                        .py()?,
+                        .py()?
+                        .with_key(key),
                 )
             }
             (None, Some("pty")) => {
@@ -169,13 +172,18 @@ impl PyTarget {
                     .map_err(|e| Error::io("cannot create a pseudo-terminal", e))
                     .py()?;
                 pty_path = Some(name.display().to_string());
-                Box::new(s)
+                Box::new(s.with_key(key))
             }
             (None, Some(path)) => {
                 let b = baud(baud_rate)
                     .ok_or_else(|| Error::config("baud_rate", baud_rate, rules::baud()))
                     .py()?;
-                Box::new(Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e)).py()?)
+                Box::new(
+                    Serial::open(Path::new(path), b)
+                        .map_err(|e| Error::io("serial link", e))
+                        .py()?
+                        .with_key(key),
+                )
             }
         };
         let describe = link.describe();

@@ -4,7 +4,8 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
-use tlsmc_wire::{CommandPayload, DecodeError, EncodeError, Frame, Payload, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
+use tlsmc_rt::transport::load_key;
+use tlsmc_wire::{Authenticator, CommandPayload, DecodeError, EncodeError, Frame, Payload, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
 
 use crate::errors;
 
@@ -381,5 +382,101 @@ impl PyStreamDecoder {
             self.inner.buffered(),
             self.inner.skipped_bytes()
         )
+    }
+}
+
+/// `key` (a key file's path, or none) → its key, read by `tlsmc_rt::transport::load_key`'s rules;
+/// the error names `key` and the rule, never the content.
+pub fn key_arg(path: Option<&str>) -> PyResult<Option<tlsmc_wire::Key>> {
+    use crate::errors::CoreResult;
+    path.map(|p| {
+        load_key(std::path::Path::new(p))
+            .map_err(|rule| tlsmc_rt::Error::config("key", p, rule))
+            .py()
+    })
+    .transpose()
+}
+
+/// A Python link's side of an authenticated link (`--key FILE`, docs/safety.md): seals what the
+/// link sends and opens what it receives, with tlsmc-wire's `Authenticator` (HMAC-SHA-256-128).
+/// What `open` refuses is returned as the refusal's name, for `LoopState.on_refused`; what it lets
+/// through, for `LoopState.on_datagram`. The key is not readable from Python, nor shown.
+#[pyclass(module = "tlsmc._tlsmc", name = "FrameKey")]
+pub struct PyFrameKey {
+    auth: Authenticator,
+    stream: tlsmc_wire::StreamDecoder,
+}
+
+impl PyFrameKey {
+    /// One received frame's verdict: the bytes for `LoopState.on_datagram` (opened, or as they
+    /// came when they are no frame at all, for the decoder to name), or the refusal's name.
+    fn verdict<'py>(&self, py: Python<'py>, data: &[u8]) -> Bound<'py, PyAny> {
+        match self.auth.unseal(data) {
+            Ok(Some(b)) => PyBytes::new(py, &b).into_any(),
+            Ok(None) => PyBytes::new(py, data).into_any(),
+            Err(e) => pyo3::types::PyString::new(py, e.name()).into_any(),
+        }
+    }
+}
+
+#[pymethods]
+impl PyFrameKey {
+    /// Reads the key file at `path` (a regular file of mode 600 or stricter holding 64
+    /// hexadecimal characters); `ParameterError` naming `key` and the rule otherwise.
+    #[new]
+    fn new(path: &str) -> PyResult<Self> {
+        let key = key_arg(Some(path))?.unwrap_or_else(|| unreachable!());
+        Ok(Self {
+            auth: Authenticator::new(key),
+            stream: tlsmc_wire::StreamDecoder::new(),
+        })
+    }
+
+    /// `frame` (an encoded frame, `auth` 0) sealed: `auth` 1, the tag, the CRC.
+    fn seal<'py>(&mut self, py: Python<'py>, frame: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        let mut b: [u8; FRAME_LEN] = frame
+            .try_into()
+            .map_err(|_| errors::frame(py, "length", format!("frame is {} bytes, must be exactly {FRAME_LEN}", frame.len())))?;
+        self.auth.seal(&mut b);
+        Ok(PyBytes::new(py, &b))
+    }
+
+    /// One datagram: `bytes` to hand to `LoopState.on_datagram`, or a `str`, the name of the
+    /// refusal (`unauthenticated`, `auth_failed`, `replayed`) to hand to `LoopState.on_refused`.
+    fn open<'py>(&self, py: Python<'py>, data: &[u8]) -> Bound<'py, PyAny> {
+        self.verdict(py, data)
+    }
+
+    /// Bytes from a serial line: the frames they complete, each as `open` gives it (a candidate
+    /// that fails a plain check as its bytes, for the decoder to name).
+    fn open_stream<'py>(&mut self, py: Python<'py>, data: &[u8]) -> Vec<Bound<'py, PyAny>> {
+        let mut out = Vec::new();
+        for &byte in data {
+            let mut seen = None;
+            let auth = &self.auth;
+            if let Some(r) = self.stream.push_with(byte, |c| {
+                seen = Some(*c);
+                auth.open(c)
+            }) {
+                let c = seen.unwrap_or([0; FRAME_LEN]);
+                out.push(match r {
+                    Err(e @ (DecodeError::Unauthenticated | DecodeError::AuthFailed | DecodeError::Replayed)) => {
+                        pyo3::types::PyString::new(py, e.name()).into_any()
+                    }
+                    _ => self.verdict(py, &c),
+                });
+            }
+        }
+        out
+    }
+
+    /// Bytes a stream skipped while looking for a frame start (`open_stream`), since creation.
+    #[getter]
+    fn skipped_bytes(&self) -> u64 {
+        self.stream.skipped_bytes()
+    }
+
+    fn __repr__(&self) -> &'static str {
+        "<FrameKey HMAC-SHA-256-128 (key not shown)>"
     }
 }

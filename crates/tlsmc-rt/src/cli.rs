@@ -18,7 +18,7 @@ use crate::target::{
     cmd_spin_rule, duration_rule, ramp_rule, spin_rule, watchdog_periods_rule, TargetConfig, MAX_CMD_SPIN_US, MAX_RAMP_MS,
     MAX_TARGET_DURATION_S, MAX_TARGET_SPIN_US, MAX_WATCHDOG_PERIODS,
 };
-use crate::transport::{baud, Serial, Transport, Udp};
+use crate::transport::{baud, load_key, Serial, Transport, Udp};
 
 /// One command-line option: the single definition its parser, `--help`, the configuration's
 /// default ([`LoopConfig::default`], [`TargetConfig::default`]) and the Python CLI follow (the
@@ -51,6 +51,12 @@ pub const LOOP_OPTIONS: &[Opt] = &[
     opt("bind", "HOST:PORT", "127.0.0.1:0", "local UDP address"),
     opt("serial", "PATH", "", "a serial device instead of UDP"),
     opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "key",
+        "FILE",
+        "",
+        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
+    ),
     opt(
         "controller",
         "NAME",
@@ -130,6 +136,12 @@ pub const TARGET_OPTIONS: &[Opt] = &[
         "a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
     ),
     opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "key",
+        "FILE",
+        "",
+        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
+    ),
     opt(
         "duration",
         "S",
@@ -483,6 +495,11 @@ pub fn priority(args: &Args) -> Result<i32> {
 /// names) or `--serial PATH [--baud N]`.
 /// `--serial pty` (where `allow_pty`) creates a pseudo-terminal and prints `serial-pty: PATH` on stderr.
 pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) -> Result<Box<dyn Transport>> {
+    // Before any socket or device is opened: a bad key file is refused with nothing started.
+    let key = match args.str("key") {
+        Some(path) => Some(load_key(Path::new(path)).map_err(|rule| Error::config("--key", path, rule))?),
+        None => None,
+    };
     match (args.str("udp"), args.str("serial")) {
         (Some(_), Some(_)) => Err(Error::usage("--serial", "give one of --udp or --serial, not both")),
         (None, None) => Err(Error::usage("--udp", "give --udp ADDR or --serial PATH")),
@@ -508,20 +525,20 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
                 ));
             }
             let u = Udp::bind(local, peer).map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))?;
-            Ok(Box::new(u))
+            Ok(Box::new(u.with_key(key)))
         }
         (None, Some("pty")) if allow_pty => {
             let (s, name) = Serial::open_pty().map_err(|e| Error::io("cannot create a pseudo-terminal", e))?;
             // Machine-readable for scripts: the device path a peer must open.
             eprintln!("serial-pty: {}", name.display());
-            Ok(Box::new(s))
+            Ok(Box::new(s.with_key(key)))
         }
         (None, Some(path)) => {
             // Parsed as a number here; `baud` says whether the links can set it.
             let rate = args.need::<u32>("baud", &rules::baud(), |_| true)?;
             let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, rules::baud()))?;
             let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
-            Ok(Box::new(s))
+            Ok(Box::new(s.with_key(key)))
         }
     }
 }

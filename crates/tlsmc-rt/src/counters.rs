@@ -147,6 +147,29 @@ impl DropCounters {
         *c += 1;
     }
 
+    /// What a link's refusals say about the peer's key, for an error that would otherwise only
+    /// say "no valid state" (empty when no frame was refused for its authentication).
+    pub fn key_hint(&self) -> String {
+        let said = [
+            (
+                self.auth,
+                "were authenticated and this side has no key: give --key FILE, the target's key",
+            ),
+            (
+                self.unauthenticated,
+                "had no authentication tag and this side has a key: the peer runs without --key",
+            ),
+            (
+                self.auth_failed,
+                "failed authentication: the peer has another key, or they were forged",
+            ),
+        ];
+        match said.iter().find(|(n, _)| *n > 0) {
+            Some((n, what)) => format!("; {n} frames {what}"),
+            None => String::new(),
+        }
+    }
+
     /// Frames that failed to decode.
     pub fn invalid(&self) -> u64 {
         self.length
@@ -285,6 +308,8 @@ mod tests {
         c.note(Dropped::Invalid(DecodeError::AuthFailed));
         c.note(Dropped::Invalid(DecodeError::Replayed));
         assert_eq!((c.unauthenticated, c.auth_failed, c.replayed), (1, 1, 1));
+        assert!(c.key_hint().contains("1 frames were authenticated and this side has no key"));
+        assert_eq!(DropCounters::default().key_hint(), "");
         assert_eq!((c.wrong_kind, c.joints_mismatch, c.length, c.wrong_peer, c.stale), (1, 1, 1, 1, 1));
         assert_eq!((c.seq_jump, c.out_of_range, c.old_run, c.other_run, c.wrong_boot), (1, 1, 1, 1, 1));
         assert_eq!((c.run_zero, c.end_torque, c.auth), (1, 1, 1));

@@ -25,8 +25,8 @@ pub enum Error {
     },
     /// The peer broke the protocol in a way that ends the run: no valid state within the
     /// start-up timeout.
-    #[error("no valid state from the target ({link}) within {waited_s} s")]
-    NoState { link: String, waited_s: f64 },
+    #[error("no valid state from the target ({link}) within {waited_s} s{refused}")]
+    NoState { link: String, waited_s: f64, refused: String },
     /// The core refused to build the controller or sensor.
     #[error(transparent)]
     Core(#[from] tlsmc_core::Error),

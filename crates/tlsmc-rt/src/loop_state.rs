@@ -367,6 +367,7 @@ impl LoopState {
             Some(at) if !self.started() && now >= at => Err(Error::NoState {
                 link: self.rep.link.clone(),
                 waited_s: self.cfg.startup_timeout_ns as f64 * 1e-9,
+                refused: self.rep.drops.key_hint(),
             }),
             _ => Ok(()),
         }
