@@ -38,7 +38,7 @@ def jumped(data: bytes) -> bytes:
 
 
 def garbage(data: bytes) -> bytes:
-    f = w.decode(data)
+    f = w.decode(plain(data))
     assert f.theta is not None
     assert f.theta_dot is not None
     return w.encode_state(
@@ -62,13 +62,25 @@ def v2_of(data: bytes) -> bytes:
     return body + zlib.crc32(body).to_bytes(4, "little")
 
 
+def plain(data: bytes) -> bytes:
+    """An authenticated frame (``--key``) as an unkeyed peer sends it: ``auth`` 0, no tag, CRC
+    resealed (the proxy has no key: it reads the fields, it cannot make a tag)."""
+    if len(data) != w.FRAME_LEN or data[44] == 0:
+        return data
+    return w.reseal(data[:44] + b"\x00" + data[45:216] + bytes(16) + data[232:])
+
+
 def forged(data: bytes, ahead: int, tau: float, end: bool) -> bytes:
-    """A command of the same run and target as the loop's `data`, `ahead` further in its seq."""
-    f = w.decode(data)
+    """A command of the same run and target as the loop's `data`, `ahead` further in its seq. Of
+    an authenticated `data`, with its `auth` and tag copied: the best a forger without the key can do."""
+    f = w.decode(plain(data))
     seq = (f.seq + ahead) % (1 << 32) or 1
-    return w.encode_command(
+    out = w.encode_command(
         seq=seq, tau=[tau] * f.joints, watchdog_us=1_000_000, run=f.run, boot=f.boot, end=end, ack=f.ack
     )
+    if data[44] != 0:
+        out = w.reseal(out[:44] + data[44:45] + out[45:216] + data[216:232] + out[232:])
+    return out
 
 
 def spoil(faults: list[list[Any]], n: int, data: bytes) -> tuple[bytes | None, bytes | None, str | None]:
@@ -146,7 +158,7 @@ def main() -> None:
             out, extra, what = spoil(faults[d], t["frames"], data)
             t["frames"] += 1
             if what in ("dropped", "corrupted", "reversioned", "garbage"):
-                t["spoiled"].append(w.decode(data).seq)
+                t["spoiled"].append(w.decode(plain(data)).seq)
             with contextlib.suppress(ConnectionRefusedError):
                 if out is not None:
                     src.sendto(out, dest)
