@@ -392,7 +392,7 @@ def test_a_clean_run_of_each_engine_counts_no_real_trip_and_writes_mcap_row_for_
 
 def test_bad_window_rt_and_mcap_input_is_refused_naming_it(tmp_path):
     for args, expect in [
-        (["--window", "8,5"], "argument --window: '8,5': must be START,END: two times in seconds, 0 ≤ START ≤ END"),
+        (["--window", "8,5"], "argument --window: '8,5': END = 5 s is before START = 8 s: must be ≥ 8 s"),
         (["--window", "x"], "argument --window: 'x': must be START,END"),
         (["--rt", "on"], "argument --rt: invalid choice: 'on'"),
     ]:

@@ -24,7 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, TlsmcError
+from tlsmc.cli_options import rule_of, take_negative_values
 from tlsmc.outputs import output_dir, output_file
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
@@ -113,8 +115,9 @@ def _add_run(sub: SubParsers) -> None:
         nargs=2,
         type=float,
         metavar=("LO", "HI"),
-        help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s)",
+        help="metrics window in s (default: 5 8, or the whole run if shorter than 8 s; -inf inf: the whole run)",
     )
+    take_negative_values(p)
     p.add_argument("--duration", type=float, metavar="S", help="built-in long runs only: length in s (default 600)")
     p.add_argument("--seed", type=int, default=0, help="built-in long runs only: seed of the disturbance pulses")
     p.add_argument("--csv", action="store_true", help="also write CONTROLLER.csv")
@@ -191,7 +194,13 @@ def _run(args: argparse.Namespace) -> int:
 
     sc, stem = _load_scenario(args)
     names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
-    window = tuple(args.window) if args.window else ((5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration))
+    if args.window:
+        try:
+            window = _tlsmc.window_bounds(*args.window, sc.duration)
+        except ParameterError as e:
+            raise ParameterError(f"--window {args.window[0]:g} {args.window[1]:g}: {rule_of(e)}") from None
+    else:
+        window = (5.0, 8.0) if sc.duration >= 8.0 else (0.0, sc.duration)
     parent = output_dir(args.out)
     out = run_folder(parent, stem, overwrite=args.overwrite)
     if args.overwrite and out.exists():

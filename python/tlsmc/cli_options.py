@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from tlsmc import _tlsmc
 
 __all__ = [
+    "NEGATIVE_VALUE",
     "PYTHON_ONLY",
     "READERS",
     "add_deprecated",
@@ -24,6 +26,8 @@ __all__ = [
     "int_arg",
     "named_by_flag",
     "option_default",
+    "rule_of",
+    "take_negative_values",
     "window_arg",
 ]
 
@@ -44,14 +48,17 @@ int_arg.__name__ = "int"  # argparse's message for a non-number stays "invalid i
 
 
 def window_arg(text: str) -> tuple[float, float]:
-    """``START,END`` (s) for ``--window`` (argparse ``type=``): the rule tlsmc-rt's is."""
+    """``START,END`` (s) for ``--window`` (argparse ``type=``), by tlsmc-rt's rule
+    (:func:`tlsmc._tlsmc.window_bounds`). An infinite bound stays infinite here; the command
+    resolves it against its run's duration (``-inf,inf``: the whole run)."""
     try:
         lo, hi = (float(x) for x in text.split(","))
     except ValueError:
-        lo = hi = math.nan
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-        raise argparse.ArgumentTypeError(f"{text!r}: {_tlsmc.WINDOW_RULE}")
-    return lo, hi
+        raise argparse.ArgumentTypeError(f"{text!r}: {_tlsmc.WINDOW_RULE}") from None
+    try:
+        return _tlsmc.window_bounds(lo, hi, math.inf)
+    except _tlsmc.ParameterError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {rule_of(e)}") from None
 
 
 window_arg.__name__ = "window"
@@ -75,6 +82,23 @@ PYTHON_ONLY: Mapping[str, Mapping[str, Any]] = {
 }
 
 
+def rule_of(error: _tlsmc.ParameterError) -> str:
+    """The rule part of a binding's ``"name value: rule"`` message."""
+    return str(error).partition(": ")[2] or str(error)
+
+
+#: What argparse must read as a value although it starts with ``-``: a negative number, ``-inf``,
+#: or a window that starts with one (``--window -inf,inf``, ``--window -inf inf``). argparse's own
+#: matcher knows ``-5`` and ``-.5`` only, so ``-inf`` and ``-1e3`` were taken for unknown options.
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf)", re.IGNORECASE)
+
+
+def take_negative_values(parser: argparse.ArgumentParser) -> None:
+    """Makes ``parser`` read :data:`NEGATIVE_VALUE` arguments as values (none of our options'
+    names looks like one). argparse keeps the matcher as a private attribute of each parser."""
+    parser._negative_number_matcher = NEGATIVE_VALUE
+
+
 def option_default(table: Table, name: str) -> Any:
     """The default of ``--name`` in ``table``, read as the CLI reads it; ``None`` if it has none.
 
@@ -92,6 +116,7 @@ def option_default(table: Table, name: str) -> Any:
 def add_options(parser: argparse.ArgumentParser, table: Table) -> None:
     """Adds every option of ``table`` to ``parser``, in its order, with its placeholder, default and
     help (argparse's own ``--help`` stands in for the table's)."""
+    take_negative_values(parser)
     for name, value, default, text in table:
         if name == "help":
             continue

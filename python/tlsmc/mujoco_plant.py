@@ -54,39 +54,61 @@ MAX_MODEL_BYTES = 8 << 20
 #: The most copies an MJCF ``<replicate>`` (nested ones multiplied) may make: MuJoCo would
 #: otherwise build 10⁸ bodies in memory before any check of ours could run.
 MAX_REPLICATE = 10_000
+#: The most ``<include>`` elements a model and the files it includes may hold in all.
+MAX_INCLUDES = 256
 
 
 def _check_model_file(path: Path) -> None:
-    """Refuses, before MuJoCo reads it, a model file that is not a regular file (a FIFO would
-    block, /dev/zero never end), one past :data:`MAX_MODEL_BYTES`, and ``<replicate>`` counts
-    past :data:`MAX_REPLICATE`."""
+    """Refuses, before MuJoCo reads it, a model that is not a regular file (a FIFO would block,
+    /dev/zero never end), one past :data:`MAX_MODEL_BYTES`, and ``<replicate>`` counts past
+    :data:`MAX_REPLICATE`; every file it includes (``<include file=…>``, and those in turn) is held to the same
+    rules, a ``<replicate>`` around an include multiplying the included file's counts, and at most
+    :data:`MAX_INCLUDES` includes in all (a cycle is refused by that bound)."""
     import stat
     import xml.etree.ElementTree as ET
 
-    def refuse(rule: str) -> TlsmcError:
-        return _error(ParameterError, f"{path}: {rule}", parameter="path", rule=rule)
+    def refuse(where: Path, rule: str) -> TlsmcError:
+        what = f"{path}: " + ("" if where == path else f"included file {where}: ")
+        return _error(ParameterError, what + rule, parameter="path", rule=rule)
 
-    try:
-        st = path.stat()
-    except OSError:
-        return  # MuJoCo's own error names the problem
-    if not stat.S_ISREG(st.st_mode):
-        raise refuse("is not a regular file (a folder, FIFO, socket or device): a model must be a regular file")
-    if st.st_size > MAX_MODEL_BYTES:
-        raise refuse(f"is {st.st_size} bytes: a model file may have at most {MAX_MODEL_BYTES}")
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError, ValueError):
-        return  # MuJoCo's own error names the problem
-    stack = [(root, 1)]
-    while stack:
-        node, copies = stack.pop()
-        if node.tag == "replicate":
-            with contextlib.suppress(ValueError):
-                copies *= max(int(node.get("count", "1")), 1)
-            if copies > MAX_REPLICATE:
-                raise refuse(f"<replicate count={node.get('count')!r}> makes {copies} copies: at most {MAX_REPLICATE}")
-        stack.extend((child, copies) for child in node)
+    includes = 0
+    # (file, copies its content is made) to read; MuJoCo resolves an include's path against the
+    # including file's folder, then the main file's.
+    todo = [(path, 1)]
+    while todo:
+        file, outer = todo.pop()
+        try:
+            st = file.stat()
+        except OSError:
+            continue  # MuJoCo's own error names the problem
+        if not stat.S_ISREG(st.st_mode):
+            raise refuse(
+                file, "is not a regular file (a folder, FIFO, socket or device): a model must be a regular file"
+            )
+        if st.st_size > MAX_MODEL_BYTES:
+            raise refuse(file, f"is {st.st_size} bytes: a model file may have at most {MAX_MODEL_BYTES}")
+        try:
+            root = ET.parse(file).getroot()
+        except (ET.ParseError, OSError, ValueError):
+            continue  # MuJoCo's own error names the problem
+        stack = [(root, outer)]
+        while stack:
+            node, copies = stack.pop()
+            if node.tag == "replicate":
+                with contextlib.suppress(ValueError):
+                    copies *= max(int(node.get("count", "1")), 1)
+                if copies > MAX_REPLICATE:
+                    raise refuse(
+                        file, f"<replicate count={node.get('count')!r}> makes {copies} copies: at most {MAX_REPLICATE}"
+                    )
+            if node.tag == "include" and node.get("file"):
+                includes += 1
+                if includes > MAX_INCLUDES:
+                    raise refuse(file, f"includes more than {MAX_INCLUDES} files in all (an include cycle?)")
+                name = Path(str(node.get("file")))
+                found = [d / name for d in (file.parent, path.parent) if (d / name).exists() or (d / name).is_symlink()]
+                todo.extend((f, copies) for f in found[:1])
+            stack.extend((child, copies) for child in node)
 
 
 def _warning_names(mj: Any) -> list[str]:

@@ -550,6 +550,21 @@ pub fn cli_help(which: &str) -> PyResult<String> {
     }
 }
 
+/// A tracking window `(start, end)` (s) of a run of `duration` s, by tlsmc-rt's rule
+/// (`cli::window_bounds`): an infinite bound is the run's own (`-inf` its start, `inf` its last
+/// sample: `duration`, or for a real-time loop (`loop_run`) one period before it, where the loops'
+/// last step is); `ParameterError` naming `window` and the good bound otherwise.
+#[pyfunction]
+#[pyo3(signature = (start, end, duration, loop_run = false))]
+pub fn window_bounds(start: f64, end: f64, duration: f64, loop_run: bool) -> PyResult<(f64, f64)> {
+    let last = if loop_run {
+        tlsmc_rt::cli::loop_last_sample(duration)
+    } else {
+        duration
+    };
+    tlsmc_rt::cli::window_bounds(start, end, last).map_err(|rule| RtError(Error::config("window", format!("{start},{end}"), rule)).into())
+}
+
 /// The real-time mode `--rt RT` (`None`: not given) and the deprecated `--no-rt` ask for, by the
 /// binaries' rule (`"auto"` or `"off"`; not both spellings at once), and the deprecation warnings
 /// to print.

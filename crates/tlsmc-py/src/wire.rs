@@ -476,6 +476,8 @@ impl PyFrameKey {
         self.stream.skipped_bytes()
     }
 
+    // PyO3 needs `&self` for a dunder method.
+    #[allow(clippy::unused_self)]
     fn __repr__(&self) -> &'static str {
         "<FrameKey HMAC-SHA-256-128 (key not shown)>"
     }

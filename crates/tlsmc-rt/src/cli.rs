@@ -377,7 +377,7 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
     })?;
     let window = args.value("window").unwrap_or_default();
-    let window = parse_window(window).ok_or_else(|| Error::config("--window", window, rules::window()))?;
+    let window = parse_window(window, loop_last_sample(duration)).map_err(|rule| Error::config("--window", window, rule))?;
     let startup = args.need::<f64>("startup-timeout", &rules::startup_timeout(), |s| {
         s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
     })?;
@@ -418,11 +418,46 @@ pub fn target_config(args: &Args) -> Result<TargetConfig> {
     Ok(cfg)
 }
 
-/// `START,END` (s) as `(START, END)`, if two finite times with 0 ≤ START ≤ END.
-pub fn parse_window(text: &str) -> Option<(f64, f64)> {
-    let (a, b) = text.split_once(',')?;
-    let (a, b): (f64, f64) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
-    (a.is_finite() && b.is_finite() && 0.0 <= a && a <= b).then_some((a, b))
+/// When a loop run of `duration` s takes its last step (s): one period before its end.
+pub fn loop_last_sample(duration: f64) -> f64 {
+    (duration - TS).max(0.0)
+}
+
+/// `START,END` (s) for a run whose last sample is at `duration` s, by [`window_bounds`]; `Err`: the rule broken.
+pub fn parse_window(text: &str, duration: f64) -> std::result::Result<(f64, f64), String> {
+    let two = text
+        .split_once(',')
+        .map(|(a, b)| (a.trim().parse::<f64>(), b.trim().parse::<f64>()));
+    match two {
+        Some((Ok(a), Ok(b))) => window_bounds(a, b, duration),
+        _ => Err(rules::window()),
+    }
+}
+
+/// A tracking window `(START, END)` (s) of a run whose last sample is at `duration` s. An
+/// infinite bound is the run's own: `-inf` its start (0), `inf` its last sample, so `-inf,inf` is
+/// the whole run. `Err`
+/// names the bound that breaks the rule and the values it may take.
+pub fn window_bounds(start: f64, end: f64, duration: f64) -> std::result::Result<(f64, f64), String> {
+    if start.is_nan() || end.is_nan() {
+        return Err(format!("START and END must be numbers, not NaN; {}", rules::window()));
+    }
+    if start == f64::INFINITY {
+        return Err("START = inf: must be a time ≥ 0 s, or -inf for the run's start".into());
+    }
+    let lo = if start == f64::NEG_INFINITY { 0.0 } else { start };
+    let hi = if end == f64::INFINITY { duration } else { end };
+    if lo < 0.0 {
+        return Err(format!(
+            "START = {start} s is before the run: must be ≥ 0 s (or -inf, the run's start)"
+        ));
+    }
+    if hi < lo {
+        return Err(format!(
+            "END = {end} s is before START = {lo} s: must be ≥ {lo} s (or inf, the run's end)"
+        ));
+    }
+    Ok((lo, hi))
 }
 
 /// Whether to ask the OS for real-time privileges (`--rt`).
@@ -684,11 +719,30 @@ mod tests {
     fn window_rt_mode_and_deprecated_spellings() {
         let a = |v: &[&str]| Args::parse_for(v.iter().map(|x| (*x).to_string()), LOOP_OPTIONS);
         assert_eq!(loop_config(&a(&["--window", "1,4.5"]).unwrap()).unwrap().window, (1.0, 4.5));
-        for bad in ["4,1", "1", "x,2", "-1,2", "1,inf"] {
+        // An infinite bound is the run's own: `-inf,inf` is the whole run, read as a value.
+        let whole = |w: &str| loop_config(&a(&["--duration", "12", "--window", w]).unwrap()).unwrap().window;
+        assert_eq!(whole("-inf,inf"), (0.0, 12.0 - TS));
+        assert_eq!(whole("2,inf"), (2.0, 12.0 - TS));
+        assert_eq!(whole("-inf,3"), (0.0, 3.0));
+        for bad in ["1", "x,2", "1,2,3"] {
             assert_eq!(
                 msg(loop_config(&a(&["--window", bad]).unwrap())),
                 format!("--window {bad}: {}", rules::window())
             );
+        }
+        // Each error names the good bound, not the rule only.
+        for (bad, said) in [
+            ("4,1", "END = 1 s is before START = 4 s: must be ≥ 4 s (or inf, the run's end)"),
+            ("-1,2", "START = -1 s is before the run: must be ≥ 0 s (or -inf, the run's start)"),
+            ("inf,inf", "START = inf: must be a time ≥ 0 s, or -inf for the run's start"),
+            (
+                "1,-inf",
+                "END = -inf s is before START = 1 s: must be ≥ 1 s (or inf, the run's end)",
+            ),
+            ("nan,2", "START and END must be numbers, not NaN"),
+        ] {
+            let m = msg(loop_config(&a(&["--window", bad]).unwrap()));
+            assert!(m.starts_with(&format!("--window {bad}: {said}")), "{m}");
         }
         assert_eq!(RtMode::from_args(&a(&["--no-rt"]).unwrap()).unwrap(), RtMode::Off);
         assert_eq!(RtMode::from_args(&a(&["--rt", "off"]).unwrap()).unwrap(), RtMode::Off);

@@ -113,10 +113,7 @@ pub fn load_key(path: &Path) -> Result<Key, String> {
             Err(e) => return Err(format!("cannot read the key file: {e}")),
         }
     }
-    let text = match &buf[..n] {
-        [t @ .., b'\n'] => t,
-        t => t,
-    };
+    let text = buf[..n].strip_suffix(b"\n").unwrap_or(&buf[..n]);
     if text.len() != 2 * KEY_LEN {
         let size = if n > 2 * KEY_LEN + 1 {
             format!("more than {} bytes", 2 * KEY_LEN + 1)

@@ -5,6 +5,7 @@ encodes the same bytes. ``--upgrade`` also carries the corpus's version-2 frames
 32-byte header, six joint slots) over to version 3 (48-byte header with zero boot id, applied seq
 and auth, seven slots, 16 tag bytes), so the coverage they found is kept; a version-2 command
 with run id 0 or an END with torque keeps its bytes, as v3 refuses it (the refusal is covered).
+The authenticated-frame fuzzer's seeds (corpus/auth) are a selector byte and a named frame.
 Run from crates/tlsmc-wire/fuzz: ``python3 seeds.py [--upgrade]``.
 """
 
@@ -135,6 +136,14 @@ def main():
     (CORPUS / "gate").mkdir(exist_ok=True)
     for name, b in gate.items():
         (CORPUS / "gate" / name).write_bytes(b)
+
+    # The authenticated-frame fuzzer's inputs: a selector byte (which byte to change; bit 7: reseal
+    # the CRC after it), then an unsealed frame the fuzzer seals itself (it has the key).
+    (CORPUS / "auth").mkdir(exist_ok=True)
+    for name, b in seeds.items():
+        for sel in (0x00, 0x86):
+            (CORPUS / "auth" / f"{name}_{sel:02x}").write_bytes(bytes([sel]) + b)
+    (CORPUS / "auth" / "refused_auth").write_bytes(b"\x05" + refused()["refused_auth"])
     if "--upgrade" in sys.argv:
         for p in sorted((CORPUS / "decode").iterdir()):
             if p.name not in seeds and not p.name.startswith("refused_"):
