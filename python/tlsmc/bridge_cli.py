@@ -108,7 +108,7 @@ def _main_bridge(args: Any) -> int:
         return 2
     files = _outputs(args)
     # An infinite bound of --window is the run's own (`-inf,inf`: the whole run).
-    args.window = _tlsmc.window_bounds(*args.window, args.duration, loop_run=True)
+    args.window = _tlsmc.window_bounds(args.window[0], args.window[1], args.duration, loop_run=True)
     # Every field is an option of the table (`phase_us` is `--phase-us`, `params` the repeated `--param`).
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}
     config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})

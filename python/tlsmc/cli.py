@@ -196,7 +196,7 @@ def _run(args: argparse.Namespace) -> int:
     names = Scenario(sc.raw, controllers=args.controller).controllers if args.controller else sc.controllers
     if args.window:
         try:
-            window = _tlsmc.window_bounds(*args.window, sc.duration)
+            window = _tlsmc.window_bounds(args.window[0], args.window[1], sc.duration)
         except ParameterError as e:
             raise ParameterError(f"--window {args.window[0]:g} {args.window[1]:g}: {rule_of(e)}") from None
     else:
