@@ -255,3 +255,32 @@ def test_frame_key_binding_never_shows_the_key(tmp_path):
     assert fk.skipped_bytes == 4 + w.FRAME_LEN - 1
     with pytest.raises(w.ParameterError, match=r"key .*owner only"):
         w.FrameKey(str(make_key(tmp_path, 0o640)[0]))
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_keyed_serial_line_runs_and_refuses_an_unkeyed_writer(engine, tmp_path):
+    pytest.importorskip("serial", reason="the Python serial link needs pyserial (tlsmc[serial])")
+    key, hexkey = make_key(tmp_path)
+    target = popen(*TLSMC, "target", "--serial", "pty", "--duration", "30", "--key", str(key))
+    procs = [target]
+    try:
+        path = wait_line(target, "stderr", "serial-pty:").removeprefix("serial-pty: ")
+        wait_line(target, "stderr", "ready")
+        loop = popen(
+            *TLSMC, "bridge", "--engine", engine, "--serial", path, "--key", str(key), "--duration", "3",
+            "--window", "1,inf", "--stale-periods", "1000",
+        )  # fmt: skip
+        procs.append(loop)
+        code, out, err = finish(loop)
+        _, tout, _ = finish(target, signal.SIGTERM)
+    finally:
+        reap(*procs)
+    assert code == 0, err
+    rep, tgt = json.loads(out), json.loads(tout)
+    assert rep["link"] == f"serial {path}, authenticated (HMAC-SHA-256-128)"
+    assert (rep["exit_reason"], rep["in_control"]) == ("duration", True), rep
+    assert rep["tracking"]["ma_deg"] < 1.0, rep["tracking"]
+    # At most the frame torn when the bridge opened the line; nothing refused by the key.
+    for d in (rep["dropped"], tgt["dropped"]):
+        assert (d["auth_failed"], d["unauthenticated"], d["replayed"]) == (0, 0, 0), d
+    assert hexkey not in out + err + tout
