@@ -206,14 +206,8 @@ impl Udp {
 
 impl Transport for Udp {
     fn send(&mut self, bytes: &[u8; FRAME_LEN]) -> io::Result<bool> {
-        let sealed;
-        let bytes = match &mut self.auth {
-            Some(a) => {
-                sealed = sealed_copy(a, bytes);
-                &sealed
-            }
-            None => bytes,
-        };
+        let mut sealed = [0; FRAME_LEN];
+        let bytes = outgoing(self.auth.as_mut(), bytes, &mut sealed);
         match self.sock.send_to(bytes, self.peer) {
             Ok(_) => Ok(true),
             // Nobody listening yet (ICMP port unreachable from an earlier send) or a full buffer.
@@ -264,10 +258,16 @@ impl Transport for Udp {
 /// What a keyed link's description ends with (never the key).
 const AUTHENTICATED: &str = ", authenticated (HMAC-SHA-256-128)";
 
-fn sealed_copy(a: &mut Authenticator, bytes: &[u8; FRAME_LEN]) -> [u8; FRAME_LEN] {
-    let mut b = *bytes;
-    a.seal(&mut b);
-    b
+/// What a link puts on the line for `bytes`: a sealed copy in `buf` with a key, `bytes` without.
+fn outgoing<'a>(auth: Option<&mut Authenticator>, bytes: &'a [u8; FRAME_LEN], buf: &'a mut [u8; FRAME_LEN]) -> &'a [u8; FRAME_LEN] {
+    match auth {
+        Some(a) => {
+            *buf = *bytes;
+            a.seal(buf);
+            buf
+        }
+        None => bytes,
+    }
 }
 
 /// A serial line: a tty device in raw mode (8N1, no echo, no flow control, no line discipline).
@@ -348,14 +348,8 @@ impl Serial {
 
 impl Transport for Serial {
     fn send(&mut self, bytes: &[u8; FRAME_LEN]) -> io::Result<bool> {
-        let sealed;
-        let bytes = match &mut self.auth {
-            Some(a) => {
-                sealed = sealed_copy(a, bytes);
-                &sealed
-            }
-            None => bytes,
-        };
+        let mut sealed = [0; FRAME_LEN];
+        let bytes = outgoing(self.auth.as_mut(), bytes, &mut sealed);
         let mut done = 0;
         while done < FRAME_LEN {
             match self.file.write(&bytes[done..]) {
