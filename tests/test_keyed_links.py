@@ -15,6 +15,7 @@ import socket
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from test_loops import LO, PROXY, TLSMC, finish, free_port, popen, reap, wait_line
@@ -23,6 +24,8 @@ import tlsmc._tlsmc as w
 
 # The binaries `cargo test` (scripts/test.sh) or `cargo build --release` left, newest profile first.
 _BUILT = [Path(__file__).resolve().parents[1] / "target" / p for p in ("release", "debug")]
+# As test_bridge.py's clean runs: a loaded machine's stall is not what these tests are about.
+SLACK = ("--stale-periods", "1000", "--watchdog-us", "20000")
 RT_BIN = next((d for d in _BUILT if (d / "tlsmc-rt").exists() and (d / "tlsmc-target").exists()), _BUILT[0])
 
 
@@ -68,12 +71,15 @@ def test_a_forger_without_the_key_is_refused_counted_and_the_run_stays_in_contro
     # The same forger as test_loops.py's (commands of the loop's own run, 500 ahead, +20 N·m, from
     # the loop's address), now copying the auth byte and tag of the loop's real frames.
     faults = {"to_loop": [], "to_target": [["forge", 500, 500, 20.0]]}
-    out_dir = tmp_path / "out"
-    code, out, err, tout, pout = keyed_run(
-        engine, key, faults, "--duration", "3", "--window", "1,3", "--stale-periods", "1000", "--out", str(out_dir),
-        "--mcap", str(tmp_path / "run.mcap"),
-    )  # fmt: skip
-    rep, tgt = json.loads(out), json.loads(tout)
+    for attempt in range(2):
+        out_dir, mcap = tmp_path / f"out{attempt}", tmp_path / f"run{attempt}.mcap"
+        code, out, err, tout, pout = keyed_run(
+            engine, key, faults, "--duration", "3", "--window", "1,3", *SLACK, "--out", str(out_dir),
+            "--mcap", str(mcap),
+        )  # fmt: skip
+        rep, tgt = json.loads(out), json.loads(tout)
+        if not (attempt == 0 and stalled(rep)):
+            break
     forged = json.loads(pout.strip().splitlines()[-1])["to_target"]["forged"]
     assert forged >= 1000, forged
     assert code == 0, (err, rep)
@@ -88,7 +94,7 @@ def test_a_forger_without_the_key_is_refused_counted_and_the_run_stays_in_contro
     # Tracking as an unkeyed run's (the experiment's joint-1 bound of test_loops.py's runs).
     assert rep["tracking"]["ma_deg"] < 1.0, rep["tracking"]
     # The key is in no output: report, log, MCAP, stderr of either side.
-    outputs = [out, err, tout, *(p.read_bytes().decode("latin-1") for p in [*out_dir.iterdir(), tmp_path / "run.mcap"])]
+    outputs = [out, err, tout, *(p.read_bytes().decode("latin-1") for p in [*out_dir.iterdir(), mcap])]
     raw = bytes.fromhex(hexkey).decode("latin-1")
     for text in outputs:
         assert hexkey not in text.lower()
@@ -98,14 +104,23 @@ def test_a_forger_without_the_key_is_refused_counted_and_the_run_stays_in_contro
 @pytest.mark.parametrize("engine", ["python", "rust"])
 def test_the_keyed_experiment_runs_as_the_unkeyed_one(engine, tmp_path):
     key, _ = make_key(tmp_path)
-    code, out, err, tout, _ = keyed_run(
-        engine, key, {"to_loop": [], "to_target": []}, "--duration", "3", "--window", "1,3"
-    )
-    rep, tgt = json.loads(out), json.loads(tout)
+    for attempt in range(2):
+        code, out, err, tout, _ = keyed_run(
+            engine, key, {"to_loop": [], "to_target": []}, "--duration", "3", "--window", "1,3", *SLACK
+        )
+        rep, tgt = json.loads(out), json.loads(tout)
+        if not (attempt == 0 and stalled(rep)):
+            break
     assert code == 0, err
     assert (rep["exit_reason"], rep["in_control"], rep["steps"]) == ("duration", True, 3000), rep
     assert (rep["dropped"]["total"], tgt["dropped"]["total"]) == (0, 0), (rep["dropped"], tgt["dropped"])
     assert rep["tracking"]["ma_deg"] < 1.0, rep["tracking"]
+
+
+def stalled(rep: dict[str, Any]) -> bool:
+    """The machine stopped the run longer than the 20 ms watchdog or 10 periods (test_bridge.py's
+    rule): such a run is tried once more, and that one must pass."""
+    return bool(rep["watchdog_trips"] > 0 or rep["period_jitter_us"]["max"] > 10_000)
 
 
 def target_cmd(kind: str, port: int, peer: int, *extra: str) -> list[str]:
@@ -257,10 +272,9 @@ def test_frame_key_binding_never_shows_the_key(tmp_path):
         w.FrameKey(str(make_key(tmp_path, 0o640)[0]))
 
 
-@pytest.mark.parametrize("engine", ["python", "rust"])
-def test_a_keyed_serial_line_runs_and_refuses_an_unkeyed_writer(engine, tmp_path):
-    pytest.importorskip("serial", reason="the Python serial link needs pyserial (tlsmc[serial])")
-    key, hexkey = make_key(tmp_path)
+def serial_run(engine: str, key: Path) -> tuple[int, str, str, str, str]:
+    """A keyed bridge over the pseudo-terminal a keyed `tlsmc target` creates: (exit code, stdout,
+    stderr, the target's stdout, the line's path)."""
     target = popen(*TLSMC, "target", "--serial", "pty", "--duration", "30", "--key", str(key))
     procs = [target]
     try:
@@ -268,15 +282,26 @@ def test_a_keyed_serial_line_runs_and_refuses_an_unkeyed_writer(engine, tmp_path
         wait_line(target, "stderr", "ready")
         loop = popen(
             *TLSMC, "bridge", "--engine", engine, "--serial", path, "--key", str(key), "--duration", "3",
-            "--window", "1,inf", "--stale-periods", "1000",
+            "--window", "1,inf", *SLACK,
         )  # fmt: skip
         procs.append(loop)
         code, out, err = finish(loop)
         _, tout, _ = finish(target, signal.SIGTERM)
     finally:
         reap(*procs)
+    return code, out, err, tout, path
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_keyed_serial_line_runs_on_both_engines(engine, tmp_path):
+    pytest.importorskip("serial", reason="the Python serial link needs pyserial (tlsmc[serial])")
+    key, hexkey = make_key(tmp_path)
+    for attempt in range(2):
+        code, out, err, tout, path = serial_run(engine, key)
+        rep, tgt = json.loads(out), json.loads(tout)
+        if not (attempt == 0 and stalled(rep)):
+            break
     assert code == 0, err
-    rep, tgt = json.loads(out), json.loads(tout)
     assert rep["link"] == f"serial {path}, authenticated (HMAC-SHA-256-128)"
     assert (rep["exit_reason"], rep["in_control"]) == ("duration", True), rep
     assert rep["tracking"]["ma_deg"] < 1.0, rep["tracking"]
