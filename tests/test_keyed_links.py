@@ -22,11 +22,12 @@ from test_loops import LO, PROXY, TLSMC, finish, free_port, popen, reap, wait_li
 
 import tlsmc._tlsmc as w
 
-# The binaries `cargo test` (scripts/test.sh) or `cargo build --release` left, newest profile first.
-_BUILT = [Path(__file__).resolve().parents[1] / "target" / p for p in ("release", "debug")]
+# The binaries `cargo test` (scripts/test.sh) or `cargo build --release` left: the newer build.
+_BUILT = [d for d in (Path(__file__).resolve().parents[1] / "target" / p for p in ("release", "debug"))
+          if (d / "tlsmc-rt").exists() and (d / "tlsmc-target").exists()]  # fmt: skip
 # As test_bridge.py's clean runs: a loaded machine's stall is not what these tests are about.
 SLACK = ("--stale-periods", "1000", "--watchdog-us", "20000")
-RT_BIN = next((d for d in _BUILT if (d / "tlsmc-rt").exists() and (d / "tlsmc-target").exists()), _BUILT[0])
+RT_BIN = max(_BUILT, key=lambda d: (d / "tlsmc-rt").stat().st_mtime) if _BUILT else Path("/nonexistent")
 
 
 def make_key(d: Path, mode: int = 0o600, text: str | None = None, name: str = "tlsmc.key") -> tuple[Path, str]:
