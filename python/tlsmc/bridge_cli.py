@@ -107,6 +107,8 @@ def _main_bridge(args: Any) -> int:
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
     files = _outputs(args)
+    # An infinite bound of --window is the run's own (`-inf,inf`: the whole run).
+    args.window = _tlsmc.window_bounds(args.window[0], args.window[1], args.duration, loop_run=True)
     # Every field is an option of the table (`phase_us` is `--phase-us`, `params` the repeated `--param`).
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}
     config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
@@ -121,9 +123,9 @@ def _main_bridge(args: Any) -> int:
     link: Link
     try:
         if udp is not None:
-            link = UdpLink(_host_port("--udp", udp, peer=True), _host_port("--bind", args.bind))
+            link = UdpLink(_host_port("--udp", udp, peer=True), _host_port("--bind", args.bind), key=args.key)
         else:
-            link = SerialLink(args.serial, args.baud)
+            link = SerialLink(args.serial, args.baud, key=args.key)
     except (OSError, ImportError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
@@ -160,7 +162,9 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         print(f"tlsmc bridge: {config.controller} on {where} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(**where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority)
+        report, log = run_loop(
+            **where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority, key=args.key
+        )
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2

@@ -32,7 +32,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::batch::{records_bytes, run_batch};
     #[pymodule_export]
-    use crate::control::{cli_help, rt_mode, write_loop_mcap};
+    use crate::control::{cli_help, rt_mode, window_bounds, write_loop_mcap};
     #[pymodule_export]
     use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
@@ -52,7 +52,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::simd::{set_simd_path, simd_path};
     #[pymodule_export]
-    use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyStreamDecoder};
+    use crate::wire::{crc32, decode, encode_command, encode_state, reseal, PyFrame, PyFrameKey, PyStreamDecoder};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -18,7 +18,7 @@ use crate::target::{
     cmd_spin_rule, duration_rule, ramp_rule, spin_rule, watchdog_periods_rule, TargetConfig, MAX_CMD_SPIN_US, MAX_RAMP_MS,
     MAX_TARGET_DURATION_S, MAX_TARGET_SPIN_US, MAX_WATCHDOG_PERIODS,
 };
-use crate::transport::{baud, Serial, Transport, Udp};
+use crate::transport::{baud, load_key, Serial, Transport, Udp};
 
 /// One command-line option: the single definition its parser, `--help`, the configuration's
 /// default ([`LoopConfig::default`], [`TargetConfig::default`]) and the Python CLI follow (the
@@ -51,6 +51,12 @@ pub const LOOP_OPTIONS: &[Opt] = &[
     opt("bind", "HOST:PORT", "127.0.0.1:0", "local UDP address"),
     opt("serial", "PATH", "", "a serial device instead of UDP"),
     opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "key",
+        "FILE",
+        "",
+        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
+    ),
     opt(
         "controller",
         "NAME",
@@ -130,6 +136,12 @@ pub const TARGET_OPTIONS: &[Opt] = &[
         "a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
     ),
     opt("baud", "N", "921600", "serial baud rate"),
+    opt(
+        "key",
+        "FILE",
+        "",
+        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
+    ),
     opt(
         "duration",
         "S",
@@ -365,7 +377,7 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
         d.is_finite() && *d > 0.0 && *d <= MAX_DURATION_S
     })?;
     let window = args.value("window").unwrap_or_default();
-    let window = parse_window(window).ok_or_else(|| Error::config("--window", window, rules::window()))?;
+    let window = parse_window(window, loop_last_sample(duration)).map_err(|rule| Error::config("--window", window, rule))?;
     let startup = args.need::<f64>("startup-timeout", &rules::startup_timeout(), |s| {
         s.is_finite() && *s > 0.0 && *s <= MAX_STARTUP_TIMEOUT_S
     })?;
@@ -406,11 +418,46 @@ pub fn target_config(args: &Args) -> Result<TargetConfig> {
     Ok(cfg)
 }
 
-/// `START,END` (s) as `(START, END)`, if two finite times with 0 ≤ START ≤ END.
-pub fn parse_window(text: &str) -> Option<(f64, f64)> {
-    let (a, b) = text.split_once(',')?;
-    let (a, b): (f64, f64) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
-    (a.is_finite() && b.is_finite() && 0.0 <= a && a <= b).then_some((a, b))
+/// When a loop run of `duration` s takes its last step (s): one period before its end.
+pub fn loop_last_sample(duration: f64) -> f64 {
+    (duration - TS).max(0.0)
+}
+
+/// `START,END` (s) for a run whose last sample is at `duration` s, by [`window_bounds`]; `Err`: the rule broken.
+pub fn parse_window(text: &str, duration: f64) -> std::result::Result<(f64, f64), String> {
+    let two = text
+        .split_once(',')
+        .map(|(a, b)| (a.trim().parse::<f64>(), b.trim().parse::<f64>()));
+    match two {
+        Some((Ok(a), Ok(b))) => window_bounds(a, b, duration),
+        _ => Err(rules::window()),
+    }
+}
+
+/// A tracking window `(START, END)` (s) of a run whose last sample is at `duration` s. An
+/// infinite bound is the run's own: `-inf` its start (0), `inf` its last sample, so `-inf,inf` is
+/// the whole run. `Err`
+/// names the bound that breaks the rule and the values it may take.
+pub fn window_bounds(start: f64, end: f64, duration: f64) -> std::result::Result<(f64, f64), String> {
+    if start.is_nan() || end.is_nan() {
+        return Err(format!("START and END must be numbers, not NaN; {}", rules::window()));
+    }
+    if start == f64::INFINITY {
+        return Err("START = inf: must be a time ≥ 0 s, or -inf for the run's start".into());
+    }
+    let lo = if start == f64::NEG_INFINITY { 0.0 } else { start };
+    let hi = if end == f64::INFINITY { duration } else { end };
+    if lo < 0.0 {
+        return Err(format!(
+            "START = {start} s is before the run: must be ≥ 0 s (or -inf, the run's start)"
+        ));
+    }
+    if hi < lo {
+        return Err(format!(
+            "END = {end} s is before START = {lo} s: must be ≥ {lo} s (or inf, the run's end)"
+        ));
+    }
+    Ok((lo, hi))
 }
 
 /// Whether to ask the OS for real-time privileges (`--rt`).
@@ -483,6 +530,11 @@ pub fn priority(args: &Args) -> Result<i32> {
 /// names) or `--serial PATH [--baud N]`.
 /// `--serial pty` (where `allow_pty`) creates a pseudo-terminal and prints `serial-pty: PATH` on stderr.
 pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) -> Result<Box<dyn Transport>> {
+    // Before any socket or device is opened: a bad key file is refused with nothing started.
+    let key = match args.str("key") {
+        Some(path) => Some(load_key(Path::new(path)).map_err(|rule| Error::config("--key", path, rule))?),
+        None => None,
+    };
     match (args.str("udp"), args.str("serial")) {
         (Some(_), Some(_)) => Err(Error::usage("--serial", "give one of --udp or --serial, not both")),
         (None, None) => Err(Error::usage("--udp", "give --udp ADDR or --serial PATH")),
@@ -508,20 +560,20 @@ pub fn open_link(args: &Args, udp_local: &str, udp_peer: &str, allow_pty: bool) 
                 ));
             }
             let u = Udp::bind(local, peer).map_err(|e| Error::io(format!("cannot bind UDP {local}"), e))?;
-            Ok(Box::new(u))
+            Ok(Box::new(u.with_key(key)))
         }
         (None, Some("pty")) if allow_pty => {
             let (s, name) = Serial::open_pty().map_err(|e| Error::io("cannot create a pseudo-terminal", e))?;
             // Machine-readable for scripts: the device path a peer must open.
             eprintln!("serial-pty: {}", name.display());
-            Ok(Box::new(s))
+            Ok(Box::new(s.with_key(key)))
         }
         (None, Some(path)) => {
             // Parsed as a number here; `baud` says whether the links can set it.
             let rate = args.need::<u32>("baud", &rules::baud(), |_| true)?;
             let b = baud(rate).ok_or_else(|| Error::config("--baud", rate, rules::baud()))?;
             let s = Serial::open(Path::new(path), b).map_err(|e| Error::io("serial link", e))?;
-            Ok(Box::new(s))
+            Ok(Box::new(s.with_key(key)))
         }
     }
 }
@@ -667,11 +719,30 @@ mod tests {
     fn window_rt_mode_and_deprecated_spellings() {
         let a = |v: &[&str]| Args::parse_for(v.iter().map(|x| (*x).to_string()), LOOP_OPTIONS);
         assert_eq!(loop_config(&a(&["--window", "1,4.5"]).unwrap()).unwrap().window, (1.0, 4.5));
-        for bad in ["4,1", "1", "x,2", "-1,2", "1,inf"] {
+        // An infinite bound is the run's own: `-inf,inf` is the whole run, read as a value.
+        let whole = |w: &str| loop_config(&a(&["--duration", "12", "--window", w]).unwrap()).unwrap().window;
+        assert_eq!(whole("-inf,inf"), (0.0, 12.0 - TS));
+        assert_eq!(whole("2,inf"), (2.0, 12.0 - TS));
+        assert_eq!(whole("-inf,3"), (0.0, 3.0));
+        for bad in ["1", "x,2", "1,2,3"] {
             assert_eq!(
                 msg(loop_config(&a(&["--window", bad]).unwrap())),
                 format!("--window {bad}: {}", rules::window())
             );
+        }
+        // Each error names the good bound, not the rule only.
+        for (bad, said) in [
+            ("4,1", "END = 1 s is before START = 4 s: must be ≥ 4 s (or inf, the run's end)"),
+            ("-1,2", "START = -1 s is before the run: must be ≥ 0 s (or -inf, the run's start)"),
+            ("inf,inf", "START = inf: must be a time ≥ 0 s, or -inf for the run's start"),
+            (
+                "1,-inf",
+                "END = -inf s is before START = 1 s: must be ≥ 1 s (or inf, the run's end)",
+            ),
+            ("nan,2", "START and END must be numbers, not NaN"),
+        ] {
+            let m = msg(loop_config(&a(&["--window", bad]).unwrap()));
+            assert!(m.starts_with(&format!("--window {bad}: {said}")), "{m}");
         }
         assert_eq!(RtMode::from_args(&a(&["--no-rt"]).unwrap()).unwrap(), RtMode::Off);
         assert_eq!(RtMode::from_args(&a(&["--rt", "off"]).unwrap()).unwrap(), RtMode::Off);
