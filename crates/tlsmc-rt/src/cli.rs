@@ -55,7 +55,13 @@ pub const LOOP_OPTIONS: &[Opt] = &[
         "controller",
         "NAME",
         "proposed",
-        "proposed, rltde, mltde or pppd (experiment's joint-1 parameters)",
+        "proposed, rltde, mltde or pppd (with the scenario's parameters; without one, experiment's joint 1)",
+    ),
+    opt(
+        "scenario",
+        "NAME|FILE",
+        "",
+        "run a scenario's controller parameters, reference and sensor model, 1 to 7 joints (docs/bridge.md; default: experiment's joint 1)",
     ),
     opt(
         "param",
@@ -67,7 +73,7 @@ pub const LOOP_OPTIONS: &[Opt] = &[
         "duration",
         "S",
         "10",
-        "run length in target samples (s; at most 86400, 3600 from Python)",
+        "run length in target samples (s; at most 86400, 3600 from Python; a --scenario's own if not given)",
     ),
     opt(
         "window",
@@ -381,8 +387,11 @@ pub fn loop_config(args: &Args) -> Result<LoopConfig> {
         window,
         controllers: experiment().controllers,
     };
-    for item in args.all("param") {
-        cfg.set_param("--param", item)?;
+    // A scenario's controllers take them instead (its joint count may not be one).
+    if !args.has("scenario") {
+        for item in args.all("param") {
+            cfg.set_param("--param", item)?;
+        }
     }
     Ok(cfg)
 }

@@ -6,8 +6,8 @@ use std::sync::atomic::AtomicBool;
 
 use crate::clock::{now_ns, sleep_until, wait_until};
 use crate::error::Result;
-use crate::log::LOG_WIDTH;
-use crate::loop_state::{LoopConfig, LoopState, Sent};
+use crate::log::ROW_MAX;
+use crate::loop_state::{AnyLoop, LoopConfig, LoopState, Sent};
 use crate::report::{ExitReason, LoopReport};
 use crate::ring::Producer;
 use crate::rtsys::{alloc_count, stopped};
@@ -19,16 +19,36 @@ pub fn run_loop(
     cfg: &LoopConfig,
     link: &mut dyn Transport,
     stop: &AtomicBool,
-    log: &mut Producer<LOG_WIDTH>,
+    log: &mut Producer<ROW_MAX>,
     rt: serde_json::Value,
 ) -> Result<LoopReport> {
-    let mut st = LoopState::new(cfg, link.describe())?;
+    run_any(LoopState::new(cfg, link.describe())?.into(), link, stop, log, rt)
+}
+
+/// Runs the loop `st` (built for `link`: over any joint count, from a scenario or not), as [`run_loop`].
+pub fn run_any(
+    mut st: AnyLoop,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    log: &mut Producer<ROW_MAX>,
+    rt: serde_json::Value,
+) -> Result<LoopReport> {
+    crate::on_loop!(&mut st, s => run_state(s, link, stop, log, rt))
+}
+
+fn run_state<const N: usize>(
+    st: &mut LoopState<N>,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    log: &mut Producer<ROW_MAX>,
+    rt: serde_json::Value,
+) -> Result<LoopReport> {
     st.report_mut().rt = rt;
-    let started = wait_first_state(&mut st, link, stop, log);
+    let started = wait_first_state(st, link, stop, log);
     if let Ok(true) = started {
-        run_cycles(&mut st, link, stop, log);
+        run_cycles(st, link, stop, log);
     }
-    send_zero_torque(&mut st, link);
+    send_zero_torque(st, link);
     started?;
     let rep = st.report_mut();
     rep.drops.serial_skipped_bytes = link.skipped_bytes();
@@ -38,7 +58,12 @@ pub fn run_loop(
 /// Start-up: states queued before the loop was ready are old and discarded, so that the deadline
 /// grid locks onto the arrival of a fresh one; then the first valid state is awaited. `Ok(false)`:
 /// stopped by a signal before it came.
-fn wait_first_state(st: &mut LoopState, link: &mut dyn Transport, stop: &AtomicBool, log: &mut Producer<LOG_WIDTH>) -> Result<bool> {
+fn wait_first_state<const N: usize>(
+    st: &mut LoopState<N>,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    log: &mut Producer<ROW_MAX>,
+) -> Result<bool> {
     while let Ok(Some(_)) = link.recv(None) {
         if !st.discard() {
             break;
@@ -65,7 +90,7 @@ fn wait_first_state(st: &mut LoopState, link: &mut dyn Transport, stop: &AtomicB
 
 /// The cycles: until just before each deadline, block for frames and step each as it arrives
 /// (so its arrival time is exact); spin to the deadline, still taking frames; send; repeat.
-fn run_cycles(st: &mut LoopState, link: &mut dyn Transport, stop: &AtomicBool, log: &mut Producer<LOG_WIDTH>) {
+fn run_cycles<const N: usize>(st: &mut LoopState<N>, link: &mut dyn Transport, stop: &AtomicBool, log: &mut Producer<ROW_MAX>) {
     let spin_ns = st.config().spin_ns;
     let counting = alloc_count::installed();
     let allocs_before = alloc_count::count();
@@ -107,7 +132,7 @@ fn run_cycles(st: &mut LoopState, link: &mut dyn Transport, stop: &AtomicBool, l
 }
 
 /// Zero torque before leaving, sent three times 200 µs apart over a lossy link.
-fn send_zero_torque(st: &mut LoopState, link: &mut dyn Transport) {
+fn send_zero_torque<const N: usize>(st: &mut LoopState<N>, link: &mut dyn Transport) {
     for _ in 0..3 {
         let frame = st.zero_command(now_ns());
         st.on_zero_sent(sent(link.send(&frame)));
@@ -115,7 +140,7 @@ fn send_zero_torque(st: &mut LoopState, link: &mut dyn Transport) {
     }
 }
 
-fn push(row: Option<crate::log::Row>, st: &mut LoopState, log: &mut Producer<LOG_WIDTH>) {
+fn push<const N: usize>(row: Option<crate::log::Row>, st: &mut LoopState<N>, log: &mut Producer<ROW_MAX>) {
     if let Some(row) = row {
         if !log.push(&row) {
             st.note_log_dropped(1);

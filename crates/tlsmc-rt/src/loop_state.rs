@@ -7,15 +7,16 @@
 
 use std::io;
 
-use nalgebra::Vector1;
+use nalgebra::SVector;
+use tlsmc_core::plant::State;
 use tlsmc_core::reference::{Planned, Trajectory};
-use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, JOINT1_CUTOFF_HZ, TS};
+use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, Scenario, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Controller};
 use tlsmc_wire::{Status, FRAME_LEN, MAX_JOINTS};
 
 use crate::error::{Error, Result};
-use crate::log::Row;
+use crate::log::{LogLayout, Row, ROW_MAX};
 use crate::report::{ExitReason, LoopReport};
 use crate::transport::Event;
 use crate::wire_rules::WireRules;
@@ -86,7 +87,7 @@ pub mod rules {
     }
 }
 
-/// How the loop runs.
+/// How the loop runs: the options of the loop, whatever the scenario.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopConfig {
     pub kind: ControllerKind,
@@ -105,25 +106,83 @@ pub struct LoopConfig {
     pub startup_timeout_ns: u64,
     /// Window of the MA/RMS statistics (s), as docs/model.md §6.
     pub window: (f64, f64),
-    /// The controllers' parameters; `kind`'s are the ones run (default: the experiment's joint-1
-    /// set; [`LoopConfig::set_param`] changes one by name).
+    /// The experiment's joint-1 controller parameters, which a run without a scenario uses
+    /// ([`LoopState::new`]; [`LoopConfig::set_param`] changes one by name). A run from a scenario
+    /// takes its [`LoopPlan`]'s instead.
     pub controllers: ControllerSet<1>,
 }
 
+/// The parameters of controller `kind` in `set`, by name (`null`: a bound that is off; a list per
+/// joint with more than one), as the report's `controller_params` and the MCAP log's metadata carry them.
+pub fn params_json<const N: usize>(set: &ControllerSet<N>, kind: ControllerKind) -> serde_json::Value {
+    let params = kind
+        .param_names()
+        .iter()
+        .map(|&name| {
+            let p = set.param(kind, name);
+            let v = if N == 1 {
+                serde_json::json!(p.and_then(|p| p.joint(0)))
+            } else {
+                match p {
+                    Some(tlsmc_core::controller::ParamRef::Real(_) | tlsmc_core::controller::ParamRef::Count(_)) => {
+                        serde_json::json!(p.and_then(|p| p.joint(0)))
+                    }
+                    Some(p) if p.joint(0).is_some() => serde_json::json!((0..N).map(|i| p.joint(i)).collect::<Vec<_>>()),
+                    _ => serde_json::Value::Null,
+                }
+            };
+            (name.to_owned(), v)
+        })
+        .collect();
+    serde_json::Value::Object(params)
+}
+
+/// Sets one parameter of controller `kind` in `set` from `NAME=VALUE` (`option` names the flag or
+/// keyword), refusing an unknown name, a value that is not one and a value the controller's rules
+/// refuse (checked at once, with the other parameters as they are now).
+fn set_param_in<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind, ts: f64, option: &str, item: &str) -> Result<()> {
+    let Some((name, text)) = item.split_once('=') else {
+        return Err(Error::config(option, item, "must be NAME=VALUE"));
+    };
+    let name = name.trim();
+    let Some(target) = set.param_mut(kind, name) else {
+        return Err(Error::config(
+            option,
+            item,
+            format!(
+                "`{name}` is not a parameter of {} (its parameters: {})",
+                kind.name(),
+                kind.param_names().join(", ")
+            ),
+        ));
+    };
+    target
+        .set_text(text)
+        .map_err(|rule| Error::config(option, item, format!("`{name}` {rule}")))?;
+    match misfit(set, kind, ts) {
+        Some(rule) => Err(Error::config(option, item, rule)),
+        None => Ok(()),
+    }
+}
+
+/// Why controller `kind` with the parameters in `set` cannot run a loop of period `ts`, if it
+/// cannot: its own rules refuse them, or its sample time is not the loop's period.
+fn misfit<const N: usize>(set: &ControllerSet<N>, kind: ControllerKind, ts: f64) -> Option<String> {
+    match set.build(kind) {
+        Err(e) => Some(format!("{} refuses it: {e}", kind.name())),
+        Ok(c) if (c.sample_time() - ts).abs() > 1e-12 => Some(format!("the controller's ts must be the loop's period, {ts} s")),
+        Ok(_) => None,
+    }
+}
+
 impl LoopConfig {
-    /// The parameters of the controller that runs, by name (`null`: a bound that is off), as the
-    /// report's `controller_params` and the MCAP log's metadata carry them.
+    /// The parameters of the experiment's controller that runs ([`params_json`]).
     pub fn params_json(&self) -> serde_json::Value {
-        let params = self
-            .kind
-            .param_names()
-            .iter()
-            .map(|&name| {
-                let v = self.controllers.param(self.kind, name).and_then(|p| p.joint(0));
-                (name.to_owned(), serde_json::json!(v))
-            })
-            .collect();
-        serde_json::Value::Object(params)
+        params_json(&self.controllers, self.kind)
+    }
+
+    fn ts(&self) -> f64 {
+        self.period_ns as f64 * 1e-9
     }
 }
 
@@ -140,56 +199,33 @@ impl Default for LoopConfig {
 }
 
 impl LoopConfig {
-    /// Sets one parameter of the controller `kind` from `NAME=VALUE` (`--param`, spelled
-    /// `option`), refusing an unknown name, a value that is not one and a value the
+    /// Sets one parameter of the experiment's controller `kind` from `NAME=VALUE` (`--param`,
+    /// spelled `option`), refusing an unknown name, a value that is not one and a value the
     /// controller's rules refuse (checked at once, with the other parameters as they are now:
     /// set `kind` first).
     pub fn set_param(&mut self, option: &str, item: &str) -> Result<()> {
-        let kind = self.kind;
-        let Some((name, text)) = item.split_once('=') else {
-            return Err(Error::config(option, item, "must be NAME=VALUE"));
-        };
-        let name = name.trim();
-        let Some(target) = self.controllers.param_mut(kind, name) else {
-            return Err(Error::config(
-                option,
-                item,
-                format!(
-                    "`{name}` is not a parameter of {} (its parameters: {})",
-                    kind.name(),
-                    kind.param_names().join(", ")
-                ),
-            ));
-        };
-        target
-            .set_text(text)
-            .map_err(|rule| Error::config(option, item, format!("`{name}` {rule}")))?;
-        match self.controller_misfit() {
-            Some(rule) => Err(Error::config(option, item, rule)),
-            None => Ok(()),
-        }
-    }
-
-    /// Why the controller `kind` with these parameters cannot run this loop, if it cannot: its
-    /// own rules refuse them, or its sample time is not the loop's period.
-    fn controller_misfit(&self) -> Option<String> {
-        let ts = self.period_ns as f64 * 1e-9;
-        match self.controllers.build(self.kind) {
-            Err(e) => Some(format!("{} refuses it: {e}", self.kind.name())),
-            Ok(c) if (c.sample_time() - ts).abs() > 1e-12 => Some(format!("the controller's ts must be the loop's period, {ts} s")),
-            Ok(_) => None,
-        }
+        let ts = self.ts();
+        set_param_in(&mut self.controllers, self.kind, ts, option, item)
     }
 
     /// Checks every value against its rule; the error names the option as the Python bridge
     /// spells it (the CLI checks its flags before they get here).
     pub fn check(&self) -> Result<()> {
-        let ts = self.period_ns as f64 * 1e-9;
+        self.check_options()?;
+        if let Some(rule) = misfit(&self.controllers, self.kind, self.ts()) {
+            return Err(Error::config("params", self.kind.name(), rule));
+        }
+        Ok(())
+    }
+
+    /// [`check`](Self::check) without the experiment's controllers (a plan brings its own).
+    fn check_options(&self) -> Result<()> {
+        let ts = self.ts();
         if (ts - TS).abs() > 1e-12 {
             return Err(Error::config(
                 "period",
                 format!("{ts} s"),
-                format!("the joint-1 controllers are tuned for Ts = {TS} s"),
+                format!("the real-time loop runs at Ts = {TS} s"),
             ));
         }
         if !(self.duration.is_finite() && self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
@@ -214,12 +250,123 @@ impl LoopConfig {
                 rules::startup_timeout(),
             ));
         }
-        if let Some(rule) = self.controller_misfit() {
-            return Err(Error::config("params", self.kind.name(), rule));
-        }
         let (lo, hi) = self.window;
         if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
             return Err(Error::config("window", format!("{lo},{hi}"), rules::window()));
+        }
+        Ok(())
+    }
+}
+
+/// The part of a scenario the loop runs (docs/bridge.md, "Scenarios"): the controllers'
+/// parameters, the reference with its start move, the sensor model and the sample time, and the
+/// arm's position limits the reference must keep to. The scenario's plant, disturbance, initial
+/// state and substeps are the target's (or the robot's), not the loop's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopPlan<const N: usize> {
+    pub controllers: ControllerSet<N>,
+    /// The reference; its start move (if any) is planned again at the first sample, from the
+    /// position measured there (a real robot is never exactly at the file's initial pose).
+    pub reference: Planned<N>,
+    pub sensor: SensorModel,
+    pub ts: f64,
+    /// `(lower, upper)` position limits per joint (rad), if the arm has them.
+    pub position_limits: Option<(SVector<f64, N>, SVector<f64, N>)>,
+}
+
+impl LoopPlan<1> {
+    /// The paper's joint-1 experiment with these controller parameters: what a run without a
+    /// scenario runs.
+    pub fn experiment(controllers: ControllerSet<1>) -> Self {
+        let s = experiment();
+        Self {
+            controllers,
+            reference: s.reference,
+            sensor: SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ),
+            ts: s.config.ts,
+            position_limits: None,
+        }
+    }
+}
+
+impl<const N: usize> LoopPlan<N> {
+    /// The loop's part of scenario `s`, whose arm keeps its joints within `position_limits` (if
+    /// it has limits). A scenario the loop cannot honour is refused, naming the file's key: a
+    /// sample time other than the loop's period (`loop.ts`), a measurement delay or noise
+    /// (`sensor.delay`, `sensor.noise_theta`, `sensor.noise_theta_dot`: a real loop's are the
+    /// link's and the encoder's), an actuation delay (`actuator.delay`: the link's), or a reference
+    /// that leaves the position limits within `duration` s (`reference`).
+    pub fn from_scenario<P>(
+        s: &Scenario<N, P>,
+        position_limits: Option<(SVector<f64, N>, SVector<f64, N>)>,
+        duration: f64,
+    ) -> Result<Self> {
+        let c = &s.config;
+        if (c.ts - TS).abs() > 1e-12 {
+            return Err(Error::config(
+                "loop.ts",
+                Num(c.ts),
+                format!("must be {TS} s for a real-time run: the loop and the targets run at 1 kHz"),
+            ));
+        }
+        let imp = &c.imperfections;
+        let cannot = "a real-time run cannot honour it (the loop's delays are the link's and its noise the encoder's; docs/bridge.md)";
+        if imp.measurement_delay != 0 {
+            return Err(Error::config("sensor.delay", imp.measurement_delay, cannot));
+        }
+        if imp.noise_theta != 0.0 {
+            return Err(Error::config("sensor.noise_theta", Num(imp.noise_theta), cannot));
+        }
+        if imp.noise_theta_dot != 0.0 {
+            return Err(Error::config("sensor.noise_theta_dot", Num(imp.noise_theta_dot), cannot));
+        }
+        if imp.torque_delay != 0 {
+            return Err(Error::config("actuator.delay", imp.torque_delay, cannot));
+        }
+        let plan = Self {
+            controllers: s.controllers,
+            reference: s.reference,
+            sensor: c.sensor,
+            ts: c.ts,
+            position_limits,
+        };
+        plan.check_limits(duration)?;
+        Ok(plan)
+    }
+
+    /// Sets one parameter of controller `kind` from `NAME=VALUE` (as [`LoopConfig::set_param`]).
+    pub fn set_param(&mut self, kind: ControllerKind, option: &str, item: &str) -> Result<()> {
+        set_param_in(&mut self.controllers, kind, self.ts, option, item)
+    }
+
+    /// The parameters of controller `kind` ([`params_json`]).
+    pub fn params_json(&self, kind: ControllerKind) -> serde_json::Value {
+        params_json(&self.controllers, kind)
+    }
+
+    /// `Err` naming `reference` if the reference (the file's start move, then its trajectory)
+    /// leaves a joint's position limits at a sample within `duration` s.
+    pub fn check_limits(&self, duration: f64) -> Result<()> {
+        let Some((lo, hi)) = self.position_limits else {
+            return Ok(());
+        };
+        let steps = (duration / self.ts).round() as u64;
+        for k in 0..steps {
+            let t = k as f64 * self.ts;
+            let r = self.reference.at(t);
+            for i in 0..N {
+                let v = r.theta[i];
+                if !(lo[i]..=hi[i]).contains(&v) {
+                    return Err(Error::config(
+                        "reference",
+                        format!("θ_d[{i}] = {v:.4} rad at t = {t:.3} s"),
+                        format!(
+                            "must stay within joint {i}'s position limits [{:.4}, {:.4}] rad (the arm's), for the whole run",
+                            lo[i], hi[i]
+                        ),
+                    ));
+                }
+            }
         }
         Ok(())
     }
@@ -250,6 +397,9 @@ pub struct Sample {
     pub seq: u32,
     /// Joint positions (rad) as the encoder reads them; entries past the loop's joints unused.
     pub theta: [f64; MAX_JOINTS],
+    /// Joint velocities (rad/s) as the robot measures them: used only by a plan whose sensor is
+    /// ideal (a scenario's `sensor.model = "ideal"`); an encoder's is filtered from `theta`.
+    pub theta_dot: [f64; MAX_JOINTS],
     /// Torque the robot applied over the last period (N·m).
     pub tau: [f64; MAX_JOINTS],
     /// The robot's status bits, for the log and the report (the wire's).
@@ -260,21 +410,29 @@ pub struct Sample {
     pub rtt_us: f64,
 }
 
-/// One run's state: everything a received frame or a deadline touches.
-pub struct LoopState {
+/// One run's state over `N` joints (1 to 7): everything a sample or a deadline touches.
+///
+/// Any link: [`on_sample`](Self::on_sample) steps one [`Sample`] and gives its log row,
+/// [`torque`](Self::torque) is the command to apply, [`on_torque_sent`](Self::on_torque_sent) says
+/// how it went out, [`complete`](Self::complete) says the run has all its steps. The wire link's
+/// driver adds the rest: [`on_event`](Self::on_event) makes a sample of a frame
+/// ([`WireRules`]), [`on_deadline`](Self::on_deadline) the command frame of the same torque, and the
+/// deadline grid, stale-target and start-up rules.
+pub struct LoopState<const N: usize = 1> {
     cfg: LoopConfig,
+    plan: LoopPlan<N>,
     /// The wire link's rules: the states' sequence, the target's boot, the commands sent.
     wire: WireRules,
-    ctrl: AnyController<1>,
-    sensor: Sensor<1>,
-    reference: Planned<1>,
+    ctrl: AnyController<N>,
+    sensor: Sensor<N>,
+    reference: Planned<N>,
     ts: f64,
     rep: LoopReport,
     /// A first sample has come (it fixed the deadline grid and t = 0).
     started: bool,
-    last_theta: f64,
+    last_theta: SVector<f64, N>,
     /// The torque of the last step, sent at the next deadline.
-    tau: f64,
+    tau: SVector<f64, N>,
     last_state_at: u64,
     deadline: u64,
     prev_wake: Option<u64>,
@@ -285,30 +443,48 @@ pub struct LoopState {
     give_up_at: Option<u64>,
 }
 
-impl LoopState {
-    /// A loop for `cfg` on the link described by `link` (for the report).
+impl LoopState<1> {
+    /// The paper's experiment (one joint, `cfg.controllers`) on the link described by `link`
+    /// (for the report).
     pub fn new(cfg: &LoopConfig, link: impl Into<String>) -> Result<Self> {
         cfg.check()?;
-        let scenario = experiment();
-        let ctrl = cfg.controllers.build(cfg.kind)?;
-        let ts = cfg.period_ns as f64 * 1e-9;
-        let sensor = Sensor::<1>::new(SensorModel::encoder(PAPER_ENCODER_PPR, JOINT1_CUTOFF_HZ), ts)?;
+        Self::with_plan(cfg, LoopPlan::experiment(cfg.controllers), link)
+    }
+}
+
+impl<const N: usize> LoopState<N> {
+    /// A run of `plan` with the options `cfg` (whose `controllers` are not used) on the link
+    /// described by `link`.
+    pub fn with_plan(cfg: &LoopConfig, plan: LoopPlan<N>, link: impl Into<String>) -> Result<Self> {
+        const { assert!(N >= 1 && N <= MAX_JOINTS, "a loop has 1 to 7 joints") };
+        cfg.check_options()?;
+        let ts = cfg.ts();
+        if (plan.ts - ts).abs() > 1e-12 {
+            return Err(Error::config("loop.ts", Num(plan.ts), format!("must be the loop's period, {ts} s")));
+        }
+        if let Some(rule) = misfit(&plan.controllers, cfg.kind, ts) {
+            return Err(Error::config("params", cfg.kind.name(), rule));
+        }
+        plan.check_limits(cfg.duration)?;
+        let ctrl = plan.controllers.build(cfg.kind)?;
+        let sensor = Sensor::<N>::new(plan.sensor, ts)?;
         let rows_expected = (cfg.duration / ts).round() as u64;
-        let wire = WireRules::new(1);
+        let wire = WireRules::new(N as u8);
         let gain_names = ctrl.gain_names();
-        let mut rep = LoopReport::new(cfg, link.into(), rows_expected, gain_names);
+        let mut rep = LoopReport::new(cfg, plan.params_json(cfg.kind), N, link.into(), rows_expected, gain_names);
         rep.run_id = wire.run_id();
         Ok(Self {
             cfg: *cfg,
+            plan,
             wire,
             ctrl,
             sensor,
-            reference: scenario.reference,
+            reference: plan.reference,
             ts,
             rep,
             started: false,
-            last_theta: 0.0,
-            tau: 0.0,
+            last_theta: SVector::zeros(),
+            tau: SVector::zeros(),
             last_state_at: 0,
             deadline: 0,
             prev_wake: None,
@@ -318,6 +494,31 @@ impl LoopState {
         })
     }
 
+    /// A run of scenario `s` (named in the report) with the options `cfg`, the arm's
+    /// `position_limits` if it has them, and `params` (`NAME=VALUE`, named `option` in an error)
+    /// set on the scenario's parameters of `cfg.kind` ([`LoopPlan::from_scenario`] says what is refused).
+    pub fn from_scenario<P>(
+        cfg: &LoopConfig,
+        s: &Scenario<N, P>,
+        position_limits: Option<(SVector<f64, N>, SVector<f64, N>)>,
+        params: &[&str],
+        option: &str,
+        link: impl Into<String>,
+    ) -> Result<Self> {
+        let mut plan = LoopPlan::from_scenario(s, position_limits, cfg.duration)?;
+        for item in params {
+            plan.set_param(cfg.kind, option, item)?;
+        }
+        let mut st = Self::with_plan(cfg, plan, link)?;
+        st.rep.scenario = serde_json::json!(s.name);
+        Ok(st)
+    }
+
+    /// The joint count `N`.
+    pub fn joints(&self) -> usize {
+        N
+    }
+
     /// Names of the controller's adapted gains, the log's `gain1`… in order.
     pub fn gain_names(&self) -> &'static [&'static str] {
         self.ctrl.gain_names()
@@ -325,6 +526,17 @@ impl LoopState {
 
     pub fn config(&self) -> &LoopConfig {
         &self.cfg
+    }
+
+    /// What this run runs: the controllers' parameters, the reference as read (before the
+    /// start move is planned again), the sensor model.
+    pub fn plan(&self) -> &LoopPlan<N> {
+        &self.plan
+    }
+
+    /// The log's column layout for this run's joints.
+    pub fn layout(&self) -> LogLayout {
+        LogLayout::new(N)
     }
 
     /// This run's id, sent in every command (never 0).
@@ -345,6 +557,17 @@ impl LoopState {
     /// Steps the run takes.
     pub fn steps_expected(&self) -> u64 {
         self.rep.rows_expected
+    }
+
+    /// The run has taken all its steps: later samples are not part of it.
+    pub fn complete(&self) -> bool {
+        self.rep.steps >= self.rep.rows_expected
+    }
+
+    /// The torque the last step computed (N·m per joint): what the link applies until the next
+    /// step (zero before the first).
+    pub fn torque(&self) -> [f64; N] {
+        self.tau.into()
     }
 
     /// Counts a frame that queued before the loop was ready (it is old, not used). `false` once
@@ -374,7 +597,7 @@ impl LoopState {
 
     /// One received event: a state is stepped and its log row returned; anything else is counted.
     pub fn on_event(&mut self, ev: Event) -> Option<Row> {
-        let complete = self.rep.steps >= self.rep.rows_expected;
+        let complete = self.complete();
         let sample = self.wire.on_event(ev, &mut self.rep, complete)?;
         self.on_sample(&sample)
     }
@@ -387,79 +610,98 @@ impl LoopState {
     /// One sample of the robot, from any link: a gap bridged for the filter, one controller step,
     /// one log row (`None` once the run has all its steps). The loop's rules, whatever the link.
     pub fn on_sample(&mut self, sm: &Sample) -> Option<Row> {
-        if self.rep.steps >= self.rep.rows_expected {
+        if self.complete() {
             // The run is complete; samples still in flight are not part of it.
             return None;
         }
+        let theta = SVector::<f64, N>::from_fn(|i, _| sm.theta[i]);
         if !self.started {
-            // The first sample fixes the deadline grid's phase and t = 0.
+            // The first sample fixes the deadline grid's phase and t = 0, and where the start
+            // move begins.
             self.started = true;
             self.deadline = sm.at_ns + self.cfg.phase_ns;
+            self.plan_start(&theta);
         } else if sm.lost > 0 {
             self.rep.states_lost += u64::from(sm.lost);
-            self.bridge_gap(i64::from(sm.lost) + 1, sm.theta[0]);
+            self.bridge_gap(i64::from(sm.lost) + 1, &theta);
         }
         let t = sm.index as f64 * self.ts;
-        let theta = sm.theta[0];
         if !sm.ours {
             self.rep.states_not_ours += 1;
             // The robot did not apply what we sent; the TDE must know what it did apply.
-            self.ctrl.set_applied_torque(&Vector1::new(sm.tau[0]));
+            self.ctrl.set_applied_torque(&SVector::from_fn(|i, _| sm.tau[i]));
         }
-        let y = self.sensor.from_position(&Vector1::new(theta));
+        let mut y = self.sensor.from_position(&theta);
+        if self.plan.sensor == SensorModel::Ideal {
+            // An ideal sensor reads the velocity too, as a simulation's does.
+            y.theta_dot = SVector::from_fn(|i, _| sm.theta_dot[i]);
+        }
         let r = self.reference.at(t);
         self.tau = if let Ok(v) = self.ctrl.step(t, &y, &r) {
-            v[0]
+            v
         } else {
             // A refused step (non-finite input or output): a safe command, counted.
             self.rep.controller_errors += 1;
-            0.0
+            SVector::zeros()
         };
-        let e_deg = (theta - r.theta[0]).to_degrees();
-        self.note_tracking(t, e_deg);
-        let tel = self.telemetry_row();
+        let e_deg: SVector<f64, N> = (theta - r.theta).map(f64::to_degrees);
+        self.rep.note_tracking(t, e_deg.as_slice());
+        let tel = self.ctrl.telemetry();
+        let used = self.ctrl.gain_names().len();
         self.rep.steps += 1;
         self.new_states += 1;
         self.last_theta = theta;
         self.last_state_at = sm.at_ns;
-        Some([
-            t,
-            f64::from(sm.seq),
-            (self.rep.cycles + 1) as f64,
-            theta,
-            y.theta_dot[0],
-            r.theta[0],
-            e_deg,
-            self.tau,
-            sm.tau[0],
-            f64::from(sm.status.bits()),
-            (sm.at_ns as f64 - self.deadline as f64) / 1000.0,
-            sm.rtt_us,
-            tel[0],
-            tel[1],
-            tel[2],
-            tel[3],
-            tel[4],
-        ])
-    }
-
-    /// The MA/RMS statistics over the window (docs/model.md §6).
-    fn note_tracking(&mut self, t: f64, e_deg: f64) {
-        let (lo, hi) = self.cfg.window;
-        let slack = 1e-9 * (1.0 + hi.abs());
-        if t >= lo - slack && t <= hi + slack {
-            self.rep.window_samples += 1;
-            self.rep.ma_deg = self.rep.ma_deg.max(e_deg.abs());
-            self.rep.sq_sum_deg2 += e_deg * e_deg;
+        // The columns as crate::log::LogLayout places them (a test checks the two agree).
+        let n = N;
+        let mut row = [f64::NAN; ROW_MAX];
+        row[0] = t;
+        row[1] = f64::from(sm.seq);
+        row[2] = (self.rep.cycles + 1) as f64;
+        for j in 0..N {
+            row[3 + j] = theta[j];
+            row[3 + n + j] = y.theta_dot[j];
+            row[3 + 2 * n + j] = r.theta[j];
+            row[3 + 3 * n + j] = e_deg[j];
+            row[3 + 4 * n + j] = self.tau[j];
+            row[3 + 5 * n + j] = sm.tau[j];
+            row[6 + 6 * n + j] = tel.s[j];
+            row[6 + 7 * n + j] = tel.tde[j];
+            for g in 0..used.min(3) {
+                row[6 + (8 + g) * n + j] = tel.gains[g][j];
+            }
         }
+        row[3 + 6 * n] = f64::from(sm.status.bits());
+        row[4 + 6 * n] = (sm.at_ns as f64 - self.deadline as f64) / 1000.0;
+        row[5 + 6 * n] = sm.rtt_us;
+        Some(row)
     }
 
-    /// The last step's `s`, `tde` and up to three gains (unused ones empty), for the log row.
-    fn telemetry_row(&self) -> [f64; 5] {
-        let tel = self.ctrl.telemetry();
-        let used = self.ctrl.gain_names().len();
-        let gain = |i: usize| if i < used { tel.gains[i][0] } else { f64::NAN };
-        [tel.s[0], tel.tde[0], gain(0), gain(1), gain(2)]
+    /// At the first sample: the start move, if the reference has one, planned again from the
+    /// measured position `theta` at rest (Ruckig; it allocates, once, before the loop's cycles).
+    fn plan_start(&mut self, theta: &SVector<f64, N>) {
+        let Some(m) = self.plan.reference.start else {
+            return;
+        };
+        let from = State::new(*theta, SVector::zeros());
+        match Planned::with_start(self.plan.reference.trajectory, &from, m.limits) {
+            Ok(p) => {
+                self.reference = p;
+                self.rep.start_move = serde_json::json!({
+                    "from": "measured",
+                    "theta0": theta.as_slice(),
+                    "duration_s": p.start_duration(),
+                });
+            }
+            Err(e) => {
+                // The file's move stands (it starts at the file's initial pose): said in the report.
+                self.rep.start_move = serde_json::json!({
+                    "from": "file",
+                    "duration_s": m.duration(),
+                    "error": e.to_string(),
+                });
+            }
+        }
     }
 
     /// `d − 1` states (at most [`tlsmc_wire::MAX_SEQ_JUMP`]) between the last one and this were lost. The
@@ -470,10 +712,10 @@ impl LoopState {
     /// loss more likely, not less; skipping the step after a command the target did not get
     /// halves it but does not end it, and worsens the other three. RLTDE's gain bound ends it:
     /// docs/bridge.md, "Lost frames and the TDE".)
-    fn bridge_gap(&mut self, d: i64, theta: f64) {
+    fn bridge_gap(&mut self, d: i64, theta: &SVector<f64, N>) {
         for i in 1..d {
-            let th = self.last_theta + (theta - self.last_theta) * i as f64 / d as f64;
-            self.sensor.from_position(&Vector1::new(th));
+            let th = self.last_theta + (theta - self.last_theta) * (i as f64 / d as f64);
+            self.sensor.from_position(&th);
         }
     }
 
@@ -504,24 +746,30 @@ impl LoopState {
         self.new_states = 0;
         self.no_state_run = 0;
         let ack_delay = (wake.saturating_sub(self.last_state_at) / 1000).min(u64::from(u32::MAX)) as u32;
-        Some(self.wire.command(&[self.tau], ack_delay, wake, false, self.cfg.watchdog_us))
+        Some(self.wire.command(self.tau.as_slice(), ack_delay, wake, false, self.cfg.watchdog_us))
     }
 
     /// How the command [`on_deadline`](Self::on_deadline) gave went out; `now` is after the send.
     pub fn on_sent(&mut self, sent: Sent, now: u64) {
+        self.on_torque_sent(sent);
+        if now > self.deadline + self.cfg.period_ns - self.cfg.phase_ns {
+            self.rep.missed_deadlines += 1;
+        }
+    }
+
+    /// How the link's command of [`torque`](Self::torque) went out (any link; the wire's
+    /// [`on_sent`](Self::on_sent) calls it).
+    pub fn on_torque_sent(&mut self, sent: Sent) {
         match sent {
             Sent::Yes => {
                 self.rep.commands_sent += 1;
-                self.rep.last_tau = Some(self.tau);
+                self.rep.last_tau = Some(padded(self.tau.as_slice()));
             }
             Sent::No => self.rep.commands_not_sent += 1,
             Sent::Failed(kind) => {
                 self.rep.commands_not_sent += 1;
                 self.rep.io.note(kind);
             }
-        }
-        if now > self.deadline + self.cfg.period_ns - self.cfg.phase_ns {
-            self.rep.missed_deadlines += 1;
         }
     }
 
@@ -531,7 +779,7 @@ impl LoopState {
         if self.rep.exit_reason.is_fault() {
             return Some(self.rep.exit_reason);
         }
-        if self.rep.steps >= self.rep.rows_expected {
+        if self.complete() {
             self.rep.exit_reason = ExitReason::Duration;
             return Some(ExitReason::Duration);
         }
@@ -551,11 +799,26 @@ impl LoopState {
         }
     }
 
+    /// The link stopped the run for a reason of its own (a robot's limit, its connection lost):
+    /// `rule` is a short name, `what` one line (the report's `link_stop`); a fault found first
+    /// stays the reason.
+    pub fn stop_by_link(&mut self, rule: &str, what: &str) {
+        if !self.rep.exit_reason.is_fault() {
+            self.rep.exit_reason = ExitReason::LinkStop;
+            self.rep.link_stop = serde_json::json!({"rule": rule, "what": what});
+        }
+    }
+
     /// A zero-torque command for the way out (stamped `now`), counted as attempted. It ends the
     /// run (`end`): the target applies it and is free for the next run at once.
     pub fn zero_command(&mut self, now: u64) -> [u8; FRAME_LEN] {
+        self.note_zero_attempted();
+        self.wire.command(&[0.0; N], 0, now, true, self.cfg.watchdog_us)
+    }
+
+    /// A link's zero torque for the way out is being sent (counted; say how with [`on_zero_sent`](Self::on_zero_sent)).
+    pub fn note_zero_attempted(&mut self) {
         self.rep.zero_commands_attempted += 1;
-        self.wire.command(&[0.0], 0, now, true, self.cfg.watchdog_us)
     }
 
     /// How a zero-torque command went out.
@@ -563,7 +826,7 @@ impl LoopState {
         match sent {
             Sent::Yes => {
                 self.rep.zero_commands_sent += 1;
-                self.rep.last_tau = Some(0.0);
+                self.rep.last_tau = Some(padded(&[0.0; N]));
             }
             Sent::No => {}
             Sent::Failed(kind) => self.rep.io.note(kind),
@@ -583,6 +846,87 @@ impl LoopState {
     /// The report, for the driver to add what only it knows (bytes its link skipped, allocations).
     pub fn report_mut(&mut self) -> &mut LoopReport {
         &mut self.rep
+    }
+}
+
+/// `v` (one value per joint) in a 7-joint array, zeros past its joints.
+fn padded(v: &[f64]) -> [f64; MAX_JOINTS] {
+    let mut out = [0.0; MAX_JOINTS];
+    out[..v.len()].copy_from_slice(v);
+    out
+}
+
+/// A loop over 1 to 7 joints, for drivers that learn the joint count at run time (the binary,
+/// the bindings, the links): [`on_loop!`](crate::on_loop) reaches the `LoopState<N>` inside.
+// One per run, never moved in the loop: boxing the 7-joint variant would add an indirection per step.
+#[allow(clippy::large_enum_variant)]
+pub enum AnyLoop {
+    J1(LoopState<1>),
+    J2(LoopState<2>),
+    J3(LoopState<3>),
+    J4(LoopState<4>),
+    J5(LoopState<5>),
+    J6(LoopState<6>),
+    J7(LoopState<7>),
+}
+
+/// `on_loop!(any, st => body)`: `body` with `st` the [`LoopState`] inside an [`AnyLoop`]
+/// (`&`, `&mut` or by value, as `any` is), whatever its joint count.
+#[macro_export]
+macro_rules! on_loop {
+    ($e:expr, $s:ident => $body:expr) => {
+        match $e {
+            $crate::loop_state::AnyLoop::J1($s) => $body,
+            $crate::loop_state::AnyLoop::J2($s) => $body,
+            $crate::loop_state::AnyLoop::J3($s) => $body,
+            $crate::loop_state::AnyLoop::J4($s) => $body,
+            $crate::loop_state::AnyLoop::J5($s) => $body,
+            $crate::loop_state::AnyLoop::J6($s) => $body,
+            $crate::loop_state::AnyLoop::J7($s) => $body,
+        }
+    };
+}
+
+macro_rules! any_loop_from {
+    ($($n:literal => $v:ident),*) => {
+        $(impl From<LoopState<$n>> for AnyLoop {
+            fn from(s: LoopState<$n>) -> Self {
+                Self::$v(s)
+            }
+        })*
+    };
+}
+any_loop_from!(1 => J1, 2 => J2, 3 => J3, 4 => J4, 5 => J5, 6 => J6, 7 => J7);
+
+impl AnyLoop {
+    /// The joint count.
+    pub fn joints(&self) -> usize {
+        on_loop!(self, s => s.joints())
+    }
+
+    pub fn report(&self) -> &LoopReport {
+        on_loop!(self, s => s.report())
+    }
+
+    pub fn report_mut(&mut self) -> &mut LoopReport {
+        on_loop!(self, s => s.report_mut())
+    }
+
+    pub fn config(&self) -> &LoopConfig {
+        on_loop!(self, s => s.config())
+    }
+
+    pub fn gain_names(&self) -> &'static [&'static str] {
+        on_loop!(self, s => s.gain_names())
+    }
+
+    pub fn layout(&self) -> LogLayout {
+        LogLayout::new(self.joints())
+    }
+
+    /// The parameters of the controller that runs ([`params_json`]).
+    pub fn params_json(&self) -> serde_json::Value {
+        on_loop!(self, s => s.plan().params_json(s.config().kind))
     }
 }
 
@@ -678,7 +1022,7 @@ mod tests {
         assert_eq!(c.watchdog_us, 3000);
         st.on_sent(Sent::Yes, wake + 10_000);
         assert_eq!(st.after_cycle(wake + 10_000), None);
-        assert_eq!(st.report().last_tau, Some(c.tau[0]));
+        assert_eq!(st.report().last_tau, Some(c.tau));
         // No state for stale_periods deadlines: the target is stale.
         for k in 0..3 {
             let d = st.deadline();

@@ -3,6 +3,8 @@
 
 use tlsmc_wire::Status;
 
+use tlsmc_wire::MAX_JOINTS;
+
 use crate::counters::{DropCounters, IoErrors};
 use crate::loop_state::LoopConfig;
 use crate::stats::Histogram;
@@ -22,15 +24,19 @@ pub enum ExitReason {
     ForeignCommand,
     /// The target's `boot` changed: it restarted (its plant from its start) under the run.
     TargetRestarted,
+    /// The link stopped the run for a reason of its own (a robot's limit, its connection lost):
+    /// [`LoopReport::link_stop`] says which.
+    LinkStop,
 }
 
 impl ExitReason {
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Duration,
         Self::Signal,
         Self::StaleTarget,
         Self::ForeignCommand,
         Self::TargetRestarted,
+        Self::LinkStop,
     ];
 
     pub fn name(self) -> &'static str {
@@ -40,12 +46,16 @@ impl ExitReason {
             Self::StaleTarget => "stale_target",
             Self::ForeignCommand => "foreign_command",
             Self::TargetRestarted => "target_restarted",
+            Self::LinkStop => "link_stop",
         }
     }
 
     /// A reason the loop finds by itself in what the target sends (the run ends at once).
     pub fn is_fault(self) -> bool {
-        matches!(self, Self::StaleTarget | Self::ForeignCommand | Self::TargetRestarted)
+        matches!(
+            self,
+            Self::StaleTarget | Self::ForeignCommand | Self::TargetRestarted | Self::LinkStop
+        )
     }
 
     /// The process exit status of the CLIs for a run that ended this way (0: see
@@ -56,6 +66,8 @@ impl ExitReason {
             Self::StaleTarget => 3,
             Self::ForeignCommand => 5,
             Self::TargetRestarted => 6,
+            // 7 is a lost output (crate::outputs::EXIT_OUTPUT_FAILED).
+            Self::LinkStop => 8,
         }
     }
 }
@@ -236,31 +248,80 @@ pub struct LoopReport {
     pub duration: f64,
     /// Names of the controller's adapted gains (the log's `gain1`… in order).
     pub gain_names: &'static [&'static str],
+    /// Joints of the run.
+    pub joints: usize,
     pub window_samples: u64,
+    /// Largest in-window |e| over every joint (deg).
     pub ma_deg: f64,
-    /// Sum of the squared in-window errors (deg²); the RMS is derived from it when the report is
-    /// read ([`LoopReport::rms_deg`]), not at every sample.
+    /// Sum of the squared in-window errors over every joint (deg²); the RMS is derived from it
+    /// when the report is read ([`LoopReport::rms_deg`]), not at every sample.
     pub sq_sum_deg2: f64,
-    /// Torque of the last command the link took, if any.
-    pub last_tau: Option<f64>,
+    /// [`ma_deg`](Self::ma_deg) per joint (entries past `joints` unused).
+    pub ma_deg_joint: [f64; MAX_JOINTS],
+    /// [`sq_sum_deg2`](Self::sq_sum_deg2) per joint.
+    pub sq_sum_deg2_joint: [f64; MAX_JOINTS],
+    /// Torques of the last command the link took, if any (entries past `joints` zero).
+    pub last_tau: Option<[f64; MAX_JOINTS]>,
+    /// The start move as run: planned again from the measured position at the first sample, or
+    /// the file's (with why); `null` without one.
+    pub start_move: serde_json::Value,
+    /// Why the link stopped the run ([`ExitReason::LinkStop`]): `{rule, what}`; `null` otherwise.
+    pub link_stop: serde_json::Value,
+    /// The scenario run (its name), `null` for the experiment without `--scenario`.
+    pub scenario: serde_json::Value,
     /// What the OS granted (SCHED_FIFO, locked memory), as [`crate::rtsys::RtStatus::to_json`].
     pub rt: serde_json::Value,
 }
 
 impl LoopReport {
-    /// RMS tracking error over the window's samples so far (deg; 0 before the window).
+    /// RMS tracking error over the window's samples so far, over every joint (deg; 0 before the
+    /// window).
     pub fn rms_deg(&self) -> f64 {
         if self.window_samples == 0 {
             0.0
         } else {
-            (self.sq_sum_deg2 / self.window_samples as f64).sqrt()
+            (self.sq_sum_deg2 / (self.window_samples as f64 * self.joints as f64)).sqrt()
         }
     }
 
-    pub fn new(cfg: &LoopConfig, link: String, rows_expected: u64, gain_names: &'static [&'static str]) -> Self {
+    /// RMS tracking error of joint `j` over the window's samples so far (deg).
+    pub fn rms_deg_joint(&self, j: usize) -> f64 {
+        if self.window_samples == 0 {
+            0.0
+        } else {
+            (self.sq_sum_deg2_joint[j] / self.window_samples as f64).sqrt()
+        }
+    }
+
+    /// One sample's errors `e_deg` (one per joint) at `t`: counted if inside the window
+    /// (docs/model.md §6).
+    pub fn note_tracking(&mut self, t: f64, e_deg: &[f64]) {
+        let (lo, hi) = self.window;
+        let slack = 1e-9 * (1.0 + hi.abs());
+        if t >= lo - slack && t <= hi + slack {
+            self.window_samples += 1;
+            for (j, &e) in e_deg.iter().enumerate() {
+                self.ma_deg = self.ma_deg.max(e.abs());
+                self.sq_sum_deg2 += e * e;
+                self.ma_deg_joint[j] = self.ma_deg_joint[j].max(e.abs());
+                self.sq_sum_deg2_joint[j] += e * e;
+            }
+        }
+    }
+
+    /// The report of a fresh run over `joints` joints of `cfg`'s controller with the parameters
+    /// `controller_params`.
+    pub fn new(
+        cfg: &LoopConfig,
+        controller_params: serde_json::Value,
+        joints: usize,
+        link: String,
+        rows_expected: u64,
+        gain_names: &'static [&'static str],
+    ) -> Self {
         Self {
             controller: cfg.kind.name(),
-            controller_params: cfg.params_json(),
+            controller_params,
             run_id: 0,
             link,
             exit_reason: ExitReason::Duration,
@@ -296,10 +357,16 @@ impl LoopReport {
             window: cfg.window,
             duration: cfg.duration,
             gain_names,
+            joints,
             window_samples: 0,
             ma_deg: 0.0,
             sq_sum_deg2: 0.0,
+            ma_deg_joint: [0.0; MAX_JOINTS],
+            sq_sum_deg2_joint: [0.0; MAX_JOINTS],
             last_tau: None,
+            start_move: serde_json::Value::Null,
+            link_stop: serde_json::Value::Null,
+            scenario: serde_json::Value::Null,
             rt: serde_json::Value::Null,
         }
     }
@@ -314,8 +381,25 @@ impl LoopReport {
     /// The JSON report; `role` is `"loop"` (tlsmc-rt) or `"bridge"` (Python).
     pub fn to_json(&self, role: &str) -> serde_json::Value {
         let tracked = self.window_samples > 0;
+        let n = self.joints.clamp(1, MAX_JOINTS);
+        // One joint: a number, as before there were more; more: one per joint.
+        let last_tau = self.last_tau.map(|t| {
+            if n == 1 {
+                serde_json::json!(t[0])
+            } else {
+                serde_json::json!(&t[..n])
+            }
+        });
+        let per_joint = tracked.then(|| {
+            serde_json::json!({
+                "ma_deg": &self.ma_deg_joint[..n],
+                "rms_deg": (0..n).map(|j| self.rms_deg_joint(j)).collect::<Vec<_>>(),
+            })
+        });
         serde_json::json!({
             "role": role,
+            "scenario": self.scenario,
+            "joints": n,
             "controller": self.controller,
             "controller_params": self.controller_params,
             "run_id": self.run_id,
@@ -348,6 +432,8 @@ impl LoopReport {
             "target_boot": self.target_boot,
             "target_boot_new": self.target_boot_new,
             "foreign_command": self.foreign.map(|f| f.to_json()),
+            "link_stop": self.link_stop,
+            "start_move": self.start_move,
             "controller_errors": self.controller_errors,
             "commands_sent": self.commands_sent,
             "commands_not_sent": self.commands_not_sent,
@@ -369,9 +455,11 @@ impl LoopReport {
                 "samples": self.window_samples,
                 "ma_deg": tracked.then_some(self.ma_deg),
                 "rms_deg": tracked.then_some(self.rms_deg()),
+                "per_joint": per_joint,
+                "overall": "MA: the largest |e| of any joint; RMS: over every joint's samples",
                 "warning": window_warning(self.duration, self.window),
             },
-            "last_tau": self.last_tau,
+            "last_tau": last_tau,
             "realtime": self.rt,
         })
     }

@@ -148,6 +148,7 @@ impl WireRules {
             at_ns: at,
             seq: f.seq,
             theta: p.theta,
+            theta_dot: p.theta_dot,
             tau: p.tau,
             status: p.status,
             // The target applied our command only if it names our run and one of our commands

@@ -42,6 +42,7 @@ fn commands_through_the_in_memory_link(kind: ControllerKind) -> Vec<f64> {
                 at_ns: k as u64 * 1_000_000,
                 seq: k as u32 + 1,
                 theta,
+                theta_dot: [0.0; MAX_JOINTS],
                 tau,
                 status: Status::empty(),
                 ours: true,

@@ -4,10 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use tlsmc_core::Controller;
+use tlsmc_core::scenario::{experiment, sim1, sim2};
 use tlsmc_rt::cli::{check_output, emit_json, loop_config, loop_help, open_link, print_stdout, priority, Args, RtMode, LOOP_OPTIONS};
-use tlsmc_rt::control::run_loop;
-use tlsmc_rt::log::{spawn_logger, McapLog, LOG_WIDTH};
+use tlsmc_rt::control::run_any;
+use tlsmc_rt::log::{spawn_logger, McapLog, ROW_MAX};
+use tlsmc_rt::loop_state::{AnyLoop, LoopConfig, LoopState};
 use tlsmc_rt::report::window_warning;
 use tlsmc_rt::ring::ring;
 use tlsmc_rt::rtsys::{alloc_count, stop_flag};
@@ -26,7 +27,10 @@ fn run() -> Result<ExitCode, Error> {
         print_stdout(&loop_help())?;
         return Ok(ExitCode::SUCCESS);
     }
-    let cfg = loop_config(&args)?;
+    let mut cfg = loop_config(&args)?;
+    // Built (and so checked) before any file or socket is opened: a scenario the loop cannot run
+    // is refused before anything is sent.
+    let st = build_loop(&args, &mut cfg)?;
     let rt_mode = RtMode::from_args(&args)?;
     let priority = priority(&args)?;
     let out = args.str("out").map(PathBuf::from);
@@ -54,21 +58,29 @@ fn run() -> Result<ExitCode, Error> {
     }
 
     let mut link = open_link(&args, "bind", "udp", false)?;
+    let st = relink(st, link.describe());
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     // A ring of 4 s of rows at 1 kHz; the logger drains it every 5 ms.
-    let (mut tx, rx) = ring::<LOG_WIDTH>(4096);
+    let (mut tx, rx) = ring::<ROW_MAX>(4096);
     let mcap = match &mcap_path {
-        Some(p) => {
-            let gains = cfg.controllers.build(cfg.kind)?.gain_names();
-            Some(McapLog::create(p, cfg.kind.name(), gains, &cfg.params_json()).map_err(|e| Error::io("MCAP log", e))?)
-        }
+        Some(p) => Some(
+            McapLog::create(p, cfg.kind.name(), st.gain_names(), &st.params_json(), st.joints()).map_err(|e| Error::io("MCAP log", e))?,
+        ),
         None => None,
     };
-    let logger = spawn_logger(rx, log_path.as_deref(), mcap).map_err(|e| Error::io("sample log", e))?;
-    eprintln!("tlsmc-rt: {} on {} for {} s", cfg.kind.name(), link.describe(), cfg.duration);
+    let logger = spawn_logger(rx, log_path.as_deref(), mcap, st.layout()).map_err(|e| Error::io("sample log", e))?;
+    eprintln!(
+        "tlsmc-rt: {} on {} for {} s ({}, {} joint{})",
+        cfg.kind.name(),
+        link.describe(),
+        cfg.duration,
+        args.str("scenario").unwrap_or("experiment"),
+        st.joints(),
+        if st.joints() == 1 { "" } else { "s" }
+    );
     // Only this thread goes real-time; the logger keeps normal priority.
     let rt = rt_mode.apply(priority, "tlsmc-rt");
-    let result = run_loop(&cfg, link.as_mut(), &stop, &mut tx, rt);
+    let result = run_any(st, link.as_mut(), &stop, &mut tx, rt);
     drop(tx);
     let rows = match logger.join() {
         Ok(Ok(n)) => Some(n),
@@ -106,6 +118,13 @@ fn run() -> Result<ExitCode, Error> {
             eprintln!("tlsmc-rt: the target applies a command we did not send ({why}); zero torque sent, run ended");
             ExitCode::from(ExitReason::ForeignCommand.exit_status())
         }
+        ExitReason::LinkStop => {
+            eprintln!(
+                "tlsmc-rt: the link stopped the run ({}); zero torque sent",
+                report.link_stop["what"]
+            );
+            ExitCode::from(ExitReason::LinkStop.exit_status())
+        }
         ExitReason::TargetRestarted => {
             eprintln!(
                 "tlsmc-rt: the target restarted under the run (boot id {:#x}, now {:#x}); zero torque sent, run ended",
@@ -115,6 +134,53 @@ fn run() -> Result<ExitCode, Error> {
             ExitCode::from(ExitReason::TargetRestarted.exit_status())
         }
     })
+}
+
+/// The core's built-in scenarios `tlsmc-rt --scenario` runs by name (a scenario file, or a
+/// built-in of the Python package, runs through `tlsmc bridge --engine rust --scenario`, which
+/// reads it in-process).
+const CORE_SCENARIOS: [&str; 3] = ["experiment", "sim1", "sim2"];
+
+/// The loop the flags ask for: the experiment, or `--scenario`'s (its duration unless
+/// `--duration` is given, which `cfg` then takes).
+fn build_loop(args: &Args, cfg: &mut LoopConfig) -> Result<AnyLoop, Error> {
+    let Some(name) = args.str("scenario") else {
+        return Ok(LoopState::new(cfg, "")?.into());
+    };
+    let params: Vec<&str> = args.all("param").collect();
+    let mut run = |duration: f64| {
+        if !args.has("duration") {
+            cfg.duration = duration;
+        }
+        *cfg
+    };
+    Ok(match name {
+        "experiment" => {
+            let s = experiment();
+            LoopState::from_scenario(&run(s.config.duration), &s, None, &params, "--param", "")?.into()
+        }
+        "sim1" | "sim2" => {
+            let s = if name == "sim1" { sim1() } else { sim2() };
+            LoopState::from_scenario(&run(s.config.duration), &s, None, &params, "--param", "")?.into()
+        }
+        _ => {
+            return Err(Error::config(
+                "--scenario",
+                name,
+                format!(
+                    "tlsmc-rt runs the core's built-ins ({}); a scenario file or another built-in runs through \
+                     `tlsmc bridge --engine rust --scenario`, which reads it",
+                    CORE_SCENARIOS.join(", ")
+                ),
+            ))
+        }
+    })
+}
+
+/// `st` with its report naming the link it runs on.
+fn relink(mut st: AnyLoop, link: String) -> AnyLoop {
+    st.report_mut().link = link;
+    st
 }
 
 fn main() -> ExitCode {
