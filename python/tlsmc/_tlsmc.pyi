@@ -74,6 +74,7 @@ __all__ = [
     "decode",
     "encode_command",
     "encode_state",
+    "log_columns",
     "make_realtime",
     "records_bytes",
     "reseal",
@@ -639,8 +640,9 @@ class LoopState:
     def __new__(
         cls,
         *,
+        scenario: Any | None = None,
         controller: str = ...,
-        duration: float = ...,
+        duration: float | None = None,
         phase_us: int = ...,
         spin_us: int = ...,
         stale_periods: int = ...,
@@ -653,7 +655,13 @@ class LoopState:
     @property
     def run_id(self) -> int: ...
     @property
+    def joints(self) -> int: ...
+    @property
+    def columns(self) -> list[str]: ...
+    @property
     def started(self) -> bool: ...
+    @property
+    def complete(self) -> bool: ...
     @property
     def deadline(self) -> int: ...
     @property
@@ -661,12 +669,32 @@ class LoopState:
     @property
     def spin_ns(self) -> int: ...
     @property
+    def duration(self) -> float: ...
+    @property
     def window_warning(self) -> str | None: ...
     @property
     def gain_names(self) -> list[str]: ...
     def discard(self, n: int = 1) -> None: ...
     def begin_startup(self, now: int) -> int: ...
     def check_startup(self, now: int) -> None: ...
+    def on_sample(
+        self,
+        index: int,
+        at: int,
+        theta: Sequence[float],
+        theta_dot: Sequence[float] | None = None,
+        tau: Sequence[float] | None = None,
+        *,
+        lost: int = 0,
+        seq: int | None = None,
+        status: int = 0,
+        ours: bool = True,
+        rtt_us: float = ...,
+    ) -> bool: ...
+    def torque(self) -> list[float]: ...
+    def on_torque_sent(self, ok: bool) -> None: ...
+    def stop_by_link(self, rule: str, what: str) -> None: ...
+    def on_zero_torque(self, ok: bool) -> None: ...
     def on_datagram(self, data: bytes, at: int, from_peer: bool = True) -> bool: ...
     def on_stream(self, data: bytes, at: int) -> int: ...
     def on_io_error(self, err: OSError) -> None: ...
@@ -685,8 +713,9 @@ def run_loop(
     bind: str = ...,
     serial: str | None = None,
     baud_rate: int = ...,
+    scenario: Any | None = None,
     controller: str = ...,
-    duration: float = ...,
+    duration: float | None = None,
     phase_us: int = ...,
     spin_us: int = ...,
     stale_periods: int = ...,
@@ -700,4 +729,5 @@ def run_loop(
 def write_loop_mcap(
     path: str | os.PathLike[str], log: NDArray[np.float64], controller: str, params: str = "{}"
 ) -> None: ...
+def log_columns(joints: int) -> list[str]: ...
 def cli_help(which: str) -> str: ...

@@ -12,6 +12,10 @@ Rust loop ``tlsmc-rt`` runs (:class:`tlsmc._tlsmc.LoopState`, docs/bridge.md).
 >>> link = UdpLink(("127.0.0.1", 9000))                  # doctest: +SKIP
 >>> result = run_bridge(link, controller="Proposed", duration=10.0)  # doctest: +SKIP
 >>> result.report["tracking"]["rms_deg"]                 # doctest: +SKIP
+
+With ``scenario=`` (a built-in's name, a TOML file, or a :class:`tlsmc.Scenario`) the loop runs
+that scenario's controller parameters, reference and sensor model over its 1 to 7 joints
+(docs/bridge.md, "Scenarios"); the plant is the target's.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +41,9 @@ from tlsmc.cli_options import option_default
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.target import rt_report
 
+if TYPE_CHECKING:
+    from tlsmc.scenarios import Scenario
+
 __all__ = [
     "LOG_COLUMNS",
     "BridgeConfig",
@@ -46,11 +53,31 @@ __all__ = [
     "StartupError",
     "UdpLink",
     "parse_udp_target",
+    "resolve_scenario",
     "run_bridge",
 ]
 
-#: Columns of the sample log, one row per controller step: the Rust loop's, from the bindings.
+#: Columns of the sample log of a 1-joint run, one row per controller step: the Rust loop's, from
+#: the bindings (a run of more joints has ``_tlsmc.log_columns(joints)``: ``theta_1``, ...).
 LOG_COLUMNS: tuple[str, ...] = _tlsmc.LOG_COLUMNS
+
+
+def resolve_scenario(scenario: str | os.PathLike[str] | Scenario) -> Scenario:
+    """The scenario ``scenario`` names: a :class:`tlsmc.Scenario` as it is, a path to a TOML file
+    (one that exists, or any name ending in ``.toml``), else a built-in's name (``panda-track``)."""
+    from tlsmc.scenarios import BUILTIN, Scenario, builtin, load
+
+    if isinstance(scenario, Scenario):
+        return scenario
+    text = os.fspath(scenario)
+    path = Path(text)
+    key = text.replace("_", "-").lower()
+    if path.exists() or (key not in BUILTIN and text.endswith(".toml")):
+        return load(path)
+    if key not in BUILTIN:
+        known = ", ".join(BUILTIN)
+        raise _tlsmc.ScenarioError(f"scenario {text!r}: no such file, and not a built-in scenario ({known})")
+    return builtin(key)
 
 
 @dataclass(frozen=True)
@@ -62,11 +89,17 @@ class BridgeConfig:
 
     Attributes
     ----------
+    scenario : str, path or tlsmc.Scenario, optional
+        The scenario whose controller parameters, reference (with its start move, planned again
+        from the measured position) and sensor model the loop runs, over its 1 to 7 joints: a
+        built-in's name, a TOML file or a :class:`tlsmc.Scenario` (:func:`resolve_scenario`).
+        ``None``: the paper's joint-1 experiment.
     controller : str
-        ``"Proposed"``, ``"RLTDE"``, ``"MLTDE"`` or ``"PPPD"`` (any case), with ``experiment``'s
-        joint-1 parameters.
+        ``"Proposed"``, ``"RLTDE"``, ``"MLTDE"`` or ``"PPPD"`` (any case), with the scenario's
+        parameters (without one, ``experiment``'s joint-1 parameters).
     duration : float
-        Run length (s) in target samples: the loop stops after ``duration / Ts`` steps.
+        Run length (s) in target samples: the loop stops after ``duration / Ts`` steps. ``None``
+        (the default): the scenario's own, else the option table's (10 s).
     phase_us : int
         The deadline sits this long after a state frame's expected arrival.
     spin_us : int
@@ -86,8 +119,10 @@ class BridgeConfig:
     """
 
     # Each default is tlsmc-rt's option table's (`--phase-us` for `phase_us`), read as its CLI reads it.
+    scenario: str | os.PathLike[str] | Scenario | None = None
     controller: str = option_default(LOOP_OPTIONS, "controller")
-    duration: float = option_default(LOOP_OPTIONS, "duration")
+    # None: the scenario's, else the table's (set in __post_init__, so a built config has one).
+    duration: float | None = None
     phase_us: int = option_default(LOOP_OPTIONS, "phase-us")
     spin_us: int = option_default(LOOP_OPTIONS, "spin-us")
     stale_periods: int = option_default(LOOP_OPTIONS, "stale-periods")
@@ -98,23 +133,43 @@ class BridgeConfig:
     params: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.duration is None:
+            duration = (
+                resolve_scenario(self.scenario).duration
+                if self.scenario is not None
+                else option_default(LOOP_OPTIONS, "duration")
+            )
+            object.__setattr__(self, "duration", duration)
         self.loop_state()
+
+    def loop_kwargs(self) -> dict[str, Any]:
+        """The configuration as the bindings' keywords (``LoopState``, ``run_loop``), the scenario
+        read."""
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        if self.scenario is not None:
+            kw["scenario"] = resolve_scenario(self.scenario)
+        return kw
 
     def loop_state(self, link: str = "") -> LoopState:
         """A fresh state machine for one run with this configuration."""
-        return LoopState(**dataclasses.asdict(self), link=link)
+        return LoopState(**self.loop_kwargs(), link=link)
 
 
 @dataclass
 class BridgeResult:
     """What a bridge run produced: the JSON report and every sample (``log[k]`` is step ``k``,
-    columns :data:`LOG_COLUMNS`)."""
+    columns :attr:`columns`: :data:`LOG_COLUMNS` for one joint)."""
 
     report: dict[str, Any]
     log: NDArray[np.float64]
 
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The log's column names (``theta_1``, ... for a run of more than one joint)."""
+        return tuple(_tlsmc.log_columns(int(self.report.get("joints", 1))))
+
     def column(self, name: str) -> NDArray[np.float64]:
-        return self.log[:, LOG_COLUMNS.index(name)]
+        return self.log[:, self.columns.index(name)]
 
     def save(self, out: str | os.PathLike[str]) -> None:
         """Writes ``report.json`` and ``samples.csv`` (header :data:`LOG_COLUMNS`) into ``out``."""
@@ -128,13 +183,14 @@ class BridgeResult:
         Path(path).write_text(json.dumps(self.report, indent=2) + "\n", encoding="utf-8")
 
     def save_csv(self, path: str | os.PathLike[str]) -> None:
-        """Writes every step to ``path`` as CSV, header :data:`LOG_COLUMNS` (an empty field: no
+        """Writes every step to ``path`` as CSV, header :attr:`columns` (an empty field: no
         value that step), as ``tlsmc-rt --log`` does."""
-        fmt = ["%.17g"] * len(LOG_COLUMNS)
-        for i in (1, 2, 9):
-            fmt[i] = "%d"
+        columns = self.columns
+        fmt = ["%.17g"] * len(columns)
+        for name in ("state_seq", "cycle", "status"):
+            fmt[columns.index(name)] = "%d"
         with Path(path).open("w", encoding="utf-8") as f:
-            f.write(",".join(LOG_COLUMNS) + "\n")
+            f.write(",".join(columns) + "\n")
             for row in self.log:
                 f.write(",".join("" if math.isnan(v) else (fm % v) for fm, v in zip(fmt, row, strict=True)) + "\n")
 
@@ -142,8 +198,9 @@ class BridgeResult:
         """Writes every step to ``path`` as MCAP, the file ``tlsmc-rt --mcap`` writes (tlsmc-rt's
         writer, through the bindings): channels ``/state``, ``/reference``, ``/command``,
         ``/sliding``, ``/gains`` (named after the controller's gains) and ``/counters``, JSON
-        messages with JSON schemas, stamped with the sample time, and the controller's parameters
-        (the report's ``controller_params``) in its metadata. PlotJuggler and Foxglove open it."""
+        messages with JSON schemas (a per-joint field once per joint, ``theta_1``, ...), stamped with
+        the sample time, and the controller's parameters (the report's ``controller_params``) in
+        its metadata. PlotJuggler and Foxglove open it."""
         params = json.dumps(self.report["controller_params"])
         _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"], params)
 
@@ -164,8 +221,8 @@ def run_bridge(
     link : UdpLink or SerialLink
         The link to the target (not closed here).
     config : BridgeConfig, optional
-        How to run; alternatively give its fields as keyword arguments (``controller=``,
-        ``duration=``, ...). Unknown keywords are refused.
+        How to run; alternatively give its fields as keyword arguments (``scenario=``,
+        ``controller=``, ``duration=``, ...). Unknown keywords are refused.
     realtime : bool
         Ask for SCHED_FIFO at ``priority``, locked memory and 1 ns timer slack for this thread
         (each refusal is a warning on stderr and noted in the report).

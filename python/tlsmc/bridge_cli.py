@@ -30,8 +30,9 @@ def add_bridge(sub: Any) -> None:
     p = sub.add_parser(
         "bridge",
         help="run a controller at 1 kHz from Python against a target over UDP or a serial line",
-        description="The Python bridge: runs one of the four controllers (experiment's joint-1 parameters) at "
-        "1 kHz against a target (e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
+        description="The Python bridge: runs one of the four controllers (a --scenario's parameters, reference and "
+        "sensor model over its 1 to 7 joints; without one, experiment's joint 1) at 1 kHz against a target "
+        "(e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
         "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
         "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
         "target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps. "
@@ -39,6 +40,8 @@ def add_bridge(sub: Any) -> None:
         "tlsmc[serial].",
     )
     add_options(p, _tlsmc.LOOP_OPTIONS)
+    # No --duration: the scenario's, else the table's (BridgeConfig decides).
+    p.set_defaults(duration=None)
     p.add_argument(
         "--engine",
         choices=("python", "rust"),
@@ -129,7 +132,7 @@ def _main_bridge(args: Any) -> int:
         return 2
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        print(f"tlsmc bridge: {config.controller} on {link.describe()}", file=sys.stderr, flush=True)
+        print(f"tlsmc bridge: {config.controller} on {link.describe()}{_what(config)}", file=sys.stderr, flush=True)
         try:
             result = run_bridge(link, config, realtime=realtime, priority=args.priority)
         except StartupError as e:
@@ -139,6 +142,14 @@ def _main_bridge(args: Any) -> int:
         signal.signal(signal.SIGTERM, previous)
         link.close()
     return _report(files, result)
+
+
+def _what(config: BridgeConfig) -> str:
+    """`` (NAME, N joints)`` for a run of a scenario."""
+    if config.scenario is None:
+        return ""
+    sc = config.loop_kwargs()["scenario"]
+    return f" ({sc.name}, {sc.joints} joint{'s' if sc.joints > 1 else ''})"
 
 
 def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) -> BridgeResult | int:
@@ -159,8 +170,8 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
         where = {"serial": args.serial, "baud_rate": args.baud}
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        print(f"tlsmc bridge: {config.controller} on {where} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(**where, **dataclasses.asdict(config), realtime=realtime, priority=args.priority)
+        print(f"tlsmc bridge: {config.controller} on {where}{_what(config)} (Rust loop)", file=sys.stderr, flush=True)
+        report, log = run_loop(**where, **config.loop_kwargs(), realtime=realtime, priority=args.priority)
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
@@ -200,6 +211,9 @@ def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
             f"tlsmc bridge: the target applies a command we did not send ({why}); zero torque sent, run ended",
             file=sys.stderr,
         )
+    if report["exit_reason"] == "link_stop":
+        what = report["link_stop"]["what"]
+        print(f"tlsmc bridge: the link stopped the run ({what}); zero torque sent", file=sys.stderr)
     if report["exit_reason"] == "target_restarted":
         print(
             f"tlsmc bridge: the target restarted under the run (boot id {report['target_boot']:#x}, "

@@ -11,16 +11,19 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
+use nalgebra::SVector;
 use tlsmc_core::error::Num;
-use tlsmc_core::scenario::ControllerKind;
+use tlsmc_core::scenario::{ControllerKind, Scenario};
+use tlsmc_core::{Arm, JointOne, TwoLink};
 use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
-use tlsmc_rt::log::{Row, LOG_WIDTH};
-use tlsmc_rt::loop_state::{rules, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
+use tlsmc_rt::log::{log_width, LogLayout, ROW_MAX};
+use tlsmc_rt::loop_state::{rules, AnyLoop, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
 use tlsmc_rt::transport::Event;
-use tlsmc_rt::{Error, ExitReason, LoopConfig, LoopState};
-use tlsmc_wire::{decode, StreamDecoder};
+use tlsmc_rt::{on_loop, Error, ExitReason, LoopConfig, LoopState, Sample};
+use tlsmc_wire::{decode, Status, StreamDecoder, MAX_JOINTS};
 
 use crate::errors::{CoreResult, RtError};
+use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyScenario};
 
 /// A whole number of µs in `0..=max` given from Python, as ns (the rule the CLI's `--phase-us`
 /// and `--spin-us` follow).
@@ -87,7 +90,8 @@ fn param_items(params: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     }
 }
 
-/// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s).
+/// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s);
+/// `params` are set on the experiment's controllers (a scenario's take them instead: pass none).
 #[allow(clippy::too_many_arguments)]
 fn loop_config(
     controller: &str,
@@ -133,29 +137,130 @@ fn loop_config(
     Ok(cfg)
 }
 
-/// One run of the 1 kHz controller loop (tlsmc-rt's state machine), driven from Python.
+/// The arm's position limits a scenario's reference must keep to, for the plants that have them.
+trait PositionLimits<const N: usize> {
+    fn limits(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)>;
+}
+impl PositionLimits<2> for TwoLink {
+    fn limits(&self) -> Option<(SVector<f64, 2>, SVector<f64, 2>)> {
+        None
+    }
+}
+impl PositionLimits<1> for JointOne {
+    fn limits(&self) -> Option<(SVector<f64, 1>, SVector<f64, 1>)> {
+        None
+    }
+}
+impl<const N: usize> PositionLimits<N> for Arm<N> {
+    fn limits(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        Some(self.position_limits())
+    }
+}
+
+fn scenario_loop<const N: usize, P: PositionLimits<N>>(
+    cfg: &LoopConfig,
+    s: &Scenario<N, P>,
+    params: &[String],
+    link: &str,
+) -> PyResult<AnyLoop>
+where
+    AnyLoop: From<LoopState<N>>,
+{
+    let items: Vec<&str> = params.iter().map(String::as_str).collect();
+    Ok(LoopState::from_scenario(cfg, s, s.plant.limits(), &items, "params", link)
+        .py()?
+        .into())
+}
+
+/// A `tlsmc.Scenario` (its `raw`) or a `RawScenario`, as the one the bindings hold.
+fn raw_scenario<'py>(scenario: &Bound<'py, PyAny>) -> PyResult<PyRef<'py, PyScenario>> {
+    if let Ok(s) = scenario.extract::<PyRef<'py, PyScenario>>() {
+        return Ok(s);
+    }
+    scenario
+        .getattr("raw")
+        .ok()
+        .and_then(|r| r.extract::<PyRef<'py, PyScenario>>().ok())
+        .ok_or_else(|| crate::errors::wrong_type("scenario", "a tlsmc.Scenario or a RawScenario", scenario))
+}
+
+/// The loop of the Python arguments: the experiment, or `scenario`'s (its duration when
+/// `duration` is `None`, its controllers with `params` set on them).
+#[allow(clippy::too_many_arguments)]
+fn build_loop(
+    scenario: Option<&Bound<'_, PyAny>>,
+    controller: &str,
+    duration: Option<f64>,
+    phase_us: i64,
+    spin_us: i64,
+    stale_periods: i64,
+    watchdog_us: i64,
+    startup_timeout: f64,
+    window: (f64, f64),
+    params: &[String],
+    link: &str,
+) -> PyResult<AnyLoop> {
+    let raw = scenario.map(raw_scenario).transpose()?;
+    let duration = match (&raw, duration) {
+        (_, Some(d)) => d,
+        (Some(r), None) => on_scenario!(&r.inner, s => s.config.duration),
+        (None, None) => DEFAULTS.duration,
+    };
+    let own_params: &[String] = if raw.is_some() { &[] } else { params };
+    let cfg = loop_config(
+        controller,
+        duration,
+        phase_us,
+        spin_us,
+        stale_periods,
+        watchdog_us,
+        startup_timeout,
+        window,
+        own_params,
+    )?;
+    match raw {
+        None => Ok(LoopState::new(&cfg, link).py()?.into()),
+        Some(r) => on_scenario!(&r.inner, s => scenario_loop(&cfg, s, params, link)),
+    }
+}
+
+/// One run of the 1 kHz controller loop (tlsmc-rt's state machine) over 1 to 7 joints, driven
+/// from Python.
 ///
-/// The driver hands it every received datagram (`on_datagram`) or serial chunk (`on_stream`) with
-/// its arrival time, calls `on_deadline` at each deadline and sends what it returns, reports how
-/// each send went, and asks `after_cycle` whether the run is over. Times are ns on
-/// `time.monotonic_ns()`'s clock. Every stepped state's log row is kept (`log()`), the counters
-/// are in `report()` — the same report, key for key, as `tlsmc-rt`'s.
+/// The wire's driver hands it every received datagram (`on_datagram`) or serial chunk
+/// (`on_stream`) with its arrival time, calls `on_deadline` at each deadline and sends what it
+/// returns, reports how each send went, and asks `after_cycle` whether the run is over. Another
+/// link (a robot that is the clock) hands it each state (`on_sample`), applies `torque()` and says
+/// how that went (`on_torque_sent`) until `complete`. Times are ns on `time.monotonic_ns()`'s
+/// clock. Every stepped state's log row is kept (`log()`, columns `columns`), the counters are in
+/// `report()` — the same report, key for key, as `tlsmc-rt`'s.
 #[pyclass(module = "tlsmc._tlsmc", name = "LoopState")]
 pub struct PyLoopState {
-    inner: LoopState,
-    rows: Vec<Row>,
+    inner: AnyLoop,
+    /// Every row's first `width` values, one row after the other.
+    rows: Vec<f64>,
+    width: usize,
     stream: StreamDecoder,
 }
 
 impl PyLoopState {
-    fn take(&mut self, ev: Event) -> bool {
-        match self.inner.on_event(ev) {
+    fn keep(&mut self, row: Option<&tlsmc_rt::log::Row>) -> bool {
+        match row {
             Some(row) => {
-                self.rows.push(row);
+                self.rows.extend_from_slice(&row[..self.width]);
                 true
             }
             None => false,
         }
+    }
+
+    fn take(&mut self, ev: Event) -> bool {
+        let row = on_loop!(&mut self.inner, st => st.on_event(ev));
+        self.keep(row.as_ref())
+    }
+
+    fn steps(&self) -> usize {
+        self.rows.len() / self.width
     }
 }
 
@@ -166,16 +271,34 @@ fn kind_of(err: &Bound<'_, PyAny>) -> io::ErrorKind {
         .map_or(io::ErrorKind::Other, |errno| io::Error::from_raw_os_error(errno).kind())
 }
 
+/// One value per joint from Python (`name` in an error), in a 7-joint array; `None`: zeros.
+fn joint_values(name: &str, v: Option<Vec<f64>>, joints: usize) -> PyResult<[f64; MAX_JOINTS]> {
+    let mut out = [0.0; MAX_JOINTS];
+    if let Some(v) = v {
+        if v.len() != joints {
+            return Err(RtError(Error::config(
+                name,
+                format!("{} values", v.len()),
+                format!("must have one value per joint ({joints})"),
+            ))
+            .into());
+        }
+        out[..joints].copy_from_slice(&v);
+    }
+    Ok(out)
+}
+
 #[pymethods]
 impl PyLoopState {
     #[new]
-    #[pyo3(signature = (*, controller = DEFAULTS.controller, duration = DEFAULTS.duration, phase_us = DEFAULTS.phase_us,
+    #[pyo3(signature = (*, scenario = None, controller = DEFAULTS.controller, duration = None, phase_us = DEFAULTS.phase_us,
         spin_us = DEFAULTS.spin_us, stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us,
         startup_timeout = DEFAULTS.startup_timeout, window = DEFAULTS.window, params = None, link = ""))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        scenario: Option<&Bound<'_, PyAny>>,
         controller: &str,
-        duration: f64,
+        duration: Option<f64>,
         phase_us: i64,
         spin_us: i64,
         stale_periods: i64,
@@ -185,7 +308,8 @@ impl PyLoopState {
         params: Option<&Bound<'_, PyAny>>,
         link: &str,
     ) -> PyResult<Self> {
-        let cfg = loop_config(
+        let inner = build_loop(
+            scenario,
             controller,
             duration,
             phase_us,
@@ -195,13 +319,16 @@ impl PyLoopState {
             startup_timeout,
             window,
             &param_items(params)?,
+            link,
         )?;
-        let inner = LoopState::new(&cfg, link).py()?;
+        let width = log_width(inner.joints());
+        let steps = on_loop!(&inner, st => st.steps_expected());
         // Rows for up to ten minutes are reserved now; a longer run grows the log as it goes.
-        let rows = Vec::with_capacity(inner.steps_expected().min(600_000) as usize);
+        let rows = Vec::with_capacity(steps.min(600_000) as usize * width);
         Ok(Self {
             inner,
             rows,
+            width,
             stream: StreamDecoder::new(),
         })
     }
@@ -209,31 +336,55 @@ impl PyLoopState {
     /// This run's id, sent in every command (docs/protocol.md).
     #[getter]
     fn run_id(&self) -> u32 {
-        self.inner.run_id()
+        on_loop!(&self.inner, st => st.run_id())
+    }
+
+    /// The joint count (1 to 7).
+    #[getter]
+    fn joints(&self) -> usize {
+        self.inner.joints()
+    }
+
+    /// The log's column names, in order (`LOG_COLUMNS` for one joint; `theta_1`, … for more).
+    #[getter]
+    fn columns(&self) -> Vec<String> {
+        self.inner.layout().columns()
     }
 
     /// Whether the first state has come (it fixes the deadline grid and t = 0).
     #[getter]
     fn started(&self) -> bool {
-        self.inner.started()
+        on_loop!(&self.inner, st => st.started())
+    }
+
+    /// Whether the run has all its steps (later states are not part of it).
+    #[getter]
+    fn complete(&self) -> bool {
+        on_loop!(&self.inner, st => st.complete())
     }
 
     /// The next deadline (ns).
     #[getter]
     fn deadline(&self) -> u64 {
-        self.inner.deadline()
+        on_loop!(&self.inner, st => st.deadline())
     }
 
     /// Steps in the full run (`duration / Ts`).
     #[getter]
     fn steps_expected(&self) -> u64 {
-        self.inner.steps_expected()
+        on_loop!(&self.inner, st => st.steps_expected())
     }
 
     /// Spin this long before each deadline (ns).
     #[getter]
     fn spin_ns(&self) -> u64 {
         self.inner.config().spin_ns
+    }
+
+    /// The run's length (s): the `duration` given, else the scenario's, else the option table's.
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.config().duration
     }
 
     /// Why the tracking statistics will be missing or partial (a run shorter than the window's
@@ -254,18 +405,99 @@ impl PyLoopState {
     #[pyo3(signature = (n = 1))]
     fn discard(&mut self, n: u64) {
         for _ in 0..n.min(100_000) {
-            self.inner.discard();
+            on_loop!(&mut self.inner, st => st.discard());
         }
     }
 
     /// Starts the start-up timeout at `now`; returns when it gives up (ns).
     fn begin_startup(&mut self, now: u64) -> u64 {
-        self.inner.begin_startup(now)
+        on_loop!(&mut self.inner, st => st.begin_startup(now))
     }
 
     /// Raises `StartupError` once the start-up timeout has passed without a valid state.
     fn check_startup(&self, now: u64) -> PyResult<()> {
-        self.inner.check_startup(now).py()
+        on_loop!(&self.inner, st => st.check_startup(now)).py()
+    }
+
+    /// One state from a link of the caller's own (any link: a robot that is the clock, a
+    /// topic): sample `index` since the run's first (t = index · Ts), arrived at `at` (ns), the
+    /// joint positions `theta` (rad; one per joint), the velocities `theta_dot` (rad/s; read only
+    /// by a scenario with an ideal sensor), the torques `tau` the robot applied (N·m), `lost`
+    /// samples lost just before it, the link's number `seq` (default `index + 1`), its `status`
+    /// bits, whether the torque applied was this run's (`ours`), and a round trip (µs). Returns
+    /// whether it was stepped (not once the run is complete); then `torque()` is the command.
+    #[pyo3(signature = (index, at, theta, theta_dot = None, tau = None, *, lost = 0, seq = None, status = 0, ours = true,
+        rtt_us = f64::NAN))]
+    #[allow(clippy::too_many_arguments)]
+    fn on_sample(
+        &mut self,
+        index: u64,
+        at: u64,
+        theta: Vec<f64>,
+        theta_dot: Option<Vec<f64>>,
+        tau: Option<Vec<f64>>,
+        lost: u32,
+        seq: Option<u32>,
+        status: u8,
+        ours: bool,
+        rtt_us: f64,
+    ) -> PyResult<bool> {
+        let n = self.inner.joints();
+        let theta = joint_values("theta", Some(theta), n)?;
+        if let Some(i) = theta[..n].iter().position(|v| !v.is_finite()) {
+            return Err(RtError(Error::config("theta", Num(theta[i]), format!("joint {i}: must be finite"))).into());
+        }
+        let status = Status::from_bits(status).ok_or_else(|| {
+            PyErr::from(RtError(Error::config(
+                "status",
+                status,
+                format!(
+                    "must be status bits of the wire (at most {:#x}; docs/protocol.md)",
+                    Status::ALL.bits()
+                ),
+            )))
+        })?;
+        let sample = Sample {
+            index,
+            lost,
+            at_ns: at,
+            seq: seq.unwrap_or((index as u32).wrapping_add(1)),
+            theta,
+            theta_dot: joint_values("theta_dot", theta_dot, n)?,
+            tau: joint_values("tau", tau, n)?,
+            status,
+            ours,
+            rtt_us,
+        };
+        let row = on_loop!(&mut self.inner, st => st.on_sample(&sample));
+        Ok(self.keep(row.as_ref()))
+    }
+
+    /// The torque the last step computed (N·m, one per joint): what a link applies now (zero
+    /// before the first step).
+    fn torque(&self) -> Vec<f64> {
+        on_loop!(&self.inner, st => st.torque().to_vec())
+    }
+
+    /// How a link's command of `torque()` went out (`ok`: the robot took it).
+    fn on_torque_sent(&mut self, ok: bool) {
+        let sent = if ok { Sent::Yes } else { Sent::No };
+        on_loop!(&mut self.inner, st => st.on_torque_sent(sent));
+    }
+
+    /// The link stops the run for a reason of its own: `rule` a short name (`"joint_limit"`),
+    /// `what` one line; the report's `exit_reason` is `"link_stop"` and `link_stop` says which
+    /// (a fault found first stays the reason).
+    fn stop_by_link(&mut self, rule: &str, what: &str) {
+        on_loop!(&mut self.inner, st => st.stop_by_link(rule, what));
+    }
+
+    /// A link's zero torque on the way out: counted as attempted, and as sent if `ok`.
+    fn on_zero_torque(&mut self, ok: bool) {
+        on_loop!(&mut self.inner, st => {
+            st.note_zero_attempted();
+            st.on_zero_sent(if ok { Sent::Yes } else { Sent::No });
+        });
     }
 
     /// One datagram that arrived at `at`; `from_peer` is false for one from another address
@@ -299,54 +531,58 @@ impl PyLoopState {
 
     /// An `OSError` of the link's receive or send (counted by its errno's kind).
     fn on_io_error(&mut self, err: &Bound<'_, PyAny>) {
-        self.inner.on_io_error(kind_of(err));
+        let kind = kind_of(err);
+        on_loop!(&mut self.inner, st => st.on_io_error(kind));
     }
 
     /// The deadline, woken at `wake`: the command frame to send, or `None` if no state came.
     fn on_deadline<'py>(&mut self, py: Python<'py>, wake: u64) -> Option<Bound<'py, PyBytes>> {
-        self.inner.on_deadline(wake).map(|f| PyBytes::new(py, &f))
+        on_loop!(&mut self.inner, st => st.on_deadline(wake)).map(|f| PyBytes::new(py, &f))
     }
 
     /// How the command went out (`ok`: the link took it); `now` is after the send.
     fn on_sent(&mut self, ok: bool, now: u64) {
-        self.inner.on_sent(if ok { Sent::Yes } else { Sent::No }, now);
+        let sent = if ok { Sent::Yes } else { Sent::No };
+        on_loop!(&mut self.inner, st => st.on_sent(sent, now));
     }
 
     /// After a deadline: `"duration"` or `"stale_target"` if the run ends now, else `None` (and the
     /// next deadline is set).
     fn after_cycle(&mut self, now: u64) -> Option<&'static str> {
-        self.inner.after_cycle(now).map(ExitReason::name)
+        on_loop!(&mut self.inner, st => st.after_cycle(now)).map(ExitReason::name)
     }
 
     /// The run was stopped from outside (Ctrl-C, SIGTERM).
     fn stop_by_signal(&mut self) {
-        self.inner.stop(ExitReason::Signal);
+        on_loop!(&mut self.inner, st => st.stop(ExitReason::Signal));
     }
 
     /// A zero-torque command frame (stamped `now`), counted as attempted.
     fn zero_command<'py>(&mut self, py: Python<'py>, now: u64) -> Bound<'py, PyBytes> {
-        PyBytes::new(py, &self.inner.zero_command(now))
+        PyBytes::new(py, &on_loop!(&mut self.inner, st => st.zero_command(now)))
     }
 
     /// How a zero-torque command went out.
     fn on_zero_sent(&mut self, ok: bool) {
-        self.inner.on_zero_sent(if ok { Sent::Yes } else { Sent::No });
+        let sent = if ok { Sent::Yes } else { Sent::No };
+        on_loop!(&mut self.inner, st => st.on_zero_sent(sent));
     }
 
     /// The report as a dict (`role` names the driver); the same keys as `tlsmc-rt`'s report.
     #[pyo3(signature = (role = "bridge"))]
     fn report(&mut self, py: Python<'_>, role: &str) -> PyResult<Py<PyAny>> {
+        let steps = self.steps() as u64;
         let rep = self.inner.report_mut();
         rep.drops.serial_skipped_bytes = self.stream.skipped_bytes();
-        rep.log_rows_written = Some(self.rows.len() as u64);
+        rep.log_rows_written = Some(steps);
         let text = rep.to_json(role).to_string();
         Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
     }
 
-    /// Every stepped state's row, shape `(steps, len(LOG_COLUMNS))`.
+    /// Every stepped state's row, shape `(steps, len(columns))`.
     fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let flat: Vec<f64> = self.rows.iter().flatten().copied().collect();
-        let a = Array2::from_shape_vec((self.rows.len(), LOG_WIDTH), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let a =
+            Array2::from_shape_vec((self.steps(), self.width), self.rows.clone()).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
 }
@@ -357,8 +593,8 @@ impl PyLoopState {
 /// path). The interpreter is released while it runs; Ctrl-C stops the run (zero torque sent,
 /// `exit_reason = "signal"`) and the report is returned.
 #[pyfunction]
-#[pyo3(signature = (*, udp = None, bind = DEFAULTS.bind, serial = None, baud_rate = DEFAULTS.baud_rate,
-    controller = DEFAULTS.controller, duration = DEFAULTS.duration, phase_us = DEFAULTS.phase_us, spin_us = DEFAULTS.spin_us,
+#[pyo3(signature = (*, udp = None, bind = DEFAULTS.bind, serial = None, baud_rate = DEFAULTS.baud_rate, scenario = None,
+    controller = DEFAULTS.controller, duration = None, phase_us = DEFAULTS.phase_us, spin_us = DEFAULTS.spin_us,
     stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us, startup_timeout = DEFAULTS.startup_timeout,
     window = DEFAULTS.window, params = None, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
 #[allow(clippy::too_many_arguments)]
@@ -368,8 +604,9 @@ pub fn run_loop<'py>(
     bind: &str,
     serial: Option<&str>,
     baud_rate: u32,
+    scenario: Option<&Bound<'py, PyAny>>,
     controller: &str,
-    duration: f64,
+    duration: Option<f64>,
     phase_us: i64,
     spin_us: i64,
     stale_periods: i64,
@@ -384,7 +621,8 @@ pub fn run_loop<'py>(
     use std::sync::Arc;
     use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
-    let cfg = loop_config(
+    let mut st = build_loop(
+        scenario,
         controller,
         duration,
         phase_us,
@@ -394,6 +632,7 @@ pub fn run_loop<'py>(
         startup_timeout,
         window,
         &param_items(params)?,
+        "",
     )?;
     crate::rt::check_priority(priority.into())?;
     let addr = |option: &str, s: &str| -> PyResult<std::net::SocketAddr> {
@@ -414,9 +653,11 @@ pub fn run_loop<'py>(
         }
         _ => return Err(RtError(Error::usage("udp", "give one of `udp` (with `bind`) or `serial`")).into()),
     };
-    let steps = (cfg.duration / (cfg.period_ns as f64 * 1e-9)).round() as usize;
-    let (mut tx, rx) = tlsmc_rt::ring::ring::<LOG_WIDTH>(4096);
-    let collector = tlsmc_rt::log::spawn_collector(rx, steps.min(600_000)).map_err(|e| RtError(Error::io("sample log", e)))?;
+    st.report_mut().link = link.describe();
+    let steps = on_loop!(&st, s => s.steps_expected()) as usize;
+    let width = log_width(st.joints());
+    let (mut tx, rx) = tlsmc_rt::ring::ring::<ROW_MAX>(4096);
+    let collector = tlsmc_rt::log::spawn_collector(rx, steps.min(600_000), width).map_err(|e| RtError(Error::io("sample log", e)))?;
     let stop = Arc::new(AtomicBool::new(false));
     let stop2 = Arc::clone(&stop);
     let handle = std::thread::Builder::new()
@@ -424,7 +665,7 @@ pub fn run_loop<'py>(
         .spawn(move || {
             let mode = if realtime { RtMode::Auto } else { RtMode::Off };
             let rt = mode.apply(priority, "tlsmc loop");
-            let r = tlsmc_rt::control::run_loop(&cfg, link.as_mut(), &stop2, &mut tx, rt);
+            let r = tlsmc_rt::control::run_any(st, link.as_mut(), &stop2, &mut tx, rt);
             drop(tx);
             r
         })
@@ -443,11 +684,10 @@ pub fn run_loop<'py>(
         .detach(|| collector.join())
         .map_err(|_| PyRuntimeError::new_err("the log thread panicked"))?;
     let mut rep = result.py()?;
-    rep.log_rows_written = Some(rows.len() as u64);
+    rep.log_rows_written = Some((rows.len() / width) as u64);
     let text = rep.to_json("loop").to_string();
     let report = py.import("json")?.call_method1("loads", (text,))?.unbind();
-    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
-    let a = Array2::from_shape_vec((rows.len(), LOG_WIDTH), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let a = Array2::from_shape_vec((rows.len() / width, width), rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok((report, a.into_pyarray(py)))
 }
 
@@ -478,14 +718,17 @@ pub fn write_loop_mcap(
         }
     };
     let a = log.as_array();
-    if a.ncols() != LOG_WIDTH {
+    let Some(joints) = (1..=MAX_JOINTS).find(|&n| log_width(n) == a.ncols()) else {
         return Err(RtError(Error::config(
             "log",
             format!("{} columns", a.ncols()),
-            format!("must have the {LOG_WIDTH} LOG_COLUMNS"),
+            format!(
+                "must have the {} LOG_COLUMNS of one joint, or a run's columns for 2 to {MAX_JOINTS} joints (6 + 11 per joint)",
+                log_width(1)
+            ),
         ))
         .into());
-    }
+    };
     let kind = ControllerKind::parse(controller).ok_or_else(|| {
         PyErr::from(RtError(Error::config(
             "controller",
@@ -494,9 +737,19 @@ pub fn write_loop_mcap(
         )))
     })?;
     let gains = tlsmc_core::scenario::experiment().controllers.build(kind).py()?.gain_names();
-    let rows: Vec<Row> = a.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
-    py.detach(|| tlsmc_rt::log::write_mcap(&path, &rows, kind.name(), gains, &params))?;
+    let rows: Vec<Vec<f64>> = a.rows().into_iter().map(|r| r.to_vec()).collect();
+    py.detach(|| tlsmc_rt::log::write_mcap(&path, rows.iter().map(Vec::as_slice), kind.name(), gains, &params, joints))?;
     Ok(())
+}
+
+/// The log's column names of a run over `joints` joints (1 to 7): `LOG_COLUMNS` for one,
+/// `theta_1`, … for more (docs/bridge.md, "The sample log").
+#[pyfunction]
+pub fn log_columns(joints: usize) -> PyResult<Vec<String>> {
+    if !(1..=MAX_JOINTS).contains(&joints) {
+        return Err(RtError(Error::config("joints", joints, format!("must be 1 to {MAX_JOINTS}"))).into());
+    }
+    Ok(LogLayout::new(joints).columns())
 }
 
 /// The `--help` text of `tlsmc-rt` (`which = "loop"`) or `tlsmc-target` (`"target"`), from the

@@ -31,7 +31,7 @@ mod _tlsmc {
     #[pymodule_export]
     use crate::batch::{records_bytes, run_batch};
     #[pymodule_export]
-    use crate::control::{cli_help, rt_mode, write_loop_mcap};
+    use crate::control::{cli_help, log_columns, rt_mode, write_loop_mcap};
     #[pymodule_export]
     use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]

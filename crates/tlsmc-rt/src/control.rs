@@ -80,7 +80,7 @@ fn wait_first_state<const N: usize>(
         // Wake at least every period to see the stop flag.
         let wait = (now_ns() + period).min(give_up);
         match receive(link, Some(wait), wait) {
-            Received::Event(ev) => push(st.on_event(ev), st, log),
+            Received::Event(ev) => push(st.on_event(ev).as_ref(), st, log),
             Received::Nothing => {}
             Received::Failed(kind) => st.on_io_error(kind),
         }
@@ -105,7 +105,7 @@ fn run_cycles<const N: usize>(st: &mut LoopState<N>, link: &mut dyn Transport, s
             }
             let wait = (now < spin_from).then_some(spin_from);
             match receive(link, wait, spin_from.max(now)) {
-                Received::Event(ev) => push(st.on_event(ev), st, log),
+                Received::Event(ev) => push(st.on_event(ev).as_ref(), st, log),
                 Received::Nothing if wait.is_none() => std::hint::spin_loop(),
                 Received::Nothing => {}
                 Received::Failed(kind) => {
@@ -140,9 +140,9 @@ fn send_zero_torque<const N: usize>(st: &mut LoopState<N>, link: &mut dyn Transp
     }
 }
 
-fn push<const N: usize>(row: Option<crate::log::Row>, st: &mut LoopState<N>, log: &mut Producer<ROW_MAX>) {
+fn push<const N: usize>(row: Option<&crate::log::Row>, st: &mut LoopState<N>, log: &mut Producer<ROW_MAX>) {
     if let Some(row) = row {
-        if !log.push(&row) {
+        if !log.push(row) {
             st.note_log_dropped(1);
         }
     }

@@ -97,7 +97,12 @@ fn run() -> Result<ExitCode, Error> {
         // The run and its report are whole, the samples are not: not a success.
         return Ok(ExitCode::from(tlsmc_rt::outputs::EXIT_OUTPUT_FAILED));
     }
-    Ok(match report.exit_reason {
+    Ok(exit_code(&report, cfg.stale_periods))
+}
+
+/// The exit status of a run that reported `report`, its reason said on stderr.
+fn exit_code(report: &tlsmc_rt::LoopReport, stale_periods: u32) -> ExitCode {
+    match report.exit_reason {
         ExitReason::Duration | ExitReason::Signal if !report.in_control() => {
             eprintln!(
                 "tlsmc-rt: the target did not follow our run in {} states of {} steps (its watchdog on in {}): it did not apply our commands",
@@ -107,10 +112,7 @@ fn run() -> Result<ExitCode, Error> {
         }
         ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
         ExitReason::StaleTarget => {
-            eprintln!(
-                "tlsmc-rt: the target went stale (no state for {} periods); zero torque sent",
-                cfg.stale_periods
-            );
+            eprintln!("tlsmc-rt: the target went stale (no state for {stale_periods} periods); zero torque sent");
             ExitCode::from(ExitReason::StaleTarget.exit_status())
         }
         ExitReason::ForeignCommand => {
@@ -133,7 +135,7 @@ fn run() -> Result<ExitCode, Error> {
             );
             ExitCode::from(ExitReason::TargetRestarted.exit_status())
         }
-    })
+    }
 }
 
 /// The core's built-in scenarios `tlsmc-rt --scenario` runs by name (a scenario file, or a
