@@ -451,6 +451,12 @@ def _add_target(sub: SubParsers) -> None:
     add_target(sub)
 
 
+def _add_export_json(sub: SubParsers) -> None:
+    from tlsmc.resolved import add_export_json
+
+    add_export_json(sub)
+
+
 def _add_bridge(sub: SubParsers) -> None:
     from tlsmc.bridge_cli import add_bridge
 
@@ -471,7 +477,7 @@ def _add_tune(sub: SubParsers) -> None:
 
 #: Subcommand registrars, in the order `tlsmc --help` lists them.
 SUBCOMMANDS: list[Adder] = [_add_reproduce, _add_run, _add_init, _add_export, _add_target, _add_bridge]
-SUBCOMMANDS += [_add_tune, _add_montecarlo]
+SUBCOMMANDS += [_add_tune, _add_montecarlo, _add_export_json]
 
 
 def build_parser() -> argparse.ArgumentParser:

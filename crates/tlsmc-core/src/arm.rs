@@ -6,7 +6,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use crate::controller::{MltdeParams, PppdParams};
 use crate::error::{Error, Result};
 use crate::plant::{rk4_stages, Plant, State};
-use crate::rbd::{ChainSpec, Inertia, Model};
+use crate::rbd::{ChainSpec, Inertia, Model, ModelParts};
 use crate::scenario::{ControllerKind, ControllerSet};
 
 /// A load rigidly fixed to the tip frame from time `t_on` on, unknown to the controllers.
@@ -58,6 +58,22 @@ pub struct Arm<const N: usize> {
     upper: SVector<f64, N>,
     velocity: SVector<f64, N>,
     coulomb_velocity: f64,
+}
+
+/// Every number of an [`Arm`] as it holds it ([`Arm::parts`], [`Arm::from_parts`]): what a
+/// resolved-scenario file writes, so that a binary reads back the very arm a scenario file made.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmParts<const N: usize> {
+    pub model: ModelParts<N>,
+    /// The model with the payload added, and when it is switched on (s).
+    pub loaded: Option<(ModelParts<N>, f64)>,
+    pub damping: SVector<f64, N>,
+    pub friction: SVector<f64, N>,
+    pub tau_max: SVector<f64, N>,
+    pub lower: SVector<f64, N>,
+    pub upper: SVector<f64, N>,
+    pub velocity: SVector<f64, N>,
+    pub coulomb_velocity: f64,
 }
 
 fn model_err(joint: usize, name: &'static str, value: f64, rule: &'static str) -> Error {
@@ -137,6 +153,72 @@ impl<const N: usize> Arm<N> {
             lower,
             upper,
             velocity,
+            coulomb_velocity: w,
+        })
+    }
+
+    /// Every number of the arm (see [`ArmParts`]).
+    pub fn parts(&self) -> ArmParts<N> {
+        ArmParts {
+            model: self.model.parts(),
+            loaded: self.loaded.map(|(m, t)| (m.parts(), t)),
+            damping: self.damping,
+            friction: self.friction,
+            tau_max: self.tau_max,
+            lower: self.lower,
+            upper: self.upper,
+            velocity: self.velocity,
+            coulomb_velocity: self.coulomb_velocity,
+        }
+    }
+
+    /// The arm [`Arm::parts`] gave, with the checks [`Arm::new`] makes of the same numbers.
+    pub fn from_parts(p: &ArmParts<N>) -> Result<Self> {
+        let model = Model::from_parts(&p.model)?;
+        let loaded = match &p.loaded {
+            None => None,
+            Some((m, t_on)) => {
+                if t_on.is_nan() || *t_on == f64::INFINITY {
+                    return Err(crate::error::invalid(
+                        "payload.t_on",
+                        None,
+                        *t_on,
+                        "must be a time (−∞ for from the start)",
+                    ));
+                }
+                Some((Model::from_parts(m)?, *t_on))
+            }
+        };
+        for i in 0..N {
+            if !(p.damping[i].is_finite() && p.damping[i] >= 0.0) {
+                return Err(model_err(i, "damping", p.damping[i], "must be finite and ≥ 0"));
+            }
+            if !(p.friction[i].is_finite() && p.friction[i] >= 0.0) {
+                return Err(model_err(i, "friction", p.friction[i], "must be finite and ≥ 0"));
+            }
+            if p.tau_max[i].is_nan() || p.tau_max[i] <= 0.0 {
+                return Err(model_err(i, "effort", p.tau_max[i], "must be > 0 (infinite for no limit)"));
+            }
+            if p.lower[i].is_nan() || p.upper[i].is_nan() || p.lower[i] > p.upper[i] {
+                return Err(model_err(i, "lower", p.lower[i], "position limits must satisfy lower ≤ upper"));
+            }
+            if p.velocity[i].is_nan() || p.velocity[i] <= 0.0 {
+                return Err(model_err(i, "velocity", p.velocity[i], "must be > 0 (infinite for no limit)"));
+            }
+        }
+        let w = p.coulomb_velocity;
+        if !(w.is_finite() && w > 0.0) {
+            return Err(crate::error::invalid("coulomb_velocity", None, w, "must be finite and > 0"));
+        }
+        Ok(Self {
+            model,
+            loaded,
+            damping: p.damping,
+            friction: p.friction,
+            tau_max: p.tau_max,
+            lower: p.lower,
+            upper: p.upper,
+            velocity: p.velocity,
             coulomb_velocity: w,
         })
     }

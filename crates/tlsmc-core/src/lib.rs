@@ -5,6 +5,7 @@
 //! Everything is generic over the number of joints `N` and built on fixed-size nalgebra vectors,
 //! so a controller step and a plant step never touch the heap.
 
+pub mod any_scenario;
 pub mod arm;
 pub mod controller;
 pub mod disturbance;
@@ -20,7 +21,8 @@ pub mod sensor;
 pub mod sim;
 pub mod sim_lanes;
 
-pub use arm::{Arm, ArmOptions, Payload};
+pub use any_scenario::AnyScenario;
+pub use arm::{Arm, ArmOptions, ArmParts, Payload};
 pub use controller::{
     Controller, Measurement, Mltde, MltdeParams, Pppd, PppdParams, Proposed, ProposedParams, Reference, Rltde, RltdeParams, Telemetry,
 };

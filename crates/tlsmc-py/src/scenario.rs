@@ -12,7 +12,7 @@ use tlsmc_core::reference::{Planned, Sinusoid, StartLimits, Trajectory};
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
-use tlsmc_core::{AnyController, Arm, JointOne, Plant, State, TwoLink};
+use tlsmc_core::{AnyController, AnyScenario, Arm, JointOne, Plant, State, TwoLink};
 
 use crate::arm::{DynArm, PyArm};
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
@@ -51,6 +51,48 @@ macro_rules! on_scenario {
     };
 }
 pub(crate) use on_scenario;
+
+impl DynScenario {
+    /// The core's one enum of any scenario ([`AnyScenario`]), a copy of this one.
+    pub fn to_any(&self) -> AnyScenario {
+        match self {
+            DynScenario::TwoLink(s) => s.clone().into(),
+            DynScenario::JointOne(s) => s.clone().into(),
+            DynScenario::Arm(a, _) => dispatch!(DynArmScenario, a, s => s.clone().into()),
+        }
+    }
+
+    /// `s` as the bindings hold it; an arm gets `names` (its joints') and `source`.
+    pub fn from_any(s: AnyScenario, names: &[String], source: &str) -> Self {
+        let arm = |inner: DynArmScenario, plant: DynArm| {
+            let n = inner.joints();
+            let names = if names.len() == n {
+                names.to_vec()
+            } else {
+                (1..=n).map(|i| format!("joint{i}")).collect()
+            };
+            DynScenario::Arm(
+                inner,
+                PyArm {
+                    inner: plant,
+                    names,
+                    source: source.to_owned(),
+                },
+            )
+        };
+        match s {
+            AnyScenario::JointOne(s) => DynScenario::JointOne(s),
+            AnyScenario::TwoLink(s) => DynScenario::TwoLink(s),
+            AnyScenario::Arm1(s) => arm(DynArmScenario::J1(s.clone()), DynArm::J1(s.plant)),
+            AnyScenario::Arm2(s) => arm(DynArmScenario::J2(s.clone()), DynArm::J2(s.plant)),
+            AnyScenario::Arm3(s) => arm(DynArmScenario::J3(s.clone()), DynArm::J3(s.plant)),
+            AnyScenario::Arm4(s) => arm(DynArmScenario::J4(s.clone()), DynArm::J4(s.plant)),
+            AnyScenario::Arm5(s) => arm(DynArmScenario::J5(s.clone()), DynArm::J5(s.plant)),
+            AnyScenario::Arm6(s) => arm(DynArmScenario::J6(s.clone()), DynArm::J6(s.plant)),
+            AnyScenario::Arm7(s) => arm(DynArmScenario::J7(s.clone()), DynArm::J7(s.plant)),
+        }
+    }
+}
 
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
     ControllerKind::parse(name).ok_or_else(|| {
@@ -512,6 +554,51 @@ impl PyScenario {
     #[getter]
     fn noise_seed(&self) -> u64 {
         on_scenario!(&self.inner, s => s.config.imperfections.noise_seed)
+    }
+
+    /// The resolved-scenario file of this scenario (JSON text; docs/bridge.md, "The virtual
+    /// target"): every number as the core holds it, which `tlsmc-target --scenario FILE.json`
+    /// and `RawScenario.from_json` read back to an equal scenario. `plant_model` is the file's
+    /// `plant.model` (default: the plant's kind: `joint-one`, `two-link`, `arm`), `controllers`
+    /// the ones it runs (default all four), `source` where it came from.
+    #[pyo3(signature = (*, plant_model = None, controllers = None, source = ""))]
+    fn to_json(&self, plant_model: Option<String>, controllers: Option<Vec<String>>, source: &str) -> PyResult<String> {
+        use tlsmc_rt::scenario::{to_json, Resolved};
+        let mut r = Resolved::new(self.inner.to_any(), source);
+        if let Some(m) = plant_model {
+            r.plant_model = m;
+        }
+        if let Some(c) = controllers {
+            r.controllers = c.iter().map(|n| parse_kind(n)).collect::<PyResult<_>>()?;
+        }
+        if let DynScenario::Arm(_, arm) = &self.inner {
+            r.joint_names.clone_from(&arm.names);
+        }
+        Ok(to_json(&r).to_string())
+    }
+
+    /// Reads a resolved-scenario file's text (`to_json`); `source` names it in errors. Returns
+    /// the scenario and what else the file says: `(scenario, {"plant_model", "controllers",
+    /// "joint_names", "source"})`.
+    #[staticmethod]
+    #[pyo3(signature = (text, source = "<json>"))]
+    fn from_json<'py>(py: Python<'py>, text: &str, source: &str) -> PyResult<(PyScenario, Bound<'py, PyDict>)> {
+        let r = tlsmc_rt::scenario::from_json(text, source).map_err(|e| errors::parameter("text", e.to_string()))?;
+        let d = PyDict::new(py);
+        d.set_item("plant_model", &r.plant_model)?;
+        d.set_item("controllers", r.controllers.iter().map(|k| k.name()).collect::<Vec<_>>())?;
+        d.set_item("joint_names", &r.joint_names)?;
+        d.set_item("source", &r.source)?;
+        let inner = DynScenario::from_any(r.scenario, &r.joint_names, &r.source);
+        Ok((PyScenario { inner }, d))
+    }
+
+    /// Two scenarios are equal when the core's are: every number of plant, reference,
+    /// disturbance, loop and controllers (an arm's joint names and source do not count).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyScenario>()
+            .is_ok_and(|o| o.get().inner.to_any() == self.inner.to_any())
     }
 
     fn __repr__(&self) -> String {

@@ -15,6 +15,7 @@ pub mod outputs;
 pub mod report;
 pub mod ring;
 pub mod rtsys;
+pub mod scenario;
 pub mod stats;
 pub mod target;
 pub mod transport;

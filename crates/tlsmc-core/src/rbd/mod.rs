@@ -5,5 +5,5 @@ pub mod model;
 pub mod spatial;
 pub mod spec;
 
-pub use model::Model;
+pub use model::{LinkParts, Model, ModelParts};
 pub use spec::{ChainSpec, Inertia, JointKind, JointSpec, Placement};

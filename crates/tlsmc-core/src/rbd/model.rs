@@ -20,6 +20,33 @@ struct Link {
     body: RigidInertia,
 }
 
+/// One link as a [`Model`] holds it, in its joint's z-axis frame: the numbers of
+/// [`Model::parts`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkParts {
+    /// The previous body frame → this joint's frame at `q = 0`: the rows are this frame's axes in
+    /// the previous one's coordinates.
+    pub rows: Matrix3<f64>,
+    /// This frame's origin in the previous frame's coordinates (m).
+    pub origin: Vector3<f64>,
+    pub prismatic: bool,
+    /// The body's mass (kg), first moment `m·c` (kg·m) and rotational inertia about the frame's
+    /// origin (kg·m²).
+    pub mass: f64,
+    pub first_moment: Vector3<f64>,
+    pub inertia: Matrix3<f64>,
+}
+
+/// Every number of a [`Model`] ([`Model::parts`], [`Model::from_parts`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelParts<const N: usize> {
+    pub links: [LinkParts; N],
+    /// Gravity in base coordinates (m/s²).
+    pub gravity: Vector3<f64>,
+    /// The tip frame (where a payload is placed) in the last link's frame.
+    pub tip: Placement,
+}
+
 /// A serial chain of `N` revolute or prismatic joints under gravity, ready for the dynamics
 /// algorithms. Built once from a [`ChainSpec`]; every method after that is allocation-free.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -226,6 +253,80 @@ impl<const N: usize> Model<N> {
 
     pub fn gravity(&self) -> Vector3<f64> {
         self.gravity
+    }
+
+    /// Every number of the model as it holds it: its links, gravity and tip frame (a
+    /// resolved-scenario file writes these; [`Model::from_parts`] reads them back exactly).
+    pub fn parts(&self) -> ModelParts<N> {
+        ModelParts {
+            links: self.links.map(|l| LinkParts {
+                rows: l.tree.e,
+                origin: l.tree.r,
+                prismatic: l.prismatic,
+                mass: l.body.m,
+                first_moment: l.body.h,
+                inertia: l.body.i,
+            }),
+            gravity: self.gravity,
+            tip: self.tip,
+        }
+    }
+
+    /// The model [`Model::parts`] gave, checked as a built one is: finite numbers inside the
+    /// parameter envelope, rotations, physical bodies, a mass matrix that is not singular.
+    /// Errors name the link (from 0) and the number.
+    pub fn from_parts(p: &ModelParts<N>) -> Result<Self> {
+        if N == 0 {
+            return Err(Error::JointCount { expected: 1, got: 0 });
+        }
+        for v in &p.gravity {
+            check_magnitude(0, "gravity", *v)?;
+        }
+        let mut links = [Link {
+            tree: Transform::IDENTITY,
+            prismatic: false,
+            body: RigidInertia::ZERO,
+        }; N];
+        for (i, l) in p.links.iter().enumerate() {
+            check_rotation(i, "rows", &l.rows.transpose())?;
+            for v in &l.origin {
+                check_magnitude(i, "origin", *v)?;
+            }
+            // The body about its frame's origin, back to its centre of mass for the checks.
+            let (m, h) = (l.mass, l.first_moment);
+            for v in h.iter().chain(l.inertia.iter()) {
+                check_magnitude(i, "body", *v)?;
+            }
+            let com = if m > 0.0 { h / m } else { Vector3::zeros() };
+            let cx = com.cross_matrix();
+            check_inertia(
+                i,
+                &Inertia {
+                    mass: m,
+                    com,
+                    inertia: l.inertia + cx * cx * m,
+                },
+            )?;
+            if m == 0.0 && h != Vector3::zeros() {
+                return Err(model_err(i, "first_moment", h.amax(), "must be 0 for a massless body"));
+            }
+            links[i] = Link {
+                tree: Transform { e: l.rows, r: l.origin },
+                prismatic: l.prismatic,
+                body: RigidInertia { m, h, i: l.inertia },
+            };
+        }
+        check_rotation(N - 1, "tip.rotation", &p.tip.rotation)?;
+        for v in &p.tip.translation {
+            check_magnitude(N - 1, "tip.translation", *v)?;
+        }
+        let model = Self {
+            links,
+            gravity: p.gravity,
+            tip: p.tip,
+        };
+        model.check_moves_mass()?;
+        Ok(model)
     }
 
     /// The same model with `payload` (given in the tip frame) rigidly added to the last body.
