@@ -11,10 +11,8 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyTuple};
 
-use nalgebra::SVector;
 use tlsmc_core::error::Num;
 use tlsmc_core::scenario::{ControllerKind, Scenario};
-use tlsmc_core::{Arm, JointOne, TwoLink};
 use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::log::{log_width, LogLayout, ROW_MAX};
 use tlsmc_rt::loop_state::{rules, AnyLoop, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
@@ -137,27 +135,7 @@ fn loop_config(
     Ok(cfg)
 }
 
-/// The arm's position limits a scenario's reference must keep to, for the plants that have them.
-trait PositionLimits<const N: usize> {
-    fn limits(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)>;
-}
-impl PositionLimits<2> for TwoLink {
-    fn limits(&self) -> Option<(SVector<f64, 2>, SVector<f64, 2>)> {
-        None
-    }
-}
-impl PositionLimits<1> for JointOne {
-    fn limits(&self) -> Option<(SVector<f64, 1>, SVector<f64, 1>)> {
-        None
-    }
-}
-impl<const N: usize> PositionLimits<N> for Arm<N> {
-    fn limits(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
-        Some(self.position_limits())
-    }
-}
-
-fn scenario_loop<const N: usize, P: PositionLimits<N>>(
+fn scenario_loop<const N: usize, P: tlsmc_rt::loop_state::PositionLimits<N>>(
     cfg: &LoopConfig,
     s: &Scenario<N, P>,
     params: &[String],
@@ -167,9 +145,7 @@ where
     AnyLoop: From<LoopState<N>>,
 {
     let items: Vec<&str> = params.iter().map(String::as_str).collect();
-    Ok(LoopState::from_scenario(cfg, s, s.plant.limits(), &items, "params", link)
-        .py()?
-        .into())
+    Ok(LoopState::from_scenario(cfg, s, &items, "params", link).py()?.into())
 }
 
 /// A `tlsmc.Scenario` (its `raw`) or a `RawScenario`, as the one the bindings hold.

@@ -12,7 +12,7 @@ use tlsmc_core::plant::State;
 use tlsmc_core::reference::{Planned, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, Scenario, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
-use tlsmc_core::{AnyController, Controller};
+use tlsmc_core::{AnyController, Arm, Controller, JointOne, TwoLink};
 use tlsmc_wire::{Status, FRAME_LEN, MAX_JOINTS};
 
 use crate::error::{Error, Result};
@@ -372,6 +372,27 @@ impl<const N: usize> LoopPlan<N> {
     }
 }
 
+/// The position limits a scenario's reference must keep to, for the plants that have them (an
+/// arm's from its model; the paper's plants have none).
+pub trait PositionLimits<const N: usize> {
+    fn position_limits_of(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)>;
+}
+impl PositionLimits<1> for JointOne {
+    fn position_limits_of(&self) -> Option<(SVector<f64, 1>, SVector<f64, 1>)> {
+        None
+    }
+}
+impl PositionLimits<2> for TwoLink {
+    fn position_limits_of(&self) -> Option<(SVector<f64, 2>, SVector<f64, 2>)> {
+        None
+    }
+}
+impl<const N: usize> PositionLimits<N> for Arm<N> {
+    fn position_limits_of(&self) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        Some(self.position_limits())
+    }
+}
+
 /// How a send went, as the driver saw it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Sent {
@@ -494,18 +515,17 @@ impl<const N: usize> LoopState<N> {
         })
     }
 
-    /// A run of scenario `s` (named in the report) with the options `cfg`, the arm's
-    /// `position_limits` if it has them, and `params` (`NAME=VALUE`, named `option` in an error)
-    /// set on the scenario's parameters of `cfg.kind` ([`LoopPlan::from_scenario`] says what is refused).
-    pub fn from_scenario<P>(
+    /// A run of scenario `s` (named in the report) with the options `cfg`, its arm's position
+    /// limits if it has them, and `params` (`NAME=VALUE`, named `option` in an error) set on the
+    /// scenario's parameters of `cfg.kind` ([`LoopPlan::from_scenario`] says what is refused).
+    pub fn from_scenario<P: PositionLimits<N>>(
         cfg: &LoopConfig,
         s: &Scenario<N, P>,
-        position_limits: Option<(SVector<f64, N>, SVector<f64, N>)>,
         params: &[&str],
         option: &str,
         link: impl Into<String>,
     ) -> Result<Self> {
-        let mut plan = LoopPlan::from_scenario(s, position_limits, cfg.duration)?;
+        let mut plan = LoopPlan::from_scenario(s, s.plant.position_limits_of(), cfg.duration)?;
         for item in params {
             plan.set_param(cfg.kind, option, item)?;
         }
@@ -899,6 +919,11 @@ macro_rules! any_loop_from {
 any_loop_from!(1 => J1, 2 => J2, 3 => J3, 4 => J4, 5 => J5, 6 => J6, 7 => J7);
 
 impl AnyLoop {
+    /// A run of any scenario ([`LoopState::from_scenario`]), whatever its plant and joint count.
+    pub fn from_scenario(cfg: &LoopConfig, s: &tlsmc_core::AnyScenario, params: &[&str], option: &str, link: &str) -> Result<Self> {
+        Ok(tlsmc_core::on_any_scenario!(s, sc => LoopState::from_scenario(cfg, sc, params, option, link)?.into()))
+    }
+
     /// The joint count.
     pub fn joints(&self) -> usize {
         on_loop!(self, s => s.joints())

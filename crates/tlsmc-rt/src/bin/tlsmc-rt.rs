@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use tlsmc_core::scenario::{experiment, sim1, sim2};
 use tlsmc_rt::cli::{check_output, emit_json, loop_config, loop_help, open_link, print_stdout, priority, Args, RtMode, LOOP_OPTIONS};
 use tlsmc_rt::control::run_any;
 use tlsmc_rt::log::{spawn_logger, McapLog, ROW_MAX};
@@ -138,45 +137,19 @@ fn exit_code(report: &tlsmc_rt::LoopReport, stale_periods: u32) -> ExitCode {
     }
 }
 
-/// The core's built-in scenarios `tlsmc-rt --scenario` runs by name (a scenario file, or a
-/// built-in of the Python package, runs through `tlsmc bridge --engine rust --scenario`, which
-/// reads it in-process).
-const CORE_SCENARIOS: [&str; 3] = ["experiment", "sim1", "sim2"];
-
-/// The loop the flags ask for: the experiment, or `--scenario`'s (its duration unless
-/// `--duration` is given, which `cfg` then takes).
+/// The loop the flags ask for: the experiment, or `--scenario`'s (read by
+/// [`tlsmc_rt::scenario::read`]: the core's built-ins here, a file or a Python built-in through
+/// `tlsmc export-json`); its duration unless `--duration` is given, which `cfg` then takes.
 fn build_loop(args: &Args, cfg: &mut LoopConfig) -> Result<AnyLoop, Error> {
-    let Some(name) = args.str("scenario") else {
+    let Some(spec) = args.str("scenario") else {
         return Ok(LoopState::new(cfg, "")?.into());
     };
+    let resolved = tlsmc_rt::scenario::read(spec, "--scenario")?;
+    if !args.has("duration") {
+        cfg.duration = tlsmc_core::on_any_scenario!(&resolved.scenario, s => s.config.duration);
+    }
     let params: Vec<&str> = args.all("param").collect();
-    let mut run = |duration: f64| {
-        if !args.has("duration") {
-            cfg.duration = duration;
-        }
-        *cfg
-    };
-    Ok(match name {
-        "experiment" => {
-            let s = experiment();
-            LoopState::from_scenario(&run(s.config.duration), &s, None, &params, "--param", "")?.into()
-        }
-        "sim1" | "sim2" => {
-            let s = if name == "sim1" { sim1() } else { sim2() };
-            LoopState::from_scenario(&run(s.config.duration), &s, None, &params, "--param", "")?.into()
-        }
-        _ => {
-            return Err(Error::config(
-                "--scenario",
-                name,
-                format!(
-                    "tlsmc-rt runs the core's built-ins ({}); a scenario file or another built-in runs through \
-                     `tlsmc bridge --engine rust --scenario`, which reads it",
-                    CORE_SCENARIOS.join(", ")
-                ),
-            ))
-        }
-    })
+    AnyLoop::from_scenario(cfg, &resolved.scenario, &params, "--param", "")
 }
 
 /// `st` with its report naming the link it runs on.
