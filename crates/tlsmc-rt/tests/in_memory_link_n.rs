@@ -90,14 +90,11 @@ fn worst_difference<const N: usize, P: Plant<N> + PositionLimits<N> + Clone>(s: 
     let rec = sim.run(kind).unwrap();
     let mut worst = 0.0_f64;
     for (k, cmd) in cmds.iter().enumerate() {
-        for j in 0..N {
+        for (j, c) in cmd.iter().enumerate() {
             // A command past the actuator's limit would be clamped in the simulation (and the
             // controller told), which this link does not model; the controllers keep to it.
-            assert!(
-                cmd[j].abs() <= s.config.tau_max[j],
-                "{kind:?}: command {k} joint {j} past the limit"
-            );
-            worst = worst.max((rec.tau[k + 1][j] - cmd[j]).abs());
+            assert!(c.abs() <= s.config.tau_max[j], "{kind:?}: command {k} joint {j} past the limit");
+            worst = worst.max((rec.tau[k + 1][j] - c).abs());
         }
     }
     assert!(
@@ -204,7 +201,8 @@ fn refusal<const N: usize, P: PositionLimits<N>>(s: &Scenario<N, P>) -> (String,
 
 #[test]
 fn a_scenario_the_loop_cannot_honour_is_refused_naming_the_key() {
-    let cases: [(&str, fn(&mut Scenario<2, tlsmc_core::TwoLink>)); 5] = [
+    type Spoil = fn(&mut Scenario<2, tlsmc_core::TwoLink>);
+    let cases: [(&str, Spoil); 5] = [
         ("sensor.delay", |s| s.config.imperfections.measurement_delay = 2),
         ("sensor.noise_theta", |s| s.config.imperfections.noise_theta = 1e-4),
         ("sensor.noise_theta_dot", |s| s.config.imperfections.noise_theta_dot = 1e-3),
