@@ -4,11 +4,18 @@ is that reader) to a scenario equal to the one Python holds, for each plant kind
 
 from __future__ import annotations
 
+import itertools
 import json
+import signal
+import socket
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 import tlsmc
@@ -67,3 +74,141 @@ def test_bad_json_is_one_line_naming_the_key() -> None:
     assert "\n" not in msg
     assert msg.startswith("bad.json: `plant`"), msg
     assert "body.mass" in msg, msg
+
+
+# --- the target of a scenario, as a real process on 127.0.0.1 --------------------------------------
+
+LO = "127.0.0.1"
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((LO, 0))
+        return int(s.getsockname()[1])
+
+
+def stop_target(p: subprocess.Popen[str]) -> tuple[int, str, str]:
+    if p.poll() is None:
+        p.send_signal(signal.SIGTERM)
+    try:
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+    return p.returncode, out, err
+
+
+def drive(
+    spec: str, seconds: float, torque: Callable[[int, Any], list[float]]
+) -> tuple[list[Any], dict[str, Any], str]:
+    """Starts ``tlsmc target --scenario spec`` and drives it from here for ``seconds``: every
+    state received is answered by a command of ``torque(k, state)`` (k: states received so far).
+    Returns the states, the target's report and its stderr."""
+    tp, lp = free_port(), free_port()
+    cmd = [*TLSMC, "target", "--scenario", spec, "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}"]
+    p = subprocess.Popen(
+        [*cmd, "--duration", str(seconds + 30), "--rt", "off"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
+    states: list[Any] = []
+    try:
+        assert p.stderr is not None
+        line = p.stderr.readline()
+        assert "ready: scenario" in line, line
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind((LO, lp))
+            s.connect((LO, tp))
+            s.settimeout(2.0)
+            end = time.monotonic() + seconds
+            seq = 0
+            while time.monotonic() < end:
+                f = _tlsmc.decode(s.recv(4096))
+                states.append(f)
+                seq += 1
+                # A long watchdog: this test's loop is Python on a shared machine.
+                s.send(
+                    _tlsmc.encode_command(
+                        seq=seq, tau=torque(len(states), f), watchdog_us=200_000, ack=f.seq, run=7, boot=f.boot
+                    )
+                )
+    finally:
+        code, out, err = stop_target(p)
+    assert code == 0, err
+    return states, json.loads(out), err
+
+
+def check_states(sc: tlsmc.Scenario, states: list[Any], seconds: float) -> int:
+    """States of the scenario's joints every period, none lost; and wherever a period's torque was
+    one command's throughout (the same applied torque reported at its start and end, from the
+    same run), the target's state at its end is a simulation's of that period: the bindings' RK4
+    of the same plant from the state at its start. Returns how many periods were checked."""
+    raw = sc.raw
+    n = raw.joints
+    assert all(f.kind == "state" and f.joints == n for f in states)
+    seqs = [f.seq for f in states]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "a state was lost or reordered"
+    # Every period: the target's own send times, 1 ms apart on average.
+    stamps = [f.timestamp_us for f in states]
+    mean_us = (stamps[-1] - stamps[0]) / (len(stamps) - 1)
+    assert abs(mean_us - raw.ts * 1e6) < 0.02 * raw.ts * 1e6, mean_us
+    assert len(states) > 0.8 * seconds / raw.ts
+    h = raw.ts / raw.substeps
+    checked = 0
+    worst = 0.0
+    for a, b in itertools.pairwise(states):
+        if not (a.applied and b.applied and a.tau == b.tau):
+            continue
+        theta, theta_dot = raw.plant.step(a.theta, a.theta_dot, a.tau, 0.0, h, raw.substeps, raw.disturbance)
+        worst = max(worst, float(np.max(np.abs(theta - b.theta))), float(np.max(np.abs(theta_dot - b.theta_dot))))
+        checked += 1
+    # The same arithmetic on the same numbers (ideal sensors: the states are the plant's).
+    assert worst <= 1e-12, worst
+    return checked
+
+
+@pytest.mark.parametrize("name", ["panda-track", "sim1"])
+def test_a_scenario_target_integrates_its_plant_in_real_time(name: str) -> None:
+    sc = tlsmc.builtin(name)
+    raw = sc.raw
+    n = raw.joints
+    theta0 = np.asarray(raw.theta0)
+    if name == "panda-track":
+        # Gravity at home held, and a PD of 10 rad/s on each joint's own inertia there.
+        hold = np.asarray(raw.plant.gravity_torque(theta0))
+        m_ii = np.diag(raw.plant.mass_matrix(theta0))
+        kp, kd = m_ii * 100.0, m_ii * 20.0
+    else:
+        hold, kp, kd = np.zeros(n), np.array([100.0, 30.0]), np.array([20.0, 6.0])
+    held: list[list[float]] = [list(hold)]
+
+    def torque(k: int, f: Any) -> list[float]:
+        # A PD towards steps of 0.1 rad on one joint after another, its torque held for 10 periods
+        # (100 Hz): most periods have one torque throughout, and the arm moves.
+        if k % 10 == 1:
+            ref = theta0.copy()
+            ref[(k // 300) % n] += 0.1
+            tau = hold + kp * (ref - np.asarray(f.theta)) - kd * np.asarray(f.theta_dot)
+            held[0] = [float(x) for x in tau]
+        return held[0]
+
+    seconds = 3.0
+    states, rep, err = drive(name, seconds, torque)
+    assert check_states(sc, states, seconds) > 0.5 * len(states), err
+    theta = np.array([f.theta for f in states])
+    moved = np.abs(theta - theta0).max(axis=0)
+    assert np.all(moved > 0.01), moved  # every joint moved, none ran away
+    assert np.all(moved < 1.0), moved
+    assert rep["scenario"] == name
+    assert rep["joints"] == n
+    assert len(rep["final"]["theta"]) == n
+    assert rep["runs"] == 1
+    assert rep["dropped"]["joints_mismatch"] == 0
+    # Before the first command the target holds the file's initial state (brakes on).
+    first = states[0]
+    assert first.applied == 0
+    np.testing.assert_array_equal(first.theta, sc.raw.theta0)
+    assert max(abs(x) for x in first.theta_dot) == 0.0

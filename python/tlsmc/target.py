@@ -1,4 +1,6 @@
-"""`tlsmc target`: the virtual joint-1 target (tlsmc-rt's, through the bindings) as its own process.
+"""`tlsmc target`: the virtual target (tlsmc-rt's, through the bindings) as its own process: the
+paper's joint 1, or with ``--scenario FILE|NAME`` any scenario's plant (docs/bridge.md, "The
+virtual target"; the scenario is resolved here, by the Python reader, as `tlsmc export-json` does).
 
 It needs no cargo-built binary: :class:`tlsmc._tlsmc.Target` runs tlsmc-rt's ``run_target`` in a
 thread of the extension with the interpreter released. Ctrl-C or SIGTERM stops it within a period
@@ -74,9 +76,11 @@ def add_target(sub: Any) -> None:
     ``tlsmc-target --help``, from its one table (:data:`tlsmc._tlsmc.TARGET_OPTIONS`)."""
     p = sub.add_parser(
         "target",
-        help="run the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line",
+        help="run the virtual target (joint 1, or --scenario's plant) in real time over UDP or a serial line",
         description="The virtual joint-1 target: 1 kHz RK4 plant, 5760 ppr encoder, a state frame every period, "
         "commands applied from the first substep after they arrive, a watchdog that ramps torque to zero. "
+        "With --scenario, that scenario's plant, disturbances, initial state, period, substeps, tau_max and "
+        "encoder instead, its N joints on the wire. "
         "Runs until --duration or Ctrl-C/SIGTERM, then prints its counters as JSON on stdout. "
         "The same options, names, defaults and help as tlsmc-target.",
     )
@@ -87,6 +91,19 @@ def add_target(sub: Any) -> None:
 
 def _sigterm_as_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
+
+
+def scenario_json(spec: str) -> str:
+    """The resolved-scenario file ``--scenario SPEC`` names: a ``.json`` as it is, anything else
+    (a TOML file, a built-in name) resolved by the Python reader (:mod:`tlsmc.resolved`)."""
+    if spec.lower().endswith(".json"):
+        try:
+            return Path(spec).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            raise ParameterError(f"--scenario {spec}: cannot read: {getattr(e, 'strerror', None) or e}") from None
+    from tlsmc.resolved import export_json, resolve
+
+    return export_json(*resolve(spec))
 
 
 def main_target(args: argparse.Namespace) -> int:
@@ -102,6 +119,8 @@ def main_target(args: argparse.Namespace) -> int:
             print(f"tlsmc target: error: {e}", file=sys.stderr)
             return 2
     mode = rt_mode(args, "tlsmc target")
+    # Resolved before the link opens: a scenario the target cannot run sends nothing.
+    scenario = None if args.scenario is None else scenario_json(args.scenario)
     try:
         target = Target(
             udp=args.udp,
@@ -115,10 +134,11 @@ def main_target(args: argparse.Namespace) -> int:
             cmd_spin_us=args.cmd_spin_us,
             realtime=mode == "auto",
             priority=args.priority,
+            scenario_json=scenario,
         )
     except ParameterError as e:
         # Named by its flag, as tlsmc-target names it (the binding names its keyword).
-        raise named_by_flag(_tlsmc.TARGET_OPTIONS, e, {"baud_rate": "baud"}) from None
+        raise named_by_flag(_tlsmc.TARGET_OPTIONS, e, {"baud_rate": "baud", "scenario_json": "scenario"}) from None
     except OverflowError as e:
         print(f"tlsmc target: error: a value is out of range: {e}", file=sys.stderr)
         return 2
@@ -128,7 +148,11 @@ def main_target(args: argparse.Namespace) -> int:
     if target.pty_path is not None:
         # Machine-readable for scripts and tests: the device a controller opens.
         print(f"serial-pty: {target.pty_path}", file=sys.stderr, flush=True)
-    print(f"tlsmc target: {target.link} ready", file=sys.stderr, flush=True)
+    if target.scenario is None:
+        print(f"tlsmc target: {target.link} ready", file=sys.stderr, flush=True)
+    else:
+        ready = f"tlsmc target: {target.link} ready: scenario {target.scenario} ({target.joints} joints)"
+        print(ready, file=sys.stderr, flush=True)
     say_rt(mode, args.priority, "tlsmc target")
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     report: dict[str, Any] | None

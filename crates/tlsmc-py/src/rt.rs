@@ -10,8 +10,9 @@ use std::time::Duration;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
+use tlsmc_core::AnyScenario;
 use tlsmc_rt::loop_state::{rules, PRIORITY};
-use tlsmc_rt::target::{run_target, TargetConfig};
+use tlsmc_rt::target::{check_scenario, run_scenario_target, run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
 use tlsmc_rt::Error;
@@ -88,11 +89,16 @@ static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
 /// that ramps torque to zero when commands stop. Runs in its own thread; `run` blocks (with the
 /// interpreter released) until `duration`, `stop()` or Ctrl-C.
 ///
+/// `scenario_json`, a resolved-scenario file's text (`tlsmc.resolved.export_json`), makes it
+/// that scenario's target instead: its plant, disturbances, initial state, `ts`, substeps,
+/// `tau_max` and encoder, with `N` joints on the wire (docs/bridge.md, "The virtual target").
+///
 /// Give `udp` (the address to bind) and `peer` (the only address commands are accepted from), or
 /// `serial` (a tty path, or `"pty"` to create a pseudo-terminal whose path is `pty_path`).
 #[pyclass(module = "tlsmc._tlsmc", name = "Target", frozen)]
 pub struct PyTarget {
     cfg: TargetConfig,
+    scenario: Option<AnyScenario>,
     link: Mutex<Option<Link>>,
     describe: String,
     pty_path: Option<String>,
@@ -106,7 +112,8 @@ impl PyTarget {
     #[new]
     #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = DEFAULTS.baud_rate, duration = None,
         watchdog_periods = DEFAULTS.watchdog_periods, ramp_ms = DEFAULTS.ramp_ms, spin_us = DEFAULTS.spin_us,
-        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority))]
+        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority,
+        scenario_json = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         udp: Option<&str>,
@@ -120,6 +127,7 @@ impl PyTarget {
         cmd_spin_us: i64,
         realtime: bool,
         priority: i32,
+        scenario_json: Option<&str>,
     ) -> PyResult<Self> {
         use tlsmc_rt::target::{cmd_spin_rule, ramp_rule, spin_rule, watchdog_periods_rule, MAX_RAMP_MS};
         // Every refusal is a tlsmc_rt::Error, turned into Python's exception by the one mapping.
@@ -142,6 +150,15 @@ impl PyTarget {
             cmd_spin_us.saturating_mul(1000),
         );
         cfg.check(str::to_string).py()?;
+        // Read and checked before the link opens, as tlsmc-target does.
+        let scenario = match scenario_json {
+            None => None,
+            Some(text) => {
+                let r = tlsmc_rt::scenario::from_json(text, "scenario_json").py()?;
+                check_scenario(&r, "scenario").py()?;
+                Some(r.scenario)
+            }
+        };
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
             (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
@@ -181,6 +198,7 @@ impl PyTarget {
         let describe = link.describe();
         Ok(Self {
             cfg,
+            scenario,
             link: Mutex::new(Some(link)),
             describe,
             pty_path,
@@ -198,6 +216,7 @@ impl PyTarget {
             return Err(PyRuntimeError::new_err("this target is already running"));
         };
         let (cfg, stop, priority) = (self.cfg, Arc::clone(&self.stop), self.priority);
+        let scenario = self.scenario.clone();
         let handle = std::thread::Builder::new()
             .name("tlsmc-target".into())
             .spawn(move || {
@@ -205,7 +224,10 @@ impl PyTarget {
                     Some(p) => tlsmc_rt::rtsys::make_realtime(p, "tlsmc target").to_json(),
                     None => "not requested (realtime=False)".into(),
                 };
-                let rep = run_target(&cfg, link.as_mut(), &stop, rt);
+                let rep = match &scenario {
+                    None => run_target(&cfg, link.as_mut(), &stop, rt),
+                    Some(s) => run_scenario_target(&cfg, s, link.as_mut(), &stop, rt),
+                };
                 (link, rep.to_json().to_string())
             })
             .map_err(|e| Error::io("cannot start the target thread", e))
@@ -257,6 +279,18 @@ impl PyTarget {
     #[getter]
     fn pty_path(&self) -> Option<&str> {
         self.pty_path.as_deref()
+    }
+
+    /// The scenario whose plant it integrates, `None` for the joint-1 target.
+    #[getter]
+    fn scenario(&self) -> Option<&str> {
+        self.scenario.as_ref().map(AnyScenario::name)
+    }
+
+    /// Joints on the wire.
+    #[getter]
+    fn joints(&self) -> usize {
+        self.scenario.as_ref().map_or(1, AnyScenario::joints)
     }
 
     fn __repr__(&self) -> String {

@@ -131,6 +131,13 @@ pub const TARGET_OPTIONS: &[Opt] = &[
     ),
     opt("baud", "N", "921600", "serial baud rate"),
     opt(
+        "scenario",
+        "FILE|NAME",
+        "",
+        "integrate this scenario's plant (a .json from `tlsmc export-json`, a core built-in, or a TOML file or \
+         built-in name resolved by `tlsmc export-json` on PATH); default: the paper's joint-1 target",
+    ),
+    opt(
         "duration",
         "S",
         "",

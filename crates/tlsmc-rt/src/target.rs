@@ -1,13 +1,18 @@
-//! The virtual joint-1 target (docs/model.md §3) in real time: integrates `JointOne` at 1 kHz with RK4
-//! substeps, sends its encoder position every period, applies each command from the first substep
-//! after it arrived, and guards itself with a watchdog that ramps torque to zero.
+//! The virtual target in real time: integrates a plant (the paper's joint 1, docs/model.md §3, or
+//! any scenario's: [`run_scenario_target`]) at its period with RK4 substeps, sends its encoder
+//! position every period, applies each command from the first substep after it arrived, and
+//! guards itself with a watchdog that ramps torque to zero.
 
 use std::sync::atomic::AtomicBool;
 
-use nalgebra::Vector1;
-use tlsmc_core::plant::{rk4_step, JointOne, State};
+use nalgebra::SVector;
+use tlsmc_core::any_scenario::AnyScenario;
+use tlsmc_core::disturbance::{Disturbance, PulseTrain};
+use tlsmc_core::plant::{rk4_step, JointOne, Plant, State};
 use tlsmc_core::scenario::{JOINT1_TAU_MAX, SUBSTEPS, TS};
+use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sensor::PAPER_ENCODER_PPR;
+use tlsmc_core::{on_any_scenario, Scenario};
 use tlsmc_wire::{encode, next_seq, Frame, Kind, Payload, RunGate, StatePayload, Status, FRAME_LEN};
 
 use crate::clock::{now_ns, wait_until};
@@ -174,6 +179,9 @@ impl TargetExit {
 #[derive(Clone, Debug)]
 pub struct TargetReport {
     pub link: String,
+    /// The scenario whose plant it integrates (`None`: the paper's joint-1 target).
+    pub scenario: Option<String>,
+    pub joints: usize,
     pub ticks: u64,
     pub states_sent: u64,
     pub states_not_sent: u64,
@@ -204,15 +212,25 @@ pub struct TargetReport {
     pub response_us: Histogram,
     pub io: IoErrors,
     pub exit_reason: TargetExit,
-    pub final_theta: f64,
-    pub final_theta_dot: f64,
-    pub final_tau: f64,
-    /// Torque of the last valid command received (N·m), if any.
-    pub last_command_tau: Option<f64>,
+    /// The plant's state and applied torque at exit, per joint.
+    pub final_theta: Vec<f64>,
+    pub final_theta_dot: Vec<f64>,
+    pub final_tau: Vec<f64>,
+    /// Torque of the last valid command received (N·m), per joint, if any.
+    pub last_command_tau: Option<Vec<f64>>,
     pub watchdog_tripped_at_exit: bool,
     pub rt: serde_json::Value,
     /// The spin settings used (`spin_us`, `cmd_spin_us`, idle behaviour).
     pub spin: serde_json::Value,
+}
+
+/// A per-joint value of the report: a number for a 1-joint target (as the joint-1 target has
+/// always written it), a list for more joints.
+fn per_joint(v: &[f64]) -> serde_json::Value {
+    match v {
+        [x] => serde_json::json!(x),
+        v => serde_json::json!(v),
+    }
 }
 
 impl TargetReport {
@@ -220,6 +238,8 @@ impl TargetReport {
         serde_json::json!({
             "role": "target",
             "link": self.link,
+            "scenario": self.scenario,
+            "joints": self.joints,
             "ticks": self.ticks,
             "states_sent": self.states_sent,
             "states_not_sent": self.states_not_sent,
@@ -241,10 +261,10 @@ impl TargetReport {
             "io_errors": self.io.count,
             "first_io_error": self.io.first_kind_name(),
             "final": {
-                "theta": self.final_theta,
-                "theta_dot": self.final_theta_dot,
-                "tau": self.final_tau,
-                "last_command_tau": self.last_command_tau,
+                "theta": per_joint(&self.final_theta),
+                "theta_dot": per_joint(&self.final_theta_dot),
+                "tau": per_joint(&self.final_tau),
+                "last_command_tau": self.last_command_tau.as_deref().map(per_joint),
                 "watchdog_tripped": self.watchdog_tripped_at_exit,
             },
             "realtime": self.rt,
@@ -255,8 +275,8 @@ impl TargetReport {
 
 /// A command as it arrived.
 #[derive(Clone, Copy, Debug)]
-struct Arrived {
-    tau: f64,
+struct Arrived<const N: usize> {
+    tau: SVector<f64, N>,
     at_ns: u64,
     timeout_ns: u64,
     /// Its run and `seq`, which the states name while its torque is applied.
@@ -264,6 +284,24 @@ struct Arrived {
     seq: u32,
 }
 
+/// What a target integrates and how it reads it: a plant of `N` joints with the parts of a
+/// scenario a target uses.
+struct TargetPlant<'a, const N: usize, P> {
+    plant: &'a P,
+    disturbance: &'a PulseTrain<N>,
+    initial: State<N>,
+    tau_max: SVector<f64, N>,
+    /// Encoder resolution (rad); `None`: positions as they are (an ideal sensor).
+    quantum: Option<f64>,
+    /// The controller's sample time `ts` (s): run time `k·ts + j·h`, as a simulation counts it.
+    ts: f64,
+    /// A scenario's target: held still (brakes on) until a run's first command, every run from
+    /// the scenario's initial state at its `t = 0`, and held again once a watchdog ramp has
+    /// brought torque to zero. The joint-1 target keeps its behaviour: it coasts.
+    runs: bool,
+    /// The scenario's name, for the report.
+    name: Option<String>,
+}
 /// A fresh boot id: random (std's per-process random hash keys), never 0, which a command uses
 /// for "no target seen yet".
 pub fn fresh_boot_id() -> u64 {
@@ -274,16 +312,113 @@ pub fn fresh_boot_id() -> u64 {
     }
 }
 
-/// Runs the target until `stop` is set or the duration has passed.
-#[allow(clippy::too_many_lines)]
+/// Runs the paper's joint-1 target until `stop` is set or the duration has passed.
 pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBool, rt: serde_json::Value) -> TargetReport {
-    let plant = JointOne::default();
+    let none = PulseTrain::none();
+    let tp = TargetPlant {
+        plant: &JointOne::default(),
+        disturbance: &none,
+        initial: State::new(SVector::zeros(), SVector::zeros()),
+        tau_max: SVector::<f64, 1>::new(cfg.tau_max),
+        quantum: Some(cfg.quantum),
+        ts: cfg.period_ns as f64 * 1e-9,
+        runs: false,
+        name: None,
+    };
+    run_plant(cfg, &tp, link, stop, rt)
+}
+
+/// The shortest sample time a scenario's target runs at (s): 10 kHz.
+pub const MIN_TARGET_TS: f64 = 1e-4;
+
+/// Checks that a target can integrate `r`'s plant in real time; errors are one line naming
+/// the scenario (`flag` and its value) and the key.
+pub fn check_scenario(r: &crate::scenario::Resolved, flag: &str) -> crate::Result<()> {
+    let at = |key: &str| format!("{flag} {}: {key}", r.source);
+    if r.plant_model == "mujoco" {
+        return Err(crate::Error::config(
+            at("plant.model"),
+            "\"mujoco\"",
+            "the virtual target integrates the core's plants (joint-one, two-link, an arm from a URDF); \
+             MuJoCo steps this one: give the same model as plant.model = \"urdf\"",
+        ));
+    }
+    let ts = on_any_scenario!(&r.scenario, s => s.config.ts);
+    if ts < MIN_TARGET_TS {
+        return Err(crate::Error::config(
+            at("loop.ts"),
+            tlsmc_core::error::Num(ts),
+            format!("must be at least {MIN_TARGET_TS} s for the real-time target"),
+        ));
+    }
+    Ok(())
+}
+
+/// Runs a scenario's target (its plant, disturbance, initial state, `ts`, substeps, `tau_max`
+/// and encoder; see [`TargetPlant::runs`]) until `stop` is set or the duration has passed.
+/// `cfg` gives the watchdog, spin and duration; its period, substeps, torque limit and encoder
+/// are the scenario's. Check the scenario first ([`check_scenario`]).
+pub fn run_scenario_target(
+    cfg: &TargetConfig,
+    scenario: &AnyScenario,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    rt: serde_json::Value,
+) -> TargetReport {
+    on_any_scenario!(scenario, s => run_of(cfg, s, link, stop, rt))
+}
+
+fn run_of<const N: usize, P: Plant<N>>(
+    cfg: &TargetConfig,
+    s: &Scenario<N, P>,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    rt: serde_json::Value,
+) -> TargetReport {
+    let c = &s.config;
+    let cfg = TargetConfig {
+        period_ns: (c.ts * 1e9).round() as u64,
+        substeps: c.substeps,
+        ..*cfg
+    };
+    let tp = TargetPlant {
+        plant: &s.plant,
+        disturbance: &s.disturbance,
+        initial: c.initial,
+        tau_max: c.tau_max,
+        quantum: match c.sensor {
+            SensorModel::Ideal => None,
+            SensorModel::Encoder { quantum, .. } => Some(quantum),
+        },
+        ts: c.ts,
+        runs: true,
+        name: Some(s.name.clone()),
+    };
+    run_plant(&cfg, &tp, link, stop, rt)
+}
+
+/// The target's loop, for any plant.
+#[allow(clippy::too_many_lines)]
+fn run_plant<const N: usize, P: Plant<N>>(
+    cfg: &TargetConfig,
+    tp: &TargetPlant<'_, N, P>,
+    link: &mut dyn Transport,
+    stop: &AtomicBool,
+    rt: serde_json::Value,
+) -> TargetReport {
     let substeps = (cfg.substeps as usize).clamp(1, MAX_SUBSTEPS);
     let h_ns = cfg.period_ns / substeps as u64;
-    let h = cfg.period_ns as f64 * 1e-9 / substeps as f64;
+    // A scenario's substep is its simulation's (`ts / substeps`); the joint-1 target's as it was.
+    let h = if tp.runs {
+        tp.ts / substeps as f64
+    } else {
+        cfg.period_ns as f64 * 1e-9 / substeps as f64
+    };
     let default_timeout_ns = u64::from(cfg.watchdog_periods) * cfg.period_ns;
     let mut rep = TargetReport {
         link: link.describe(),
+        scenario: tp.name.clone(),
+        joints: N,
         ticks: 0,
         states_sent: 0,
         states_not_sent: 0,
@@ -303,9 +438,9 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
         response_us: Histogram::new(20_000),
         io: IoErrors::default(),
         exit_reason: TargetExit::Signal,
-        final_theta: 0.0,
-        final_theta_dot: 0.0,
-        final_tau: 0.0,
+        final_theta: Vec::new(),
+        final_theta_dot: Vec::new(),
+        final_tau: Vec::new(),
         last_command_tau: None,
         watchdog_tripped_at_exit: false,
         rt,
@@ -315,14 +450,18 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             "idle": format!("no command for {} s: no spinning, sleeps to each tick", IDLE_NS / 1_000_000_000),
         }),
     };
-    let mut x = State::new(Vector1::new(0.0), Vector1::new(0.0));
+    let mut x = tp.initial;
+    // A scenario's target: brakes on until a run's first torque; the period its run started in.
+    let mut held = tp.runs;
+    let mut run_tick0: u64 = 0;
+    let mut last_tau: Option<SVector<f64, N>> = None;
     // Commands by the substep index they take effect at; index `substeps` is the next period's 0.
     // Allocated once, here, before the first period.
-    let mut pending: Vec<Option<Arrived>> = vec![None; substeps + 1];
-    let mut current: Option<Arrived> = None;
-    let mut applied = 0.0f64;
+    let mut pending: Vec<Option<Arrived<N>>> = vec![None; substeps + 1];
+    let mut current: Option<Arrived<N>> = None;
+    let mut applied = SVector::<f64, N>::zeros();
     let mut tripped = false;
-    let mut ramp_step = 0.0f64;
+    let mut ramp_step = SVector::<f64, N>::zeros();
     let mut zero_noted = true;
     let mut last_cmd_seq: u32 = 0;
     // Which run's commands are followed, and their sequence (one run at a time; a new one only
@@ -372,7 +511,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 // runs and a second controller refused); a new run once none is in control.
                 // A command must answer this target's states: one of a controller that saw this
                 // target's predecessor (a restart) is refused before it can start a run.
-                Received::Event(ev) => match classify(ev, Kind::Command, 1)
+                Received::Event(ev) => match classify(ev, Kind::Command, N as u8)
                     .and_then(|(f, at)| if f.boot == rep.boot { Ok((f, at)) } else { Err(Dropped::WrongBoot) })
                     .and_then(|(f, at)| {
                         gate.admit(f.run, f.seq, !any_cmd || tripped || released)
@@ -411,7 +550,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
             };
             pending[idx] = Some(Arrived {
-                tau: c.tau[0],
+                tau: SVector::from_fn(|i, _| c.tau[i]),
                 at_ns,
                 timeout_ns,
                 run: frame.run,
@@ -423,6 +562,12 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 // A new run starts as any command after a trip does: applied from its arrival.
                 rep.runs = gate.runs();
                 rep.run_id = gate.run();
+                if tp.runs {
+                    // A scenario's run: from its initial state, its t = 0 at this period's start.
+                    x = tp.initial;
+                    held = true;
+                    run_tick0 = rep.ticks;
+                }
             }
             if let Some(at) = trip_at.take() {
                 if at_ns.saturating_sub(at) < IDLE_NS {
@@ -441,7 +586,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 cmd_offset_ns = Some(cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
             }
             rep.commands_applied += 1;
-            rep.last_command_tau = Some(c.tau[0]);
+            last_tau = Some(SVector::from_fn(|i, _| c.tau[i]));
             if frame.ack != 0 {
                 let sent = sent_at[(frame.ack % 256) as usize];
                 if sent != 0 && sent <= at_ns {
@@ -466,34 +611,41 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
                 if tripped {
                     tripped = false;
                 }
+                held = false;
             }
             let sub_start = tick_start + j as u64 * h_ns;
             if let Some(a) = current {
                 if !tripped && sub_start > a.at_ns && sub_start - a.at_ns > a.timeout_ns {
                     tripped = true;
                     trip_at = Some(sub_start);
-                    ramp_step = applied.abs() * h_ns as f64 / cfg.ramp_ns.max(1) as f64;
+                    ramp_step = applied.map(|u| u.abs() * h_ns as f64 / cfg.ramp_ns.max(1) as f64);
                     zero_noted = false;
                 }
                 if tripped {
-                    applied = if applied.abs() <= ramp_step {
-                        0.0
-                    } else {
-                        applied - ramp_step * applied.signum()
-                    };
-                    if applied == 0.0 && !zero_noted {
+                    applied = applied.zip_map(&ramp_step, |u, r| if u.abs() <= r { 0.0 } else { u - r * u.signum() });
+                    if applied.iter().all(|&u| u == 0.0) && !zero_noted {
                         zero_noted = true;
                         let after = (sub_start + h_ns).saturating_sub(a.at_ns) as f64 / 1000.0;
                         rep.zero_torque_after_us_max = Some(rep.zero_torque_after_us_max.map_or(after, |m: f64| m.max(after)));
+                        // A scenario's plant is braked once its torque is off, as a robot's is.
+                        held |= tp.runs;
                     }
                 } else {
-                    let clamped = a.tau.clamp(-cfg.tau_max, cfg.tau_max);
+                    let clamped = a.tau.zip_map(&tp.tau_max, |t, m| t.clamp(-m, m));
                     limited |= clamped != a.tau;
                     applied = clamped;
                 }
             }
-            let t = (rep.ticks as f64) * cfg.period_ns as f64 * 1e-9 + j as f64 * h;
-            x = rk4_step(&plant, &x, &Vector1::new(applied), &mut |_| Vector1::new(0.0), t, h);
+            if held {
+                x.theta_dot = SVector::zeros();
+                continue;
+            }
+            let t = if tp.runs {
+                (rep.ticks - run_tick0) as f64 * tp.ts + j as f64 * h
+            } else {
+                (rep.ticks as f64) * cfg.period_ns as f64 * 1e-9 + j as f64 * h
+            };
+            x = rk4_step(tp.plant, &x, &applied, &mut |t| tp.disturbance.at(t), t, h);
         }
         // Commands that arrived in the last substep act from the next period's start.
         pending[0] = pending[substeps].take();
@@ -507,7 +659,6 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
 
         // Send the state at this tick.
         seq = next_seq(seq);
-        let theta_q = (x.theta[0] / cfg.quantum).round() * cfg.quantum;
         let mut status = Status::empty();
         status.set(Status::WATCHDOG, tripped);
         status.set(Status::TORQUE_LIMITED, limited);
@@ -518,9 +669,12 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             status,
             ..StatePayload::default()
         };
-        p.theta[0] = theta_q;
-        p.theta_dot[0] = x.theta_dot[0];
-        p.tau[0] = applied;
+        for i in 0..N {
+            // Quantised like a real encoder; the loop's sensor model filters.
+            p.theta[i] = tp.quantum.map_or(x.theta[i], |q| (x.theta[i] / q).round() * q);
+            p.theta_dot[i] = x.theta_dot[i];
+            p.tau[i] = applied[i];
+        }
         // Whose torque `tau` is: a command of the run followed, unless the watchdog ramps.
         p.applied = match current {
             Some(a) if !tripped && gate.run() == Some(a.run) => a.seq,
@@ -539,7 +693,7 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             // The run followed; WATCHDOG, ENDED and `applied` say whether its command acts now.
             run: gate.run().unwrap_or(0),
             boot: rep.boot,
-            joints: 1,
+            joints: N as u8,
             payload: Payload::State(p),
         };
         if encode(&frame, &mut buf).is_ok() {
@@ -564,9 +718,10 @@ pub fn run_target(cfg: &TargetConfig, link: &mut dyn Transport, stop: &AtomicBoo
             break;
         }
     }
-    rep.final_theta = x.theta[0];
-    rep.final_theta_dot = x.theta_dot[0];
-    rep.final_tau = applied;
+    rep.final_theta = x.theta.iter().copied().collect();
+    rep.final_theta_dot = x.theta_dot.iter().copied().collect();
+    rep.final_tau = applied.iter().copied().collect();
+    rep.last_command_tau = last_tau.map(|t| t.iter().copied().collect());
     rep.watchdog_tripped_at_exit = tripped;
     if trip_at.is_some() {
         // No command came after the last trip: the controller had stopped sending.

@@ -1,13 +1,16 @@
-//! `tlsmc-target`: the virtual joint-1 target (docs/model.md §3) in real time over UDP or a serial line.
-//! Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`). `--serial pty` creates a
-//! pseudo-terminal and prints `serial-pty: /dev/pts/N` on stderr: the device a controller opens.
+//! `tlsmc-target`: the virtual target in real time over UDP or a serial line: the paper's joint 1
+//! (docs/model.md §3), or with `--scenario` any scenario's plant (docs/bridge.md, "The virtual
+//! target"). Prints its counters as JSON on exit (SIGINT, SIGTERM or `--duration`). `--serial pty`
+//! creates a pseudo-terminal and prints `serial-pty: /dev/pts/N` on stderr: the device a
+//! controller opens.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, target_config, target_help, Args, RtMode, TARGET_OPTIONS};
 use tlsmc_rt::rtsys::stop_flag;
-use tlsmc_rt::target::run_target;
+use tlsmc_rt::scenario::read;
+use tlsmc_rt::target::{check_scenario, run_scenario_target, run_target};
 use tlsmc_rt::Error;
 
 fn run() -> Result<(), Error> {
@@ -25,11 +28,31 @@ fn run() -> Result<(), Error> {
     if let Some(p) = &json {
         check_output("--json", p)?;
     }
+    // Read and checked before the link opens: a scenario the target cannot run sends nothing.
+    let scenario = match args.str("scenario") {
+        None => None,
+        Some(spec) => {
+            let r = read(spec, "--scenario")?;
+            check_scenario(&r, "--scenario")?;
+            Some(r)
+        }
+    };
     let mut link = open_link(&args, "udp", "peer", true)?;
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
-    eprintln!("tlsmc-target: {} ready", link.describe());
+    match &scenario {
+        None => eprintln!("tlsmc-target: {} ready", link.describe()),
+        Some(r) => eprintln!(
+            "tlsmc-target: {} ready: scenario {} ({} joints)",
+            link.describe(),
+            r.scenario.name(),
+            r.scenario.joints()
+        ),
+    }
     let rt = rt_mode.apply(priority, "tlsmc-target");
-    let report = run_target(&cfg, link.as_mut(), &stop, rt);
+    let report = match &scenario {
+        None => run_target(&cfg, link.as_mut(), &stop, rt),
+        Some(r) => run_scenario_target(&cfg, &r.scenario, link.as_mut(), &stop, rt),
+    };
     emit_json(&report.to_json(), json.as_ref())
 }
 
