@@ -206,6 +206,9 @@ pub struct TargetReport {
     pub zero_torque_after_us_max: Option<f64>,
     pub late_ticks: u64,
     pub tick_late_us: Histogram,
+    /// A tick's work (µs): from waking at the tick through integrating the period to sending its
+    /// state; what must fit in the period.
+    pub tick_work_us: Histogram,
     /// Transport round trip seen from the target: command arrival − state send − loop's ack delay (µs).
     pub rtt_us: Histogram,
     /// State send to arrival of the command computed from it (µs): what the actuator waits.
@@ -255,6 +258,7 @@ impl TargetReport {
             "zero_torque_after_us_max": self.zero_torque_after_us_max,
             "late_ticks": self.late_ticks,
             "tick_late_us": self.tick_late_us.summary(),
+            "tick_work_us": self.tick_work_us.summary(),
             "round_trip_us": self.rtt_us.summary(),
             "response_us": self.response_us.summary(),
             "exit_reason": self.exit_reason.name(),
@@ -434,6 +438,7 @@ fn run_plant<const N: usize, P: Plant<N>>(
         zero_torque_after_us_max: None,
         late_ticks: 0,
         tick_late_us: Histogram::new(20_000),
+        tick_work_us: Histogram::new(20_000),
         rtt_us: Histogram::new(20_000),
         response_us: Histogram::new(20_000),
         io: IoErrors::default(),
@@ -708,6 +713,7 @@ fn run_plant<const N: usize, P: Plant<N>>(
             }
         }
         dropped_since_state = false;
+        rep.tick_work_us.record(now_ns().saturating_sub(woke) as f64 / 1000.0);
 
         if stopped(stop) {
             rep.exit_reason = TargetExit::Signal;
