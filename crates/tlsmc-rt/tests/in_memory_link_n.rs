@@ -233,3 +233,73 @@ fn a_scenario_the_loop_cannot_honour_is_refused_naming_the_key() {
         .unwrap();
     assert!(e.to_string().contains("2 numbers"), "{e}");
 }
+
+mod common;
+
+/// The first line of stderr of `tlsmc-rt --scenario SPEC` (which must exit 2 at once), after
+/// checking that nothing reached the target's address.
+fn loop_refuses(spec: &str) -> String {
+    use std::net::UdpSocket;
+    let target = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = target.local_addr().unwrap().to_string();
+    let mut cmd = common::command(common::LOOP);
+    cmd.args(["--scenario", spec, "--udp", &addr, "--startup-timeout", "1", "--rt", "off"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let out = common::wait(cmd.spawn().unwrap(), std::time::Duration::from_secs(60));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(out.stdout.is_empty(), "no report: nothing ran");
+    target.set_nonblocking(true).unwrap();
+    assert!(target.recv(&mut [0u8; 2048]).is_err(), "a frame was sent: {err}");
+    err.lines().next().unwrap_or_default().to_owned()
+}
+
+fn scenario_file<const N: usize, P>(name: &str, s: Scenario<N, P>) -> String
+where
+    tlsmc_core::AnyScenario: From<Scenario<N, P>>,
+{
+    let path = common::tmp(name);
+    let r = tlsmc_rt::scenario::Resolved::new(s.into(), name);
+    std::fs::write(&path, tlsmc_rt::scenario::to_json(&r).to_string()).unwrap();
+    path.display().to_string()
+}
+
+#[test]
+fn the_binary_refuses_a_scenario_it_cannot_run_before_sending_anything() {
+    let mut s = sim1();
+    s.config.imperfections.measurement_delay = 2;
+    let line = loop_refuses(&scenario_file("delay.json", s));
+    assert!(
+        line.starts_with("tlsmc-rt: sensor.delay 2: a real-time run cannot honour it"),
+        "{line}"
+    );
+    let line = loop_refuses(&scenario_file("off-limits.json", panda_track(3.0)));
+    assert!(line.contains("reference θ_d[0]") && line.contains("position limits"), "{line}");
+    // 8 joints: the reader refuses the file, naming the key.
+    let mut v = tlsmc_rt::scenario::to_json(&tlsmc_rt::scenario::Resolved::new(panda_track(0.0).into(), "eight"));
+    let link = v["plant"]["links"][0].clone();
+    v["plant"]["links"].as_array_mut().unwrap().push(link);
+    let eight = common::tmp("eight.json");
+    std::fs::write(&eight, v.to_string()).unwrap();
+    let line = loop_refuses(&eight.display().to_string());
+    assert!(line.contains("plant.links") && line.contains("8 joints"), "{line}");
+    // A --param for another joint count than the scenario's.
+    let mut cmd = common::command(common::LOOP);
+    let out = cmd
+        .args([
+            "--scenario",
+            "sim1",
+            "--udp",
+            "127.0.0.1:9",
+            "--param",
+            "k0_bar=1,2,3",
+            "--rt",
+            "off",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.lines().next().unwrap().contains("--param k0_bar=1,2,3"), "{err}");
+}
