@@ -619,7 +619,23 @@ impl<const N: usize> LoopState<N> {
     pub fn on_event(&mut self, ev: Event) -> Option<Row> {
         let complete = self.complete();
         let sample = self.wire.on_event(ev, &mut self.rep, complete)?;
+        if self.started {
+            self.relock(sample.at_ns);
+        }
         self.on_sample(&sample)
+    }
+
+    /// The deadline grid follows the target's: a state expected at `deadline − phase` that
+    /// arrives more than half a period earlier shows the grid lagging it (the first state came
+    /// late, or the target's period slipped), so its command would wait most of a period; the
+    /// deadline moves to `phase` after it (from the next cycle on: a driver already waiting keeps
+    /// this cycle's). Late states never move it (they are the link's delays, counted as such).
+    fn relock(&mut self, at: u64) {
+        let expected = self.deadline.saturating_sub(self.cfg.phase_ns);
+        if at + self.cfg.period_ns / 2 < expected {
+            self.deadline = at + self.cfg.phase_ns;
+            self.rep.grid_relocks += 1;
+        }
     }
 
     /// An I/O error of the link's receive or send.
@@ -1093,6 +1109,28 @@ mod tests {
         st.on_deadline(d);
         assert_eq!(st.after_cycle(d), Some(ExitReason::Duration));
         assert_eq!(st.report().to_json("loop")["log"]["rows_expected"], 3);
+    }
+
+    #[test]
+    fn a_grid_that_lags_the_target_moves_to_its_states() {
+        let mut st = machine(1.0);
+        let phase = st.config().phase_ns;
+        // The first state came 800 µs late: the next ones arrive 800 µs before they are expected.
+        st.on_event(state(1, 0.0, Status::empty(), PERIOD + 800_000));
+        assert_eq!(st.deadline(), PERIOD + 800_000 + phase);
+        let d = st.deadline();
+        st.on_deadline(d);
+        st.on_sent(Sent::Yes, d);
+        st.after_cycle(d);
+        st.on_event(state(2, 0.0, Status::empty(), 2 * PERIOD));
+        assert_eq!((st.deadline(), st.report().grid_relocks), (2 * PERIOD + phase, 1));
+        // On the grid, or late (the link's delay): no move.
+        let d = st.deadline();
+        st.on_deadline(d);
+        st.after_cycle(d);
+        st.on_event(state(3, 0.0, Status::empty(), 3 * PERIOD + 300_000));
+        assert_eq!((st.deadline(), st.report().grid_relocks), (3 * PERIOD + phase, 1));
+        assert_eq!(st.report().to_json("loop")["grid_relocks"], 1);
     }
 
     #[test]

@@ -204,6 +204,9 @@ pub struct LoopReport {
     pub steps: u64,
     pub missed_deadlines: u64,
     pub skipped_cycles: u64,
+    /// Times the deadline grid was moved earlier to a state that arrived more than half a period
+    /// before it was expected (the grid lagged the target's: crate::loop_state::LoopState::on_event).
+    pub grid_relocks: u64,
     pub cycles_without_state: u64,
     pub startup_discarded: u64,
     pub period_jitter_us: Histogram,
@@ -329,6 +332,7 @@ impl LoopReport {
             steps: 0,
             missed_deadlines: 0,
             skipped_cycles: 0,
+            grid_relocks: 0,
             cycles_without_state: 0,
             startup_discarded: 0,
             period_jitter_us: Histogram::new(20_000),
@@ -409,6 +413,7 @@ impl LoopReport {
             "steps": self.steps,
             "missed_deadlines": self.missed_deadlines,
             "skipped_cycles": self.skipped_cycles,
+            "grid_relocks": self.grid_relocks,
             "cycles_without_state": self.cycles_without_state,
             "startup_discarded": self.startup_discarded,
             "period_jitter_us": self.period_jitter_us.summary(),
