@@ -38,7 +38,7 @@ def test_each_controller_drives_the_panda_over_udp(engine: str, controller: str,
     tp, lp = free_port(), free_port()
     link = ["--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}"]
     target = subprocess.Popen(
-        [*TLSMC, "target", "--scenario", "panda-track", *link, "--duration", str(SECONDS + 30), "--rt", "off"],
+        [*TLSMC, "target", "--scenario", "panda-track", *link, "--duration", str(SECONDS + 30)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         stdin=subprocess.DEVNULL,
@@ -47,7 +47,9 @@ def test_each_controller_drives_the_panda_over_udp(engine: str, controller: str,
     try:
         assert target.stderr is not None
         assert "ready" in target.stderr.readline()
-        run = ["--controller", controller, "--engine", engine, "--rt", "off", "--out", str(tmp_path)]
+        run = ["--controller", controller, "--engine", engine, "--out", str(tmp_path)]
+        # Generous, so that a stall of this shared VM is no trip: the clean run is the point.
+        run += ["--watchdog-us", "200000", "--stale-periods", "1000"]
         run += ["--mcap", str(tmp_path / "log.mcap"), "--udp", f"{LO}:{tp}", "--bind", f"{LO}:{lp}"]
         r = subprocess.run(
             [*TLSMC, "bridge", "--scenario", "panda-track", *run],
