@@ -22,6 +22,9 @@ use crate::transport::Event;
 use crate::wire_rules::WireRules;
 use tlsmc_core::error::Num;
 
+/// States in a row arriving more than half a period early that move the deadline grid (50 ms
+/// at 1 kHz: longer than any stall this machine showed, far shorter than a run).
+pub const RELOCK_STATES: u32 = 50;
 /// The longest run a loop accepts (s): a day.
 pub const MAX_DURATION_S: f64 = 86_400.0;
 /// Longest `stale_periods` (100 s at 1 kHz): a longer wait is no stale detection at all.
@@ -461,6 +464,8 @@ pub struct LoopState<const N: usize = 1> {
     new_states: u32,
     /// Deadlines in a row without a new state.
     no_state_run: u32,
+    /// States in a row that arrived more than half a period before they were expected.
+    early_run: u32,
     give_up_at: Option<u64>,
 }
 
@@ -511,6 +516,7 @@ impl<const N: usize> LoopState<N> {
             prev_wake: None,
             new_states: 0,
             no_state_run: 0,
+            early_run: 0,
             give_up_at: None,
         })
     }
@@ -625,16 +631,24 @@ impl<const N: usize> LoopState<N> {
         self.on_sample(&sample)
     }
 
-    /// The deadline grid follows the target's: a state expected at `deadline − phase` that
-    /// arrives more than half a period earlier shows the grid lagging it (the first state came
-    /// late, or the target's period slipped), so its command would wait most of a period; the
-    /// deadline moves to `phase` after it (from the next cycle on: a driver already waiting keeps
-    /// this cycle's). Late states never move it (they are the link's delays, counted as such).
+    /// The deadline grid follows the target's: [`RELOCK_STATES`] states in a row, each arriving
+    /// more than half a period before it was expected (`deadline − phase`), show the grid lagging
+    /// the target's (the first state came late, or the target's period slipped), so every command
+    /// waits most of a period; the deadline moves to `phase` after the last of them (from the next
+    /// cycle on: a driver already waiting keeps this cycle's). One such state is no evidence: a
+    /// state late by more than half a period looks the same, and late states never move the grid
+    /// (they are the link's delays, counted as such).
     fn relock(&mut self, at: u64) {
         let expected = self.deadline.saturating_sub(self.cfg.phase_ns);
-        if at + self.cfg.period_ns / 2 < expected {
+        if at + self.cfg.period_ns / 2 >= expected {
+            self.early_run = 0;
+            return;
+        }
+        self.early_run += 1;
+        if self.early_run >= RELOCK_STATES {
             self.deadline = at + self.cfg.phase_ns;
             self.rep.grid_relocks += 1;
+            self.early_run = 0;
         }
     }
 
@@ -1118,18 +1132,36 @@ mod tests {
         // The first state came 800 µs late: the next ones arrive 800 µs before they are expected.
         st.on_event(state(1, 0.0, Status::empty(), PERIOD + 800_000));
         assert_eq!(st.deadline(), PERIOD + 800_000 + phase);
-        let d = st.deadline();
-        st.on_deadline(d);
-        st.on_sent(Sent::Yes, d);
-        st.after_cycle(d);
-        st.on_event(state(2, 0.0, Status::empty(), 2 * PERIOD));
-        assert_eq!((st.deadline(), st.report().grid_relocks), (2 * PERIOD + phase, 1));
-        // On the grid, or late (the link's delay): no move.
-        let d = st.deadline();
-        st.on_deadline(d);
-        st.after_cycle(d);
-        st.on_event(state(3, 0.0, Status::empty(), 3 * PERIOD + 300_000));
-        assert_eq!((st.deadline(), st.report().grid_relocks), (3 * PERIOD + phase, 1));
+        let cycle = |st: &mut LoopState| {
+            let d = st.deadline();
+            st.on_deadline(d);
+            st.on_sent(Sent::Yes, d);
+            st.after_cycle(d);
+        };
+        let mut seq = 1;
+        let mut next = |st: &mut LoopState, late_ns: u64| {
+            seq += 1;
+            cycle(st);
+            st.on_event(state(seq, 0.0, Status::empty(), u64::from(seq) * PERIOD + late_ns));
+        };
+        for _ in 1..RELOCK_STATES {
+            next(&mut st, 0);
+        }
+        assert_eq!(st.report().grid_relocks, 0, "not before RELOCK_STATES of them");
+        next(&mut st, 0);
+        let at = u64::from(RELOCK_STATES + 1) * PERIOD;
+        assert_eq!((st.deadline(), st.report().grid_relocks), (at + phase, 1));
+        // On the grid, or late (the link's delay), or one state late by most of a period (it
+        // looks early for the next): no move.
+        next(&mut st, 0);
+        next(&mut st, 300_000);
+        next(&mut st, 0);
+        let (d, at) = (st.deadline(), u64::from(RELOCK_STATES + 4) * PERIOD);
+        assert_eq!((d, st.report().grid_relocks), (at + phase, 1));
+        cycle(&mut st);
+        st.on_event(state(RELOCK_STATES + 6, 0.0, Status::empty(), at + PERIOD + 700_000));
+        next(&mut st, 0);
+        assert_eq!(st.report().grid_relocks, 1);
         assert_eq!(st.report().to_json("loop")["grid_relocks"], 1);
     }
 
