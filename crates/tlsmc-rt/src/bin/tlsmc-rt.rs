@@ -4,10 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use tlsmc_core::Controller;
 use tlsmc_rt::cli::{check_output, emit_json, loop_config, loop_help, open_link, print_stdout, priority, Args, RtMode, LOOP_OPTIONS};
-use tlsmc_rt::control::run_loop;
-use tlsmc_rt::log::{spawn_logger, McapLog, LOG_WIDTH};
+use tlsmc_rt::control::run_any;
+use tlsmc_rt::log::{spawn_logger, McapLog, ROW_MAX};
+use tlsmc_rt::loop_state::{AnyLoop, LoopConfig, LoopState};
 use tlsmc_rt::report::window_warning;
 use tlsmc_rt::ring::ring;
 use tlsmc_rt::rtsys::{alloc_count, stop_flag};
@@ -26,7 +26,10 @@ fn run() -> Result<ExitCode, Error> {
         print_stdout(&loop_help())?;
         return Ok(ExitCode::SUCCESS);
     }
-    let cfg = loop_config(&args)?;
+    let mut cfg = loop_config(&args)?;
+    // Built (and so checked) before any file or socket is opened: a scenario the loop cannot run
+    // is refused before anything is sent.
+    let st = build_loop(&args, &mut cfg)?;
     let rt_mode = RtMode::from_args(&args)?;
     let priority = priority(&args)?;
     let out = args.str("out").map(PathBuf::from);
@@ -54,21 +57,29 @@ fn run() -> Result<ExitCode, Error> {
     }
 
     let mut link = open_link(&args, "bind", "udp", false)?;
+    let st = relink(st, link.describe());
     let stop = stop_flag().map_err(|e| Error::io("cannot install signal handlers", e))?;
     // A ring of 4 s of rows at 1 kHz; the logger drains it every 5 ms.
-    let (mut tx, rx) = ring::<LOG_WIDTH>(4096);
+    let (mut tx, rx) = ring::<ROW_MAX>(4096);
     let mcap = match &mcap_path {
-        Some(p) => {
-            let gains = cfg.controllers.build(cfg.kind)?.gain_names();
-            Some(McapLog::create(p, cfg.kind.name(), gains, &cfg.params_json()).map_err(|e| Error::io("MCAP log", e))?)
-        }
+        Some(p) => Some(
+            McapLog::create(p, cfg.kind.name(), st.gain_names(), &st.params_json(), st.joints()).map_err(|e| Error::io("MCAP log", e))?,
+        ),
         None => None,
     };
-    let logger = spawn_logger(rx, log_path.as_deref(), mcap).map_err(|e| Error::io("sample log", e))?;
-    eprintln!("tlsmc-rt: {} on {} for {} s", cfg.kind.name(), link.describe(), cfg.duration);
+    let logger = spawn_logger(rx, log_path.as_deref(), mcap, st.layout()).map_err(|e| Error::io("sample log", e))?;
+    eprintln!(
+        "tlsmc-rt: {} on {} for {} s ({}, {} joint{})",
+        cfg.kind.name(),
+        link.describe(),
+        cfg.duration,
+        args.str("scenario").unwrap_or("experiment"),
+        st.joints(),
+        if st.joints() == 1 { "" } else { "s" }
+    );
     // Only this thread goes real-time; the logger keeps normal priority.
     let rt = rt_mode.apply(priority, "tlsmc-rt");
-    let result = run_loop(&cfg, link.as_mut(), &stop, &mut tx, rt);
+    let result = run_any(st, link.as_mut(), &stop, &mut tx, rt);
     drop(tx);
     let rows = match logger.join() {
         Ok(Ok(n)) => Some(n),
@@ -85,7 +96,12 @@ fn run() -> Result<ExitCode, Error> {
         // The run and its report are whole, the samples are not: not a success.
         return Ok(ExitCode::from(tlsmc_rt::outputs::EXIT_OUTPUT_FAILED));
     }
-    Ok(match report.exit_reason {
+    Ok(exit_code(&report, cfg.stale_periods))
+}
+
+/// The exit status of a run that reported `report`, its reason said on stderr.
+fn exit_code(report: &tlsmc_rt::LoopReport, stale_periods: u32) -> ExitCode {
+    match report.exit_reason {
         ExitReason::Duration | ExitReason::Signal if !report.in_control() => {
             eprintln!(
                 "tlsmc-rt: the target did not follow our run in {} states of {} steps (its watchdog on in {}): it did not apply our commands",
@@ -95,16 +111,20 @@ fn run() -> Result<ExitCode, Error> {
         }
         ExitReason::Duration | ExitReason::Signal => ExitCode::SUCCESS,
         ExitReason::StaleTarget => {
-            eprintln!(
-                "tlsmc-rt: the target went stale (no state for {} periods); zero torque sent",
-                cfg.stale_periods
-            );
+            eprintln!("tlsmc-rt: the target went stale (no state for {stale_periods} periods); zero torque sent");
             ExitCode::from(ExitReason::StaleTarget.exit_status())
         }
         ExitReason::ForeignCommand => {
             let why = report.foreign.map(|f| f.describe()).unwrap_or_default();
             eprintln!("tlsmc-rt: the target applies a command we did not send ({why}); zero torque sent, run ended");
             ExitCode::from(ExitReason::ForeignCommand.exit_status())
+        }
+        ExitReason::LinkStop => {
+            eprintln!(
+                "tlsmc-rt: the link stopped the run ({}); zero torque sent",
+                report.link_stop["what"]
+            );
+            ExitCode::from(ExitReason::LinkStop.exit_status())
         }
         ExitReason::TargetRestarted => {
             eprintln!(
@@ -114,7 +134,28 @@ fn run() -> Result<ExitCode, Error> {
             );
             ExitCode::from(ExitReason::TargetRestarted.exit_status())
         }
-    })
+    }
+}
+
+/// The loop the flags ask for: the experiment, or `--scenario`'s (read by
+/// [`tlsmc_rt::scenario::read`]: the core's built-ins here, a file or a Python built-in through
+/// `tlsmc export-json`); its duration unless `--duration` is given, which `cfg` then takes.
+fn build_loop(args: &Args, cfg: &mut LoopConfig) -> Result<AnyLoop, Error> {
+    let Some(spec) = args.str("scenario") else {
+        return Ok(LoopState::new(cfg, "")?.into());
+    };
+    let resolved = tlsmc_rt::scenario::read(spec, "--scenario")?;
+    if !args.has("duration") {
+        cfg.duration = tlsmc_core::on_any_scenario!(&resolved.scenario, s => s.config.duration);
+    }
+    let params: Vec<&str> = args.all("param").collect();
+    AnyLoop::from_scenario(cfg, &resolved.scenario, &params, "--param", "")
+}
+
+/// `st` with its report naming the link it runs on.
+fn relink(mut st: AnyLoop, link: String) -> AnyLoop {
+    st.report_mut().link = link;
+    st
 }
 
 fn main() -> ExitCode {
