@@ -212,3 +212,53 @@ def test_a_scenario_target_integrates_its_plant_in_real_time(name: str) -> None:
     assert first.applied == 0
     np.testing.assert_array_equal(first.theta, sc.raw.theta0)
     assert max(abs(x) for x in first.theta_dot) == 0.0
+
+
+def _eight_joint_scenario(folder: Path) -> Path:
+    inertia = '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+    link = '<link name="l{k}"><inertial><mass value="1"/>' + inertia + "</inertial></link>"
+    joint = (
+        '<joint name="j{k}" type="revolute"><parent link="l{k}"/><child link="l{n}"/><origin xyz="0 0 0.1"/>'
+        '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>'
+    )
+    urdf = folder / "eight.urdf"
+    body = "".join(link.format(k=k) for k in range(9)) + "".join(joint.format(k=k, n=k + 1) for k in range(8))
+    urdf.write_text(f'<robot name="e">{body}</robot>', encoding="utf-8")
+    toml = folder / "eight.toml"
+    toml.write_text(
+        f'[plant]\nmodel = "urdf"\npath = "{urdf}"\n[loop]\nduration = 1.0\n[reference]\namplitude = 0.1\n',
+        encoding="utf-8",
+    )
+    return toml
+
+
+def test_what_a_target_cannot_run_is_one_line_and_nothing_is_sent(tmp_path: Path) -> None:
+    doc = json.loads(export_json(tlsmc.builtin("panda-track")))
+    doc["plant"]["model"] = "mujoco"
+    mujoco = tmp_path / "mj.json"
+    mujoco.write_text(json.dumps(doc), encoding="utf-8")
+    cases = [
+        (str(mujoco), 'plant.model "mujoco"'),
+        (str(_eight_joint_scenario(tmp_path)), "8 moving joints"),
+        (str(tmp_path / "missing.toml"), "cannot read"),
+        (str(tmp_path / "missing.json"), "cannot read"),
+    ]
+    for spec, words in cases:
+        tp, lp = free_port(), free_port()
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as peer:
+            peer.bind((LO, lp))
+            r = subprocess.run(
+                [*TLSMC, "target", "--scenario", spec, "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--rt", "off"],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert r.returncode == 2, (spec, r.stderr)
+            assert r.stdout == ""
+            lines = r.stderr.strip().splitlines()
+            assert len(lines) == 1, r.stderr
+            assert lines[0].startswith("tlsmc target: error: --scenario"), lines[0]
+            assert words in lines[0], lines[0]
+            peer.setblocking(False)
+            with pytest.raises(BlockingIOError):
+                peer.recv(4096)

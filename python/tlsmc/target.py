@@ -19,7 +19,7 @@ from types import FrameType
 from typing import Any
 
 from tlsmc import _tlsmc
-from tlsmc._tlsmc import ParameterError, Target
+from tlsmc._tlsmc import ParameterError, Target, TlsmcError
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.outputs import check_output_file
 
@@ -103,7 +103,11 @@ def scenario_json(spec: str) -> str:
             raise ParameterError(f"--scenario {spec}: cannot read: {getattr(e, 'strerror', None) or e}") from None
     from tlsmc.resolved import export_json, resolve
 
-    return export_json(*resolve(spec))
+    try:
+        return export_json(*resolve(spec))
+    except TlsmcError as e:
+        # Named as tlsmc-target names what `tlsmc export-json` refused.
+        raise ParameterError(f"--scenario {spec}: {e}") from None
 
 
 def main_target(args: argparse.Namespace) -> int:
