@@ -80,6 +80,47 @@ fn model_err(joint: usize, name: &'static str, value: f64, rule: &'static str) -
     Error::InvalidModel { joint, name, value, rule }
 }
 
+/// The rules of joint `i`'s `[damping, friction, effort, lower, upper, velocity]`.
+fn check_joint(i: usize, [damping, friction, effort, lower, upper, velocity]: [f64; 6]) -> Result<()> {
+    if !(damping.is_finite() && damping >= 0.0) {
+        return Err(model_err(i, "damping", damping, "must be finite and ≥ 0"));
+    }
+    if !(friction.is_finite() && friction >= 0.0) {
+        return Err(model_err(i, "friction", friction, "must be finite and ≥ 0"));
+    }
+    if effort.is_nan() || effort <= 0.0 {
+        return Err(model_err(i, "effort", effort, "must be > 0 (infinite for no limit)"));
+    }
+    if lower.is_nan() || upper.is_nan() || lower > upper {
+        return Err(model_err(i, "lower", lower, "position limits must satisfy lower ≤ upper"));
+    }
+    if velocity.is_nan() || velocity <= 0.0 {
+        return Err(model_err(i, "velocity", velocity, "must be > 0 (infinite for no limit)"));
+    }
+    Ok(())
+}
+
+fn check_coulomb_velocity(w: f64) -> Result<()> {
+    if w.is_finite() && w > 0.0 {
+        Ok(())
+    } else {
+        Err(crate::error::invalid("coulomb_velocity", None, w, "must be finite and > 0"))
+    }
+}
+
+fn check_t_on(t_on: f64) -> Result<()> {
+    if t_on.is_nan() || t_on == f64::INFINITY {
+        Err(crate::error::invalid(
+            "payload.t_on",
+            None,
+            t_on,
+            "must be a time (−∞ for from the start)",
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 impl<const N: usize> Arm<N> {
     /// Builds the arm. Errors name the joint (from 0), the parameter and the rule; a spec with
     /// a joint count other than `N` is refused.
@@ -90,21 +131,7 @@ impl<const N: usize> Arm<N> {
         let mut tau_max = SVector::zeros();
         let (mut lower, mut upper, mut velocity) = (SVector::zeros(), SVector::zeros(), SVector::zeros());
         for (i, j) in spec.joints.iter().enumerate() {
-            if !(j.damping.is_finite() && j.damping >= 0.0) {
-                return Err(model_err(i, "damping", j.damping, "must be finite and ≥ 0"));
-            }
-            if !(j.friction.is_finite() && j.friction >= 0.0) {
-                return Err(model_err(i, "friction", j.friction, "must be finite and ≥ 0"));
-            }
-            if j.effort.is_nan() || j.effort <= 0.0 {
-                return Err(model_err(i, "effort", j.effort, "must be > 0 (infinite for no limit)"));
-            }
-            if j.lower.is_nan() || j.upper.is_nan() || j.lower > j.upper {
-                return Err(model_err(i, "lower", j.lower, "position limits must satisfy lower ≤ upper"));
-            }
-            if j.velocity.is_nan() || j.velocity <= 0.0 {
-                return Err(model_err(i, "velocity", j.velocity, "must be > 0 (infinite for no limit)"));
-            }
+            check_joint(i, [j.damping, j.friction, j.effort, j.lower, j.upper, j.velocity])?;
             damping[i] = j.damping;
             friction[i] = j.friction;
             tau_max[i] = j.effort;
@@ -113,14 +140,7 @@ impl<const N: usize> Arm<N> {
             velocity[i] = j.velocity;
         }
         let w = options.coulomb_velocity;
-        if !(w.is_finite() && w > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "coulomb_velocity",
-                joint: crate::error::Joint(None),
-                value: w,
-                rule: "must be finite and > 0",
-            });
-        }
+        check_coulomb_velocity(w)?;
         let loaded = match options.payload {
             None => None,
             Some(p) => {
@@ -133,14 +153,7 @@ impl<const N: usize> Arm<N> {
                     },
                     other => other,
                 })?;
-                if p.t_on.is_nan() || p.t_on == f64::INFINITY {
-                    return Err(Error::InvalidParameter {
-                        name: "payload.t_on",
-                        joint: crate::error::Joint(None),
-                        value: p.t_on,
-                        rule: "must be a time (−∞ for from the start)",
-                    });
-                }
+                check_t_on(p.t_on)?;
                 Some((model.with_payload(&p.inertia), p.t_on))
             }
         };
@@ -178,38 +191,18 @@ impl<const N: usize> Arm<N> {
         let loaded = match &p.loaded {
             None => None,
             Some((m, t_on)) => {
-                if t_on.is_nan() || *t_on == f64::INFINITY {
-                    return Err(crate::error::invalid(
-                        "payload.t_on",
-                        None,
-                        *t_on,
-                        "must be a time (−∞ for from the start)",
-                    ));
-                }
+                check_t_on(*t_on)?;
                 Some((Model::from_parts(m)?, *t_on))
             }
         };
         for i in 0..N {
-            if !(p.damping[i].is_finite() && p.damping[i] >= 0.0) {
-                return Err(model_err(i, "damping", p.damping[i], "must be finite and ≥ 0"));
-            }
-            if !(p.friction[i].is_finite() && p.friction[i] >= 0.0) {
-                return Err(model_err(i, "friction", p.friction[i], "must be finite and ≥ 0"));
-            }
-            if p.tau_max[i].is_nan() || p.tau_max[i] <= 0.0 {
-                return Err(model_err(i, "effort", p.tau_max[i], "must be > 0 (infinite for no limit)"));
-            }
-            if p.lower[i].is_nan() || p.upper[i].is_nan() || p.lower[i] > p.upper[i] {
-                return Err(model_err(i, "lower", p.lower[i], "position limits must satisfy lower ≤ upper"));
-            }
-            if p.velocity[i].is_nan() || p.velocity[i] <= 0.0 {
-                return Err(model_err(i, "velocity", p.velocity[i], "must be > 0 (infinite for no limit)"));
-            }
+            check_joint(
+                i,
+                [p.damping[i], p.friction[i], p.tau_max[i], p.lower[i], p.upper[i], p.velocity[i]],
+            )?;
         }
         let w = p.coulomb_velocity;
-        if !(w.is_finite() && w > 0.0) {
-            return Err(crate::error::invalid("coulomb_velocity", None, w, "must be finite and > 0"));
-        }
+        check_coulomb_velocity(w)?;
         Ok(Self {
             model,
             loaded,

@@ -20,6 +20,15 @@ struct Link {
     body: RigidInertia,
 }
 
+impl Link {
+    /// A placeholder, overwritten when a model is built.
+    const ZERO: Self = Self {
+        tree: Transform::IDENTITY,
+        prismatic: false,
+        body: RigidInertia::ZERO,
+    };
+}
+
 /// One link as a [`Model`] holds it, in its joint's z-axis frame: the numbers of
 /// [`Model::parts`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -140,6 +149,15 @@ pub fn check_inertia(joint: usize, b: &Inertia) -> Result<()> {
     Ok(())
 }
 
+/// Checks a chain's tip frame: a rotation, and a translation inside the parameter envelope.
+fn check_tip<const N: usize>(tip: &Placement) -> Result<()> {
+    check_rotation(N - 1, "tip.rotation", &tip.rotation)?;
+    for v in &tip.translation {
+        check_magnitude(N - 1, "tip.translation", *v)?;
+    }
+    Ok(())
+}
+
 /// Checks a length, gravity or friction coefficient of the model is finite and inside the
 /// parameter envelope.
 fn check_magnitude(joint: usize, name: &'static str, v: f64) -> Result<()> {
@@ -187,11 +205,7 @@ impl<const N: usize> Model<N> {
         for v in &gravity {
             check_magnitude(0, "gravity", *v)?;
         }
-        let mut links = [Link {
-            tree: Transform::IDENTITY,
-            prismatic: false,
-            body: RigidInertia::ZERO,
-        }; N];
+        let mut links = [Link::ZERO; N];
         // The previous link's turn: the spec's frames are in its joint frame, ours in its z frame.
         let mut prev_turn = Matrix3::identity();
         for (i, j) in spec.joints.iter().enumerate() {
@@ -222,10 +236,7 @@ impl<const N: usize> Model<N> {
             };
             prev_turn = turn;
         }
-        check_rotation(N - 1, "tip.rotation", &spec.tip.rotation)?;
-        for v in &spec.tip.translation {
-            check_magnitude(N - 1, "tip.translation", *v)?;
-        }
+        check_tip::<N>(&spec.tip)?;
         let tip = Placement::new(prev_turn.transpose(), Vector3::zeros()).then(&spec.tip);
         let model = Self { links, gravity, tip };
         model.check_moves_mass()?;
@@ -282,11 +293,7 @@ impl<const N: usize> Model<N> {
         for v in &p.gravity {
             check_magnitude(0, "gravity", *v)?;
         }
-        let mut links = [Link {
-            tree: Transform::IDENTITY,
-            prismatic: false,
-            body: RigidInertia::ZERO,
-        }; N];
+        let mut links = [Link::ZERO; N];
         for (i, l) in p.links.iter().enumerate() {
             check_rotation(i, "rows", &l.rows.transpose())?;
             for v in &l.origin {
@@ -316,10 +323,7 @@ impl<const N: usize> Model<N> {
                 body: RigidInertia { m, h, i: l.inertia },
             };
         }
-        check_rotation(N - 1, "tip.rotation", &p.tip.rotation)?;
-        for v in &p.tip.translation {
-            check_magnitude(N - 1, "tip.translation", *v)?;
-        }
+        check_tip::<N>(&p.tip)?;
         let model = Self {
             links,
             gravity: p.gravity,
