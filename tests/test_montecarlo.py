@@ -1,4 +1,4 @@
-"""tlsmc montecarlo (python/tlsmc/montecarlo.py): the [montecarlo] table, seeded variants, the
+"""tlsmc montecarlo (python/tlsmc/study/montecarlo.py): the [montecarlo] table, seeded variants, the
 summary and the files of the command."""
 
 import json
@@ -8,7 +8,7 @@ import pytest
 
 import tlsmc
 from tlsmc.cli import main
-from tlsmc.montecarlo import draw_variants, montecarlo
+from tlsmc.study.montecarlo import draw_variants, montecarlo
 
 SMALL = """
 name = "mc-small"

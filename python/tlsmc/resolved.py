@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from tlsmc import _tlsmc
-from tlsmc.outputs import output_file
+from tlsmc.outputs import output_file, print_stdout
 from tlsmc.scenarios import BUILTIN, Scenario, builtin, load
-from tlsmc.target import print_stdout
 
 __all__ = ["add_export_json", "export_json", "resolve"]
 

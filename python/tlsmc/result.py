@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
+from tlsmc.windows import TABLE3_WINDOW
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -135,7 +136,7 @@ class Result:
         out.update(self.gains)
         return out
 
-    def metrics(self, window: tuple[float, float] = (5.0, 8.0)) -> Metrics:
+    def metrics(self, window: tuple[float, float] = TABLE3_WINDOW) -> Metrics:
         """Every metric over ``window[0] <= t <= window[1]`` (MA and RMS in degrees, …; see
         :class:`Metrics`).
 
@@ -187,7 +188,7 @@ class Result:
             raise ImportError("Result.save_mcap needs the optional `mcap` package: pip install 'tlsmc[mcap]'") from e
         import json
 
-        from tlsmc import __version__
+        from tlsmc._tlsmc import __version__
 
         channels = {**MCAP_CHANNELS, MCAP_GAINS: self.gain_names}
         arrays = {**{n: getattr(self, n) for n in SIGNALS}, **self.gains}

@@ -1,71 +1,25 @@
 """Scenarios: the ``Scenario`` class, the built-in ones of docs/model.md §7, and running them.
 
-A scenario file is plain data, read with :mod:`tomllib` by :mod:`tlsmc.scenario_file`; nothing
-in it is executed. Every key is checked: unknown keys are refused, and an error names the file,
-the key and the rule. Sizes are capped (file size, samples, substeps, pulses, exponents) so a
-hostile file cannot ask for unbounded memory or time. The layout (see ``Scenario.to_toml`` for a
-full example)::
-
-    name = "my-run"
-    controllers = ["Proposed", "RLTDE"]      # which ones `tlsmc run` runs (default: all four)
-
-    [plant]
-    model = "two-link"                       # or "joint-one"; then the model's parameters
-    [plant.scale]                            # optional: factors on the plant's parameters
-    mass = 1.0                               # every mass (and inertia)
-    length = 1.0                             # every length
-    friction = 1.0                           # every friction coefficient
-    [plant.payload]                          # optional: a point mass at the end effector (kg);
-    mass = 0.0                               # a single joint also needs its `radius` (m)
-    [loop]
-    ts = 0.001                               # also every controller's sample time
-    substeps = 5
-    duration = 10.0
-    tau_max = [200.0, 200.0]                 # also every controller's output limit
-    [initial]
-    theta = [0.1, 0.4]
-    theta_dot = [0.0, 0.0]
-    [reference]                              # amplitude * sin(omega t + phase) + offset
-    amplitude = [0.6, 0.5]
-    omega = [1.5707963267948966, 1.5707963267948966]
-    [sensor]
-    model = "encoder"                        # or "ideal"
-    ppr = 5760                               # or quantum = <rad>
-    cutoff_hz = 50.0
-    delay = 0                                # optional: measurement delay (samples, 0..=64)
-    noise_theta = 0.0                        # optional: std of white position noise (rad)
-    noise_theta_dot = 0.0                    # optional: std of white velocity noise (rad/s)
-    noise_seed = 0
-    [actuator]
-    delay = 0                                # optional: torque (actuation) delay (samples)
-    [disturbance]
-    pulses = [{ joint = 1, start = 6.0, width = 0.2, amplitude = 100.0 }]   # joint is 0-based
-    [disturbance.poisson]                    # optional: seeded random pulses, added to `pulses`
-    joint = 0
-    rate = 0.2
-    amplitude = 10.0
-    width = [0.05, 0.5]
-    seed = 0
-    [controller.proposed]                    # also rltde, mltde, pppd; absent keys: Table 2
-    m_bar = 0.01
-    [montecarlo]                             # optional: see tlsmc.montecarlo
-
-Per-joint values are one number (every joint) or one per joint.
+A scenario file is plain data, read by :mod:`tlsmc.scenario_file.read`; its layout and every
+key: docs/scenario-file.md (``Scenario.to_toml`` writes a full example with every rule).
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tlsmc import _tlsmc, scenario_file
+from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError
-from tlsmc.progress import ProgressBar
+from tlsmc.controller_names import CONTROLLERS, canonical
+from tlsmc.progress import ProgressArg, ProgressBar
 from tlsmc.result import Result
+from tlsmc.scenario_file import read, write
+from tlsmc.scenario_file.rules import START_KEYS, ModelRule
 
 if TYPE_CHECKING:
     from tlsmc.mujoco_plant import MujocoPlant
@@ -82,19 +36,13 @@ __all__ = [
     "sim2",
 ]
 
-#: The four controllers, in the order of the paper's Table 3 (the core's one list).
-CONTROLLERS: tuple[str, ...] = tuple(_tlsmc.CONTROLLERS)
 #: The built-in scenarios on the shipped arm models (see :func:`arm_track`).
 ARM_BUILTIN: tuple[str, ...] = ("ur5-track", "panda-track", "panda-payload", "fr3-track")
 #: Names of the built-in scenarios: the core's, then the arms'.
 BUILTIN: tuple[str, ...] = (*_tlsmc.BUILTIN, *ARM_BUILTIN)
 
-_CANONICAL = {c.lower(): c for c in CONTROLLERS}
-
 AUTO_PROGRESS_SAMPLES = 2_000_000
 """Runs at least this long show a progress bar unless told otherwise (a few seconds)."""
-
-ProgressArg = bool | Callable[[int, int], object] | None
 
 
 def _tolist(a: Any) -> list[float]:
@@ -125,7 +73,7 @@ class Scenario:
         montecarlo: Mapping[str, Any] | None = None,
         plant: MujocoPlant | None = None,
         plant_table: Mapping[str, Any] | None = None,
-        model_rules: Mapping[str, scenario_file.ModelRule] | None = None,
+        model_rules: Mapping[str, ModelRule] | None = None,
     ) -> None:
         if not isinstance(raw, _tlsmc.RawScenario):
             raise TypeError(f"parameter `raw`: expected a tlsmc._tlsmc.RawScenario, got {type(raw).__name__}")
@@ -139,7 +87,7 @@ class Scenario:
         self.model_rules = dict(model_rules) if model_rules is not None else None
         names = []
         for c in controllers:
-            canon = _CANONICAL.get(str(c).lower())
+            canon = canonical(str(c))
             if canon is None:
                 raise ParameterError(f"parameter `controllers` entry {c!r}: must be one of {', '.join(CONTROLLERS)}")
             if canon not in names:
@@ -152,7 +100,7 @@ class Scenario:
 
     def __repr__(self) -> str:
         names = ", ".join(self.controllers)
-        return f"<Scenario {self.name!r}: {joints(self.joints)}, {self.duration} s, controllers {names}>"
+        return f"<Scenario {self.name!r}: {joints_text(self.joints)}, {self.duration} s, controllers {names}>"
 
     @property
     def name(self) -> str:
@@ -212,15 +160,15 @@ class Scenario:
 
     def _run_python(self, controller: str, progress: ProgressArg) -> Result:
         """The run loop in Python against ``self.plant`` (the controller step stays in Rust)."""
-        from tlsmc.mujoco_plant import run_loop
+        from tlsmc.mujoco_plant import simulate_python
 
         callback = progress if callable(progress) and not isinstance(progress, bool) else None
         if progress is True:
             with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
-                record = run_loop(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
+                record = simulate_python(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
                 bar.update(len(record))
             return Result(record, self.name)
-        return Result(run_loop(self.raw, self.plant, controller, callback), self.name)
+        return Result(simulate_python(self.raw, self.plant, controller, callback), self.name)
 
     def run_all(self, controllers: Iterable[str] | None = None, *, progress: ProgressArg = None) -> dict[str, Result]:
         """Runs each controller (default: this scenario's list) and returns the results by name."""
@@ -268,7 +216,7 @@ class Scenario:
                 "omega": _tolist(ref.omega),
                 "phase": _tolist(ref.phase),
                 "offset": _tolist(ref.offset),
-                **({"start": {k: _tolist(raw.start[k]) for k in scenario_file.START_KEYS}} if raw.start else {}),
+                **({"start": {k: _tolist(raw.start[k]) for k in START_KEYS}} if raw.start else {}),
             },
             "sensor": sensor,
             **({"actuator": {"delay": raw.torque_delay}} if raw.torque_delay else {}),
@@ -298,7 +246,7 @@ class Scenario:
         Every key is written, each under a comment giving its meaning, unit and rule; options
         that are off are written commented out (``# key = example``), so the file shows all a
         user can set."""
-        return scenario_file.annotated_toml(self.to_dict(), self.joints, self.name, self.model_rules)
+        return write.annotated_toml(self.to_dict(), self.joints, self.name, self.model_rules)
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
         Path(path).write_text(self.to_toml(), encoding="utf-8")
@@ -307,20 +255,20 @@ class Scenario:
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
         """Reads a TOML scenario file. Raises :class:`ScenarioError` naming the file, the key and
         the rule for anything wrong in it."""
-        return cls.from_toml_string(scenario_file.read_text(path), source=str(Path(path)))
+        return cls.from_toml_string(read.read_text(path), source=str(Path(path)))
 
     @classmethod
     def from_toml_string(cls, text: str, *, source: str = "<string>") -> Scenario:
         """Reads the text of a TOML scenario file; ``source`` names it in errors."""
-        return cls.from_dict(scenario_file.parse(text, source=source), source=source)
+        return cls.from_dict(read.parse(text, source=source), source=source)
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
         """Builds a scenario from the plain data of a scenario file (see the module doc)."""
-        return cls(**scenario_file.read(doc, source=source)._asdict())
+        return cls(**read.read(doc, source=source)._asdict())
 
 
-def joints(n: int) -> str:
+def joints_text(n: int) -> str:
     """``"1 joint"``, ``"2 joints"``."""
     return f"{n} joint" if n == 1 else f"{n} joints"
 

@@ -12,7 +12,7 @@ use tlsmc_core::reference::{Planned, Sinusoid, StartLimits, Trajectory};
 use tlsmc_core::scenario::{self as core_scenario, ControllerKind, ControllerSet, Scenario};
 use tlsmc_core::sensor::SensorModel;
 use tlsmc_core::sim::{Record, SimConfig};
-use tlsmc_core::{AnyController, AnyScenario, Arm, JointOne, Plant, State, TwoLink};
+use tlsmc_core::{AnyController, AnyScenario, Arm, Error, JointOne, Plant, State, TwoLink};
 
 use crate::arm::{DynArm, PyArm};
 use crate::controllers::{store_in_set, wrap, DynController, PyController};
@@ -94,6 +94,11 @@ impl DynScenario {
     }
 }
 
+/// Applies run overrides to a scenario of any plant ([`crate::overrides::apply_overrides`]).
+pub fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
+    on_scenario!(s, s => crate::overrides::apply_overrides(s, kind, overrides))
+}
+
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
     ControllerKind::parse(name).ok_or_else(|| {
         errors::parameter(
@@ -162,7 +167,7 @@ where
 /// built-in (`builtin("sim1")`, …).
 #[pyclass(module = "tlsmc._tlsmc", name = "RawScenario", frozen)]
 #[derive(Clone, Debug)]
-pub struct PyScenario {
+pub struct PyRawScenario {
     pub inner: DynScenario,
 }
 
@@ -310,7 +315,7 @@ fn sensor_of(model: SensorModel) -> (Option<f64>, f64) {
 }
 
 #[pymethods]
-impl PyScenario {
+impl PyRawScenario {
     /// Assembles a scenario. The plant fixes the joint count; every other per-joint value must
     /// match it. Controllers not given run with Table 2 parameters at this loop's `ts` and
     /// `tau_max`; a given one runs as built.
@@ -523,8 +528,12 @@ impl PyScenario {
     /// A copy with `overrides` applied: dotted scenario-file keys (`plant.scale.mass`,
     /// `sensor.delay`, … — `SCENARIO_OPTIONS`) or `controller.<name>.<parameter>`. Raises on an
     /// unknown key or a value its rule refuses.
-    fn variant(&self, overrides: &Bound<'_, PyDict>) -> PyResult<PyScenario> {
-        crate::batch::variant(self, overrides)
+    fn variant(&self, overrides: &Bound<'_, PyDict>) -> PyResult<PyRawScenario> {
+        let mut inner = self.inner.clone();
+        if let Some(e) = apply_dyn(&mut inner, None, overrides)? {
+            return Err(CoreError(e).into());
+        }
+        Ok(PyRawScenario { inner })
     }
 
     /// Measurement delay (samples).
@@ -582,7 +591,7 @@ impl PyScenario {
     /// "joint_names", "source"})`.
     #[staticmethod]
     #[pyo3(signature = (text, source = "<json>"))]
-    fn from_json<'py>(py: Python<'py>, text: &str, source: &str) -> PyResult<(PyScenario, Bound<'py, PyDict>)> {
+    fn from_json<'py>(py: Python<'py>, text: &str, source: &str) -> PyResult<(PyRawScenario, Bound<'py, PyDict>)> {
         let r = tlsmc_rt::scenario::from_json(text, source).map_err(|e| errors::parameter("text", e.to_string()))?;
         let d = PyDict::new(py);
         d.set_item("plant_model", &r.plant_model)?;
@@ -590,14 +599,14 @@ impl PyScenario {
         d.set_item("joint_names", &r.joint_names)?;
         d.set_item("source", &r.source)?;
         let inner = DynScenario::from_any(r.scenario, &r.joint_names, &r.source);
-        Ok((PyScenario { inner }, d))
+        Ok((PyRawScenario { inner }, d))
     }
 
     /// Two scenarios are equal when the core's are: every number of plant, reference,
     /// disturbance, loop and controllers (an arm's joint names and source do not count).
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
-            .cast::<PyScenario>()
+            .cast::<PyRawScenario>()
             .is_ok_and(|o| o.get().inner.to_any() == self.inner.to_any())
     }
 
@@ -625,7 +634,7 @@ pub const BUILTIN: &[&str] = &["sim1", "sim2", "experiment", "long-run", "long-r
 /// controller's gain bounds switched on. `duration` and `seed` apply to the long runs only.
 #[pyfunction]
 #[pyo3(signature = (name, *, duration = None, seed = 0))]
-pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyScenario> {
+pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyRawScenario> {
     let long = name.starts_with("long-run");
     if !long && (duration.is_some() || seed != 0) {
         return Err(errors::parameter(
@@ -647,5 +656,5 @@ pub fn builtin(name: &str, duration: Option<f64>, seed: u64) -> PyResult<PyScena
             ))
         }
     };
-    Ok(PyScenario { inner })
+    Ok(PyRawScenario { inner })
 }

@@ -25,8 +25,9 @@ import numpy as np
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
-from tlsmc.batch import BatchResult, Run, run_batch
 from tlsmc.scenarios import CONTROLLERS
+from tlsmc.study.batch import BatchResult, Run, run_batch
+from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -309,7 +310,7 @@ def tune(
     Parameters
     ----------
     scenario : Scenario
-        The training scenario (its metrics window: 5–8 s, or the whole run if shorter).
+        The training scenario (its metrics window: :func:`tlsmc.windows.default_window`).
     controllers : sequence of str, optional
         Default: all four.
     trials : int
@@ -343,8 +344,8 @@ def tune(
         a range its validation rule refuses, bad ``trials``/``batch``/``variants``, variants
         without a ``[montecarlo]`` table, or a Ray address that does not answer.
     """
-    from tlsmc.montecarlo import DISTRIBUTIONS, draw_variants
     from tlsmc.scenarios import Scenario
+    from tlsmc.study.montecarlo import DISTRIBUTIONS, draw_variants
 
     if objective not in OBJECTIVES:
         raise ParameterError(f"parameter `objective` = {objective!r}: must be one of {', '.join(OBJECTIVES)}")
@@ -380,12 +381,12 @@ def tune(
             )
         draws = draw_variants(spec, variants, seed)
     held = list(held) if held is not None else held_out(scenario)
-    window = (5.0, 8.0) if scenario.duration >= 8.0 else (0.0, scenario.duration)
+    window = default_window(scenario.duration)
     kw: dict[str, Any] = {"window": window, "engine": engine, "address": address}
     if engine == "local":
         kw["workers"] = workers
     else:
-        from tlsmc.engine_ray import connect
+        from tlsmc.study.engine_ray import connect
 
         connect(address)  # a Ray address that does not answer fails here, before any run
     tau_max = np.asarray(scenario.raw.tau_max, dtype=float)
@@ -422,7 +423,7 @@ def tune(
         held_scores: dict[str, dict[str, float]] = {}
         for label, h in held:
             h_tau = np.asarray(h.raw.tau_max, dtype=float)
-            hw = (5.0, 8.0) if h.duration >= 8.0 else (0.0, h.duration)
+            hw = default_window(h.duration)
             hv = _score([(h, c, None), (h, c, tuned)], objective, h_tau, **{**kw, "window": hw})
             held_scores[label] = {"default": float(hv[0]), "tuned": float(hv[1])}
         params = {**defaults, **{k: v for k, v in tuned.items()}}
@@ -486,7 +487,8 @@ def add_tune(sub: Any) -> None:
     p = sub.add_parser(
         "tune",
         help="tune every controller with the same Optuna budget; judge on held-out scenarios",
-        description="Tunes each controller's parameters (search spaces: tlsmc.tune.SEARCH_SPACES, docs/tuning.md) "
+        description="Tunes each controller's parameters "
+        "(search spaces: tlsmc.study.tune.SEARCH_SPACES, docs/tuning.md) "
         "with the same Optuna sampler, seed and number of trials on SCENARIO (each trial one nominal run, or "
         "a statistic over --variants Monte Carlo variants of SCENARIO's [montecarlo] table), then scores "
         "default and tuned gains on held-out scenarios. Needs tlsmc[tune].",
@@ -519,8 +521,8 @@ def add_tune(sub: Any) -> None:
 
 
 def _tune_cli(args: argparse.Namespace) -> int:
-    from tlsmc.montecarlo import load_scenario
     from tlsmc.outputs import check_output_dir
+    from tlsmc.study.montecarlo import load_scenario
 
     # Before any work: a bad --out must not lose the tuning at its end.
     check_output_dir(args.out)
