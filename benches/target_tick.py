@@ -56,7 +56,7 @@ def run(spec: str | None, seconds: float) -> dict[str, object]:
             seq += 1
             s.send(_tlsmc.encode_command(seq=seq, tau=tau, watchdog_us=100_000, ack=f.seq, run=1, boot=f.boot))
     p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=30)
+    out, _ = p.communicate(timeout=30)
     rep = json.loads(out)
     rep["load"] = Path("/proc/loadavg").read_text().split()[0]
     return rep
@@ -65,15 +65,18 @@ def run(spec: str | None, seconds: float) -> dict[str, object]:
 def main() -> None:
     rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 2
     seconds = float(sys.argv[2]) if len(sys.argv) > 2 else 8.0
-    print("| round | target | joints | ticks | work p50 / p99 / max (µs) | woke late p50 / p99 (µs) | late ticks | load |")
+    print("| round | target | joints | ticks | work p50 / p99 / max (µs) ", end="")
+    print("| woke late p50 / p99 (µs) | late ticks | load |")
     print("|---|---|---|---|---|---|---|---|")
     for r in range(rounds):
         for name, spec in CASES:
             rep = run(spec, seconds)
             w, late = rep["tick_work_us"], rep["tick_late_us"]
-            assert isinstance(w, dict) and isinstance(late, dict)
+            assert isinstance(w, dict)
+            assert isinstance(late, dict)
+            work = f"{w['p50']:.0f} / {w['p99']:.0f} / {w['max']:.0f}"
             print(
-                f"| {r + 1} | {name} | {rep['joints']} | {rep['ticks']} | {w['p50']:.0f} / {w['p99']:.0f} / {w['max']:.0f} "
+                f"| {r + 1} | {name} | {rep['joints']} | {rep['ticks']} | {work} "
                 f"| {late['p50']:.0f} / {late['p99']:.0f} | {rep['late_ticks']} | {rep['load']} |",
                 flush=True,
             )
