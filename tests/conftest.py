@@ -88,6 +88,7 @@ REALTIME_FILES = frozenset(
         "test_rt_bad_input.py",
         "test_sigint_ignored.py",
         "test_keyed_links.py",
+        "test_target_scenario.py",
     }
 )
 

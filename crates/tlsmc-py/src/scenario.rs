@@ -52,11 +52,6 @@ macro_rules! on_scenario {
 }
 pub(crate) use on_scenario;
 
-/// Applies run overrides to a scenario of any plant ([`crate::overrides::apply_overrides`]).
-pub fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
-    on_scenario!(s, s => crate::overrides::apply_overrides(s, kind, overrides))
-}
-
 impl DynScenario {
     /// The core's one enum of any scenario ([`AnyScenario`]), a copy of this one.
     pub fn to_any(&self) -> AnyScenario {
@@ -97,6 +92,11 @@ impl DynScenario {
             AnyScenario::Arm7(s) => arm(DynArmScenario::J7(s.clone()), DynArm::J7(s.plant)),
         }
     }
+}
+
+/// Applies run overrides to a scenario of any plant ([`crate::overrides::apply_overrides`]).
+pub fn apply_dyn(s: &mut DynScenario, kind: Option<ControllerKind>, overrides: &Bound<'_, PyDict>) -> PyResult<Option<Error>> {
+    on_scenario!(s, s => crate::overrides::apply_overrides(s, kind, overrides))
 }
 
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
@@ -591,7 +591,7 @@ impl PyRawScenario {
     /// "joint_names", "source"})`.
     #[staticmethod]
     #[pyo3(signature = (text, source = "<json>"))]
-    fn from_json<'py>(py: Python<'py>, text: &str, source: &str) -> PyResult<(PyScenario, Bound<'py, PyDict>)> {
+    fn from_json<'py>(py: Python<'py>, text: &str, source: &str) -> PyResult<(PyRawScenario, Bound<'py, PyDict>)> {
         let r = tlsmc_rt::scenario::from_json(text, source).map_err(|e| errors::parameter("text", e.to_string()))?;
         let d = PyDict::new(py);
         d.set_item("plant_model", &r.plant_model)?;
@@ -599,14 +599,14 @@ impl PyRawScenario {
         d.set_item("joint_names", &r.joint_names)?;
         d.set_item("source", &r.source)?;
         let inner = DynScenario::from_any(r.scenario, &r.joint_names, &r.source);
-        Ok((PyScenario { inner }, d))
+        Ok((PyRawScenario { inner }, d))
     }
 
     /// Two scenarios are equal when the core's are: every number of plant, reference,
     /// disturbance, loop and controllers (an arm's joint names and source do not count).
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         other
-            .cast::<PyScenario>()
+            .cast::<PyRawScenario>()
             .is_ok_and(|o| o.get().inner.to_any() == self.inner.to_any())
     }
 
