@@ -89,6 +89,7 @@ REALTIME_FILES = frozenset(
         "test_sigint_ignored.py",
         "test_keyed_links.py",
         "test_target_scenario.py",
+        "test_loop_arms.py",
     }
 )
 

@@ -21,7 +21,7 @@ use tlsmc_rt::{on_loop, Error, ExitReason, LoopConfig, LoopState, Sample};
 use tlsmc_wire::{decode, DecodeError, Status, StreamDecoder, MAX_JOINTS};
 
 use crate::errors::{CoreResult, RtError};
-use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyScenario};
+use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyRawScenario};
 
 /// A whole number of µs in `0..=max` given from Python, as ns (the rule the CLI's `--phase-us`
 /// and `--spin-us` follow).
@@ -149,14 +149,14 @@ where
 }
 
 /// A `tlsmc.Scenario` (its `raw`) or a `RawScenario`, as the one the bindings hold.
-fn raw_scenario<'py>(scenario: &Bound<'py, PyAny>) -> PyResult<PyRef<'py, PyScenario>> {
-    if let Ok(s) = scenario.extract::<PyRef<'py, PyScenario>>() {
+fn raw_scenario<'py>(scenario: &Bound<'py, PyAny>) -> PyResult<PyRef<'py, PyRawScenario>> {
+    if let Ok(s) = scenario.extract::<PyRef<'py, PyRawScenario>>() {
         return Ok(s);
     }
     scenario
         .getattr("raw")
         .ok()
-        .and_then(|r| r.extract::<PyRef<'py, PyScenario>>().ok())
+        .and_then(|r| r.extract::<PyRef<'py, PyRawScenario>>().ok())
         .ok_or_else(|| crate::errors::wrong_type("scenario", "a tlsmc.Scenario or a RawScenario", scenario))
 }
 
