@@ -140,3 +140,21 @@ fn the_torque_limits_do_not_allocate() {
     assert_eq!(n, 0);
     assert!(limits.rate_clips.iter().all(|&c| c > 0) && limits.torque_clips.iter().all(|&c| c > 0));
 }
+
+#[test]
+fn the_stops_do_not_allocate() {
+    let inf = SVector::<f64, 7>::repeat(f64::INFINITY);
+    let mut stops = tlsmc_core::limits::Stops::franka(-SVector::repeat(3.0), SVector::repeat(3.0), inf).unwrap();
+    let mut stopped = 0u32;
+    let n = allocations_during(|| {
+        for k in 0..10_000u32 {
+            let t = f64::from(k) * 1e-3;
+            let q = SVector::<f64, 7>::repeat(3.0 * (t * 0.7).sin());
+            let dq = SVector::<f64, 7>::repeat(2.1 * (t * 0.7).cos());
+            stopped += u32::from(stops.check(t, &q, &dq).unwrap().is_some());
+            stopped += u32::from(stops.check_success_rate(t, 0.95).is_some());
+        }
+    });
+    assert_eq!(n, 0);
+    assert!(stopped > 0, "the sweep meets the limits");
+}
