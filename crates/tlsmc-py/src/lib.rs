@@ -11,6 +11,7 @@ mod control;
 mod controllers;
 mod convert;
 mod errors;
+mod limits;
 mod plants;
 mod record;
 mod rt;
@@ -36,6 +37,8 @@ mod _tlsmc {
     use crate::control::{run_loop, PyLoopState};
     #[pymodule_export]
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
+    #[pymodule_export]
+    use crate::limits::{PyLimits, PyLinkWatchdog, PyStop};
     #[pymodule_export]
     use crate::plants::{PyJointOne, PyTwoLink};
     #[pymodule_export]

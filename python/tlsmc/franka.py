@@ -1,0 +1,574 @@
+"""The Franka link: tlsmc's loop on a Franka arm (FR3, Panda) through libfranka's torque interface.
+
+The robot is the clock. Every tick: ``readOnce`` gives the state (q, dq, the torque the robot
+got last, the share of commands it received in time); tlsmc's stops look at it first (a joint
+about to pass its position or velocity limit, a link that loses commands: zero torque and the
+motion finished); the loop's state machine (:class:`tlsmc._tlsmc.LoopState`, the same rules, log,
+report and exit reasons as the wire loops) steps the scenario's controller on it; the torque is
+clipped to the arm's torque limits and libfranka's torque-rate limit (each clip counted); and
+``writeOnce(Torques)`` sends it (zero in a dry run). The robot adds gravity itself.
+
+Needs ``tlsmc[franka]`` (pylibfranka); docs/franka.md says how to set up a real arm and how this
+is tested against franky-sim.
+
+>>> from tlsmc.franka import run_franka                                # doctest: +SKIP
+>>> result = run_franka("172.16.0.2", scenario="fr3-track", controller="Proposed", dry_run=True)  # doctest: +SKIP
+>>> result.report["exit_reason"], result.report["franka"]["work_us"]  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tlsmc import _tlsmc
+from tlsmc._tlsmc import Limits, LinkWatchdog, ParameterError
+
+if TYPE_CHECKING:
+    from tlsmc.scenarios import Scenario
+
+__all__ = [
+    "FR3_TAU_MAX",
+    "FRANKA_EXIT_STATUS",
+    "FRANKA_RATE_MAX",
+    "FrankaError",
+    "FrankaResult",
+    "fr3_limits",
+    "run_franka",
+]
+
+#: The FR3's joint torque limits (N·m; core ``limits::FR3_TAU_MAX``).
+FR3_TAU_MAX: tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+#: libfranka's ``kMaxTorqueRate`` less its ``kLimitEps`` (N·m/s; core ``FRANKA_TORQUE_RATE_MAX``).
+FRANKA_RATE_MAX: float = 1000.0 - 1e-3
+#: The robot's period (s): every state is 1 ms of its time after the last.
+TS: float = 1e-3
+#: No state for this long (wall clock, s) and the robot is gone: the watchdog ends libfranka's
+#: wait for one (a second, its UDP timeout). A real Franka stops itself after 20 lost commands;
+#: franky-sim's slowest period measured under load 12 was 15 ms (docs/franka.md).
+STATE_TIMEOUT: float = 0.06
+
+#: The exit statuses of a Franka run's own reasons (beside the loops' ``EXIT_STATUS``): a stop of
+#: tlsmc's (position, velocity, success rate) 8; the robot gone (no state within the timeout, as
+#: ``stale_target``) 3; the robot or libfranka raised (a reflex, a refused command) 9.
+FRANKA_EXIT_STATUS: dict[str, int] = {
+    "joint_position_limit": 8,
+    "joint_velocity_limit": 8,
+    "command_success_rate": 8,
+    "bad_state": 9,
+    "robot_lost": 3,
+    "robot_error": 9,
+}
+
+
+class FrankaError(RuntimeError):
+    """The robot could not be driven: no robot answers, it refuses torque control, or the
+    scenario does not fit it. Raised before any torque is sent; the message is one line."""
+
+
+def _plf() -> Any:
+    try:
+        import pylibfranka
+    except ImportError:
+        raise FrankaError("the Franka link needs pylibfranka: pip install 'tlsmc[franka]'") from None
+    return pylibfranka
+
+
+def fr3_limits(arm: Any, *, min_success_rate: float | None = None) -> Limits:
+    """The limits and stops of an FR3 whose model is ``arm`` (a 7-joint :class:`tlsmc.Arm`): its
+    position and velocity limits, the FR3's torque limits (or the model's where lower) and
+    libfranka's rate limit. Refuses, naming the joint, a model whose limits do not fit an FR3."""
+    lower, upper = (np.asarray(v, dtype=float) for v in arm.position_limits)
+    velocity = np.asarray(arm.velocity_limits, dtype=float)
+    n = len(velocity)
+    if n != 7:
+        raise ParameterError(f"scenario: the arm has {n} joints: an FR3 has 7")
+    tau = np.minimum(np.asarray(arm.tau_max, dtype=float), FR3_TAU_MAX)
+    fr3 = _fr3_model_limits()
+    for i in range(7):
+        j = i + 1
+        if not (np.isfinite(lower[i]) and np.isfinite(upper[i])):
+            raise ParameterError(f"scenario: joint {j} has no position limit: an FR3's joints all have one")
+        if lower[i] < fr3[0][i] - 1e-9 or upper[i] > fr3[1][i] + 1e-9:
+            raise ParameterError(
+                f"scenario: joint {j}'s position limits [{lower[i]:g}, {upper[i]:g}] rad are outside the FR3's "
+                f"[{fr3[0][i]:g}, {fr3[1][i]:g}] rad"
+            )
+        if not np.isfinite(velocity[i]) or velocity[i] > fr3[2][i] + 1e-9:
+            raise ParameterError(
+                f"scenario: joint {j}'s velocity limit {velocity[i]:g} rad/s is above the FR3's {fr3[2][i]:g} rad/s"
+            )
+    kw = {} if min_success_rate is None else {"min_success_rate": min_success_rate}
+    return Limits(tau, FRANKA_RATE_MAX, lower, upper, velocity, ts=TS, **kw)
+
+
+def _check_within(limits: Limits, model: Limits) -> None:
+    """Limits of a caller's that a run may use: the FR3's joints, none wider than the model's."""
+    if limits.joints != 7:
+        raise ParameterError(f"limits: {limits.joints} joints: an FR3 has 7")
+    (lo, hi), (mlo, mhi) = limits.position_limits, model.position_limits
+    for i in range(7):
+        j = i + 1
+        if lo[i] < mlo[i] or hi[i] > mhi[i]:
+            raise ParameterError(
+                f"limits: joint {j}'s position limits are wider than the model's [{mlo[i]:g}, {mhi[i]:g}] rad"
+            )
+        if limits.velocity_limits[i] > model.velocity_limits[i]:
+            raise ParameterError(
+                f"limits: joint {j}'s velocity limit is above the model's {model.velocity_limits[i]:g} rad/s"
+            )
+        if limits.tau_max[i] > model.tau_max[i] or limits.step_max[i] > model.step_max[i] + 1e-12:
+            raise ParameterError(f"limits: joint {j}'s torque or rate limit is above the FR3's")
+
+
+def _fr3_model_limits() -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The shipped FR3 model's (python/tlsmc/models/fr3/fr3.urdf) position and velocity limits."""
+    from tlsmc.scenarios import MODELS
+
+    arm = _tlsmc.Arm.from_urdf(MODELS / "fr3/fr3.urdf", tip="fr3_hand")
+    lo, hi = arm.position_limits
+    return np.asarray(lo), np.asarray(hi), np.asarray(arm.velocity_limits)
+
+
+@dataclass
+class FrankaResult:
+    """A Franka run: the loop's report (``report["franka"]``: the link's own part) and log, and
+    per tick the link's columns (:attr:`LINK_COLUMNS`): the torque sent, the clips, our work."""
+
+    report: dict[str, Any]
+    log: NDArray[np.float64]
+    columns: tuple[str, ...]
+    link: NDArray[np.float64]
+    link_columns: tuple[str, ...] = field(default=())
+
+    def column(self, name: str) -> NDArray[np.float64]:
+        if name in self.columns:
+            return self.log[:, self.columns.index(name)]
+        return self.link[:, self.link_columns.index(name)]
+
+    def save(self, out: str | os.PathLike[str]) -> None:
+        """``report.json`` and ``samples.csv`` into ``out``."""
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        self.save_report(d / "report.json")
+        self.save_csv(d / "samples.csv")
+
+    def save_report(self, path: str | os.PathLike[str]) -> None:
+        import json
+
+        Path(path).write_text(json.dumps(self.report, indent=2) + "\n", encoding="utf-8")
+
+    def save_csv(self, path: str | os.PathLike[str]) -> None:
+        """The loop's columns (as every loop writes them), then the link's, one row per step."""
+        names = (*self.columns, *self.link_columns)
+        rows = np.hstack([self.log, self.link[: len(self.log)]]) if len(self.log) else np.empty((0, len(names)))
+        with Path(path).open("w", encoding="utf-8") as f:
+            f.write(",".join(names) + "\n")
+            for row in rows:
+                f.write(",".join("" if math.isnan(v) else f"{v:.17g}" for v in row) + "\n")
+
+    def save_mcap(self, path: str | os.PathLike[str]) -> None:
+        """The loop's log as MCAP, the file every loop writes (tlsmc-rt's writer)."""
+        import json
+
+        params = json.dumps(self.report["controller_params"])
+        _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"], params)
+
+
+def _percentiles_us(ns: NDArray[np.int64]) -> dict[str, float | None]:
+    if len(ns) == 0:
+        return {"p50": None, "p99": None, "max": None}
+    us = ns.astype(float) / 1e3
+    return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
+
+
+def _udp_fds() -> set[int]:
+    """This process's UDP sockets (libfranka's state socket is the one a connection adds)."""
+    out: set[int] = set()
+    for name in os.listdir("/proc/self/fd"):
+        fd = int(name)
+        try:
+            s = socket.socket(fileno=os.dup(fd))
+        except OSError:
+            continue
+        try:
+            if s.type == socket.SOCK_DGRAM and s.family in (socket.AF_INET, socket.AF_INET6):
+                out.add(fd)
+        finally:
+            s.close()
+    return out
+
+
+@contextmanager
+def _stop_on_signals(flag: list[str]) -> Iterator[None]:
+    """SIGINT (where Python handles it) and SIGTERM set ``flag`` instead of raising: the tick
+    that sees it sends zero torque and finishes the motion (an exception inside libfranka's
+    calls could leave the torque loop without a last command)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        flag.append(signal.Signals(signum).name)
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old = signal.getsignal(sig)
+        # A SIGINT ignored by whoever started us (a background job) stays ignored.
+        if sig == signal.SIGINT and old is signal.SIG_IGN:
+            continue
+        previous[sig] = old
+        signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _scenario(scenario: str | Scenario) -> Scenario:
+    from tlsmc import scenarios
+
+    if isinstance(scenario, str):
+        if Path(scenario).suffix == ".toml" or os.sep in scenario:
+            return scenarios.load(scenario)
+        return scenarios.builtin(scenario)
+    return scenario
+
+
+def run_franka(
+    host: str,
+    *,
+    scenario: str | Scenario = "fr3-track",
+    controller: str = "Proposed",
+    duration: float | None = None,
+    params: tuple[str, ...] = (),
+    window: tuple[float, float] | None = None,
+    rt: str = "enforce",
+    dry_run: bool = False,
+    state_timeout: float = STATE_TIMEOUT,
+    min_success_rate: float | None = None,
+    limits: Limits | None = None,
+    on_tick: Callable[[int, Any], None] | None = None,
+) -> FrankaResult:
+    """Runs ``controller`` on ``scenario`` on the Franka arm at ``host`` and returns the report
+    and logs (the robot is the clock: one step per state it sends).
+
+    Parameters
+    ----------
+    host : str
+        The robot's (or franky-sim's) address.
+    scenario : str or Scenario
+        A built-in name, a scenario file, or a :class:`tlsmc.Scenario`; a 7-joint arm whose limits
+        fit an FR3. Its start move is re-planned from the pose the robot is in.
+    controller, params, duration, window
+        As ``tlsmc bridge``: the controller (the scenario's gains), ``NAME=VALUE`` settings, the
+        run's length (default: the scenario's) and the tracking window.
+    rt : "enforce" or "ignore"
+        libfranka's ``RealtimeConfig`` (enforce: refuse a kernel without real-time scheduling).
+    dry_run : bool
+        Read every state, compute and log every torque, command zero (the arm floats in the
+        robot's gravity compensation).
+    state_timeout : float
+        No state for this long (s, wall clock): the robot is gone; the run ends (``robot_lost``).
+    min_success_rate : float, optional
+        The lowest ``control_command_success_rate`` run on (default 0.9, docs/franka.md).
+    limits : Limits, optional
+        Limits and stops of the caller's instead of the model's (:func:`fr3_limits`): a tighter
+        range a run must keep to, say. They must be 7 joints and within the FR3's.
+    on_tick : callable, optional
+        Called as ``on_tick(k, state)`` after each state (tests use it); not timed.
+
+    Raises
+    ------
+    FrankaError
+        Before any torque: no robot answers, it refuses torque control, the scenario does not fit.
+    """
+    plf = _plf()
+    configs = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
+    if rt not in configs:
+        raise ParameterError(f"rt {rt!r}: must be 'enforce' or 'ignore' (libfranka's RealtimeConfig)")
+    sc = _scenario(scenario)
+    arm = sc.raw.plant
+    if not hasattr(arm, "position_limits"):
+        raise ParameterError(f"scenario {sc.name!r}: its plant is not an arm model: a Franka link needs a 7-joint arm")
+    model_limits = fr3_limits(arm, min_success_rate=min_success_rate)
+    if limits is None:
+        limits = model_limits
+    else:
+        _check_within(limits, model_limits)
+    loop = _loop_state(sc, controller, duration, params, window, f"franka {host}")
+
+    udp_before = _udp_fds()
+    try:
+        robot = plf.Robot(host, configs[rt])
+    except Exception as e:
+        raise FrankaError(f"--franka {host}: no robot answers ({type(e).__name__}: {e})") from None
+    try:
+        first = robot.read_once()
+        errors = str(first.current_errors)
+        if bool(first.current_errors):
+            raise FrankaError(f"--franka {host}: the robot reports errors ({errors}); recover them first")
+        udp = sorted(_udp_fds() - udp_before)
+        return _run(plf, robot, loop, limits, host, rt, dry_run, state_timeout, udp, on_tick)
+    finally:
+        del robot
+
+
+def _loop_state(
+    sc: Scenario,
+    controller: str,
+    duration: float | None,
+    params: tuple[str, ...],
+    window: tuple[float, float] | None,
+    link: str,
+) -> Any:
+    """The loop's state machine for the scenario (the same as the wire loops')."""
+    kw: dict[str, Any] = {
+        "scenario": sc,
+        "controller": controller,
+        "duration": duration,
+        "params": params,
+        "link": link,
+    }
+    if window is not None:
+        kw["window"] = window
+    return _tlsmc.LoopState(**kw)
+
+
+LINK_COLUMNS_PREFIX = ("tau_sent", "tau_cmd_last")
+
+
+def _link_columns(n: int) -> tuple[str, ...]:
+    return (
+        *(f"tau_sent_{j}" for j in range(1, n + 1)),
+        *(f"tau_J_d_{j}" for j in range(1, n + 1)),
+        "clipped",
+        "success_rate",
+        "work_us",
+    )
+
+
+def _run(
+    plf: Any,
+    robot: Any,
+    loop: Any,
+    limits: Limits,
+    host: str,
+    rt: str,
+    dry_run: bool,
+    state_timeout: float,
+    udp: list[int],
+    on_tick: Callable[[int, Any], None] | None,
+) -> FrankaResult:
+    n = limits.joints
+    steps = int(loop.steps_expected)
+    link_cols = _link_columns(n)
+    # Preallocated: the loop appends nothing per tick but the loop's own row.
+    link = np.full((steps, len(link_cols)), np.nan)
+    work = np.zeros(steps, dtype=np.int64)
+    period = np.zeros(steps, dtype=np.int64)
+    robot_ms = np.zeros(steps, dtype=np.int64)
+    zeros = [0.0] * n
+    signals: list[str] = []
+    stop: Any = None
+    how = "duration"
+    error: str | None = None
+    finished = False
+    watchdog = LinkWatchdog(udp[0], state_timeout) if len(udp) == 1 else None
+    try:
+        ctl = robot.start_torque_control()
+    except Exception as e:
+        if watchdog is not None:
+            watchdog.close()
+        raise FrankaError(f"--franka {host}: the robot refuses torque control ({type(e).__name__}: {e})") from None
+    mono = time.monotonic_ns
+    clock = time.perf_counter_ns
+    index = 0
+    k = 0
+    last_sent = zeros
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        with _stop_on_signals(signals):
+            prev = 0
+            while True:
+                try:
+                    state, dt = ctl.readOnce()
+                except Exception as e:
+                    how = "robot_lost" if watchdog is not None and watchdog.fired else "robot_error"
+                    error = f"{type(e).__name__}: {e}"
+                    break
+                t0 = clock()
+                if watchdog is not None:
+                    watchdog.feed()
+                ms = round(dt.to_sec() * 1e3)
+                lost = max(ms - 1, 0) if k else 0
+                index += ms if k else 0
+                t = index * TS
+                if signals:
+                    how = "signal"
+                    _finish(plf, ctl, zeros)
+                    finished = True
+                    break
+                q, dq, tau_d = state.q, state.dq, state.tau_J_d
+                try:
+                    stop = limits.check(t, q, dq) or limits.check_success_rate(t, state.control_command_success_rate)
+                except ValueError as e:
+                    how, error = "bad_state", str(e)
+                    _finish(plf, ctl, zeros)
+                    finished = True
+                    break
+                if stop is not None:
+                    how = stop.rule
+                    _finish(plf, ctl, zeros)
+                    finished = True
+                    break
+                # The torque the robot got last: ours, clipped (or zero in a dry run). The TDE is
+                # told what was applied, not what it asked for.
+                applied = last_sent
+                if not loop.on_sample(index, mono(), list(q), list(dq), applied, lost=lost):
+                    how = "duration"
+                    _finish(plf, ctl, zeros)
+                    finished = True
+                    break
+                want = loop.torque()
+                cmd, mask = limits.apply(t, want, last_sent)
+                send = zeros if dry_run else cmd
+                torques = plf.Torques(send)
+                done = clock()
+                if k < steps:
+                    row = link[k]
+                    row[:n] = send
+                    row[n : 2 * n] = tau_d
+                    row[2 * n] = mask
+                    row[2 * n + 1] = state.control_command_success_rate
+                    row[2 * n + 2] = (done - t0) / 1e3
+                    work[k] = done - t0
+                    period[k] = t0 - prev
+                    robot_ms[k] = ms
+                prev = t0
+                ctl.writeOnce(torques)
+                loop.on_torque_sent(True)
+                last_sent = send
+                k += 1
+                if on_tick is not None:
+                    on_tick(k, state)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+        gc.unfreeze()
+        if watchdog is not None:
+            watchdog.close()
+        del ctl
+    if how != "duration":
+        what = stop.message if stop is not None else (error or f"stopped by {', '.join(signals)}")
+        if how == "signal":
+            loop.stop_by_signal()
+        else:
+            loop.stop_by_link(how, what)
+    loop.on_zero_torque(finished)
+    report = loop.report("franka")
+    steps_done = min(k, steps)
+    report["franka"] = {
+        "host": host,
+        "realtime_config": rt,
+        "dry_run": dry_run,
+        "reason": how,
+        "stop": stop.to_dict() if stop is not None else None,
+        "error": error,
+        "signal": signals[0] if signals else None,
+        "motion_finished": finished,
+        "last_command": zeros if finished else None,
+        "work_us": _percentiles_us(work[:steps_done]),
+        "period_us": _percentiles_us(period[1:steps_done]),
+        "robot_ms_lost": int(np.maximum(robot_ms[1:steps_done] - 1, 0).sum()),
+        "torque_clips": limits.torque_clips,
+        "rate_clips": limits.rate_clips,
+        "limits": {
+            "tau_max": limits.tau_max,
+            "step_max": limits.step_max,
+            "position": limits.position_limits,
+            "velocity": limits.velocity_limits,
+            "horizon_s": limits.horizon,
+            "decel": limits.decel,
+            "min_success_rate": limits.min_success_rate,
+        },
+        "watchdog": {
+            "timeout_s": state_timeout,
+            "fired": bool(watchdog and watchdog.fired),
+            "armed": watchdog is not None,
+        },
+        "pylibfranka": getattr(plf, "__version__", None),
+    }
+    return FrankaResult(report, loop.log(), tuple(loop.columns), link[:steps_done], link_cols)
+
+
+def _finish(plf: Any, ctl: Any, zeros: list[float]) -> None:
+    """Zero torque with the motion finished: the robot leaves torque control and holds."""
+    cmd = plf.Torques(zeros)
+    cmd.motion_finished = True
+    ctl.writeOnce(cmd)
+
+
+def exit_status(report: dict[str, Any]) -> int:
+    """The process exit status of a Franka run (``EXIT_STATUS`` for the loops' reasons)."""
+    reason = report.get("franka", {}).get("reason", report["exit_reason"])
+    if reason in FRANKA_EXIT_STATUS:
+        return FRANKA_EXIT_STATUS[reason]
+    return int(_tlsmc.EXIT_STATUS.get(report["exit_reason"], 1))
+
+
+def main_franka(args: Any) -> int:
+    """``tlsmc bridge --franka HOST``: the run as the CLI asks; prints the report; the exit code."""
+    import json
+
+    from tlsmc.target import print_stdout
+
+    rt = {"auto": "enforce", "enforce": "enforce", "off": "ignore", "ignore": "ignore"}.get(str(args.rt))
+    if rt is None:
+        print(f"tlsmc bridge: error: --rt {args.rt}: with --franka must be enforce or ignore", file=sys.stderr)
+        return 2
+    files = {}
+    for flag in ("report", "log", "mcap"):
+        if getattr(args, flag, None):
+            files[flag] = Path(getattr(args, flag))
+    if getattr(args, "out", None):
+        d = Path(args.out)
+        files.setdefault("report", d / "report.json")
+        files.setdefault("log", d / "samples.csv")
+    try:
+        print(f"tlsmc bridge: {args.controller} on the Franka at {args.franka} (libfranka {rt})", file=sys.stderr)
+        result = run_franka(
+            args.franka,
+            scenario=getattr(args, "scenario", None) or "fr3-track",
+            controller=args.controller,
+            duration=float(args.duration) if getattr(args, "duration_given", False) else None,
+            params=tuple(args.params or ()),
+            rt=rt,
+            dry_run=bool(args.dry_run),
+        )
+    except (FrankaError, ParameterError) as e:
+        print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+        return 2
+    for flag, path in files.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}[flag](path)
+    print_stdout(json.dumps(result.report, indent=2))
+    return exit_status(result.report)
