@@ -11,6 +11,10 @@ simulated or real, adds gravity itself), and reports per tick: our own work betw
 Then what franky-sim does when the client stops without finishing the motion.
 
 Run: python benches/franka_sim.py [--seconds 5] [--kp 30]   (needs tlsmc[franka] and franky-sim)
+     python benches/franka_sim.py --link [--rounds 2] [--seconds 5]: tlsmc's Franka link
+     (tlsmc.franka.run_franka) on fr3-track, each controller in turn, alternating with the bare PD
+     above in every round: our work per tick (p50, p99, max) beside franky-sim, and its ratio to
+     the PD's.
 
 Everything stays on 127.0.0.1; the child is stopped (SIGTERM, then SIGKILL) by this process.
 """
@@ -173,15 +177,52 @@ def probe(robot: Any) -> dict[str, Any]:
     }
 
 
+def link_rounds(rounds: int, seconds: float) -> None:
+    """tlsmc's Franka link against the bare PD, alternating, ``rounds`` times (one franky-sim)."""
+    import pylibfranka as plf
+
+    from tlsmc.franka import run_franka
+
+    print(f"load before: {Path('/proc/loadavg').read_text().strip()}")
+    rows: dict[str, list[tuple[float, float, float]]] = {}
+    with franky_sim():
+        for r in range(rounds):
+            for name in ("bare PD", "Proposed", "RLTDE", "MLTDE", "PPPD"):
+                if name == "bare PD":
+                    robot = plf.Robot(HOST, plf.RealtimeConfig.kIgnore)
+                    p50, p99, mx = (v * 1e6 for v in torque_loop(robot, seconds, 30.0, 3.0).percentiles("work"))
+                    del robot
+                else:
+                    rep = run_franka(HOST, scenario="fr3-track", controller=name, duration=seconds, rt="ignore").report
+                    w = rep["franka"]["work_us"]
+                    p50, p99, mx = w["p50"], w["p99"], w["max"]
+                    print(f"  {name}: exit {rep['exit_reason']}, {rep['steps']} steps")
+                rows.setdefault(name, []).append((p50, p99, mx))
+                print(f"round {r + 1} {name}: work p50 {p50:.1f} us, p99 {p99:.1f} us, max {mx:.1f} us", flush=True)
+    print(f"load after: {Path('/proc/loadavg').read_text().strip()}")
+    bare = np.median([p[1] for p in rows["bare PD"]])
+    for name, v in rows.items():
+        a = np.asarray(v)
+        print(
+            f"{name}: median over rounds p50 {np.median(a[:, 0]):.1f} us, p99 {np.median(a[:, 1]):.1f} us, "
+            f"max {a[:, 2].max():.1f} us; p99 / bare PD's {np.median(a[:, 1]) / bare:.2f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=5.0, help="robot time of the torque loop [s]")
     ap.add_argument("--kp", type=float, default=30.0, help="PD stiffness about the start pose [N·m/rad]")
     ap.add_argument("--kd", type=float, default=3.0, help="PD damping [N·m·s/rad]")
+    ap.add_argument("--link", action="store_true", help="tlsmc's Franka link per controller against the bare PD")
+    ap.add_argument("--rounds", type=int, default=2, help="with --link: alternating rounds")
     args = ap.parse_args()
     why = missing()
     if why:
         sys.exit(why)
+    if args.link:
+        link_rounds(args.rounds, args.seconds)
+        return
     import pylibfranka as plf
 
     print(f"load before: {Path('/proc/loadavg').read_text().strip()}")

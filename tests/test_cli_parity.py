@@ -26,8 +26,9 @@ from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
-# Options only one side has, each with its reason: the bridge chooses its engine.
-ONLY_PYTHON = {"engine"}
+# Options only one side has, each with its reason: the bridge chooses its engine, and drives a
+# Franka arm through pylibfranka (a Python library) in its place.
+ONLY_PYTHON = {"engine", "franka", "dry-run"}
 
 
 def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:

@@ -14,6 +14,7 @@ from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.franka import add_franka_options, main_franka
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.outputs import check_distinct, check_output_file, output_dir
 from tlsmc.target import print_stdout, rt_mode, say_rt
@@ -48,6 +49,7 @@ def add_bridge(sub: Any) -> None:
     )
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
+    add_franka_options(p)
     p.set_defaults(handler=main_bridge)
 
 
@@ -102,6 +104,8 @@ def main_bridge(args: Any) -> int:
 
 
 def _main_bridge(args: Any) -> int:
+    if args.franka is not None:
+        return main_franka(args)
     udp = _target_address(args)
     if (udp is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)

@@ -43,7 +43,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FR3_TAU_MAX",
-    "FRANKA_EXIT_STATUS",
     "FRANKA_RATE_MAX",
     "FrankaError",
     "FrankaResult",
@@ -61,18 +60,6 @@ TS: float = 1e-3
 #: wait for one (a second, its UDP timeout). A real Franka stops itself after 20 lost commands;
 #: franky-sim's slowest period measured under load 12 was 15 ms (docs/franka.md).
 STATE_TIMEOUT: float = 0.06
-
-#: The exit statuses of a Franka run's own reasons (beside the loops' ``EXIT_STATUS``): a stop of
-#: tlsmc's (position, velocity, success rate) 8; the robot gone (no state within the timeout, as
-#: ``stale_target``) 3; the robot or libfranka raised (a reflex, a refused command) 9.
-FRANKA_EXIT_STATUS: dict[str, int] = {
-    "joint_position_limit": 8,
-    "joint_velocity_limit": 8,
-    "command_success_rate": 8,
-    "bad_state": 9,
-    "robot_lost": 3,
-    "robot_error": 9,
-}
 
 
 class FrankaError(RuntimeError):
@@ -401,6 +388,7 @@ def _run(
     index = 0
     k = 0
     last_sent = zeros
+    last_mask = 0
     gc_was_enabled = gc.isenabled()
     gc.collect()
     gc.freeze()
@@ -440,10 +428,10 @@ def _run(
                     _finish(plf, ctl, zeros)
                     finished = True
                     break
-                # The torque the robot got last: ours, clipped (or zero in a dry run). The TDE is
-                # told what was applied, not what it asked for.
-                applied = last_sent
-                if not loop.on_sample(index, mono(), list(q), list(dq), applied, lost=lost):
+                # The torque the robot got last: the controller's, or clipped, or zero in a dry
+                # run; where it is not the controller's, the TDE is told what was applied.
+                ours = last_mask == 0 and not dry_run
+                if not loop.on_sample(index, mono(), q, dq, last_sent, lost=lost, ours=ours):
                     how = "duration"
                     _finish(plf, ctl, zeros)
                     finished = True
@@ -467,6 +455,7 @@ def _run(
                 ctl.writeOnce(torques)
                 loop.on_torque_sent(True)
                 last_sent = send
+                last_mask = mask
                 k += 1
                 if on_tick is not None:
                     on_tick(k, state)
@@ -527,48 +516,59 @@ def _finish(plf: Any, ctl: Any, zeros: list[float]) -> None:
     ctl.writeOnce(cmd)
 
 
-def exit_status(report: dict[str, Any]) -> int:
-    """The process exit status of a Franka run (``EXIT_STATUS`` for the loops' reasons)."""
-    reason = report.get("franka", {}).get("reason", report["exit_reason"])
-    if reason in FRANKA_EXIT_STATUS:
-        return FRANKA_EXIT_STATUS[reason]
-    return int(_tlsmc.EXIT_STATUS.get(report["exit_reason"], 1))
+def add_franka_options(p: Any) -> None:
+    """``tlsmc bridge``'s Franka flags: ``--franka HOST`` and ``--dry-run`` (the scenario is the
+    bridge's ``--scenario``)."""
+    p.add_argument(
+        "--franka",
+        metavar="HOST",
+        help="run on the Franka arm (or franky-sim) at HOST through libfranka's torque interface instead of a "
+        "target: the robot is the clock; --rt enforce|ignore is libfranka's RealtimeConfig (default: enforce); "
+        "needs tlsmc[franka] (docs/franka.md)",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="with --franka: read every state, compute and log every torque, command zero",
+    )
 
 
 def main_franka(args: Any) -> int:
     """``tlsmc bridge --franka HOST``: the run as the CLI asks; prints the report; the exit code."""
     import json
+    from typing import cast
 
+    from tlsmc.bridge_cli import _outputs, save_outputs
     from tlsmc.target import print_stdout
 
+    if args.udp is not None or args.serial is not None or args.target is not None:
+        print(
+            "tlsmc bridge: error: --franka HOST drives the robot itself: no --udp, --serial or --target",
+            file=sys.stderr,
+        )
+        return 2
     rt = {"auto": "enforce", "enforce": "enforce", "off": "ignore", "ignore": "ignore"}.get(str(args.rt))
     if rt is None:
         print(f"tlsmc bridge: error: --rt {args.rt}: with --franka must be enforce or ignore", file=sys.stderr)
         return 2
-    files = {}
-    for flag in ("report", "log", "mcap"):
-        if getattr(args, flag, None):
-            files[flag] = Path(getattr(args, flag))
-    if getattr(args, "out", None):
-        d = Path(args.out)
-        files.setdefault("report", d / "report.json")
-        files.setdefault("log", d / "samples.csv")
+    files = _outputs(args)
+    print(
+        f"tlsmc bridge: {args.controller} on the Franka at {args.franka} (libfranka {rt})", file=sys.stderr, flush=True
+    )
     try:
-        print(f"tlsmc bridge: {args.controller} on the Franka at {args.franka} (libfranka {rt})", file=sys.stderr)
         result = run_franka(
             args.franka,
             scenario=getattr(args, "scenario", None) or "fr3-track",
             controller=args.controller,
-            duration=float(args.duration) if getattr(args, "duration_given", False) else None,
+            duration=float(args.duration),
             params=tuple(args.params or ()),
+            window=tuple(args.window),
             rt=rt,
             dry_run=bool(args.dry_run),
         )
     except (FrankaError, ParameterError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
-    for flag, path in files.items():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}[flag](path)
+    failed = save_outputs(files, cast(Any, result))
     print_stdout(json.dumps(result.report, indent=2))
-    return exit_status(result.report)
+    return failed or int(_tlsmc.EXIT_STATUS[result.report["exit_reason"]])
