@@ -87,6 +87,9 @@ REALTIME_FILES = frozenset(
         "test_cli_parity.py",
         "test_rt_bad_input.py",
         "test_sigint_ignored.py",
+        # franky-sim, the robot's clock, beside the Franka link (docs/franka.md)
+        "test_fr3_franky_sim.py",
+        "test_franka_link.py",
     }
 )
 

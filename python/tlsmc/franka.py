@@ -187,16 +187,20 @@ def _udp_fds() -> set[int]:
     """This process's UDP sockets (libfranka's state socket is the one a connection adds)."""
     out: set[int] = set()
     for name in os.listdir("/proc/self/fd"):
-        fd = int(name)
         try:
-            s = socket.socket(fileno=os.dup(fd))
+            if not os.readlink(f"/proc/self/fd/{name}").startswith("socket:"):
+                continue
+            dup = os.dup(int(name))
         except OSError:
             continue
         try:
+            s = socket.socket(fileno=dup)
+        except OSError:
+            os.close(dup)
+            continue
+        with s:
             if s.type == socket.SOCK_DGRAM and s.family in (socket.AF_INET, socket.AF_INET6):
-                out.add(fd)
-        finally:
-            s.close()
+                out.add(int(name))
     return out
 
 
@@ -225,16 +229,6 @@ def _stop_on_signals(flag: list[str]) -> Iterator[None]:
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
-
-
-def _scenario(scenario: str | Scenario) -> Scenario:
-    from tlsmc import scenarios
-
-    if isinstance(scenario, str):
-        if Path(scenario).suffix == ".toml" or os.sep in scenario:
-            return scenarios.load(scenario)
-        return scenarios.builtin(scenario)
-    return scenario
 
 
 def run_franka(
@@ -289,7 +283,9 @@ def run_franka(
     configs = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
     if rt not in configs:
         raise ParameterError(f"rt {rt!r}: must be 'enforce' or 'ignore' (libfranka's RealtimeConfig)")
-    sc = _scenario(scenario)
+    from tlsmc.bridge import resolve_scenario
+
+    sc = resolve_scenario(scenario)
     arm = sc.raw.plant
     if not hasattr(arm, "position_limits"):
         raise ParameterError(f"scenario {sc.name!r}: its plant is not an arm model: a Franka link needs a 7-joint arm")
@@ -301,10 +297,7 @@ def run_franka(
     loop = _loop_state(sc, controller, duration, params, window, f"franka {host}")
 
     udp_before = _udp_fds()
-    try:
-        robot = plf.Robot(host, configs[rt])
-    except Exception as e:
-        raise FrankaError(f"--franka {host}: no robot answers ({type(e).__name__}: {e})") from None
+    robot = _connect(plf, host, configs[rt])
     try:
         first = robot.read_once()
         errors = str(first.current_errors)
@@ -314,6 +307,23 @@ def run_franka(
         return _run(plf, robot, loop, limits, host, rt, dry_run, state_timeout, udp, on_tick)
     finally:
         del robot
+
+
+def _connect(plf: Any, host: str, config: Any) -> Any:
+    """``Robot(host)``, tried three times within a second: a robot server that has just let its
+    last client go may refuse the next for a moment (franky-sim did, once in a test run)."""
+    for attempt in range(3):
+        try:
+            return plf.Robot(host, config)
+        except plf.RealtimeException as e:
+            raise FrankaError(
+                f"--franka {host}: libfranka refuses this kernel ({e}); --rt ignore runs anyway"
+            ) from None
+        except Exception as e:
+            if attempt == 2:
+                raise FrankaError(f"--franka {host}: no robot answers ({type(e).__name__}: {e})") from None
+            time.sleep(0.5)
+    raise AssertionError("unreachable")
 
 
 def _loop_state(
@@ -400,7 +410,10 @@ def _run(
                 try:
                     state, dt = ctl.readOnce()
                 except Exception as e:
-                    how = "robot_lost" if watchdog is not None and watchdog.fired else "robot_error"
+                    # The connection is gone (the watchdog shut it, or libfranka found it closed),
+                    # or the robot stopped the motion itself (a reflex: ControlException).
+                    gone = isinstance(e, plf.NetworkException) or (watchdog is not None and watchdog.fired)
+                    how = "robot_lost" if gone else "robot_error"
                     error = f"{type(e).__name__}: {e}"
                     break
                 t0 = clock()
@@ -526,6 +539,10 @@ def add_franka_options(p: Any) -> None:
         "target: the robot is the clock; --rt enforce|ignore is libfranka's RealtimeConfig (default: enforce); "
         "needs tlsmc[franka] (docs/franka.md)",
     )
+    # --rt takes libfranka's words too (enforce, ignore): with --franka they are its RealtimeConfig.
+    rt = p._option_string_actions.get("--rt")
+    if rt is not None and rt.choices is not None:
+        rt.choices = (*rt.choices, "enforce", "ignore")
     p.add_argument(
         "--dry-run",
         action="store_true",
@@ -560,13 +577,13 @@ def main_franka(args: Any) -> int:
             args.franka,
             scenario=getattr(args, "scenario", None) or "fr3-track",
             controller=args.controller,
-            duration=float(args.duration),
+            duration=args.duration,
             params=tuple(args.params or ()),
             window=tuple(args.window),
             rt=rt,
             dry_run=bool(args.dry_run),
         )
-    except (FrankaError, ParameterError) as e:
+    except (FrankaError, ParameterError, _tlsmc.ScenarioError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
     failed = save_outputs(files, cast(Any, result))
