@@ -12,7 +12,7 @@ Then what franky-sim does when the client stops without finishing the motion.
 
 Run: python benches/franka_sim.py [--seconds 5] [--kp 30]   (needs tlsmc[franka] and franky-sim)
      python benches/franka_sim.py --link [--rounds 2] [--seconds 5]: tlsmc's Franka link
-     (tlsmc.franka.run_franka) on fr3-track, each controller in turn, alternating with the bare PD
+     (tlsmc.franka.run_franka, dry runs) on fr3-track, each controller in turn, alternating with the bare PD
      above in every round: our work per tick (p50, p99, max) beside franky-sim, and its ratio to
      the PD's.
 
@@ -193,10 +193,22 @@ def link_rounds(rounds: int, seconds: float) -> None:
                     p50, p99, mx = (v * 1e6 for v in torque_loop(robot, seconds, 30.0, 3.0).percentiles("work"))
                     del robot
                 else:
-                    rep = run_franka(HOST, scenario="fr3-track", controller=name, duration=seconds, rt="ignore").report
+                    # A dry run: every step computed and logged as in a run, zero sent, so that no
+                    # stop ends it early (fr3-track's gains lose a joint on franky-sim, docs/franka.md).
+                    # The watchdog's wait is longer than the link's 75 ms: franky-sim stalls under load.
+                    rep = run_franka(
+                        HOST,
+                        scenario="fr3-track",
+                        controller=name,
+                        duration=seconds,
+                        rt="ignore",
+                        dry_run=True,
+                        state_timeout=0.5,
+                    ).report
                     w = rep["franka"]["work_us"]
                     p50, p99, mx = w["p50"], w["p99"], w["max"]
-                    print(f"  {name}: exit {rep['exit_reason']}, {rep['steps']} steps")
+                    why = rep["franka"]["stop"] or rep["franka"]["error"] or ""
+                    print(f"  {name}: exit {rep['exit_reason']}, {rep['steps']} steps {why}")
                 rows.setdefault(name, []).append((p50, p99, mx))
                 print(f"round {r + 1} {name}: work p50 {p50:.1f} us, p99 {p99:.1f} us, max {mx:.1f} us", flush=True)
     print(f"load after: {Path('/proc/loadavg').read_text().strip()}")

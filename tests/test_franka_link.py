@@ -26,6 +26,7 @@ import pytest
 
 import tlsmc
 from conftest import sigint_default
+from tlsmc.franka import STATE_TIMEOUT
 
 _spec = importlib.util.spec_from_file_location("franka_sim", Path(__file__).parents[1] / "benches" / "franka_sim.py")
 assert _spec is not None
@@ -84,6 +85,9 @@ def run(**kw: Any) -> Any:
     from tlsmc.franka import run_franka
 
     kw.setdefault("rt", "ignore")  # this machine's kernel has no real-time scheduling
+    # A longer wait for a state than the link's 75 ms (franky-sim stalled past 60 ms once at load
+    # 7.5): only the test of a killed robot needs the watchdog's default.
+    kw.setdefault("state_timeout", 0.5)
     return run_franka(HOST, **kw)
 
 
@@ -277,6 +281,9 @@ def test_a_signal_mid_run_gives_zero_torque_motion_finished_and_a_report(fresh, 
     assert rep["franka"]["last_command"] == [0.0] * 7
     assert 0 < rep["steps"] < 30_000
     assert log.read_text().count("\n") == rep["steps"] + 1
+    link = (tmp_path / "samples.franka.csv").read_text().splitlines()
+    assert link[0].split(",")[-3:] == ["clipped", "success_rate", "work_us"]
+    assert len(link) == rep["steps"] + 1
     # The robot is back in Idle, holding still: nothing drives it.
     import pylibfranka as plf
 
@@ -299,6 +306,7 @@ def test_a_robot_killed_mid_run_ends_the_run_with_a_reason_within_100_ms(fresh):
             duration=10.0,
             params=pppd_with_rotor_inertia(),
             on_tick=kill_at_500,
+            state_timeout=STATE_TIMEOUT,
         )
         ended = time.monotonic()
     finally:
@@ -309,6 +317,7 @@ def test_a_robot_killed_mid_run_ends_the_run_with_a_reason_within_100_ms(fresh):
     # libfranka raises (its socket refused, or shut down by the watchdog): the robot is gone.
     assert rep["franka"]["reason"] == "robot_lost", rep["franka"]
     assert "NetworkException" in rep["franka"]["error"]
+    assert rep["franka"]["watchdog"]["fired"], rep["franka"]["error"]
     assert ended - killed[0] < 0.1, ended - killed[0]
     assert 500 <= rep["steps"] <= 501
 

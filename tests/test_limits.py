@@ -100,8 +100,8 @@ def test_a_model_that_does_not_fit_an_fr3_is_refused_naming_the_joint():
 
 
 def test_the_watchdog_ends_a_blocked_receive_once_no_state_came_for_its_timeout():
-    # A connected UDP socket, as libfranka's state socket is (shutting down an unconnected one
-    # fails with ENOTCONN, and wakes no receiver: `fired` then stays false).
+    # A connected UDP socket: its blocked receiver wakes at the shutdown. (libfranka's own state
+    # socket answers the shutdown with ENOTCONN and its readOnce raises at once: docs/franka.md.)
     with (
         socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as peer,
         socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s,

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import Limits, LinkWatchdog, ParameterError
+from tlsmc.bridge import BridgeResult
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -58,8 +59,8 @@ FRANKA_RATE_MAX: float = 1000.0 - 1e-3
 TS: float = 1e-3
 #: No state for this long (wall clock, s) and the robot is gone: the watchdog ends libfranka's
 #: wait for one (a second, its UDP timeout). A real Franka stops itself after 20 lost commands;
-#: franky-sim's slowest period measured under load 12 was 15 ms (docs/franka.md).
-STATE_TIMEOUT: float = 0.06
+#: franky-sim stalled more than 60 ms once in a dry run at load 7.5 (docs/franka.md).
+STATE_TIMEOUT: float = 0.075
 
 
 class FrankaError(RuntimeError):
@@ -132,48 +133,29 @@ def _fr3_model_limits() -> tuple[NDArray[np.float64], NDArray[np.float64], NDArr
 
 
 @dataclass
-class FrankaResult:
-    """A Franka run: the loop's report (``report["franka"]``: the link's own part) and log, and
-    per tick the link's columns (:attr:`LINK_COLUMNS`): the torque sent, the clips, our work."""
+class FrankaResult(BridgeResult):
+    """A Franka run: the loop's report (``report["franka"]``: the link's own part) and log, as
+    every loop's, and per tick the link's columns (``link_columns``: the torque sent, what the robot
+    got last, the clips, the success rate, our work)."""
 
-    report: dict[str, Any]
-    log: NDArray[np.float64]
-    columns: tuple[str, ...]
-    link: NDArray[np.float64]
-    link_columns: tuple[str, ...] = field(default=())
+    link: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 0)))
+    link_columns: tuple[str, ...] = ()
 
     def column(self, name: str) -> NDArray[np.float64]:
-        if name in self.columns:
-            return self.log[:, self.columns.index(name)]
-        return self.link[:, self.link_columns.index(name)]
-
-    def save(self, out: str | os.PathLike[str]) -> None:
-        """``report.json`` and ``samples.csv`` into ``out``."""
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        self.save_report(d / "report.json")
-        self.save_csv(d / "samples.csv")
-
-    def save_report(self, path: str | os.PathLike[str]) -> None:
-        import json
-
-        Path(path).write_text(json.dumps(self.report, indent=2) + "\n", encoding="utf-8")
+        if name in self.link_columns:
+            return self.link[:, self.link_columns.index(name)]
+        return super().column(name)
 
     def save_csv(self, path: str | os.PathLike[str]) -> None:
-        """The loop's columns (as every loop writes them), then the link's, one row per step."""
-        names = (*self.columns, *self.link_columns)
-        rows = np.hstack([self.log, self.link[: len(self.log)]]) if len(self.log) else np.empty((0, len(names)))
-        with Path(path).open("w", encoding="utf-8") as f:
-            f.write(",".join(names) + "\n")
+        """The loop's log at ``path``, as every loop writes it, and the link's columns beside it
+        (``samples.franka.csv`` for ``samples.csv``: ``t``, then :attr:`link_columns`)."""
+        super().save_csv(path)
+        p = Path(path)
+        rows = np.column_stack([self.log[:, 0], self.link[: len(self.log)]]) if len(self.log) else np.empty((0, 1))
+        with p.with_name(f"{p.stem}.franka{p.suffix or '.csv'}").open("w", encoding="utf-8") as f:
+            f.write(",".join(("t", *self.link_columns)) + "\n")
             for row in rows:
                 f.write(",".join("" if math.isnan(v) else f"{v:.17g}" for v in row) + "\n")
-
-    def save_mcap(self, path: str | os.PathLike[str]) -> None:
-        """The loop's log as MCAP, the file every loop writes (tlsmc-rt's writer)."""
-        import json
-
-        params = json.dumps(self.report["controller_params"])
-        _tlsmc.write_loop_mcap(Path(path), self.log, self.report["controller"], params)
 
 
 def _percentiles_us(ns: NDArray[np.int64]) -> dict[str, float | None]:
@@ -519,7 +501,7 @@ def _run(
         },
         "pylibfranka": getattr(plf, "__version__", None),
     }
-    return FrankaResult(report, loop.log(), tuple(loop.columns), link[:steps_done], link_cols)
+    return FrankaResult(report, loop.log(), link[:steps_done], link_cols)
 
 
 def _finish(plf: Any, ctl: Any, zeros: list[float]) -> None:
@@ -553,7 +535,6 @@ def add_franka_options(p: Any) -> None:
 def main_franka(args: Any) -> int:
     """``tlsmc bridge --franka HOST``: the run as the CLI asks; prints the report; the exit code."""
     import json
-    from typing import cast
 
     from tlsmc.bridge_cli import _outputs, save_outputs
     from tlsmc.target import print_stdout
@@ -586,6 +567,6 @@ def main_franka(args: Any) -> int:
     except (FrankaError, ParameterError, _tlsmc.ScenarioError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
-    failed = save_outputs(files, cast(Any, result))
+    failed = save_outputs(files, result)
     print_stdout(json.dumps(result.report, indent=2))
     return failed or int(_tlsmc.EXIT_STATUS[result.report["exit_reason"]])

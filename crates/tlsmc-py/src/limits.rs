@@ -247,7 +247,7 @@ fn check_n<const N: usize>(b: &mut Both<N>, t: f64, q: &Bound<'_, PyAny>, dq: &B
 /// `readOnce` waits a second for a state): its own thread, outside the interpreter, shuts the
 /// link's socket `fd` down for reading and writing once `feed` has not been called for
 /// `timeout` seconds while armed, so the blocked receive fails at once. `fired` says whether it
-/// did. On a real Franka a state 60 ms late means the robot has already stopped itself (it
+/// did. On a real Franka a state 75 ms late means the robot has already stopped itself (it
 /// tolerates 20 lost commands in a row); the socket is the client library's and is not used again.
 #[pyclass(module = "tlsmc._tlsmc", name = "LinkWatchdog")]
 pub struct PyLinkWatchdog {
@@ -272,11 +272,14 @@ impl Shared {
 }
 
 /// `shutdown(fd, SHUT_RDWR)`: the socket stays open (its owner closes it), its blocked calls return.
+/// An unconnected datagram socket answers ENOTCONN but is shut down all the same (Linux's
+/// `inet_shutdown`), as libfranka's state socket was (measured: its `readOnce` then raised at once).
 #[allow(unsafe_code)]
 fn shutdown(fd: i32) -> bool {
     // SAFETY: shutdown takes a descriptor by value and touches no memory of ours; on a descriptor
     // that is not a socket it fails with ENOTSOCK.
-    unsafe { libc::shutdown(fd, libc::SHUT_RDWR) == 0 }
+    let rc = unsafe { libc::shutdown(fd, libc::SHUT_RDWR) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::ENOTCONN)
 }
 
 #[pymethods]
