@@ -90,6 +90,9 @@ REALTIME_FILES = frozenset(
         "test_keyed_links.py",
         "test_target_scenario.py",
         "test_loop_arms.py",
+        # franky-sim, the robot's clock, beside the Franka link (docs/franka.md)
+        "test_fr3_franky_sim.py",
+        "test_franka_link.py",
     }
 )
 
