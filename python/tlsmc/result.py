@@ -235,6 +235,54 @@ class Result:
                     )
             w.finish()  # type: ignore[no-untyped-call]  # mcap leaves finish() unannotated
 
+    def save_bag(self, path: str | os.PathLike[str], joint_names: list[str] | None = None) -> None:
+        """Writes the run as a rosbag2 folder (``metadata.yaml`` + MCAP, CDR; what ``ros2 bag info``
+        and ``ros2 bag play`` read): ``/joint_states`` (JointState: ``theta``, ``theta_dot``,
+        ``tau``), ``/joint_states_measured`` (``theta_measured``, ``theta_dot_measured``),
+        ``/reference`` (JointState, position ``theta_d``), and Float64MultiArray topics
+        ``/effort_controller/commands`` (``tau``), ``/tracking_error`` (``e``), ``/disturbance``
+        (``tau_d``), ``/sliding`` (``s``), ``/tde`` and ``/gains/<name>``; one message per sample,
+        logged at the sample time (docs/ros2.md). ``joint_names`` default to ``joint_1``….
+        ``path`` must be new or an empty folder. Needs ``pip install 'tlsmc[ros2]'``.
+        """
+        import json
+
+        from tlsmc import __version__
+        from tlsmc.rosbag import BagData, write_bag
+
+        names = joint_names if joint_names is not None else [f"joint_{j + 1}" for j in range(self.joints)]
+        arrays = {
+            "/effort_controller/commands": self.tau,
+            "/tracking_error": self.e,
+            "/disturbance": self.tau_d,
+            "/sliding": self.s,
+            "/tde": self.tde,
+        }
+        arrays.update({f"/gains/{g}": v for g, v in self.gains.items()})
+        custom = {
+            "tlsmc": __version__,
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "joints": str(self.joints),
+            "gains": ",".join(self.gain_names),
+            "units": json.dumps(
+                {"position": "rad", "velocity": "rad/s", "effort": "N·m", "/tracking_error": "rad", "/tde": "rad/s²"},
+                ensure_ascii=False,
+            ),
+        }
+        data = BagData(
+            t=self.t,
+            joint_names=names,
+            joint_states={
+                "/joint_states": (self.theta, self.theta_dot, self.tau),
+                "/joint_states_measured": (self.theta_measured, self.theta_dot_measured, None),
+                "/reference": (self.theta_d, None, None),
+            },
+            arrays=arrays,
+            custom_data=custom,
+        )
+        write_bag(path, data)
+
     def save_npz(self, path: str | os.PathLike[str]) -> None:
         """Every signal under its name (gains as ``gain_<name>``), plus ``scenario`` and
         ``controller``. A folder is refused (numpy would write ``folder.npz`` beside it)."""
