@@ -87,6 +87,7 @@ REALTIME_FILES = frozenset(
         "test_cli_parity.py",
         "test_rt_bad_input.py",
         "test_sigint_ignored.py",
+        "test_ros2_bag_cli.py",
     }
 )
 

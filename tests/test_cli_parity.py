@@ -27,7 +27,7 @@ from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 # Options only one side has, each with its reason: the bridge chooses its engine.
-ONLY_PYTHON = {"engine"}
+ONLY_PYTHON = {"engine", "bag"}
 
 
 def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:

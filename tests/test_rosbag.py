@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import tlsmc
+import tlsmc.rosbag
 
 rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
@@ -186,3 +187,80 @@ def test_import_tlsmc_does_not_import_the_ros2_libraries():
     code = f"import sys, tlsmc, tlsmc.result; print(sorted(m for m in sys.modules if m.split('.')[0] in {roots}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def read_rosbags(path) -> dict[str, list]:
+    store = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_HUMBLE)
+    got: dict[str, list] = {}
+    with rosbags_rosbag2.Reader(path) as reader:
+        for conn, ts, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((ts, store.deserialize_cdr(raw, conn.msgtype)))
+    return got
+
+
+def loop_columns(log: np.ndarray, joints: int, name: str) -> np.ndarray:
+    cols = tlsmc._tlsmc.log_columns(joints)
+    return log[:, [cols.index(name if joints == 1 else f"{name}_{j + 1}") for j in range(joints)]]
+
+
+def check_loop_bag(path, log: np.ndarray, report: dict) -> None:
+    """The loop's bag holds every row of ``log`` on its topics, for both readers."""
+    joints = int(report["joints"])
+    cols = tlsmc._tlsmc.log_columns(joints)
+    stamps = np.round(log[:, cols.index("t")] * 1e9).astype(np.int64)
+    want_states = {
+        "/joint_states": ("theta", "theta_dot", "tau_applied"),
+        "/reference": ("theta_d", None, None),
+    }
+    gains = report["log"]["gains"]
+    want_arrays = {
+        "/effort_controller/commands": loop_columns(log, joints, "tau_cmd"),
+        "/tracking_error": np.deg2rad(loop_columns(log, joints, "e_deg")),
+        "/sliding": loop_columns(log, joints, "s"),
+        "/tde": loop_columns(log, joints, "tde"),
+        **{f"/gains/{g}": loop_columns(log, joints, f"gain{i + 1}") for i, g in enumerate(gains)},
+        "/loop/counters": log[:, [cols.index(c) for c in tlsmc.rosbag.LOOP_COUNTERS]],
+    }
+    via_rosbags = read_rosbags(path)
+    via_mcap: dict[str, list] = {}
+    for m in mcap_ros2_reader.read_ros2_messages(next(path.glob("*.mcap"))):
+        via_mcap.setdefault(m.channel.topic, []).append((m.log_time_ns, m.ros_msg))
+    for got in (via_rosbags, via_mcap):
+        assert set(got) == set(want_states) | set(want_arrays)
+        for topic, fields in want_states.items():
+            msgs = got[topic]
+            np.testing.assert_array_equal([ts for ts, _ in msgs], stamps)
+            for field, col in zip(("position", "velocity", "effort"), fields, strict=True):
+                values = np.array([getattr(m, field) for _, m in msgs])
+                if col is None:
+                    assert values.size == 0, (topic, field)
+                else:
+                    np.testing.assert_array_equal(values, loop_columns(log, joints, col), err_msg=f"{topic} {field}")
+        for topic, want in want_arrays.items():
+            np.testing.assert_array_equal(np.array([m.data for _, m in got[topic]]), want, err_msg=topic)
+        labels = {d.label for _, m in got["/loop/counters"] for d in m.layout.dim}
+        assert labels == {",".join(tlsmc.rosbag.LOOP_COUNTERS)}
+
+
+@pytest.mark.parametrize(("scenario", "controller"), [(None, "proposed"), ("panda-track", "pppd")])
+def test_a_loop_log_by_the_link_level_api_as_a_bag(scenario, controller, tmp_path):
+    # The loop's own log (no clock needed: the link-level API of tlsmc-rt's LoopState), 1 and 7 joints.
+    sc = tlsmc.builtin(scenario) if scenario else None
+    st = tlsmc._tlsmc.LoopState(scenario=sc, controller=controller, duration=0.2, link="test")
+    q = [float(v) for v in sc.raw.theta0] if sc else [0.0]
+    tau = [0.0] * st.joints
+    for k in range(st.steps_expected):
+        q = [v + 1e-4 * k for v in q]
+        st.on_sample(k, k * 1_000_000, q, theta_dot=[1e-1] * st.joints, tau=tau)
+        tau = st.torque()
+        st.on_torque_sent(True)
+    st.on_zero_torque(True)
+    report, log = st.report("bridge"), st.log()
+    assert log.shape[0] == st.steps_expected
+    out = tlsmc.rosbag.write_loop_bag(tmp_path / "loop", log, report)
+    check_loop_bag(out, log, report)
+    meta = yaml.YAML(typ="safe").load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["joints"] == str(st.joints)
+    assert meta["custom_data"]["controller"] == report["controller"]
+    with pytest.raises(ValueError, match="the log has shape"):
+        tlsmc.rosbag.write_loop_bag(tmp_path / "bad", log[:, :-1], report)

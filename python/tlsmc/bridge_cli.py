@@ -16,6 +16,7 @@ from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.outputs import check_distinct, check_output_file, output_dir
+from tlsmc.rosbag_cli import check_bag, save_bag
 from tlsmc.target import print_stdout, rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
@@ -49,6 +50,8 @@ def add_bridge(sub: Any) -> None:
         help="which loop drives the link: this Python bridge or tlsmc-rt's Rust loop; same report and log "
         "(default: %(default)s)",
     )
+    # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
+    p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     p.set_defaults(handler=main_bridge)
@@ -91,6 +94,8 @@ def _outputs(args: Any) -> dict[str, Path]:
         if path:
             check_output_file(f"--{flag}", Path(path))
             files[flag] = Path(path)
+    if getattr(args, "bag", None):
+        files["bag"] = check_bag(args.bag)
     check_distinct({f"--{flag}": path for flag, path in files.items()})
     return files
 
@@ -186,11 +191,15 @@ def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
     per failure on stderr; the report still goes to stdout."""
     failed = 0
     savers = {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}
+    savers["bag"] = lambda path: save_bag(path, result)
     for flag, path in files.items():
         try:
             savers[flag](path)
-        except OSError as e:
-            print(f"tlsmc bridge: error: --{flag} {path}: cannot write ({e.strerror or e})", file=sys.stderr)
+        except (OSError, ValueError) as e:
+            print(
+                f"tlsmc bridge: error: --{flag} {path}: cannot write ({getattr(e, 'strerror', None) or e})",
+                file=sys.stderr,
+            )
             failed = _tlsmc.EXIT_OUTPUT_FAILED
     return failed
 
