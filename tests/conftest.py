@@ -88,6 +88,7 @@ REALTIME_FILES = frozenset(
         "test_rt_bad_input.py",
         "test_sigint_ignored.py",
         "test_ros2_bag_cli.py",
+        "test_ros2_link.py",
     }
 )
 

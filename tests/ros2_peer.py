@@ -1,0 +1,160 @@
+"""Both sides of the ROS 2 link test, run inside a network namespace the test made (`unshare -n`):
+
+    python ros2_peer.py netns OUT.json [--kill robot|link]
+
+brings the namespace's loopback up (multicast routed to it), starts the robot (`robot` mode, another
+process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.step in lockstep: it
+publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
+integrates one Ts of simulated time with them),
+runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+import tlsmc
+from tlsmc import _tlsmc, ros2
+
+LINK_DURATION = 1.0
+ROBOT_MAX_S = 30.0
+# The robot ends when no command came for this long after the first (the link has gone).
+COMMANDS_STALE_S = 0.5
+# A command not there this long after its state: the robot integrates with the previous one.
+LATE_S = 0.02
+# No command at all this long after the start: the robot gives up.
+NO_COMMAND_S = 15.0
+
+
+def panda() -> tuple[_tlsmc.Arm, list[float]]:
+    sc = tlsmc.builtin("panda-track")
+    plant = sc.to_dict()["plant"]
+    arm = _tlsmc.Arm.from_urdf(plant["path"], tip=plant.get("tip"))
+    return arm, [float(v) for v in sc.raw.theta0]
+
+
+def robot(out: str) -> None:
+    from cyclonedds.domain import Domain, DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    arm, theta0 = panda()
+    names = arm.joint_names
+    theta, dq = np.array(theta0), np.zeros(arm.joints)
+    tau = np.zeros(arm.joints)
+    _domain = Domain(0, ros2.LOCALHOST_CONFIG)
+    dp = DomainParticipant(0)
+    writer = DataWriter(dp, Topic(dp, ros2.STATES_TOPIC, ros2.JointState), qos=ros2._qos())
+    reader = DataReader(dp, Topic(dp, ros2.COMMANDS_TOPIC, ros2.Float64MultiArray), qos=ros2._qos())
+    received, late, last_cmd, first_cmd_at, last_cmd_at = 0, 0, None, None, None
+    reason = "max_duration"
+    start = time.monotonic()
+    t, k = 0.0, 0
+    stopped = []
+    signal.signal(signal.SIGTERM, lambda *_: stopped.append(1))
+    while time.monotonic() - start < ROBOT_MAX_S:
+        if stopped:
+            reason = "sigterm"
+            break
+        sec, nsec = divmod(k * 1_000_000, 1_000_000_000)
+        writer.write(
+            ros2.JointState(ros2.Header(ros2.Time(sec, nsec), ""), names, theta.tolist(), dq.tolist(), tau.tolist())
+        )
+        # Lockstep: wait (up to LATE_S) for the command answering this state, then integrate one
+        # Ts of simulated time with it (the stamps are simulated time, not the wall clock).
+        cmds = []
+        waited = time.monotonic()
+        while not cmds and time.monotonic() - waited < LATE_S:
+            cmds = [c for c in reader.take(N=64) if isinstance(c, ros2.Float64MultiArray)]  # not disposal notes
+            if not cmds:
+                time.sleep(5e-5)
+        now = time.monotonic()
+        if cmds:
+            received += len(cmds)
+            last_cmd = list(cmds[-1].data)
+            tau = np.array(last_cmd)
+            first_cmd_at = first_cmd_at or now
+            last_cmd_at = now
+        else:
+            late += first_cmd_at is not None
+            if first_cmd_at is None and now - start > NO_COMMAND_S:
+                reason = "no_commands"
+                break
+            if last_cmd_at is not None and now - last_cmd_at > COMMANDS_STALE_S:
+                reason = "commands_stale"
+                break
+        theta, dq = arm.step(theta, dq, tau, t, 1e-3, substeps=5)
+        t += 1e-3
+        k += 1
+    with open(out, "w") as f:
+        json.dump(
+            {
+                "reason": reason,
+                "states_published": k,
+                "commands_received": received,
+                "late": late,
+                "last_command": last_cmd,
+            },
+            f,
+        )
+
+
+class KillAt:
+    """The loop state, passed through, that SIGKILLs ``victim`` (this process: the link; or the
+    robot) at its ``steps``-th sample: one side dies without a word mid-run."""
+
+    def __init__(self, state: Any, steps: int, victim: int) -> None:
+        self.state, self.steps, self.victim, self.seen = state, steps, victim, 0
+
+    def on_sample(self, *args: Any, **kw: Any) -> bool:
+        self.seen += 1
+        if self.seen == self.steps:
+            os.kill(self.victim, signal.SIGKILL)
+        return bool(self.state.on_sample(*args, **kw))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.state, name)
+
+
+def netns(out: str, kill: str | None) -> None:
+    for cmd in (
+        ["ip", "link", "set", "lo", "up"],
+        ["ip", "link", "set", "lo", "multicast", "on"],
+        ["ip", "route", "add", "224.0.0.0/4", "dev", "lo"],
+    ):
+        subprocess.run(cmd, check=True)
+    robot_out = out + ".robot.json"
+    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out], preexec_fn=os.setpgrp)
+    arm, _ = panda()
+    sc = tlsmc.builtin("panda-track")
+    duration = LINK_DURATION if kill is None else ROBOT_MAX_S
+    st = _tlsmc.LoopState(
+        scenario=sc, controller="pppd", duration=duration, window=(0.0, LINK_DURATION), link="ros2 test"
+    )
+    loop: Any = st
+    if kill is not None:
+        victim = os.getpid() if kill == "link" else peer.pid
+        loop = KillAt(st, 500, victim)
+    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, startup_s=20.0)
+    peer.wait(60)
+    robot_side = None
+    if kill != "robot":
+        with open(robot_out) as f:
+            robot_side = json.load(f)
+    with open(out, "w") as f:
+        json.dump({"report": report, "robot": robot_side, "log": st.log().tolist()}, f)
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "robot":
+        robot(sys.argv[2])
+    else:
+        netns(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
