@@ -59,9 +59,11 @@ def test_the_link_runs_the_robot_and_zeroes_it_at_the_end(tmp_path):
     assert robot["last_command"] == [0.0] * 7
     assert robot["reason"] == "commands_stale"
     # Tracking over the run (0-1 s): the offline simulation of the same scenario and controller has
-    # a worst per-joint MA of 1.59 deg (joint 6); measured through DDS, 3.7 deg (a robot in Python
-    # with wall-clock ticks, commands applied a variable 1-2 ticks late). The bound: 5 deg — a
-    # diverging joint (125 deg, seen while the sample index ignored the stamps) fails it.
+    # a worst per-joint MA of 1.59 deg (joint 6); through DDS with the lockstep robot, 2.51 deg
+    # (joint 7; the same in 3 runs, 2026-12-18): the robot holds zero effort until the link's first
+    # command and the start move is planned from what it then measures. Bound: 5 deg, about 3x the
+    # simulation's worst; a diverging joint (125-243 deg, seen with a free-running robot whose
+    # states the link sampled by arrival) fails it.
     sim = tlsmc.builtin("panda-track").run("PPPD").metrics((0.0, 1.0))
     ma = np.array(rep["tracking"]["per_joint"]["ma_deg"])
     assert ma.shape == (7,)
