@@ -11,6 +11,7 @@ The types are written from ROS 2's message definitions; tests/test_ros2_types.py
 bytes against rosbags' serialisation of the same messages.
 """
 
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -108,7 +109,7 @@ def run_link(
     state: Any,
     joint_names: Sequence[str],
     *,
-    domain_id: int = 0,
+    domain_id: int | None = None,
     states_topic: str = STATES_TOPIC,
     commands_topic: str = COMMANDS_TOPIC,
     stale_s: float = 0.05,
@@ -123,7 +124,7 @@ def run_link(
     complete, on Ctrl-C (``signal``), when no state came for ``stale_s`` after the first
     (``link_stop`` rule ``stale``) or within ``startup_s`` (``no_state``), or when a state lacks a
     joint (``joint_names``). Zero efforts are published on every exit (forward-command controllers
-    hold the last command). Returns the report (role ``ros2``)."""
+    hold the last command). ``domain_id``: ``ROS_DOMAIN_ID`` when None. Returns the report (role ``ros2``)."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
@@ -131,6 +132,12 @@ def run_link(
     from cyclonedds.topic import Topic
     from cyclonedds.util import duration
 
+    if domain_id is None:
+        # ROS 2's own variable, as every node reads it (0 when unset).
+        text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+        if not text.isdigit() or not 0 <= int(text) <= 232:
+            raise ValueError(f"run_link: ROS_DOMAIN_ID = {text!r}: must be an integer 0..232")
+        domain_id = int(text)
     names = list(joint_names)
     if len(names) != state.joints:
         raise ValueError(f"run_link: `joint_names` has {len(names)} names for a loop over {state.joints} joints")
