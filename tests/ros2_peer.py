@@ -91,7 +91,8 @@ def robot(out: str) -> None:
             if last_cmd_at is not None and now - last_cmd_at > COMMANDS_STALE_S:
                 reason = "commands_stale"
                 break
-        theta, dq = arm.step(theta, dq, tau, t, 1e-3, substeps=5)
+        if first_cmd_at is not None:  # held at rest at the initial state until the first command
+            theta, dq = arm.step(theta, dq, tau, t, 1e-3, substeps=5)
         t += 1e-3
         k += 1
     with open(out, "w") as f:
@@ -105,6 +106,16 @@ def robot(out: str) -> None:
             },
             f,
         )
+
+
+def up() -> None:
+    """The namespace's loopback up, multicast routed to it (DDS discovery)."""
+    for cmd in (
+        ["ip", "link", "set", "lo", "up"],
+        ["ip", "link", "set", "lo", "multicast", "on"],
+        ["ip", "route", "add", "224.0.0.0/4", "dev", "lo"],
+    ):
+        subprocess.run(cmd, check=True)
 
 
 class KillAt:
@@ -125,12 +136,7 @@ class KillAt:
 
 
 def netns(out: str, kill: str | None) -> None:
-    for cmd in (
-        ["ip", "link", "set", "lo", "up"],
-        ["ip", "link", "set", "lo", "multicast", "on"],
-        ["ip", "route", "add", "224.0.0.0/4", "dev", "lo"],
-    ):
-        subprocess.run(cmd, check=True)
+    up()
     robot_out = out + ".robot.json"
     peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out], preexec_fn=os.setpgrp)
     arm, _ = panda()
@@ -153,8 +159,30 @@ def netns(out: str, kill: str | None) -> None:
         json.dump({"report": report, "robot": robot_side, "log": st.log().tolist()}, f)
 
 
+def netns_cli(out: str) -> None:
+    """`tlsmc bridge --ros2` against the robot; the CLI's exit code, report and files in OUT."""
+    up()
+    robot_out = out + ".robot.json"
+    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out], preexec_fn=os.setpgrp)
+    cli = subprocess.run(
+        [
+            sys.executable, "-m", "tlsmc.cli", "bridge", "--ros2", "--scenario", "panda-track",
+            "--controller", "pppd", "--duration", str(LINK_DURATION), "--window", f"0,{LINK_DURATION}",
+            "--out", out + ".run", "--bag", out + ".run/bag", "--ros2-stale-ms", "200",
+        ],
+        capture_output=True, text=True, timeout=90, check=False,
+    )  # fmt: skip
+    peer.wait(60)
+    with open(robot_out) as f:
+        robot_side = json.load(f)
+    with open(out, "w") as f:
+        json.dump({"code": cli.returncode, "stdout": cli.stdout, "stderr": cli.stderr, "robot": robot_side}, f)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "robot":
         robot(sys.argv[2])
+    elif sys.argv[1] == "cli":
+        netns_cli(sys.argv[2])
     else:
         netns(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)

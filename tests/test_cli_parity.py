@@ -27,7 +27,16 @@ from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 # Options only one side has, each with its reason: the bridge chooses its engine.
-ONLY_PYTHON = {"engine", "bag"}
+ONLY_PYTHON = {
+    "engine",
+    "bag",
+    "ros2",
+    "ros2-states",
+    "ros2-commands",
+    "ros2-joints",
+    "ros2-stale-ms",
+    "ros2-open-discovery",
+}
 
 
 def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:
@@ -38,7 +47,7 @@ def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:
     in_deprecated = False
     current: str | None = None
     for line in text.splitlines():
-        m = re.match(r"^  (?:-\w, )?--([a-z][a-z-]*)", line)
+        m = re.match(r"^  (?:-\w, )?--([a-z][a-z0-9-]*)", line)
         if m:
             current = m.group(1)
             entries[current] = [line, in_deprecated]

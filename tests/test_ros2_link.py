@@ -92,3 +92,31 @@ def test_a_killed_link_stops_the_robot_with_a_reason(tmp_path):
     robot = json.loads(robot_out.read_text())
     assert robot["reason"] == "commands_stale"
     assert 400 <= robot["commands_received"] < 500  # killed at its 500th state, before that command
+
+
+def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
+    pytest.importorskip("rosbags.rosbag2")
+    pytest.importorskip("mcap_ros2.reader")
+    from test_rosbag import check_loop_bag
+
+    out = tmp_path / "cli.json"
+    p = subprocess.run(
+        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert d["code"] == 0, d["stderr"]
+    rep = json.loads(d["stdout"])
+    assert rep["exit_reason"] == "duration"
+    assert rep["steps"] == 1000
+    assert rep["joints"] == 7
+    assert d["robot"]["last_command"] == [0.0] * 7
+    assert max(rep["tracking"]["per_joint"]["ma_deg"]) <= 5.0  # the bound of the test above
+    run = Path(str(out) + ".run")
+    log = np.genfromtxt(run / "samples.csv", delimiter=",", skip_header=1, missing_values="", filling_values=np.nan)
+    assert log.shape[0] == 1000
+    check_loop_bag(run / "bag", log, rep)

@@ -16,6 +16,7 @@ from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.outputs import check_distinct, check_output_file, output_dir
+from tlsmc.ros2_cli import add_ros2_options, main_ros2
 from tlsmc.rosbag_cli import check_bag, save_bag
 from tlsmc.target import print_stdout, rt_mode, say_rt
 
@@ -52,6 +53,7 @@ def add_bridge(sub: Any) -> None:
     )
     # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
     p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
+    add_ros2_options(p)  # --ros2 and its flags (tlsmc/ros2_cli.py)
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     p.set_defaults(handler=main_bridge)
@@ -110,6 +112,8 @@ def main_bridge(args: Any) -> int:
 
 
 def _main_bridge(args: Any) -> int:
+    if getattr(args, "ros2", False):
+        return main_ros2(args, _outputs, _report)
     udp = _target_address(args)
     if (udp is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
