@@ -55,6 +55,7 @@ def robot(out: str) -> None:
     writer = DataWriter(dp, Topic(dp, ros2.STATES_TOPIC, ros2.JointState), qos=ros2._qos())
     reader = DataReader(dp, Topic(dp, ros2.COMMANDS_TOPIC, ros2.Float64MultiArray), qos=ros2._qos())
     received, late, last_cmd, first_cmd_at, last_cmd_at = 0, 0, None, None, None
+    rtt_us: list[float] = []
     reason = "max_duration"
     start = time.monotonic()
     t, k = 0.0, 0
@@ -65,6 +66,7 @@ def robot(out: str) -> None:
             reason = "sigterm"
             break
         sec, nsec = divmod(k * 1_000_000, 1_000_000_000)
+        sent = time.monotonic()
         writer.write(
             ros2.JointState(ros2.Header(ros2.Time(sec, nsec), ""), names, theta.tolist(), dq.tolist(), tau.tolist())
         )
@@ -78,6 +80,8 @@ def robot(out: str) -> None:
                 time.sleep(5e-5)
         now = time.monotonic()
         if cmds:
+            if first_cmd_at is not None:  # state published -> its efforts taken (DDS round trip)
+                rtt_us.append((now - sent) * 1e6)
             received += len(cmds)
             last_cmd = list(cmds[-1].data)
             tau = np.array(last_cmd)
@@ -103,6 +107,7 @@ def robot(out: str) -> None:
                 "commands_received": received,
                 "late": late,
                 "last_command": last_cmd,
+                "rtt_us": rtt_us,
             },
             f,
         )
