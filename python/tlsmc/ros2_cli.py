@@ -47,10 +47,10 @@ def add_ros2_options(p: Any) -> None:
     )
 
 
-def _wire(topic: str) -> str:
+def _wire(flag: str, topic: str) -> str:
     """A ROS 2 topic's DDS name (rmw's ``rt/`` prefix)."""
     if not topic.startswith("/") or topic == "/" or "//" in topic:
-        raise _tlsmc.ParameterError(f"ROS 2 topic {topic!r}: must be absolute, like /joint_states")
+        raise _tlsmc.ParameterError(f"{flag} = {topic!r}: a ROS 2 topic must be absolute, like /joint_states")
     return "rt" + topic
 
 
@@ -85,7 +85,7 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
     files = outputs(args)
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}
     config = BridgeConfig(**{**fields, "params": tuple(fields["params"])})
-    states, commands = _wire(args.ros2_states), _wire(args.ros2_commands)
+    states, commands = _wire("--ros2-states", args.ros2_states), _wire("--ros2-commands", args.ros2_commands)
     if not args.ros2_stale_ms > 0:
         raise _tlsmc.ParameterError(f"--ros2-stale-ms = {args.ros2_stale_ms}: must be > 0")
     scenario = config.loop_kwargs()["scenario"]
