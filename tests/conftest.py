@@ -93,6 +93,8 @@ REALTIME_FILES = frozenset(
         # franky-sim, the robot's clock, beside the Franka link (docs/franka.md)
         "test_fr3_franky_sim.py",
         "test_franka_link.py",
+        "test_ros2_bag_cli.py",
+        "test_ros2_link.py",
     }
 )
 

@@ -26,9 +26,21 @@ from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
-# Options only one side has, each with its reason: the bridge chooses its engine, and drives a
-# Franka arm through pylibfranka (a Python library) in its place.
-ONLY_PYTHON = {"engine", "franka", "dry-run"}
+# Options only one side has, each with its reason: the bridge chooses its engine; it drives a
+# Franka arm through pylibfranka and a ROS 2 robot through Cyclone DDS (Python libraries) in the
+# wire's place, and writes rosbag2 logs with rosbags (a Python library).
+ONLY_PYTHON = {
+    "engine",
+    "franka",
+    "dry-run",
+    "bag",
+    "ros2",
+    "ros2-states",
+    "ros2-commands",
+    "ros2-joints",
+    "ros2-stale-ms",
+    "ros2-open-discovery",
+}
 
 
 def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:
@@ -39,7 +51,7 @@ def parse_help(text: str) -> dict[str, tuple[str | None, bool, str]]:
     in_deprecated = False
     current: str | None = None
     for line in text.splitlines():
-        m = re.match(r"^  (?:-\w, )?--([a-z][a-z-]*)", line)
+        m = re.match(r"^  (?:-\w, )?--([a-z][a-z0-9-]*)", line)
         if m:
             current = m.group(1)
             entries[current] = [line, in_deprecated]

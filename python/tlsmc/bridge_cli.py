@@ -17,6 +17,8 @@ from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.franka import add_franka_options, main_franka
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.outputs import check_distinct, check_output_file, output_dir
+from tlsmc.ros2_cli import add_ros2_options, main_ros2
+from tlsmc.rosbag_cli import check_bag, save_bag
 from tlsmc.target import print_stdout, rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
@@ -50,6 +52,9 @@ def add_bridge(sub: Any) -> None:
         help="which loop drives the link: this Python bridge or tlsmc-rt's Rust loop; same report and log "
         "(default: %(default)s)",
     )
+    # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
+    p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
+    add_ros2_options(p)  # --ros2 and its flags (tlsmc/ros2_cli.py)
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     add_franka_options(p)
@@ -93,6 +98,8 @@ def _outputs(args: Any) -> dict[str, Path]:
         if path:
             check_output_file(f"--{flag}", Path(path))
             files[flag] = Path(path)
+    if getattr(args, "bag", None):
+        files["bag"] = check_bag(args.bag)
     check_distinct({f"--{flag}": path for flag, path in files.items()})
     return files
 
@@ -107,8 +114,13 @@ def main_bridge(args: Any) -> int:
 
 
 def _main_bridge(args: Any) -> int:
+    if args.franka is not None and getattr(args, "ros2", False):
+        print("tlsmc bridge: error: give one of --franka HOST or --ros2, not both", file=sys.stderr)
+        return 2
     if args.franka is not None:
         return main_franka(args)
+    if getattr(args, "ros2", False):
+        return main_ros2(args, _outputs, _report)
     udp = _target_address(args)
     if (udp is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
@@ -196,11 +208,15 @@ def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
     per failure on stderr; the report still goes to stdout."""
     failed = 0
     savers = {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}
+    savers["bag"] = lambda path: save_bag(path, result)
     for flag, path in files.items():
         try:
             savers[flag](path)
-        except OSError as e:
-            print(f"tlsmc bridge: error: --{flag} {path}: cannot write ({e.strerror or e})", file=sys.stderr)
+        except (OSError, ValueError) as e:
+            print(
+                f"tlsmc bridge: error: --{flag} {path}: cannot write ({getattr(e, 'strerror', None) or e})",
+                file=sys.stderr,
+            )
             failed = _tlsmc.EXIT_OUTPUT_FAILED
     return failed
 
