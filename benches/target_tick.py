@@ -5,7 +5,7 @@ every state with a command. From each target's report: its tick work (waking at 
 integrating the period → sending the state; `tick_work_us`) and how late it woke
 (`tick_late_us`), p50/p99/max, with the load average of the round.
 
-Run: python benches/target_tick.py [ROUNDS [S]] (default 2 rounds of 8 s). Results: BENCHMARKS.md §21.
+Run: python benches/target_tick.py [ROUNDS [S]] (default 2 rounds of 8 s). Results: BENCHMARKS.md §23.
 """
 
 from __future__ import annotations
