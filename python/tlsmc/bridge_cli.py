@@ -3,23 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import signal
 import socket
 import sys
-from pathlib import Path
 from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge, run_duration
+from tlsmc.bridge_outputs import bridge_outputs, report
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.franka import add_franka_options, main_franka
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.outputs import check_distinct, check_output_file, output_dir
 from tlsmc.ros2_cli import add_ros2_options, main_ros2
-from tlsmc.rosbag_cli import check_bag, save_bag
-from tlsmc.target import print_stdout, rt_mode, say_rt
+from tlsmc.target import rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -85,25 +82,6 @@ def _target_address(args: Any) -> str | None:
     return f"{host}:{port}"
 
 
-def _outputs(args: Any) -> dict[str, Path]:
-    """The files to write, checked before any work: ``--report``, ``--log``, ``--mcap``, and
-    ``--out DIR``'s report.json and samples.csv where those are not given."""
-    files: dict[str, Path] = {}
-    if args.out:
-        # Made and probed for writing before any work: a bad --out must not lose the run.
-        d = output_dir(args.out)
-        files = {"report": d / "report.json", "log": d / "samples.csv"}
-    for flag in ("report", "log", "mcap"):
-        path = getattr(args, flag)
-        if path:
-            check_output_file(f"--{flag}", Path(path))
-            files[flag] = Path(path)
-    if getattr(args, "bag", None):
-        files["bag"] = check_bag(args.bag)
-    check_distinct({f"--{flag}": path for flag, path in files.items()})
-    return files
-
-
 def main_bridge(args: Any) -> int:
     """Runs the bridge as the CLI asks; returns the exit code. A refused value is named by its
     flag, as tlsmc-rt names it (the bindings name their keyword: ``phase_us``, ``baud_rate``)."""
@@ -120,12 +98,12 @@ def _main_bridge(args: Any) -> int:
     if args.franka is not None:
         return main_franka(args)
     if getattr(args, "ros2", False):
-        return main_ros2(args, _outputs, _report)
+        return main_ros2(args, bridge_outputs, report)
     udp = _target_address(args)
     if (udp is None) == (args.serial is None):
         print("tlsmc bridge: error: give one of --udp HOST:PORT or --serial PATH", file=sys.stderr)
         return 2
-    files = _outputs(args)
+    files = bridge_outputs(args)
     # An infinite bound of --window is the run's own (`-inf,inf`: the whole run).
     args.window = _tlsmc.window_bounds(
         args.window[0], args.window[1], run_duration(args.scenario, args.duration), loop_run=True
@@ -140,7 +118,7 @@ def _main_bridge(args: Any) -> int:
     say_rt(mode, args.priority, "tlsmc bridge")
     realtime = mode == "auto"
     if args.engine == "rust":
-        return _report(files, _run_rust(args, udp, config, realtime))
+        return report(files, _run_rust(args, udp, config, realtime))
     link: Link
     try:
         if udp is not None:
@@ -161,7 +139,7 @@ def _main_bridge(args: Any) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         link.close()
-    return _report(files, result)
+    return report(files, result)
 
 
 def _what(config: BridgeConfig) -> str:
@@ -191,67 +169,10 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         print(f"tlsmc bridge: {config.controller} on {where}{_what(config)} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(
-            **where, **config.loop_kwargs(), realtime=realtime, priority=args.priority, key=args.key
-        )
+        report, log = run_loop(**where, **config.loop_kwargs(), realtime=realtime, priority=args.priority, key=args.key)
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
     return BridgeResult(report, log)
-
-
-def save_outputs(files: dict[str, Path], result: BridgeResult) -> int:
-    """Writes every output file asked for, each tried even when another fails (a full disk):
-    0, or the exit code of a lost output (``EXIT_OUTPUT_FAILED``, tlsmc-rt's) after one line
-    per failure on stderr; the report still goes to stdout."""
-    failed = 0
-    savers = {"report": result.save_report, "log": result.save_csv, "mcap": result.save_mcap}
-    savers["bag"] = lambda path: save_bag(path, result)
-    for flag, path in files.items():
-        try:
-            savers[flag](path)
-        except (OSError, ValueError) as e:
-            print(
-                f"tlsmc bridge: error: --{flag} {path}: cannot write ({getattr(e, 'strerror', None) or e})",
-                file=sys.stderr,
-            )
-            failed = _tlsmc.EXIT_OUTPUT_FAILED
-    return failed
-
-
-def _report(files: dict[str, Path], result: BridgeResult | int) -> int:
-    """Writes the files, prints the report; the exit code."""
-    if isinstance(result, int):
-        return result
-    failed = save_outputs(files, result)
-    print_stdout(json.dumps(result.report, indent=2))
-    if failed:
-        return failed
-    report = result.report
-    status = _tlsmc.EXIT_STATUS[report["exit_reason"]]
-    if report["exit_reason"] == "foreign_command":
-        why = report["foreign_command"]["what"]
-        print(
-            f"tlsmc bridge: the target applies a command we did not send ({why}); zero torque sent, run ended",
-            file=sys.stderr,
-        )
-    if report["exit_reason"] == "link_stop":
-        what = report["link_stop"]["what"]
-        print(f"tlsmc bridge: the link stopped the run ({what}); zero torque sent", file=sys.stderr)
-    if report["exit_reason"] == "target_restarted":
-        print(
-            f"tlsmc bridge: the target restarted under the run (boot id {report['target_boot']:#x}, "
-            f"now {report['target_boot_new']:#x}); zero torque sent, run ended",
-            file=sys.stderr,
-        )
-    if status == 0 and not report["in_control"]:
-        print(
-            f"tlsmc bridge: the target did not follow our run in {report['states_not_ours']} states of "
-            f"{report['steps']} steps (its watchdog on in {report['watchdog_states']}): it did not apply "
-            f"our commands ({report['in_control_rule']})",
-            file=sys.stderr,
-        )
-        return _tlsmc.EXIT_NOT_IN_CONTROL
-    return status

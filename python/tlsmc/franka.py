@@ -38,6 +38,8 @@ from numpy.typing import NDArray
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import Limits, LinkWatchdog, ParameterError
 from tlsmc.bridge import BridgeResult
+from tlsmc.bridge_outputs import bridge_outputs, save_outputs
+from tlsmc.outputs import print_stdout
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -536,9 +538,6 @@ def main_franka(args: Any) -> int:
     """``tlsmc bridge --franka HOST``: the run as the CLI asks; prints the report; the exit code."""
     import json
 
-    from tlsmc.bridge_cli import _outputs, save_outputs
-    from tlsmc.target import print_stdout
-
     if args.udp is not None or args.serial is not None or args.target is not None:
         print(
             "tlsmc bridge: error: --franka HOST drives the robot itself: no --udp, --serial or --target",
@@ -549,7 +548,7 @@ def main_franka(args: Any) -> int:
     if rt is None:
         print(f"tlsmc bridge: error: --rt {args.rt}: with --franka must be enforce or ignore", file=sys.stderr)
         return 2
-    files = _outputs(args)
+    files = bridge_outputs(args)
     print(
         f"tlsmc bridge: {args.controller} on the Franka at {args.franka} (libfranka {rt})", file=sys.stderr, flush=True
     )

@@ -248,7 +248,7 @@ class Result:
         """
         import json
 
-        from tlsmc import __version__
+        from tlsmc._tlsmc import __version__
         from tlsmc.rosbag import BagData, write_bag
 
         names = joint_names if joint_names is not None else [f"joint_{j + 1}" for j in range(self.joints)]
