@@ -46,17 +46,20 @@ const fn opt(name: &'static str, value: &'static str, default: &'static str, hel
 pub const DEPRECATED: &[(&str, &str)] = &[("no-rt", "--rt off")];
 
 /// The options of `tlsmc-rt` (and of `tlsmc bridge`, which adds `--engine`).
+/// `--key FILE`, the same on both sides of a link.
+const KEY: Opt = opt(
+    "key",
+    "FILE",
+    "",
+    "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
+);
+
 pub const LOOP_OPTIONS: &[Opt] = &[
     opt("udp", "HOST:PORT", "", "the target's UDP address"),
     opt("bind", "HOST:PORT", "127.0.0.1:0", "local UDP address"),
     opt("serial", "PATH", "", "a serial device instead of UDP"),
     opt("baud", "N", "921600", "serial baud rate"),
-    opt(
-        "key",
-        "FILE",
-        "",
-        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
-    ),
+    KEY,
     opt(
         "controller",
         "NAME",
@@ -142,12 +145,7 @@ pub const TARGET_OPTIONS: &[Opt] = &[
         "a tty device, or `pty` to create a pseudo-terminal (its path on stderr as `serial-pty: PATH`)",
     ),
     opt("baud", "N", "921600", "serial baud rate"),
-    opt(
-        "key",
-        "FILE",
-        "",
-        "authenticate every frame with the pre-shared key in FILE (64 hex characters, mode 600; docs/safety.md)",
-    ),
+    KEY,
     opt(
         "scenario",
         "FILE|NAME",
