@@ -80,7 +80,18 @@ fn wait_first_state<const N: usize>(
         // Wake at least every period to see the stop flag.
         let wait = (now_ns() + period).min(give_up);
         match receive(link, Some(wait), wait) {
-            Received::Event(ev) => push(st.on_event(ev).as_ref(), st, log),
+            Received::Event(ev) => {
+                // Frames already queued behind this one are a backlog (the loop was held up
+                // after the discard above): the grid must lock onto the newest, not the oldest.
+                let mut ev = ev;
+                while let Ok(Some(newer)) = link.recv(None) {
+                    if !st.discard() {
+                        break;
+                    }
+                    ev = newer;
+                }
+                push(st.on_event(ev).as_ref(), st, log)
+            }
             Received::Nothing => {}
             Received::Failed(kind) => st.on_io_error(kind),
         }
