@@ -90,7 +90,7 @@ fn wait_first_state<const N: usize>(
                     }
                     ev = newer;
                 }
-                push(st.on_event(ev).as_ref(), st, log)
+                push(st.on_event(ev).as_ref(), st, log);
             }
             Received::Nothing => {}
             Received::Failed(kind) => st.on_io_error(kind),
