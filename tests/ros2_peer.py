@@ -114,7 +114,13 @@ def robot(out: str) -> None:
 
 
 def up() -> None:
-    """The namespace's loopback up, multicast routed to it (DDS discovery)."""
+    """The namespace's loopback up, multicast routed to it (DDS discovery). Refused outside a
+    fresh namespace (any interface but `lo`): the host's routes are never touched."""
+    # /proc/self/net is this process's namespace (sysfs would still show the host's).
+    with open("/proc/self/net/dev") as f:
+        others = sorted({line.split(":")[0].strip() for line in f.readlines()[2:]} - {"lo"})
+    if others:
+        raise SystemExit(f"ros2_peer: not in a fresh network namespace (interfaces {others}): run it under unshare -n")
     for cmd in (
         ["ip", "link", "set", "lo", "up"],
         ["ip", "link", "set", "lo", "multicast", "on"],
