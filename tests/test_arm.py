@@ -65,6 +65,55 @@ def test_rigid_body_functions_agree_with_pinocchio(name):
     assert max(worst.values()) < RTOL, worst
 
 
+@pytest.mark.parametrize("name", list(ARMS))
+def test_rotor_inertia_agrees_with_pinocchio_armature(name):
+    # Pinocchio's `model.armature` is the rotor inertia on M's diagonal, in crba, rnea and aba
+    # alike; ours is `armature` on the same arm. Rotors of an FR3's size (0.07-0.2 kg·m²), one
+    # joint without, so a rotor that is ignored, or added to the wrong joint, shows.
+    path, kw = ARMS[name]
+    plain = Arm.from_urdf(path, **kw)
+    n = plain.joints
+    rotors = np.array([0.195, 0.0, 0.195, 0.074, 0.11, 0.074, 0.074][:n])
+    arm = Arm.from_urdf(path, armature=rotors, **kw)
+    np.testing.assert_array_equal(arm.armature, rotors)
+    np.testing.assert_array_equal(plain.armature, 0.0)
+    model = pinocchio_model(path, arm)
+    model.armature = rotors
+    data = model.createData()
+    rng = np.random.default_rng(18)
+    worst = dict.fromkeys(("M", "nle", "rnea", "aba"), 0.0)
+    for _ in range(STATES):
+        q = rng.uniform(-np.pi, np.pi, n)
+        v = rng.uniform(-3.0, 3.0, n)
+        a = rng.uniform(-20.0, 20.0, n)
+        tau = rng.uniform(-100.0, 100.0, n)
+        m_pin = pin.crba(model, data, q)
+        m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
+        worst["M"] = max(worst["M"], relative(arm.mass_matrix(q), m_pin))
+        worst["nle"] = max(worst["nle"], relative(arm.nonlinear_effects(q, v), pin.nonLinearEffects(model, data, q, v)))
+        worst["rnea"] = max(worst["rnea"], relative(arm.inverse_dynamics(q, v, a), pin.rnea(model, data, q, v, a)))
+        worst["aba"] = max(worst["aba"], relative(arm.forward_dynamics(q, v, tau), pin.aba(model, data, q, v, tau)))
+    assert max(worst.values()) < RTOL, worst
+    # And it is a different arm: the rotors move M by more than the tolerance.
+    q = np.zeros(n)
+    assert relative(plain.mass_matrix(q), arm.mass_matrix(q)) > 1e-3
+
+
+@pytest.mark.parametrize(
+    ("armature", "match"),
+    [
+        ([0.1] * 3, r"`armature` has 3 values: must have one per moving joint \(7\)"),
+        ([0.1] * 6 + [-0.1], r"`armature\[6\]` = -0.1: must be finite and ≥ 0"),
+        ([0.1] * 6 + [float("nan")], r"`armature\[6\]` = NaN: must be finite and ≥ 0"),
+    ],
+)
+def test_bad_armature_is_named(armature, match):
+    path, kw = ARMS["fr3"]
+    with pytest.raises(ParameterError, match=match) as info:
+        Arm.from_urdf(path, armature=armature, **kw)
+    assert info.value.parameter == "armature"
+
+
 def mujoco_of_urdf(path: Path, arm: Arm):
     """MuJoCo's own compilation of the same URDF, with the joints off the chain removed (their
     bodies welded where they are at 0, as our loader locks them) and the finger mimic
@@ -277,6 +326,22 @@ def test_a_urdf_scenario_file_reads_with_paths_relative_to_it(tmp_path):
     np.testing.assert_array_equal(tlsmc.load(again).run("RLTDE").theta, r.theta)
 
 
+def test_a_scenario_sets_the_rotor_inertia_a_urdf_lacks(tmp_path):
+    rotors = [0.2, 0.2, 0.1, 0.1, 0.05, 0.05, 0.02]
+    path = write_scenario(tmp_path, f'model = "urdf"\npath = "arm/iiwa.urdf"\narmature = {rotors}')
+    sc = tlsmc.load(path)
+    np.testing.assert_array_equal(sc.raw.plant.armature, rotors)
+    plain = Arm.from_urdf(ARMS["iiwa"][0])
+    q = np.full(7, 0.3)
+    np.testing.assert_allclose(sc.raw.plant.mass_matrix(q), plain.mass_matrix(q) + np.diag(rotors), rtol=0, atol=1e-12)
+    # The model-derived gains see it (through M), and the file writes it back.
+    m_ii = np.diag(plain.mass_matrix(np.zeros(7))) + rotors
+    np.testing.assert_allclose(sc.model_rules["controller.pppd.kp"].value, m_ii * PPPD_OMEGA**2, rtol=1e-12)
+    again = tmp_path / "again.toml"
+    sc.save_toml(again)
+    np.testing.assert_array_equal(tlsmc.load(again).raw.plant.armature, rotors)
+
+
 @pytest.mark.parametrize(
     ("plant", "match"),
     [
@@ -288,6 +353,16 @@ def test_a_urdf_scenario_file_reads_with_paths_relative_to_it(tmp_path):
             r"`plant.payload.mass` = -2.0: must be >= 0",
         ),
         ('model = "robot"', r"`plant.model` = 'robot': must be one of two-link, joint-one, urdf, mujoco"),
+        (
+            'model = "urdf"\npath = "arm/iiwa.urdf"\narmature = [0.1, 0.1]',
+            r"`plant.armature`: has 2 values: must be a list of one rotor inertia per moving joint",
+        ),
+        (
+            'model = "urdf"\npath = "arm/iiwa.urdf"\narmature = [0.1, 0.1, 0.1, -0.1, 0.1, 0.1, 0.1]',
+            r"`plant.armature\[3\]` = -0.1: must be finite and >= 0",
+        ),
+        ('model = "urdf"\npath = "arm/iiwa.urdf"\narmature = "heavy"', r"`plant.armature` = 'heavy': must be a list"),
+        ('model = "urdf"\npath = "arm/iiwa.urdf"\narmature = [nan, 0, 0, 0, 0, 0, 0]', r"`plant.armature\[0\]` = nan"),
     ],
 )
 def test_bad_urdf_scenarios_name_file_key_and_rule(tmp_path, plant, match):

@@ -86,6 +86,40 @@ def test_the_rigid_bodies_of_an_mjcf_are_the_arm_mujoco_simulates(name):
     assert worst < 1e-9
 
 
+def test_an_mjcf_armature_with_its_default_classes_is_the_arm_s_rotor_inertia(tmp_path):
+    # fr3.xml's way of giving rotor inertia (franky-sim's plant): a <default class> for every
+    # joint, some joints their own. On robosuite's Panda: MuJoCo resolves the classes, the Arm
+    # reads what it compiled, and the two forward dynamics agree to round-off again.
+    text = MJCF["panda"].read_text()
+    text = text.replace(
+        '<compiler angle="radian" />',
+        '<compiler angle="radian" />\n  <default><default class="arm"><joint armature="0.195" /></default></default>',
+    )
+    text = text.replace('<body name="link0" pos="0 0 0">', '<body name="link0" pos="0 0 0" childclass="arm">')
+    text = text.replace('name="joint7" pos="0 0 0"', 'name="joint7" armature="0.074" pos="0 0 0"')
+    path = tmp_path / "panda-rotors.xml"
+    path.write_text(text)
+    p = MujocoPlant(path)
+    want = [0.195] * 6 + [0.074]
+    np.testing.assert_array_equal(p.model.dof_armature, want)
+    arm = p.arm()
+    np.testing.assert_array_equal(arm.armature, want)
+    rng = np.random.default_rng(4)
+    lo, hi = p.model.jnt_range[:, 0] + 0.05, p.model.jnt_range[:, 1] - 0.05
+    worst = 0.0
+    for _ in range(1000):
+        q = rng.uniform(lo, hi)
+        v = rng.uniform(-2.0, 2.0, p.joints)
+        tau = rng.uniform(-1.0, 1.0, p.joints) * p.tau_max
+        mj = p.acceleration(q, v, tau)
+        worst = max(worst, float(np.max(np.abs(arm.acceleration(q, v, tau) - mj)) / np.max(np.abs(mj))))
+    assert worst < 1e-9
+    # Without the rotors the Arm is another plant.
+    plain = MujocoPlant(MJCF["panda"]).arm()
+    q, v, tau = np.full(7, 0.2), np.zeros(7), np.full(7, 5.0)
+    assert np.max(np.abs(plain.acceleration(q, v, tau) - arm.acceleration(q, v, tau))) > 1.0
+
+
 def test_ur5e_friction_loss_is_where_mujoco_and_the_arm_differ():
     # robosuite's UR5e has frictionloss = 0.01 N·m: MuJoCo solves it as a constraint, the Arm
     # smooths it as Fc·tanh(θ̇/ω_c). Away from zero velocity the two are the same force.

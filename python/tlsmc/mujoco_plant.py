@@ -229,9 +229,10 @@ class MujocoPlant:
         """The model's rigid bodies as a :class:`tlsmc.Arm` (our own dynamics of the same file):
         joint frames, axes, masses, centres of mass and inertias read from MuJoCo's compiled
         model at ``qpos = 0``, bodies without a joint lumped into the joint body they hang on,
-        ``damping`` → damping, ``frictionloss`` → Coulomb friction (smoothed), limits and
+        ``damping`` → damping, ``frictionloss`` → Coulomb friction (smoothed), ``armature`` →
+        rotor inertia (as MuJoCo compiled it, ``<default>`` classes resolved), limits and
         ``tau_max`` as here. What an Arm has no place for is left out and makes the two
-        differ: ``armature``, joint springs, contacts and limit constraints.
+        differ: joint springs, contacts and limit constraints.
 
         Raises
         ------
@@ -295,6 +296,7 @@ class MujocoPlant:
                     "inertia": ((inertia + inertia.T) / 2).tolist(),
                     "damping": float(m.dof_damping[dof]),
                     "friction": float(m.dof_frictionloss[dof]),
+                    "armature": float(m.dof_armature[dof]),
                     "effort": float(self.tau_max[dof]),
                     "lower": float(lower),
                     "upper": float(upper),

@@ -245,6 +245,11 @@ impl<const N: usize> Arm<N> {
         self.velocity
     }
 
+    /// Rotor inertia per joint (kg·m² or kg), on the mass matrix's diagonal; 0 where none is set.
+    pub fn armature(&self) -> SVector<f64, N> {
+        self.model.armature()
+    }
+
     /// Viscous friction per joint.
     pub fn damping(&self) -> SVector<f64, N> {
         self.damping

@@ -35,6 +35,24 @@ fn model7(prismatic: bool) -> Model<7> {
     Model::new(&chain7(prismatic), Vector3::new(0.3, -0.2, -9.81)).unwrap()
 }
 
+/// Rotor inertias of the size of an FR3's (franky-sim's MJCF: 0.195 and 0.074 kg·m²), one joint
+/// without: larger than several of the bodies' own inertias about their axes.
+const ARMATURE: [f64; 7] = [0.195, 0.195, 0.0, 0.195, 0.074, 0.074, 0.074];
+
+fn chain7_armature(prismatic: bool) -> ChainSpec {
+    let mut spec = chain7(prismatic);
+    for (j, a) in spec.joints.iter_mut().zip(ARMATURE) {
+        j.armature = a;
+    }
+    spec
+}
+
+/// [`model7`], with [`ARMATURE`] where `armature` says so.
+fn model7x(prismatic: bool, armature: bool) -> Model<7> {
+    let spec = if armature { chain7_armature(prismatic) } else { chain7(prismatic) };
+    Model::new(&spec, Vector3::new(0.3, -0.2, -9.81)).unwrap()
+}
+
 fn vec7() -> impl Strategy<Value = SVector<f64, 7>> {
     proptest::array::uniform7(-3.0..3.0f64).prop_map(SVector::from)
 }
@@ -47,8 +65,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     #[test]
-    fn rnea_is_crba_times_qdd_plus_nle(q in vec7(), qd in vec7(), qdd in vec7(), p in any::<bool>()) {
-        let m = model7(p);
+    fn rnea_is_crba_times_qdd_plus_nle(q in vec7(), qd in vec7(), qdd in vec7(), p in any::<bool>(), a in any::<bool>()) {
+        let m = model7x(p, a);
         let tau = m.inverse_dynamics(&q, &qd, &qdd);
         let want = m.mass_matrix(&q) * qdd + m.nonlinear_effects(&q, &qd);
         prop_assert!(rel(&tau, &want) < 1e-12, "{tau} vs {want}");
@@ -57,8 +75,8 @@ proptest! {
     }
 
     #[test]
-    fn aba_inverts_rnea(q in vec7(), qd in vec7(), tau in vec7(), p in any::<bool>()) {
-        let m = model7(p);
+    fn aba_inverts_rnea(q in vec7(), qd in vec7(), tau in vec7(), p in any::<bool>(), a in any::<bool>()) {
+        let m = model7x(p, a);
         let qdd = m.forward_dynamics(&q, &qd, &tau);
         let mm = m.mass_matrix(&q);
         let want = mm.cholesky().unwrap().solve(&(tau - m.nonlinear_effects(&q, &qd)));
@@ -67,13 +85,26 @@ proptest! {
     }
 
     #[test]
-    fn mass_matrix_is_symmetric_positive_definite_and_gives_kinetic_energy(q in vec7(), qd in vec7(), p in any::<bool>()) {
-        let m = model7(p);
+    fn mass_matrix_is_symmetric_positive_definite_and_gives_kinetic_energy(q in vec7(), qd in vec7(), p in any::<bool>(), a in any::<bool>()) {
+        let m = model7x(p, a);
         let mm: SMatrix<f64, 7, 7> = m.mass_matrix(&q);
         prop_assert!((mm - mm.transpose()).amax() == 0.0);
         prop_assert!(mm.symmetric_eigenvalues().min() > 0.0);
         let e = 0.5 * (qd.transpose() * mm * qd)[0];
         prop_assert!((e - m.kinetic_energy(&q, &qd)).abs() < 1e-12 * (1.0 + e));
+    }
+
+    /// Rotor inertia is on the mass matrix's diagonal only, and moves neither gravity nor the
+    /// velocity terms (it spins about a fixed axis of its own body).
+    #[test]
+    fn armature_adds_to_the_diagonal_only(q in vec7(), qd in vec7(), p in any::<bool>()) {
+        let (plain, rotors) = (model7x(p, false), model7x(p, true));
+        let diff = rotors.mass_matrix(&q) - plain.mass_matrix(&q);
+        let want = SMatrix::<f64, 7, 7>::from_diagonal(&SVector::from(ARMATURE));
+        prop_assert!((diff - want).amax() < 1e-14, "{diff}");
+        prop_assert!(rotors.nonlinear_effects(&q, &qd) == plain.nonlinear_effects(&q, &qd));
+        prop_assert!(rotors.gravity_torque(&q) == plain.gravity_torque(&q));
+        prop_assert!(rotors.armature() == SVector::from(ARMATURE));
     }
 
     #[test]
@@ -95,7 +126,12 @@ proptest! {
 /// Without friction or input, energy is conserved: dE/dt = q̇ᵀ(τ − nle) − q̇ᵀ … = q̇ᵀτ = 0.
 #[test]
 fn free_motion_conserves_energy() {
-    let m = model7(true);
+    for m in [model7x(true, false), model7x(true, true)] {
+        conserves_energy(&m);
+    }
+}
+
+fn conserves_energy(m: &Model<7>) {
     let mut q = SVector::<f64, 7>::from_fn(|i, _| 0.3 * (i as f64) - 1.0);
     let mut qd = SVector::<f64, 7>::from_fn(|i, _| 0.5 - 0.2 * (i as f64));
     let energy = |q: &SVector<f64, 7>, qd: &SVector<f64, 7>| m.kinetic_energy(q, qd) + m.potential_energy(q);
@@ -167,6 +203,11 @@ fn bad_specs_are_named() {
     let mut s = spec.clone();
     s.joints[0].axis = Vector3::zeros();
     assert_eq!(err(&s), "model joint 0: `axis` = 0: must be finite and non-zero");
+    let mut s = spec.clone();
+    s.joints[3].armature = -0.1;
+    assert_eq!(err(&s), "model joint 3: `armature` = -0.1: must be finite and ≥ 0");
+    s.joints[3].armature = f64::NAN;
+    assert_eq!(err(&s), "model joint 3: `armature` = NaN: must be finite and ≥ 0");
     let mut s = spec.clone();
     s.joints[6].placement.rotation *= 2.0;
     assert!(err(&s).contains("`placement.rotation`"), "{}", err(&s));

@@ -92,7 +92,7 @@ fn placement(d: &Bound<'_, PyDict>, where_: &str) -> PyResult<Placement> {
 
 const JOINT_KEYS: &[&str] = &[
     "name", "type", "axis", "xyz", "rpy", "rotation", "mass", "com", "inertia", "damping", "friction", "effort", "lower", "upper",
-    "velocity",
+    "velocity", "armature",
 ];
 
 fn check_keys(d: &Bound<'_, PyDict>, allowed: &[&str], where_: &str) -> PyResult<()> {
@@ -143,6 +143,7 @@ fn joint_spec(i: usize, d: &Bound<'_, PyDict>) -> PyResult<JointSpec> {
         lower: float(d, "lower", &where_, Some(-inf))?,
         upper: float(d, "upper", &where_, Some(inf))?,
         velocity: float(d, "velocity", &where_, Some(inf))?,
+        armature: float(d, "armature", &where_, Some(0.0))?,
     })
 }
 
@@ -187,6 +188,32 @@ fn urdf_error(e: UrdfError) -> PyErr {
         }
         other => errors::parameter("path", other.to_string()),
     }
+}
+
+/// Sets each joint's rotor inertia from `armature` (one per moving joint; the rules, finite and
+/// ≥ 0, are the core's and name the joint).
+fn set_armature(spec: &mut ChainSpec, armature: Option<Vec<f64>>, source: &str) -> PyResult<()> {
+    let Some(a) = armature else { return Ok(()) };
+    if a.len() != spec.len() {
+        return Err(errors::parameter(
+            "armature",
+            format!(
+                "{source}: parameter `armature` has {} values: must have one per moving joint ({})",
+                a.len(),
+                spec.len()
+            ),
+        ));
+    }
+    for (i, (j, v)) in spec.joints.iter_mut().zip(a).enumerate() {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(errors::parameter(
+                "armature",
+                format!("{source}: parameter `armature[{i}]` = {v}: must be finite and ≥ 0 (kg·m²)"),
+            ));
+        }
+        j.armature = v;
+    }
+    Ok(())
 }
 
 fn urdf_arm<const N: usize>(spec: &ChainSpec, source: &str, options: ArmOptions) -> PyResult<Arm<N>> {
@@ -279,11 +306,12 @@ impl PyArm {
     /// (default: the end of the chain when it is unique; a hand with fingers needs it). Joints
     /// off the chain are locked at `locked[name]` (default 0) and their bodies lumped into the
     /// body they hang from. Effort limits become `tau_max`; `<dynamics damping friction>` the
-    /// joint friction.
+    /// joint friction. `armature` (one per moving joint, kg·m² or kg, ≥ 0) is the rotor inertia a
+    /// URDF has no place for, added to the mass matrix's diagonal.
     #[staticmethod]
     #[pyo3(signature = (
         path, *, base = None, tip = None, locked = None, gravity = [0.0, 0.0, -9.81], payload = None,
-        coulomb_velocity = 0.01
+        coulomb_velocity = 0.01, armature = None
     ))]
     // PyO3 hands arguments over by value.
     #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
@@ -295,6 +323,7 @@ impl PyArm {
         gravity: [f64; 3],
         payload: Option<&Bound<'_, PyDict>>,
         coulomb_velocity: f64,
+        armature: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let options = tlsmc_urdf::Options {
             base,
@@ -302,8 +331,9 @@ impl PyArm {
             locked: locked.unwrap_or_default().into_iter().collect(),
             max_joints: Some(MAX_JOINTS),
         };
-        let spec = tlsmc_urdf::load(&path, &options).map_err(urdf_error)?;
+        let mut spec = tlsmc_urdf::load(&path, &options).map_err(urdf_error)?;
         let source = path.display().to_string();
+        set_armature(&mut spec, armature, &source)?;
         let arm_options = options_of(gravity, payload, coulomb_velocity)?;
         let n = spec.len();
         if !(1..=MAX_JOINTS).contains(&n) {
@@ -334,6 +364,12 @@ impl PyArm {
     #[getter]
     fn tau_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         dispatch!(DynArm, &self.inner, a => array(py, &a.tau_max()))
+    }
+
+    /// Rotor inertia per joint (kg·m² or kg) on the mass matrix's diagonal; 0 where none is set.
+    #[getter]
+    fn armature<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        dispatch!(DynArm, &self.inner, a => array(py, &a.armature()))
     }
 
     /// Viscous friction per joint from the model.

@@ -101,6 +101,7 @@ fn model_json<const N: usize>(m: &ModelParts<N>) -> Value {
                 "mass": num(l.mass),
                 "first_moment": nums(l.first_moment.iter()),
                 "inertia": mat3(&l.inertia),
+                "armature": num(l.armature),
             })
         })
         .collect();
@@ -435,6 +436,7 @@ fn read_model<const N: usize>(d: &Doc<'_>) -> Result<ModelParts<N>> {
         mass: 0.0,
         first_moment: Vector3::zeros(),
         inertia: Matrix3::zeros(),
+        armature: 0.0,
     }; N];
     for (i, l) in links.iter().enumerate() {
         let Value::Object(v) = l else {
@@ -445,7 +447,7 @@ fn read_model<const N: usize>(d: &Doc<'_>) -> Result<ModelParts<N>> {
             path: d.key(&format!("links[{i}]")),
             source: d.source,
         };
-        l.known(&["rows", "origin", "prismatic", "mass", "first_moment", "inertia"])?;
+        l.known(&["rows", "origin", "prismatic", "mass", "first_moment", "inertia", "armature"])?;
         out[i] = LinkParts {
             rows: l.mat3("rows")?,
             origin: l.vec3("origin")?,
@@ -456,6 +458,8 @@ fn read_model<const N: usize>(d: &Doc<'_>) -> Result<ModelParts<N>> {
             mass: l.num("mass")?,
             first_moment: l.vec3("first_moment")?,
             inertia: l.mat3("inertia")?,
+            // Optional: a file written before rotor inertia was carried has none.
+            armature: if l.v.contains_key("armature") { l.num("armature")? } else { 0.0 },
         };
     }
     let tip = d.child("tip")?;

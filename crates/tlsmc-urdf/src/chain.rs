@@ -182,6 +182,8 @@ impl Walk<'_, '_, '_, '_> {
                     lower: j.lower,
                     upper: j.upper,
                     velocity: j.velocity,
+                    // A URDF has no rotor inertia; a scenario sets it (`plant.armature`).
+                    armature: 0.0,
                 });
                 placement = Placement::IDENTITY;
             } else {

@@ -385,7 +385,7 @@ def _read_model_plant(r: Reader, plant_t: Mapping[str, Any]) -> tuple[_tlsmc.Arm
     model = plant_t["model"]
     keys = ["model", "path", "gravity"]
     if model == "urdf":
-        keys += ["base", "tip", "locked", "payload"]
+        keys += ["base", "tip", "locked", "payload", "armature"]
     r.known(plant_t, "plant", keys)
     path = _model_path(r, plant_t)
     table: dict[str, Any] = {"model": model, "path": str(path.resolve())}
@@ -431,8 +431,32 @@ def _read_model_plant(r: Reader, plant_t: Mapping[str, Any]) -> tuple[_tlsmc.Arm
             payload["inertia"] = [[r.to_float("plant.payload.inertia", x) for x in row] for row in rows]
         payload["t_on"] = r.number(pt, "t_on", "plant.payload", default=-math.inf)
         kw["payload"] = table["payload"] = payload
-    arm = _build(r, "plant", lambda: _tlsmc.Arm.from_urdf(path, **kw))
+    if "armature" in plant_t:
+        kw["armature"] = table["armature"] = _read_armature(r, plant_t["armature"])
+    try:
+        arm = _tlsmc.Arm.from_urdf(path, **kw)
+    except ParameterError as e:
+        if getattr(e, "parameter", None) != "armature":
+            raise ScenarioError(f"{r.source}: [plant]: {e}") from e
+        # The count is the chain's, known once the URDF is read: the key is named all the same.
+        r.fail("plant.armature", f"has {len(kw['armature'])} values: {_ARMATURE_RULE} ({e})")
+    except (ValueError, TypeError, OSError) as e:
+        raise ScenarioError(f"{r.source}: [plant]: {e}") from e
     return arm, None, table
+
+
+_ARMATURE_RULE = "must be a list of one rotor inertia per moving joint [kg·m² or kg], each finite and >= 0"
+
+
+def _read_armature(r: Reader, v: Any) -> list[float]:
+    """``plant.armature``: each joint's rotor inertia, which a URDF has no place for."""
+    if not isinstance(v, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+        r.fail("plant.armature", _ARMATURE_RULE, v)
+    out = [r.to_float("plant.armature", x) for x in v]
+    for i, x in enumerate(out):
+        if not (math.isfinite(x) and x >= 0.0):
+            r.fail(f"plant.armature[{i}]", "must be finite and >= 0 [kg·m² or kg]", x)
+    return out
 
 
 def _build(r: Reader, table: str, make: Callable[[], Any]) -> Any:

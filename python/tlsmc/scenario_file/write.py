@@ -141,6 +141,8 @@ KEY_NOTES.update(
         "plant.base": "urdf: the chain's base link; default: the root link",
         "plant.tip": "urdf: the chain's tip link; default: the end of the chain when it is unique",
         "plant.locked": "urdf: joints held fixed, name = position [rad or m]; joints off the chain are held at 0",
+        "plant.armature": "urdf: each joint's rotor inertia [kg·m² or kg] on the mass matrix's diagonal, one "
+        "per moving joint, each >= 0 (default 0: a URDF has none)",
         "plant.payload.com": "urdf: the payload's centre of mass in the tip frame [m]; 3 numbers",
         "plant.payload.inertia": "urdf: the payload's inertia about its centre of mass [kg·m²]; 3×3, symmetric",
         "plant.payload.t_on": "urdf: when the payload is switched on [s]; default: from the start",

@@ -18,6 +18,8 @@ struct Link {
     tree: Transform,
     prismatic: bool,
     body: RigidInertia,
+    /// Rotor inertia on the joint's own axis (kg·m² or kg): on `M`'s diagonal only.
+    armature: f64,
 }
 
 impl Link {
@@ -26,6 +28,7 @@ impl Link {
         tree: Transform::IDENTITY,
         prismatic: false,
         body: RigidInertia::ZERO,
+        armature: 0.0,
     };
 }
 
@@ -44,6 +47,8 @@ pub struct LinkParts {
     pub mass: f64,
     pub first_moment: Vector3<f64>,
     pub inertia: Matrix3<f64>,
+    /// The joint's rotor inertia (kg·m² or kg), ≥ 0 ([`JointSpec::armature`](super::JointSpec)).
+    pub armature: f64,
 }
 
 /// Every number of a [`Model`] ([`Model::parts`], [`Model::from_parts`]).
@@ -158,6 +163,17 @@ fn check_tip<const N: usize>(tip: &Placement) -> Result<()> {
     Ok(())
 }
 
+/// Checks a joint's rotor inertia: finite, ≥ 0 and inside the parameter envelope.
+fn check_armature(joint: usize, v: f64) -> Result<()> {
+    if !(v.is_finite() && v >= 0.0) {
+        Err(model_err(joint, "armature", v, RULE_NON_NEGATIVE))
+    } else if v > PARAM_MAX {
+        Err(model_err(joint, "armature", v, RULE_MAGNITUDE))
+    } else {
+        Ok(())
+    }
+}
+
 /// Checks a length, gravity or friction coefficient of the model is finite and inside the
 /// parameter envelope.
 fn check_magnitude(joint: usize, name: &'static str, v: f64) -> Result<()> {
@@ -218,6 +234,7 @@ impl<const N: usize> Model<N> {
                 check_magnitude(i, "placement.translation", *v)?;
             }
             check_inertia(i, &j.body)?;
+            check_armature(i, j.armature)?;
             // Friction beyond the envelope makes the step's states overflow (1e300 gave 1e295);
             // the sign rules are the arm's, checked after the model.
             for (name, v) in [("damping", j.damping), ("friction", j.friction)] {
@@ -233,6 +250,7 @@ impl<const N: usize> Model<N> {
                 tree: Transform::from_placement(&rotation, &translation),
                 prismatic: j.kind == JointKind::Prismatic,
                 body: RigidInertia::from_com(body.mass, &body.com, &body.inertia),
+                armature: j.armature,
             };
             prev_turn = turn;
         }
@@ -277,6 +295,7 @@ impl<const N: usize> Model<N> {
                 mass: l.body.m,
                 first_moment: l.body.h,
                 inertia: l.body.i,
+                armature: l.armature,
             }),
             gravity: self.gravity,
             tip: self.tip,
@@ -317,10 +336,12 @@ impl<const N: usize> Model<N> {
             if m == 0.0 && h != Vector3::zeros() {
                 return Err(model_err(i, "first_moment", h.amax(), "must be 0 for a massless body"));
             }
+            check_armature(i, l.armature)?;
             links[i] = Link {
                 tree: Transform { e: l.rows, r: l.origin },
                 prismatic: l.prismatic,
                 body: RigidInertia { m, h, i: l.inertia },
+                armature: l.armature,
             };
         }
         check_tip::<N>(&p.tip)?;
@@ -341,6 +362,11 @@ impl<const N: usize> Model<N> {
         let last = &mut m.links[N - 1].body;
         *last = *last + RigidInertia::from_com(p.mass, &p.com, &p.inertia);
         m
+    }
+
+    /// Each joint's rotor inertia (kg·m² or kg; 0 where the spec gives none).
+    pub fn armature(&self) -> SVector<f64, N> {
+        SVector::from_fn(|i, _| self.links[i].armature)
     }
 
     /// Total mass of the moving bodies (kg).
@@ -402,7 +428,7 @@ impl<const N: usize> Model<N> {
     }
 
     /// Inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` (recursive Newton–Euler), as
-    /// Pinocchio's `rnea`.
+    /// Pinocchio's `rnea` (with its `model.armature`: `τ_i += a_i q̈_i`).
     pub fn inverse_dynamics(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>, qdd: &SVector<f64, N>) -> SVector<f64, N> {
         let x = self.transforms(q);
         let mut f = [Force::ZERO; N];
@@ -417,7 +443,7 @@ impl<const N: usize> Model<N> {
         }
         let mut tau = SVector::zeros();
         for i in (0..N).rev() {
-            tau[i] = Self::project(self.links[i].prismatic, &f[i]);
+            tau[i] = Self::project(self.links[i].prismatic, &f[i]) + self.links[i].armature * qdd[i];
             if i > 0 {
                 let up = x[i].apply_transpose_force(&f[i]);
                 f[i - 1] += up;
@@ -451,8 +477,8 @@ impl<const N: usize> Model<N> {
         tau
     }
 
-    /// The joint-space mass matrix `M(q)` (composite rigid bodies), symmetric positive definite
-    /// for a physical chain.
+    /// The joint-space mass matrix `M(q)` (composite rigid bodies) plus the rotor inertias on
+    /// its diagonal, symmetric positive definite for a physical chain.
     ///
     /// One pass from the tip: at body `i`, `Fᵢ = Iᶜᵢ Sᵢ` joins the columns of the bodies beyond
     /// it, row `i` is `Sᵢᵀ F` over those columns, and then the composite inertia and every column
@@ -489,6 +515,7 @@ impl<const N: usize> Model<N> {
             }
         }
         for i in 0..N {
+            m[(i, i)] += self.links[i].armature;
             for k in i + 1..N {
                 m[(k, i)] = m[(i, k)];
             }
@@ -496,7 +523,8 @@ impl<const N: usize> Model<N> {
         m
     }
 
-    /// Forward dynamics `q̈ = M⁻¹(τ − C q̇ − g)` (articulated bodies), as Pinocchio's `aba`.
+    /// Forward dynamics `q̈ = M⁻¹(τ − C q̇ − g)` (articulated bodies), as Pinocchio's `aba`
+    /// (a joint's rotor inertia adds to its `D = Sᵀ IA S`).
     pub fn forward_dynamics(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>, tau: &SVector<f64, N>) -> SVector<f64, N> {
         let x = self.transforms(q);
         let mut c = [Motion::ZERO; N];
@@ -528,7 +556,7 @@ impl<const N: usize> Model<N> {
                     f: a.b.row(2).transpose(),
                 }
             };
-            let di = 1.0 / Self::project(prismatic, &ui);
+            let di = 1.0 / (Self::project(prismatic, &ui) + self.links[i].armature);
             u[i] = tau[i] - Self::project(prismatic, &pa[i]);
             us[i] = ui;
             d_inv[i] = di;
@@ -561,7 +589,7 @@ impl<const N: usize> Model<N> {
         qdd
     }
 
-    /// Kinetic energy `½ q̇ᵀ M q̇` of the moving bodies (J).
+    /// Kinetic energy `½ q̇ᵀ M q̇` of the moving bodies and the rotors (J).
     pub fn kinetic_energy(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> f64 {
         let x = self.transforms(q);
         let mut v = Motion::ZERO;
@@ -569,7 +597,7 @@ impl<const N: usize> Model<N> {
         for i in 0..N {
             let l = &self.links[i];
             v = x[i].apply_motion(&v) + Self::along(l.prismatic, qd[i]);
-            e += 0.5 * v.dot(&l.body.apply(&v));
+            e += 0.5 * (v.dot(&l.body.apply(&v)) + l.armature * qd[i] * qd[i]);
         }
         e
     }

@@ -144,6 +144,9 @@ pub struct JointSpec {
     pub upper: f64,
     /// Velocity limit (rad/s or m/s), > 0; `f64::INFINITY` for none.
     pub velocity: f64,
+    /// Rotor inertia reflected through the gear (kg·m² or kg), ≥ 0: it adds to the mass matrix's
+    /// diagonal only (MJCF's `armature`, Pinocchio's `model.armature`; a URDF has none).
+    pub armature: f64,
 }
 
 impl JointSpec {
@@ -161,6 +164,7 @@ impl JointSpec {
             lower: f64::NEG_INFINITY,
             upper: f64::INFINITY,
             velocity: f64::INFINITY,
+            armature: 0.0,
         }
     }
 }
