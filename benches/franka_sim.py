@@ -66,15 +66,19 @@ def _child_signals() -> None:
 
 
 @contextlib.contextmanager
-def franky_sim(timeout: float = 120.0) -> Iterator[subprocess.Popen[bytes]]:
-    """franky-sim (MuJoCo) listening on 127.0.0.1:1337 while the block runs; stopped after it."""
+def franky_sim(timeout: float = 120.0, fault: str | None = None) -> Iterator[subprocess.Popen[bytes]]:
+    """franky-sim (MuJoCo) listening on 127.0.0.1:1337 while the block runs; stopped after it.
+    ``fault``: one of benches/franky_sim_faults.py's, a fault a real robot can have (franky-sim's
+    own process, patched before it starts)."""
     if _port_open(HOST, COMMAND_PORT):
         raise RuntimeError(f"{HOST}:{COMMAND_PORT} is already in use: another franky-sim or robot server runs")
     exe = shutil.which("franky-sim", path=os.path.dirname(sys.executable)) or shutil.which("franky-sim")
     if exe is None:
         raise RuntimeError("franky-sim is not installed")
+    faults = Path(__file__).with_name("franky_sim_faults.py")
+    cmd = [exe] if fault is None else [sys.executable, str(faults), fault]
     proc = subprocess.Popen(
-        [exe, "-s", "mujoco", "--hostname", HOST],
+        [*cmd, "-s", "mujoco", "--hostname", HOST],
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -11,7 +11,7 @@ from test_arm import mujoco_of_urdf
 import tlsmc
 from conftest import python_loop
 from tlsmc import Arm, ScenarioError
-from tlsmc.scenarios import FR3_ACCELERATION_MAX, FR3_JERK_MAX, MODELS, START_FRACTION
+from tlsmc.scenarios import FR3_ACCELERATION_MAX, FR3_ARMATURE, FR3_JERK_MAX, MODELS, START_FRACTION
 
 URDF = MODELS / "fr3/fr3.urdf"
 MJCF = MODELS / "fr3/fr3.xml"
@@ -164,8 +164,9 @@ def test_the_start_move_is_the_one_ruckig_computes():
 
 
 # The largest |e| over the whole run, per controller, from docs/results.md's fr3-track figures
-# (measured 2026-12-18: RLTDE 11.4°, MLTDE 16.7°, Proposed 7.3°), with a third of margin.
-BOUND_DEG = {"RLTDE": 15.0, "MLTDE": 22.0, "Proposed": 10.0}
+# (measured 2026-12-18 with franky-sim's rotor inertia, scenarios.FR3_ARMATURE: RLTDE 0.093°,
+# MLTDE 0.228°, Proposed 0.058°, PPPD 0.906°), with a third of margin.
+BOUND_DEG = {"RLTDE": 0.125, "MLTDE": 0.3, "Proposed": 0.08, "PPPD": 1.2}
 
 
 @pytest.mark.parametrize("controller", tlsmc.CONTROLLERS)
@@ -176,13 +177,21 @@ def test_every_controller_on_fr3_track_within_the_stated_bound(controller):
     # The reference starts where the robot is: no error at t = 0.
     np.testing.assert_allclose(r.e[0], 0.0, atol=1e-12)
     worst = np.rad2deg(np.abs(r.e)).max(axis=0)
-    if controller == "PPPD":
-        # PPPD holds joints 1-4 (measured ≤ 5.4°) but loses the wrist: joint 7 swings to 85°
-        # (docs/results.md, fr3-track). Pinned, so a change that mends or worsens it shows here.
-        assert np.all(worst[:4] < 8.0), worst
-        assert worst[6] > 45.0, worst
-    else:
-        assert worst.max() < BOUND_DEG[controller], worst
+    assert worst.max() < BOUND_DEG[controller], worst
+
+
+def test_fr3_track_carries_franky_sims_rotor_inertia():
+    # franky-sim's MJCF (fr3.xml): <default class="fr3"> armature 0.195, joints 5-7 their own 0.074.
+    mujoco = pytest.importorskip("mujoco")
+    sc = tlsmc.builtin("fr3-track")
+    mj = mujoco.MjModel.from_xml_path(str(MJCF))
+    names = [mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(mj.njnt)]
+    want = [float(mj.dof_armature[mj.jnt_dofadr[names.index(f"fr3_joint{i}")]]) for i in range(1, 8)]
+    np.testing.assert_array_equal(sc.raw.plant.armature, want)
+    np.testing.assert_array_equal(FR3_ARMATURE, want)
+    # On the light wrist the rotor is most of the joint's inertia.
+    m77 = sc.raw.plant.mass_matrix(np.asarray(HOME))[6, 6]
+    assert want[6] / m77 > 0.95
 
 
 def test_python_loops_follow_the_start_move_too():

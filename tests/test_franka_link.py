@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import time
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import pytest
 import tlsmc
 from conftest import sigint_default
 from tlsmc.franka import STATE_TIMEOUT
+from tlsmc.scenarios import FR3_ARMATURE
 
 _spec = importlib.util.spec_from_file_location("franka_sim", Path(__file__).parents[1] / "benches" / "franka_sim.py")
 assert _spec is not None
@@ -102,62 +102,59 @@ def steps_of(result: Any) -> np.ndarray:
 HOME = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785]
 
 
-def armature() -> np.ndarray:
-    """franky-sim's rotor inertia per joint (its MJCF's `armature`, python/tlsmc/models/fr3/fr3.xml):
-    0.195 kg·m² on joints 1-4, 0.074 on 5-7, which the URDF (and so fr3-track's gains) lacks."""
-    root = ET.parse(tlsmc.scenarios.MODELS / "fr3/fr3.xml").getroot()
-    default = float(root.find("default/default[@class='fr3']/joint").get("armature"))
-    joints = {j.get("name"): j for j in root.iter("joint") if (j.get("name") or "").startswith("fr3_joint")}
-    return np.array([float(joints[f"fr3_joint{i}"].get("armature", default)) for i in range(1, 8)])
+def tracking_bound_deg(controller: str) -> float:
+    """The largest |e| (°, any joint, the whole run) ``tlsmc run fr3-track`` gives this controller,
+    doubled: the bound on franky-sim, whose plant differs from the simulation's in what the URDF
+    lacks (friction loss 0.25-1.14 N·m where the URDF has 0.2, damping 0.21) and which adds
+    gravity itself. Measured 2026-12-18 (load 7-9): simulation 0.093°, 0.228°, 0.906° for RLTDE,
+    MLTDE, PPPD; franky-sim 0.074°, 0.231°, 0.705° (ratios 0.80, 1.01, 0.78)."""
+    r = tlsmc.builtin("fr3-track").run(controller)
+    return 2.0 * float(np.rad2deg(np.abs(r.e)).max())
 
 
-def pppd_with_rotor_inertia(scale: float = 1.0) -> tuple[str, ...]:
-    """PPPD's gains by the arm rule (`kp = M_ii ω²`, `kv = 2 M_ii ω`, `k_eps ∝ M_ii`: linear in the
-    mass matrix's diagonal) on `M(home) + armature`: fr3-track's gains scaled joint by joint."""
-    pppd = FR3.model_gains(np.asarray(HOME))["controller"]["pppd"]
-    d = np.diag(FR3.mass_matrix(np.asarray(HOME)))
-    ratio = scale * (d + armature()) / d
-    return tuple(f"{k}=" + ",".join(f"{v:.9g}" for v in np.asarray(pppd[k]) * ratio) for k in ("kp", "kv", "k_eps"))
+def largest_error_deg(result: Any) -> float:
+    return float(np.abs(np.column_stack([result.column(f"e_deg_{j}") for j in range(1, 8)])).max())
 
 
-# With fr3-track's own gains (the URDF's inertias) every controller loses joint 7 on franky-sim,
-# whose MJCF adds 0.074 kg·m² of rotor inertia and 0.248 N·m of friction to a joint the URDF gives
-# 0.002 kg·m²: it sticks, then the controller's torque breaks it loose and it spins up (measured
-# 2026-12-18, docs/franka.md: stopped at 1.39 s, 0.23 s, 5.28 s and 0.79 s). The velocity stop
-# ends each run before joint 7 reaches its 5.26 rad/s.
-@pytest.mark.parametrize("controller", ["Proposed", "RLTDE", "MLTDE", "PPPD"])
-def test_fr3_tracks_gains_lose_joint_7_on_franky_sim_and_the_velocity_stop_ends_the_run(fresh, controller):
+# fr3-track carries franky-sim's rotor inertia (scenarios.FR3_ARMATURE), so its gains by the arm
+# rule are those of the arm franky-sim simulates: RLTDE, MLTDE and PPPD track for 10 s.
+@pytest.mark.parametrize("controller", ["RLTDE", "MLTDE", "PPPD"])
+def test_each_controller_tracks_fr3_track_on_franky_sim_within_twice_the_simulation(fresh, controller):
     r = run(scenario="fr3-track", controller=controller, duration=10.0)
-    rep = r.report
-    stop = rep["franka"]["stop"]
-    assert rep["exit_reason"] == "link_stop", rep["tracking"]
-    j = stop["joint"]
-    assert j == 7
-    assert stop["rule"] == "joint_velocity_limit"
-    assert abs(stop["limit"]) == FR3.velocity_limits[j - 1]
-    assert abs(stop["value"]) <= abs(stop["limit"]) < abs(stop["predicted"])
-    assert np.abs(r.column(f"theta_dot_{j}")).max() <= abs(stop["limit"])
-    assert rep["franka"]["motion_finished"]
-    assert rep["franka"]["last_command"] == [0.0] * 7
-    assert steps_of(r).max() <= 1.0
-
-
-# With the rotor inertia in the rule, PPPD tracks: MA 0.014° over 5-8 s, largest |e| 0.71° over
-# the run (measured 2026-12-18; `tlsmc run fr3-track`'s PPPD, gravity and no armature: MA 78.9°).
-def test_pppd_with_the_rotor_inertia_tracks_fr3_track_for_10_s(fresh):
-    r = run(scenario="fr3-track", controller="PPPD", duration=10.0, params=pppd_with_rotor_inertia())
     rep = r.report
     assert rep["exit_reason"] == "duration", rep["link_stop"]
     assert rep["steps"] == 10_000
-    assert rep["tracking"]["ma_deg"] < 0.1, rep["tracking"]
-    e = np.column_stack([r.column(f"e_deg_{j}") for j in range(1, 8)])
-    assert np.abs(e).max() < 2.0
+    bound = tracking_bound_deg(controller)
+    assert largest_error_deg(r) < bound, (largest_error_deg(r), bound, rep["tracking"])
     assert rep["franka"]["motion_finished"]
+    assert rep["franka"]["last_command"] == [0.0] * 7
     # franky-sim is the clock; it lets robot time pass only when this process stalls (a few ms
     # under load here, docs/franka.md): the loop counts them lost.
     assert rep["franka"]["robot_ms_lost"] == rep["states_lost"] < 100
     assert steps_of(r).max() <= 1.0
+    assert sum(rep["franka"]["rate_clips"]) < 500  # measured 0-109
     assert rep["franka"]["work_us"]["p99"] < 1000.0
+
+
+# The proposed controller's torque chatters on joints 1-4 with fr3-track's gains: in the
+# simulation too, 76-100 % of its 1 ms steps there are larger than 1 N·m (up to 5.7 N·m; the
+# others': under 0.5 %). A Franka allows 1 N·m per ms, so on franky-sim the rate limit clips it
+# thousands of times per joint, and then it may lose joint 2: measured 2026-12-18, 2 runs of 3
+# ended by the velocity stop on joint 2 (at 3.3 s and 8.1 s), one tracked 10 s (MA 0.038°).
+# docs/franka.md, "Tracking on franky-sim". Either way the rate limit held and any stop is named.
+def test_the_proposed_controller_chatters_into_the_rate_limit_on_franky_sim(fresh):
+    r = run(scenario="fr3-track", controller="Proposed", duration=10.0)
+    rep = r.report
+    clips = rep["franka"]["rate_clips"]
+    assert min(clips[:4]) > 1000, clips
+    assert steps_of(r).max() <= 1.0
+    if rep["exit_reason"] == "duration":
+        assert largest_error_deg(r) < tracking_bound_deg("Proposed"), largest_error_deg(r)
+    else:
+        assert rep["exit_reason"] == "link_stop", rep["franka"]
+        assert rep["franka"]["stop"]["rule"] == "joint_velocity_limit", rep["franka"]["stop"]
+    assert rep["franka"]["motion_finished"]
+    assert rep["franka"]["last_command"] == [0.0] * 7
 
 
 # --- the stops ------------------------------------------------------------------------------------
@@ -181,7 +178,6 @@ def test_a_reference_that_leaves_a_joint_limit_stops_before_it(fresh):
         scenario="fr3-track",
         controller="PPPD",
         duration=5.0,
-        params=pppd_with_rotor_inertia(),
         limits=limits_with(upper=(4, -1.45)),
     )
     rep = r.report
@@ -195,13 +191,28 @@ def test_a_reference_that_leaves_a_joint_limit_stops_before_it(fresh):
     assert q4.max() < -1.45
 
 
+def test_a_joint_driven_past_its_velocity_limit_stops_before_it(fresh):
+    # fr3-track's start move brings joint 7 up to the sinusoid's speed there, A·ω = 0.5 · 2.2 =
+    # 1.1 rad/s, within its 0.53 s: a limit of 0.6 rad/s is passed on the way (at 0.12 s, measured).
+    r = run(scenario="fr3-track", controller="PPPD", duration=5.0, limits=limits_with(velocity=(7, 0.6)))
+    rep = r.report
+    stop = rep["franka"]["stop"]
+    assert rep["exit_reason"] == "link_stop", rep["franka"]
+    assert (stop["rule"], stop["joint"], abs(stop["limit"])) == ("joint_velocity_limit", 7, 0.6)
+    assert abs(stop["value"]) <= 0.6 < abs(stop["predicted"])  # before the limit
+    assert np.abs(r.column("theta_dot_7")).max() <= 0.6
+    assert 0.05 < stop["t"] < 0.53
+    assert rep["franka"]["motion_finished"]
+    assert rep["franka"]["last_command"] == [0.0] * 7
+
+
 def fr3_without_start_move(shift: float) -> Any:
     """fr3-track without its start move, about ``HOME + shift``: the reference starts away from
     where the robot is (a step the start move exists to avoid)."""
     path = str(tlsmc.scenarios.MODELS / "fr3/fr3.urdf")
     doc = {
         "name": "fr3-step",
-        "plant": {"model": "urdf", "path": path, "tip": "fr3_hand"},
+        "plant": {"model": "urdf", "path": path, "tip": "fr3_hand", "armature": list(FR3_ARMATURE)},
         "loop": {"ts": 1e-3, "substeps": 5, "duration": 10.0},
         "initial": {"theta": HOME},
         "reference": {
@@ -217,7 +228,7 @@ def test_a_torque_step_past_the_rate_limit_is_clipped_and_counted(fresh):
     # PPPD's stiffness (2600 N·m/rad on joint 1), 0.01 rad from its reference at the first tick:
     # it asks for a step of tens of N·m, far past 1 N·m per ms.
     sc = fr3_without_start_move(0.01)
-    r = run(scenario=sc, controller="PPPD", duration=1.0, params=pppd_with_rotor_inertia())
+    r = run(scenario=sc, controller="PPPD", duration=1.0)
     rep = r.report
     assert np.abs(r.column("tau_cmd_1")[:5]).max() > 5.0  # the step asked for
     clipped = r.column("clipped").astype(int)
@@ -242,7 +253,47 @@ def test_a_dry_run_computes_every_torque_and_commands_zero(sim):
     assert rep["steps"] == 1000
 
 
+@pytest.fixture
+def faulty(sim: Sim, request: pytest.FixtureRequest) -> Iterator[subprocess.Popen[bytes]]:
+    """franky-sim with the fault ``request.param`` (benches/franky_sim_faults.py) in the module's
+    franky-sim's place (one robot server per port), which is started again after it."""
+    sim.stop()
+    try:
+        with franka_sim.franky_sim(fault=request.param) as proc:
+            yield proc
+    finally:
+        sim.start()
+
+
+# franky-sim reports a success rate of 1.0 whatever happens; this one falls from 2.0 s of robot
+# time on by 0.001 per ms, as a robot's does whose commands stop arriving.
+@pytest.mark.parametrize("faulty", ["success-rate-drop=2.0"], indirect=True)
+def test_a_falling_command_success_rate_stops_the_run_below_the_threshold(faulty):
+    r = run(scenario="fr3-track", controller="PPPD", duration=6.0)
+    rep = r.report
+    stop = rep["franka"]["stop"]
+    assert rep["exit_reason"] == "link_stop", rep["franka"]
+    assert stop["rule"] == "command_success_rate"
+    assert stop["joint"] is None
+    assert stop["limit"] == rep["franka"]["limits"]["min_success_rate"] == pytest.approx(0.9)
+    rate = r.column("success_rate")
+    # libfranka's rate is a 32-bit float: 90 of 100 arrives as 0.89999998, which runs on. The
+    # run went on through every state at or above the threshold and stopped at the first below
+    # it (the rate falls 0.001 per ms; a lost state skips one).
+    floor = float(np.float32(0.9))
+    assert np.all(rate >= floor), rate[-5:]
+    assert stop["value"] < floor <= rate[-1]
+    assert rate[-1] - stop["value"] < 0.001 * (1 + rep["states_lost"]) + 1e-6
+    assert 0 < np.count_nonzero(rate < 1.0) <= 100
+    assert 2_000 <= rep["steps"] < 6_000
+    assert rep["franka"]["motion_finished"]
+    assert rep["franka"]["last_command"] == [0.0] * 7
+
+
 # --- the way out ----------------------------------------------------------------------------------
+
+
+CLI = (sys.executable, "-m", "tlsmc.cli", "bridge")
 
 
 def cli(*args: str) -> subprocess.Popen[str]:
@@ -259,8 +310,7 @@ def cli(*args: str) -> subprocess.Popen[str]:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_mid_run_gives_zero_torque_motion_finished_and_a_report(fresh, tmp_path, sig):
     log = tmp_path / "samples.csv"
-    gains = [a for g in pppd_with_rotor_inertia() for a in ("--param", g)]
-    p = cli("--scenario", "fr3-track", "--controller", "PPPD", "--duration", "30", "--log", str(log), *gains)
+    p = cli("--scenario", "fr3-track", "--controller", "PPPD", "--duration", "30", "--log", str(log))
     try:
         # Running once the link says so, and a little longer.
         assert p.stderr is not None
@@ -304,7 +354,6 @@ def test_a_robot_killed_mid_run_ends_the_run_with_a_reason_within_100_ms(fresh):
             scenario="fr3-track",
             controller="PPPD",
             duration=10.0,
-            params=pppd_with_rotor_inertia(),
             on_tick=kill_at_500,
             state_timeout=STATE_TIMEOUT,
         )
@@ -348,6 +397,35 @@ def test_a_host_that_does_not_answer_is_one_line_and_no_torque(sim):
     lines = p.stderr.strip().splitlines()
     assert lines[-1].startswith("tlsmc bridge: error: --franka 127.0.0.2: no robot answers"), p.stderr
     assert p.stdout == ""
+
+
+# A robot whose safety functions are active rejects the Move command that starts torque control
+# (franky-sim never does; benches/franky_sim_faults.py makes it answer as an FR3 then does).
+@pytest.mark.parametrize("faulty", ["refuse-torque"], indirect=True)
+def test_a_robot_that_refuses_torque_control_is_one_line_and_no_torque(faulty, tmp_path):
+    log = tmp_path / "samples.csv"
+    p = subprocess.run(
+        [*CLI, "--franka", HOST, "--rt", "ignore", "--scenario", "fr3-track", "--log", str(log)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        preexec_fn=sigint_default,
+    )
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    # The banner (what runs where), then the one line of the error.
+    assert len(lines) == 2, p.stderr
+    assert lines[0] == f"tlsmc bridge: proposed on the Franka at {HOST} (libfranka ignore)"
+    refused = f"tlsmc bridge: error: --franka {HOST}: the robot refuses torque control (CommandException"
+    assert lines[1].startswith(refused), lines[1]
+    assert "safety function" in lines[1]
+    assert p.stdout == ""
+    assert not log.exists()  # no tick ran
+    # The robot never left Idle: no torque was commanded.
+    import pylibfranka as plf
+
+    state = plf.Robot(HOST, plf.RealtimeConfig.kIgnore).read_once()
+    assert str(state.robot_mode) == "RobotMode.Idle"
 
 
 @pytest.mark.parametrize(

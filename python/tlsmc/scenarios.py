@@ -305,6 +305,12 @@ def builtin(name: str, *, duration: float | None = None, seed: int = 0) -> Scena
 MODELS = Path(__file__).parent / "models"
 """The robot models shipped with tlsmc (see ``models/README.md`` there)."""
 
+#: The FR3's rotor inertia per joint [kg·m²], which its URDF has no place for: franky-sim's MJCF
+#: (``models/fr3/fr3.xml``, its ``<default class="fr3">`` 0.195 and joints 5-7's own 0.074;
+#: mujoco_menagerie's ``franka_fr3``, Apache-2.0, ``models/fr3/NOTICE``). ``fr3-track`` simulates
+#: and computes its gains with it, so its plant and its gains are those of the arm it drives.
+FR3_ARMATURE: tuple[float, ...] = (0.195, 0.195, 0.195, 0.195, 0.074, 0.074, 0.074)
+
 # Joint-space sinusoids about a home pose, inside the joint limits, every joint moving at its own
 # frequency. Home poses: the Panda's "ready" pose of franka_ros, the UR5's arm-up pose, and the
 # FR3's start pose in franky-sim (its DEFAULT_INITIAL_JOINT_POS: where the simulated robot starts).
@@ -322,7 +328,7 @@ _ARMS: dict[str, dict[str, Any]] = {
         "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2],
     },
     "fr3": {
-        "plant": {"model": "urdf", "path": "fr3/fr3.urdf", "tip": "fr3_hand"},
+        "plant": {"model": "urdf", "path": "fr3/fr3.urdf", "tip": "fr3_hand", "armature": list(FR3_ARMATURE)},
         "home": [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785],
         "amplitude": [0.4, 0.3, 0.4, 0.3, 0.5, 0.4, 0.5],
         "omega": [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2],
@@ -383,7 +389,7 @@ def arm_track(name: str) -> Scenario:
     reference: dict[str, Any] = {"amplitude": spec["amplitude"], "omega": spec["omega"], "offset": spec["home"]}
     if arm_key == "fr3":
         # From rest to the sinusoid's first point (where it moves at A·ω): a jerk-limited move first.
-        kw = {k: v for k, v in plant.items() if k in ("base", "tip")}
+        kw = {k: v for k, v in plant.items() if k in ("base", "tip", "armature")}
         arm = _tlsmc.Arm.from_urdf(plant["path"], **kw)
         n = arm.joints
         reference["start"] = {

@@ -331,9 +331,13 @@ impl<const N: usize> Stops<N> {
     }
 
     /// The stop a link's share of commands received in time calls for (libfranka's
-    /// `control_command_success_rate`; NaN counts as none received).
+    /// `control_command_success_rate`; NaN counts as none received). libfranka reports a 32-bit
+    /// float, so the threshold is compared at that precision: 90 of 100 arrives as
+    /// 0.89999998, which is not below a threshold of 0.9.
     pub fn check_success_rate(&self, t: f64, rate: f64) -> Option<Stop> {
-        (rate.is_nan() || rate < self.min_success_rate).then_some(Stop {
+        #[allow(clippy::cast_possible_truncation)] // the rounding to f32 is the point
+        let floor = f64::from(self.min_success_rate as f32);
+        (rate.is_nan() || rate < floor).then_some(Stop {
             rule: StopRule::SuccessRate,
             joint: None,
             limit: self.min_success_rate,
@@ -521,6 +525,9 @@ mod tests {
         let s = fr3_stops();
         assert_eq!(s.check_success_rate(0.0, 1.0), None);
         assert_eq!(s.check_success_rate(0.0, 0.9), None);
+        // As libfranka's float reports 90 of 100 (f32 0.9 < f64 0.9): not below the threshold.
+        assert_eq!(s.check_success_rate(0.0, f64::from(0.9_f32)), None);
+        assert!(s.check_success_rate(0.0, f64::from(0.899_f32)).is_some());
         let stop = s.check_success_rate(1.5, 0.89).unwrap();
         assert_eq!((stop.rule.name(), stop.joint, stop.limit), ("command_success_rate", None, 0.9));
         assert_eq!(
