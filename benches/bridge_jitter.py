@@ -1,5 +1,5 @@
 """Jitter benchmark of the Python bridge (not a test): a `tlsmc target` process and the Python
-bridge (tlsmc.bridge.run_bridge, in this process) at 1 kHz over loopback UDP (or a pty the target
+bridge (tlsmc.rt.bridge.run_bridge, in this process) at 1 kHz over loopback UDP (or a pty the target
 creates, --link serial) for --duration s (default 60); prints one JSON document: the machine, the
 load, and the bridge's and the target's timing figures. Goal (issue 4): period jitter p99 ≤ 300 µs.
 
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tlsmc.bridge import BridgeConfig, Link, SerialLink, UdpLink, run_bridge
+from tlsmc.rt.bridge import BridgeConfig, Link, SerialLink, UdpLink, run_bridge
 
 
 def free_port() -> int:

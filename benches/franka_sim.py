@@ -12,7 +12,7 @@ Then what franky-sim does when the client stops without finishing the motion.
 
 Run: python benches/franka_sim.py [--seconds 5] [--kp 30]   (needs tlsmc[franka] and franky-sim)
      python benches/franka_sim.py --link [--rounds 2] [--seconds 5]: tlsmc's Franka link
-     (tlsmc.franka.run_franka, dry runs) on fr3-track, each controller in turn, alternating with the bare PD
+     (tlsmc.rt.franka.run_franka, dry runs) on fr3-track, each controller in turn, alternating with the bare PD
      above in every round: our work per tick (p50, p99, max) beside franky-sim, and its ratio to
      the PD's.
 
@@ -181,7 +181,7 @@ def link_rounds(rounds: int, seconds: float) -> None:
     """tlsmc's Franka link against the bare PD, alternating, ``rounds`` times (one franky-sim)."""
     import pylibfranka as plf
 
-    from tlsmc.franka import run_franka
+    from tlsmc.rt.franka import run_franka
 
     print(f"load before: {Path('/proc/loadavg').read_text().strip()}")
     rows: dict[str, list[tuple[float, float, float]]] = {}

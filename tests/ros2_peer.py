@@ -6,7 +6,7 @@ brings the namespace's loopback up (multicast routed to it), starts the robot (`
 process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.step in lockstep: it
 publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
 integrates one Ts of simulated time with them),
-runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json."""
+runs tlsmc.rt.ros2.run_link against it and writes both sides' accounts to OUT.json."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 
 import tlsmc
-from tlsmc import _tlsmc, ros2
+from tlsmc import _tlsmc
+from tlsmc.rt import ros2
 
 LINK_DURATION = 1.0
 ROBOT_MAX_S = 30.0

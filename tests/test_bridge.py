@@ -1,4 +1,4 @@
-"""The Python bridge and `tlsmc target` (tlsmc.bridge, tlsmc.target, crates/tlsmc-py/src/rt.rs):
+"""The Python bridge and `tlsmc target` (tlsmc.rt.bridge, tlsmc.rt.target, crates/tlsmc-py/src/rt.rs):
 10 s closed-loop `experiment` runs against a real target process over loopback UDP and over a
 pseudo-terminal, checked against the offline simulation and for missing samples; and the faults
 of the bridge side: target killed, bridge killed, foreign, corrupted and wrong-version frames,
@@ -28,7 +28,8 @@ import pytest
 import tlsmc
 import tlsmc._tlsmc as w
 from conftest import sigint_default
-from tlsmc.bridge import (
+from tlsmc.cli import main
+from tlsmc.rt.bridge import (
     LOG_COLUMNS,
     BridgeConfig,
     StartupError,
@@ -36,7 +37,6 @@ from tlsmc.bridge import (
     parse_udp_target,
     run_bridge,
 )
-from tlsmc.cli import main
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"

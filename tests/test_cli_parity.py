@@ -22,7 +22,7 @@ import pytest
 
 import tlsmc._tlsmc as w
 from conftest import sigint_default
-from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
+from tlsmc.rt.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
@@ -476,8 +476,8 @@ def test_the_bindings_name_their_keyword_and_keep_the_details():
     with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate") as e:
         w.Target(serial="/nonexistent/tty", baud_rate=7)
     assert e.value.parameter == "baud_rate"
-    from tlsmc.cli_options import named_by_flag
-    from tlsmc.links import SerialLink
+    from tlsmc.rt.cli_options import named_by_flag
+    from tlsmc.rt.links import SerialLink
 
     with pytest.raises(w.ParameterError, match="baudrate 7: must be a standard rate"):
         SerialLink("/nonexistent/tty", 7)

@@ -9,7 +9,7 @@ import pytest
 
 import tlsmc
 from tlsmc import ScenarioError
-from tlsmc.bridge import UdpLink
+from tlsmc.rt.bridge import UdpLink
 
 PACKAGE = Path(tlsmc.__file__).resolve().parent
 

@@ -1,4 +1,4 @@
-"""The Franka link (python/tlsmc/franka.py) against franky-sim, a MuJoCo FR3 that speaks
+"""The Franka link (python/tlsmc/rt/franka.py) against franky-sim, a MuJoCo FR3 that speaks
 libfranka's protocol, started as a real process on 127.0.0.1 and driven through pylibfranka (the
 robot's own client library): the four controllers on fr3-track, the stops, the rate limit, the dry
 run, Ctrl-C and SIGTERM, a robot that dies mid-run, bad input. docs/franka.md says what franky-sim
@@ -26,7 +26,7 @@ import pytest
 
 import tlsmc
 from conftest import sigint_default
-from tlsmc.franka import STATE_TIMEOUT
+from tlsmc.rt.franka import STATE_TIMEOUT
 
 _spec = importlib.util.spec_from_file_location("franka_sim", Path(__file__).parents[1] / "benches" / "franka_sim.py")
 assert _spec is not None
@@ -82,7 +82,7 @@ def fresh(sim: Sim) -> Sim:
 
 
 def run(**kw: Any) -> Any:
-    from tlsmc.franka import run_franka
+    from tlsmc.rt.franka import run_franka
 
     kw.setdefault("rt", "ignore")  # this machine's kernel has no real-time scheduling
     # A longer wait for a state than the link's 75 ms (franky-sim stalled past 60 ms once at load
@@ -166,7 +166,7 @@ def test_pppd_with_the_rotor_inertia_tracks_fr3_track_for_10_s(fresh):
 def limits_with(**override: Any) -> Any:
     """The FR3 model's limits and stops with one joint's `lower`, `upper` or `velocity` changed."""
     from tlsmc._tlsmc import Limits
-    from tlsmc.franka import FR3_TAU_MAX, FRANKA_RATE_MAX
+    from tlsmc.rt.franka import FR3_TAU_MAX, FRANKA_RATE_MAX
 
     lo, hi = (np.array(v) for v in FR3.position_limits)
     vel = np.array(FR3.velocity_limits)

@@ -212,8 +212,19 @@ def test_the_python_package_has_no_import_circle() -> None:
     edges = python_edges()
     assert "tlsmc.study.batch" in edges  # the walk sees the subpackages
     assert "tlsmc.scenario_file.read" in edges
+    assert "tlsmc.rt.bridge" in edges
     found = circles(edges)
     assert not found, "import circles: " + " | ".join(_explain(edges, c) for c in found)
+
+
+def test_only_the_command_reaches_into_the_real_time_side() -> None:
+    # tlsmc.rt sits above the simulation and study side: of the modules outside it, only the
+    # `tlsmc` command (cli.py, which registers `tlsmc bridge` and `tlsmc target`) imports it.
+    def rt(m: str) -> bool:
+        return m == "tlsmc.rt" or m.startswith("tlsmc.rt.")
+
+    users = {a for a, out in python_edges().items() if not rt(a) and any(rt(b) for b in out)}
+    assert users == {"tlsmc.cli"}
 
 
 CRATE_NAMES = sorted(p.name for p in CRATES.iterdir() if (p / "src").is_dir())

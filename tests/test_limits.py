@@ -14,7 +14,7 @@ import pytest
 
 import tlsmc
 from tlsmc._tlsmc import InputError, Limits, LinkWatchdog, ParameterError
-from tlsmc.franka import FR3_TAU_MAX, FRANKA_RATE_MAX, fr3_limits
+from tlsmc.rt.franka import FR3_TAU_MAX, FRANKA_RATE_MAX, fr3_limits
 
 FR3 = tlsmc.Arm.from_urdf(tlsmc.scenarios.MODELS / "fr3/fr3.urdf", tip="fr3_hand")
 HOME = np.array([0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785])

@@ -17,7 +17,7 @@ import pytest
 
 import tlsmc
 from tlsmc import _tlsmc
-from tlsmc.bridge import BridgeConfig, BridgeResult
+from tlsmc.rt.bridge import BridgeConfig, BridgeResult
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"

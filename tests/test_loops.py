@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import sigint_default
-from tlsmc.bridge import LOG_COLUMNS
+from tlsmc.rt.bridge import LOG_COLUMNS
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"

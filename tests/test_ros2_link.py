@@ -1,4 +1,4 @@
-"""The ROS 2 link (tlsmc.ros2.run_link) against a ros2_control-like robot on Eclipse Cyclone DDS in
+"""The ROS 2 link (tlsmc.rt.ros2.run_link) against a ros2_control-like robot on Eclipse Cyclone DDS in
 another process (tests/ros2_peer.py: the Panda integrated by the core's Arm.step at 1 kHz). DDS
 discovery multicasts, so every run is inside a fresh network namespace the test makes (`unshare -n`,
 only loopback up, multicast routed to it); where one cannot be made the tests skip saying why."""

@@ -1,4 +1,4 @@
-"""The ROS 2 link's message types (tlsmc.ros2, written from ROS 2's definitions for Cyclone DDS):
+"""The ROS 2 link's message types (tlsmc.rt.ros2, written from ROS 2's definitions for Cyclone DDS):
 their CDR bytes equal rosbags' serialisation of the same messages, and each decodes what rosbags
 encodes; the DDS type names are ROS 2's (`pkg::msg::dds_::Type_`)."""
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as hs
 pytest.importorskip("cyclonedds")
 typesys = pytest.importorskip("rosbags.typesys")
 
-from tlsmc import ros2  # noqa: E402  (after the skips: needs cyclonedds)
+from tlsmc.rt import ros2  # noqa: E402  (after the skips: needs cyclonedds)
 
 STORE = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
 T = STORE.types

@@ -3,7 +3,7 @@
 Subcommands register themselves through :data:`SUBCOMMANDS`: each entry adds its parser to
 the sub-parser set and sets ``handler`` (a function of the parsed arguments returning the exit
 code). The real-time `target` and `bridge` subcommands come from their own modules
-(:mod:`tlsmc.target`, :mod:`tlsmc.bridge_cli`) and are appended to :data:`SUBCOMMANDS` here.
+(:mod:`tlsmc.rt.target`, :mod:`tlsmc.rt.bridge_cli`) and are appended to :data:`SUBCOMMANDS` here.
 
 Exit codes of `reproduce`, `run`, `init` and `export`: 0 done; 1 `reproduce` found a result
 outside its bounds; 2 bad input (an argument, a scenario file, a model file, an ``--out`` path),
@@ -26,8 +26,8 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, TlsmcError
-from tlsmc.cli_options import rule_of, take_negative_values
 from tlsmc.outputs import output_dir, output_file
+from tlsmc.rt.cli_options import rule_of, take_negative_values
 from tlsmc.windows import DEFAULT_WINDOW_TEXT, default_window
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
@@ -456,7 +456,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _add_target(sub: SubParsers) -> None:
-    from tlsmc.target import add_target
+    from tlsmc.rt.target import add_target
 
     add_target(sub)
 
@@ -468,7 +468,7 @@ def _add_export_json(sub: SubParsers) -> None:
 
 
 def _add_bridge(sub: SubParsers) -> None:
-    from tlsmc.bridge_cli import add_bridge
+    from tlsmc.rt.bridge_cli import add_bridge
 
     add_bridge(sub)
 

@@ -2,7 +2,7 @@
 (:func:`print_stdout`), and the one check of output paths, made before any work starts so that a
 bad path cannot lose a finished run: ``--out DIR`` folders, output files (``--json``, ``--report``, ``--log``,
 ``--mcap``) and two flags naming the same file. Used by every subcommand that writes
-(cli.py, study/montecarlo.py, study/tune.py, target.py, bridge_cli.py); tlsmc-rt keeps the same rules in
+(cli.py, study/montecarlo.py, study/tune.py, rt/target.py, rt/bridge_cli.py); tlsmc-rt keeps the same rules in
 crates/tlsmc-rt/src/outputs.rs.
 """
 

@@ -1,5 +1,5 @@
 //! What a torque-controlled arm demands of every command, for a link written in Python (the
-//! Franka link, python/tlsmc/franka.py): the core's `TorqueLimits` and `Stops` over 1..=7 joints,
+//! Franka link, python/tlsmc/rt/franka.py): the core's `TorqueLimits` and `Stops` over 1..=7 joints,
 //! and a watchdog that ends a link's blocked receive when the robot stops sending.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

@@ -11,7 +11,7 @@ clipped to the arm's torque limits and libfranka's torque-rate limit (each clip 
 Needs ``tlsmc[franka]`` (pylibfranka); docs/franka.md says how to set up a real arm and how this
 is tested against franky-sim.
 
->>> from tlsmc.franka import run_franka                                # doctest: +SKIP
+>>> from tlsmc.rt.franka import run_franka                                # doctest: +SKIP
 >>> result = run_franka("172.16.0.2", scenario="fr3-track", controller="Proposed", dry_run=True)  # doctest: +SKIP
 >>> result.report["exit_reason"], result.report["franka"]["work_us"]  # doctest: +SKIP
 """
@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import Limits, LinkWatchdog, ParameterError
-from tlsmc.bridge import BridgeResult
-from tlsmc.bridge_outputs import bridge_outputs, save_outputs
 from tlsmc.outputs import print_stdout
+from tlsmc.rt.bridge import BridgeResult
+from tlsmc.rt.bridge_outputs import bridge_outputs, save_outputs
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario
@@ -267,7 +267,7 @@ def run_franka(
     configs = {"enforce": plf.RealtimeConfig.kEnforce, "ignore": plf.RealtimeConfig.kIgnore}
     if rt not in configs:
         raise ParameterError(f"rt {rt!r}: must be 'enforce' or 'ignore' (libfranka's RealtimeConfig)")
-    from tlsmc.bridge import resolve_scenario
+    from tlsmc.rt.bridge import resolve_scenario
 
     sc = resolve_scenario(scenario)
     arm = sc.raw.plant

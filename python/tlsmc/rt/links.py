@@ -20,7 +20,7 @@ import time
 from typing import Protocol
 
 from tlsmc._tlsmc import FRAME_LEN, LOOP_OPTIONS, FrameKey, LoopState, ParameterError, check_baud
-from tlsmc.cli_options import option_default
+from tlsmc.rt.cli_options import option_default
 
 __all__ = ["Link", "SerialLink", "UdpLink", "parse_udp_target"]
 

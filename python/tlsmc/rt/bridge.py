@@ -8,7 +8,7 @@ states, the controller step with the velocity filtered as the offline ``experime
 watchdog and fault counters, every log row, the report — is decided by the same state machine the
 Rust loop ``tlsmc-rt`` runs (:class:`tlsmc._tlsmc.LoopState`, docs/bridge.md).
 
->>> from tlsmc.bridge import UdpLink, run_bridge          # doctest: +SKIP
+>>> from tlsmc.rt.bridge import UdpLink, run_bridge          # doctest: +SKIP
 >>> link = UdpLink(("127.0.0.1", 9000))                  # doctest: +SKIP
 >>> result = run_bridge(link, controller="Proposed", duration=10.0)  # doctest: +SKIP
 >>> result.report["tracking"]["rms_deg"]                 # doctest: +SKIP
@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import LOOP_OPTIONS, LoopState, StartupError
-from tlsmc.cli_options import option_default
-from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.target import rt_report
+from tlsmc.rt.cli_options import option_default
+from tlsmc.rt.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.rt.target import rt_report
 
 if TYPE_CHECKING:
     from tlsmc.scenarios import Scenario

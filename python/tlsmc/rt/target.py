@@ -19,8 +19,8 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target, TlsmcError
-from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.outputs import check_output_file, print_stdout
+from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
 
 __all__ = [
     "add_target",

@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from tlsmc import _tlsmc
-from tlsmc.bridge import BridgeResult
 from tlsmc.outputs import check_distinct, check_output_file, output_dir, print_stdout
-from tlsmc.rosbag_cli import check_bag, save_bag
+from tlsmc.rt.bridge import BridgeResult
+from tlsmc.rt.rosbag_cli import check_bag, save_bag
 
 __all__ = ["bridge_outputs", "report", "save_outputs"]
 

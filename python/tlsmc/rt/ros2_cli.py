@@ -1,5 +1,5 @@
 """``tlsmc bridge --ros2``: the bridge's loop (its scenario, controller, duration, outputs) run on
-ROS 2 topics through :func:`tlsmc.ros2.run_link` instead of a UDP or serial target (docs/ros2.md).
+ROS 2 topics through :func:`tlsmc.rt.ros2.run_link` instead of a UDP or serial target (docs/ros2.md).
 The flags live here; bridge_cli.py only registers them and hands the run over."""
 
 from __future__ import annotations
@@ -73,14 +73,14 @@ def joint_names(scenario: Any, joints: int, given: str | None) -> list[str]:
 def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Callable[..., int]) -> int:
     """Runs the bridge's configuration on ROS 2; the exit code (the bridge's)."""
     try:
-        from tlsmc.ros2 import run_link
+        from tlsmc.rt.ros2 import run_link
     except ImportError:
         print(
             "tlsmc bridge: error: --ros2 needs the optional `cyclonedds` package: pip install 'tlsmc[ros2]'",
             file=sys.stderr,
         )
         return 2
-    from tlsmc.bridge import BridgeConfig, BridgeResult
+    from tlsmc.rt.bridge import BridgeConfig, BridgeResult
 
     files = outputs(args)
     fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(BridgeConfig)}

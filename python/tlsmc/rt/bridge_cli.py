@@ -10,13 +10,13 @@ from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
-from tlsmc.bridge import BridgeConfig, BridgeResult, run_bridge, run_duration
-from tlsmc.bridge_outputs import bridge_outputs, report
-from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
-from tlsmc.franka import add_franka_options, main_franka
-from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
-from tlsmc.ros2_cli import add_ros2_options, main_ros2
-from tlsmc.target import rt_mode, say_rt
+from tlsmc.rt.bridge import BridgeConfig, BridgeResult, run_bridge, run_duration
+from tlsmc.rt.bridge_outputs import bridge_outputs, report
+from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.rt.franka import add_franka_options, main_franka
+from tlsmc.rt.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.rt.ros2_cli import add_ros2_options, main_ros2
+from tlsmc.rt.target import rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
 
@@ -51,7 +51,7 @@ def add_bridge(sub: Any) -> None:
     )
     # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
     p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
-    add_ros2_options(p)  # --ros2 and its flags (tlsmc/ros2_cli.py)
+    add_ros2_options(p)  # --ros2 and its flags (tlsmc/rt/ros2_cli.py)
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     add_franka_options(p)

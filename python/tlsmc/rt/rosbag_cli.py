@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from tlsmc._tlsmc import ParameterError
 
 if TYPE_CHECKING:
-    from tlsmc.bridge import BridgeResult
+    from tlsmc.rt.bridge import BridgeResult
 
 __all__ = ["check_bag", "save_bag"]
 
