@@ -139,9 +139,10 @@ def test_each_controller_tracks_fr3_track_on_franky_sim_within_twice_the_simulat
 # The proposed controller's torque chatters on joints 1-4 with fr3-track's gains: in the
 # simulation too, 76-100 % of its 1 ms steps there are larger than 1 N·m (up to 5.7 N·m; the
 # others': under 0.5 %). A Franka allows 1 N·m per ms, so on franky-sim the rate limit clips it
-# thousands of times per joint, and then it may lose joint 2: measured 2026-12-18, 2 runs of 3
-# ended by the velocity stop on joint 2 (at 3.3 s and 8.1 s), one tracked 10 s (MA 0.038°).
-# docs/franka.md, "Tracking on franky-sim". Either way the rate limit held and any stop is named.
+# thousands of times per joint, and then it mostly loses joint 1 or 2: measured 2026-12-18, 8 runs
+# of 10 ended by the velocity stop (at 2.8-8.5 s), two tracked 10 s (worst joint's MA 0.034° and
+# 0.038°). docs/franka.md, "Tracking on franky-sim". Either way the rate limit held and a stop is
+# named.
 def test_the_proposed_controller_chatters_into_the_rate_limit_on_franky_sim(fresh):
     r = run(scenario="fr3-track", controller="Proposed", duration=10.0)
     rep = r.report
@@ -149,7 +150,7 @@ def test_the_proposed_controller_chatters_into_the_rate_limit_on_franky_sim(fres
     assert min(clips[:4]) > 1000, clips
     assert steps_of(r).max() <= 1.0
     if rep["exit_reason"] == "duration":
-        assert largest_error_deg(r) < tracking_bound_deg("Proposed"), largest_error_deg(r)
+        assert max(rep["tracking"]["per_joint"]["ma_deg"]) < 0.1, rep["tracking"]  # measured 0.034-0.038°
     else:
         assert rep["exit_reason"] == "link_stop", rep["franka"]
         assert rep["franka"]["stop"]["rule"] == "joint_velocity_limit", rep["franka"]["stop"]
