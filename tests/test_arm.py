@@ -4,6 +4,7 @@ errors, URDF scenarios, and the built-in arm scenarios in closed loop."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -41,13 +42,11 @@ def pinocchio_model(path: Path, arm: Arm):
     return model
 
 
-@pytest.mark.parametrize("name", list(ARMS))
-def test_rigid_body_functions_agree_with_pinocchio(name):
-    path, kw = ARMS[name]
-    arm = Arm.from_urdf(path, **kw)
-    model = pinocchio_model(path, arm)
+def worst_vs_pinocchio(arm: Arm, model: Any, *, seed: int) -> dict[str, float]:
+    """The largest relative difference of each rigid-body function from Pinocchio's on
+    :data:`STATES` random states."""
     data = model.createData()
-    rng = np.random.default_rng(8)
+    rng = np.random.default_rng(seed)
     n = arm.joints
     worst = dict.fromkeys(("M", "nle", "g", "rnea", "aba"), 0.0)
     for _ in range(STATES):
@@ -62,6 +61,14 @@ def test_rigid_body_functions_agree_with_pinocchio(name):
         worst["g"] = max(worst["g"], relative(arm.gravity_torque(q), pin.computeGeneralizedGravity(model, data, q)))
         worst["rnea"] = max(worst["rnea"], relative(arm.inverse_dynamics(q, v, a), pin.rnea(model, data, q, v, a)))
         worst["aba"] = max(worst["aba"], relative(arm.forward_dynamics(q, v, tau), pin.aba(model, data, q, v, tau)))
+    return worst
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_rigid_body_functions_agree_with_pinocchio(name):
+    path, kw = ARMS[name]
+    arm = Arm.from_urdf(path, **kw)
+    worst = worst_vs_pinocchio(arm, pinocchio_model(path, arm), seed=8)
     assert max(worst.values()) < RTOL, worst
 
 
@@ -79,20 +86,7 @@ def test_rotor_inertia_agrees_with_pinocchio_armature(name):
     np.testing.assert_array_equal(plain.armature, 0.0)
     model = pinocchio_model(path, arm)
     model.armature = rotors
-    data = model.createData()
-    rng = np.random.default_rng(18)
-    worst = dict.fromkeys(("M", "nle", "rnea", "aba"), 0.0)
-    for _ in range(STATES):
-        q = rng.uniform(-np.pi, np.pi, n)
-        v = rng.uniform(-3.0, 3.0, n)
-        a = rng.uniform(-20.0, 20.0, n)
-        tau = rng.uniform(-100.0, 100.0, n)
-        m_pin = pin.crba(model, data, q)
-        m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
-        worst["M"] = max(worst["M"], relative(arm.mass_matrix(q), m_pin))
-        worst["nle"] = max(worst["nle"], relative(arm.nonlinear_effects(q, v), pin.nonLinearEffects(model, data, q, v)))
-        worst["rnea"] = max(worst["rnea"], relative(arm.inverse_dynamics(q, v, a), pin.rnea(model, data, q, v, a)))
-        worst["aba"] = max(worst["aba"], relative(arm.forward_dynamics(q, v, tau), pin.aba(model, data, q, v, tau)))
+    worst = worst_vs_pinocchio(arm, model, seed=18)
     assert max(worst.values()) < RTOL, worst
     # And it is a different arm: the rotors move M by more than the tolerance.
     q = np.zeros(n)

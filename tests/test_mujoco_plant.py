@@ -62,6 +62,21 @@ def test_shipped_mjcf_models_compile_without_meshes(name):
     assert np.all(np.isfinite(p.tau_max))
 
 
+def worst_acceleration_vs_mujoco(p: MujocoPlant, arm: tlsmc.Arm, *, seed: int) -> float:
+    """The largest relative difference of the Arm's and MuJoCo's accelerations over 1000 random
+    states 0.05 rad inside the joint limits, torques inside the effort limits."""
+    rng = np.random.default_rng(seed)
+    lo, hi = p.model.jnt_range[:, 0] + 0.05, p.model.jnt_range[:, 1] - 0.05
+    worst = 0.0
+    for _ in range(1000):
+        q = rng.uniform(lo, hi)
+        v = rng.uniform(-2.0, 2.0, p.joints)
+        tau = rng.uniform(-1.0, 1.0, p.joints) * p.tau_max
+        mj = p.acceleration(q, v, tau)
+        worst = max(worst, float(np.max(np.abs(arm.acceleration(q, v, tau) - mj)) / np.max(np.abs(mj))))
+    return worst
+
+
 @pytest.mark.parametrize("name", ["panda", "iiwa"])
 def test_the_rigid_bodies_of_an_mjcf_are_the_arm_mujoco_simulates(name):
     # robosuite's Panda and iiwa have no armature and no friction loss: MuJoCo's forward
@@ -74,16 +89,7 @@ def test_the_rigid_bodies_of_an_mjcf_are_the_arm_mujoco_simulates(name):
     arm = p.arm()
     assert arm.joint_names == list(p.joint_names)
     np.testing.assert_array_equal(arm.tau_max, p.tau_max)
-    rng = np.random.default_rng(3)
-    lo, hi = p.model.jnt_range[:, 0] + 0.05, p.model.jnt_range[:, 1] - 0.05
-    worst = 0.0
-    for _ in range(1000):
-        q = rng.uniform(lo, hi)
-        v = rng.uniform(-2.0, 2.0, p.joints)
-        tau = rng.uniform(-1.0, 1.0, p.joints) * p.tau_max
-        mj = p.acceleration(q, v, tau)
-        worst = max(worst, float(np.max(np.abs(arm.acceleration(q, v, tau) - mj)) / np.max(np.abs(mj))))
-    assert worst < 1e-9
+    assert worst_acceleration_vs_mujoco(p, arm, seed=3) < 1e-9
 
 
 def test_an_mjcf_armature_with_its_default_classes_is_the_arm_s_rotor_inertia(tmp_path):
@@ -104,16 +110,7 @@ def test_an_mjcf_armature_with_its_default_classes_is_the_arm_s_rotor_inertia(tm
     np.testing.assert_array_equal(p.model.dof_armature, want)
     arm = p.arm()
     np.testing.assert_array_equal(arm.armature, want)
-    rng = np.random.default_rng(4)
-    lo, hi = p.model.jnt_range[:, 0] + 0.05, p.model.jnt_range[:, 1] - 0.05
-    worst = 0.0
-    for _ in range(1000):
-        q = rng.uniform(lo, hi)
-        v = rng.uniform(-2.0, 2.0, p.joints)
-        tau = rng.uniform(-1.0, 1.0, p.joints) * p.tau_max
-        mj = p.acceleration(q, v, tau)
-        worst = max(worst, float(np.max(np.abs(arm.acceleration(q, v, tau) - mj)) / np.max(np.abs(mj))))
-    assert worst < 1e-9
+    assert worst_acceleration_vs_mujoco(p, arm, seed=4) < 1e-9
     # Without the rotors the Arm is another plant.
     plain = MujocoPlant(MJCF["panda"]).arm()
     q, v, tau = np.full(7, 0.2), np.zeros(7), np.full(7, 5.0)
