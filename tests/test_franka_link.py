@@ -104,12 +104,14 @@ HOME = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785]
 
 def tracking_bound_deg(controller: str) -> float:
     """The largest |e| (°, any joint, the whole run) ``tlsmc run fr3-track`` gives this controller,
-    doubled: the bound on franky-sim, whose plant differs from the simulation's in what the URDF
-    lacks (friction loss 0.25-1.14 N·m where the URDF has 0.2, damping 0.21) and which adds
-    gravity itself. Measured 2026-12-18 (load 7-9): simulation 0.093°, 0.228°, 0.906° for RLTDE,
-    MLTDE, PPPD; franky-sim 0.074°, 0.231°, 0.705° (ratios 0.80, 1.01, 0.78)."""
+    times four: the bound on franky-sim, whose plant differs from the simulation's in what the
+    URDF lacks (friction loss 0.25-1.14 N·m where the URDF has 0.2, damping 0.21), which adds
+    gravity itself, and which lets robot time pass while this process stalls. Measured 2026-12-18:
+    simulation 0.093°, 0.228°, 0.906° for RLTDE, MLTDE, PPPD; franky-sim 0.074°, 0.231°, 0.705°
+    (ratios 0.80, 1.01, 0.78, the same in 4-10 runs each at load 7-10.5), and once RLTDE 0.225°
+    (2.4×, its MA unchanged) in a whole-suite run at load 14."""
     r = tlsmc.builtin("fr3-track").run(controller)
-    return 2.0 * float(np.rad2deg(np.abs(r.e)).max())
+    return 4.0 * float(np.rad2deg(np.abs(r.e)).max())
 
 
 def largest_error_deg(result: Any) -> float:
@@ -119,7 +121,7 @@ def largest_error_deg(result: Any) -> float:
 # fr3-track carries franky-sim's rotor inertia (scenarios.FR3_ARMATURE), so its gains by the arm
 # rule are those of the arm franky-sim simulates: RLTDE, MLTDE and PPPD track for 10 s.
 @pytest.mark.parametrize("controller", ["RLTDE", "MLTDE", "PPPD"])
-def test_each_controller_tracks_fr3_track_on_franky_sim_within_twice_the_simulation(fresh, controller):
+def test_each_controller_tracks_fr3_track_on_franky_sim_within_four_times_the_simulation(fresh, controller):
     r = run(scenario="fr3-track", controller=controller, duration=10.0)
     rep = r.report
     assert rep["exit_reason"] == "duration", rep["link_stop"]
@@ -286,7 +288,8 @@ def test_a_falling_command_success_rate_stops_the_run_below_the_threshold(faulty
     assert stop["value"] < floor <= rate[-1]
     assert rate[-1] - stop["value"] < 0.001 * (1 + rep["states_lost"]) + 1e-6
     assert 0 < np.count_nonzero(rate < 1.0) <= 100
-    assert 2_000 <= rep["steps"] < 6_000
+    # From 2.1 s of franky-sim's own clock, which started before this run did.
+    assert 1_000 <= rep["steps"] < 2_200
     assert rep["franka"]["motion_finished"]
     assert rep["franka"]["last_command"] == [0.0] * 7
 

@@ -188,6 +188,7 @@ def _annotated(doc: dict[str, Any], n: int) -> dict[str, Any]:
         plant.setdefault("gravity", Commented([0.0, 0.0, -9.81]))
         plant.setdefault("base", Commented("base_link"))
         plant.setdefault("tip", Commented("tool0"))
+        plant.setdefault("armature", Commented([0.0] * n))
         plant.setdefault("locked", {"joint_name": Commented(0.0)})
         payload_example: dict[str, Any] = {"mass": 2.5, "com": [0.0, 0.0, 0.1], "inertia": [[0.0] * 3] * 3, "t_on": 5.0}
         payload = dict(plant.get("payload", {}))
