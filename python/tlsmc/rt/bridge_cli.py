@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import signal
 import socket
 import sys
 from typing import Any
@@ -11,11 +10,12 @@ from typing import Any
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.rt.bridge import BridgeConfig, BridgeResult, run_bridge, run_duration
-from tlsmc.rt.bridge_outputs import bridge_outputs, report
+from tlsmc.rt.bridge_outputs import bridge_outputs, exit_status_help, report
 from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.rt.franka import add_franka_options, main_franka
 from tlsmc.rt.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.rt.ros2_cli import add_ros2_options, main_ros2
+from tlsmc.rt.sigterm import sigterm_as_interrupt
 from tlsmc.rt.target import rt_mode, say_rt
 
 __all__ = ["add_bridge", "main_bridge"]
@@ -33,11 +33,9 @@ def add_bridge(sub: Any) -> None:
         description="The Python bridge: runs one of the four controllers (a --scenario's parameters, reference and "
         "sensor model over its 1 to 7 joints; without one, experiment's joint 1) at 1 kHz against a target "
         "(e.g. `tlsmc target`) and prints its JSON report: cycles, missed deadlines, "
-        "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. Exit code 0 "
-        "at the end of the run or on Ctrl-C/SIGTERM, 3 if the target went stale, 2 if it never answered, 4 if the "
-        "target did not follow our run (watchdog on, or another run or none) for more than 5 % of the steps. "
+        "period jitter, round trip, lost and invalid frames, watchdog trips, MA/RMS tracking error. "
         "The same options, names, defaults and help as tlsmc-rt (docs/bridge.md). A serial link needs the extra "
-        "tlsmc[serial].",
+        f"tlsmc[serial]. {exit_status_help()}.",
     )
     add_options(p, _tlsmc.LOOP_OPTIONS)
     # No --duration: the scenario's, else the table's (BridgeConfig decides).
@@ -56,10 +54,6 @@ def add_bridge(sub: Any) -> None:
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     add_franka_options(p)
     p.set_defaults(handler=main_bridge)
-
-
-def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
 
 
 def _host_port(flag: str, text: str, peer: bool = False) -> tuple[str, int]:
@@ -128,16 +122,15 @@ def _main_bridge(args: Any) -> int:
     except (OSError, ImportError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        print(f"tlsmc bridge: {config.controller} on {link.describe()}{_what(config)}", file=sys.stderr, flush=True)
-        try:
-            result = run_bridge(link, config, realtime=realtime, priority=args.priority)
-        except StartupError as e:
-            print(f"tlsmc bridge: error: {e}", file=sys.stderr)
-            return 2
+        with sigterm_as_interrupt():
+            print(f"tlsmc bridge: {config.controller} on {link.describe()}{_what(config)}", file=sys.stderr, flush=True)
+            try:
+                result = run_bridge(link, config, realtime=realtime, priority=args.priority)
+            except StartupError as e:
+                print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+                return 2
     finally:
-        signal.signal(signal.SIGTERM, previous)
         link.close()
     return report(files, result)
 
@@ -166,13 +159,15 @@ def _run_rust(args: Any, udp: str | None, config: BridgeConfig, realtime: bool) 
             return 2
     else:
         where = {"serial": args.serial, "baud_rate": args.baud}
-    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        print(f"tlsmc bridge: {config.controller} on {where}{_what(config)} (Rust loop)", file=sys.stderr, flush=True)
-        report, log = run_loop(**where, **config.loop_kwargs(), realtime=realtime, priority=args.priority, key=args.key)
+        with sigterm_as_interrupt():
+            print(
+                f"tlsmc bridge: {config.controller} on {where}{_what(config)} (Rust loop)", file=sys.stderr, flush=True
+            )
+            report, log = run_loop(
+                **where, **config.loop_kwargs(), realtime=realtime, priority=args.priority, key=args.key
+            )
     except (StartupError, OSError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return BridgeResult(report, log)

@@ -14,7 +14,25 @@ from tlsmc.outputs import check_distinct, check_output_file, output_dir, print_s
 from tlsmc.rt.bridge import BridgeResult
 from tlsmc.rt.rosbag_cli import check_bag, save_bag
 
-__all__ = ["bridge_outputs", "report", "save_outputs"]
+__all__ = ["bridge_outputs", "exit_status_help", "report", "save_outputs"]
+
+
+def exit_status_help() -> str:
+    """The exit statuses for ``--help``, read from tlsmc-rt's table (``_tlsmc.EXIT_STATUS``, by the
+    report's ``exit_reason``; ``EXIT_NOT_IN_CONTROL``, ``EXIT_OUTPUT_FAILED``): no status is written
+    here but argparse's 2."""
+    words: dict[int, list[str]] = {
+        2: ["bad usage, a refused option or no target (before any torque)"],
+        _tlsmc.EXIT_NOT_IN_CONTROL: [
+            "the target did not apply our commands (the report's in_control false, by its in_control_rule)"
+        ],
+        _tlsmc.EXIT_OUTPUT_FAILED: ["an output file not written (after the report)"],
+    }
+    for reason, status in _tlsmc.EXIT_STATUS.items():
+        words.setdefault(status, []).append(reason)
+    return "Exit status (the report's exit_reason): " + ", ".join(
+        f"{status} {' or '.join(words[status])}" for status in sorted(words)
+    )
 
 
 def bridge_outputs(args: Any) -> dict[str, Path]:

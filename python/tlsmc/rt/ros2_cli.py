@@ -5,13 +5,13 @@ The flags live here; bridge_cli.py only registers them and hands the run over.""
 from __future__ import annotations
 
 import dataclasses
-import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from tlsmc import _tlsmc
+from tlsmc.rt.sigterm import sigterm_as_interrupt
 
 __all__ = ["add_ros2_options", "joint_names", "main_ros2"]
 
@@ -96,8 +96,7 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
         file=sys.stderr,
         flush=True,
     )
-    previous = signal.signal(signal.SIGTERM, _sigterm)
-    try:
+    with sigterm_as_interrupt():
         rep = run_link(
             state,
             names,
@@ -106,10 +105,4 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
             stale_s=args.ros2_stale_ms / 1000.0,
             localhost_only=not args.ros2_open_discovery,
         )
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     return report(files, BridgeResult(rep, state.log()))
-
-
-def _sigterm(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt

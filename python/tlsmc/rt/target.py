@@ -11,16 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target, TlsmcError
 from tlsmc.outputs import check_output_file, print_stdout
 from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.rt.sigterm import sigterm_as_interrupt
 
 __all__ = [
     "add_target",
@@ -72,10 +71,6 @@ def add_target(sub: Any) -> None:
     add_options(p, _tlsmc.TARGET_OPTIONS)
     add_deprecated(p)
     p.set_defaults(handler=main_target)
-
-
-def _sigterm_as_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
 
 
 def scenario_json(spec: str) -> str:
@@ -144,17 +139,15 @@ def main_target(args: argparse.Namespace) -> int:
         ready = f"tlsmc target: {target.link} ready: scenario {target.scenario} ({target.joints} joints)"
         print(ready, file=sys.stderr, flush=True)
     say_rt(mode, args.priority, "tlsmc target")
-    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     report: dict[str, Any] | None
     try:
-        report = target.run()
+        with sigterm_as_interrupt():
+            report = target.run()
     except KeyboardInterrupt:
         # The target stopped cleanly before the interrupt was raised; its counters are kept.
         report = target.report
         if report is None:
             raise
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     report["realtime"] = rt_report(mode, args.priority, report.get("realtime"))
     text = json.dumps(report, indent=2)
     if args.json:
