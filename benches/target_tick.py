@@ -11,53 +11,25 @@ Run: python benches/target_tick.py [ROUNDS [S]] (default 2 rounds of 8 s). Resul
 from __future__ import annotations
 
 import json
-import signal
-import socket
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import tlsmc
-from tlsmc import _tlsmc
 
-LO = "127.0.0.1"
+# The loop that drives a target, shared with tests/test_target_scenario.py.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from target_peer import drive
+
 CASES = [("joint-1", None), ("sim1", "sim1"), ("panda-track", "panda-track")]
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
-
-
 def run(spec: str | None, seconds: float) -> dict[str, object]:
-    tp, lp = free_port(), free_port()
-    cmd = [sys.executable, "-m", "tlsmc.cli", "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}"]
-    cmd += ["--duration", str(seconds + 5)]
-    if spec is not None:
-        cmd += ["--scenario", spec]
     if spec == "panda-track":
         raw = tlsmc.builtin(spec).raw
         tau = [float(x) for x in raw.plant.gravity_torque(raw.theta0)]
     else:
         tau = [0.0] * (1 if spec is None else tlsmc.builtin(spec).joints)
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
-    assert p.stderr is not None
-    assert "ready" in p.stderr.readline()
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, lp))
-        s.connect((LO, tp))
-        s.settimeout(2.0)
-        end = time.monotonic() + seconds
-        seq = 0
-        while time.monotonic() < end:
-            f = _tlsmc.decode(s.recv(4096))
-            seq += 1
-            s.send(_tlsmc.encode_command(seq=seq, tau=tau, watchdog_us=100_000, ack=f.seq, run=1, boot=f.boot))
-    p.send_signal(signal.SIGTERM)
-    out, _ = p.communicate(timeout=30)
-    rep = json.loads(out)
+    _, rep, _ = drive(spec, seconds, lambda k, f: tau, rt="auto", watchdog_us=100_000)
     rep["load"] = Path("/proc/loadavg").read_text().split()[0]
     return rep
 

@@ -6,12 +6,8 @@ from __future__ import annotations
 
 import itertools
 import json
-import signal
 import socket
 import subprocess
-import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +15,9 @@ import numpy as np
 import pytest
 
 import tlsmc
+from target_peer import LO, TLSMC, drive, free_port
 from tlsmc import _tlsmc
 from tlsmc.resolved import export_json, resolve
-
-TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 
 
 @pytest.mark.parametrize(
@@ -77,68 +72,6 @@ def test_bad_json_is_one_line_naming_the_key() -> None:
 
 
 # --- the target of a scenario, as a real process on 127.0.0.1 --------------------------------------
-
-LO = "127.0.0.1"
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
-
-
-def stop_target(p: subprocess.Popen[str]) -> tuple[int, str, str]:
-    if p.poll() is None:
-        p.send_signal(signal.SIGTERM)
-    try:
-        out, err = p.communicate(timeout=30)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(10)
-    return p.returncode, out, err
-
-
-def drive(
-    spec: str, seconds: float, torque: Callable[[int, Any], list[float]]
-) -> tuple[list[Any], dict[str, Any], str]:
-    """Starts ``tlsmc target --scenario spec`` and drives it from here for ``seconds``: every
-    state received is answered by a command of ``torque(k, state)`` (k: states received so far).
-    Returns the states, the target's report and its stderr."""
-    tp, lp = free_port(), free_port()
-    cmd = [*TLSMC, "target", "--scenario", spec, "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}"]
-    p = subprocess.Popen(
-        [*cmd, "--duration", str(seconds + 30), "--rt", "off"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
-    states: list[Any] = []
-    try:
-        assert p.stderr is not None
-        line = p.stderr.readline()
-        assert "ready: scenario" in line, line
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind((LO, lp))
-            s.connect((LO, tp))
-            s.settimeout(2.0)
-            end = time.monotonic() + seconds
-            seq = 0
-            while time.monotonic() < end:
-                f = _tlsmc.decode(s.recv(4096))
-                states.append(f)
-                seq += 1
-                # A long watchdog: this test's loop is Python on a shared machine.
-                s.send(
-                    _tlsmc.encode_command(
-                        seq=seq, tau=torque(len(states), f), watchdog_us=200_000, ack=f.seq, run=7, boot=f.boot
-                    )
-                )
-    finally:
-        code, out, err = stop_target(p)
-    assert code == 0, err
-    return states, json.loads(out), err
 
 
 def check_states(sc: tlsmc.Scenario, states: list[Any], seconds: float) -> int:

@@ -35,12 +35,15 @@ from tlsmc.study.local import (
 from tlsmc.windows import TABLE3_WINDOW
 
 __all__ = [
+    "ENGINES",
     "MAX_WORKERS",
     "METRIC_NAMES",
     "SCENARIO_OPTIONS",
     "BatchResult",
     "Run",
+    "add_engine_options",
     "available_memory",
+    "check_engine",
     "check_runs",
     "run_batch",
 ]
@@ -48,7 +51,24 @@ __all__ = [
 #: The most threads ``workers`` may ask for (the runs are CPU-bound: more only share the cores).
 MAX_WORKERS: int = _tlsmc.MAX_WORKERS
 
+#: Where :func:`run_batch` runs: this machine's cores (:mod:`tlsmc.study.local`) or a Ray cluster.
+ENGINES: tuple[str, ...] = ("local", "ray")
+
 FloatArray = NDArray[np.float64]
+
+
+def check_engine(engine: str) -> None:
+    """Refuses an ``engine`` that is not one of :data:`ENGINES`."""
+    if engine not in ENGINES:
+        names = " or ".join(f'"{e}"' for e in ENGINES)
+        raise ParameterError(f"parameter `engine` = {engine!r}: must be {names}")
+
+
+def add_engine_options(p: Any) -> None:
+    """``--engine`` and ``--address`` of the study commands (``tlsmc montecarlo``, ``tlsmc tune``):
+    :func:`run_batch`'s ``engine`` and ``address``."""
+    p.add_argument("--engine", choices=ENGINES, default=ENGINES[0], help="where the runs execute")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local one)")
 
 
 @dataclass
@@ -177,8 +197,7 @@ def run_batch(
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
         raise ParameterError(f"parameter `window` = {window!r}: must be finite with start <= end")
     check_workers(workers)
-    if engine not in ("local", "ray"):
-        raise ParameterError(f'parameter `engine` = {engine!r}: must be "local" or "ray"')
+    check_engine(engine)
     if address is not None and engine != "ray":
         raise ParameterError("parameter `address` applies only to engine='ray'")
     if isinstance(runs, Sequence):

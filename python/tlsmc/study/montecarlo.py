@@ -27,7 +27,7 @@ from tlsmc.scenario_file.montecarlo_table import (
     check_range,
     read_montecarlo,
 )
-from tlsmc.study.batch import METRIC_NAMES, BatchResult, Run, run_batch
+from tlsmc.study.batch import METRIC_NAMES, BatchResult, Run, add_engine_options, run_batch
 from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
@@ -267,8 +267,7 @@ def add_montecarlo(sub: Any) -> None:
     p.add_argument("--seed", type=int, help="seed of the variants (default: the table's `seed`, else 0)")
     p.add_argument("--out", default="tlsmc-montecarlo", metavar="DIR", help="output folder")
     p.add_argument("--controller", action="append", metavar="NAME", help="only this controller (repeatable)")
-    p.add_argument("--engine", choices=("local", "ray"), default="local", help="where the runs execute")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local one)")
+    add_engine_options(p)
     p.add_argument("--workers", type=int, help="threads of the local engine (default: every core)")
     p.add_argument("--no-figures", action="store_true", help="skip the box plots")
     p.set_defaults(handler=_montecarlo_cli)

@@ -26,7 +26,7 @@ from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, search_space
 from tlsmc._toml import dumps
 from tlsmc.scenarios import CONTROLLERS
-from tlsmc.study.batch import BatchResult, Run, run_batch
+from tlsmc.study.batch import BatchResult, Run, add_engine_options, check_engine, run_batch
 from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
@@ -359,8 +359,7 @@ def tune(
         raise ParameterError(f"parameter `variants` = {variants!r}: must be an integer in 0..={MAX_VARIANTS}")
     if variant_stat not in VARIANT_STATS:
         raise ParameterError(f"parameter `variant_stat` = {variant_stat!r}: must be one of {', '.join(VARIANT_STATS)}")
-    if engine not in ("local", "ray"):
-        raise ParameterError(f'parameter `engine` = {engine!r}: must be "local" or "ray"')
+    check_engine(engine)
     names = Scenario(scenario.raw, controllers=controllers).controllers if controllers else CONTROLLERS
     all_spaces = dict(SEARCH_SPACES)
     if spaces is not None:
@@ -514,8 +513,7 @@ def add_tune(sub: Any) -> None:
     )
     p.add_argument("--batch", type=int, default=16, help="trials evaluated per batch (default 16)")
     p.add_argument("--out", default="tlsmc-tune", metavar="DIR", help="output folder")
-    p.add_argument("--engine", choices=("local", "ray"), default="local")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local one)")
+    add_engine_options(p)
     p.add_argument("--no-figure", action="store_true", help="skip the convergence figure")
     p.set_defaults(handler=_tune_cli)
 
