@@ -291,10 +291,19 @@ def _what_is_where() -> str:
 
 
 def test_the_readme_names_every_module_and_crate_module() -> None:
-    # README "What is where": each Python module by its file name and each crate module by its
-    # name in its crate's row, so a new module must say where it sits.
+    # README "What is where": each subpackage by its row, each Python module once by its file name
+    # and each crate module by its name in its crate's row, so a new module must say where it sits.
     section = _what_is_where()
-    missing = [p.name for p in PACKAGE.rglob("*.py") if p.name != "__init__.py" and f"`{p.name}`" not in section]
+    table = section[: section.index("### Where to change what")]
+    missing = [
+        f"{p.parent.name}/"
+        for p in PACKAGE.rglob("__init__.py")
+        if p.parent != PACKAGE and not table.count(f"| `python/tlsmc/{p.parent.relative_to(PACKAGE)}/` |")
+    ]
+    named = [p.name for p in PACKAGE.rglob("*.py") if p.name != "__init__.py"]
+    missing += [n for n in named if f"`{n}`" not in table]
+    twice = sorted({n for n in named if table.count(f"`{n}`") > 1})
+    assert not twice, f"README's What is where names more than once: {', '.join(twice)}"
     for crate in CRATE_NAMES:
         row = next(line for line in section.splitlines() if line.startswith(f"| `crates/{crate}/`"))
         for name in _crate_modules(CRATES / crate / "src"):

@@ -124,3 +124,33 @@ def test_parquet_has_the_csv_columns(small, tmp_path):
     assert t.num_rows == 12
     assert t.column_names == list(mc.table.flat_columns())
     np.testing.assert_array_equal(np.asarray(t.column("rms_deg_1")), mc.table["rms_deg"][:, 0])
+
+
+def test_a_new_distribution_is_one_entry_in_distributions_and_its_docs_line(small, monkeypatch):
+    # README "Where to change what": a Monte Carlo distribution is one DISTRIBUTIONS entry (and its
+    # line in docs/scenario-file.md). With one made-up entry, varying the sensor's cutoff, the
+    # reader takes the key, checks its range against the scenario's rules, and the draw varies
+    # the option: nothing else names the keys.
+    from pathlib import Path
+
+    from tlsmc.scenario_file.montecarlo_table import DISTRIBUTIONS
+
+    docs = (Path(__file__).resolve().parent.parent / "docs" / "scenario-file.md").read_text(encoding="utf-8")
+    table = docs[docs.index("\n[montecarlo]\n") :]
+    table = table[: table.index("```")].splitlines()
+    for key, (option, *_) in DISTRIBUTIONS.items():
+        line = next((ln for ln in table if ln.startswith(f"{key} = ")), None)
+        assert line is not None, f"docs/scenario-file.md has no [montecarlo] line for {key}"
+        assert line.endswith(f"-> {option}"), line
+    monkeypatch.setitem(DISTRIBUTIONS, "cutoff", ("sensor.cutoff_hz", "uniform", 0.0, True))
+    text = SMALL.replace("ppr = [2048, 5760]", "ppr = [2048, 5760]\ncutoff = [20.0, 40.0]")
+    text = text.replace("[montecarlo]", '[sensor]\nmodel = "encoder"\nppr = 5760\ncutoff_hz = 50.0\n[montecarlo]')
+    sc = tlsmc.Scenario.from_toml_string(text, source="small.toml")
+    assert sc.montecarlo["cutoff"] == [20.0, 40.0]
+    v = draw_variants(sc.montecarlo, 20, 1)
+    assert all(20.0 <= x["sensor.cutoff_hz"] <= 40.0 for x in v)
+    assert len({x["sensor.cutoff_hz"] for x in v}) == 20
+    with pytest.raises(tlsmc.ScenarioError, match=r"montecarlo\.cutoff"):
+        tlsmc.Scenario.from_toml_string(text.replace("[20.0, 40.0]", "[-5.0, 40.0]"), source="small.toml")
+    mc = montecarlo(sc, runs=2, controllers=["PPPD"], progress=False)
+    assert len(mc.table) == 2

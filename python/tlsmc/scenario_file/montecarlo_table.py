@@ -60,7 +60,9 @@ def check_range(source: str, key: str, value: Any) -> list[float] | list[int]:
     return [int(v) for v in value] if kind == "counts" else vals
 
 
-_PLANT_KEYS = ("mass", "length", "friction", "payload", "payload_radius")
+def _plant_keys() -> list[str]:
+    """The distributions that vary the plant (their corners are checked together)."""
+    return [k for k, (option, *_) in DISTRIBUTIONS.items() if option.startswith("plant.")]
 
 
 def check_distributions(raw: Any, spec: Mapping[str, Any], source: str) -> None:
@@ -73,7 +75,7 @@ def check_distributions(raw: Any, spec: Mapping[str, Any], source: str) -> None:
         if key in spec:
             values = spec[key] if DISTRIBUTIONS[key][1] == "counts" else sorted({spec[key][0], spec[key][1]})
             checks += [([key], {key: v}) for v in values]
-    plant = [k for k in _PLANT_KEYS if k in spec]
+    plant = [k for k in _plant_keys() if k in spec]
     corners: list[dict[str, Any]] = [{}]
     for key in plant:
         corners = [{**c, key: e} for c in corners for e in sorted({min(spec[key]), max(spec[key])})]

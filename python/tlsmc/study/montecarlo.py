@@ -48,7 +48,8 @@ def draw_variants(spec: Mapping[str, Any], runs: int, seed: int) -> list[dict[st
     """The overrides of ``runs`` variants, drawn in a fixed order from PCG64(``seed``)."""
     rng = np.random.Generator(np.random.PCG64(seed))
     keys = [k for k in DISTRIBUTIONS if k in spec]
-    noisy = any(k in spec for k in ("noise_theta", "noise_theta_dot"))
+    # A variant with sensor noise draws its own noise seed too.
+    noisy = any(DISTRIBUTIONS[k][0].startswith("sensor.noise_") for k in keys)
     variants = []
     for _ in range(runs):
         v: dict[str, Any] = {}
