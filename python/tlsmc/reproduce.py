@@ -120,7 +120,7 @@ def _figures() -> tuple[FigureSpec, ...]:
     from tlsmc import plotting as p
 
     learners = ("RLTDE", "MLTDE", "Proposed")
-    log = "(b) the peak error per 20 ms over Table 3's 5–8 s window on a log scale"
+    log = f"(b) the peak error per 20 ms over Table 3's {WINDOW[0]:g}–{WINDOW[1]:g} s window on a log scale"
     return (
         FigureSpec(
             "fig03_sim1_references",
@@ -441,7 +441,8 @@ def _caption(fig: FigureSpec, rep: Reproduction) -> str:
         if "ma_deg" in plain:
             text += (
                 f" MA {format_value(plain['ma_deg'][0])}° → {format_value(bl.ma_deg[0])}°, "
-                f"RMS {format_value(plain['rms_deg'][0])}° → {format_value(bl.rms_deg[0])}° over 5–8 s."
+                f"RMS {format_value(plain['rms_deg'][0])}° → {format_value(bl.rms_deg[0])}° "
+                f"over {WINDOW[0]:g}–{WINDOW[1]:g} s."
             )
     return text
 
@@ -519,7 +520,8 @@ def format_table(ours: Mapping[str, Mapping[str, Any]]) -> str:
     enc = (getattr(sys.stdout, "encoding", None) or "ascii").lower()
     agree, differ = ("✓", "✗") if "utf" in enc else ("=", "x")
     lines = [
-        "Table 3: tracking error in degrees over 5-8 s. Each cell: value (rank among the four,",
+        f"Table 3: tracking error in degrees over {WINDOW[0]:g}-{WINDOW[1]:g} s. "
+        "Each cell: value (rank among the four,",
         f"1 = smallest error); {agree} our rank is the paper's, {differ} it is not.",
     ]
     for run in PAPER_TABLE3:
