@@ -8,7 +8,7 @@ from collections.abc import Callable
 from types import TracebackType
 from typing import TextIO
 
-__all__ = ["BatchProgress", "ProgressArg", "ProgressBar"]
+__all__ = ["Progress", "ProgressArg", "ProgressBar"]
 
 #: What a ``progress`` argument may be: ``True`` (a bar), ``False`` (none), a callable called as
 #: ``progress(done, total)``, or ``None`` (a bar only for large jobs).
@@ -96,9 +96,11 @@ class ProgressBar:
         self.stream.flush()
 
 
-class BatchProgress:
-    """A batch's ``progress`` argument put to work: draws a :class:`ProgressBar` (``True``, or
-    ``None`` with at least ``auto_from`` runs), or calls the user's ``progress(done, total)``."""
+class Progress:
+    """A ``progress`` argument put to work, for a run (its samples) or a batch (its runs): draws a
+    :class:`ProgressBar` (``True``, or ``None`` with a ``total`` of at least ``auto_from``), or
+    calls the user's ``progress(done, total)``. As a context manager it closes the bar, as
+    stopped when the block raised."""
 
     def __init__(self, progress: ProgressArg, total: int, label: str, *, auto_from: int = 100) -> None:
         show = progress if isinstance(progress, bool) else progress is None and total >= auto_from
@@ -106,11 +108,33 @@ class BatchProgress:
         self.bar = ProgressBar(total, label) if show else None
         self.callback = progress if callable(progress) and not isinstance(progress, bool) else None
 
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close(failed=exc_type is not None)
+
     def update(self, done: int) -> None:
         if self.bar is not None:
             self.bar.update(done)
         elif self.callback is not None:
             self.callback(done, self.total)
+
+    @property
+    def hook(self) -> Callable[[int, int], object] | None:
+        """What a loop calls as ``hook(done, total)``: ``None`` when nothing is shown, so that a
+        Rust loop does not call into Python for nothing."""
+        if self.bar is None and self.callback is None:
+            return None
+        return lambda done, _total: self.update(done)
+
+    def finish(self, done: int) -> None:
+        """The bar at the count reached (a loop reports every so many steps, not its last); the
+        user's callable is not called again."""
+        if self.bar is not None:
+            self.bar.update(done)
 
     def close(self, *, failed: bool = False) -> None:
         if self.bar is not None:

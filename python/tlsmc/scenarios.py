@@ -16,7 +16,7 @@ import numpy as np
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError
 from tlsmc.controller_names import CONTROLLERS, canonical
-from tlsmc.progress import ProgressArg, ProgressBar
+from tlsmc.progress import Progress, ProgressArg
 from tlsmc.result import Result
 from tlsmc.scenario_file import read, write
 from tlsmc.scenario_file.rules import START_KEYS, ModelRule
@@ -148,27 +148,22 @@ class Scenario:
         """
         if self.plant is not None:
             return self._run_python(controller, progress)
-        show = progress if isinstance(progress, bool) else progress is None and self.samples >= AUTO_PROGRESS_SAMPLES
-        if callable(progress) and not isinstance(progress, bool):
-            return Result(self.raw.run(controller, progress), self.name)
-        if show:
-            with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
-                record = self.raw.run(controller, lambda done, _total: bar.update(done))
-                bar.update(len(record))
-            return Result(record, self.name)
-        return Result(self.raw.run(controller), self.name)
+        with self._progress(progress, controller) as shown:
+            record = self.raw.run(controller, shown.hook)
+            shown.finish(len(record))
+        return Result(record, self.name)
+
+    def _progress(self, progress: ProgressArg, controller: str) -> Progress:
+        return Progress(progress, self.samples, f"{self.name}/{controller}", auto_from=AUTO_PROGRESS_SAMPLES)
 
     def _run_python(self, controller: str, progress: ProgressArg) -> Result:
         """The run loop in Python against ``self.plant`` (the controller step stays in Rust)."""
         from tlsmc.mujoco_plant import simulate_python
 
-        callback = progress if callable(progress) and not isinstance(progress, bool) else None
-        if progress is True:
-            with ProgressBar(self.samples, f"{self.name}/{controller}") as bar:
-                record = simulate_python(self.raw, self.plant, controller, lambda done, _total: bar.update(done))
-                bar.update(len(record))
-            return Result(record, self.name)
-        return Result(simulate_python(self.raw, self.plant, controller, callback), self.name)
+        with self._progress(progress, controller) as shown:
+            record = simulate_python(self.raw, self.plant, controller, shown.hook)
+            shown.finish(len(record))
+        return Result(record, self.name)
 
     def run_all(self, controllers: Iterable[str] | None = None, *, progress: ProgressArg = None) -> dict[str, Result]:
         """Runs each controller (default: this scenario's list) and returns the results by name."""

@@ -30,7 +30,7 @@ from typing import Any
 
 from tlsmc._tlsmc import SIGNALS, ParameterError, Record
 from tlsmc.controller_names import CANONICAL, CLASSES
-from tlsmc.progress import BatchProgress
+from tlsmc.progress import Progress
 from tlsmc.result import Result
 from tlsmc.scenarios import Scenario
 from tlsmc.study.local import check_runs, concat, run_local
@@ -153,7 +153,7 @@ def run_batch_ray(
     size = CHUNK_RECORDS if keep == "records" else CHUNK
     chunks = [items[i : i + size] for i in range(0, len(items), size)]
     refs = [task.remote(texts_ref, c, keep, window) for c in chunks]
-    shown = BatchProgress(progress, len(items), f"batch of {len(items)} runs on Ray")
+    shown = Progress(progress, len(items), f"batch of {len(items)} runs on Ray")
     sizes = {ref: len(c) for ref, c in zip(refs, chunks, strict=True)}
     pending = list(refs)
     done = 0

@@ -18,7 +18,7 @@ import numpy as np
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError
 from tlsmc.controller_names import CONTROLLERS, PARAMETERS, canonical
-from tlsmc.progress import BatchProgress, ProgressArg
+from tlsmc.progress import Progress, ProgressArg
 
 #: Per-joint metrics of every run, in column order (formulas: docs/metrics.md).
 METRIC_NAMES: tuple[str, ...] = tuple(_tlsmc.METRIC_NAMES)
@@ -103,7 +103,7 @@ def run_local(
     the table's columns. On any exception the columns of the chunks that finished ride on it as
     ``partial_columns``."""
     total = len(runs) if isinstance(runs, Sized) else 0
-    shown = BatchProgress(progress, total, f"batch of {total} runs")
+    shown = Progress(progress, total, f"batch of {total} runs")
     parts: list[dict[str, Any]] = []
     done = 0
     try:
