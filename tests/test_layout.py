@@ -303,11 +303,13 @@ def test_the_readme_names_every_module_and_crate_module() -> None:
     named = [p.name for p in PACKAGE.rglob("*.py") if p.name != "__init__.py"]
     missing += [n for n in named if f"`{n}`" not in table]
     twice = sorted({n for n in named if table.count(f"`{n}`") > 1})
-    assert not twice, f"README's What is where names more than once: {', '.join(twice)}"
     for crate in CRATE_NAMES:
         row = next(line for line in section.splitlines() if line.startswith(f"| `crates/{crate}/`"))
         for name in _crate_modules(CRATES / crate / "src"):
             leaf = name.split("::")[-1] if name else ""
             if leaf and f"`{leaf}`" not in row and f"`{leaf}/`" not in row:
                 missing.append(f"{crate}::{name}")
+            elif leaf and row.count(f"`{leaf}`") + row.count(f"`{leaf}/`") > 1:
+                twice.append(f"{crate}::{name}")
     assert not missing, f"README's What is where does not name: {', '.join(missing)}"
+    assert not twice, f"README's What is where names more than once: {', '.join(twice)}"
