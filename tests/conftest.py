@@ -92,6 +92,7 @@ REALTIME_FILES = frozenset(
         "test_loop_arms.py",
         # franky-sim, the robot's clock, beside the Franka link (docs/franka.md)
         "test_fr3_franky_sim.py",
+        "test_live.py",  # the live view (--foxglove) against a target
         "test_franka_link.py",
         "test_ros2_bag_cli.py",
         "test_ros2_link.py",

@@ -1,12 +1,17 @@
 """Both sides of the ROS 2 link test, run inside a network namespace the test made (`unshare -n`):
 
-    python ros2_peer.py netns OUT.json [--kill robot|link]
+    python ros2_peer.py netns OUT.json [robot|link|old|nostart]
 
 brings the namespace's loopback up (multicast routed to it), starts the robot (`robot` mode, another
 process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.step in lockstep: it
 publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
-integrates one Ts of simulated time with them),
-runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json."""
+integrates one Ts of simulated time with them; from its first command on it keeps to the wall
+clock, state k no sooner than k ms after that, so its stamps advance at the real rate as a real
+robot's do), runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json.
+`robot`/`link`: that side is SIGKILLed at the 500th state; `old`: from its 500th state on the robot
+publishes each state 5 ms after the previous one but stamps it 1 ms later (its states grow old);
+`nostart`: the link gives up after 3 s without a state. Both sides read ROS_AUTOMATIC_DISCOVERY_RANGE
+and ROS_STATIC_PEERS (tlsmc.ros2.discovery_config)."""
 
 from __future__ import annotations
 
@@ -40,7 +45,7 @@ def panda() -> tuple[_tlsmc.Arm, list[float]]:
     return arm, [float(v) for v in sc.raw.theta0]
 
 
-def robot(out: str) -> None:
+def robot(out: str, mode: str | None = None) -> None:
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
@@ -50,7 +55,8 @@ def robot(out: str) -> None:
     names = arm.joint_names
     theta, dq = np.array(theta0), np.zeros(arm.joints)
     tau = np.zeros(arm.joints)
-    _domain = Domain(0, ros2.LOCALHOST_CONFIG)
+    config = ros2.discovery_config()
+    _domain = Domain(0, config) if config is not None else None
     dp = DomainParticipant(0)
     writer = DataWriter(dp, Topic(dp, ros2.STATES_TOPIC, ros2.JointState), qos=ros2._qos())
     reader = DataReader(dp, Topic(dp, ros2.COMMANDS_TOPIC, ros2.Float64MultiArray), qos=ros2._qos())
@@ -61,10 +67,17 @@ def robot(out: str) -> None:
     t, k = 0.0, 0
     stopped = []
     signal.signal(signal.SIGTERM, lambda *_: stopped.append(1))
+    paced_from: tuple[float, int] | None = None  # (wall time, state) of the first command
     while time.monotonic() - start < ROBOT_MAX_S:
         if stopped:
             reason = "sigterm"
             break
+        if paced_from is not None:
+            ahead = paced_from[0] + (k - paced_from[1]) * 1e-3 - time.monotonic()
+            if mode == "old" and k - paced_from[1] >= 500:
+                ahead = 5e-3  # 5 ms a state, stamped 1 ms apart: each state older than the last
+            if ahead > 0:
+                time.sleep(ahead)
         sec, nsec = divmod(k * 1_000_000, 1_000_000_000)
         sent = time.monotonic()
         writer.write(
@@ -86,6 +99,7 @@ def robot(out: str) -> None:
             last_cmd = list(cmds[-1].data)
             tau = np.array(last_cmd)
             first_cmd_at = first_cmd_at or now
+            paced_from = paced_from or (now, k + 1)
             last_cmd_at = now
         else:
             late += first_cmd_at is not None
@@ -149,21 +163,26 @@ class KillAt:
 def netns(out: str, kill: str | None) -> None:
     up()
     robot_out = out + ".robot.json"
-    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out], preexec_fn=os.setpgrp)
+    mode = ["old"] if kill == "old" else []
+    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out, *mode], preexec_fn=os.setpgrp)
     arm, _ = panda()
     sc = tlsmc.builtin("panda-track")
-    duration = LINK_DURATION if kill is None else ROBOT_MAX_S
+    duration = LINK_DURATION if kill in (None, "nostart") else ROBOT_MAX_S
     st = _tlsmc.LoopState(
         scenario=sc, controller="pppd", duration=duration, window=(0.0, LINK_DURATION), link="ros2 test"
     )
     loop: Any = st
-    if kill is not None:
+    if kill in ("robot", "link"):
         victim = os.getpid() if kill == "link" else peer.pid
         loop = KillAt(st, 500, victim)
-    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, startup_s=20.0)
+    # A loaded 2-core machine stalls either side now and then: 200 ms for both staleness rules.
+    startup_s = 3.0 if kill == "nostart" else 20.0
+    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, stamp_age_s=0.2, startup_s=startup_s)
+    if kill == "nostart":
+        peer.terminate()  # it would wait NO_COMMAND_S for a command
     peer.wait(60)
     robot_side = None
-    if kill != "robot":
+    if kill not in ("robot", "nostart"):
         with open(robot_out) as f:
             robot_side = json.load(f)
     with open(out, "w") as f:
@@ -180,6 +199,7 @@ def netns_cli(out: str) -> None:
             sys.executable, "-m", "tlsmc.cli", "bridge", "--ros2", "--scenario", "panda-track",
             "--controller", "pppd", "--duration", str(LINK_DURATION), "--window", f"0,{LINK_DURATION}",
             "--out", out + ".run", "--bag", out + ".run/bag", "--ros2-stale-ms", "200",
+            "--ros2-stamp-age-ms", "200", *sys.argv[3:],
         ],
         capture_output=True, text=True, timeout=90, check=False,
     )  # fmt: skip
@@ -192,7 +212,7 @@ def netns_cli(out: str) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1] == "robot":
-        robot(sys.argv[2])
+        robot(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
     elif sys.argv[1] == "cli":
         netns_cli(sys.argv[2])
     else:

@@ -216,6 +216,7 @@ def run_bridge(
     realtime: bool = True,
     priority: int = 80,
     on_start: Callable[[], object] | None = None,
+    live: Any = None,
     **kwargs: Any,
 ) -> BridgeResult:
     """Runs a controller at 1 kHz against the target on ``link`` and returns the report and log.
@@ -232,6 +233,8 @@ def run_bridge(
         (each refusal is a warning on stderr and noted in the report).
     on_start : callable, optional
         Called once the first state has arrived, just before the loop starts (tests use it).
+    live : tlsmc.live.LiveView, optional
+        Handed each tick's new rows (``--foxglove``); never waited for.
 
     Returns
     -------
@@ -273,7 +276,7 @@ def run_bridge(
             _wait_first_state(link, st)
             if on_start is not None:
                 on_start()
-            _run_cycles(link, st)
+            _run_cycles(link, st, live)
         except KeyboardInterrupt:
             st.stop_by_signal()
     finally:
@@ -309,7 +312,7 @@ def _wait_first_state(link: Link, st: LoopState) -> None:
             time.sleep(1e-3)
 
 
-def _run_cycles(link: Link, st: LoopState) -> None:
+def _run_cycles(link: Link, st: LoopState, live: Any = None) -> None:
     """Until just before each deadline: sleep in select for frames, each handed over as it
     arrives (so its arrival time is exact); spin to the deadline; send; repeat."""
     mono = time.monotonic_ns
@@ -336,6 +339,8 @@ def _run_cycles(link: Link, st: LoopState) -> None:
         frame = st.on_deadline(wake)
         if frame is not None:
             st.on_sent(_send(link, st, frame), mono())
+        if live is not None:  # after the send: the view never delays a command
+            live.tick(st)
         if st.after_cycle(mono()) is not None:
             return
 

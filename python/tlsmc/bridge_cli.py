@@ -15,6 +15,7 @@ from tlsmc.bridge_outputs import bridge_outputs, report
 from tlsmc.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.franka import add_franka_options, main_franka
 from tlsmc.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.live import add_live_options, finish_live, start_live
 from tlsmc.ros2_cli import add_ros2_options, main_ros2
 from tlsmc.target import rt_mode, say_rt
 
@@ -52,6 +53,7 @@ def add_bridge(sub: Any) -> None:
     # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
     p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
     add_ros2_options(p)  # --ros2 and its flags (tlsmc/ros2_cli.py)
+    add_live_options(p)  # --foxglove (tlsmc/live.py)
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     add_franka_options(p)
@@ -118,6 +120,8 @@ def _main_bridge(args: Any) -> int:
     say_rt(mode, args.priority, "tlsmc bridge")
     realtime = mode == "auto"
     if args.engine == "rust":
+        if args.foxglove is not None:
+            raise ParameterError("--foxglove: the live view runs on the Python loop (--engine python), not tlsmc-rt's")
         return report(files, _run_rust(args, udp, config, realtime))
     link: Link
     try:
@@ -128,17 +132,28 @@ def _main_bridge(args: Any) -> int:
     except (OSError, ImportError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
+    try:
+        live = start_live(args, config.loop_state())
+    except (OSError, ImportError) as e:
+        link.close()
+        print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+        return 2
+    result: BridgeResult | None = None
     previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         print(f"tlsmc bridge: {config.controller} on {link.describe()}{_what(config)}", file=sys.stderr, flush=True)
         try:
-            result = run_bridge(link, config, realtime=realtime, priority=args.priority)
+            result = run_bridge(link, config, realtime=realtime, priority=args.priority, live=live)
         except StartupError as e:
             print(f"tlsmc bridge: error: {e}", file=sys.stderr)
             return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
         link.close()
+        if live is not None and result is None:
+            live.close(0.0)
+    assert result is not None  # run_bridge returned, or this returned or raised above
+    finish_live(live, result.report)
     return report(files, result)
 
 

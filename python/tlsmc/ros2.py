@@ -11,7 +11,9 @@ The types are written from ROS 2's message definitions; tests/test_ros2_types.py
 bytes against rosbags' serialisation of the same messages.
 """
 
+import math
 import os
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,6 +24,7 @@ from cyclonedds.idl.types import float64, int32, sequence, uint32
 
 __all__ = [
     "COMMANDS_TOPIC",
+    "DISCOVERY_RANGES",
     "LOCALHOST_CONFIG",
     "STATES_TOPIC",
     "Float64MultiArray",
@@ -30,6 +33,7 @@ __all__ = [
     "MultiArrayDimension",
     "MultiArrayLayout",
     "Time",
+    "discovery_config",
     "run_link",
 ]
 
@@ -79,13 +83,62 @@ class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiAr
     data: sequence[float64] = field(default_factory=list)
 
 
-#: Cyclone DDS configuration for discovery on this host only (the loopback interface; ROS 2's
-#: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` in spirit). ``localhost_only=False`` leaves Cyclone's
-#: own configuration (``CYCLONEDDS_URI``) in charge.
+#: Cyclone DDS configuration for discovery on this host only (the loopback interface, multicast on
+#: it): ROS 2's ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (:func:`discovery_config`).
 LOCALHOST_CONFIG = (
     "<CycloneDDS><Domain Id='any'><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
     "</General></Domain></CycloneDDS>"
 )
+
+#: ``ROS_AUTOMATIC_DISCOVERY_RANGE``'s values (ROS 2 Iron and later), ours first: LOCALHOST is
+#: the default here (ROS 2's own is SUBNET).
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
+# A peer as ROS_STATIC_PEERS names one: an address or host name (nothing XML could read as markup).
+_PEER = re.compile(r"[A-Za-z0-9][A-Za-z0-9.:_-]*")
+
+
+def discovery_config(range_: str | None = None, static_peers: str | None = None) -> str | None:
+    """The Cyclone DDS configuration for ROS 2's discovery range and static peers, as ROS 2 nodes
+    read them: ``range_`` (``None``: ``ROS_AUTOMATIC_DISCOVERY_RANGE``, unset or empty: LOCALHOST)
+    and ``static_peers`` (``None``: ``ROS_STATIC_PEERS``; addresses or host names separated by
+    ``;``, reached by unicast whatever the range but SYSTEM_DEFAULT). ``None`` leaves Cyclone's own
+    configuration (``CYCLONEDDS_URI``, its defaults) in charge:
+
+    - LOCALHOST: the loopback interface only (multicast on it), and the static peers;
+    - SUBNET: Cyclone's interfaces and multicast (its defaults), and the static peers;
+    - OFF: no multicast discovery: the loopback interface, only the static peers (unicast);
+    - SYSTEM_DEFAULT: nothing changed.
+
+    A value outside these is a :class:`tlsmc.ParameterError` naming the variable."""
+    if range_ is None:
+        range_ = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if static_peers is None:
+        static_peers = os.environ.get("ROS_STATIC_PEERS", "")
+    key = range_.strip().upper() or "LOCALHOST"
+    if key not in DISCOVERY_RANGES:
+        from tlsmc._tlsmc import ParameterError
+
+        rule = f"must be one of {', '.join(DISCOVERY_RANGES)}"
+        raise ParameterError(f"ROS_AUTOMATIC_DISCOVERY_RANGE = {range_!r}: {rule}")
+    peers = [p.strip() for p in static_peers.split(";") if p.strip()]
+    bad = [p for p in peers if not _PEER.fullmatch(p)]
+    if bad:
+        from tlsmc._tlsmc import ParameterError
+
+        raise ParameterError(f"ROS_STATIC_PEERS = {static_peers!r}: {bad[0]!r} is not an address or host name")
+    if key == "SYSTEM_DEFAULT" or (key == "SUBNET" and not peers):
+        return None
+    general = ""
+    if key in ("LOCALHOST", "OFF"):
+        general += "<Interfaces><NetworkInterface name='lo'/></Interfaces>"
+    if key == "OFF":
+        general += "<AllowMulticast>false</AllowMulticast>"
+    discovery = ""
+    if peers:
+        # Unicast discovery needs each participant on a port its peers can guess: an index.
+        listed = "".join(f"<Peer address='{p}'/>" for p in peers)
+        discovery = f"<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers>{listed}</Peers></Discovery>"
+    return f"<CycloneDDS><Domain Id='any'><General>{general}</General>{discovery}</Domain></CycloneDDS>"
 
 
 def _qos() -> Any:
@@ -113,8 +166,11 @@ def run_link(
     states_topic: str = STATES_TOPIC,
     commands_topic: str = COMMANDS_TOPIC,
     stale_s: float = 0.05,
+    stamp_age_s: float | None = 0.1,
     startup_s: float = 10.0,
-    localhost_only: bool = True,
+    discovery: str | None = None,
+    static_peers: str | None = None,
+    live: Any = None,
 ) -> dict[str, Any]:
     """Runs ``state`` (a :class:`tlsmc._tlsmc.LoopState` over ``len(joint_names)`` joints) on ROS 2
     topics: each JointState taken (the newest) is one ``on_sample``, its joints picked by name in
@@ -123,8 +179,12 @@ def run_link(
     as lost; a stamp not after the previous one ends the run, rule ``stamp``). Ends when the run is
     complete, on Ctrl-C (``signal``), when no state came for ``stale_s`` after the first
     (``link_stop`` rule ``stale``) or within ``startup_s`` (``no_state``), or when a state lacks a
-    joint (``joint_names``). Zero efforts are published on every exit (forward-command controllers
-    hold the last command). ``domain_id``: ``ROS_DOMAIN_ID`` when None. Returns the report (role ``ros2``)."""
+    joint (``joint_names``), or when a state's stamp is more than ``stamp_age_s`` old by the robot's
+    clock (``stamp_age``; ``None``: not checked; see :class:`_StampAge`). Zero efforts are published
+    on every exit (forward-command controllers hold the last command). ``domain_id``:
+    ``ROS_DOMAIN_ID`` when None; ``discovery``, ``static_peers``: :func:`discovery_config`'s (None:
+    the environment's). ``live``: a :class:`tlsmc.live.LiveView` handed each step's row. Returns
+    the report (role ``ros2``; its ``ros2`` section: the discovery range and the oldest stamp seen)."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
@@ -141,7 +201,11 @@ def run_link(
     names = list(joint_names)
     if len(names) != state.joints:
         raise ValueError(f"run_link: `joint_names` has {len(names)} names for a loop over {state.joints} joints")
-    domain = Domain(domain_id, LOCALHOST_CONFIG) if localhost_only else None
+    if stamp_age_s is not None and not stamp_age_s > 0:
+        raise ValueError(f"run_link: `stamp_age_s` = {stamp_age_s}: must be > 0 (or None: not checked)")
+    config = discovery_config(discovery, static_peers)
+    domain = Domain(domain_id, config) if config is not None else None
+    ages = _StampAge()
     dp = DomainParticipant(domain_id)
     qos = _qos()
     reader = DataReader(dp, Topic(dp, states_topic, JointState), qos=qos)
@@ -182,6 +246,14 @@ def run_link(
             if k > 0 and index <= previous:
                 state.stop_by_link("stamp", f"{states_topic}: stamp {stamp_ns} ns not after the previous state's")
                 break
+            age = ages.age(time.monotonic_ns(), stamp_ns)
+            if stamp_age_s is not None and age > stamp_age_s:
+                state.stop_by_link(
+                    "stamp_age",
+                    f"{states_topic}: a state {age * 1e3:.1f} ms old by the robot's clock "
+                    f"(limit {stamp_age_s * 1e3:g} ms)",
+                )
+                break
             lost = 0 if k == 0 else index - previous - 1
             state.on_sample(index, time.monotonic_ns(), q, theta_dot=dq, tau=tau, lost=lost)
             previous = index
@@ -189,6 +261,8 @@ def run_link(
             last = now
             writer.write(_efforts(state.torque()))
             state.on_torque_sent(True)
+            if live is not None:  # after the publish: the view never delays a command
+                live.tick(state)
     except KeyboardInterrupt:
         state.stop_by_signal()
     finally:
@@ -201,4 +275,39 @@ def run_link(
         state.on_zero_torque(ok)
         del domain
     report: dict[str, Any] = state.report("ros2")
+    report["ros2"] = {
+        "discovery": (discovery or os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "") or "LOCALHOST").upper(),
+        "cyclone_config": config,
+        "stamp_age_max_ms": ages.max_s * 1e3,
+        "stamp_age_limit_ms": None if stamp_age_s is None else stamp_age_s * 1e3,
+    }
     return report
+
+
+class _StampAge:
+    """A state's age by the robot's clock, as its stamps show it. The robot's clock and ours differ
+    by an unknown offset (two hosts) and drift apart by parts per million: arrival (our monotonic
+    clock) minus stamp is that offset plus this state's delay, and its least over the last
+    :data:`WINDOW_S` to 2 x :data:`WINDOW_S` (two windows, rotated) is the offset plus the least
+    recent delay. A state's age is how much later than that it came: 0 for the promptest, the
+    extra delay for one held up, and growing for states whose stamps fall behind. Drift of d ppm
+    adds at most 2 x WINDOW_S x d (20 µs at 10 ppm). It assumes the stamps advance at the real rate
+    (a robot's clock; a simulator at real-time factor 1); a slower simulation ages (docs/ros2.md)."""
+
+    WINDOW_S = 1.0
+
+    def __init__(self) -> None:
+        self.previous = self.current = math.inf
+        self.rotated_at: int | None = None
+        self.max_s = 0.0
+
+    def age(self, arrival_ns: int, stamp_ns: int) -> float:
+        d = arrival_ns - stamp_ns
+        if self.rotated_at is None:
+            self.rotated_at = arrival_ns
+        elif arrival_ns - self.rotated_at > self.WINDOW_S * 1e9:
+            self.previous, self.current, self.rotated_at = self.current, math.inf, arrival_ns
+        self.current = min(self.current, d)
+        age = (d - min(self.previous, self.current)) / 1e9
+        self.max_s = max(self.max_s, age)
+        return age

@@ -41,9 +41,19 @@ def add_ros2_options(p: Any) -> None:
         help="end the run when no joint state came for this long (default: %(default)s)",
     )
     g.add_argument(
+        "--ros2-stamp-age-ms",
+        type=float,
+        default=100.0,
+        metavar="MS",
+        help="end the run when a joint state's stamp is this much older, by the robot's clock, than the "
+        "promptest recent one's; 0: not checked (a lockstep or slower-than-real-time simulation) "
+        "(default: %(default)s)",
+    )
+    g.add_argument(
         "--ros2-open-discovery",
         action="store_true",
-        help="discover peers beyond this host (Cyclone's own configuration); default: this host only",
+        help="discover peers beyond this host (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET); default: the variable, "
+        "else this host only (LOCALHOST); ROS_STATIC_PEERS is read",
     )
 
 
@@ -88,6 +98,8 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
     states, commands = _wire("--ros2-states", args.ros2_states), _wire("--ros2-commands", args.ros2_commands)
     if not args.ros2_stale_ms > 0:
         raise _tlsmc.ParameterError(f"--ros2-stale-ms = {args.ros2_stale_ms}: must be > 0")
+    if not args.ros2_stamp_age_ms >= 0:
+        raise _tlsmc.ParameterError(f"--ros2-stamp-age-ms = {args.ros2_stamp_age_ms}: must be >= 0 (0: not checked)")
     scenario = config.loop_kwargs()["scenario"]
     state = config.loop_state(link=f"ros2 {args.ros2_states} -> {args.ros2_commands}")
     names = joint_names(scenario, state.joints, args.ros2_joints)
@@ -96,7 +108,15 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
         file=sys.stderr,
         flush=True,
     )
+    from tlsmc.live import finish_live, start_live
+
+    try:
+        live = start_live(args, state)
+    except (OSError, ImportError) as e:
+        print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+        return 2
     previous = signal.signal(signal.SIGTERM, _sigterm)
+    rep: dict[str, Any] | None = None
     try:
         rep = run_link(
             state,
@@ -104,10 +124,15 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
             states_topic=states,
             commands_topic=commands,
             stale_s=args.ros2_stale_ms / 1000.0,
-            localhost_only=not args.ros2_open_discovery,
+            stamp_age_s=args.ros2_stamp_age_ms / 1000.0 or None,
+            discovery="SUBNET" if args.ros2_open_discovery else None,
+            live=live,
         )
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if live is not None and rep is None:
+            live.close(0.0)
+    finish_live(live, rep)
     return report(files, BridgeResult(rep, state.log()))
 
 

@@ -585,6 +585,14 @@ impl PyLoopState {
         Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
     }
 
+    /// The rows of the stepped states from step `start` on (none when there are no newer ones):
+    /// what a live view takes each tick without copying the whole log.
+    fn rows_from(&self, start: usize) -> Vec<Vec<f64>> {
+        self.rows
+            .get(start.saturating_mul(self.width)..)
+            .map_or_else(Vec::new, |r| r.chunks(self.width).map(<[f64]>::to_vec).collect())
+    }
+
     /// Every stepped state's row, shape `(steps, len(columns))`.
     fn log<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let a =

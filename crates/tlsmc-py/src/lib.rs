@@ -12,6 +12,7 @@ mod controllers;
 mod convert;
 mod errors;
 mod limits;
+mod live;
 mod overrides;
 mod plants;
 mod record;
@@ -40,6 +41,8 @@ mod _tlsmc {
     use crate::controllers::{PyController, PyMltde, PyPppd, PyProposed, PyRltde};
     #[pymodule_export]
     use crate::limits::{PyLimits, PyLinkWatchdog, PyStop};
+    #[pymodule_export]
+    use crate::live::PyLogChannels;
     #[pymodule_export]
     use crate::plants::{PyJointOne, PyTwoLink};
     #[pymodule_export]

@@ -175,37 +175,31 @@ fn mcap_err(e: mcap::McapError) -> io::Error {
     io::Error::other(format!("MCAP: {e}"))
 }
 
-/// An MCAP file of a loop's log: [`MCAP_CHANNELS`] with JSON schemas, one JSON message per row
-/// and channel, stamped with the row's sample time; the controller and units as metadata. A run
-/// of several joints has each per-joint field once per joint (`theta_1`, …; on `/gains`, `K0_1`, …).
-pub struct McapLog {
-    w: mcap::Writer<BufWriter<File>>,
-    ids: [u16; MCAP_CHANNELS.len()],
+/// The log's channels as messages: for each of [`MCAP_CHANNELS`] its fields (a per-joint one once
+/// per joint, `theta_1`, …; on `/gains`, `K0_1`, …), its JSON schema, and the JSON message of a
+/// row. The one definition of what a channel carries: the MCAP file ([`McapLog`]) and the live
+/// views (the Python bridge's `--foxglove`) both write these.
+pub struct LogChannels {
     /// Per channel: (field name, column, written as an integer) of each field.
     fields: Vec<Vec<(String, usize, bool)>>,
-    seq: u32,
+    /// Per channel: the schema's name (`tlsmc.state`, …) and its JSON schema.
+    schemas: Vec<(String, String)>,
 }
 
-impl McapLog {
-    /// Creates `path` for a run of `controller` over `joints` joints whose adapted gains are
-    /// `gains` (in order) and whose parameters are `params` (the report's `controller_params`).
-    pub fn create(path: &Path, controller: &str, gains: &[&str], params: &serde_json::Value, joints: usize) -> io::Result<Self> {
+impl LogChannels {
+    /// The channels of a run over `joints` joints whose adapted gains are `gains` (in order).
+    pub fn new(gains: &[&str], joints: usize) -> Self {
         let layout = LogLayout::new(joints);
-        let file = File::create(path).map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))?;
-        let opts = mcap::WriteOptions::new()
-            .compression(None)
-            .library(format!("tlsmc-rt {}", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
-        let mut ids = [0u16; MCAP_CHANNELS.len()];
-        let mut fields = Vec::new();
         let units = layout.units();
-        for (k, (topic, cols)) in MCAP_CHANNELS.iter().enumerate() {
+        let mut fields = Vec::new();
+        let mut schemas = Vec::new();
+        for (topic, cols) in MCAP_CHANNELS {
             let mut f: Vec<(String, usize, bool)> = Vec::new();
             for (g, c) in cols.iter().enumerate() {
                 let reps = if LogLayout::per_joint(c) { joints } else { 1 };
                 for j in 0..reps {
                     let Some(i) = layout.index(c, j) else { continue };
-                    let name = if *topic == "/gains" {
+                    let name = if topic == "/gains" {
                         match gains.get(g) {
                             Some(gain) => layout.joint_name("gain1", j).replacen("gain1", gain, 1),
                             None => continue,
@@ -227,9 +221,79 @@ impl McapLog {
             }
             let name = format!("tlsmc{}", topic.replace('/', "."));
             let schema = serde_json::json!({"type": "object", "title": name, "properties": props});
-            let sid = w.add_schema(&name, "jsonschema", schema.to_string().as_bytes()).map_err(mcap_err)?;
-            ids[k] = w.add_channel(sid, topic, "json", &BTreeMap::new()).map_err(mcap_err)?;
+            schemas.push((name, schema.to_string()));
             fields.push(f);
+        }
+        Self { fields, schemas }
+    }
+
+    /// Channel `k`'s topic ([`MCAP_CHANNELS`]' order).
+    pub fn topic(k: usize) -> &'static str {
+        MCAP_CHANNELS[k].0
+    }
+
+    /// Channel `k`'s schema: its name and its JSON schema.
+    pub fn schema(&self, k: usize) -> (&str, &str) {
+        (&self.schemas[k].0, &self.schemas[k].1)
+    }
+
+    /// Channel `k`'s JSON message for `row` (`t` and its fields; an empty value is `null`).
+    pub fn message(&self, k: usize, row: &[f64]) -> String {
+        let mut msg = serde_json::Map::new();
+        msg.insert("t".into(), serde_json::json!(row[0]));
+        for (name, c, integer) in &self.fields[k] {
+            let v = row[*c];
+            let j = if v.is_nan() {
+                serde_json::Value::Null
+            } else if *integer {
+                serde_json::json!(v as u64)
+            } else {
+                serde_json::json!(v)
+            };
+            msg.insert(name.clone(), j);
+        }
+        serde_json::Value::Object(msg).to_string()
+    }
+}
+
+/// A row's sample time `t` (s) as ns from the run's first state (0 for a time that is not one).
+pub fn stamp_ns(t: f64) -> u64 {
+    if t.is_finite() && t >= 0.0 {
+        (t * 1e9).round() as u64
+    } else {
+        0
+    }
+}
+
+/// An MCAP file of a loop's log: [`LogChannels`] with JSON schemas, one JSON message per row
+/// and channel, stamped with the row's sample time; the controller and units as metadata. A run
+/// of several joints has each per-joint field once per joint (`theta_1`, …; on `/gains`, `K0_1`, …).
+pub struct McapLog {
+    w: mcap::Writer<BufWriter<File>>,
+    ids: [u16; MCAP_CHANNELS.len()],
+    channels: LogChannels,
+    seq: u32,
+}
+
+impl McapLog {
+    /// Creates `path` for a run of `controller` over `joints` joints whose adapted gains are
+    /// `gains` (in order) and whose parameters are `params` (the report's `controller_params`).
+    pub fn create(path: &Path, controller: &str, gains: &[&str], params: &serde_json::Value, joints: usize) -> io::Result<Self> {
+        let layout = LogLayout::new(joints);
+        let file = File::create(path).map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))?;
+        let opts = mcap::WriteOptions::new()
+            .compression(None)
+            .library(format!("tlsmc-rt {}", env!("CARGO_PKG_VERSION")));
+        let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
+        let mut ids = [0u16; MCAP_CHANNELS.len()];
+        let channels = LogChannels::new(gains, joints);
+        let units = layout.units();
+        for (k, id) in ids.iter_mut().enumerate() {
+            let (name, schema) = channels.schema(k);
+            let sid = w.add_schema(name, "jsonschema", schema.as_bytes()).map_err(mcap_err)?;
+            *id = w
+                .add_channel(sid, LogChannels::topic(k), "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
         }
         let columns = layout.columns();
         let unit_map: BTreeMap<&str, &str> = columns.iter().map(String::as_str).zip(units.iter().copied()).collect();
@@ -245,34 +309,20 @@ impl McapLog {
             metadata: meta,
         })
         .map_err(mcap_err)?;
-        Ok(Self { w, ids, fields, seq: 0 })
+        Ok(Self { w, ids, channels, seq: 0 })
     }
 
     /// One message per channel for `row` (an empty value is `null`).
     pub fn write(&mut self, row: &[f64]) -> io::Result<()> {
-        let t = row[0];
-        let stamp = if t.is_finite() && t >= 0.0 { (t * 1e9).round() as u64 } else { 0 };
-        for (id, fields) in self.ids.iter().zip(&self.fields) {
-            let mut msg = serde_json::Map::new();
-            msg.insert("t".into(), serde_json::json!(t));
-            for (name, c, integer) in fields {
-                let v = row[*c];
-                let j = if v.is_nan() {
-                    serde_json::Value::Null
-                } else if *integer {
-                    serde_json::json!(v as u64)
-                } else {
-                    serde_json::json!(v)
-                };
-                msg.insert(name.clone(), j);
-            }
+        let stamp = stamp_ns(row[0]);
+        for (k, id) in self.ids.iter().enumerate() {
             let header = mcap::records::MessageHeader {
                 channel_id: *id,
                 sequence: self.seq,
                 log_time: stamp,
                 publish_time: stamp,
             };
-            let data = serde_json::Value::Object(msg).to_string();
+            let data = self.channels.message(k, row);
             self.w.write_to_known_channel(&header, data.as_bytes()).map_err(mcap_err)?;
         }
         self.seq = self.seq.wrapping_add(1);
