@@ -5,11 +5,11 @@
 brings the namespace's loopback up (multicast routed to it), starts the robot (`robot` mode, another
 process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.step in lockstep: it
 publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
-integrates one Ts of simulated time with them; from its first command on it keeps to the wall
-clock, state k no sooner than k ms after that, so its stamps advance at the real rate as a real
-robot's do), runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json.
+integrates one Ts of simulated time with them; it keeps to the wall clock, state k no sooner than
+k ms after its start, so its stamps advance at the real rate as a real robot's do, as long as the
+pair keeps up), runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json.
 `robot`/`link`: that side is SIGKILLed at the 500th state; `old`: from its 500th state on the robot
-publishes each state 5 ms after the previous one but stamps it 1 ms later (its states grow old);
+publishes each state 20 ms after the previous one but stamps it 1 ms later (its states grow old);
 `nostart`: the link gives up after 3 s without a state. Both sides read ROS_AUTOMATIC_DISCOVERY_RANGE
 and ROS_STATIC_PEERS (tlsmc.ros2.discovery_config)."""
 
@@ -67,17 +67,17 @@ def robot(out: str, mode: str | None = None) -> None:
     t, k = 0.0, 0
     stopped = []
     signal.signal(signal.SIGTERM, lambda *_: stopped.append(1))
-    paced_from: tuple[float, int] | None = None  # (wall time, state) of the first command
+    old_from: int | None = None  # `old`: the state from which each is older than the last
     while time.monotonic() - start < ROBOT_MAX_S:
         if stopped:
             reason = "sigterm"
             break
-        if paced_from is not None:
-            ahead = paced_from[0] + (k - paced_from[1]) * 1e-3 - time.monotonic()
-            if mode == "old" and k - paced_from[1] >= 500:
-                ahead = 5e-3  # 5 ms a state, stamped 1 ms apart: each state older than the last
-            if ahead > 0:
-                time.sleep(ahead)
+        # A robot's clock: state k no sooner than k ms after the start (late ones catch up).
+        ahead = start + k * 1e-3 - time.monotonic()
+        if old_from is not None and k >= old_from:
+            ahead = 20e-3  # 20 ms a state, stamped 1 ms apart: each state older than the last
+        if ahead > 0:
+            time.sleep(ahead)
         sec, nsec = divmod(k * 1_000_000, 1_000_000_000)
         sent = time.monotonic()
         writer.write(
@@ -87,7 +87,9 @@ def robot(out: str, mode: str | None = None) -> None:
         # Ts of simulated time with it (the stamps are simulated time, not the wall clock).
         cmds = []
         waited = time.monotonic()
-        while not cmds and time.monotonic() - waited < LATE_S:
+        # At rest before the first command: the next state is due in a millisecond, not LATE_S.
+        wait_s = LATE_S if first_cmd_at is not None else max(start + (k + 1) * 1e-3 - waited, 0.0)
+        while not cmds and time.monotonic() - waited < wait_s:
             cmds = [c for c in reader.take(N=64) if isinstance(c, ros2.Float64MultiArray)]  # not disposal notes
             if not cmds:
                 time.sleep(5e-5)
@@ -99,7 +101,8 @@ def robot(out: str, mode: str | None = None) -> None:
             last_cmd = list(cmds[-1].data)
             tau = np.array(last_cmd)
             first_cmd_at = first_cmd_at or now
-            paced_from = paced_from or (now, k + 1)
+            if mode == "old" and old_from is None:
+                old_from = k + 500
             last_cmd_at = now
         else:
             late += first_cmd_at is not None
@@ -175,9 +178,11 @@ def netns(out: str, kill: str | None) -> None:
     if kill in ("robot", "link"):
         victim = os.getpid() if kill == "link" else peer.pid
         loop = KillAt(st, 500, victim)
-    # A loaded 2-core machine stalls either side now and then: 200 ms for both staleness rules.
+    # A loaded 2-core machine stalls either side now and then: 200 ms without a state. The robot
+    # is a simulation in lockstep with the link: when the pair runs slower than real time its
+    # stamps fall behind the wall clock and its states age (136 ms seen at load 7): 1 s of age.
     startup_s = 3.0 if kill == "nostart" else 20.0
-    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, stamp_age_s=0.2, startup_s=startup_s)
+    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, stamp_age_s=1.0, startup_s=startup_s)
     if kill == "nostart":
         peer.terminate()  # it would wait NO_COMMAND_S for a command
     peer.wait(60)
@@ -199,7 +204,7 @@ def netns_cli(out: str) -> None:
             sys.executable, "-m", "tlsmc.cli", "bridge", "--ros2", "--scenario", "panda-track",
             "--controller", "pppd", "--duration", str(LINK_DURATION), "--window", f"0,{LINK_DURATION}",
             "--out", out + ".run", "--bag", out + ".run/bag", "--ros2-stale-ms", "200",
-            "--ros2-stamp-age-ms", "200", *sys.argv[3:],
+            "--ros2-stamp-age-ms", "1000", *sys.argv[3:],
         ],
         capture_output=True, text=True, timeout=90, check=False,
     )  # fmt: skip

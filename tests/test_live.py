@@ -2,77 +2,26 @@
 SDK's protocol (subprotocol `foxglove.sdk.v1`, the `websockets` package) subscribes to every
 channel the bridge advertises while it runs against `tlsmc target` over loopback UDP, and receives
 each at the loop rate with the MCAP log's content; the address rules. Everything binds 127.0.0.1.
-The jitter with and without the view is a benchmark (benches/live_jitter.py, BENCHMARKS.md §27):
+The jitter with and without the view is a benchmark (benches/live_jitter.py, BENCHMARKS.md §28):
 a ratio measured on a shared machine is noise here, what is checked is what cannot be."""
 
 from __future__ import annotations
 
-import asyncio
 import json
 import signal
-import struct
 import subprocess
-import threading
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
+from live_client import TOPICS, Client
 from test_bridge import CLEAN_RUN_SLACK, LO, TLSMC, free_port, spawn  # noqa: F401  (spawn: a fixture)
 
 from tlsmc._tlsmc import ParameterError
 from tlsmc.live import parse_address
 
-websockets = pytest.importorskip("websockets")
+pytest.importorskip("websockets")
 pytest.importorskip("foxglove")
-
-TOPICS = ["/state", "/reference", "/command", "/sliding", "/gains", "/counters"]
-
-
-class Client:
-    """A Foxglove WebSocket client in a thread: subscribes to every advertised channel and keeps
-    each message's (topic, log time, JSON) until the server closes."""
-
-    def __init__(self, url: str) -> None:
-        self.url = url
-        self.channels: dict[int, dict[str, Any]] = {}
-        self.messages: dict[str, list[tuple[int, dict[str, Any]]]] = {}
-        self.subscribed = threading.Event()
-        self.error: BaseException | None = None
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        try:
-            asyncio.run(self._main())
-        except BaseException as e:  # reported by the test, not lost in the thread
-            self.error = e
-            self.subscribed.set()
-
-    async def _main(self) -> None:
-        async with websockets.connect(self.url, subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
-            assert ws.subprotocol == "foxglove.sdk.v1"
-            by_sub: dict[int, str] = {}
-            try:
-                async for frame in ws:
-                    if isinstance(frame, str):
-                        msg = json.loads(frame)
-                        if msg.get("op") == "advertise":
-                            subs = []
-                            for ch in msg["channels"]:
-                                self.channels[ch["id"]] = ch
-                                sid = len(by_sub) + 1
-                                by_sub[sid] = ch["topic"]
-                                subs.append({"id": sid, "channelId": ch["id"]})
-                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-                            if len(by_sub) >= len(TOPICS):
-                                self.subscribed.set()
-                        continue
-                    if frame[0] == 1:  # message data: subscription id, log time (ns), payload
-                        sid, at = struct.unpack_from("<IQ", frame, 1)
-                        self.messages.setdefault(by_sub[sid], []).append((at, json.loads(frame[13:])))
-            except websockets.ConnectionClosed:
-                pass
 
 
 def test_the_live_view_serves_every_log_channel_at_the_loop_rate(spawn, tmp_path):  # noqa: F811

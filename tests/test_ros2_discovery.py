@@ -17,33 +17,39 @@ def _no_ros_env(monkeypatch):
     monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
 
 
-def test_unset_is_this_host_only():
+HEAD = "<CycloneDDS><Domain Id='any'>"
+INDEX = "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+TAIL = "</Discovery></Domain></CycloneDDS>"
+
+
+def test_unset_is_this_host_only_as_ros_2_makes_it():
+    # rmw_cyclonedds_cpp's LOCALHOST: no multicast, this host as a unicast peer.
     assert ros2.discovery_config() == (
-        "<CycloneDDS><Domain Id='any'><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
-        "</General></Domain></CycloneDDS>"
-    )
-    assert ros2.discovery_config() == ros2.LOCALHOST_CONFIG
+        HEAD + "<General><AllowMulticast>false</AllowMulticast></General>" + INDEX
+        + "<Peers><Peer address='localhost'/></Peers>" + TAIL
+    )  # fmt: skip
 
 
 def test_the_environment_is_read_as_ros_2_reads_it(monkeypatch):
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet")
-    assert ros2.discovery_config() is None  # Cyclone's own configuration
     monkeypatch.setenv("ROS_STATIC_PEERS", "127.0.0.2; robot-1.lab")
-    cfg = ros2.discovery_config()
-    assert cfg is not None
-    assert "<Interfaces>" not in cfg
-    assert "<Peer address='127.0.0.2'/><Peer address='robot-1.lab'/>" in cfg
-    assert "<ParticipantIndex>auto</ParticipantIndex>" in cfg
+    assert ros2.discovery_config().endswith(
+        "<Peers><Peer address='localhost'/><Peer address='127.0.0.2'/><Peer address='robot-1.lab'/></Peers>" + TAIL
+    )
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet")
+    assert ros2.discovery_config() == (
+        HEAD + INDEX + "<Peers><Peer address='127.0.0.2'/><Peer address='robot-1.lab'/></Peers>" + TAIL
+    )
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SYSTEM_DEFAULT")
     assert ros2.discovery_config() is None
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     cfg = ros2.discovery_config()
     assert cfg is not None
-    assert "<NetworkInterface name='lo'/>" in cfg
     assert "<AllowMulticast>false</AllowMulticast>" in cfg
-    assert "<Peer address='127.0.0.2'/>" in cfg
-    # An argument wins over the variable.
-    assert ros2.discovery_config("LOCALHOST", "") == ros2.LOCALHOST_CONFIG
+    assert "<ParticipantIndex>none</ParticipantIndex><Tag>ros_discovery_off_" in cfg
+    assert "Peer" not in cfg  # static peers are ignored with discovery off
+    # An argument wins over the variable; CYCLONEDDS_URI follows, as rmw_cyclonedds_cpp appends it.
+    monkeypatch.setenv("CYCLONEDDS_URI", "file:///etc/cyclone.xml")
+    assert ros2.discovery_config("SUBNET", "").endswith(TAIL + ",file:///etc/cyclone.xml")
 
 
 @pytest.mark.parametrize(

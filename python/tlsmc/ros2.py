@@ -25,7 +25,6 @@ from cyclonedds.idl.types import float64, int32, sequence, uint32
 __all__ = [
     "COMMANDS_TOPIC",
     "DISCOVERY_RANGES",
-    "LOCALHOST_CONFIG",
     "STATES_TOPIC",
     "Float64MultiArray",
     "Header",
@@ -83,13 +82,6 @@ class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiAr
     data: sequence[float64] = field(default_factory=list)
 
 
-#: Cyclone DDS configuration for discovery on this host only (the loopback interface, multicast on
-#: it): ROS 2's ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (:func:`discovery_config`).
-LOCALHOST_CONFIG = (
-    "<CycloneDDS><Domain Id='any'><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
-    "</General></Domain></CycloneDDS>"
-)
-
 #: ``ROS_AUTOMATIC_DISCOVERY_RANGE``'s values (ROS 2 Iron and later), ours first: LOCALHOST is
 #: the default here (ROS 2's own is SUBNET).
 DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
@@ -98,18 +90,19 @@ _PEER = re.compile(r"[A-Za-z0-9][A-Za-z0-9.:_-]*")
 
 
 def discovery_config(range_: str | None = None, static_peers: str | None = None) -> str | None:
-    """The Cyclone DDS configuration for ROS 2's discovery range and static peers, as ROS 2 nodes
-    read them: ``range_`` (``None``: ``ROS_AUTOMATIC_DISCOVERY_RANGE``, unset or empty: LOCALHOST)
-    and ``static_peers`` (``None``: ``ROS_STATIC_PEERS``; addresses or host names separated by
-    ``;``, reached by unicast whatever the range but SYSTEM_DEFAULT). ``None`` leaves Cyclone's own
-    configuration (``CYCLONEDDS_URI``, its defaults) in charge:
+    """The Cyclone DDS configuration a ROS 2 node on rmw_cyclonedds_cpp (Jazzy) makes of its
+    discovery range and static peers, read as ROS 2 reads them: ``range_`` (``None``:
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE``; unset or empty: LOCALHOST, as ROS 2's own default) and
+    ``static_peers`` (``None``: ``ROS_STATIC_PEERS``, addresses or host names separated by ``;``):
 
-    - LOCALHOST: the loopback interface only (multicast on it), and the static peers;
-    - SUBNET: Cyclone's interfaces and multicast (its defaults), and the static peers;
-    - OFF: no multicast discovery: the loopback interface, only the static peers (unicast);
-    - SYSTEM_DEFAULT: nothing changed.
+    - LOCALHOST: no multicast; this host (``localhost``) and the static peers by unicast;
+    - SUBNET: multicast as Cyclone configures it, and the static peers by unicast;
+    - OFF: no discovery at all, not even on this host (a domain tag of this process's own);
+      static peers ignored;
+    - SYSTEM_DEFAULT: Cyclone's own configuration, static peers ignored.
 
-    A value outside these is a :class:`tlsmc.ParameterError` naming the variable."""
+    ``CYCLONEDDS_URI``, when set, follows (as rmw_cyclonedds_cpp appends it). ``None``: nothing to
+    change. A value outside these is a :class:`tlsmc.ParameterError` naming the variable."""
     if range_ is None:
         range_ = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
     if static_peers is None:
@@ -126,19 +119,25 @@ def discovery_config(range_: str | None = None, static_peers: str | None = None)
         from tlsmc._tlsmc import ParameterError
 
         raise ParameterError(f"ROS_STATIC_PEERS = {static_peers!r}: {bad[0]!r} is not an address or host name")
-    if key == "SYSTEM_DEFAULT" or (key == "SUBNET" and not peers):
+    if key == "SYSTEM_DEFAULT":
         return None
-    general = ""
+    parts = ["<CycloneDDS><Domain Id='any'>"]
     if key in ("LOCALHOST", "OFF"):
-        general += "<Interfaces><NetworkInterface name='lo'/></Interfaces>"
+        parts.append("<General><AllowMulticast>false</AllowMulticast></General>")
     if key == "OFF":
-        general += "<AllowMulticast>false</AllowMulticast>"
-    discovery = ""
-    if peers:
+        # A tag no other process has: nobody is discovered (rmw_cyclonedds_cpp's way).
+        parts.append(f"<Discovery><ParticipantIndex>none</ParticipantIndex><Tag>ros_discovery_off_{os.getpid()}</Tag>")
+    else:
         # Unicast discovery needs each participant on a port its peers can guess: an index.
-        listed = "".join(f"<Peer address='{p}'/>" for p in peers)
-        discovery = f"<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers>{listed}</Peers></Discovery>"
-    return f"<CycloneDDS><Domain Id='any'><General>{general}</General>{discovery}</Domain></CycloneDDS>"
+        parts.append(
+            "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+        )
+        listed = (["localhost"] if key == "LOCALHOST" else []) + peers
+        if listed:
+            parts.append("<Peers>" + "".join(f"<Peer address='{p}'/>" for p in listed) + "</Peers>")
+    parts.append("</Discovery></Domain></CycloneDDS>")
+    uri = os.environ.get("CYCLONEDDS_URI", "")
+    return "".join(parts) + (f",{uri}" if uri else "")
 
 
 def _qos() -> Any:
