@@ -7,11 +7,11 @@ process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.
 publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
 integrates one Ts of simulated time with them; it keeps to the wall clock, state k no sooner than
 k ms after its start, so its stamps advance at the real rate as a real robot's do, as long as the
-pair keeps up), runs tlsmc.ros2.run_link against it and writes both sides' accounts to OUT.json.
+pair keeps up), runs tlsmc.rt.ros2.run_link against it and writes both sides' accounts to OUT.json.
 `robot`/`link`: that side is SIGKILLed at the 500th state; `old`: from its 500th state on the robot
 publishes each state 20 ms after the previous one but stamps it 1 ms later (its states grow old);
 `nostart`: the link gives up after 3 s without a state. Both sides read ROS_AUTOMATIC_DISCOVERY_RANGE
-and ROS_STATIC_PEERS (tlsmc.ros2.discovery_config)."""
+and ROS_STATIC_PEERS (tlsmc.rt.ros2.discovery_config)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 import tlsmc
-from tlsmc import _tlsmc, ros2
+from tlsmc import _tlsmc
+from tlsmc.rt import ros2
 
 LINK_DURATION = 1.0
 ROBOT_MAX_S = 30.0

@@ -22,13 +22,14 @@ import pytest
 
 import tlsmc._tlsmc as w
 from conftest import sigint_default
-from tlsmc.bridge import LOG_COLUMNS, BridgeConfig
+from tlsmc.rt.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 # Options only one side has, each with its reason: the bridge chooses its engine; it drives a
 # Franka arm through pylibfranka and a ROS 2 robot through Cyclone DDS (Python libraries) in the
-# wire's place, and writes rosbag2 logs with rosbags (a Python library).
+# wire's place, writes rosbag2 logs with rosbags and serves a live view with the Foxglove SDK
+# (Python libraries; tlsmc-rt's live view is not built).
 ONLY_PYTHON = {
     "engine",
     "franka",
@@ -39,7 +40,10 @@ ONLY_PYTHON = {
     "ros2-commands",
     "ros2-joints",
     "ros2-stale-ms",
+    "ros2-stamp-age-ms",
     "ros2-open-discovery",
+    "foxglove",
+    "foxglove-open",
 }
 
 
@@ -476,8 +480,8 @@ def test_the_bindings_name_their_keyword_and_keep_the_details():
     with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate") as e:
         w.Target(serial="/nonexistent/tty", baud_rate=7)
     assert e.value.parameter == "baud_rate"
-    from tlsmc.cli_options import named_by_flag
-    from tlsmc.links import SerialLink
+    from tlsmc.rt.cli_options import named_by_flag
+    from tlsmc.rt.links import SerialLink
 
     with pytest.raises(w.ParameterError, match="baudrate 7: must be a standard rate"):
         SerialLink("/nonexistent/tty", 7)

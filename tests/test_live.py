@@ -1,4 +1,4 @@
-"""The live view (`tlsmc bridge --foxglove`, tlsmc.live): a WebSocket client speaking the Foxglove
+"""The live view (`tlsmc bridge --foxglove`, tlsmc.rt.live): a WebSocket client speaking the Foxglove
 SDK's protocol (subprotocol `foxglove.sdk.v1`, the `websockets` package) subscribes to every
 channel the bridge advertises while it runs against `tlsmc target` over loopback UDP, and receives
 each at the loop rate with the MCAP log's content; the address rules. Everything binds 127.0.0.1.
@@ -18,7 +18,7 @@ from live_client import TOPICS, Client
 from test_bridge import CLEAN_RUN_SLACK, LO, TLSMC, free_port, spawn  # noqa: F401  (spawn: a fixture)
 
 from tlsmc._tlsmc import ParameterError
-from tlsmc.live import parse_address
+from tlsmc.rt.live import parse_address
 
 pytest.importorskip("websockets")
 pytest.importorskip("foxglove")

@@ -1,5 +1,5 @@
-"""ROS 2's discovery range and static peers as Cyclone DDS configuration (tlsmc.ros2.discovery_config),
-and the stamp-age clock (tlsmc.ros2._StampAge), without a network: what each setting writes, what
+"""ROS 2's discovery range and static peers as Cyclone DDS configuration (tlsmc.rt.ros2.discovery_config),
+and the stamp-age clock (tlsmc.rt.ros2._StampAge), without a network: what each setting writes, what
 is refused. The runs with them are in tests/test_ros2_link.py (a network namespace)."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("cyclonedds")
-from tlsmc import ros2
 from tlsmc._tlsmc import ParameterError
+from tlsmc.rt import ros2
 
 
 @pytest.fixture(autouse=True)

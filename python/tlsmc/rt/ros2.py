@@ -182,7 +182,7 @@ def run_link(
     clock (``stamp_age``; ``None``: not checked; see :class:`_StampAge`). Zero efforts are published
     on every exit (forward-command controllers hold the last command). ``domain_id``:
     ``ROS_DOMAIN_ID`` when None; ``discovery``, ``static_peers``: :func:`discovery_config`'s (None:
-    the environment's). ``live``: a :class:`tlsmc.live.LiveView` handed each step's row. Returns
+    the environment's). ``live``: a :class:`tlsmc.rt.live.LiveView` handed each step's row. Returns
     the report (role ``ros2``; its ``ros2`` section: the discovery range and the oldest stamp seen)."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from cyclonedds.domain import Domain, DomainParticipant
