@@ -141,3 +141,28 @@ def test_the_cli_refuses_an_open_address_and_the_rust_engine_before_any_work(tmp
     p = _bridge("--foxglove-open")
     assert p.returncode == 2
     assert "--foxglove-open: only with --foxglove" in p.stderr
+
+
+@pytest.mark.parametrize(
+    ("name", "joints", "gains"),
+    [("experiment-proposed", 1, ["K0", "K1", "K2"]), ("panda-track-pppd", 7, ["rho"])],
+)
+def test_the_shipped_layouts_plot_only_fields_the_live_view_serves(name, joints, gains):
+    from tlsmc._tlsmc import LogChannels
+    from tlsmc.rt.live import layout
+
+    docs = Path(__file__).resolve().parent.parent / "docs" / "foxglove" / f"{name}.json"
+    shipped = json.loads(docs.read_text(encoding="utf-8"))
+    assert shipped == layout(joints, gains)  # written by `python -m tlsmc.rt.live`, not by hand
+    channels = LogChannels(gains, joints)
+    fields = {topic: set(json.loads(channels.schema(k)[1])["properties"]) for k, topic in enumerate(channels.topics)}
+    paths = [p["value"] for c in shipped["configById"].values() for p in c.get("paths", [])]
+    # All joints: e, τ commanded, s, each gain (and τ applied with one joint); a tab per joint: e,
+    # τ commanded and applied, s, each gain.
+    n, g = joints, len(gains)
+    assert len(paths) == 3 * n + n * g + (1 if n == 1 else n * (4 + g))
+    for path in paths:
+        topic, field = path.split(".", 1)
+        assert field in fields[topic], path
+    tabs = shipped["configById"]["Tab!tlsmc"]["tabs"]
+    assert [t["title"] for t in tabs] == ["all joints"] + [f"joint {j + 1}" for j in range(joints) if joints > 1]

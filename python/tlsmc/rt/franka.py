@@ -229,6 +229,7 @@ def run_franka(
     min_success_rate: float | None = None,
     limits: Limits | None = None,
     on_tick: Callable[[int, Any], None] | None = None,
+    live: Any = None,
 ) -> FrankaResult:
     """Runs ``controller`` on ``scenario`` on the Franka arm at ``host`` and returns the report
     and logs (the robot is the clock: one step per state it sends).
@@ -257,6 +258,8 @@ def run_franka(
         range a run must keep to, say. They must be 7 joints and within the FR3's.
     on_tick : callable, optional
         Called as ``on_tick(k, state)`` after each state (tests use it); not timed.
+    live : tlsmc.rt.live.LiveView, optional
+        Handed each step's row after its torque is written (``--foxglove``); never waited for.
 
     Raises
     ------
@@ -288,7 +291,7 @@ def run_franka(
         if bool(first.current_errors):
             raise FrankaError(f"--franka {host}: the robot reports errors ({errors}); recover them first")
         udp = sorted(_udp_fds() - udp_before)
-        return _run(plf, robot, loop, limits, host, rt, dry_run, state_timeout, udp, on_tick)
+        return _run(plf, robot, loop, limits, host, rt, dry_run, state_timeout, udp, on_tick, live)
     finally:
         del robot
 
@@ -355,6 +358,7 @@ def _run(
     state_timeout: float,
     udp: list[int],
     on_tick: Callable[[int, Any], None] | None,
+    live: Any = None,
 ) -> FrankaResult:
     n = limits.joints
     steps = int(loop.steps_expected)
@@ -451,6 +455,8 @@ def _run(
                 prev = t0
                 ctl.writeOnce(torques)
                 loop.on_torque_sent(True)
+                if live is not None:  # after the write: the view never delays a torque
+                    live.tick(loop)
                 last_sent = send
                 last_mask = mask
                 k += 1
@@ -552,6 +558,17 @@ def main_franka(args: Any) -> int:
     print(
         f"tlsmc bridge: {args.controller} on the Franka at {args.franka} (libfranka {rt})", file=sys.stderr, flush=True
     )
+    from types import SimpleNamespace
+
+    from tlsmc.rt.live import finish_live, start_live
+
+    try:
+        # The view's channels: the arm's 7 joints, the controller's gains.
+        gains = _tlsmc.LoopState(controller=args.controller).gain_names
+        live = start_live(args, SimpleNamespace(joints=7, gain_names=gains))
+    except (ParameterError, OSError, ImportError) as e:
+        print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+        return 2
     try:
         result = run_franka(
             args.franka,
@@ -562,10 +579,14 @@ def main_franka(args: Any) -> int:
             window=tuple(args.window),
             rt=rt,
             dry_run=bool(args.dry_run),
+            live=live,
         )
     except (FrankaError, ParameterError, _tlsmc.ScenarioError) as e:
+        if live is not None:
+            live.close(0.0)
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
+    finish_live(live, result.report)
     failed = save_outputs(files, result)
     print_stdout(json.dumps(result.report, indent=2))
     return failed or int(_tlsmc.EXIT_STATUS[result.report["exit_reason"]])

@@ -17,7 +17,9 @@ for a slow client it does not count, and docs/bridge.md says so.
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
+import os
 import threading
 import time
 from collections import deque
@@ -107,6 +109,7 @@ class LiveView:
         self.rows_dropped = 0
         self.rows_published = 0
         self._wall0: int | None = None  # wall-clock ns of the run's t = 0 (the messages' log time)
+        self._loop_sched: tuple[int, int] | None = None  # the ticking thread's policy and priority
         self._wake = threading.Event()
         self._stop = False
         self._thread = threading.Thread(target=self._publish, name="tlsmc-foxglove", daemon=True)
@@ -119,6 +122,8 @@ class LiveView:
     def tick(self, state: Any) -> None:
         """Takes the rows ``state`` (a :class:`tlsmc._tlsmc.LoopState`) stepped since the last call
         into the queue (those it has no room for are counted as dropped). Never waits."""
+        if self._loop_sched is None:
+            self._loop_sched = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
         rows = state.rows_from(self._taken)
         if not rows:
             return
@@ -132,9 +137,13 @@ class LiveView:
 
     def _publish(self) -> None:
         queue, channels, encode = self._queue, self._channels, self._enc.encode
+        scheduled = False
         while True:
             self._wake.wait(0.05)
             self._wake.clear()
+            if not scheduled and self._loop_sched is not None:
+                scheduled = True
+                _below(*self._loop_sched)
             while queue:
                 row = queue.popleft()
                 if self._wall0 is None:
@@ -165,6 +174,16 @@ class LiveView:
             "queue_rows": self._cap,
             "client_backlog_messages": CLIENT_BACKLOG,
         }
+
+
+def _below(policy: int, priority: int) -> None:
+    """This thread at real-time ``priority - 1`` when the ticking thread is real time: the GIL is
+    shared, and a thread that holds it when an ordinary one preempts it would hold up the tick for
+    a time slice (measured: period jitter p99 1–1.8 ms with the view, 12–43 µs without, load 7–8).
+    One step below the tick's, it still yields to the tick; a refusal leaves it as it is."""
+    if policy in (os.SCHED_FIFO, os.SCHED_RR) and priority > 1:
+        with contextlib.suppress(OSError):  # not ours to have: stays as it is
+            os.sched_setscheduler(0, policy, os.sched_param(priority - 1))
 
 
 def add_live_options(p: Any) -> None:
@@ -205,3 +224,82 @@ def finish_live(live: LiveView | None, report: dict[str, Any]) -> None:
     if live is not None:
         live.close()
         report["live"] = live.report()
+
+
+def _plot(title: str, paths: list[tuple[str, str]]) -> dict[str, Any]:
+    return {
+        "title": title,
+        "paths": [
+            {"value": value, "label": label, "enabled": True, "timestampMethod": "receiveTime"}
+            for value, label in paths
+        ],
+        "showLegend": True,
+        "legendDisplay": "floating",
+        "showXAxisLabels": True,
+        "showYAxisLabels": True,
+        "isSynced": True,
+        "xAxisVal": "timestamp",
+        "followingViewWidth": 10,
+    }
+
+
+def _grid(ids: list[str]) -> dict[str, Any]:
+    """Four panels two by two."""
+    return {
+        "direction": "column",
+        "first": {"direction": "row", "first": ids[0], "second": ids[1]},
+        "second": {"direction": "row", "first": ids[2], "second": ids[3]},
+    }
+
+
+def layout(joints: int, gains: list[str]) -> dict[str, Any]:
+    """A Foxglove layout (import it in the app: Layouts, Import from file) for the live view of a
+    run over ``joints`` joints whose adapted gains are ``gains``: a tab with every joint's tracking
+    error, commanded torque, sliding variable and gains, and a tab per joint with its own (torque
+    commanded and applied). docs/foxglove/ holds two; ``python -m tlsmc.rt.live JOINTS GAIN...``
+    prints another."""
+    enc = _tlsmc.LogChannels(list(gains), joints)  # checks joints and gains
+    del enc
+
+    def field(name: str, j: int) -> str:
+        return name if joints == 1 else f"{name}_{j + 1}"
+
+    js = range(joints)
+    configs: dict[str, Any] = {}
+    tabs = []
+    groups = [("all joints", list(js))] + ([(f"joint {j + 1}", [j]) for j in js] if joints > 1 else [])
+    for t, (title, which) in enumerate(groups):
+        one = len(which) == 1
+        plots = [
+            ("tracking error e (deg)", [(f"/reference.{field('e_deg', j)}", f"e {j + 1}") for j in which]),
+            (
+                "torque τ (N·m)",
+                [(f"/command.{field('tau_cmd', j)}", f"τ cmd {j + 1}") for j in which]
+                + ([(f"/command.{field('tau_applied', j)}", f"τ applied {j + 1}") for j in which] if one else []),
+            ),
+            ("sliding variable s", [(f"/sliding.{field('s', j)}", f"s {j + 1}") for j in which]),
+            ("adapted gains", [(f"/gains.{field(g, j)}", f"{g} {j + 1}") for j in which for g in gains]),
+        ]
+        ids = []
+        for k, (name, paths) in enumerate(plots):
+            pid = f"Plot!t{t}p{k}"
+            configs[pid] = _plot(name, paths)
+            ids.append(pid)
+        tabs.append({"title": title, "layout": _grid(ids)})
+    configs["Tab!tlsmc"] = {"activeTabIdx": 0, "tabs": tabs}
+    return {
+        "configById": configs,
+        "layout": "Tab!tlsmc",
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1},
+    }
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    if len(sys.argv) < 2 or not sys.argv[1].isdigit():
+        raise SystemExit("usage: python -m tlsmc.rt.live JOINTS [GAIN ...]  (gains: LoopState.gain_names)")
+    print(json.dumps(layout(int(sys.argv[1]), sys.argv[2:]), indent=2, ensure_ascii=False))
