@@ -37,6 +37,11 @@ def loadavg() -> str:
     return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
+def machine(**loads: str) -> dict[str, Any]:
+    """The machine a benchmark ran on, with the load averages given (``load_before=...``)."""
+    return {"nproc": os.cpu_count(), "uname_r": platform.release(), "python": platform.python_version(), **loads}
+
+
 def wait_line(proc: subprocess.Popen[str], marker: str, timeout: float = 10.0) -> str:
     assert proc.stderr is not None
     end = time.monotonic() + timeout
@@ -106,13 +111,7 @@ def main() -> int:
     rep = result.report
     doc = {
         "date_utc": started.strftime("%Y-%m-%dT%H:%MZ"),
-        "machine": {
-            "nproc": os.cpu_count(),
-            "uname_r": platform.release(),
-            "python": platform.python_version(),
-            "load_before": load_before,
-            "load_after": load_after,
-        },
+        "machine": machine(load_before=load_before, load_after=load_after),
         "settings": vars(args),
         "bridge": pick(
             rep,

@@ -15,10 +15,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
-import platform
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -26,21 +23,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bridge_jitter import free_port, loadavg, machine  # this folder's: the same machine account
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from live_client import TOPICS, Client
 
 LO = "127.0.0.1"
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
-
-
-def loadavg() -> str:
-    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
 def one_round(args: argparse.Namespace, tp: int, bp: int, live: bool) -> dict[str, Any]:
@@ -64,11 +53,12 @@ def one_round(args: argparse.Namespace, tp: int, bp: int, live: bool) -> dict[st
         if not client.subscribed.wait(30):
             raise SystemExit("live_jitter: no advertise of the six channels")
     out, err = p.communicate(timeout=args.duration + 120)
-    if p.returncode != 0:
-        raise SystemExit(f"live_jitter: bridge exit {p.returncode}: {err}")
-    rep = json.loads(out)
+    if not out.strip():
+        raise SystemExit(f"live_jitter: bridge exit {p.returncode}, no report: {err}")
+    rep = json.loads(out)  # a run that ended early (a stale target on a stalled machine) is kept
     doc: dict[str, Any] = {
         "live": live,
+        "exit_reason": rep["exit_reason"],
         "load_before": load,
         "steps": rep["steps"],
         "missed_deadlines": rep.get("missed_deadlines"),
@@ -110,7 +100,8 @@ def main() -> int:
         target.communicate(timeout=30)
 
     def med(live: bool, key: str, q: str) -> float:
-        return statistics.median(r[key][q] for r in rounds if r["live"] == live)
+        # Over the rounds that ran their whole duration.
+        return statistics.median(r[key][q] for r in rounds if r["live"] == live and r["exit_reason"] == "duration")
 
     ratios = {
         f"{key}.{q}": med(True, key, q) / med(False, key, q)
@@ -120,12 +111,7 @@ def main() -> int:
     }
     doc = {
         "date_utc": started.strftime("%Y-%m-%dT%H:%MZ"),
-        "machine": {
-            "nproc": os.cpu_count(),
-            "uname_r": platform.release(),
-            "python": platform.python_version(),
-            "load_after": loadavg(),
-        },
+        "machine": machine(load_after=loadavg()),
         "settings": vars(args),
         "rounds": rounds,
         "ratio_with_over_without_of_medians": ratios,

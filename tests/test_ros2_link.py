@@ -151,3 +151,24 @@ def test_discovery_off_finds_nobody_even_on_this_host(tmp_path):
     assert rep["exit_reason"] == "link_stop"
     assert rep["link_stop"]["rule"] == "no_state"
     assert rep["steps"] == 0
+
+
+def test_tlsmc_bridge_ros2_feeds_the_live_view(tmp_path):
+    pytest.importorskip("foxglove")
+    out = tmp_path / "cli.json"
+    p = subprocess.run(
+        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out), "--foxglove", "127.0.0.1:0"],
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert d["code"] == 0, d["stderr"]
+    assert "live view on ws://127.0.0.1:" in d["stderr"]
+    rep = json.loads(d["stdout"])
+    assert rep["steps"] == 1000
+    # Every step's row went to the view (no client: the SDK sends it nowhere) or was counted.
+    assert rep["live"]["rows_published"] + rep["live"]["rows_dropped"] == 1000
+    assert rep["live"]["channels"] == ["/state", "/reference", "/command", "/sliding", "/gains", "/counters"]
