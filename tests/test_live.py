@@ -166,3 +166,25 @@ def test_the_shipped_layouts_plot_only_fields_the_live_view_serves(name, joints,
         assert field in fields[topic], path
     tabs = shipped["configById"]["Tab!tlsmc"]["tabs"]
     assert [t["title"] for t in tabs] == ["all joints"] + [f"joint {j + 1}" for j in range(joints) if joints > 1]
+
+
+def test_the_channels_binding_refuses_bad_input_in_one_line():
+    from tlsmc._tlsmc import LogChannels
+
+    for args, words in [
+        ((["K0"], 0), "joints"),
+        ((["K0"], 8), "joints"),
+        ((["a", "b", "c", "d"], 1), "gains"),
+    ]:
+        with pytest.raises(ParameterError) as e:
+            LogChannels(*args)
+        assert words in str(e.value)
+        assert "\n" not in str(e.value)
+    ch = LogChannels(["rho"], 2)
+    with pytest.raises(ParameterError, match="row.*must have the log's 28 columns"):
+        ch.encode([0.0] * 17)
+    with pytest.raises(ParameterError, match="must be 0 to 5"):
+        ch.schema(6)
+    # An empty value is null, not NaN (JSON has no NaN).
+    msg = json.loads(ch.encode([0.5] + [float("nan")] * 27)[0])
+    assert msg == {"t": 0.5, "theta_1": None, "theta_2": None, "theta_dot_1": None, "theta_dot_2": None}
