@@ -22,6 +22,7 @@ pub struct PyLogChannels {
 #[pymethods]
 impl PyLogChannels {
     #[new]
+    #[allow(clippy::needless_pass_by_value)] // PyO3 hands arguments over by value
     fn new(gains: Vec<String>, joints: usize) -> PyResult<Self> {
         if !(1..=MAX_JOINTS).contains(&joints) {
             return Err(RtError(Error::config("joints", joints, format!("must be 1 to {MAX_JOINTS}"))).into());
@@ -38,6 +39,7 @@ impl PyLogChannels {
 
     /// The channels' topics (`/state`, `/reference`, `/command`, `/sliding`, `/gains`, `/counters`).
     #[getter]
+    #[allow(clippy::unused_self)] // the same for every run: read from the object, as Python does
     fn topics(&self) -> Vec<&'static str> {
         (0..MCAP_CHANNELS.len()).map(LogChannels::topic).collect()
     }
@@ -52,6 +54,7 @@ impl PyLogChannels {
     }
 
     /// One JSON message (UTF-8 bytes) per channel for one log row (one of `LoopState.rows_from(k)`).
+    #[allow(clippy::needless_pass_by_value)] // PyO3 hands arguments over by value
     fn encode<'py>(&self, py: Python<'py>, row: Vec<f64>) -> PyResult<Vec<Bound<'py, PyBytes>>> {
         if row.len() != self.width {
             return Err(RtError(Error::config(
