@@ -181,7 +181,7 @@ def test_the_channels_binding_refuses_bad_input_in_one_line():
         assert words in str(e.value)
         assert "\n" not in str(e.value)
     ch = LogChannels(["rho"], 2)
-    with pytest.raises(ParameterError, match="row.*must have the log's 28 columns"):
+    with pytest.raises(ParameterError, match=r"row.*must have the log's 28 columns"):
         ch.encode([0.0] * 17)
     with pytest.raises(ParameterError, match="must be 0 to 5"):
         ch.schema(6)

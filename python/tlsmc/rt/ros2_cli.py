@@ -5,13 +5,13 @@ The flags live here; bridge_cli.py only registers them and hands the run over.""
 from __future__ import annotations
 
 import dataclasses
-import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from tlsmc import _tlsmc
+from tlsmc.rt.sigterm import sigterm_as_interrupt
 
 __all__ = ["add_ros2_options", "joint_names", "main_ros2"]
 
@@ -115,26 +115,22 @@ def main_ros2(args: Any, outputs: Callable[[Any], dict[str, Path]], report: Call
     except (OSError, ImportError) as e:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, _sigterm)
     rep: dict[str, Any] | None = None
     try:
-        rep = run_link(
-            state,
-            names,
-            states_topic=states,
-            commands_topic=commands,
-            stale_s=args.ros2_stale_ms / 1000.0,
-            stamp_age_s=args.ros2_stamp_age_ms / 1000.0 or None,
-            discovery="SUBNET" if args.ros2_open_discovery else None,
-            live=live,
-        )
+        with sigterm_as_interrupt():
+            rep = run_link(
+                state,
+                names,
+                states_topic=states,
+                commands_topic=commands,
+                stale_s=args.ros2_stale_ms / 1000.0,
+                stamp_age_s=args.ros2_stamp_age_ms / 1000.0 or None,
+                discovery="SUBNET" if args.ros2_open_discovery else None,
+                live=live,
+            )
     finally:
-        signal.signal(signal.SIGTERM, previous)
         if live is not None and rep is None:
             live.close(0.0)
+    assert rep is not None  # run_link returned, or this raised above
     finish_live(live, rep)
     return report(files, BridgeResult(rep, state.log()))
-
-
-def _sigterm(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
