@@ -99,14 +99,12 @@ def test_a_killed_link_stops_the_robot_with_a_reason(tmp_path):
     assert 400 <= robot["commands_received"] < 500  # killed at its 500th state, before that command
 
 
-def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
-    pytest.importorskip("rosbags.rosbag2")
-    pytest.importorskip("mcap_ros2.reader")
-    from test_rosbag import check_loop_bag
-
+def run_cli(tmp_path: Path, *extra: str) -> tuple[Path, dict, dict]:
+    """`tlsmc bridge --ros2 ...` (and `extra`) against the robot: its output path, both sides'
+    account and the bridge's report; the bridge exited 0."""
     out = tmp_path / "cli.json"
     p = subprocess.run(
-        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out)],
+        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out), *extra],
         capture_output=True,
         text=True,
         timeout=150,
@@ -115,7 +113,15 @@ def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert d["code"] == 0, d["stderr"]
-    rep = json.loads(d["stdout"])
+    return out, d, json.loads(d["stdout"])
+
+
+def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
+    pytest.importorskip("rosbags.rosbag2")
+    pytest.importorskip("mcap_ros2.reader")
+    from test_rosbag import check_loop_bag
+
+    out, d, rep = run_cli(tmp_path)
     assert rep["exit_reason"] == "duration"
     assert rep["steps"] == 1000
     assert rep["joints"] == 7
@@ -155,19 +161,8 @@ def test_discovery_off_finds_nobody_even_on_this_host(tmp_path):
 
 def test_tlsmc_bridge_ros2_feeds_the_live_view(tmp_path):
     pytest.importorskip("foxglove")
-    out = tmp_path / "cli.json"
-    p = subprocess.run(
-        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out), "--foxglove", "127.0.0.1:0"],
-        capture_output=True,
-        text=True,
-        timeout=150,
-        check=False,
-    )
-    assert p.returncode == 0, p.stderr
-    d = json.loads(out.read_text())
-    assert d["code"] == 0, d["stderr"]
+    _, d, rep = run_cli(tmp_path, "--foxglove", "127.0.0.1:0")
     assert "live view on ws://127.0.0.1:" in d["stderr"]
-    rep = json.loads(d["stdout"])
     assert rep["steps"] == 1000
     # Every step's row went to the view (no client: the SDK sends it nowhere) or was counted.
     assert rep["live"]["rows_published"] + rep["live"]["rows_dropped"] == 1000
