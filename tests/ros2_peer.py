@@ -1,12 +1,17 @@
 """Both sides of the ROS 2 link test, run inside a network namespace the test made (`unshare -n`):
 
-    python ros2_peer.py netns OUT.json [--kill robot|link]
+    python ros2_peer.py netns OUT.json [robot|link|old|nostart]
 
 brings the namespace's loopback up (multicast routed to it), starts the robot (`robot` mode, another
 process: a ros2_control-like Panda on Cyclone DDS, integrated by the core's Arm.step in lockstep: it
 publishes rt/joint_states, waits for the efforts answering it on rt/effort_controller/commands and
-integrates one Ts of simulated time with them),
-runs tlsmc.rt.ros2.run_link against it and writes both sides' accounts to OUT.json."""
+integrates one Ts of simulated time with them; it keeps to the wall clock, state k no sooner than
+k ms after its start, so its stamps advance at the real rate as a real robot's do, as long as the
+pair keeps up), runs tlsmc.rt.ros2.run_link against it and writes both sides' accounts to OUT.json.
+`robot`/`link`: that side is SIGKILLed at the 500th state; `old`: from its 500th state on the robot
+publishes each state 20 ms after the previous one but stamps it 1 ms later (its states grow old);
+`nostart`: the link gives up after 3 s without a state. Both sides read ROS_AUTOMATIC_DISCOVERY_RANGE
+and ROS_STATIC_PEERS (tlsmc.rt.ros2.discovery_config)."""
 
 from __future__ import annotations
 
@@ -41,7 +46,7 @@ def panda() -> tuple[_tlsmc.Arm, list[float]]:
     return arm, [float(v) for v in sc.raw.theta0]
 
 
-def robot(out: str) -> None:
+def robot(out: str, mode: str | None = None) -> None:
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
@@ -51,7 +56,8 @@ def robot(out: str) -> None:
     names = arm.joint_names
     theta, dq = np.array(theta0), np.zeros(arm.joints)
     tau = np.zeros(arm.joints)
-    _domain = Domain(0, ros2.LOCALHOST_CONFIG)
+    config = ros2.discovery_config()
+    _domain = Domain(0, config) if config is not None else None
     dp = DomainParticipant(0)
     writer = DataWriter(dp, Topic(dp, ros2.STATES_TOPIC, ros2.JointState), qos=ros2._qos())
     reader = DataReader(dp, Topic(dp, ros2.COMMANDS_TOPIC, ros2.Float64MultiArray), qos=ros2._qos())
@@ -62,10 +68,17 @@ def robot(out: str) -> None:
     t, k = 0.0, 0
     stopped = []
     signal.signal(signal.SIGTERM, lambda *_: stopped.append(1))
+    old_from: int | None = None  # `old`: the state from which each is older than the last
     while time.monotonic() - start < ROBOT_MAX_S:
         if stopped:
             reason = "sigterm"
             break
+        # A robot's clock: state k no sooner than k ms after the start (late ones catch up).
+        ahead = start + k * 1e-3 - time.monotonic()
+        if old_from is not None and k >= old_from:
+            ahead = 20e-3  # 20 ms a state, stamped 1 ms apart: each state older than the last
+        if ahead > 0:
+            time.sleep(ahead)
         sec, nsec = divmod(k * 1_000_000, 1_000_000_000)
         sent = time.monotonic()
         writer.write(
@@ -75,7 +88,9 @@ def robot(out: str) -> None:
         # Ts of simulated time with it (the stamps are simulated time, not the wall clock).
         cmds = []
         waited = time.monotonic()
-        while not cmds and time.monotonic() - waited < LATE_S:
+        # At rest before the first command: the next state is due in a millisecond, not LATE_S.
+        wait_s = LATE_S if first_cmd_at is not None else max(start + (k + 1) * 1e-3 - waited, 0.0)
+        while not cmds and time.monotonic() - waited < wait_s:
             cmds = [c for c in reader.take(N=64) if isinstance(c, ros2.Float64MultiArray)]  # not disposal notes
             if not cmds:
                 time.sleep(5e-5)
@@ -87,6 +102,8 @@ def robot(out: str) -> None:
             last_cmd = list(cmds[-1].data)
             tau = np.array(last_cmd)
             first_cmd_at = first_cmd_at or now
+            if mode == "old" and old_from is None:
+                old_from = k + 500
             last_cmd_at = now
         else:
             late += first_cmd_at is not None
@@ -150,21 +167,28 @@ class KillAt:
 def netns(out: str, kill: str | None) -> None:
     up()
     robot_out = out + ".robot.json"
-    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out], preexec_fn=os.setpgrp)
+    mode = ["old"] if kill == "old" else []
+    peer = subprocess.Popen([sys.executable, __file__, "robot", robot_out, *mode], preexec_fn=os.setpgrp)
     arm, _ = panda()
     sc = tlsmc.builtin("panda-track")
-    duration = LINK_DURATION if kill is None else ROBOT_MAX_S
+    duration = LINK_DURATION if kill in (None, "nostart") else ROBOT_MAX_S
     st = _tlsmc.LoopState(
         scenario=sc, controller="pppd", duration=duration, window=(0.0, LINK_DURATION), link="ros2 test"
     )
     loop: Any = st
-    if kill is not None:
+    if kill in ("robot", "link"):
         victim = os.getpid() if kill == "link" else peer.pid
         loop = KillAt(st, 500, victim)
-    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, startup_s=20.0)
+    # A loaded 2-core machine stalls either side now and then: 200 ms without a state. The robot
+    # is a simulation in lockstep with the link: when the pair runs slower than real time its
+    # stamps fall behind the wall clock and its states age (136 ms seen at load 7): 1 s of age.
+    startup_s = 3.0 if kill == "nostart" else 20.0
+    report = ros2.run_link(loop, arm.joint_names, stale_s=0.2, stamp_age_s=1.0, startup_s=startup_s)
+    if kill == "nostart":
+        peer.terminate()  # it would wait NO_COMMAND_S for a command
     peer.wait(60)
     robot_side = None
-    if kill != "robot":
+    if kill not in ("robot", "nostart"):
         with open(robot_out) as f:
             robot_side = json.load(f)
     with open(out, "w") as f:
@@ -181,6 +205,7 @@ def netns_cli(out: str) -> None:
             sys.executable, "-m", "tlsmc.cli", "bridge", "--ros2", "--scenario", "panda-track",
             "--controller", "pppd", "--duration", str(LINK_DURATION), "--window", f"0,{LINK_DURATION}",
             "--out", out + ".run", "--bag", out + ".run/bag", "--ros2-stale-ms", "200",
+            "--ros2-stamp-age-ms", "1000", *sys.argv[3:],
         ],
         capture_output=True, text=True, timeout=90, check=False,
     )  # fmt: skip
@@ -193,7 +218,7 @@ def netns_cli(out: str) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1] == "robot":
-        robot(sys.argv[2])
+        robot(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
     elif sys.argv[1] == "cli":
         netns_cli(sys.argv[2])
     else:

@@ -28,7 +28,8 @@ TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 # Options only one side has, each with its reason: the bridge chooses its engine; it drives a
 # Franka arm through pylibfranka and a ROS 2 robot through Cyclone DDS (Python libraries) in the
-# wire's place, and writes rosbag2 logs with rosbags (a Python library).
+# wire's place, writes rosbag2 logs with rosbags and serves a live view with the Foxglove SDK
+# (Python libraries; tlsmc-rt's live view is not built).
 ONLY_PYTHON = {
     "engine",
     "franka",
@@ -39,7 +40,10 @@ ONLY_PYTHON = {
     "ros2-commands",
     "ros2-joints",
     "ros2-stale-ms",
+    "ros2-stamp-age-ms",
     "ros2-open-discovery",
+    "foxglove",
+    "foxglove-open",
 }
 
 

@@ -6,6 +6,7 @@ only loopback up, multicast routed to it); where one cannot be made the tests sk
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -36,10 +37,11 @@ REASON = _namespace_reason()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
 
 
-def run(tmp_path: Path, kill: str | None = None) -> tuple[int, Path]:
+def run(tmp_path: Path, kill: str | None = None, env: dict[str, str] | None = None) -> tuple[int, Path]:
     out = tmp_path / "out.json"
     args = ["unshare", "-n", sys.executable, str(PEER), "netns", str(out), *([kill] if kill else [])]
-    p = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+    environ = {k: v for k, v in os.environ.items() if k not in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")}
+    p = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False, env={**environ, **(env or {})})
     if kill != "link":
         assert p.returncode == 0, p.stderr
     return p.returncode, out
@@ -58,6 +60,9 @@ def test_the_link_runs_the_robot_and_zeroes_it_at_the_end(tmp_path):
     assert robot["commands_received"] >= 900
     assert robot["last_command"] == [0.0] * 7
     assert robot["reason"] == "commands_stale"
+    # The lockstep robot keeps to the wall clock when it can: its states aged less than the limit.
+    assert rep["ros2"]["discovery"] == "LOCALHOST"
+    assert 0 <= rep["ros2"]["stamp_age_max_ms"] < 1000
     # Tracking over the run (0-1 s): the offline simulation of the same scenario and controller has
     # a worst per-joint MA of 1.59 deg (joint 6); through DDS with the lockstep robot, 2.51 deg
     # (joint 7; the same in 3 runs, 2026-12-18): the robot holds zero effort until the link's first
@@ -94,14 +99,12 @@ def test_a_killed_link_stops_the_robot_with_a_reason(tmp_path):
     assert 400 <= robot["commands_received"] < 500  # killed at its 500th state, before that command
 
 
-def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
-    pytest.importorskip("rosbags.rosbag2")
-    pytest.importorskip("mcap_ros2.reader")
-    from test_rosbag import check_loop_bag
-
+def run_cli(tmp_path: Path, *extra: str) -> tuple[Path, dict, dict]:
+    """`tlsmc bridge --ros2 ...` (and `extra`) against the robot: its output path, both sides'
+    account and the bridge's report; the bridge exited 0."""
     out = tmp_path / "cli.json"
     p = subprocess.run(
-        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out)],
+        ["unshare", "-n", sys.executable, str(PEER), "cli", str(out), *extra],
         capture_output=True,
         text=True,
         timeout=150,
@@ -110,7 +113,15 @@ def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
     assert d["code"] == 0, d["stderr"]
-    rep = json.loads(d["stdout"])
+    return out, d, json.loads(d["stdout"])
+
+
+def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
+    pytest.importorskip("rosbags.rosbag2")
+    pytest.importorskip("mcap_ros2.reader")
+    from test_rosbag import check_loop_bag
+
+    out, d, rep = run_cli(tmp_path)
     assert rep["exit_reason"] == "duration"
     assert rep["steps"] == 1000
     assert rep["joints"] == 7
@@ -120,3 +131,39 @@ def test_tlsmc_bridge_ros2_runs_the_robot_and_writes_its_bag(tmp_path):
     log = np.genfromtxt(run / "samples.csv", delimiter=",", skip_header=1, missing_values="", filling_values=np.nan)
     assert log.shape[0] == 1000
     check_loop_bag(run / "bag", log, rep)
+
+
+def test_states_that_grow_old_by_their_stamps_end_the_run_with_zero_efforts(tmp_path):
+    # From its 500th state the robot publishes a state every 20 ms stamped 1 ms after the last:
+    # they keep coming (no arrival staleness: 20 ms < 200 ms) but each is 19 ms older than the last.
+    _, out = run(tmp_path, "old")
+    d = json.loads(out.read_text())
+    rep = d["report"]
+    assert rep["exit_reason"] == "link_stop", rep.get("link_stop")
+    assert rep["link_stop"]["rule"] == "stamp_age"
+    assert "old by the robot's clock (limit 1000 ms)" in rep["link_stop"]["what"]
+    assert 500 <= rep["steps"] < 600  # about 50 states of 19 ms ageing past the 500th
+    assert rep["ros2"]["stamp_age_max_ms"] > 1000
+    assert rep["zero_commands_sent"] == 1
+    assert d["robot"]["last_command"] == [0.0] * 7
+
+
+def test_discovery_off_finds_nobody_even_on_this_host(tmp_path):
+    # ROS_AUTOMATIC_DISCOVERY_RANGE=OFF (each side's own): the link never hears of the robot.
+    _, out = run(tmp_path, "nostart", env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "off", "ROS_STATIC_PEERS": "127.0.0.1"})
+    rep = json.loads(out.read_text())["report"]
+    assert rep["ros2"]["discovery"] == "OFF"
+    assert "<ParticipantIndex>none</ParticipantIndex>" in rep["ros2"]["cyclone_config"]
+    assert rep["exit_reason"] == "link_stop"
+    assert rep["link_stop"]["rule"] == "no_state"
+    assert rep["steps"] == 0
+
+
+def test_tlsmc_bridge_ros2_feeds_the_live_view(tmp_path):
+    pytest.importorskip("foxglove")
+    _, d, rep = run_cli(tmp_path, "--foxglove", "127.0.0.1:0")
+    assert "live view on ws://127.0.0.1:" in d["stderr"]
+    assert rep["steps"] == 1000
+    # Every step's row went to the view (no client: the SDK sends it nowhere) or was counted.
+    assert rep["live"]["rows_published"] + rep["live"]["rows_dropped"] == 1000
+    assert rep["live"]["channels"] == ["/state", "/reference", "/command", "/sliding", "/gains", "/counters"]

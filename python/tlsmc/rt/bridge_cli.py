@@ -14,6 +14,7 @@ from tlsmc.rt.bridge_outputs import bridge_outputs, exit_status_help, report
 from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
 from tlsmc.rt.franka import add_franka_options, main_franka
 from tlsmc.rt.links import Link, SerialLink, UdpLink, parse_udp_target
+from tlsmc.rt.live import add_live_options, finish_live, start_live
 from tlsmc.rt.ros2_cli import add_ros2_options, main_ros2
 from tlsmc.rt.sigterm import sigterm_as_interrupt
 from tlsmc.rt.target import rt_mode, say_rt
@@ -50,6 +51,7 @@ def add_bridge(sub: Any) -> None:
     # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
     p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
     add_ros2_options(p)  # --ros2 and its flags (tlsmc/rt/ros2_cli.py)
+    add_live_options(p)  # --foxglove (tlsmc/rt/live.py)
     add_deprecated(p)
     p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
     add_franka_options(p)
@@ -112,6 +114,8 @@ def _main_bridge(args: Any) -> int:
     say_rt(mode, args.priority, "tlsmc bridge")
     realtime = mode == "auto"
     if args.engine == "rust":
+        if args.foxglove is not None:
+            raise ParameterError("--foxglove: the live view runs on the Python loop (--engine python), not tlsmc-rt's")
         return report(files, _run_rust(args, udp, config, realtime))
     link: Link
     try:
@@ -123,15 +127,26 @@ def _main_bridge(args: Any) -> int:
         print(f"tlsmc bridge: error: {e}", file=sys.stderr)
         return 2
     try:
+        live = start_live(args, config.loop_state())
+    except (OSError, ImportError) as e:
+        link.close()
+        print(f"tlsmc bridge: error: {e}", file=sys.stderr)
+        return 2
+    result: BridgeResult | None = None
+    try:
         with sigterm_as_interrupt():
             print(f"tlsmc bridge: {config.controller} on {link.describe()}{_what(config)}", file=sys.stderr, flush=True)
             try:
-                result = run_bridge(link, config, realtime=realtime, priority=args.priority)
+                result = run_bridge(link, config, realtime=realtime, priority=args.priority, live=live)
             except StartupError as e:
                 print(f"tlsmc bridge: error: {e}", file=sys.stderr)
                 return 2
     finally:
         link.close()
+        if live is not None and result is None:
+            live.close(0.0)
+    assert result is not None  # run_bridge returned, or this returned or raised above
+    finish_live(live, result.report)
     return report(files, result)
 
 

@@ -11,7 +11,9 @@ The types are written from ROS 2's message definitions; tests/test_ros2_types.py
 bytes against rosbags' serialisation of the same messages.
 """
 
+import math
 import os
+import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,7 +24,7 @@ from cyclonedds.idl.types import float64, int32, sequence, uint32
 
 __all__ = [
     "COMMANDS_TOPIC",
-    "LOCALHOST_CONFIG",
+    "DISCOVERY_RANGES",
     "STATES_TOPIC",
     "Float64MultiArray",
     "Header",
@@ -30,6 +32,7 @@ __all__ = [
     "MultiArrayDimension",
     "MultiArrayLayout",
     "Time",
+    "discovery_config",
     "run_link",
 ]
 
@@ -79,13 +82,62 @@ class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiAr
     data: sequence[float64] = field(default_factory=list)
 
 
-#: Cyclone DDS configuration for discovery on this host only (the loopback interface; ROS 2's
-#: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` in spirit). ``localhost_only=False`` leaves Cyclone's
-#: own configuration (``CYCLONEDDS_URI``) in charge.
-LOCALHOST_CONFIG = (
-    "<CycloneDDS><Domain Id='any'><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
-    "</General></Domain></CycloneDDS>"
-)
+#: ``ROS_AUTOMATIC_DISCOVERY_RANGE``'s values (ROS 2 Iron and later), ours first: LOCALHOST is
+#: the default here (ROS 2's own is SUBNET).
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
+# A peer as ROS_STATIC_PEERS names one: an address or host name (nothing XML could read as markup).
+_PEER = re.compile(r"[A-Za-z0-9][A-Za-z0-9.:_-]*")
+
+
+def discovery_config(range_: str | None = None, static_peers: str | None = None) -> str | None:
+    """The Cyclone DDS configuration a ROS 2 node on rmw_cyclonedds_cpp (Jazzy) makes of its
+    discovery range and static peers, read as ROS 2 reads them: ``range_`` (``None``:
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE``; unset or empty: LOCALHOST, as ROS 2's own default) and
+    ``static_peers`` (``None``: ``ROS_STATIC_PEERS``, addresses or host names separated by ``;``):
+
+    - LOCALHOST: no multicast; this host (``localhost``) and the static peers by unicast;
+    - SUBNET: multicast as Cyclone configures it, and the static peers by unicast;
+    - OFF: no discovery at all, not even on this host (a domain tag of this process's own);
+      static peers ignored;
+    - SYSTEM_DEFAULT: Cyclone's own configuration, static peers ignored.
+
+    ``CYCLONEDDS_URI``, when set, follows (as rmw_cyclonedds_cpp appends it). ``None``: nothing to
+    change. A value outside these is a :class:`tlsmc.ParameterError` naming the variable."""
+    if range_ is None:
+        range_ = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
+    if static_peers is None:
+        static_peers = os.environ.get("ROS_STATIC_PEERS", "")
+    key = range_.strip().upper() or "LOCALHOST"
+    if key not in DISCOVERY_RANGES:
+        from tlsmc._tlsmc import ParameterError
+
+        rule = f"must be one of {', '.join(DISCOVERY_RANGES)}"
+        raise ParameterError(f"ROS_AUTOMATIC_DISCOVERY_RANGE = {range_!r}: {rule}")
+    peers = [p.strip() for p in static_peers.split(";") if p.strip()]
+    bad = [p for p in peers if not _PEER.fullmatch(p)]
+    if bad:
+        from tlsmc._tlsmc import ParameterError
+
+        raise ParameterError(f"ROS_STATIC_PEERS = {static_peers!r}: {bad[0]!r} is not an address or host name")
+    if key == "SYSTEM_DEFAULT":
+        return None
+    parts = ["<CycloneDDS><Domain Id='any'>"]
+    if key in ("LOCALHOST", "OFF"):
+        parts.append("<General><AllowMulticast>false</AllowMulticast></General>")
+    if key == "OFF":
+        # A tag no other process has: nobody is discovered (rmw_cyclonedds_cpp's way).
+        parts.append(f"<Discovery><ParticipantIndex>none</ParticipantIndex><Tag>ros_discovery_off_{os.getpid()}</Tag>")
+    else:
+        # Unicast discovery needs each participant on a port its peers can guess: an index.
+        parts.append(
+            "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>"
+        )
+        listed = (["localhost"] if key == "LOCALHOST" else []) + peers
+        if listed:
+            parts.append("<Peers>" + "".join(f"<Peer address='{p}'/>" for p in listed) + "</Peers>")
+    parts.append("</Discovery></Domain></CycloneDDS>")
+    uri = os.environ.get("CYCLONEDDS_URI", "")
+    return "".join(parts) + (f",{uri}" if uri else "")
 
 
 def _qos() -> Any:
@@ -113,8 +165,11 @@ def run_link(
     states_topic: str = STATES_TOPIC,
     commands_topic: str = COMMANDS_TOPIC,
     stale_s: float = 0.05,
+    stamp_age_s: float | None = 0.1,
     startup_s: float = 10.0,
-    localhost_only: bool = True,
+    discovery: str | None = None,
+    static_peers: str | None = None,
+    live: Any = None,
 ) -> dict[str, Any]:
     """Runs ``state`` (a :class:`tlsmc._tlsmc.LoopState` over ``len(joint_names)`` joints) on ROS 2
     topics: each JointState taken (the newest) is one ``on_sample``, its joints picked by name in
@@ -123,8 +178,12 @@ def run_link(
     as lost; a stamp not after the previous one ends the run, rule ``stamp``). Ends when the run is
     complete, on Ctrl-C (``signal``), when no state came for ``stale_s`` after the first
     (``link_stop`` rule ``stale``) or within ``startup_s`` (``no_state``), or when a state lacks a
-    joint (``joint_names``). Zero efforts are published on every exit (forward-command controllers
-    hold the last command). ``domain_id``: ``ROS_DOMAIN_ID`` when None. Returns the report (role ``ros2``)."""
+    joint (``joint_names``), or when a state's stamp is more than ``stamp_age_s`` old by the robot's
+    clock (``stamp_age``; ``None``: not checked; see :class:`_StampAge`). Zero efforts are published
+    on every exit (forward-command controllers hold the last command). ``domain_id``:
+    ``ROS_DOMAIN_ID`` when None; ``discovery``, ``static_peers``: :func:`discovery_config`'s (None:
+    the environment's). ``live``: a :class:`tlsmc.rt.live.LiveView` handed each step's row. Returns
+    the report (role ``ros2``; its ``ros2`` section: the discovery range and the oldest stamp seen)."""
     from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.pub import DataWriter
@@ -141,7 +200,11 @@ def run_link(
     names = list(joint_names)
     if len(names) != state.joints:
         raise ValueError(f"run_link: `joint_names` has {len(names)} names for a loop over {state.joints} joints")
-    domain = Domain(domain_id, LOCALHOST_CONFIG) if localhost_only else None
+    if stamp_age_s is not None and not stamp_age_s > 0:
+        raise ValueError(f"run_link: `stamp_age_s` = {stamp_age_s}: must be > 0 (or None: not checked)")
+    config = discovery_config(discovery, static_peers)
+    domain = Domain(domain_id, config) if config is not None else None
+    ages = _StampAge()
     dp = DomainParticipant(domain_id)
     qos = _qos()
     reader = DataReader(dp, Topic(dp, states_topic, JointState), qos=qos)
@@ -182,6 +245,14 @@ def run_link(
             if k > 0 and index <= previous:
                 state.stop_by_link("stamp", f"{states_topic}: stamp {stamp_ns} ns not after the previous state's")
                 break
+            age = ages.age(time.monotonic_ns(), stamp_ns)
+            if stamp_age_s is not None and age > stamp_age_s:
+                state.stop_by_link(
+                    "stamp_age",
+                    f"{states_topic}: a state {age * 1e3:.1f} ms old by the robot's clock "
+                    f"(limit {stamp_age_s * 1e3:g} ms)",
+                )
+                break
             lost = 0 if k == 0 else index - previous - 1
             state.on_sample(index, time.monotonic_ns(), q, theta_dot=dq, tau=tau, lost=lost)
             previous = index
@@ -189,6 +260,8 @@ def run_link(
             last = now
             writer.write(_efforts(state.torque()))
             state.on_torque_sent(True)
+            if live is not None:  # after the publish: the view never delays a command
+                live.tick(state)
     except KeyboardInterrupt:
         state.stop_by_signal()
     finally:
@@ -201,4 +274,39 @@ def run_link(
         state.on_zero_torque(ok)
         del domain
     report: dict[str, Any] = state.report("ros2")
+    report["ros2"] = {
+        "discovery": (discovery or os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "") or "LOCALHOST").upper(),
+        "cyclone_config": config,
+        "stamp_age_max_ms": ages.max_s * 1e3,
+        "stamp_age_limit_ms": None if stamp_age_s is None else stamp_age_s * 1e3,
+    }
     return report
+
+
+class _StampAge:
+    """A state's age by the robot's clock, as its stamps show it. The robot's clock and ours differ
+    by an unknown offset (two hosts) and drift apart by parts per million: arrival (our monotonic
+    clock) minus stamp is that offset plus this state's delay, and its least over the last
+    :data:`WINDOW_S` to 2 x :data:`WINDOW_S` (two windows, rotated) is the offset plus the least
+    recent delay. A state's age is how much later than that it came: 0 for the promptest, the
+    extra delay for one held up, and growing for states whose stamps fall behind. Drift of d ppm
+    adds at most 2 x WINDOW_S x d (20 µs at 10 ppm). It assumes the stamps advance at the real rate
+    (a robot's clock; a simulator at real-time factor 1); a slower simulation ages (docs/ros2.md)."""
+
+    WINDOW_S = 1.0
+
+    def __init__(self) -> None:
+        self.previous = self.current = math.inf
+        self.rotated_at: int | None = None
+        self.max_s = 0.0
+
+    def age(self, arrival_ns: int, stamp_ns: int) -> float:
+        d = arrival_ns - stamp_ns
+        if self.rotated_at is None:
+            self.rotated_at = arrival_ns
+        elif arrival_ns - self.rotated_at > self.WINDOW_S * 1e9:
+            self.previous, self.current, self.rotated_at = self.current, math.inf, arrival_ns
+        self.current = min(self.current, d)
+        age = (d - min(self.previous, self.current)) / 1e9
+        self.max_s = max(self.max_s, age)
+        return age
