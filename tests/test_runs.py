@@ -7,6 +7,7 @@ SIGTERM to the bridge, before its first state or mid-run, sends zero torque and 
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -190,6 +191,53 @@ def test_commands_of_an_ended_run_or_of_a_second_controller_are_refused_and_coun
     assert (tgt["runs"], tgt["run_id"], tgt["commands_applied"]) == (2, 13, 31), tgt
     assert tgt["final"]["last_command_tau"] == 0.0, "no refused command was applied"
     assert runs == {13}, runs
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_loop_held_up_after_its_start_up_discard_starts_on_the_newest_state(engine: str, tmp_path: Path) -> None:
+    """The order CI met (a first run on a fresh target, exit 4: 108 states not followed, the
+    loop's commands 1392 of 1500): the loop is held up after it discarded what queued before it was
+    ready, so a backlog of states waits when it takes its first. It starts on the newest of them
+    (the older ones counted as discarded), not by stepping the backlog in one period (a step each,
+    of states the target sent before any command of ours could reach it)."""
+    tp, lp = free_port(), free_port()
+    p = subprocess.Popen(
+        bridge(engine, tp, lp, "--duration", "1.5", "--startup-timeout", "30", "--out", str(tmp_path)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
+    target = None
+    try:
+        assert p.stderr is not None
+        # The line naming the controller and link comes as the loop starts; no target sends yet, so
+        # a second later the loop waits for its first state, past its start-up discard.
+        lines = [p.stderr.readline()]
+        while lines[-1] and not re.match(r"tlsmc bridge: \S+ on ", lines[-1]):
+            lines.append(p.stderr.readline())
+        assert lines[-1], lines
+        time.sleep(1.0)
+        p.send_signal(signal.SIGSTOP)
+        try:
+            target = start_target(tp, lp)
+            time.sleep(0.15)
+        finally:
+            p.send_signal(signal.SIGCONT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
+        tgt = stop(target)[1] if target is not None else None
+    rep = json.loads(out)
+    assert p.returncode == 0, (err, rep)
+    assert rep["startup_discarded"] >= 100, "the backlog (150 ms of states) was discarded, not stepped"
+    assert rep["in_control"], rep
+    assert rep["states_not_ours"] <= 3, rep
+    assert (rep["exit_reason"], rep["steps"]) == ("duration", 1500), rep
+    assert tgt is not None
+    assert tgt["runs"] == 1, tgt
 
 
 @pytest.mark.parametrize("engine", ["python", "rust"])

@@ -302,7 +302,8 @@ def _wait_first_state(link: Link, st: LoopState) -> None:
     while not st.started:
         st.check_startup(mono())
         try:
-            if not link.pump(st):
+            # The newest of what waits: a backlog (the loop held up after the discard) is old too.
+            if not link.pump_newest(st):
                 link.wait(min(mono() + 1_000_000, give_up))
         except OSError as e:
             st.on_io_error(e)

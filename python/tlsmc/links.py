@@ -30,6 +30,7 @@ class Link(Protocol):
 
     def send(self, frame: bytes) -> bool: ...
     def pump(self, loop: LoopState) -> bool: ...
+    def pump_newest(self, loop: LoopState) -> bool: ...
     def drain(self, limit: int) -> int: ...
     def wait(self, deadline_ns: int) -> None: ...
     def describe(self) -> str: ...
@@ -90,26 +91,53 @@ class UdpLink:
 
     def pump(self, loop: LoopState) -> bool:
         """Hands the next waiting datagram to ``loop``; ``False`` if none was waiting."""
+        got = self._recv()
+        if got is None:
+            return False
+        self._hand(loop, *got)
+        return True
+
+    def pump_newest(self, loop: LoopState) -> bool:
+        """Before the first state: hands ``loop`` the newest datagram of the target's waiting, the
+        older ones counted as discarded (``LoopState.discard``); ``False`` if none was waiting.
+        Datagrams queued behind another are a backlog (the loop was held up after its start-up
+        discard): the deadline grid must lock onto the newest state, not the oldest, as
+        tlsmc-rt's loop does."""
+        newest = None
+        while (got := self._recv()) is not None:
+            if got[1] != self.target:
+                self._hand(loop, *got)
+                continue
+            if newest is not None:
+                loop.discard()
+            newest = got
+        if newest is None:
+            return False
+        self._hand(loop, *newest)
+        return True
+
+    def _recv(self) -> tuple[bytes, tuple[str, int], int] | None:
         while True:
             try:
                 data, addr = self.sock.recvfrom(FRAME_LEN + 1)
             except BlockingIOError:
-                return False
+                return None
             except ConnectionRefusedError:
                 # Linux reports an ICMP port-unreachable for an earlier send here: not a frame.
                 continue
-            at = time.monotonic_ns()
-            if addr != self.target:
-                loop.on_datagram(data, at, False)
-            elif self._key is None:
-                loop.on_datagram(data, at, True)
+            return data, addr, time.monotonic_ns()
+
+    def _hand(self, loop: LoopState, data: bytes, addr: tuple[str, int], at: int) -> None:
+        if addr != self.target:
+            loop.on_datagram(data, at, False)
+        elif self._key is None:
+            loop.on_datagram(data, at, True)
+        else:
+            opened = self._key.open(data)
+            if isinstance(opened, str):
+                loop.on_refused(opened)
             else:
-                opened = self._key.open(data)
-                if isinstance(opened, str):
-                    loop.on_refused(opened)
-                else:
-                    loop.on_datagram(opened, at, True)
-            return True
+                loop.on_datagram(opened, at, True)
 
     def drain(self, limit: int) -> int:
         """Reads and drops up to ``limit`` waiting datagrams (old ones, before a run); how many."""
@@ -196,6 +224,11 @@ class SerialLink:
                 loop.on_datagram(item, at, True)
         loop.link_skipped_bytes(self._key.skipped_bytes)
         return True
+
+    def pump_newest(self, loop: LoopState) -> bool:
+        """Before the first state: as ``pump``. A byte stream is decoded in order: a backlog on a
+        serial line is not skipped to its newest frame (tlsmc-rt's serial link does skip it)."""
+        return self.pump(loop)
 
     def drain(self, limit: int) -> int:
         """Reads and drops what the line holds (old frames, before a run); how many frames' worth."""
