@@ -43,7 +43,7 @@ print("\n".join(p["dependencies"] + p["optional-dependencies"]["dev"]))')
 deps=$!
 
 stage 1 "cargo test --workspace: Rust unit, integration and doc tests (the README example among them)"
-if ! cargo test --workspace --locked; then
+if ! cargo test --workspace --locked --no-run; then
     wait "$deps" || true
     exit 1
 fi
@@ -53,9 +53,28 @@ if ! wait "$deps"; then
     exit 1
 fi
 cat "$scratch/deps.log"
+# The wheel (stage 2: the extension's release build, in target/release, which cargo locks apart
+# from the tests' target/debug) needs nothing the Rust tests' run makes, so it is built while they
+# run, in the idle scheduling class (SCHED_IDLE): it takes only the CPU they leave unused (their
+# real-time tests use a fraction of the cores, and preempt an idle-class task as soon as they
+# wake). Its own process group, stopped with this script if it stops early.
+idle=()
+if command -v chrt >/dev/null && chrt --idle 0 true 2>/dev/null; then
+    idle=(chrt --idle 0)
+fi
+setsid "${idle[@]}" "$PY" -m pip install --quiet --disable-pip-version-check ".[dev]" >"$scratch/wheel.log" 2>&1 &
+wheel=$!
+trap 'kill -- -"$wheel" 2>/dev/null || true' EXIT
+cargo test --workspace --locked
 
-stage 2 "pip install .[dev] into $VENV: compiles the extension with maturin (about a minute, silent)"
-"$PY" -m pip install --quiet --disable-pip-version-check ".[dev]"
+stage 2 "pip install .[dev] into $VENV: the extension's release build by maturin, started beside the Rust tests' run"
+if ! wait "$wheel"; then
+    cat "$scratch/wheel.log"
+    echo "pip install .[dev] into $VENV failed"
+    exit 1
+fi
+trap - EXIT
+cat "$scratch/wheel.log"
 stage 3 "pytest (from tests/): the rest on pytest-xdist workers, then the real-time tests alone"
 # From tests/, so the installed package, not the source tree, is what gets imported. The real-time
 # tests (marker `realtime`, tests/conftest.py) run last, in one process with nothing beside them: a
