@@ -31,13 +31,13 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def popen(cmd: list[str]) -> subprocess.Popen[str]:
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+
+
 def start_target(tp: int, lp: int, duration: float = 60) -> subprocess.Popen[str]:
-    p = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--rt", "off"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
+    p = popen(
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--rt", "off"]
     )
     assert p.stderr is not None
     assert "ready" in p.stderr.readline()
@@ -114,12 +114,8 @@ def test_a_run_whose_commands_the_target_never_applies_is_not_a_success(engine: 
     """Every command lost on the way (a proxy drops them all): the target follows no run, its
     states say so, and the run ends with exit 4 and one line on stderr, not as a success."""
     tp, lp = free_port(), free_port()
-    proxy = subprocess.Popen(
-        [sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [["drop_every", 1]]})],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
+    proxy = popen(
+        [sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [["drop_every", 1]]})]
     )
     try:
         assert proxy.stdout is not None
@@ -201,13 +197,7 @@ def test_a_loop_held_up_after_its_start_up_discard_starts_on_the_newest_state(en
     (the older ones counted as discarded), not by stepping the backlog in one period (a step each,
     of states the target sent before any command of ours could reach it)."""
     tp, lp = free_port(), free_port()
-    p = subprocess.Popen(
-        bridge(engine, tp, lp, "--duration", "1.5", "--startup-timeout", "30", "--out", str(tmp_path)),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
+    p = popen(bridge(engine, tp, lp, "--duration", "1.5", "--startup-timeout", "30", "--out", str(tmp_path)))
     target = None
     try:
         assert p.stderr is not None
@@ -245,13 +235,7 @@ def test_a_loop_held_up_after_its_start_up_discard_starts_on_the_newest_state(en
 def test_sigterm_sends_zero_torque_and_the_report_is_written(engine: str, with_target: bool, tmp_path: Path) -> None:
     tp, lp = free_port(), free_port()
     target = start_target(tp, lp) if with_target else None
-    p = subprocess.Popen(
-        bridge(engine, tp, lp, "--duration", "20", "--startup-timeout", "30", "--out", str(tmp_path)),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
+    p = popen(bridge(engine, tp, lp, "--duration", "20", "--startup-timeout", "30", "--out", str(tmp_path)))
     try:
         assert p.stderr is not None
         assert "tlsmc bridge:" in p.stderr.readline()
