@@ -7,6 +7,7 @@ SIGTERM to the bridge, before its first state or mid-run, sends zero torque and 
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -30,13 +31,13 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def popen(cmd: list[str]) -> subprocess.Popen[str]:
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+
+
 def start_target(tp: int, lp: int, duration: float = 60) -> subprocess.Popen[str]:
-    p = subprocess.Popen(
-        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--rt", "off"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
+    p = popen(
+        [*TLSMC, "target", "--udp", f"{LO}:{tp}", "--peer", f"{LO}:{lp}", "--duration", str(duration), "--rt", "off"]
     )
     assert p.stderr is not None
     assert "ready" in p.stderr.readline()
@@ -113,12 +114,8 @@ def test_a_run_whose_commands_the_target_never_applies_is_not_a_success(engine: 
     """Every command lost on the way (a proxy drops them all): the target follows no run, its
     states say so, and the run ends with exit 4 and one line on stderr, not as a success."""
     tp, lp = free_port(), free_port()
-    proxy = subprocess.Popen(
-        [sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [["drop_every", 1]]})],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
+    proxy = popen(
+        [sys.executable, str(PROXY), str(lp), str(tp), json.dumps({"to_loop": [], "to_target": [["drop_every", 1]]})]
     )
     try:
         assert proxy.stdout is not None
@@ -193,17 +190,52 @@ def test_commands_of_an_ended_run_or_of_a_second_controller_are_refused_and_coun
 
 
 @pytest.mark.parametrize("engine", ["python", "rust"])
+def test_a_loop_held_up_after_its_start_up_discard_starts_on_the_newest_state(engine: str, tmp_path: Path) -> None:
+    """The order CI met (a first run on a fresh target, exit 4: 108 states not followed, the
+    loop's commands 1392 of 1500): the loop is held up after it discarded what queued before it was
+    ready, so a backlog of states waits when it takes its first. It starts on the newest of them
+    (the older ones counted as discarded), not by stepping the backlog in one period (a step each,
+    of states the target sent before any command of ours could reach it)."""
+    tp, lp = free_port(), free_port()
+    p = popen(bridge(engine, tp, lp, "--duration", "1.5", "--startup-timeout", "30", "--out", str(tmp_path)))
+    target = None
+    try:
+        assert p.stderr is not None
+        # The line naming the controller and link comes as the loop starts; no target sends yet, so
+        # a second later the loop waits for its first state, past its start-up discard.
+        lines = [p.stderr.readline()]
+        while lines[-1] and not re.match(r"tlsmc bridge: \S+ on ", lines[-1]):
+            lines.append(p.stderr.readline())
+        assert lines[-1], lines
+        time.sleep(1.0)
+        p.send_signal(signal.SIGSTOP)
+        try:
+            target = start_target(tp, lp)
+            time.sleep(0.15)
+        finally:
+            p.send_signal(signal.SIGCONT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
+        tgt = stop(target)[1] if target is not None else None
+    rep = json.loads(out)
+    assert p.returncode == 0, (err, rep)
+    assert rep["startup_discarded"] >= 100, "the backlog (150 ms of states) was discarded, not stepped"
+    assert rep["in_control"], rep
+    assert rep["states_not_ours"] <= 3, rep
+    assert (rep["exit_reason"], rep["steps"]) == ("duration", 1500), rep
+    assert tgt is not None
+    assert tgt["runs"] == 1, tgt
+
+
+@pytest.mark.parametrize("engine", ["python", "rust"])
 @pytest.mark.parametrize("with_target", [False, True])
 def test_sigterm_sends_zero_torque_and_the_report_is_written(engine: str, with_target: bool, tmp_path: Path) -> None:
     tp, lp = free_port(), free_port()
     target = start_target(tp, lp) if with_target else None
-    p = subprocess.Popen(
-        bridge(engine, tp, lp, "--duration", "20", "--startup-timeout", "30", "--out", str(tmp_path)),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
+    p = popen(bridge(engine, tp, lp, "--duration", "20", "--startup-timeout", "30", "--out", str(tmp_path)))
     try:
         assert p.stderr is not None
         assert "tlsmc bridge:" in p.stderr.readline()
