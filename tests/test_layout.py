@@ -18,22 +18,7 @@ CRATES = ROOT / "crates"
 #: Uses that close a circle in a crate the real-time rework (issues 16, 22) is changing now, each
 #: with its reason: the circle test leaves them out, and fails when one is gone (its entry must
 #: then go) as well as when a new circle appears. The lead removes each as it is mended.
-KNOWN_BACK_EDGES: dict[tuple[str, str, str], str] = {
-    ("tlsmc-rt", "report", "loop_state"): (
-        "the report reads the loop's LoopConfig while the loop builds its LoopReport and ExitReason: "
-        "the shared part (exit reasons, the config's reported fields) is to move below both"
-    ),
-    ("tlsmc-rt", "wire_rules", "loop_state"): (
-        "the wire rules make the loop's Sample while the loop holds WireRules: Sample is to move below both"
-    ),
-    ("tlsmc-rt", "loop_state", "cli"): (
-        "the loop's defaults are read from cli.rs's LOOP_OPTIONS: the option table is to move below "
-        "the loop (STYLE.md: one typed table below the loop that the flags read)"
-    ),
-    ("tlsmc-rt", "target", "cli"): (
-        "the target's defaults are read from cli.rs's TARGET_OPTIONS: as loop_state -> cli"
-    ),
-}
+KNOWN_BACK_EDGES: dict[tuple[str, str, str], str] = {}
 
 #: Edges the rules allow: plotting names ``Result`` in annotations only (under ``TYPE_CHECKING``,
 #: the python-control pattern); result.py calls plotting for ``Result.plot``.

@@ -3,7 +3,6 @@
 //! deadline means is decided here, by the same code the Rust loop runs.
 
 use std::io;
-use std::sync::LazyLock;
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
@@ -13,67 +12,19 @@ use pyo3::types::{PyBytes, PyTuple};
 
 use tlsmc_core::error::Num;
 use tlsmc_core::scenario::{ControllerKind, Scenario};
-use tlsmc_rt::cli::{default_of, Opt, RtMode, LOOP_OPTIONS};
-use tlsmc_rt::log::{log_width, LogLayout, ROW_MAX};
-use tlsmc_rt::loop_state::{rules, AnyLoop, Sent, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STARTUP_TIMEOUT_S};
+use tlsmc_rt::log::{log_width, LogLayout, LOG_WIDTH, ROW_MAX};
+use tlsmc_rt::loop_state::{AnyLoop, Sent};
+use tlsmc_rt::options::{
+    self, LoopOptions, Spec, BAUD, BIND, CONTROLLER, MAX_KEPT_DURATION_S, PARAM, PHASE_US, PRIORITY, SPIN_US, STALE_PERIODS,
+    STARTUP_TIMEOUT, WATCHDOG_US, WINDOW,
+};
+use tlsmc_rt::rtsys::RtMode;
 use tlsmc_rt::transport::Event;
 use tlsmc_rt::{on_loop, Error, ExitReason, LoopConfig, LoopState, Sample};
 use tlsmc_wire::{decode, DecodeError, Status, StreamDecoder, MAX_JOINTS};
 
 use crate::errors::{CoreResult, RtError};
 use crate::scenario::{on_scenario, DynArmScenario, DynScenario, PyRawScenario};
-
-/// A whole number of µs in `0..=max` given from Python, as ns (the rule the CLI's `--phase-us`
-/// and `--spin-us` follow).
-fn us_to_ns(option: &str, us: i64, max: u64, rule: fn() -> String) -> PyResult<u64> {
-    match u64::try_from(us) {
-        Ok(v) if v <= max => Ok(v * 1000),
-        _ => Err(RtError(Error::config(option, us, rule())).into()),
-    }
-}
-
-/// The Python arguments' defaults: the option table's (`LOOP_OPTIONS`, through
-/// [`LoopConfig::default`]), in the arguments' units; the signatures below take them from here.
-struct Defaults {
-    controller: &'static str,
-    duration: f64,
-    phase_us: i64,
-    spin_us: i64,
-    stale_periods: i64,
-    watchdog_us: i64,
-    startup_timeout: f64,
-    window: (f64, f64),
-    bind: &'static str,
-    baud_rate: u32,
-    realtime: bool,
-    priority: i32,
-}
-
-static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
-    let c = LoopConfig::default();
-    let table = tlsmc_rt::cli::Args::defaults(LOOP_OPTIONS);
-    // `LoopConfig::default()` panics on a table default its own rules refuse (cli.rs's tests build it, so
-    // such a table does not ship); the values read from the table directly fall back to 0 here,
-    // which the arguments' own checks then refuse, naming them.
-    Defaults {
-        controller: c.kind.name(),
-        duration: c.duration,
-        phase_us: i64::try_from(c.phase_ns / 1000).unwrap_or_default(),
-        spin_us: i64::try_from(c.spin_ns / 1000).unwrap_or_default(),
-        stale_periods: i64::from(c.stale_periods),
-        watchdog_us: i64::from(c.watchdog_us),
-        startup_timeout: c.startup_timeout_ns as f64 / 1e9,
-        window: c.window,
-        bind: default_of(LOOP_OPTIONS, "bind").unwrap_or_default(),
-        baud_rate: default_of(LOOP_OPTIONS, "baud").and_then(|b| b.parse().ok()).unwrap_or_default(),
-        realtime: RtMode::from_args(&table).is_ok_and(|m| m == RtMode::Auto),
-        priority: tlsmc_rt::cli::priority(&table).unwrap_or_default(),
-    }
-});
-
-fn int_in<T: TryFrom<i64>>(option: &str, v: i64, rule: &str) -> PyResult<T> {
-    T::try_from(v).map_err(|_| RtError(Error::config(option, v, rule)).into())
-}
 
 /// `params`: a sequence of `NAME=VALUE` strings (one string alone is refused, not split into
 /// characters).
@@ -82,54 +33,25 @@ fn param_items(params: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     match params {
         None => Ok(Vec::new()),
         Some(p) if p.is_instance_of::<pyo3::types::PyString>() => {
-            Err(RtError(Error::config("params", format!("{p}"), format!("{rule}, not one string"))).into())
+            Err(RtError(Error::config(&PARAM, format!("{p}"), format!("{rule}, not one string"))).into())
         }
-        Some(p) => p.extract().map_err(|_| RtError(Error::usage("params", rule)).into()),
+        Some(p) => p.extract().map_err(|_| RtError(Error::usage(&PARAM, rule)).into()),
     }
 }
 
-/// The loop's configuration from Python's arguments (the rules are `LoopConfig::check`'s);
-/// `params` are set on the experiment's controllers (a scenario's take them instead: pass none).
-#[allow(clippy::too_many_arguments)]
-fn loop_config(
-    controller: &str,
-    duration: f64,
-    phase_us: i64,
-    spin_us: i64,
-    stale_periods: i64,
-    watchdog_us: i64,
-    startup_timeout: f64,
-    window: (f64, f64),
-    params: &[String],
-) -> PyResult<LoopConfig> {
-    let kind = ControllerKind::parse(controller).ok_or_else(|| {
-        PyErr::from(RtError(Error::config(
-            "controller",
-            format!("{controller:?}"),
-            ControllerKind::rule(),
-        )))
-    })?;
+/// The loop's configuration from Python's arguments (checked by `LoopConfig::from_options`,
+/// against the spec); `params` are set on the experiment's controllers (a scenario's take them
+/// instead: pass none).
+fn loop_config(o: &LoopOptions<'_>, params: &[String]) -> PyResult<LoopConfig> {
     // Every row is kept in memory here (the binary streams its log to a file instead): a day's
     // run would hold 8 GB. Longer runs are refused, naming the option.
-    if !(duration.is_finite() && duration > 0.0 && duration <= MAX_KEPT_DURATION_S) {
-        return Err(RtError(Error::config("duration", Num(duration), rules::duration_from_python())).into());
+    if !(o.duration.is_finite() && o.duration > 0.0 && o.duration <= MAX_KEPT_DURATION_S) {
+        let rule = options::duration_from_python(LOG_WIDTH * 8);
+        return Err(RtError(Error::config(&options::DURATION, Num(o.duration), rule)).into());
     }
-    if !(startup_timeout.is_finite() && startup_timeout > 0.0 && startup_timeout <= MAX_STARTUP_TIMEOUT_S) {
-        return Err(RtError(Error::config("startup_timeout", Num(startup_timeout), rules::startup_timeout())).into());
-    }
-    let mut cfg = LoopConfig {
-        kind,
-        duration,
-        phase_ns: us_to_ns("phase_us", phase_us, MAX_PHASE_US, rules::phase)?,
-        spin_ns: us_to_ns("spin_us", spin_us, MAX_SPIN_US, rules::spin)?,
-        stale_periods: int_in("stale_periods", stale_periods, &rules::stale_periods())?,
-        watchdog_us: int_in("watchdog_us", watchdog_us, &rules::watchdog())?,
-        startup_timeout_ns: (startup_timeout * 1e9).round() as u64,
-        window,
-        ..LoopConfig::default()
-    };
+    let mut cfg = LoopConfig::from_options(o).py()?;
     for item in params {
-        cfg.set_param("params", item).py()?;
+        cfg.set_param(&PARAM.name(), item).py()?;
     }
     cfg.check().py()?;
     Ok(cfg)
@@ -145,7 +67,7 @@ where
     AnyLoop: From<LoopState<N>>,
 {
     let items: Vec<&str> = params.iter().map(String::as_str).collect();
-    Ok(LoopState::from_scenario(cfg, s, &items, "params", link).py()?.into())
+    Ok(LoopState::from_scenario(cfg, s, &items, &PARAM, link).py()?.into())
 }
 
 /// A `tlsmc.Scenario` (its `raw`) or a `RawScenario`, as the one the bindings hold.
@@ -160,19 +82,12 @@ fn raw_scenario<'py>(scenario: &Bound<'py, PyAny>) -> PyResult<PyRef<'py, PyRawS
         .ok_or_else(|| crate::errors::wrong_type("scenario", "a tlsmc.Scenario or a RawScenario", scenario))
 }
 
-/// The loop of the Python arguments: the experiment, or `scenario`'s (its duration when
-/// `duration` is `None`, its controllers with `params` set on them).
-#[allow(clippy::too_many_arguments)]
+/// The loop of the Python arguments: the experiment, or `scenario`'s (its duration when `o` has
+/// none, its controllers with `params` set on them).
 fn build_loop(
     scenario: Option<&Bound<'_, PyAny>>,
-    controller: &str,
+    o: LoopOptions<'_>,
     duration: Option<f64>,
-    phase_us: i64,
-    spin_us: i64,
-    stale_periods: i64,
-    watchdog_us: i64,
-    startup_timeout: f64,
-    window: (f64, f64),
     params: &[String],
     link: &str,
 ) -> PyResult<AnyLoop> {
@@ -180,20 +95,10 @@ fn build_loop(
     let duration = match (&raw, duration) {
         (_, Some(d)) => d,
         (Some(r), None) => on_scenario!(&r.inner, s => s.config.duration),
-        (None, None) => DEFAULTS.duration,
+        (None, None) => o.duration,
     };
     let own_params: &[String] = if raw.is_some() { &[] } else { params };
-    let cfg = loop_config(
-        controller,
-        duration,
-        phase_us,
-        spin_us,
-        stale_periods,
-        watchdog_us,
-        startup_timeout,
-        window,
-        own_params,
-    )?;
+    let cfg = loop_config(&LoopOptions { duration, ..o }, own_params)?;
     match raw {
         None => Ok(LoopState::new(&cfg, link).py()?.into()),
         Some(r) => on_scenario!(&r.inner, s => scenario_loop(&cfg, s, params, link)),
@@ -269,9 +174,10 @@ fn joint_values(name: &str, v: Option<Vec<f64>>, joints: usize) -> PyResult<[f64
 #[pymethods]
 impl PyLoopState {
     #[new]
-    #[pyo3(signature = (*, scenario = None, controller = DEFAULTS.controller, duration = None, phase_us = DEFAULTS.phase_us,
-        spin_us = DEFAULTS.spin_us, stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us,
-        startup_timeout = DEFAULTS.startup_timeout, window = DEFAULTS.window, params = None, link = ""))]
+    #[pyo3(signature = (*, scenario = None, controller = CONTROLLER.default.text(), duration = None,
+        phase_us = PHASE_US.default.int(), spin_us = SPIN_US.default.int(), stale_periods = STALE_PERIODS.default.int(),
+        watchdog_us = WATCHDOG_US.default.int(), startup_timeout = STARTUP_TIMEOUT.default.num(),
+        window = WINDOW.default.pair(), params = None, link = ""))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: Option<&Bound<'_, PyAny>>,
@@ -286,19 +192,17 @@ impl PyLoopState {
         params: Option<&Bound<'_, PyAny>>,
         link: &str,
     ) -> PyResult<Self> {
-        let inner = build_loop(
-            scenario,
+        let o = LoopOptions {
             controller,
-            duration,
+            duration: LoopOptions::default().duration,
+            window,
             phase_us,
             spin_us,
             stale_periods,
             watchdog_us,
             startup_timeout,
-            window,
-            &param_items(params)?,
-            link,
-        )?;
+        };
+        let inner = build_loop(scenario, o, duration, &param_items(params)?, link)?;
         let width = log_width(inner.joints());
         let steps = on_loop!(&inner, st => st.steps_expected());
         // Rows for up to ten minutes are reserved now; a longer run grows the log as it goes.
@@ -599,17 +503,18 @@ impl PyLoopState {
 /// path). The interpreter is released while it runs; Ctrl-C stops the run (zero torque sent,
 /// `exit_reason = "signal"`) and the report is returned.
 #[pyfunction]
-#[pyo3(signature = (*, udp = None, bind = DEFAULTS.bind, serial = None, baud_rate = DEFAULTS.baud_rate, scenario = None,
-    controller = DEFAULTS.controller, duration = None, phase_us = DEFAULTS.phase_us, spin_us = DEFAULTS.spin_us,
-    stale_periods = DEFAULTS.stale_periods, watchdog_us = DEFAULTS.watchdog_us, startup_timeout = DEFAULTS.startup_timeout,
-    window = DEFAULTS.window, params = None, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority, key = None))]
+#[pyo3(signature = (*, udp = None, bind = BIND.default.text(), serial = None, baud_rate = BAUD.default.int(), scenario = None,
+    controller = CONTROLLER.default.text(), duration = None, phase_us = PHASE_US.default.int(), spin_us = SPIN_US.default.int(),
+    stale_periods = STALE_PERIODS.default.int(), watchdog_us = WATCHDOG_US.default.int(),
+    startup_timeout = STARTUP_TIMEOUT.default.num(), window = WINDOW.default.pair(), params = None,
+    realtime = options::realtime_default(), priority = PRIORITY.default.int(), key = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop<'py>(
     py: Python<'py>,
     udp: Option<&str>,
     bind: &str,
     serial: Option<&str>,
-    baud_rate: u32,
+    baud_rate: i64,
     scenario: Option<&Bound<'py, PyAny>>,
     controller: &str,
     duration: Option<f64>,
@@ -621,37 +526,35 @@ pub fn run_loop<'py>(
     window: (f64, f64),
     params: Option<&Bound<'py, PyAny>>,
     realtime: bool,
-    priority: i32,
+    priority: i64,
     key: Option<&str>,
 ) -> PyResult<(Py<PyAny>, Bound<'py, PyArray2<f64>>)> {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
     use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
-    let mut st = build_loop(
-        scenario,
+    let o = LoopOptions {
         controller,
-        duration,
+        duration: LoopOptions::default().duration,
+        window,
         phase_us,
         spin_us,
         stale_periods,
         watchdog_us,
         startup_timeout,
-        window,
-        &param_items(params)?,
-        "",
-    )?;
-    crate::rt::check_priority(priority.into())?;
+    };
+    let mut st = build_loop(scenario, o, duration, &param_items(params)?, "")?;
+    let priority = PRIORITY.int(priority).py()? as i32;
     let key = crate::wire::key_arg(key)?;
-    let addr = |option: &str, s: &str| -> PyResult<std::net::SocketAddr> {
+    let addr = |option: &'static options::Opt, s: &str| -> PyResult<std::net::SocketAddr> {
         s.parse()
             .map_err(|_| RtError(Error::config(option, s, "not an IP:PORT address")).into())
     };
     let mut link: Box<dyn Transport + Send> = match (udp, serial) {
         (Some(target), None) => {
-            let (local, peer) = (addr("bind", bind)?, addr("udp", target)?);
+            let (local, peer) = (addr(&BIND, bind)?, addr(&options::UDP, target)?);
             if peer.port() == 0 {
-                return Err(RtError(Error::config("udp", target, "the target's port must be in 1..=65535")).into());
+                return Err(RtError(Error::config(&options::UDP, target, "the target's port must be in 1..=65535")).into());
             }
             Box::new(
                 Udp::bind(local, peer)
@@ -660,14 +563,14 @@ pub fn run_loop<'py>(
             )
         }
         (None, Some(path)) => {
-            let b = baud(baud_rate).ok_or_else(|| RtError(Error::config("baud_rate", baud_rate, rules::baud())))?;
+            let b = u32::try_from(baud_rate).ok().and_then(baud).ok_or_else(|| RtError(BAUD.refuse(baud_rate)))?;
             Box::new(
                 Serial::open(std::path::Path::new(path), b)
                     .map_err(|e| RtError(Error::io("serial link", e)))?
                     .with_key(key),
             )
         }
-        _ => return Err(RtError(Error::usage("udp", "give one of `udp` (with `bind`) or `serial`")).into()),
+        _ => return Err(RtError(Error::usage(&options::UDP, "give one of `udp` (with `bind`) or `serial`")).into()),
     };
     st.report_mut().link = link.describe();
     let steps = on_loop!(&st, s => s.steps_expected()) as usize;
@@ -773,25 +676,25 @@ pub fn log_columns(joints: usize) -> PyResult<Vec<String>> {
 #[pyfunction]
 pub fn cli_help(which: &str) -> PyResult<String> {
     match which {
-        "loop" => Ok(tlsmc_rt::cli::loop_help()),
-        "target" => Ok(tlsmc_rt::cli::target_help()),
+        "loop" => Ok(options::loop_help()),
+        "target" => Ok(options::target_help()),
         _ => Err(RtError(Error::config("which", format!("{which:?}"), "must be \"loop\" or \"target\"")).into()),
     }
 }
 
 /// A tracking window `(start, end)` (s) of a run of `duration` s, by tlsmc-rt's rule
-/// (`cli::window_bounds`): an infinite bound is the run's own (`-inf` its start, `inf` its last
+/// (`options::window_bounds`): an infinite bound is the run's own (`-inf` its start, `inf` its last
 /// sample: `duration`, or for a real-time loop (`loop_run`) one period before it, where the loops'
 /// last step is); `ParameterError` naming `window` and the good bound otherwise.
 #[pyfunction]
 #[pyo3(signature = (start, end, duration, loop_run = false))]
 pub fn window_bounds(start: f64, end: f64, duration: f64, loop_run: bool) -> PyResult<(f64, f64)> {
     let last = if loop_run {
-        tlsmc_rt::cli::loop_last_sample(duration)
+        options::loop_last_sample(duration)
     } else {
         duration
     };
-    tlsmc_rt::cli::window_bounds(start, end, last).map_err(|rule| RtError(Error::config("window", format!("{start},{end}"), rule)).into())
+    options::window_bounds(start, end, last).map_err(|rule| RtError(Error::config(&WINDOW, format!("{start},{end}"), rule)).into())
 }
 
 /// The real-time mode `--rt RT` (`None`: not given) and the deprecated `--no-rt` ask for, by the
@@ -800,20 +703,19 @@ pub fn window_bounds(start: f64, end: f64, duration: f64, loop_run: bool) -> PyR
 #[pyfunction]
 #[pyo3(signature = (rt, no_rt = false))]
 pub fn rt_mode(rt: Option<&str>, no_rt: bool) -> PyResult<(&'static str, Vec<String>)> {
-    let mut argv = Vec::new();
-    if let Some(m) = rt {
-        argv.extend(["--rt".to_string(), m.to_string()]);
-    }
-    if no_rt {
-        argv.push("--no-rt".to_string());
-    }
-    let args = tlsmc_rt::cli::Args::parse_for(argv, LOOP_OPTIONS).py()?;
-    Ok((RtMode::from_args(&args).py()?.name(), args.deprecations()))
+    let mode = RtMode::parse(rt, no_rt).py()?;
+    Ok((mode.name(), no_rt.then(|| options::NO_RT.warning()).into_iter().collect()))
 }
 
-/// An option table (`tlsmc_rt::cli::LOOP_OPTIONS` or `TARGET_OPTIONS`) as Python data, in
-/// `--help`'s order: `(name, value, default, help)` for each option, `value` empty for a switch
-/// and `default` empty for none. The Python CLI builds its parsers from it.
-pub fn option_table<'py>(py: Python<'py>, opts: &[Opt]) -> PyResult<Bound<'py, PyTuple>> {
-    PyTuple::new(py, opts.iter().map(|o| (o.name, o.value, o.default, o.help)))
+/// An option spec (`tlsmc_rt::options::LOOP` or `TARGET`) as Python data, in `--help`'s order:
+/// `(flag, value, default, help)` for each option, `value` empty for a switch and `default`
+/// empty for none (as `--help` writes them). The Python CLI builds its parsers from it.
+pub fn option_table<'py>(py: Python<'py>, spec: &Spec) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, spec.options.iter().map(|o| (o.flag, o.value, o.default.to_string(), o.help())))
+}
+
+/// The old spellings a spec still takes, as Python data: `(flag, value, instead)` each, `value`
+/// empty for a switch.
+pub fn deprecated_table<'py>(py: Python<'py>, spec: &Spec) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, spec.deprecated.iter().map(|d| (d.flag, d.value, d.instead)))
 }

@@ -330,7 +330,21 @@ impl From<RtError> for PyErr {
                 Some(errno) => PyOSError::new_err((errno, message)),
                 None => PyOSError::new_err(message),
             },
-            tlsmc_rt::Error::Config { option, .. } => parameter(&option, message),
+            // Python names an option by its keyword; `cli_message` is the same error naming its flag,
+            // as the CLIs (the binaries and `tlsmc bridge`/`target`) say it.
+            tlsmc_rt::Error::Config { ref option, .. } => {
+                let err = parameter(option.keyword(), e.to_keyword_string());
+                if option.flag().is_some() {
+                    Python::attach(|py| {
+                        if let Err(set) = err.value(py).setattr("cli_message", message) {
+                            return set;
+                        }
+                        err
+                    })
+                } else {
+                    err
+                }
+            }
             tlsmc_rt::Error::NoState { .. } => Python::attach(|py| raise(class(py, Class::Startup), message, &Details::default())),
             tlsmc_rt::Error::Core(e) => CoreError(e).into(),
             _ => Python::attach(|py| raise(class(py, Class::Tlsmc), message, &Details::default())),

@@ -92,15 +92,13 @@ mod _tlsmc {
         m.add("EXIT_NOT_IN_CONTROL", tlsmc_rt::report::EXIT_NOT_IN_CONTROL)?;
         m.add("EXIT_OUTPUT_FAILED", tlsmc_rt::outputs::EXIT_OUTPUT_FAILED)?;
         m.add("LOG_COLUMNS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::log::LOG_COLUMNS)?)?;
-        // The one option table of each real-time CLI, and the old spellings they still take.
-        m.add("LOOP_OPTIONS", crate::control::option_table(m.py(), tlsmc_rt::cli::LOOP_OPTIONS)?)?;
-        m.add(
-            "TARGET_OPTIONS",
-            crate::control::option_table(m.py(), tlsmc_rt::cli::TARGET_OPTIONS)?,
-        )?;
-        m.add("DEPRECATED_OPTIONS", pyo3::types::PyTuple::new(m.py(), tlsmc_rt::cli::DEPRECATED)?)?;
+        // The one option spec of each real-time CLI, and the old spellings each still takes.
+        m.add("LOOP_OPTIONS", crate::control::option_table(m.py(), &tlsmc_rt::options::LOOP)?)?;
+        m.add("TARGET_OPTIONS", crate::control::option_table(m.py(), &tlsmc_rt::options::TARGET)?)?;
+        m.add("LOOP_DEPRECATED", crate::control::deprecated_table(m.py(), &tlsmc_rt::options::LOOP)?)?;
+        m.add("TARGET_DEPRECATED", crate::control::deprecated_table(m.py(), &tlsmc_rt::options::TARGET)?)?;
         // `--window`'s rule in words (the CLIs read the flag in Python; the loop checks it in Rust).
-        m.add("WINDOW_RULE", tlsmc_rt::loop_state::rules::window())?;
+        m.add("WINDOW_RULE", tlsmc_rt::options::WINDOW.rule())?;
         for (name, bit) in crate::wire::STATUS_BITS {
             m.add(name, bit)?;
         }

@@ -4,14 +4,17 @@
 use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, LazyLock, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 
 use tlsmc_core::AnyScenario;
-use tlsmc_rt::loop_state::{rules, PRIORITY};
+use tlsmc_rt::options::{
+    realtime_default, TargetOptions, BAUD, CMD_SPIN_US, PEER, PRIORITY, RAMP_MS, TARGET_SCENARIO, TARGET_SERIAL, TARGET_SPIN_US, TARGET_UDP,
+    WATCHDOG_PERIODS,
+};
 use tlsmc_rt::target::{check_scenario, run_scenario_target, run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
 
@@ -35,54 +38,27 @@ fn address(name: &str, s: &str) -> PyResult<SocketAddr> {
         .map_err(|_| errors::parameter(name, format!("parameter `{name}` = {s:?}: not an IP:PORT address")))
 }
 
-/// Refuses a SCHED_FIFO priority outside `rules::priority` (ParameterError naming `priority`).
+/// Refuses a SCHED_FIFO priority outside the spec's (ParameterError naming `priority`).
 #[pyfunction]
 pub fn check_priority(priority: i64) -> PyResult<()> {
-    match i32::try_from(priority) {
-        Ok(p) if PRIORITY.contains(&p) => Ok(()),
-        _ => Err(RtError(Error::config("priority", priority, rules::priority())).into()),
-    }
+    PRIORITY.int(priority).py().map(drop)
 }
 
-/// Refuses a serial rate the links cannot set (`rules::baud`), naming the argument `name`.
+/// Refuses a serial rate the links cannot set (the spec's `--baud` rule), naming the argument
+/// `name` (the spec's keyword unless a caller spells it otherwise).
 #[pyfunction]
-#[pyo3(signature = (baud_rate, name = "baud_rate"))]
+#[pyo3(signature = (baud_rate, name = BAUD.keyword))]
 pub fn check_baud(baud_rate: i64, name: &str) -> PyResult<()> {
     match u32::try_from(baud_rate).ok().and_then(baud) {
         Some(_) => Ok(()),
-        None => Err(RtError(Error::config(name, baud_rate, rules::baud())).into()),
+        None => Err(RtError(Error::Config {
+            option: BAUD.name_as(name),
+            value: Some(baud_rate.to_string()),
+            rule: BAUD.rule(),
+        })
+        .into()),
     }
 }
-
-/// `Target`'s defaults: the option table's (`TARGET_OPTIONS`, through [`TargetConfig::default`]),
-/// in the arguments' units; its signature takes them from here.
-struct Defaults {
-    baud_rate: u32,
-    watchdog_periods: i64,
-    ramp_ms: f64,
-    spin_us: i64,
-    cmd_spin_us: i64,
-    realtime: bool,
-    priority: i32,
-}
-
-static DEFAULTS: LazyLock<Defaults> = LazyLock::new(|| {
-    use tlsmc_rt::cli::{default_of, Args, RtMode, TARGET_OPTIONS};
-    let c = TargetConfig::default();
-    let table = Args::defaults(TARGET_OPTIONS);
-    // `TargetConfig::default()` panics on a table default its own rules refuse (cli.rs's tests build it, so
-    // such a table does not ship); the values read from the table directly fall back to 0 here,
-    // which the arguments' own checks then refuse, naming them.
-    Defaults {
-        baud_rate: default_of(TARGET_OPTIONS, "baud").and_then(|b| b.parse().ok()).unwrap_or_default(),
-        watchdog_periods: i64::from(c.watchdog_periods),
-        ramp_ms: c.ramp_ns as f64 / 1e6,
-        spin_us: i64::try_from(c.spin_ns / 1000).unwrap_or_default(),
-        cmd_spin_us: i64::try_from(c.cmd_spin_ns / 1000).unwrap_or_default(),
-        realtime: RtMode::from_args(&table).is_ok_and(|m| m == RtMode::Auto),
-        priority: tlsmc_rt::cli::priority(&table).unwrap_or_default(),
-    }
-});
 
 /// The virtual joint-1 target (docs/model.md §3) in real time: 1 kHz RK4 plant, 5760 ppr encoder, a state
 /// frame every period, commands applied from the first substep after they arrive, and a watchdog
@@ -110,66 +86,58 @@ pub struct PyTarget {
 #[pymethods]
 impl PyTarget {
     #[new]
-    #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = DEFAULTS.baud_rate, duration = None,
-        watchdog_periods = DEFAULTS.watchdog_periods, ramp_ms = DEFAULTS.ramp_ms, spin_us = DEFAULTS.spin_us,
-        cmd_spin_us = DEFAULTS.cmd_spin_us, realtime = DEFAULTS.realtime, priority = DEFAULTS.priority, key = None,
-        scenario_json = None))]
+    #[pyo3(signature = (*, udp = None, peer = None, serial = None, baud_rate = BAUD.default.int(), duration = None,
+        watchdog_periods = WATCHDOG_PERIODS.default.int(), ramp_ms = RAMP_MS.default.num(),
+        spin_us = TARGET_SPIN_US.default.int(), cmd_spin_us = CMD_SPIN_US.default.int(), realtime = realtime_default(),
+        priority = PRIORITY.default.int(), key = None, scenario_json = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         udp: Option<&str>,
         peer: Option<&str>,
         serial: Option<&str>,
-        baud_rate: u32,
+        baud_rate: i64,
         duration: Option<f64>,
         watchdog_periods: i64,
         ramp_ms: f64,
         spin_us: i64,
         cmd_spin_us: i64,
         realtime: bool,
-        priority: i32,
+        priority: i64,
         key: Option<&str>,
         scenario_json: Option<&str>,
     ) -> PyResult<Self> {
-        use tlsmc_rt::target::{cmd_spin_rule, ramp_rule, spin_rule, watchdog_periods_rule, MAX_RAMP_MS};
-        // Every refusal is a tlsmc_rt::Error, turned into Python's exception by the one mapping.
-        let bad = |name: &str, v: &dyn std::fmt::Display, rule: &str| PyErr::from(RtError(Error::config(name, v, rule)));
-        // Checked here before any conversion (a huge value must not wrap or saturate into a valid
-        // one); `TargetConfig::check` then holds every rule and maximum.
-        if !(ramp_ms.is_finite() && (0.0..=MAX_RAMP_MS).contains(&ramp_ms)) {
-            return Err(bad("ramp_ms", &tlsmc_core::error::Num(ramp_ms), &ramp_rule()));
-        }
-        let watchdog_periods =
-            u32::try_from(watchdog_periods).map_err(|_| bad("watchdog_periods", &watchdog_periods, &watchdog_periods_rule()))?;
-        let spin_us = u64::try_from(spin_us).map_err(|_| bad("spin_us", &spin_us, &spin_rule()))?;
-        let cmd_spin_us = u64::try_from(cmd_spin_us).map_err(|_| bad("cmd_spin_us", &cmd_spin_us, &cmd_spin_rule()))?;
-        check_priority(priority.into())?;
-        let cfg = TargetConfig::joint1(
+        // Every refusal is a tlsmc_rt::Error naming the option, turned into Python's exception by
+        // the one mapping; the spec checks each value before it is converted.
+        let cfg = TargetConfig::from_options(&TargetOptions {
             duration,
             watchdog_periods,
-            (ramp_ms * 1e6).round() as u64,
-            spin_us.saturating_mul(1000),
-            cmd_spin_us.saturating_mul(1000),
-        );
-        cfg.check(str::to_string).py()?;
+            ramp_ms,
+            spin_us,
+            cmd_spin_us,
+        })
+        .py()?;
+        let priority = PRIORITY.int(priority).py()? as i32;
         let key = crate::wire::key_arg(key)?;
         // Read and checked before the link opens, as tlsmc-target does.
         let scenario = match scenario_json {
             None => None,
             Some(text) => {
-                let r = tlsmc_rt::scenario::from_json(text, "scenario_json").py()?;
+                let r = tlsmc_rt::scenario::from_json(text, TARGET_SCENARIO.keyword).py()?;
                 check_scenario(&r, "scenario").py()?;
                 Some(r.scenario)
             }
         };
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
-            (Some(_), Some(_)) => return Err(errors::parameter("serial", "give one of `udp` or `serial`, not both")),
-            (None, None) => return Err(errors::parameter("udp", "give `udp` (with `peer`) or `serial`")),
+            (Some(_), Some(_)) => {
+                return Err(errors::parameter(TARGET_SERIAL.keyword, "give one of `udp` or `serial`, not both"))
+            }
+            (None, None) => return Err(errors::parameter(TARGET_UDP.keyword, "give `udp` (with `peer`) or `serial`")),
             (Some(local), None) => {
-                let local = address("udp", local)?;
+                let local = address(TARGET_UDP.keyword, local)?;
                 let peer = address(
-                    "peer",
-                    peer.ok_or_else(|| errors::parameter("peer", "parameter `peer` is required with `udp`"))?,
+                    PEER.keyword,
+                    peer.ok_or_else(|| errors::parameter(PEER.keyword, "parameter `peer` is required with `udp`"))?,
                 )?;
                 if peer.port() == 0 {
                     return Err(errors::parameter(
@@ -192,8 +160,10 @@ impl PyTarget {
                 Box::new(s.with_key(key))
             }
             (None, Some(path)) => {
-                let b = baud(baud_rate)
-                    .ok_or_else(|| Error::config("baud_rate", baud_rate, rules::baud()))
+                let b = u32::try_from(baud_rate)
+                    .ok()
+                    .and_then(baud)
+                    .ok_or_else(|| BAUD.refuse(baud_rate))
                     .py()?;
                 Box::new(
                     Serial::open(Path::new(path), b)

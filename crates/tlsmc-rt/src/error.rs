@@ -15,11 +15,12 @@ pub enum Error {
         #[source]
         source: io::Error,
     },
-    /// A configuration value broke its rule; `option` is its name as the caller spelled it
-    /// (`duration` in Python, `--duration` on the command line).
+    /// A configuration value broke its rule; `option` names it: a real-time option by its
+    /// record (shown as its flag here, as its keyword by [`Error::to_keyword_string`]), anything
+    /// else (a scenario file's key) as it is spelled.
     #[error("{option}{}: {rule}", shown(value.as_deref()))]
     Config {
-        option: String,
+        option: Name,
         value: Option<String>,
         rule: String,
     },
@@ -39,7 +40,7 @@ impl Error {
     }
 
     /// A bad value of `option` (shown as `value`) and the rule it broke.
-    pub fn config(option: impl Into<String>, value: impl std::fmt::Display, rule: impl Into<String>) -> Self {
+    pub fn config(option: impl Into<Name>, value: impl std::fmt::Display, rule: impl Into<String>) -> Self {
         Self::Config {
             option: option.into(),
             value: Some(value.to_string()),
@@ -48,11 +49,20 @@ impl Error {
     }
 
     /// A rule about `option` that is not about one value (missing, or given twice).
-    pub fn usage(option: impl Into<String>, rule: impl Into<String>) -> Self {
+    pub fn usage(option: impl Into<Name>, rule: impl Into<String>) -> Self {
         Self::Config {
             option: option.into(),
             value: None,
             rule: rule.into(),
+        }
+    }
+
+    /// The message as Python says it: an option named by its keyword (`phase_us 2000: …`), where
+    /// [`Display`](std::fmt::Display) names its flag (`--phase-us 2000: …`).
+    pub fn to_keyword_string(&self) -> String {
+        match self {
+            Self::Config { option, value, rule } => format!("{}{}: {rule}", option.keyword(), shown(value.as_deref())),
+            other => other.to_string(),
         }
     }
 
@@ -62,6 +72,56 @@ impl Error {
             Self::Io { source, .. } => Some(source.kind()),
             _ => None,
         }
+    }
+}
+
+/// What a [`Error::Config`] is about.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Name {
+    /// An option of the spec (crate::options): its flag (`phase-us`, shown `--phase-us`) and the
+    /// keyword Python passes it as (`phase_us`; a caller's own where it spells it otherwise).
+    Option { flag: &'static str, keyword: std::borrow::Cow<'static, str> },
+    /// Anything else, as it is shown (a scenario file's key, a flag only one binary has).
+    Other(String),
+}
+
+impl Name {
+    /// As Python says it: the keyword.
+    pub fn keyword(&self) -> &str {
+        match self {
+            Self::Option { keyword, .. } => keyword,
+            Self::Other(s) => s,
+        }
+    }
+
+    /// The option's flag without `--`, if it is an option.
+    pub fn flag(&self) -> Option<&'static str> {
+        match self {
+            Self::Option { flag, .. } => Some(flag),
+            Self::Other(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Name {
+    /// As the CLIs say it: `--flag`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Option { flag, .. } => write!(f, "--{flag}"),
+            Self::Other(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<&str> for Name {
+    fn from(s: &str) -> Self {
+        Self::Other(s.to_owned())
+    }
+}
+
+impl From<String> for Name {
+    fn from(s: String) -> Self {
+        Self::Other(s)
     }
 }
 

@@ -13,11 +13,13 @@ use tlsmc_core::reference::{Planned, Trajectory};
 use tlsmc_core::scenario::{experiment, ControllerKind, ControllerSet, Scenario, JOINT1_CUTOFF_HZ, TS};
 use tlsmc_core::sensor::{Sensor, SensorModel, PAPER_ENCODER_PPR};
 use tlsmc_core::{AnyController, Arm, Controller, JointOne, TwoLink};
-use tlsmc_wire::{Status, FRAME_LEN, MAX_JOINTS};
+use tlsmc_wire::{FRAME_LEN, MAX_JOINTS};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Name, Result};
 use crate::log::{LogLayout, Row, ROW_MAX};
+use crate::options::{LoopOptions, CONTROLLER, DURATION, PHASE_US, SPIN_US, STALE_PERIODS, STARTUP_TIMEOUT, WATCHDOG_US, WINDOW};
 use crate::report::{ExitReason, LoopReport};
+pub use crate::sample::Sample;
 use crate::transport::Event;
 use crate::wire_rules::WireRules;
 use tlsmc_core::error::Num;
@@ -25,71 +27,6 @@ use tlsmc_core::error::Num;
 /// States in a row arriving more than half a period early that move the deadline grid (50 ms
 /// at 1 kHz: longer than any stall this machine showed, far shorter than a run).
 pub const RELOCK_STATES: u32 = 50;
-/// The longest run a loop accepts (s): a day.
-pub const MAX_DURATION_S: f64 = 86_400.0;
-/// Longest `stale_periods` (100 s at 1 kHz): a longer wait is no stale detection at all.
-pub const MAX_STALE_PERIODS: u32 = 100_000;
-/// Longest `startup_timeout` (s).
-pub const MAX_STARTUP_TIMEOUT_S: f64 = 3600.0;
-/// Latest deadline after a state's expected arrival (µs): the step and the send need the rest.
-pub const MAX_PHASE_US: u64 = 900;
-/// The watchdog timeout asked of the target (µs): at least one period (a shorter one trips
-/// between any two commands), at most a second.
-pub const WATCHDOG_US: std::ops::RangeInclusive<u32> = 1000..=1_000_000;
-/// Longest spin before a deadline (µs): a period.
-pub const MAX_SPIN_US: u64 = 1000;
-/// Longest run of a loop driven from Python (s): its log is kept in memory.
-pub const MAX_KEPT_DURATION_S: f64 = 3600.0;
-/// SCHED_FIFO priorities (`--priority`).
-pub const PRIORITY: std::ops::RangeInclusive<i32> = 1..=99;
-
-/// The loop options' rules in words, one text each for the binary's flags, the bindings'
-/// arguments and [`LoopConfig::check`].
-pub mod rules {
-    use super::{
-        MAX_DURATION_S, MAX_KEPT_DURATION_S, MAX_PHASE_US, MAX_SPIN_US, MAX_STALE_PERIODS, MAX_STARTUP_TIMEOUT_S, PRIORITY, WATCHDOG_US,
-    };
-
-    pub fn duration() -> String {
-        format!("must be a number of seconds in (0, {MAX_DURATION_S}]")
-    }
-    pub fn startup_timeout() -> String {
-        format!("must be a number of seconds in (0, {MAX_STARTUP_TIMEOUT_S}]")
-    }
-    pub fn phase() -> String {
-        format!("must be an integer in 0..={MAX_PHASE_US} µs")
-    }
-    pub fn spin() -> String {
-        format!("must be an integer in 0..={MAX_SPIN_US} µs")
-    }
-    pub fn stale_periods() -> String {
-        format!("must be an integer in 1..={MAX_STALE_PERIODS}")
-    }
-    pub fn watchdog() -> String {
-        format!("must be an integer in {}..={} µs", WATCHDOG_US.start(), WATCHDOG_US.end())
-    }
-    pub fn priority() -> String {
-        format!("must be an integer in {}..={}", PRIORITY.start(), PRIORITY.end())
-    }
-    pub fn window() -> String {
-        "must be START,END: two times in seconds, 0 ≤ START ≤ END".into()
-    }
-    /// A loop run from Python keeps every log row in memory, so its runs are shorter.
-    pub fn duration_from_python() -> String {
-        let row = crate::log::LOG_WIDTH * 8;
-        format!(
-            "must be a number of seconds in (0, {MAX_KEPT_DURATION_S}] for a loop run from Python, which keeps every \
-             log row in memory ({row} B per step, {:.0} MB per hour); tlsmc-rt --log streams longer runs (up to \
-             {MAX_DURATION_S} s) to a file",
-            3.6e6 * row as f64 / 1e6
-        )
-    }
-    /// A serial link's rate (`crate::transport::baud` knows them).
-    pub fn baud() -> String {
-        "must be a standard rate such as 115200 or 921600".into()
-    }
-}
-
 /// How the loop runs: the options of the loop, whatever the scenario.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopConfig {
@@ -143,14 +80,14 @@ pub fn params_json<const N: usize>(set: &ControllerSet<N>, kind: ControllerKind)
 /// Sets one parameter of controller `kind` in `set` from `NAME=VALUE` (`option` names the flag or
 /// keyword), refusing an unknown name, a value that is not one and a value the controller's rules
 /// refuse (checked at once, with the other parameters as they are now).
-fn set_param_in<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind, ts: f64, option: &str, item: &str) -> Result<()> {
+fn set_param_in<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind, ts: f64, option: &Name, item: &str) -> Result<()> {
     let Some((name, text)) = item.split_once('=') else {
-        return Err(Error::config(option, item, "must be NAME=VALUE"));
+        return Err(Error::config(option.clone(), item, "must be NAME=VALUE"));
     };
     let name = name.trim();
     let Some(target) = set.param_mut(kind, name) else {
         return Err(Error::config(
-            option,
+            option.clone(),
             item,
             format!(
                 "`{name}` is not a parameter of {} (its parameters: {})",
@@ -161,9 +98,9 @@ fn set_param_in<const N: usize>(set: &mut ControllerSet<N>, kind: ControllerKind
     };
     target
         .set_text(text)
-        .map_err(|rule| Error::config(option, item, format!("`{name}` {rule}")))?;
+        .map_err(|rule| Error::config(option.clone(), item, format!("`{name}` {rule}")))?;
     match misfit(set, kind, ts) {
-        Some(rule) => Err(Error::config(option, item, rule)),
+        Some(rule) => Err(Error::config(option.clone(), item, rule)),
         None => Ok(()),
     }
 }
@@ -190,14 +127,32 @@ impl LoopConfig {
 }
 
 impl Default for LoopConfig {
-    /// Every option at [`crate::cli::LOOP_OPTIONS`]' default (the one definition of those).
+    /// Every option at its spec's default (crate::options: the one definition of those).
     fn default() -> Self {
-        // Read from the table once (a fuzzer builds one per input).
-        static DEFAULT: std::sync::LazyLock<LoopConfig> = std::sync::LazyLock::new(|| {
-            crate::cli::loop_config(&crate::cli::Args::defaults(crate::cli::LOOP_OPTIONS))
-                .expect("LOOP_OPTIONS' defaults follow their own rules (a test checks it)")
-        });
-        *DEFAULT
+        Self::from_options(&LoopOptions::default()).expect("the spec's defaults keep to its limits (a test checks it)")
+    }
+}
+
+impl LoopConfig {
+    /// The configuration of `o`, each option checked against its spec (the error names it) and
+    /// converted to the loop's units; the experiment's joint-1 controllers.
+    pub fn from_options(o: &LoopOptions<'_>) -> Result<Self> {
+        let kind = ControllerKind::parse(o.controller).ok_or_else(|| Error::config(&CONTROLLER, o.controller, ControllerKind::rule()))?;
+        let us = |opt: &'static crate::options::Opt, v: i64| opt.int(v).map(|v| v as u64);
+        let cfg = Self {
+            kind,
+            duration: DURATION.num(o.duration)?,
+            period_ns: (TS * 1e9).round() as u64,
+            phase_ns: us(&PHASE_US, o.phase_us)? * 1000,
+            spin_ns: us(&SPIN_US, o.spin_us)? * 1000,
+            stale_periods: STALE_PERIODS.int(o.stale_periods)? as u32,
+            watchdog_us: WATCHDOG_US.int(o.watchdog_us)? as u32,
+            startup_timeout_ns: (STARTUP_TIMEOUT.num(o.startup_timeout)? * 1e9).round() as u64,
+            window: o.window,
+            controllers: experiment().controllers,
+        };
+        cfg.check_options()?;
+        Ok(cfg)
     }
 }
 
@@ -206,7 +161,7 @@ impl LoopConfig {
     /// spelled `option`), refusing an unknown name, a value that is not one and a value the
     /// controller's rules refuse (checked at once, with the other parameters as they are now:
     /// set `kind` first).
-    pub fn set_param(&mut self, option: &str, item: &str) -> Result<()> {
+    pub fn set_param(&mut self, option: &Name, item: &str) -> Result<()> {
         let ts = self.ts();
         set_param_in(&mut self.controllers, self.kind, ts, option, item)
     }
@@ -231,31 +186,23 @@ impl LoopConfig {
                 format!("the real-time loop runs at Ts = {TS} s"),
             ));
         }
-        if !(self.duration.is_finite() && self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
-            return Err(Error::config("duration", Num(self.duration), rules::duration()));
-        }
-        if self.phase_ns > MAX_PHASE_US * 1000 {
-            return Err(Error::config("phase_us", self.phase_ns as f64 / 1e3, rules::phase()));
-        }
-        if self.spin_ns > self.period_ns {
-            return Err(Error::config("spin_us", self.spin_ns as f64 / 1e3, rules::spin()));
-        }
-        if !(1..=MAX_STALE_PERIODS).contains(&self.stale_periods) {
-            return Err(Error::config("stale_periods", self.stale_periods, rules::stale_periods()));
-        }
-        if !WATCHDOG_US.contains(&self.watchdog_us) {
-            return Err(Error::config("watchdog_us", self.watchdog_us, rules::watchdog()));
-        }
-        if self.startup_timeout_ns == 0 || self.startup_timeout_ns as f64 > MAX_STARTUP_TIMEOUT_S * 1e9 {
-            return Err(Error::config(
-                "startup_timeout",
-                Num(self.startup_timeout_ns as f64 * 1e-9),
-                rules::startup_timeout(),
-            ));
+        // The spec's limits, in its units (the fields are in ns).
+        let us = |ns: u64| ns as f64 / 1e3;
+        for (opt, v) in [
+            (&DURATION, self.duration),
+            (&PHASE_US, us(self.phase_ns)),
+            (&SPIN_US, us(self.spin_ns)),
+            (&STALE_PERIODS, f64::from(self.stale_periods)),
+            (&WATCHDOG_US, f64::from(self.watchdog_us)),
+            (&STARTUP_TIMEOUT, self.startup_timeout_ns as f64 * 1e-9),
+        ] {
+            if !opt.admits(v) {
+                return Err(opt.refuse(Num(v)));
+            }
         }
         let (lo, hi) = self.window;
         if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
-            return Err(Error::config("window", format!("{lo},{hi}"), rules::window()));
+            return Err(WINDOW.refuse(format!("{lo},{hi}")));
         }
         Ok(())
     }
@@ -338,7 +285,7 @@ impl<const N: usize> LoopPlan<N> {
     }
 
     /// Sets one parameter of controller `kind` from `NAME=VALUE` (as [`LoopConfig::set_param`]).
-    pub fn set_param(&mut self, kind: ControllerKind, option: &str, item: &str) -> Result<()> {
+    pub fn set_param(&mut self, kind: ControllerKind, option: &Name, item: &str) -> Result<()> {
         set_param_in(&mut self.controllers, kind, self.ts, option, item)
     }
 
@@ -407,33 +354,6 @@ pub enum Sent {
     Failed(io::ErrorKind),
 }
 
-/// One state of the robot as a link hands it to the loop: what the loop's rules need, whatever
-/// the link (the wire's [`WireRules`] make one of each state they take; another link builds its own).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Sample {
-    /// Samples since the run's first (t = index · Ts).
-    pub index: u64,
-    /// Samples lost just before this one (the velocity filter is bridged across them).
-    pub lost: u32,
-    /// When it arrived (ns, `CLOCK_MONOTONIC`).
-    pub at_ns: u64,
-    /// The link's number of it, for the log (the wire's `seq`).
-    pub seq: u32,
-    /// Joint positions (rad) as the encoder reads them; entries past the loop's joints unused.
-    pub theta: [f64; MAX_JOINTS],
-    /// Joint velocities (rad/s) as the robot measures them: used only by a plan whose sensor is
-    /// ideal (a scenario's `sensor.model = "ideal"`); an encoder's is filtered from `theta`.
-    pub theta_dot: [f64; MAX_JOINTS],
-    /// Torque the robot applied over the last period (N·m).
-    pub tau: [f64; MAX_JOINTS],
-    /// The robot's status bits, for the log and the report (the wire's).
-    pub status: Status,
-    /// The torque applied was this run's command (else the controller is told what was applied).
-    pub ours: bool,
-    /// Round trip the link measured with this sample (µs; NaN: none).
-    pub rtt_us: f64,
-}
-
 /// One run's state over `N` joints (1 to 7): everything a sample or a deadline touches.
 ///
 /// Any link: [`on_sample`](Self::on_sample) steps one [`Sample`] and gives its log row,
@@ -497,7 +417,15 @@ impl<const N: usize> LoopState<N> {
         let rows_expected = (cfg.duration / ts).round() as u64;
         let wire = WireRules::new(N as u8);
         let gain_names = ctrl.gain_names();
-        let mut rep = LoopReport::new(cfg, plan.params_json(cfg.kind), N, link.into(), rows_expected, gain_names);
+        let mut rep = LoopReport::new(
+            cfg.kind.name(),
+            plan.params_json(cfg.kind),
+            (cfg.duration, cfg.window),
+            N,
+            link.into(),
+            rows_expected,
+            gain_names,
+        );
         rep.run_id = wire.run_id();
         Ok(Self {
             cfg: *cfg,
@@ -528,12 +456,13 @@ impl<const N: usize> LoopState<N> {
         cfg: &LoopConfig,
         s: &Scenario<N, P>,
         params: &[&str],
-        option: &str,
+        option: impl Into<Name>,
         link: impl Into<String>,
     ) -> Result<Self> {
         let mut plan = LoopPlan::from_scenario(s, s.plant.position_limits_of(), cfg.duration)?;
+        let option = option.into();
         for item in params {
-            plan.set_param(cfg.kind, option, item)?;
+            plan.set_param(cfg.kind, &option, item)?;
         }
         let mut st = Self::with_plan(cfg, plan, link)?;
         st.rep.scenario = serde_json::json!(s.name);
@@ -951,8 +880,9 @@ any_loop_from!(1 => J1, 2 => J2, 3 => J3, 4 => J4, 5 => J5, 6 => J6, 7 => J7);
 
 impl AnyLoop {
     /// A run of any scenario ([`LoopState::from_scenario`]), whatever its plant and joint count.
-    pub fn from_scenario(cfg: &LoopConfig, s: &tlsmc_core::AnyScenario, params: &[&str], option: &str, link: &str) -> Result<Self> {
-        Ok(tlsmc_core::on_any_scenario!(s, sc => LoopState::from_scenario(cfg, sc, params, option, link)?.into()))
+    pub fn from_scenario(cfg: &LoopConfig, s: &tlsmc_core::AnyScenario, params: &[&str], option: impl Into<Name>, link: &str) -> Result<Self> {
+        let option = option.into();
+        Ok(tlsmc_core::on_any_scenario!(s, sc => LoopState::from_scenario(cfg, sc, params, option.clone(), link)?.into()))
     }
 
     /// The joint count.
@@ -989,7 +919,7 @@ impl AnyLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tlsmc_wire::{decode, Frame, Payload, StatePayload, MAX_SEQ_JUMP};
+    use tlsmc_wire::{decode, Frame, Payload, StatePayload, Status, MAX_SEQ_JUMP};
 
     const PERIOD: u64 = 1_000_000;
     const BOOT: u64 = 0xB007;
@@ -1478,7 +1408,7 @@ mod tests {
             ),
         ] {
             match LoopState::new(&cfg, "x") {
-                Err(Error::Config { option: o, .. }) => assert_eq!(o, option),
+                Err(Error::Config { option: o, .. }) => assert_eq!(o.keyword(), option),
                 Err(e) => panic!("{option}: wrong error {e}"),
                 Ok(_) => panic!("{option}: accepted"),
             }

@@ -6,7 +6,6 @@ use tlsmc_wire::Status;
 use tlsmc_wire::MAX_JOINTS;
 
 use crate::counters::{DropCounters, IoErrors};
-use crate::loop_state::LoopConfig;
 use crate::stats::Histogram;
 
 /// Exit status of a run that ended by its duration or a signal while the target did not apply
@@ -312,18 +311,19 @@ impl LoopReport {
         }
     }
 
-    /// The report of a fresh run over `joints` joints of `cfg`'s controller with the parameters
-    /// `controller_params`.
+    /// The report of a fresh run over `joints` joints of `controller` with the parameters
+    /// `controller_params`, for `duration` s with the tracking `window`.
     pub fn new(
-        cfg: &LoopConfig,
+        controller: &'static str,
         controller_params: serde_json::Value,
+        (duration, window): (f64, (f64, f64)),
         joints: usize,
         link: String,
         rows_expected: u64,
         gain_names: &'static [&'static str],
     ) -> Self {
         Self {
-            controller: cfg.kind.name(),
+            controller,
             controller_params,
             run_id: 0,
             link,
@@ -358,8 +358,8 @@ impl LoopReport {
             log_rows_dropped: 0,
             log_rows_written: None,
             allocations_in_loop: None,
-            window: cfg.window,
-            duration: cfg.duration,
+            window,
+            duration,
             gain_names,
             joints,
             window_samples: 0,

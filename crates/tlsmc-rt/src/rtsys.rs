@@ -5,7 +5,73 @@ use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use crate::options::{NO_RT, RT};
 use crate::{Error, Result};
+
+/// Whether to ask the OS for real-time privileges (`--rt`, Python's `realtime`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RtMode {
+    /// Ask for each; a refusal is a warning (the run goes on, with more jitter).
+    Auto,
+    /// Ask for nothing.
+    Off,
+}
+
+impl RtMode {
+    /// `--rt MODE` (`None`: not given, the spec's default) and the deprecated `--no-rt`
+    /// (`off`; not with `--rt`).
+    pub fn parse(rt: Option<&str>, no_rt: bool) -> Result<Self> {
+        match (rt, no_rt) {
+            (Some(_), true) => Err(Error::usage(
+                format!("--{}", NO_RT.flag),
+                "give --rt MODE only (--no-rt is its deprecated spelling)",
+            )),
+            (None, true) => Ok(Self::Off),
+            (m, false) => match m.unwrap_or(RT.default.text()) {
+                "auto" => Ok(Self::Auto),
+                "off" => Ok(Self::Off),
+                m => Err(RT.refuse(m)),
+            },
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Off => "off",
+        }
+    }
+
+    /// Applies the mode to the calling thread and says so on stderr (as `who`); returns the
+    /// report's `realtime` entry: what was asked for and what the OS granted.
+    pub fn apply(self, priority: i32, who: &str) -> serde_json::Value {
+        let granted = match self {
+            Self::Off => {
+                eprintln!("{who}: real time off (--rt off): normal priority, memory not locked");
+                serde_json::Value::Null
+            }
+            Self::Auto => {
+                let st = make_realtime(priority, who);
+                let j = st.to_json();
+                if st.mlockall.is_ok() && st.sched_fifo.is_ok() {
+                    eprintln!("{who}: real time (--rt auto): SCHED_FIFO priority {priority}, memory locked");
+                }
+                j
+            }
+        };
+        rt_report(self.name(), priority, granted)
+    }
+}
+
+/// The report's `realtime` entry: the mode asked for (`requested`), the priority, and what the
+/// OS granted (`mlockall`, `sched_fifo`, `timerslack_1ns`; absent with `off`).
+pub fn rt_report(mode: &str, priority: i32, granted: serde_json::Value) -> serde_json::Value {
+    let mut j = serde_json::json!({ "requested": mode, "priority": priority });
+    if let (Some(m), serde_json::Value::Object(g)) = (j.as_object_mut(), granted) {
+        m.extend(g);
+    }
+    j
+}
 
 /// What [`make_realtime`] obtained, for the report: each request granted, or the OS's refusal
 /// (an [`Error::Io`] naming the call, with its errno's kind).
@@ -158,8 +224,19 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[cfg(test)]
 mod tests {
-    use super::{alloc_count, RtStatus};
+    use super::{alloc_count, rt_report, RtMode, RtStatus};
     use crate::Error;
+
+    #[test]
+    fn the_mode_its_deprecated_spelling_and_its_report() {
+        assert_eq!(RtMode::parse(None, false).unwrap(), RtMode::Auto);
+        assert_eq!(RtMode::parse(None, true).unwrap(), RtMode::Off);
+        assert_eq!(RtMode::parse(Some("off"), false).unwrap(), RtMode::Off);
+        let e = RtMode::parse(Some("on"), false).unwrap_err();
+        assert_eq!((e.to_string(), e.to_keyword_string()), ("--rt on: must be auto or off".into(), "realtime on: must be auto or off".into()));
+        assert!(RtMode::parse(Some("auto"), true).unwrap_err().to_string().starts_with("--no-rt: give --rt MODE only"));
+        assert_eq!(rt_report("off", 80, serde_json::Value::Null), serde_json::json!({"requested": "off", "priority": 80}));
+    }
 
     #[test]
     fn a_refusal_keeps_its_call_and_errno_kind_and_reads_the_same_in_the_report() {

@@ -17,6 +17,7 @@ use tlsmc_wire::{encode, next_seq, Frame, Kind, Payload, RunGate, StatePayload, 
 
 use crate::clock::{now_ns, wait_until};
 use crate::counters::{classify, DropCounters, Dropped, IoErrors};
+use crate::options::{TargetOptions, CMD_SPIN_US, RAMP_MS, TARGET_DURATION, TARGET_SPIN_US, WATCHDOG_PERIODS};
 use crate::rtsys::stopped;
 use crate::stats::Histogram;
 use crate::transport::{receive, Received, Transport};
@@ -48,14 +49,10 @@ pub struct TargetConfig {
 }
 
 impl Default for TargetConfig {
-    /// The paper's joint-1 target with its options at [`crate::cli::TARGET_OPTIONS`]' defaults
-    /// (the one definition of those).
+    /// The paper's joint-1 target with its options at their spec's defaults (crate::options: the
+    /// one definition of those).
     fn default() -> Self {
-        static DEFAULT: std::sync::LazyLock<TargetConfig> = std::sync::LazyLock::new(|| {
-            crate::cli::target_config(&crate::cli::Args::defaults(crate::cli::TARGET_OPTIONS))
-                .expect("TARGET_OPTIONS' defaults follow their own rules (a test checks it)")
-        });
-        *DEFAULT
+        Self::from_options(&TargetOptions::default()).expect("the spec's defaults keep to its limits (a test checks it)")
     }
 }
 
@@ -81,77 +78,43 @@ impl TargetConfig {
 /// The most substeps a period may have: the core's one maximum.
 pub const MAX_SUBSTEPS: usize = tlsmc_core::sim::MAX_SUBSTEPS as usize;
 
-/// Longest default watchdog timeout (periods): 1 s at 1 kHz, the longest a command may ask for
-/// (`watchdog_max_us`), so no setting keeps a torque applied for longer after the last command.
-pub const MAX_WATCHDOG_PERIODS: u32 = 1000;
-/// Longest watchdog ramp to zero torque (ms): with [`MAX_WATCHDOG_PERIODS`], torque is at zero
-/// at most 1.1 s after the last valid command, whatever the settings.
-pub const MAX_RAMP_MS: f64 = 100.0;
 /// No valid command for this long (ns): no controller is sending, the target is idle. It stops
 /// spinning (sleeps to each tick), and a watchdog trip that no command followed within it is
 /// counted as the controller leaving (`watchdog_trips_controller_left`), not as a dropout.
 pub const IDLE_NS: u64 = 1_000_000_000;
-/// Longest `duration` (s), one week (without one the target runs until stopped).
-pub const MAX_TARGET_DURATION_S: f64 = 604_800.0;
-/// Longest spin before each tick (µs): the whole 1 ms period.
-pub const MAX_TARGET_SPIN_US: u64 = 1000;
-/// Longest spin around a command's expected arrival (µs): half a period either side.
-pub const MAX_CMD_SPIN_US: u64 = 500;
-
 impl TargetConfig {
-    /// Checks every value a user can set against its rule and documented maximum; `name` spells
-    /// the option as the caller does (`--ramp-ms` on the command line, `ramp_ms` in Python).
-    pub fn check(&self, name: impl Fn(&str) -> String) -> crate::Result<()> {
-        use crate::Error;
-        if let Some(d) = self.duration {
-            if !(d.is_finite() && d > 0.0 && d <= MAX_TARGET_DURATION_S) {
-                return Err(Error::config(name("duration"), tlsmc_core::error::Num(d), duration_rule()));
+    /// The paper's joint-1 target with the options `o`, each checked against its spec (the error
+    /// names it) and converted to the target's units.
+    pub fn from_options(o: &TargetOptions) -> crate::Result<Self> {
+        let us = |opt: &'static crate::options::Opt, v: i64| opt.int(v).map(|v| v as u64 * 1000);
+        let cfg = Self::joint1(
+            o.duration.map(|d| TARGET_DURATION.num(d)).transpose()?,
+            WATCHDOG_PERIODS.int(o.watchdog_periods)? as u32,
+            (RAMP_MS.num(o.ramp_ms)? * 1e6).round() as u64,
+            us(&TARGET_SPIN_US, o.spin_us)?,
+            us(&CMD_SPIN_US, o.cmd_spin_us)?,
+        );
+        cfg.check()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value a user can set against its spec (crate::options); the error names the
+    /// option.
+    pub fn check(&self) -> crate::Result<()> {
+        let us = |ns: u64| ns as f64 / 1e3;
+        for (opt, v) in [
+            (&TARGET_DURATION, self.duration),
+            (&WATCHDOG_PERIODS, Some(f64::from(self.watchdog_periods))),
+            (&RAMP_MS, Some(self.ramp_ns as f64 / 1e6)),
+            (&TARGET_SPIN_US, Some(us(self.spin_ns))),
+            (&CMD_SPIN_US, Some(us(self.cmd_spin_ns))),
+        ] {
+            if let Some(v) = v.filter(|v| !opt.admits(*v)) {
+                return Err(opt.refuse(tlsmc_core::error::Num(v)));
             }
-        }
-        if !(1..=MAX_WATCHDOG_PERIODS).contains(&self.watchdog_periods) {
-            return Err(Error::config(
-                name("watchdog_periods"),
-                self.watchdog_periods,
-                watchdog_periods_rule(),
-            ));
-        }
-        let ramp_ms = self.ramp_ns as f64 / 1e6;
-        if ramp_ms > MAX_RAMP_MS {
-            return Err(Error::config(name("ramp_ms"), tlsmc_core::error::Num(ramp_ms), ramp_rule()));
-        }
-        if self.spin_ns > MAX_TARGET_SPIN_US * 1000 {
-            return Err(Error::config(name("spin_us"), self.spin_ns / 1000, spin_rule()));
-        }
-        if self.cmd_spin_ns > MAX_CMD_SPIN_US * 1000 {
-            return Err(Error::config(name("cmd_spin_us"), self.cmd_spin_ns / 1000, cmd_spin_rule()));
         }
         Ok(())
     }
-}
-
-/// The rule of the target's `duration`.
-pub fn duration_rule() -> String {
-    format!("must be a number of seconds in (0, {MAX_TARGET_DURATION_S}]")
-}
-
-/// The rule of the target's `watchdog_periods`.
-pub fn watchdog_periods_rule() -> String {
-    format!("must be an integer in 1..={MAX_WATCHDOG_PERIODS} (periods)")
-}
-
-/// The rule of the target's `ramp_ms`.
-pub fn ramp_rule() -> String {
-    format!("must be a number of milliseconds in [0, {MAX_RAMP_MS}]")
-}
-
-/// The rule of the target's `spin_us`.
-pub fn spin_rule() -> String {
-    format!("must be an integer in 0..={MAX_TARGET_SPIN_US} µs")
-}
-
-/// The rule of the target's `cmd_spin_us`.
-pub fn cmd_spin_rule() -> String {
-    format!("must be an integer in 0..={MAX_CMD_SPIN_US} µs")
 }
 
 /// Why the target stopped.

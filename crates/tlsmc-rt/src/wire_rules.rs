@@ -8,12 +8,12 @@
 use tlsmc_wire::{encode, next_seq, seq_delta, CommandPayload, Frame, Kind, Payload, SeqGate, StatePayload, Status, FRAME_LEN, MAX_JOINTS};
 
 use crate::counters::{classify, plausible, Dropped};
-use crate::loop_state::Sample;
 use crate::report::{ExitReason, Foreign, LoopReport};
+use crate::sample::Sample;
 use crate::transport::Event;
 
 /// Commands kept (by `seq`) to check what the target says it applied: more than a watchdog of
-/// 1 s can hold one at 1 kHz ([`crate::loop_state::WATCHDOG_US`]), so a command the target may
+/// 1 s can hold one at 1 kHz (crate::options::WATCHDOG_US), so a command the target may
 /// still apply is kept.
 pub const SENT_KEPT: usize = 1024;
 

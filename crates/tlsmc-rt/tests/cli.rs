@@ -7,27 +7,27 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use common::{free_addr, json, read_log, s, serial_guard, spawn, tmp, wait, LOOP, TARGET};
-use tlsmc_rt::cli::{DEPRECATED, LOOP_OPTIONS, TARGET_OPTIONS};
+use tlsmc_rt::options::{LOOP as LOOP_SPEC, TARGET as TARGET_SPEC};
 use tlsmc_rt::log::{LOG_COLUMNS, MCAP_CHANNELS};
 
 #[test]
 fn help_lists_every_option_with_its_default() {
-    for (bin, opts) in [(LOOP, LOOP_OPTIONS), (TARGET, TARGET_OPTIONS)] {
+    for (bin, spec) in [(LOOP, &LOOP_SPEC), (TARGET, &TARGET_SPEC)] {
         let out = std::process::Command::new(bin).arg("--help").output().unwrap();
         assert!(out.status.success());
         let help = String::from_utf8(out.stdout).unwrap();
-        for o in opts {
+        for o in spec.options {
             let line = help
                 .lines()
-                .find(|l| l.trim_start().starts_with(&format!("--{} ", o.name)) || l.trim() == format!("--{}", o.name))
-                .unwrap_or_else(|| panic!("{bin}: no line for --{}", o.name));
-            assert!(line.contains(o.help), "{line}");
-            if !o.default.is_empty() {
+                .find(|l| l.trim_start().starts_with(&format!("--{} ", o.flag)) || l.trim() == format!("--{}", o.flag))
+                .unwrap_or_else(|| panic!("{bin}: no line for --{}", o.flag));
+            assert!(line.contains(&o.help()), "{line}");
+            if o.default != tlsmc_rt::options::Value::None {
                 assert!(line.ends_with(&format!("(default: {})", o.default)), "{line}");
             }
         }
-        for (old, new) in DEPRECATED {
-            assert!(help.contains(&format!("--{old}")) && help.contains(new), "{help}");
+        for d in spec.deprecated {
+            assert!(help.contains(&format!("--{}", d.flag)) && help.contains(d.instead), "{help}");
         }
     }
 }

@@ -192,7 +192,7 @@ fn refusal<const N: usize, P: PositionLimits<N>>(s: &Scenario<N, P>) -> (String,
     match LoopState::from_scenario(&cfg, s, &[], "params", "x") {
         Err(e @ Error::Config { .. }) => {
             let Error::Config { option, .. } = &e else { unreachable!() };
-            (option.clone(), e.to_string())
+            (option.to_string(), e.to_string())
         }
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("accepted"),

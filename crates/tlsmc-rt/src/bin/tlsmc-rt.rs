@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use tlsmc_rt::cli::{check_output, emit_json, loop_config, loop_help, open_link, print_stdout, priority, Args, RtMode, LOOP_OPTIONS};
+use tlsmc_rt::cli::{check_output, emit_json, loop_config, open_link, print_stdout, priority, rt_mode, Args};
+use tlsmc_rt::options::{loop_help, LOOP, PARAM};
 use tlsmc_rt::control::run_any;
 use tlsmc_rt::log::{spawn_logger, McapLog, ROW_MAX};
 use tlsmc_rt::loop_state::{AnyLoop, LoopConfig, LoopState};
@@ -18,7 +19,7 @@ use tlsmc_rt::{Error, ExitReason};
 static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 fn run() -> Result<ExitCode, Error> {
-    let args = Args::parse_for(std::env::args().skip(1), LOOP_OPTIONS)?;
+    let args = Args::parse_for(std::env::args().skip(1), &LOOP)?;
     for w in args.deprecations() {
         eprintln!("tlsmc-rt: warning: {w}");
     }
@@ -30,7 +31,7 @@ fn run() -> Result<ExitCode, Error> {
     // Built (and so checked) before any file or socket is opened: a scenario the loop cannot run
     // is refused before anything is sent.
     let st = build_loop(&args, &mut cfg)?;
-    let rt_mode = RtMode::from_args(&args)?;
+    let rt_mode = rt_mode(&args)?;
     let priority = priority(&args)?;
     let out = args.str("out").map(PathBuf::from);
     if let Some(d) = &out {
@@ -149,7 +150,7 @@ fn build_loop(args: &Args, cfg: &mut LoopConfig) -> Result<AnyLoop, Error> {
         cfg.duration = tlsmc_core::on_any_scenario!(&resolved.scenario, s => s.config.duration);
     }
     let params: Vec<&str> = args.all("param").collect();
-    AnyLoop::from_scenario(cfg, &resolved.scenario, &params, "--param", "")
+    AnyLoop::from_scenario(cfg, &resolved.scenario, &params, &PARAM, "")
 }
 
 /// `st` with its report naming the link it runs on.

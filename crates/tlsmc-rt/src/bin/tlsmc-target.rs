@@ -7,14 +7,15 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, target_config, target_help, Args, RtMode, TARGET_OPTIONS};
+use tlsmc_rt::cli::{check_output, emit_json, open_link, print_stdout, priority, rt_mode, target_config, Args};
+use tlsmc_rt::options::{target_help, TARGET};
 use tlsmc_rt::rtsys::stop_flag;
 use tlsmc_rt::scenario::read;
 use tlsmc_rt::target::{check_scenario, run_scenario_target, run_target};
 use tlsmc_rt::Error;
 
 fn run() -> Result<(), Error> {
-    let args = Args::parse_for(std::env::args().skip(1), TARGET_OPTIONS)?;
+    let args = Args::parse_for(std::env::args().skip(1), &TARGET)?;
     for w in args.deprecations() {
         eprintln!("tlsmc-target: warning: {w}");
     }
@@ -22,7 +23,7 @@ fn run() -> Result<(), Error> {
         return print_stdout(&target_help());
     }
     let cfg = target_config(&args)?;
-    let rt_mode = RtMode::from_args(&args)?;
+    let rt_mode = rt_mode(&args)?;
     let priority = priority(&args)?;
     let json = args.str("json").map(PathBuf::from);
     if let Some(p) = &json {
