@@ -476,14 +476,23 @@ def test_the_bindings_name_their_keyword_and_keep_the_details():
     with pytest.raises(w.ParameterError, match="baud_rate 7: must be a standard rate") as e:
         w.Target(serial="/nonexistent/tty", baud_rate=7)
     assert e.value.parameter == "baud_rate"
-    from tlsmc.rt.cli_options import named_by_flag
+    # The same error as the CLIs say it, naming the flag: from the spec, not a rewritten message.
+    assert e.value.cli_message == "--baud 7: must be a standard rate such as 115200 or 921600"
     from tlsmc.rt.links import SerialLink
 
-    with pytest.raises(w.ParameterError, match="baudrate 7: must be a standard rate"):
+    with pytest.raises(w.ParameterError, match="baudrate 7: must be a standard rate") as e2:
         SerialLink("/nonexistent/tty", 7)
-    named = named_by_flag(w.TARGET_OPTIONS, e.value, {"baud_rate": "baud"})
-    assert str(named).startswith("--baud 7: ")
-    assert named.parameter == "baud_rate"
+    assert (e2.value.parameter, e2.value.cli_message) == (
+        "baudrate",
+        "--baud 7: must be a standard rate such as 115200 or 921600",
+    )
+    with pytest.raises(w.ParameterError, match=r"^phase_us 2000: must be an integer in 0\.\.=900 µs$") as e3:
+        w.LoopState(phase_us=2000)
+    assert e3.value.cli_message == "--phase-us 2000: must be an integer in 0..=900 µs"
+    # An error about no option (a scenario's key) has no flag to name.
+    with pytest.raises(w.ParameterError) as e4:
+        w.Target(udp="127.0.0.1:0", peer="127.0.0.1:9", scenario_json="{")
+    assert not hasattr(e4.value, "cli_message"), str(e4.value)
     # A start before 0 s is refused as the CLIs' --window refuses it.
     with pytest.raises(w.ParameterError, match=r"window -1,2: must be START,END: two times in seconds, 0 ≤ START"):
         w.LoopState(window=(-1.0, 2.0))

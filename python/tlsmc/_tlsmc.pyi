@@ -15,12 +15,12 @@ __all__ = [
     "BUILTIN",
     "CONTROLLERS",
     "CONTROLLER_CLASSES",
-    "DEPRECATED_OPTIONS",
     "EXIT_NOT_IN_CONTROL",
     "EXIT_OUTPUT_FAILED",
     "EXIT_STATUS",
     "FRAME_LEN",
     "LOG_COLUMNS",
+    "LOOP_DEPRECATED",
     "LOOP_OPTIONS",
     "MAX_DELAY",
     "MAX_JOINTS",
@@ -42,6 +42,7 @@ __all__ = [
     "STATUS_TORQUE_LIMITED",
     "STATUS_WATCHDOG",
     "TABLE3_WINDOW",
+    "TARGET_DEPRECATED",
     "TARGET_OPTIONS",
     "WINDOW_RULE",
     "Arm",
@@ -117,7 +118,8 @@ LOG_COLUMNS: Final[tuple[str, ...]]
 # The real-time CLIs' option tables: (name, value placeholder, default, help), in --help's order.
 LOOP_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
 TARGET_OPTIONS: Final[tuple[tuple[str, str, str, str], ...]]
-DEPRECATED_OPTIONS: Final[tuple[tuple[str, str], ...]]
+LOOP_DEPRECATED: Final[tuple[tuple[str, str, str, str], ...]]
+TARGET_DEPRECATED: Final[tuple[tuple[str, str, str, str], ...]]
 WINDOW_RULE: Final[str]
 STATUS_WATCHDOG: Final[int]
 STATUS_TORQUE_LIMITED: Final[int]

@@ -511,7 +511,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code: int = args.handler(args)
     except TlsmcError as e:
-        print(f"tlsmc {args.command}: error: {e}", file=sys.stderr)
+        # An option the bindings refused carries its words naming the flag (`--phase-us`, not `phase_us`).
+        print(f"tlsmc {args.command}: error: {getattr(e, 'cli_message', None) or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"tlsmc {args.command}: interrupted", file=sys.stderr)

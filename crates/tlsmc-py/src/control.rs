@@ -563,7 +563,10 @@ pub fn run_loop<'py>(
             )
         }
         (None, Some(path)) => {
-            let b = u32::try_from(baud_rate).ok().and_then(baud).ok_or_else(|| RtError(BAUD.refuse(baud_rate)))?;
+            let b = u32::try_from(baud_rate)
+                .ok()
+                .and_then(baud)
+                .ok_or_else(|| RtError(BAUD.refuse(baud_rate)))?;
             Box::new(
                 Serial::open(std::path::Path::new(path), b)
                     .map_err(|e| RtError(Error::io("serial link", e)))?
@@ -689,11 +692,7 @@ pub fn cli_help(which: &str) -> PyResult<String> {
 #[pyfunction]
 #[pyo3(signature = (start, end, duration, loop_run = false))]
 pub fn window_bounds(start: f64, end: f64, duration: f64, loop_run: bool) -> PyResult<(f64, f64)> {
-    let last = if loop_run {
-        options::loop_last_sample(duration)
-    } else {
-        duration
-    };
+    let last = if loop_run { options::loop_last_sample(duration) } else { duration };
     options::window_bounds(start, end, last).map_err(|rule| RtError(Error::config(&WINDOW, format!("{start},{end}"), rule)).into())
 }
 
@@ -714,8 +713,8 @@ pub fn option_table<'py>(py: Python<'py>, spec: &Spec) -> PyResult<Bound<'py, Py
     PyTuple::new(py, spec.options.iter().map(|o| (o.flag, o.value, o.default.to_string(), o.help())))
 }
 
-/// The old spellings a spec still takes, as Python data: `(flag, value, instead)` each, `value`
-/// empty for a switch.
+/// The old spellings a spec still takes, as Python data: `(flag, value, instead, warning)` each,
+/// `value` empty for a switch, `warning` what both CLIs print when it is given.
 pub fn deprecated_table<'py>(py: Python<'py>, spec: &Spec) -> PyResult<Bound<'py, PyTuple>> {
-    PyTuple::new(py, spec.deprecated.iter().map(|d| (d.flag, d.value, d.instead)))
+    PyTuple::new(py, spec.deprecated.iter().map(|d| (d.flag, d.value, d.instead, d.warning())))
 }

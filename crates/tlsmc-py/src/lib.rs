@@ -95,8 +95,14 @@ mod _tlsmc {
         // The one option spec of each real-time CLI, and the old spellings each still takes.
         m.add("LOOP_OPTIONS", crate::control::option_table(m.py(), &tlsmc_rt::options::LOOP)?)?;
         m.add("TARGET_OPTIONS", crate::control::option_table(m.py(), &tlsmc_rt::options::TARGET)?)?;
-        m.add("LOOP_DEPRECATED", crate::control::deprecated_table(m.py(), &tlsmc_rt::options::LOOP)?)?;
-        m.add("TARGET_DEPRECATED", crate::control::deprecated_table(m.py(), &tlsmc_rt::options::TARGET)?)?;
+        m.add(
+            "LOOP_DEPRECATED",
+            crate::control::deprecated_table(m.py(), &tlsmc_rt::options::LOOP)?,
+        )?;
+        m.add(
+            "TARGET_DEPRECATED",
+            crate::control::deprecated_table(m.py(), &tlsmc_rt::options::TARGET)?,
+        )?;
         // `--window`'s rule in words (the CLIs read the flag in Python; the loop checks it in Rust).
         m.add("WINDOW_RULE", tlsmc_rt::options::WINDOW.rule())?;
         for (name, bit) in crate::wire::STATUS_BITS {

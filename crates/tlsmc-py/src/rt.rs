@@ -12,8 +12,8 @@ use pyo3::prelude::*;
 
 use tlsmc_core::AnyScenario;
 use tlsmc_rt::options::{
-    realtime_default, TargetOptions, BAUD, CMD_SPIN_US, PEER, PRIORITY, RAMP_MS, TARGET_SCENARIO, TARGET_SERIAL, TARGET_SPIN_US, TARGET_UDP,
-    WATCHDOG_PERIODS,
+    realtime_default, TargetOptions, BAUD, CMD_SPIN_US, PEER, PRIORITY, RAMP_MS, TARGET_SCENARIO, TARGET_SERIAL, TARGET_SPIN_US,
+    TARGET_UDP, WATCHDOG_PERIODS,
 };
 use tlsmc_rt::target::{check_scenario, run_scenario_target, run_target, TargetConfig};
 use tlsmc_rt::transport::{baud, Serial, Transport, Udp};
@@ -129,9 +129,7 @@ impl PyTarget {
         };
         let mut pty_path = None;
         let link: Link = match (udp, serial) {
-            (Some(_), Some(_)) => {
-                return Err(errors::parameter(TARGET_SERIAL.keyword, "give one of `udp` or `serial`, not both"))
-            }
+            (Some(_), Some(_)) => return Err(errors::parameter(TARGET_SERIAL.keyword, "give one of `udp` or `serial`, not both")),
             (None, None) => return Err(errors::parameter(TARGET_UDP.keyword, "give `udp` (with `peer`) or `serial`")),
             (Some(local), None) => {
                 let local = address(TARGET_UDP.keyword, local)?;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::loop_state::LoopConfig;
 use crate::options::{
-    loop_last_sample, parse_window, LoopOptions, Opt, Spec, BAUD, TargetOptions, CMD_SPIN_US, DURATION, PARAM, PHASE_US, PRIORITY, RAMP_MS,
+    loop_last_sample, parse_window, LoopOptions, Opt, Spec, TargetOptions, BAUD, CMD_SPIN_US, DURATION, PARAM, PHASE_US, PRIORITY, RAMP_MS,
     SPIN_US, STALE_PERIODS, STARTUP_TIMEOUT, TARGET_DURATION, TARGET_SPIN_US, TARGET_URL, WATCHDOG_PERIODS, WATCHDOG_US, WINDOW,
 };
 use crate::rtsys::RtMode;
@@ -65,7 +65,10 @@ impl Args {
         a.only(&known)?;
         if let Some(url) = a.str(TARGET_URL.flag).map(str::to_owned) {
             if a.has("udp") {
-                return Err(Error::usage("--target", "give --udp HOST:PORT only (--target is its deprecated spelling)"));
+                return Err(Error::usage(
+                    "--target",
+                    "give --udp HOST:PORT only (--target is its deprecated spelling)",
+                ));
             }
             let addr = url
                 .strip_prefix("udp://")
@@ -257,7 +260,6 @@ pub fn emit_json(v: &serde_json::Value, path: Option<&PathBuf>) -> Result<()> {
     print_stdout(&text)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -312,13 +314,28 @@ mod tests {
         for (flags, want) in cases {
             assert_eq!(given(flags).unwrap(), want, "{flags:?}");
         }
-        assert_eq!(msg(given(&["--phase-us", "150.5"])), "--phase-us 150.5: must be an integer in 0..=900 µs");
-        assert_eq!(msg(given(&["--phase-us", "-99999999999999999999"])), "--phase-us -99999999999999999999: must be an integer in 0..=900 µs");
-        assert_eq!(msg(given(&["--duration", "0"])), "--duration 0: must be a number of seconds in (0, 86400]");
-        assert_eq!(msg(given(&["--controller", "pid"])), format!("--controller pid: {}", ControllerKind::rule()));
+        assert_eq!(
+            msg(given(&["--phase-us", "150.5"])),
+            "--phase-us 150.5: must be an integer in 0..=900 µs"
+        );
+        assert_eq!(
+            msg(given(&["--phase-us", "-99999999999999999999"])),
+            "--phase-us -99999999999999999999: must be an integer in 0..=900 µs"
+        );
+        assert_eq!(
+            msg(given(&["--duration", "0"])),
+            "--duration 0: must be a number of seconds in (0, 86400]"
+        );
+        assert_eq!(
+            msg(given(&["--controller", "pid"])),
+            format!("--controller pid: {}", ControllerKind::rule())
+        );
         let a = lp(&["--priority", "7"]).unwrap();
         assert_eq!((priority(&a).unwrap(), priority(&lp(&[]).unwrap()).unwrap()), (7, 80));
-        assert_eq!(msg(priority(&lp(&["--priority", "0"]).unwrap())), "--priority 0: must be an integer in 1..=99");
+        assert_eq!(
+            msg(priority(&lp(&["--priority", "0"]).unwrap())),
+            "--priority 0: must be an integer in 1..=99"
+        );
         let target = |flags: &[&str]| target_config(&Args::parse_for(flags.iter().map(|x| (*x).to_string()), &TARGET).unwrap());
         let tcases: [(&[&str], TargetConfig); 5] = [
             (&["--duration", "4"], TargetConfig { duration: Some(4.0), ..t }),
@@ -330,8 +347,14 @@ mod tests {
         for (flags, want) in tcases {
             assert_eq!(target(flags).unwrap(), want, "{flags:?}");
         }
-        assert_eq!(msg(target(&["--cmd-spin-us", "501"])), "--cmd-spin-us 501: must be an integer in 0..=500 µs");
-        assert_eq!(msg(target(&["--ramp-ms", "-1"])), "--ramp-ms -1: must be a number of milliseconds in [0, 100]");
+        assert_eq!(
+            msg(target(&["--cmd-spin-us", "501"])),
+            "--cmd-spin-us 501: must be an integer in 0..=500 µs"
+        );
+        assert_eq!(
+            msg(target(&["--ramp-ms", "-1"])),
+            "--ramp-ms -1: must be a number of milliseconds in [0, 100]"
+        );
         assert_eq!(t.duration, None);
     }
 
@@ -344,14 +367,20 @@ mod tests {
         assert_eq!(whole("2,inf"), (2.0, 12.0 - TS));
         assert_eq!(whole("-inf,3"), (0.0, 3.0));
         for bad in ["1", "x,2", "1,2,3"] {
-            assert_eq!(msg(loop_config(&lp(&["--window", bad]).unwrap())), format!("--window {bad}: {}", WINDOW.rule()));
+            assert_eq!(
+                msg(loop_config(&lp(&["--window", bad]).unwrap())),
+                format!("--window {bad}: {}", WINDOW.rule())
+            );
         }
         // Each error names the good bound, not the rule only.
         for (bad, said) in [
             ("4,1", "END = 1 s is before START = 4 s: must be ≥ 4 s (or inf, the run's end)"),
             ("-1,2", "START = -1 s is before the run: must be ≥ 0 s (or -inf, the run's start)"),
             ("inf,inf", "START = inf: must be a time ≥ 0 s, or -inf for the run's start"),
-            ("1,-inf", "END = -inf s is before START = 1 s: must be ≥ 1 s (or inf, the run's end)"),
+            (
+                "1,-inf",
+                "END = -inf s is before START = 1 s: must be ≥ 1 s (or inf, the run's end)",
+            ),
             ("nan,2", "START and END must be numbers, not NaN"),
         ] {
             let m = msg(loop_config(&lp(&["--window", bad]).unwrap()));
@@ -368,10 +397,16 @@ mod tests {
         assert_eq!(a.str("udp"), Some("127.0.0.1:9"));
         assert_eq!(
             a.deprecations(),
-            ["--no-rt is deprecated: use --rt off", "--target udp://HOST:PORT is deprecated: use --udp HOST:PORT"]
+            [
+                "--no-rt is deprecated: use --rt off",
+                "--target udp://HOST:PORT is deprecated: use --udp HOST:PORT"
+            ]
         );
         assert!(msg(lp(&["--target", "udp://127.0.0.1:9", "--udp", "127.0.0.1:9"])).starts_with("--target: give --udp HOST:PORT only"));
-        assert_eq!(msg(lp(&["--target", "127.0.0.1:9"])), "--target 127.0.0.1:9: must be udp://HOST:PORT");
+        assert_eq!(
+            msg(lp(&["--target", "127.0.0.1:9"])),
+            "--target 127.0.0.1:9: must be udp://HOST:PORT"
+        );
         // The target never had it.
         assert!(msg(Args::parse_for(["--target", "udp://127.0.0.1:9"].map(String::from), &TARGET)).starts_with("--target: unknown flag"));
     }
@@ -396,7 +431,10 @@ mod tests {
         assert_eq!(j["controller_params"]["kc0"], 12.0);
         assert_eq!(j["controller_params"]["alpha"], 0.6);
         let dflt = crate::loop_state::LoopState::new(&LoopConfig::default(), "test").unwrap();
-        assert_eq!(dflt.report().to_json("loop")["controller_params"]["k0_var_max"], serde_json::Value::Null);
+        assert_eq!(
+            dflt.report().to_json("loop")["controller_params"]["k0_var_max"],
+            serde_json::Value::Null
+        );
         for (argv, err) in [
             (
                 &["--controller", "rltde", "--param", "kc2_max=-1"][..],
@@ -443,12 +481,18 @@ mod tests {
         assert_eq!(a.value("bind"), Some("127.0.0.1:0"));
         assert_eq!(a.str("bind"), None);
         let a = args(&["--udp", "127.0.0.1:0", "--peer", "127.0.0.1:0"]).unwrap();
-        assert_eq!(msg(open_link(&a, "udp", "peer", false)), "--peer 127.0.0.1:0: the peer's port must be in 1..=65535");
+        assert_eq!(
+            msg(open_link(&a, "udp", "peer", false)),
+            "--peer 127.0.0.1:0: the peer's port must be in 1..=65535"
+        );
         let a = lp(&["--serial", "/nonexistent/tty"]).unwrap();
         let e = open_link(&a, "bind", "peer", false).err().unwrap();
         assert_eq!(e.io_kind(), Some(std::io::ErrorKind::NotFound));
         assert!(e.to_string().contains("cannot open serial device /nonexistent/tty"));
         let a = lp(&["--serial", "/nonexistent/tty", "--baud", "7"]).unwrap();
-        assert_eq!(msg(open_link(&a, "bind", "peer", false)), "--baud 7: must be a standard rate such as 115200 or 921600");
+        assert_eq!(
+            msg(open_link(&a, "bind", "peer", false)),
+            "--baud 7: must be a standard rate such as 115200 or 921600"
+        );
     }
 }

@@ -19,11 +19,7 @@ pub enum Error {
     /// record (shown as its flag here, as its keyword by [`Error::to_keyword_string`]), anything
     /// else (a scenario file's key) as it is spelled.
     #[error("{option}{}: {rule}", shown(value.as_deref()))]
-    Config {
-        option: Name,
-        value: Option<String>,
-        rule: String,
-    },
+    Config { option: Name, value: Option<String>, rule: String },
     /// The peer broke the protocol in a way that ends the run: no valid state within the
     /// start-up timeout.
     #[error("no valid state from the target ({link}) within {waited_s} s{refused}")]
@@ -80,7 +76,10 @@ impl Error {
 pub enum Name {
     /// An option of the spec (crate::options): its flag (`phase-us`, shown `--phase-us`) and the
     /// keyword Python passes it as (`phase_us`; a caller's own where it spells it otherwise).
-    Option { flag: &'static str, keyword: std::borrow::Cow<'static, str> },
+    Option {
+        flag: &'static str,
+        keyword: std::borrow::Cow<'static, str>,
+    },
     /// Anything else, as it is shown (a scenario file's key, a flag only one binary has).
     Other(String),
 }

@@ -25,5 +25,5 @@ pub mod wire_rules;
 
 pub use error::{Error, Result};
 pub use loop_state::{LoopConfig, LoopState};
-pub use sample::Sample;
 pub use report::{ExitReason, LoopReport};
+pub use sample::Sample;

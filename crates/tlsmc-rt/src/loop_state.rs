@@ -880,7 +880,13 @@ any_loop_from!(1 => J1, 2 => J2, 3 => J3, 4 => J4, 5 => J5, 6 => J6, 7 => J7);
 
 impl AnyLoop {
     /// A run of any scenario ([`LoopState::from_scenario`]), whatever its plant and joint count.
-    pub fn from_scenario(cfg: &LoopConfig, s: &tlsmc_core::AnyScenario, params: &[&str], option: impl Into<Name>, link: &str) -> Result<Self> {
+    pub fn from_scenario(
+        cfg: &LoopConfig,
+        s: &tlsmc_core::AnyScenario,
+        params: &[&str],
+        option: impl Into<Name>,
+        link: &str,
+    ) -> Result<Self> {
         let option = option.into();
         Ok(tlsmc_core::on_any_scenario!(s, sc => LoopState::from_scenario(cfg, sc, params, option.clone(), link)?.into()))
     }

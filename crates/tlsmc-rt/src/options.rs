@@ -184,7 +184,12 @@ impl Opt {
         let limits = match self.limits {
             Limits::None | Limits::Words(_) => String::new(),
             Limits::Int { lo, hi, unit: u } => format!("{}{lo}..={hi}", unit(u)),
-            Limits::Num { lo: 0.0, open: true, hi, unit: u } => format!("{}at most {hi}", unit(u)),
+            Limits::Num {
+                lo: 0.0,
+                open: true,
+                hi,
+                unit: u,
+            } => format!("{}at most {hi}", unit(u)),
             Limits::Num { lo, hi, unit: u, .. } => format!("{}{lo}..={hi}", unit(u)),
         };
         match (limits.is_empty(), self.note.is_empty()) {
@@ -233,12 +238,18 @@ impl Opt {
 
     /// An integer option as typed, checked (the error shows the text).
     pub fn read_int(&'static self, text: &str) -> Result<i64> {
-        text.parse::<i64>().ok().filter(|v| self.admits(*v as f64)).ok_or_else(|| self.refuse(text))
+        text.parse::<i64>()
+            .ok()
+            .filter(|v| self.admits(*v as f64))
+            .ok_or_else(|| self.refuse(text))
     }
 
     /// A number option as typed, checked (the error shows the text).
     pub fn read_num(&'static self, text: &str) -> Result<f64> {
-        text.parse::<f64>().ok().filter(|v| self.admits(*v)).ok_or_else(|| self.refuse(text))
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| self.admits(*v))
+            .ok_or_else(|| self.refuse(text))
     }
 }
 
@@ -309,13 +320,18 @@ pub static PHASE_US: Opt = opt("phase-us", "phase_us", "US", "deadline after a s
         hi: 900,
         unit: Unit::Us,
     });
-pub static SPIN_US: Opt = opt("spin-us", "spin_us", "US", "spin instead of sleeping this long before each deadline")
-    .default(Value::Int(400))
-    .limits(Limits::Int {
-        lo: 0,
-        hi: 1000,
-        unit: Unit::Us,
-    });
+pub static SPIN_US: Opt = opt(
+    "spin-us",
+    "spin_us",
+    "US",
+    "spin instead of sleeping this long before each deadline",
+)
+.default(Value::Int(400))
+.limits(Limits::Int {
+    lo: 0,
+    hi: 1000,
+    unit: Unit::Us,
+});
 pub static STALE_PERIODS: Opt = opt(
     "stale-periods",
     "stale_periods",
@@ -381,7 +397,12 @@ pub static MCAP: Opt = opt(
 pub static HELP: Opt = opt("help", "", "", "print this help");
 
 pub static TARGET_UDP: Opt = opt("udp", "udp", "HOST:PORT", "address to bind");
-pub static PEER: Opt = opt("peer", "peer", "HOST:PORT", "with --udp: the only address commands are accepted from");
+pub static PEER: Opt = opt(
+    "peer",
+    "peer",
+    "HOST:PORT",
+    "with --udp: the only address commands are accepted from",
+);
 pub static TARGET_SERIAL: Opt = opt(
     "serial",
     "serial",
@@ -745,19 +766,31 @@ mod tests {
         assert_eq!(PHASE_US.help(), "deadline after a state's expected arrival (µs, 0..=900)");
         assert_eq!(WATCHDOG_PERIODS.rule(), "must be an integer in 1..=1000 (periods)");
         assert_eq!(RAMP_MS.rule(), "must be a number of milliseconds in [0, 100]");
-        assert_eq!(RAMP_MS.help(), "watchdog ramp to zero torque, at zero at most 1.1 s after the last command (ms, 0..=100)");
+        assert_eq!(
+            RAMP_MS.help(),
+            "watchdog ramp to zero torque, at zero at most 1.1 s after the last command (ms, 0..=100)"
+        );
         assert_eq!(STARTUP_TIMEOUT.rule(), "must be a number of seconds in (0, 3600]");
         assert_eq!(
             DURATION.help(),
             format!("run length in target samples (s, at most {MAX_DURATION_S}; {MAX_KEPT_DURATION_S} from Python; a --scenario's own if not given)")
         );
-        assert_eq!(CMD_SPIN_US.help(), "while a controller is sending, also spin ± this long around when its commands arrive (µs, 0..=500; 0: off)");
+        assert_eq!(
+            CMD_SPIN_US.help(),
+            "while a controller is sending, also spin ± this long around when its commands arrive (µs, 0..=500; 0: off)"
+        );
         // Each bound is inside, its neighbour outside.
         assert_eq!(PHASE_US.int(900).unwrap(), 900);
-        assert_eq!(PHASE_US.int(901).unwrap_err().to_string(), "--phase-us 901: must be an integer in 0..=900 µs");
+        assert_eq!(
+            PHASE_US.int(901).unwrap_err().to_string(),
+            "--phase-us 901: must be an integer in 0..=900 µs"
+        );
         assert!(STARTUP_TIMEOUT.num(0.0).is_err() && STARTUP_TIMEOUT.num(3600.0).is_ok() && STARTUP_TIMEOUT.num(f64::NAN).is_err());
         assert!(RAMP_MS.num(0.0).is_ok() && RAMP_MS.num(-0.1).is_err());
-        assert_eq!(PHASE_US.read_int("150.5").unwrap_err().to_string(), "--phase-us 150.5: must be an integer in 0..=900 µs");
+        assert_eq!(
+            PHASE_US.read_int("150.5").unwrap_err().to_string(),
+            "--phase-us 150.5: must be an integer in 0..=900 µs"
+        );
         // Python names the keyword, the CLI the flag: the same error.
         let e = SPIN_US.int(-1).unwrap_err();
         assert_eq!(e.to_string(), "--spin-us -1: must be an integer in 0..=1000 µs");

@@ -233,9 +233,18 @@ mod tests {
         assert_eq!(RtMode::parse(None, true).unwrap(), RtMode::Off);
         assert_eq!(RtMode::parse(Some("off"), false).unwrap(), RtMode::Off);
         let e = RtMode::parse(Some("on"), false).unwrap_err();
-        assert_eq!((e.to_string(), e.to_keyword_string()), ("--rt on: must be auto or off".into(), "realtime on: must be auto or off".into()));
-        assert!(RtMode::parse(Some("auto"), true).unwrap_err().to_string().starts_with("--no-rt: give --rt MODE only"));
-        assert_eq!(rt_report("off", 80, serde_json::Value::Null), serde_json::json!({"requested": "off", "priority": 80}));
+        assert_eq!(
+            (e.to_string(), e.to_keyword_string()),
+            ("--rt on: must be auto or off".into(), "realtime on: must be auto or off".into())
+        );
+        assert!(RtMode::parse(Some("auto"), true)
+            .unwrap_err()
+            .to_string()
+            .starts_with("--no-rt: give --rt MODE only"));
+        assert_eq!(
+            rt_report("off", 80, serde_json::Value::Null),
+            serde_json::json!({"requested": "off", "priority": 80})
+        );
     }
 
     #[test]

@@ -29,4 +29,3 @@ pub struct Sample {
     /// Round trip the link measured with this sample (µs; NaN: none).
     pub rtt_us: f64,
 }
-

@@ -364,8 +364,9 @@ fn run_of<const N: usize, P: Plant<N>>(
     run_plant(&cfg, &tp, link, stop, rt)
 }
 
-/// The target's loop, for any plant.
-#[allow(clippy::too_many_lines)]
+/// The target's loop, for any plant: each tick, the commands received until it
+/// ([`TargetRun::receive_until`]), the period that just ended integrated substep by substep
+/// ([`TargetRun::integrate_period`]), the state sent ([`TargetRun::send_state`]); the report at the end.
 fn run_plant<const N: usize, P: Plant<N>>(
     cfg: &TargetConfig,
     tp: &TargetPlant<'_, N, P>,
@@ -373,95 +374,182 @@ fn run_plant<const N: usize, P: Plant<N>>(
     stop: &AtomicBool,
     rt: serde_json::Value,
 ) -> TargetReport {
-    let substeps = (cfg.substeps as usize).clamp(1, MAX_SUBSTEPS);
-    let h_ns = cfg.period_ns / substeps as u64;
-    // A scenario's substep is its simulation's (`ts / substeps`); the joint-1 target's as it was.
-    let h = if tp.runs {
-        tp.ts / substeps as f64
-    } else {
-        cfg.period_ns as f64 * 1e-9 / substeps as f64
-    };
-    let default_timeout_ns = u64::from(cfg.watchdog_periods) * cfg.period_ns;
-    let mut rep = TargetReport {
-        link: link.describe(),
-        scenario: tp.name.clone(),
-        joints: N,
-        ticks: 0,
-        states_sent: 0,
-        states_not_sent: 0,
-        commands_applied: 0,
-        commands_lost: 0,
-        last_command_seq: None,
-        run_id: None,
-        boot: fresh_boot_id(),
-        runs: 0,
-        drops: DropCounters::default(),
-        watchdog_trips: 0,
-        watchdog_trips_controller_left: 0,
-        zero_torque_after_us_max: None,
-        late_ticks: 0,
-        tick_late_us: Histogram::new(20_000),
-        tick_work_us: Histogram::new(20_000),
-        rtt_us: Histogram::new(20_000),
-        response_us: Histogram::new(20_000),
-        io: IoErrors::default(),
-        exit_reason: TargetExit::Signal,
-        final_theta: Vec::new(),
-        final_theta_dot: Vec::new(),
-        final_tau: Vec::new(),
-        last_command_tau: None,
-        watchdog_tripped_at_exit: false,
-        rt,
-        spin: serde_json::json!({
-            "spin_us": cfg.spin_ns / 1000,
-            "cmd_spin_us": cfg.cmd_spin_ns / 1000,
-            "idle": format!("no command for {} s: no spinning, sleeps to each tick", IDLE_NS / 1_000_000_000),
-        }),
-    };
-    let mut x = tp.initial;
-    // A scenario's target: brakes on until a run's first torque; the period its run started in.
-    let mut held = tp.runs;
-    let mut run_tick0: u64 = 0;
-    let mut last_tau: Option<SVector<f64, N>> = None;
-    // Commands by the substep index they take effect at; index `substeps` is the next period's 0.
-    // Allocated once, here, before the first period.
-    let mut pending: Vec<Option<Arrived<N>>> = vec![None; substeps + 1];
-    let mut current: Option<Arrived<N>> = None;
-    let mut applied = SVector::<f64, N>::zeros();
-    let mut tripped = false;
-    let mut ramp_step = SVector::<f64, N>::zeros();
-    let mut zero_noted = true;
-    let mut last_cmd_seq: u32 = 0;
-    // Which run's commands are followed, and their sequence (one run at a time; a new one only
-    // once no run is in control).
-    let mut gate = RunGate::default();
-    // The current run sent its last command (`end`): a new run may start without the watchdog.
-    let mut released = false;
-    let mut last_cmd_at: u64 = 0;
-    let mut any_cmd = false;
-    let mut dropped_since_state = false;
-    // Send times of recent states, by seq, for round trips.
-    let mut sent_at = [0u64; 256];
-    let mut seq: u32 = 0;
-    let mut buf = [0u8; FRAME_LEN];
-    let t0 = now_ns() + cfg.period_ns;
+    let mut run = TargetRun::new(cfg, tp, TargetReport::new(cfg, link.describe(), tp.name.clone(), N, rt));
     let ticks_limit = cfg.duration.map(|d| (d / (cfg.period_ns as f64 * 1e-9)).round() as u64);
-    let mut tick_start = t0 - cfg.period_ns;
-    let mut cmd_offset_ns: Option<u64> = None;
-    // When the last trip happened, until a command or the idle time settles what it was.
-    let mut trip_at: Option<u64> = None;
-
     loop {
-        let tick = t0 + rep.ticks * cfg.period_ns;
-        // Receive until the tick, noting arrival times: block until just before it, then spin
-        // with non-blocking receives so a command arriving at the last moment is stamped exactly.
-        // Spin only while a controller is sending: idle, a spinning target only burns a core.
-        let active = any_cmd && tick.saturating_sub(last_cmd_at) < IDLE_NS;
+        let tick = run.t0 + run.rep.ticks * cfg.period_ns;
+        run.receive_until(link, tick);
+        let woke = wait_until(tick, 0);
+        let late_us = (woke - tick) as f64 / 1000.0;
+        run.rep.tick_late_us.record(late_us);
+        if woke - tick > cfg.period_ns / 2 {
+            run.rep.late_ticks += 1;
+        }
+        let limited = run.integrate_period();
+        if !run.x.is_finite() {
+            // Cannot happen with |τ| ≤ τ_max and this plant; if it does, stop rather than send garbage.
+            run.rep.exit_reason = TargetExit::PlantNonFinite;
+            break;
+        }
+        run.tick_start = tick;
+        run.rep.ticks += 1;
+        run.send_state(link, limited);
+        run.rep.tick_work_us.record(now_ns().saturating_sub(woke) as f64 / 1000.0);
+        if stopped(stop) {
+            run.rep.exit_reason = TargetExit::Signal;
+            break;
+        }
+        if ticks_limit.is_some_and(|n| run.rep.ticks >= n) {
+            run.rep.exit_reason = TargetExit::Duration;
+            break;
+        }
+    }
+    run.finish(link)
+}
+
+impl TargetReport {
+    /// The counters of a target that has not run yet (`joints` on the wire, `link` described).
+    fn new(cfg: &TargetConfig, link: String, scenario: Option<String>, joints: usize, rt: serde_json::Value) -> Self {
+        Self {
+            link,
+            scenario,
+            joints,
+            ticks: 0,
+            states_sent: 0,
+            states_not_sent: 0,
+            commands_applied: 0,
+            commands_lost: 0,
+            last_command_seq: None,
+            run_id: None,
+            boot: fresh_boot_id(),
+            runs: 0,
+            drops: DropCounters::default(),
+            watchdog_trips: 0,
+            watchdog_trips_controller_left: 0,
+            zero_torque_after_us_max: None,
+            late_ticks: 0,
+            tick_late_us: Histogram::new(20_000),
+            tick_work_us: Histogram::new(20_000),
+            rtt_us: Histogram::new(20_000),
+            response_us: Histogram::new(20_000),
+            io: IoErrors::default(),
+            exit_reason: TargetExit::Signal,
+            final_theta: Vec::new(),
+            final_theta_dot: Vec::new(),
+            final_tau: Vec::new(),
+            last_command_tau: None,
+            watchdog_tripped_at_exit: false,
+            rt,
+            spin: serde_json::json!({
+                "spin_us": cfg.spin_ns / 1000,
+                "cmd_spin_us": cfg.cmd_spin_ns / 1000,
+                "idle": format!("no command for {} s: no spinning, sleeps to each tick", IDLE_NS / 1_000_000_000),
+            }),
+        }
+    }
+}
+
+/// One target run's state between ticks: the plant, the commands waiting for their substep, the
+/// watchdog, the run followed, and the counters. Everything is allocated in [`TargetRun::new`], before
+/// the first period.
+// The flags are the target's independent conditions (held, tripped, released, ...), read each substep.
+#[allow(clippy::struct_excessive_bools)]
+struct TargetRun<'a, 'p, const N: usize, P> {
+    cfg: &'a TargetConfig,
+    tp: &'a TargetPlant<'p, N, P>,
+    rep: TargetReport,
+    substeps: usize,
+    /// Substep length on the clock (ns) and in plant time (s).
+    h_ns: u64,
+    h: f64,
+    default_timeout_ns: u64,
+    x: State<N>,
+    /// A scenario's target: brakes on until a run's first torque; the period its run started in.
+    held: bool,
+    run_tick0: u64,
+    last_tau: Option<SVector<f64, N>>,
+    /// Commands by the substep index they take effect at; index `substeps` is the next period's 0.
+    pending: Vec<Option<Arrived<N>>>,
+    current: Option<Arrived<N>>,
+    applied: SVector<f64, N>,
+    tripped: bool,
+    ramp_step: SVector<f64, N>,
+    zero_noted: bool,
+    last_cmd_seq: u32,
+    /// Which run's commands are followed, and their sequence (one run at a time; a new one only
+    /// once no run is in control).
+    gate: RunGate,
+    /// The current run sent its last command (`end`): a new run may start without the watchdog.
+    released: bool,
+    last_cmd_at: u64,
+    any_cmd: bool,
+    dropped_since_state: bool,
+    /// Send times of recent states, by seq, for round trips.
+    sent_at: [u64; 256],
+    seq: u32,
+    buf: [u8; FRAME_LEN],
+    t0: u64,
+    tick_start: u64,
+    cmd_offset_ns: Option<u64>,
+    /// When the last trip happened, until a command or the idle time settles what it was.
+    trip_at: Option<u64>,
+}
+
+impl<'a, 'p, const N: usize, P: Plant<N>> TargetRun<'a, 'p, N, P> {
+    fn new(cfg: &'a TargetConfig, tp: &'a TargetPlant<'p, N, P>, rep: TargetReport) -> Self {
+        let substeps = (cfg.substeps as usize).clamp(1, MAX_SUBSTEPS);
+        // A scenario's substep is its simulation's (`ts / substeps`); the joint-1 target's as it was.
+        let h = if tp.runs {
+            tp.ts / substeps as f64
+        } else {
+            cfg.period_ns as f64 * 1e-9 / substeps as f64
+        };
+        let t0 = now_ns() + cfg.period_ns;
+        Self {
+            cfg,
+            tp,
+            rep,
+            substeps,
+            h_ns: cfg.period_ns / substeps as u64,
+            h,
+            default_timeout_ns: u64::from(cfg.watchdog_periods) * cfg.period_ns,
+            x: tp.initial,
+            held: tp.runs,
+            run_tick0: 0,
+            last_tau: None,
+            pending: vec![None; substeps + 1],
+            current: None,
+            applied: SVector::zeros(),
+            tripped: false,
+            ramp_step: SVector::zeros(),
+            zero_noted: true,
+            last_cmd_seq: 0,
+            gate: RunGate::default(),
+            released: false,
+            last_cmd_at: 0,
+            any_cmd: false,
+            dropped_since_state: false,
+            sent_at: [0; 256],
+            seq: 0,
+            buf: [0; FRAME_LEN],
+            t0,
+            tick_start: t0 - cfg.period_ns,
+            cmd_offset_ns: None,
+            trip_at: None,
+        }
+    }
+
+    /// Receives until `tick`, noting arrival times: blocks until just before it, then spins with
+    /// non-blocking receives so a command arriving at the last moment is stamped exactly. Spins
+    /// only while a controller is sending: idle, a spinning target only burns a core.
+    fn receive_until(&mut self, link: &mut dyn Transport, tick: u64) {
+        let cfg = self.cfg;
+        let active = self.any_cmd && tick.saturating_sub(self.last_cmd_at) < IDLE_NS;
         let spin_from = if active { tick.saturating_sub(cfg.spin_ns) } else { tick };
-        let window = match (cfg.cmd_spin_ns, cmd_offset_ns) {
+        let window = match (cfg.cmd_spin_ns, self.cmd_offset_ns) {
             (0, _) | (_, None) => None,
             _ if !active => None,
-            (w, Some(off)) => Some((tick_start + off.saturating_sub(w), tick_start + off + w)),
+            (w, Some(off)) => Some((self.tick_start + off.saturating_sub(w), self.tick_start + off + w)),
         };
         loop {
             let now = now_ns();
@@ -474,228 +562,245 @@ fn run_plant<const N: usize, P: Plant<N>>(
                 Some((a, _)) if now < a => Some(a.min(spin_from)),
                 _ => Some(spin_from),
             };
-            let (frame, at_ns, admitted) = match receive(link, wait, spin_from.max(now)) {
-                // Only a newer command of the run in control counts (stale, wild jumps, ended
-                // runs and a second controller refused); a new run once none is in control.
-                // A command must answer this target's states: one of a controller that saw this
-                // target's predecessor (a restart) is refused before it can start a run.
-                Received::Event(ev) => match classify(ev, Kind::Command, N as u8)
-                    .and_then(|(f, at)| if f.boot == rep.boot { Ok((f, at)) } else { Err(Dropped::WrongBoot) })
-                    .and_then(|(f, at)| {
-                        gate.admit(f.run, f.seq, !any_cmd || tripped || released)
-                            .map(|a| (f, at, a))
-                            .map_err(Into::into)
-                    }) {
-                    Ok(accepted) => accepted,
-                    Err(why) => {
-                        rep.drops.note(why);
-                        dropped_since_state = true;
-                        continue;
-                    }
-                },
+            match receive(link, wait, spin_from.max(now)) {
+                Received::Event(ev) => self.admit(ev),
                 Received::Nothing => {
                     if wait.is_none() {
                         std::hint::spin_loop();
                     }
-                    continue;
                 }
                 Received::Failed(kind) => {
-                    rep.io.note(kind);
+                    self.rep.io.note(kind);
                     break;
                 }
-            };
-            let Payload::Command(c) = frame.payload else {
-                continue;
-            };
-            let timeout_ns = if c.watchdog_us == 0 {
-                default_timeout_ns
-            } else {
-                u64::from(c.watchdog_us.min(cfg.watchdog_max_us)) * 1000
-            };
-            let idx = if at_ns <= tick_start {
-                0
-            } else {
-                (at_ns - tick_start).div_ceil(h_ns).min(substeps as u64) as usize
-            };
-            pending[idx] = Some(Arrived {
-                tau: SVector::from_fn(|i, _| c.tau[i]),
-                at_ns,
-                timeout_ns,
-                run: frame.run,
-                seq: frame.seq,
-            });
-            rep.commands_lost += u64::from(admitted.lost);
-            released = c.end;
-            if admitted.new_run {
-                // A new run starts as any command after a trip does: applied from its arrival.
-                rep.runs = gate.runs();
-                rep.run_id = gate.run();
-                if tp.runs {
-                    // A scenario's run: from its initial state, its t = 0 at this period's start.
-                    x = tp.initial;
-                    held = true;
-                    run_tick0 = rep.ticks;
-                }
-            }
-            if let Some(at) = trip_at.take() {
-                if at_ns.saturating_sub(at) < IDLE_NS {
-                    rep.watchdog_trips += 1;
-                } else {
-                    rep.watchdog_trips_controller_left += 1;
-                }
-            }
-            rep.last_command_seq = Some(frame.seq);
-            any_cmd = true;
-            last_cmd_seq = frame.seq;
-            last_cmd_at = at_ns;
-            if at_ns > tick_start && at_ns - tick_start < cfg.period_ns {
-                // Where in the period commands arrive: a slow average, for the spin window.
-                let off = at_ns - tick_start;
-                cmd_offset_ns = Some(cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
-            }
-            rep.commands_applied += 1;
-            last_tau = Some(SVector::from_fn(|i, _| c.tau[i]));
-            if frame.ack != 0 {
-                let sent = sent_at[(frame.ack % 256) as usize];
-                if sent != 0 && sent <= at_ns {
-                    let resp = (at_ns - sent) as f64 / 1000.0;
-                    rep.response_us.record(resp);
-                    rep.rtt_us.record(resp - f64::from(frame.ack_delay_us));
-                }
             }
         }
-        let woke = wait_until(tick, 0);
-        let late_us = (woke - tick) as f64 / 1000.0;
-        rep.tick_late_us.record(late_us);
-        if woke - tick > cfg.period_ns / 2 {
-            rep.late_ticks += 1;
-        }
+    }
 
-        // Integrate the period that just ended, substep by substep.
-        let mut limited = false;
-        for (j, slot) in pending.iter_mut().take(substeps).enumerate() {
-            if let Some(a) = slot.take() {
-                current = Some(a);
-                if tripped {
-                    tripped = false;
-                }
-                held = false;
-            }
-            let sub_start = tick_start + j as u64 * h_ns;
-            if let Some(a) = current {
-                if !tripped && sub_start > a.at_ns && sub_start - a.at_ns > a.timeout_ns {
-                    tripped = true;
-                    trip_at = Some(sub_start);
-                    ramp_step = applied.map(|u| u.abs() * h_ns as f64 / cfg.ramp_ns.max(1) as f64);
-                    zero_noted = false;
-                }
-                if tripped {
-                    applied = applied.zip_map(&ramp_step, |u, r| if u.abs() <= r { 0.0 } else { u - r * u.signum() });
-                    if applied.iter().all(|&u| u == 0.0) && !zero_noted {
-                        zero_noted = true;
-                        let after = (sub_start + h_ns).saturating_sub(a.at_ns) as f64 / 1000.0;
-                        rep.zero_torque_after_us_max = Some(rep.zero_torque_after_us_max.map_or(after, |m: f64| m.max(after)));
-                        // A scenario's plant is braked once its torque is off, as a robot's is.
-                        held |= tp.runs;
-                    }
+    /// One received event. Only a newer command of the run in control counts (stale, wild
+    /// jumps, ended runs and a second controller refused); a new run once none is in control. A
+    /// command must answer this target's states: one of a controller that saw this target's
+    /// predecessor (a restart) is refused before it can start a run.
+    fn admit(&mut self, ev: crate::transport::Event) {
+        let free = !self.any_cmd || self.tripped || self.released;
+        let accepted = classify(ev, Kind::Command, N as u8)
+            .and_then(|(f, at)| {
+                if f.boot == self.rep.boot {
+                    Ok((f, at))
                 } else {
-                    let clamped = a.tau.zip_map(&tp.tau_max, |t, m| t.clamp(-m, m));
-                    limited |= clamped != a.tau;
-                    applied = clamped;
+                    Err(Dropped::WrongBoot)
                 }
+            })
+            .and_then(|(f, at)| self.gate.admit(f.run, f.seq, free).map(|a| (f, at, a)).map_err(Into::into));
+        let (frame, at_ns, admitted) = match accepted {
+            Ok(a) => a,
+            Err(why) => {
+                self.rep.drops.note(why);
+                self.dropped_since_state = true;
+                return;
             }
-            if held {
-                x.theta_dot = SVector::zeros();
-                continue;
+        };
+        let Payload::Command(c) = frame.payload else {
+            return;
+        };
+        let timeout_ns = if c.watchdog_us == 0 {
+            self.default_timeout_ns
+        } else {
+            u64::from(c.watchdog_us.min(self.cfg.watchdog_max_us)) * 1000
+        };
+        let idx = self.substep_of(at_ns);
+        self.pending[idx] = Some(Arrived {
+            tau: SVector::from_fn(|i, _| c.tau[i]),
+            at_ns,
+            timeout_ns,
+            run: frame.run,
+            seq: frame.seq,
+        });
+        let rep = &mut self.rep;
+        rep.commands_lost += u64::from(admitted.lost);
+        self.released = c.end;
+        if admitted.new_run {
+            // A new run starts as any command after a trip does: applied from its arrival.
+            rep.runs = self.gate.runs();
+            rep.run_id = self.gate.run();
+            if self.tp.runs {
+                // A scenario's run: from its initial state, its t = 0 at this period's start.
+                self.x = self.tp.initial;
+                self.held = true;
+                self.run_tick0 = rep.ticks;
             }
-            let t = if tp.runs {
-                (rep.ticks - run_tick0) as f64 * tp.ts + j as f64 * h
+        }
+        if let Some(at) = self.trip_at.take() {
+            if at_ns.saturating_sub(at) < IDLE_NS {
+                rep.watchdog_trips += 1;
             } else {
-                (rep.ticks as f64) * cfg.period_ns as f64 * 1e-9 + j as f64 * h
-            };
-            x = rk4_step(tp.plant, &x, &applied, &mut |t| tp.disturbance.at(t), t, h);
+                rep.watchdog_trips_controller_left += 1;
+            }
+        }
+        rep.last_command_seq = Some(frame.seq);
+        self.any_cmd = true;
+        self.last_cmd_seq = frame.seq;
+        self.last_cmd_at = at_ns;
+        if at_ns > self.tick_start && at_ns - self.tick_start < self.cfg.period_ns {
+            // Where in the period commands arrive: a slow average, for the spin window.
+            let off = at_ns - self.tick_start;
+            self.cmd_offset_ns = Some(self.cmd_offset_ns.map_or(off, |o| (7 * o + off) / 8));
+        }
+        rep.commands_applied += 1;
+        self.last_tau = Some(SVector::from_fn(|i, _| c.tau[i]));
+        if frame.ack != 0 {
+            let sent = self.sent_at[(frame.ack % 256) as usize];
+            if sent != 0 && sent <= at_ns {
+                let resp = (at_ns - sent) as f64 / 1000.0;
+                rep.response_us.record(resp);
+                rep.rtt_us.record(resp - f64::from(frame.ack_delay_us));
+            }
+        }
+    }
+
+    /// The substep a command arriving at `at_ns` takes effect from: the first that starts after
+    /// it (`substeps`: the next period's first).
+    fn substep_of(&self, at_ns: u64) -> usize {
+        if at_ns <= self.tick_start {
+            0
+        } else {
+            (at_ns - self.tick_start).div_ceil(self.h_ns).min(self.substeps as u64) as usize
+        }
+    }
+
+    /// Integrates the period that just ended, substep by substep; whether a torque was limited.
+    fn integrate_period(&mut self) -> bool {
+        let mut limited = false;
+        for j in 0..self.substeps {
+            if let Some(a) = self.pending[j].take() {
+                self.current = Some(a);
+                self.tripped = false;
+                self.held = false;
+            }
+            limited |= self.torque_at(j);
+            self.step_plant(j);
         }
         // Commands that arrived in the last substep act from the next period's start.
-        pending[0] = pending[substeps].take();
-        if !x.is_finite() {
-            // Cannot happen with |τ| ≤ τ_max and this plant; if it does, stop rather than send garbage.
-            rep.exit_reason = TargetExit::PlantNonFinite;
-            break;
-        }
-        tick_start = tick;
-        rep.ticks += 1;
+        self.pending[0] = self.pending[self.substeps].take();
+        limited
+    }
 
-        // Send the state at this tick.
-        seq = next_seq(seq);
+    /// The torque over substep `j`: the current command's (clamped to the limit; whether it was
+    /// is returned), or, once it is older than its timeout, the watchdog's ramp to zero.
+    fn torque_at(&mut self, j: usize) -> bool {
+        let Some(a) = self.current else {
+            return false;
+        };
+        let sub_start = self.tick_start + j as u64 * self.h_ns;
+        if !self.tripped && sub_start > a.at_ns && sub_start - a.at_ns > a.timeout_ns {
+            self.tripped = true;
+            self.trip_at = Some(sub_start);
+            let (h_ns, ramp_ns) = (self.h_ns as f64, self.cfg.ramp_ns.max(1) as f64);
+            self.ramp_step = self.applied.map(|u| u.abs() * h_ns / ramp_ns);
+            self.zero_noted = false;
+        }
+        if self.tripped {
+            self.applied = self
+                .applied
+                .zip_map(&self.ramp_step, |u, r| if u.abs() <= r { 0.0 } else { u - r * u.signum() });
+            if self.applied.iter().all(|&u| u == 0.0) && !self.zero_noted {
+                self.zero_noted = true;
+                let after = (sub_start + self.h_ns).saturating_sub(a.at_ns) as f64 / 1000.0;
+                let m = &mut self.rep.zero_torque_after_us_max;
+                *m = Some(m.map_or(after, |m: f64| m.max(after)));
+                // A scenario's plant is braked once its torque is off, as a robot's is.
+                self.held |= self.tp.runs;
+            }
+            false
+        } else {
+            let clamped = a.tau.zip_map(&self.tp.tau_max, |t, m| t.clamp(-m, m));
+            self.applied = clamped;
+            clamped != a.tau
+        }
+    }
+
+    /// One RK4 substep `j` of the plant under the applied torque (held still while braked).
+    fn step_plant(&mut self, j: usize) {
+        if self.held {
+            self.x.theta_dot = SVector::zeros();
+            return;
+        }
+        let (tp, h) = (self.tp, self.h);
+        let t = if tp.runs {
+            (self.rep.ticks - self.run_tick0) as f64 * tp.ts + j as f64 * h
+        } else {
+            (self.rep.ticks as f64) * self.cfg.period_ns as f64 * 1e-9 + j as f64 * h
+        };
+        self.x = rk4_step(tp.plant, &self.x, &self.applied, &mut |t| tp.disturbance.at(t), t, h);
+    }
+
+    /// Sends the state at this tick: the encoder's position, the torque applied and whose it is.
+    fn send_state(&mut self, link: &mut dyn Transport, limited: bool) {
+        self.seq = next_seq(self.seq);
         let mut status = Status::empty();
-        status.set(Status::WATCHDOG, tripped);
+        status.set(Status::WATCHDOG, self.tripped);
         status.set(Status::TORQUE_LIMITED, limited);
-        status.set(Status::NO_COMMAND, !any_cmd);
-        status.set(Status::DROPPED, dropped_since_state);
-        status.set(Status::ENDED, released);
+        status.set(Status::NO_COMMAND, !self.any_cmd);
+        status.set(Status::DROPPED, self.dropped_since_state);
+        status.set(Status::ENDED, self.released);
         let mut p = StatePayload {
             status,
             ..StatePayload::default()
         };
         for i in 0..N {
             // Quantised like a real encoder; the loop's sensor model filters.
-            p.theta[i] = tp.quantum.map_or(x.theta[i], |q| (x.theta[i] / q).round() * q);
-            p.theta_dot[i] = x.theta_dot[i];
-            p.tau[i] = applied[i];
+            p.theta[i] = self.tp.quantum.map_or(self.x.theta[i], |q| (self.x.theta[i] / q).round() * q);
+            p.theta_dot[i] = self.x.theta_dot[i];
+            p.tau[i] = self.applied[i];
         }
         // Whose torque `tau` is: a command of the run followed, unless the watchdog ramps.
-        p.applied = match current {
-            Some(a) if !tripped && gate.run() == Some(a.run) => a.seq,
+        p.applied = match self.current {
+            Some(a) if !self.tripped && self.gate.run() == Some(a.run) => a.seq,
             _ => 0,
         };
         let now = now_ns();
         let frame = Frame {
-            seq,
-            ack: last_cmd_seq,
-            ack_delay_us: if any_cmd {
-                ((now.saturating_sub(last_cmd_at)) / 1000).min(u64::from(u32::MAX)) as u32
+            seq: self.seq,
+            ack: self.last_cmd_seq,
+            ack_delay_us: if self.any_cmd {
+                ((now.saturating_sub(self.last_cmd_at)) / 1000).min(u64::from(u32::MAX)) as u32
             } else {
                 0
             },
             timestamp_us: now / 1000,
             // The run followed; WATCHDOG, ENDED and `applied` say whether its command acts now.
-            run: gate.run().unwrap_or(0),
-            boot: rep.boot,
+            run: self.gate.run().unwrap_or(0),
+            boot: self.rep.boot,
             joints: N as u8,
             payload: Payload::State(p),
         };
-        if encode(&frame, &mut buf).is_ok() {
-            sent_at[(seq % 256) as usize] = now;
-            match link.send(&buf) {
-                Ok(true) => rep.states_sent += 1,
-                Ok(false) => rep.states_not_sent += 1,
+        if encode(&frame, &mut self.buf).is_ok() {
+            self.sent_at[(self.seq % 256) as usize] = now;
+            match link.send(&self.buf) {
+                Ok(true) => self.rep.states_sent += 1,
+                Ok(false) => self.rep.states_not_sent += 1,
                 Err(e) => {
-                    rep.states_not_sent += 1;
-                    rep.io.note(e.kind());
+                    self.rep.states_not_sent += 1;
+                    self.rep.io.note(e.kind());
                 }
             }
         }
-        dropped_since_state = false;
-        rep.tick_work_us.record(now_ns().saturating_sub(woke) as f64 / 1000.0);
+        self.dropped_since_state = false;
+    }
 
-        if stopped(stop) {
-            rep.exit_reason = TargetExit::Signal;
-            break;
+    /// The report: the counters and the plant's state at exit.
+    fn finish(self, link: &mut dyn Transport) -> TargetReport {
+        let mut rep = self.rep;
+        rep.final_theta = self.x.theta.iter().copied().collect();
+        rep.final_theta_dot = self.x.theta_dot.iter().copied().collect();
+        rep.final_tau = self.applied.iter().copied().collect();
+        rep.last_command_tau = self.last_tau.map(|t| t.iter().copied().collect());
+        rep.watchdog_tripped_at_exit = self.tripped;
+        if self.trip_at.is_some() {
+            // No command came after the last trip: the controller had stopped sending.
+            rep.watchdog_trips_controller_left += 1;
         }
-        if ticks_limit.is_some_and(|n| rep.ticks >= n) {
-            rep.exit_reason = TargetExit::Duration;
-            break;
-        }
+        rep.drops.serial_skipped_bytes = link.skipped_bytes();
+        rep
     }
-    rep.final_theta = x.theta.iter().copied().collect();
-    rep.final_theta_dot = x.theta_dot.iter().copied().collect();
-    rep.final_tau = applied.iter().copied().collect();
-    rep.last_command_tau = last_tau.map(|t| t.iter().copied().collect());
-    rep.watchdog_tripped_at_exit = tripped;
-    if trip_at.is_some() {
-        // No command came after the last trip: the controller had stopped sending.
-        rep.watchdog_trips_controller_left += 1;
-    }
-    rep.drops.serial_skipped_bytes = link.skipped_bytes();
-    rep
 }

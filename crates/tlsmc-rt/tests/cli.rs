@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use common::{free_addr, json, read_log, s, serial_guard, spawn, tmp, wait, LOOP, TARGET};
-use tlsmc_rt::options::{LOOP as LOOP_SPEC, TARGET as TARGET_SPEC};
 use tlsmc_rt::log::{LOG_COLUMNS, MCAP_CHANNELS};
+use tlsmc_rt::options::{LOOP as LOOP_SPEC, TARGET as TARGET_SPEC};
 
 #[test]
 fn help_lists_every_option_with_its_default() {

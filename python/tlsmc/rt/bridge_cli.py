@@ -12,7 +12,7 @@ from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, StartupError, run_loop
 from tlsmc.rt.bridge import BridgeConfig, BridgeResult, run_bridge, run_duration
 from tlsmc.rt.bridge_outputs import bridge_outputs, report
-from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.rt.cli_options import add_deprecated, add_options, deprecation
 from tlsmc.rt.franka import add_franka_options, main_franka
 from tlsmc.rt.links import Link, SerialLink, UdpLink, parse_udp_target
 from tlsmc.rt.ros2_cli import add_ros2_options, main_ros2
@@ -24,8 +24,8 @@ __all__ = ["add_bridge", "main_bridge"]
 def add_bridge(sub: Any) -> None:
     """Registers ``tlsmc bridge`` (for :data:`tlsmc.cli.SUBCOMMANDS`).
 
-    Its options are tlsmc-rt's, from its one table (:data:`tlsmc._tlsmc.LOOP_OPTIONS`); only
-    ``--engine`` and the deprecated ``--target`` are its own.
+    Its options are tlsmc-rt's, from its one spec (:data:`tlsmc._tlsmc.LOOP_OPTIONS`, the old
+    spellings :data:`tlsmc._tlsmc.LOOP_DEPRECATED`); ``--engine`` and the Python links' are its own.
     """
     p = sub.add_parser(
         "bridge",
@@ -52,8 +52,7 @@ def add_bridge(sub: Any) -> None:
     # Python's only (both engines): the log as a rosbag2 folder, tlsmc.rosbag (docs/ros2.md).
     p.add_argument("--bag", metavar="DIR", help="also write the log as a rosbag2 folder (MCAP, CDR); needs tlsmc[ros2]")
     add_ros2_options(p)  # --ros2 and its flags (tlsmc/rt/ros2_cli.py)
-    add_deprecated(p)
-    p.add_argument("--target", metavar="udp://HOST:PORT", help="deprecated: same as --udp HOST:PORT")
+    add_deprecated(p, _tlsmc.LOOP_DEPRECATED)
     add_franka_options(p)
     p.set_defaults(handler=main_bridge)
 
@@ -75,7 +74,7 @@ def _target_address(args: Any) -> str | None:
     """``--udp HOST:PORT``, or the deprecated ``--target udp://HOST:PORT`` (a warning)."""
     if args.target is None:
         return str(args.udp) if args.udp is not None else None
-    print("tlsmc bridge: warning: --target udp://HOST:PORT is deprecated: use --udp HOST:PORT", file=sys.stderr)
+    print(f"tlsmc bridge: warning: {deprecation(_tlsmc.LOOP_DEPRECATED, 'target')}", file=sys.stderr)
     if args.udp is not None:
         raise ParameterError("--target: give --udp HOST:PORT only (--target is its deprecated spelling)")
     host, port = parse_udp_target(args.target)
@@ -83,15 +82,9 @@ def _target_address(args: Any) -> str | None:
 
 
 def main_bridge(args: Any) -> int:
-    """Runs the bridge as the CLI asks; returns the exit code. A refused value is named by its
-    flag, as tlsmc-rt names it (the bindings name their keyword: ``phase_us``, ``baud_rate``)."""
-    try:
-        return _main_bridge(args)
-    except ParameterError as e:
-        raise named_by_flag(_tlsmc.LOOP_OPTIONS, e, {"baud_rate": "baud", "baudrate": "baud"}) from None
-
-
-def _main_bridge(args: Any) -> int:
+    """Runs the bridge as the CLI asks; returns the exit code. A value the bindings refuse names
+    their keyword (``phase_us``) and carries the same error naming the flag (``cli_message``,
+    ``--phase-us``), which :func:`tlsmc.cli.main` prints, as tlsmc-rt says it."""
     if args.franka is not None and getattr(args, "ros2", False):
         print("tlsmc bridge: error: give one of --franka HOST or --ros2, not both", file=sys.stderr)
         return 2

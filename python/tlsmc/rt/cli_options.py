@@ -23,8 +23,8 @@ __all__ = [
     "READERS",
     "add_deprecated",
     "add_options",
+    "deprecation",
     "int_arg",
-    "named_by_flag",
     "option_default",
     "rule_of",
     "take_negative_values",
@@ -64,7 +64,7 @@ def window_arg(text: str) -> tuple[float, float]:
 window_arg.__name__ = "window"
 
 #: How a value is read, by its placeholder in the table (the table's convention, tlsmc-rt's
-#: ``cli::Opt``): ``N`` and ``US`` integers, ``S`` and ``MS`` numbers, ``START,END`` a window; any
+#: ``options::Opt``): ``N`` and ``US`` integers, ``S`` and ``MS`` numbers, ``START,END`` a window; any
 #: other placeholder is text.
 READERS: Mapping[str, Callable[[str], Any]] = {
     "N": int_arg,
@@ -129,25 +129,15 @@ def add_options(parser: argparse.ArgumentParser, table: Table) -> None:
         parser.add_argument(f"--{name}", **kw)
 
 
-def add_deprecated(parser: argparse.ArgumentParser) -> None:
-    """Adds the old spellings the binaries still take (:data:`tlsmc._tlsmc.DEPRECATED_OPTIONS`)."""
-    for old, new in _tlsmc.DEPRECATED_OPTIONS:
-        parser.add_argument(f"--{old}", action="store_true", help=f"deprecated: same as {new}")
+def add_deprecated(parser: argparse.ArgumentParser, table: Sequence[tuple[str, str, str, str]]) -> None:
+    """Adds the old spellings a binary still takes (:data:`tlsmc._tlsmc.LOOP_DEPRECATED`,
+    :data:`tlsmc._tlsmc.TARGET_DEPRECATED`): ``(flag, value, instead, warning)`` each, a switch
+    where ``value`` is empty."""
+    for flag, value, instead, _warning in table:
+        kw: dict[str, Any] = {"metavar": value} if value else {"action": "store_true"}
+        parser.add_argument(f"--{flag}", help=f"deprecated: same as {instead}", **kw)
 
 
-def named_by_flag(
-    table: Table, error: _tlsmc.ParameterError, keywords: Mapping[str, str] | None = None
-) -> _tlsmc.ParameterError:
-    """``error`` as the CLI says it: the keyword it starts with (``phase_us``, ``params``) becomes
-    the option's flag (``--phase-us``, ``--param``), as the binaries name it. ``keywords`` maps a
-    keyword that is not the option's own name with ``_`` (``baud_rate``) to that name (``baud``)."""
-    flags = {PYTHON_ONLY.get(name, {}).get("dest", name.replace("-", "_")): name for name, *_ in table}
-    flags.update(keywords or {})
-    keyword, sep, rest = str(error).partition(" ")
-    if not sep or keyword not in flags:
-        return error
-    named = type(error)(f"--{flags[keyword]} {rest}")
-    # The attributes a caller reads instead of the message (`parameter`, `value`, `rule`, ...).
-    for attr, value in vars(error).items():
-        setattr(named, attr, value)
-    return named
+def deprecation(table: Sequence[tuple[str, str, str, str]], flag: str) -> str:
+    """The warning both CLIs print for the deprecated ``--flag`` of ``table``."""
+    return next(w for f, _value, _instead, w in table if f == flag)

@@ -20,7 +20,7 @@ from typing import Any
 from tlsmc import _tlsmc
 from tlsmc._tlsmc import ParameterError, Target, TlsmcError
 from tlsmc.outputs import check_output_file, print_stdout
-from tlsmc.rt.cli_options import add_deprecated, add_options, named_by_flag
+from tlsmc.rt.cli_options import add_deprecated, add_options
 
 __all__ = [
     "add_target",
@@ -70,7 +70,7 @@ def add_target(sub: Any) -> None:
         "The same options, names, defaults and help as tlsmc-target.",
     )
     add_options(p, _tlsmc.TARGET_OPTIONS)
-    add_deprecated(p)
+    add_deprecated(p, _tlsmc.TARGET_DEPRECATED)
     p.set_defaults(handler=main_target)
 
 
@@ -126,9 +126,6 @@ def main_target(args: argparse.Namespace) -> int:
             key=args.key,
             scenario_json=scenario,
         )
-    except ParameterError as e:
-        # Named by its flag, as tlsmc-target names it (the binding names its keyword).
-        raise named_by_flag(_tlsmc.TARGET_OPTIONS, e, {"baud_rate": "baud", "scenario_json": "scenario"}) from None
     except OverflowError as e:
         print(f"tlsmc target: error: a value is out of range: {e}", file=sys.stderr)
         return 2

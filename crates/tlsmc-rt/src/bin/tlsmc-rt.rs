@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use tlsmc_rt::cli::{check_output, emit_json, loop_config, open_link, print_stdout, priority, rt_mode, Args};
-use tlsmc_rt::options::{loop_help, LOOP, PARAM};
 use tlsmc_rt::control::run_any;
 use tlsmc_rt::log::{spawn_logger, McapLog, ROW_MAX};
 use tlsmc_rt::loop_state::{AnyLoop, LoopConfig, LoopState};
+use tlsmc_rt::options::{loop_help, LOOP, PARAM};
 use tlsmc_rt::report::window_warning;
 use tlsmc_rt::ring::ring;
 use tlsmc_rt::rtsys::{alloc_count, stop_flag};
