@@ -27,7 +27,7 @@ from tlsmc.scenario_file.montecarlo_table import (
     check_range,
     read_montecarlo,
 )
-from tlsmc.study.batch import METRIC_NAMES, BatchResult, Run, run_batch
+from tlsmc.study.batch import METRIC_NAMES, BatchResult, Run, add_engine_options, run_batch
 from tlsmc.windows import default_window
 
 if TYPE_CHECKING:
@@ -48,7 +48,8 @@ def draw_variants(spec: Mapping[str, Any], runs: int, seed: int) -> list[dict[st
     """The overrides of ``runs`` variants, drawn in a fixed order from PCG64(``seed``)."""
     rng = np.random.Generator(np.random.PCG64(seed))
     keys = [k for k in DISTRIBUTIONS if k in spec]
-    noisy = any(k in spec for k in ("noise_theta", "noise_theta_dot"))
+    # A variant with sensor noise draws its own noise seed too.
+    noisy = any(DISTRIBUTIONS[k][0].startswith("sensor.noise_") for k in keys)
     variants = []
     for _ in range(runs):
         v: dict[str, Any] = {}
@@ -267,8 +268,7 @@ def add_montecarlo(sub: Any) -> None:
     p.add_argument("--seed", type=int, help="seed of the variants (default: the table's `seed`, else 0)")
     p.add_argument("--out", default="tlsmc-montecarlo", metavar="DIR", help="output folder")
     p.add_argument("--controller", action="append", metavar="NAME", help="only this controller (repeatable)")
-    p.add_argument("--engine", choices=("local", "ray"), default="local", help="where the runs execute")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local one)")
+    add_engine_options(p)
     p.add_argument("--workers", type=int, help="threads of the local engine (default: every core)")
     p.add_argument("--no-figures", action="store_true", help="skip the box plots")
     p.set_defaults(handler=_montecarlo_cli)
