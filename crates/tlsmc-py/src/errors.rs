@@ -333,23 +333,23 @@ impl From<RtError> for PyErr {
             // Python names an option by its keyword; `cli_message` is the same error naming its flag,
             // as the CLIs (the binaries and `tlsmc bridge`/`target`) say it.
             tlsmc_rt::Error::Config { ref option, .. } => {
-                let err = parameter(option.keyword(), e.to_keyword_string());
-                if option.flag().is_some() {
-                    Python::attach(|py| {
-                        if let Err(set) = err.value(py).setattr("cli_message", message) {
-                            return set;
-                        }
-                        err
-                    })
-                } else {
-                    err
-                }
+                let cli = option.flag().map(|_| message);
+                with_cli_message(parameter(option.keyword(), e.to_keyword_string()), cli)
             }
             tlsmc_rt::Error::NoState { .. } => Python::attach(|py| raise(class(py, Class::Startup), message, &Details::default())),
             tlsmc_rt::Error::Core(e) => CoreError(e).into(),
             _ => Python::attach(|py| raise(class(py, Class::Tlsmc), message, &Details::default())),
         }
     }
+}
+
+/// `err` with `cli_message` (the same error as the CLIs say it, naming the flag) set, if given.
+pub fn with_cli_message(err: PyErr, cli: Option<String>) -> PyErr {
+    let Some(cli) = cli else { return err };
+    Python::attach(|py| match err.value(py).setattr("cli_message", cli) {
+        Ok(()) => err,
+        Err(set) => set,
+    })
 }
 
 /// `.py()?` on a tlsmc-rt result.

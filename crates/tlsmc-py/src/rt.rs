@@ -123,7 +123,11 @@ impl PyTarget {
             None => None,
             Some(text) => {
                 let r = tlsmc_rt::scenario::from_json(text, TARGET_SCENARIO.keyword).py()?;
-                check_scenario(&r, "scenario").py()?;
+                if let Err(e) = check_scenario(&r, "scenario") {
+                    // The CLIs name the flag: the same check's words for `--scenario`.
+                    let cli = check_scenario(&r, "--scenario").err().map(|e| e.to_string());
+                    return Err(errors::with_cli_message(RtError(e).into(), cli));
+                }
                 Some(r.scenario)
             }
         };

@@ -391,7 +391,7 @@ pub fn key_arg(path: Option<&str>) -> PyResult<Option<tlsmc_wire::Key>> {
     use crate::errors::CoreResult;
     path.map(|p| {
         load_key(std::path::Path::new(p))
-            .map_err(|rule| tlsmc_rt::Error::config("key", p, rule))
+            .map_err(|rule| tlsmc_rt::Error::config(&tlsmc_rt::options::KEY, p, rule))
             .py()
     })
     .transpose()
