@@ -28,6 +28,7 @@ import pytest
 import tlsmc
 import tlsmc._tlsmc as w
 from conftest import sigint_default
+from target_peer import free_port
 from tlsmc.cli import main
 from tlsmc.rt.bridge import (
     LOG_COLUMNS,
@@ -47,12 +48,6 @@ LO = "127.0.0.1"
 CLEAN_RUN_SLACK = ("--stale-periods", "100", "--watchdog-us", "20000")
 
 has_pyserial = pytest.mark.skipif(importlib.util.find_spec("serial") is None, reason="needs pyserial (tlsmc[serial])")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 @functools.cache

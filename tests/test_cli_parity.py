@@ -10,7 +10,6 @@ import math
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ import pytest
 
 import tlsmc._tlsmc as w
 from conftest import sigint_default
+from target_peer import free_port
 from tlsmc.rt.bridge import LOG_COLUMNS, BridgeConfig
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
@@ -206,12 +206,6 @@ def test_the_bridge_config_defaults_are_the_loops():
     st = w.LoopState()
     assert (st.spin_ns, st.steps_expected) == (1000 * d.spin_us, round(d.duration * 1000))
     assert st.gain_names == w.LoopState(controller=d.controller).gain_names
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 def test_a_run_shorter_than_the_window_is_warned_about_before_it_starts():

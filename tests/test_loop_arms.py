@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -18,17 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from target_peer import free_port
 from tlsmc import _tlsmc
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 SECONDS = 10
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.mark.parametrize("controller", _tlsmc.CONTROLLERS)

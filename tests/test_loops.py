@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import math
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,6 +19,7 @@ import numpy as np
 import pytest
 
 from conftest import sigint_default
+from target_peer import free_port
 from tlsmc.rt.bridge import LOG_COLUMNS
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
@@ -50,12 +50,6 @@ FAULTS = {
         ["v2", 1505],
     ],
 }
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 def popen(*args: str) -> subprocess.Popen[str]:

@@ -6,7 +6,6 @@ traceback, and never after the run's work was done."""
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -14,14 +13,10 @@ from pathlib import Path
 
 import pytest
 
+from target_peer import free_port
+
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 def closed_stdout(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:

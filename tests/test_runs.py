@@ -19,16 +19,11 @@ from typing import Any
 import pytest
 
 import tlsmc._tlsmc as w
+from target_peer import free_port
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 LO = "127.0.0.1"
 PROXY = Path(__file__).with_name("fault_proxy.py")
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LO, 0))
-        return int(s.getsockname()[1])
 
 
 def popen(cmd: list[str]) -> subprocess.Popen[str]:

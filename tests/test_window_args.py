@@ -5,13 +5,13 @@ window's error names the good bound, not the rule only."""
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 
 import pytest
 
 import tlsmc._tlsmc as w
+from target_peer import free_port
 
 TLSMC = [sys.executable, "-m", "tlsmc.cli"]
 
@@ -41,12 +41,6 @@ def test_tlsmc_run_names_the_good_bound(window, said, tmp_path):
     assert p.returncode == 2, p.stderr
     assert said in p.stderr, p.stderr
     assert "Traceback" not in p.stderr
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.mark.parametrize("spelling", [["--window", "-inf,inf"], ["--window=-inf,inf"]])
