@@ -35,6 +35,7 @@ ROBOT_MAX_S = 30.0
 COMMANDS_STALE_S = 0.5
 # A command not there this long after its state: the robot integrates with the previous one.
 LATE_S = 0.02
+FIRST_DRAIN_S = 0.01  # after the first command: the answers to earlier states arrive (a few DDS round trips)
 # No command at all this long after the start: the robot gives up.
 NO_COMMAND_S = 15.0
 
@@ -94,6 +95,12 @@ def robot(out: str, mode: str | None = None) -> None:
             cmds = [c for c in reader.take(N=64) if isinstance(c, ros2.Float64MultiArray)]  # not disposal notes
             if not cmds:
                 time.sleep(5e-5)
+        if cmds and first_cmd_at is None:
+            # The first command may answer an older state than this one, with the answers to the
+            # states between still in flight: take them all before the lockstep starts, else the
+            # robot applies each command one state late for the whole run (two samples of delay).
+            time.sleep(FIRST_DRAIN_S)
+            cmds += [c for c in reader.take(N=64) if isinstance(c, ros2.Float64MultiArray)]
         now = time.monotonic()
         if cmds:
             if first_cmd_at is not None:  # state published -> its efforts taken (DDS round trip)
