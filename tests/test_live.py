@@ -95,7 +95,7 @@ def test_the_live_view_serves_every_log_channel_at_the_loop_rate(spawn, tmp_path
         ("127.0.0.1:8765", False, ("127.0.0.1", 8765)),
         ("localhost:0", False, ("127.0.0.1", 0)),
         ("127.3.2.1:9000", False, ("127.3.2.1", 9000)),
-        ("0.0.0.0:8765", True, ("0.0.0.0", 8765)),
+        ("192.0.2.10:8765", True, ("192.0.2.10", 8765)),
     ],
 )
 def test_live_addresses_this_host_unless_opened(text, open_host, want):
@@ -105,7 +105,7 @@ def test_live_addresses_this_host_unless_opened(text, open_host, want):
 @pytest.mark.parametrize(
     ("text", "words"),
     [
-        ("0.0.0.0:8765", "only on this host (127.0.0.0/8) unless --foxglove-open"),
+        ("192.0.2.10:8765", "only on this host (127.0.0.0/8) unless --foxglove-open"),
         ("10.1.2.3:8765", "only on this host (127.0.0.0/8) unless --foxglove-open"),
         ("example.org:8765", "the host must be an IPv4 address"),
         ("127.0.0.1", "must be HOST:PORT"),
@@ -132,9 +132,9 @@ def _bridge(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_the_cli_refuses_an_open_address_and_the_rust_engine_before_any_work(tmp_path: Path):
-    p = _bridge("--foxglove", "0.0.0.0:8765")
+    p = _bridge("--foxglove", "192.0.2.10:8765")
     assert p.returncode == 2
-    assert "--foxglove = '0.0.0.0:8765': serves only on this host" in p.stderr
+    assert "--foxglove = '192.0.2.10:8765': serves only on this host" in p.stderr
     p = _bridge("--engine", "rust", "--foxglove")
     assert p.returncode == 2
     assert "--foxglove: the live view runs on the Python loop" in p.stderr
